@@ -1,0 +1,65 @@
+cmake_minimum_required(VERSION 3.25)
+project(keepout VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+# ISO mode, and no fused multiply-add contraction: the same seed must give the
+# same bits in every build type and with any -march
+set(CMAKE_CXX_EXTENSIONS OFF)
+add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
+
+option(KEEPOUT_SANITIZE "build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(KEEPOUT_NATIVE "tune for this machine's CPU (-march=native); results stay bit-identical" OFF)
+if(KEEPOUT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(KEEPOUT_NATIVE)
+  add_compile_options(-march=native)
+endif()
+
+find_package(tomlplusplus REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(GTest REQUIRED)
+
+add_library(keepout
+  src/geom/geom.cc
+  src/sim/sim.cc
+  src/game/actions.cc
+  src/game/features.cc
+  src/game/start.cc
+  src/game/trial.cc
+  src/learn/agents.cc
+  src/experiment/config.cc
+  src/experiment/stats.cc
+  src/experiment/replay.cc
+)
+target_include_directories(keepout PUBLIC include PRIVATE src)
+target_link_libraries(keepout PUBLIC fmt::fmt PRIVATE tomlplusplus::tomlplusplus)
+
+add_executable(keepout_cli src/cli/main.cc src/cli/play.cc)
+set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
+target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11)
+
+enable_testing()
+include(GoogleTest)
+add_executable(keepout_tests
+  src/geom/geom_test.cc
+  src/sim/sim_test.cc
+  src/game/game_test.cc
+  src/game/trial_test.cc
+  src/learn/agents_test.cc
+  src/experiment/config_test.cc
+  src/experiment/stats_test.cc
+  src/experiment/replay_test.cc
+  src/cli/cli_test.cc
+)
+target_include_directories(keepout_tests PRIVATE src)
+target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json GTest::gtest_main)
+target_compile_definitions(keepout_tests PRIVATE
+  KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
+add_dependencies(keepout_tests keepout_cli)
+gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

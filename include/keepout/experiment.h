@@ -1,0 +1,119 @@
+// experiment: configuration files, statistics, and what runs write (replays).
+#pragma once
+
+#include <cstdint>
+#include <fstream>
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "keepout/game.h"
+
+namespace keepout {
+
+// --- configuration -----------------------------------------------------------
+
+// everything a run is made from; grows with learners and experiments
+struct Config {
+  GameConfig game;
+};
+
+// a bad config: the message names the file, line and column (or --set), the
+// key, and what is allowed
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Builds a Config from the defaults, then TOML files and --set overrides in the
+// order given; every key is checked for existence and type as it is read, and
+// the whole config for consistency by build().
+class ConfigBuilder {
+ public:
+  ConfigBuilder& file(const std::string& path);
+  ConfigBuilder& text(std::string_view toml, std::string_view source_name);
+  // "dotted.key=value", value in TOML syntax; a bare word is taken as a string
+  ConfigBuilder& set(std::string_view assignment);
+  Config build() const;
+
+ private:
+  Config cfg_;
+  std::map<std::string, std::string, std::less<>> where_;  // key -> "file:line:col"
+};
+
+// the full effective config as TOML, every key with its value and meaning
+std::string dump_config(const Config& cfg);
+
+// every dotted key the config files know, in dump order
+std::vector<std::string> config_keys();
+
+// --- statistics --------------------------------------------------------------
+
+struct Interval {
+  double lo = 0.0;
+  double hi = 0.0;
+};
+
+// the Wilson score interval for `successes` out of `n`, 95% by default
+Interval wilson(std::int64_t successes, std::int64_t n, double z = 1.959963984540054);
+
+// outcome counts of a series of trials
+struct WinTable {
+  std::int64_t trials = 0;
+  std::int64_t attacker_wins = 0;
+  std::int64_t impeded = 0;
+  std::int64_t timeouts = 0;
+  double total_seconds = 0.0;  // simulated time, summed over trials
+
+  void add(const TrialResult& r);
+  std::int64_t defender_wins() const { return impeded + timeouts; }
+  double fraction(std::int64_t count) const {
+    return trials > 0 ? static_cast<double>(count) / static_cast<double>(trials) : 0.0;
+  }
+  double mean_trial_seconds() const {
+    return trials > 0 ? total_seconds / static_cast<double>(trials) : 0.0;
+  }
+};
+
+// --- files -------------------------------------------------------------------
+
+// A file that appears under its name only when commit() succeeds: it is
+// written to a temporary beside it and renamed, so an interrupted run never
+// leaves a half-written file under the real name.
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string path);
+  ~AtomicFile();  // removes the temporary unless committed
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  std::ostream& stream() { return out_; }
+  void commit();  // flush, check, rename; throws std::runtime_error naming the file
+
+ private:
+  std::string path_;
+  std::string tmp_;
+  std::ofstream out_;
+  bool committed_ = false;
+};
+
+// Writes a replay as JSON lines: a header with the arena, then per trial one
+// object per tick (time, positions, velocities, chosen actions and their
+// points) and an outcome line. Format in docs/MODEL.md.
+class ReplayWriter final : public TrialObserver {
+ public:
+  explicit ReplayWriter(std::ostream& out) : out_(out) {}
+  void on_start(const Trial& trial) override;
+  void on_tick(const Trial& trial) override;
+  void on_end(const Trial& trial) override;
+
+ private:
+  std::ostream& out_;
+  int trial_ = -1;
+  bool header_written_ = false;
+  std::string line_;
+};
+
+}  // namespace keepout

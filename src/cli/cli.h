@@ -1,0 +1,29 @@
+// the keepout command: each subcommand registers itself on the app
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "keepout/experiment.h"
+
+namespace keepout::cli {
+
+// --config FILE and --set KEY=VALUE, shared by every subcommand that runs the game
+struct ConfigArgs {
+  std::string file;
+  std::vector<std::string> sets;
+
+  void add_to(CLI::App& app);
+  Config build() const;
+};
+
+// each returns the action to run when its subcommand was chosen; it returns
+// the process exit code
+using Action = std::function<int()>;
+Action add_play(CLI::App& app);
+Action add_config(CLI::App& app);
+
+}  // namespace keepout::cli

@@ -1,0 +1,65 @@
+#include <cstdio>
+#include <exception>
+
+#include <fmt/format.h>
+
+#include "cli.h"
+
+namespace keepout::cli {
+
+void ConfigArgs::add_to(CLI::App& app) {
+  app.add_option("--config", file, "TOML config file (see keepout config --dump)");
+  app.add_option("--set", sets, "override one key, e.g. --set rules.time_limit_s=20 (repeatable)")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+}
+
+Config ConfigArgs::build() const {
+  ConfigBuilder b;
+  if (!file.empty()) b.file(file);
+  for (const auto& s : sets) b.set(s);
+  return b.build();
+}
+
+Action add_config(CLI::App& app) {
+  auto* sub = app.add_subcommand("config", "check a config, or print the full effective config");
+  auto args = std::make_shared<ConfigArgs>();
+  auto dump = std::make_shared<bool>(false);
+  args->add_to(*sub);
+  sub->add_flag("--dump", *dump, "print the effective config as TOML, every default included");
+  return [sub, args, dump]() {
+    if (!sub->parsed()) return -1;
+    const Config cfg = args->build();
+    if (*dump)
+      fmt::print("{}", dump_config(cfg));
+    else
+      fmt::print("config ok{}\n", args->file.empty() ? "" : ": " + args->file);
+    return 0;
+  };
+}
+
+}  // namespace keepout::cli
+
+int main(int argc, char** argv) {
+  using namespace keepout::cli;
+  CLI::App app{"keepout: simultaneous multi-agent learning in the robot game Keepout"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "keepout 0.1.0");
+  const Action actions[] = {add_play(app), add_config(app)};
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    for (const auto& act : actions)
+      if (int rc = act(); rc >= 0) return rc;
+  } catch (const keepout::ConfigError& e) {
+    fmt::print(stderr, "keepout: config error: {}\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "keepout: error: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,111 @@
+// keepout play: run trials between two named agents and print the win table
+#include <chrono>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "cli.h"
+#include "keepout/learn.h"
+
+namespace keepout::cli {
+
+namespace {
+
+struct PlayArgs {
+  ConfigArgs config;
+  std::string attacker = "random";
+  std::string defender = "random";
+  std::int64_t trials = 1000;
+  std::uint64_t seed = 1;
+  bool json = false;
+  std::string record;
+};
+
+struct Row {
+  std::string_view label;
+  std::string_view key;
+  std::int64_t count;
+};
+
+int play(const PlayArgs& a) {
+  const Config cfg = a.config.build();
+  if (cfg.game.attackers != 1 || cfg.game.defenders != 1)
+    throw std::invalid_argument("keepout play runs 1 v 1 (teams.attackers = teams.defenders = 1)");
+  auto attacker = make_agent(a.attacker, derive_seed(a.seed, 1));
+  auto defender = make_agent(a.defender, derive_seed(a.seed, 2));
+  Agent* agents[] = {attacker.get(), defender.get()};
+  Trial trial(cfg.game, agents);
+  Rng start_rng(derive_seed(a.seed, 0));
+
+  std::unique_ptr<AtomicFile> file;
+  std::unique_ptr<ReplayWriter> writer;
+  if (!a.record.empty()) {
+    file = std::make_unique<AtomicFile>(a.record);
+    writer = std::make_unique<ReplayWriter>(file->stream());
+  }
+
+  WinTable table;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::int64_t i = 0; i < a.trials; ++i) table.add(trial.run(start_rng, writer.get()));
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (file) file->commit();
+  const double per_second = wall > 0.0 ? static_cast<double>(table.trials) / wall : 0.0;
+
+  const Row rows[] = {{"attacker wins", "attacker_wins", table.attacker_wins},
+                      {"defender wins", "defender_wins", table.defender_wins()},
+                      {"  by impeding", "impeded", table.impeded},
+                      {"  by time-out", "timeouts", table.timeouts}};
+  if (a.json) {
+    std::string out = fmt::format(
+        R"({{"attacker":"{}","defender":"{}","seed":{},"reward":"{}","trials":{})", a.attacker,
+        a.defender, a.seed, to_string(cfg.game.reward.kind), table.trials);
+    for (const Row& r : rows) {
+      const Interval ci = wilson(r.count, table.trials);
+      out += fmt::format(R"(,"{0}":{1},"{0}_fraction":{2},"{0}_ci95":[{3},{4}])", r.key, r.count,
+                         table.fraction(r.count), ci.lo, ci.hi);
+    }
+    out += fmt::format(R"(,"mean_trial_seconds":{},"trials_per_second":{}}})", 
+                       table.mean_trial_seconds(), per_second);
+    fmt::print("{}\n", out);
+    return 0;
+  }
+  fmt::print("keepout play: attacker {} v defender {}, {} trials, seed {}, {} reward\n\n",
+             a.attacker, a.defender, table.trials, a.seed, to_string(cfg.game.reward.kind));
+  fmt::print("{:<16} {:>8} {:>9}  {}\n", "outcome", "trials", "fraction", "95% interval (Wilson)");
+  for (const Row& r : rows) {
+    const Interval ci = wilson(r.count, table.trials);
+    fmt::print("{:<16} {:>8} {:>9.3f}  [{:.3f}, {:.3f}]\n", r.label, r.count,
+               table.fraction(r.count), ci.lo, ci.hi);
+  }
+  fmt::print("\nmean trial length {:.3f} s simulated; {:.0f} trials/s wall clock\n",
+             table.mean_trial_seconds(), per_second);
+  if (!a.record.empty()) fmt::print("replay written to {}\n", a.record);
+  return 0;
+}
+
+std::string agent_list() {
+  std::string s;
+  for (auto n : agent_names()) s += (s.empty() ? "" : ", ") + std::string(n);
+  return s;
+}
+
+}  // namespace
+
+Action add_play(CLI::App& app) {
+  auto* sub = app.add_subcommand("play", "run trials between two agents and print the win table");
+  auto args = std::make_shared<PlayArgs>();
+  args->config.add_to(*sub);
+  sub->add_option("--attacker", args->attacker, "attacker agent: " + agent_list())
+      ->capture_default_str();
+  sub->add_option("--defender", args->defender, "defender agent: " + agent_list())
+      ->capture_default_str();
+  sub->add_option("--trials", args->trials, "number of trials")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  sub->add_option("--seed", args->seed, "seed of every generator in the run")->capture_default_str();
+  sub->add_flag("--json", args->json, "print the summary as one JSON object");
+  sub->add_option("--record", args->record, "write a replay (JSON lines) to this file");
+  return [sub, args]() { return sub->parsed() ? play(*args) : -1; };
+}
+
+}  // namespace keepout::cli

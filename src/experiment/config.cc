@@ -1,0 +1,325 @@
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+#include <toml++/toml.h>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+
+namespace {
+
+struct Key {
+  std::string_view path;  // dotted, as in the file
+  std::string_view doc;   // one line for the dump
+};
+
+constexpr std::pair<std::string_view, RewardKind> kRewardKinds[] = {
+    {"terminal", RewardKind::kTerminal}, {"shaped", RewardKind::kShaped}};
+
+// The one list of config keys: reading, --set and the dump all walk it. Units
+// are in the names; degrees only where the name says _deg.
+template <class C, class F>
+void visit_keys(C& c, F&& f) {
+  auto& g = c.game;
+  auto& s = g.sim;
+  f(Key{"arena.width_mm", "arena size along x; walls all round"}, s.arena_width_mm);
+  f(Key{"arena.height_mm", "arena size along y"}, s.arena_height_mm);
+  f(Key{"arena.ball_radius_mm", "the ball sits at the arena centre T"}, s.ball_radius_mm);
+  f(Key{"arena.zone_radius_mm", "target zone: circle around T"}, s.zone_radius_mm);
+  f(Key{"robots.radius_mm", "every robot is a disc of this radius"}, s.robot_radius_mm);
+  f(Key{"attacker.max_speed_mm_s", "report: attacker 15 vs defender 10 units"},
+    s.attacker.max_speed_mm_s);
+  f(Key{"attacker.max_accel_mm_s2", ""}, s.attacker.max_accel_mm_s2);
+  f(Key{"defender.max_speed_mm_s", ""}, s.defender.max_speed_mm_s);
+  f(Key{"defender.max_accel_mm_s2", ""}, s.defender.max_accel_mm_s2);
+  f(Key{"timing.tick_s", "physics tick"}, s.tick_s);
+  f(Key{"timing.latency_s", "command latency (report section 6: 10 ms), whole ticks"},
+    s.latency_s);
+  f(Key{"timing.decision_period_s", "agents choose an action point this often, whole ticks"},
+    s.decision_period_s);
+  f(Key{"rules.time_limit_s", "T0: then the trial is aborted and the defender wins"},
+    s.time_limit_s);
+  f(Key{"rules.defender_may_enter_zone", "false: the defender's disc stays out of the zone"},
+    s.defender_may_enter_zone);
+  f(Key{"actions.count", "K points on the action line (report: 7)"}, g.actions.count);
+  f(Key{"actions.line_length_factor", "the line is this many times |A - T| long (report: 3)"},
+    g.actions.line_length_factor);
+  f(Key{"start.attacker_distance_mm", "[min, max] of |A - T| at the start"},
+    g.start.attacker_distance_mm);
+  f(Key{"start.defender_distance_mm", "[min, max] of |D - T|; always below |A - T|"},
+    g.start.defender_distance_mm);
+  f(Key{"start.angular_separation_deg", "[min, max] of the angle at T between A and D"},
+    g.start.angular_separation_deg);
+  f(Key{"reward.kind", "terminal (+-r0) or shaped (+-r0 + f(r) - g(t), report section 5.2)"},
+    g.reward.kind);
+  f(Key{"reward.r0", "size of the win/loss reward"}, g.reward.r0);
+  f(Key{"teams.attackers", "number of attackers (the rules cover 1 v 1 so far)"}, g.attackers);
+  f(Key{"teams.defenders", "number of defenders"}, g.defenders);
+}
+
+std::string_view section_of(std::string_view path) { return path.substr(0, path.find('.')); }
+
+std::string format_double(double v) {
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  if (std::isnan(v)) return "nan";
+  std::string s = fmt::format("{}", v);
+  if (s.find_first_of(".e") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string format_value(double v) { return format_double(v); }
+std::string format_value(int v) { return fmt::format("{}", v); }
+std::string format_value(bool v) { return v ? "true" : "false"; }
+std::string format_value(const std::array<double, 2>& v) {
+  return fmt::format("[{}, {}]", format_double(v[0]), format_double(v[1]));
+}
+std::string format_value(RewardKind v) { return fmt::format("\"{}\"", to_string(v)); }
+
+std::string_view type_name(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::table: return "a table";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a floating-point number";
+    case toml::node_type::boolean: return "a boolean";
+    default: return "a date or time";
+  }
+}
+
+std::string location(std::string_view source, const toml::source_region& where) {
+  const auto& b = where.begin;
+  if (b.line == 0) return std::string(source);
+  return fmt::format("{}:{}:{}", source, b.line, b.column);
+}
+
+// assigns one TOML value to the field it names, or says what was expected
+struct Assign {
+  const toml::node& node;
+  std::string_view key;
+  std::string where;
+
+  [[noreturn]] void fail(std::string_view expected) const {
+    std::string got(type_name(node));
+    if (auto str = node.as_string()) got += fmt::format(" \"{}\"", str->get());
+    throw ConfigError(fmt::format("{}: {}: expected {}, got {}", where, key, expected, got));
+  }
+  static bool number(const toml::node& n, double& out) {
+    if (auto f = n.as_floating_point()) { out = f->get(); return true; }
+    if (auto i = n.as_integer()) { out = static_cast<double>(i->get()); return true; }
+    return false;
+  }
+  void operator()(double& field) const {
+    if (!number(node, field)) fail("a number");
+  }
+  void operator()(int& field) const {
+    auto i = node.as_integer();
+    if (i == nullptr) fail("an integer");
+    const std::int64_t v = i->get();
+    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
+      throw ConfigError(fmt::format("{}: {}: {} does not fit an int", where, key, v));
+    field = static_cast<int>(v);
+  }
+  void operator()(bool& field) const {
+    auto b = node.as_boolean();
+    if (b == nullptr) fail("true or false");
+    field = b->get();
+  }
+  void operator()(std::array<double, 2>& field) const {
+    auto a = node.as_array();
+    if (a == nullptr || a->size() != 2 || !number(*a->get(0), field[0]) ||
+        !number(*a->get(1), field[1]))
+      fail("[min, max], two numbers");
+  }
+  void operator()(RewardKind& field) const {
+    auto s = node.as_string();
+    if (s != nullptr)
+      for (auto [name, kind] : kRewardKinds)
+        if (name == s->get()) { field = kind; return; }
+    fail(R"("terminal" or "shaped")");
+  }
+};
+
+std::vector<std::string_view> key_paths() {
+  std::vector<std::string_view> keys;
+  Config c;
+  visit_keys(c, [&](Key k, auto&) { keys.push_back(k.path); });
+  return keys;
+}
+
+bool is_section(std::string_view path) {
+  for (auto k : key_paths())
+    if (k.size() > path.size() && k.starts_with(path) && k[path.size()] == '.') return true;
+  return false;
+}
+
+std::string known_in(std::string_view section) {
+  std::string out;
+  for (auto k : key_paths()) {
+    if (section_of(k) != section) continue;
+    if (!out.empty()) out += ", ";
+    out += k.substr(section.size() + 1);
+  }
+  return out;
+}
+
+std::string known_sections() {
+  std::string out;
+  std::string_view last;
+  for (auto k : key_paths()) {
+    if (section_of(k) == last) continue;
+    last = section_of(k);
+    if (!out.empty()) out += ", ";
+    out += last;
+  }
+  return out;
+}
+
+// reads every value of `table` into cfg; where records the source of each key
+void read_table(const toml::table& table, const std::string& prefix, std::string_view source,
+                Config& cfg, std::map<std::string, std::string, std::less<>>& where) {
+  for (auto&& [k, node] : table) {
+    const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    const std::string loc = location(source, node.source());
+    const std::string key_loc = location(source, k.source());
+    bool assigned = false;
+    visit_keys(cfg, [&](Key key, auto& field) {
+      if (key.path != path) return;
+      Assign{node, key.path, loc}(field);
+      assigned = true;
+    });
+    if (assigned) {
+      where[path] = loc;
+      continue;
+    }
+    if (auto sub = node.as_table(); sub != nullptr && is_section(path)) {
+      read_table(*sub, path, source, cfg, where);
+      continue;
+    }
+    if (is_section(path))
+      throw ConfigError(fmt::format("{}: {}: expected a table of keys ({}), got {}", loc, path,
+                                    known_in(path), type_name(node)));
+    if (prefix.empty() || !is_section(std::string(section_of(path))))
+      throw ConfigError(fmt::format("{}: unknown section or key '{}'; sections: {}", key_loc, path,
+                                    known_sections()));
+    throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [{}]: {}", key_loc, path,
+                                  section_of(path), known_in(section_of(path))));
+  }
+}
+
+std::string syntax_error(std::string_view source, const toml::parse_error& e) {
+  const auto& b = e.source().begin;
+  return fmt::format("{}:{}:{}: TOML syntax error: {}", source, b.line, b.column, e.description());
+}
+
+std::string_view trim(std::string_view s) {
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
+  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
+  return s;
+}
+
+}  // namespace
+
+ConfigBuilder& ConfigBuilder::file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(fmt::format("{}: cannot read config file", path));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return text(ss.str(), path);
+}
+
+ConfigBuilder& ConfigBuilder::text(std::string_view toml_text, std::string_view source_name) {
+  toml::table table;
+  try {
+    table = toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& e) {
+    throw ConfigError(syntax_error(source_name, e));
+  }
+  read_table(table, "", source_name, cfg_, where_);
+  return *this;
+}
+
+ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
+  const auto eq = assignment.find('=');
+  const std::string source = fmt::format("--set {}", assignment);
+  if (eq == std::string_view::npos)
+    throw ConfigError(fmt::format("{}: expected key=value", source));
+  const std::string_view key = trim(assignment.substr(0, eq));
+  const std::string_view value = trim(assignment.substr(eq + 1));
+  const auto keys = key_paths();
+  if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
+    const std::string_view section = section_of(key);
+    throw ConfigError(is_section(section)
+                          ? fmt::format("{}: unknown key '{}'; keys in [{}]: {}", source, key,
+                                        section, known_in(section))
+                          : fmt::format("{}: unknown key '{}'; sections: {}", source, key,
+                                        known_sections()));
+  }
+  toml::table table;
+  try {
+    table = toml::parse(fmt::format("{} = {}", key, value), source);
+  } catch (const toml::parse_error&) {
+    // a bare word such as shaped: take it as a string
+    table = toml::table{};
+    toml::table* leaf = &table;
+    std::string_view rest = key;
+    for (auto dot = rest.find('.'); dot != std::string_view::npos; dot = rest.find('.')) {
+      leaf = leaf->emplace<toml::table>(rest.substr(0, dot)).first->second.as_table();
+      rest.remove_prefix(dot + 1);
+    }
+    leaf->insert_or_assign(rest, std::string(value));
+  }
+  // locations inside the one-line snippet mean nothing to the user
+  std::map<std::string, std::string, std::less<>> where;
+  read_table(table, "", source, cfg_, where);
+  for (auto& [k, loc] : where) where_[k] = source;
+  return *this;
+}
+
+Config ConfigBuilder::build() const {
+  try {
+    validate(cfg_.game);
+  } catch (const std::invalid_argument& e) {
+    const std::string_view msg = e.what();
+    const std::string_view key = msg.substr(0, msg.find(':'));
+    std::string value;
+    Config c = cfg_;
+    visit_keys(c, [&](Key k, auto& field) {
+      if (k.path == key) value = format_value(field);
+    });
+    const auto it = where_.find(key);
+    const std::string where = it != where_.end() ? it->second : "config (default value)";
+    throw ConfigError(value.empty() ? fmt::format("{}: {}", where, msg)
+                                    : fmt::format("{}: {} (got {})", where, msg, value));
+  }
+  return cfg_;
+}
+
+std::string dump_config(const Config& cfg) {
+  std::string out =
+      "# keepout configuration: every key with its effective value.\n"
+      "# Millimetres, seconds, degrees where a key says _deg.\n";
+  std::string_view section;
+  visit_keys(cfg, [&](Key k, const auto& field) {
+    if (section_of(k.path) != section) {
+      section = section_of(k.path);
+      out += fmt::format("\n[{}]\n", section);
+    }
+    const std::string line =
+        fmt::format("{} = {}", k.path.substr(section.size() + 1), format_value(field));
+    out += k.doc.empty() ? line + "\n" : fmt::format("{:<40} # {}\n", line, k.doc);
+  });
+  return out;
+}
+
+std::vector<std::string> config_keys() {
+  std::vector<std::string> out;
+  for (auto k : key_paths()) out.emplace_back(k);
+  return out;
+}
+
+}  // namespace keepout

@@ -1,0 +1,29 @@
+#include <cmath>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+
+Interval wilson(std::int64_t successes, std::int64_t n, double z) {
+  if (n <= 0) return {0.0, 1.0};
+  const double nn = static_cast<double>(n);
+  const double p = static_cast<double>(successes) / nn;
+  const double z2 = z * z;
+  const double denom = 1.0 + z2 / nn;
+  const double centre = (p + z2 / (2.0 * nn)) / denom;
+  const double half = z / denom * std::sqrt(p * (1.0 - p) / nn + z2 / (4.0 * nn * nn));
+  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+}
+
+void WinTable::add(const TrialResult& r) {
+  ++trials;
+  total_seconds += r.duration_s;
+  switch (r.outcome) {
+    case Outcome::kAttackerWins: ++attacker_wins; break;
+    case Outcome::kImpeded: ++impeded; break;
+    case Outcome::kTimeout: ++timeouts; break;
+    case Outcome::kRunning: break;
+  }
+}
+
+}  // namespace keepout

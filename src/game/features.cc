@@ -1,0 +1,25 @@
+#include "keepout/game.h"
+
+namespace keepout {
+
+std::string_view feature_name(int f) {
+  static constexpr std::string_view names[kNumFeatures] = {
+      "attacker_distance_mm", "defender_distance_mm", "separation_rad", "attacker_speed_mm_s",
+      "attacker_heading_rad", "defender_speed_mm_s",  "defender_heading_rad"};
+  return f >= 0 && f < kNumFeatures ? names[f] : "unknown";
+}
+
+Features features(Vec2 target, const Robot& attacker, const Robot& defender) {
+  Features f;
+  f[kAttackerDistance] = distance(attacker.pos, target);
+  f[kDefenderDistance] = distance(defender.pos, target);
+  f[kSeparation] = signed_angle(attacker.pos - target, defender.pos - target);
+  f[kAttackerSpeed] = norm(attacker.vel);
+  // signed_angle is 0 for a zero vector: the at-rest convention
+  f[kAttackerHeading] = signed_angle(target - attacker.pos, attacker.vel);
+  f[kDefenderSpeed] = norm(defender.vel);
+  f[kDefenderHeading] = signed_angle(target - defender.pos, defender.vel);
+  return f;
+}
+
+}  // namespace keepout

@@ -1,0 +1,151 @@
+#include <algorithm>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "keepout/game.h"
+
+namespace keepout {
+
+namespace {
+
+// the robot of `role` that agent `self` looks at: itself, or the nearest one
+std::size_t seen(const World& w, std::size_t self, Role role) {
+  if (w.robots[self].role == role) return self;
+  std::size_t best = self;
+  double best_d2 = 0.0;
+  for (std::size_t i = 0; i < w.robots.size(); ++i) {
+    if (w.robots[i].role != role) continue;
+    const double d2 = norm2(w.robots[i].pos - w.robots[self].pos);
+    if (best == self || d2 < best_d2) { best = i; best_d2 = d2; }
+  }
+  return best;
+}
+
+}  // namespace
+
+Trial::Trial(const GameConfig& cfg, std::span<Agent* const> agents)
+    : cfg_(cfg), agents_(agents.begin(), agents.end()) {
+  validate(cfg_);
+  const auto n = static_cast<std::size_t>(cfg_.attackers + cfg_.defenders);
+  if (agents_.size() != n)
+    throw std::invalid_argument(fmt::format(
+        "Trial: {} agents given for {} attackers and {} defenders", agents_.size(),
+        cfg_.attackers, cfg_.defenders));
+  for (std::size_t i = 0; i < n; ++i)
+    if (agents_[i] == nullptr) throw std::invalid_argument(fmt::format("Trial: agent {} is null", i));
+  const auto k = static_cast<std::size_t>(cfg_.actions.count);
+  obs_.resize(n);
+  nav_points_.resize(n * k);
+  lines_.resize(n * k);
+  actions_.assign(n, -1);
+  action_targets_.resize(n);
+  start_distance_mm_.resize(n);
+  commands_.reserve(n);
+  result_.returns.resize(n);
+}
+
+std::span<const Vec2> Trial::action_line(int agent) const {
+  const auto k = static_cast<std::size_t>(cfg_.actions.count);
+  return std::span<const Vec2>(lines_).subspan(static_cast<std::size_t>(agent) * k, k);
+}
+
+void Trial::begin(Rng& start_rng) {
+  world_ = start_world(cfg_, start_rng);
+  const Vec2 t = cfg_.sim.target();
+  for (std::size_t i = 0; i < world_.robots.size(); ++i)
+    start_distance_mm_[i] = distance(world_.robots[i].pos, t);
+  std::fill(actions_.begin(), actions_.end(), -1);
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) action_targets_[i] = world_.robots[i].pos;
+  std::fill(result_.returns.begin(), result_.returns.end(), 0.0);
+  result_.outcome = Outcome::kRunning;
+  result_.ticks = 0;
+  result_.duration_s = 0.0;
+  result_.decisions = 0;
+  last_decision_tick_ = 0;
+}
+
+void Trial::observe(int agent) {
+  const auto i = static_cast<std::size_t>(agent);
+  const auto k = static_cast<std::size_t>(cfg_.actions.count);
+  const Robot& self = world_.robots[i];
+  const Robot& a = world_.robots[seen(world_, i, Role::kAttacker)];
+  const Robot& d = world_.robots[seen(world_, i, Role::kDefender)];
+  const Vec2 t = cfg_.sim.target();
+  const std::span<Vec2> line(lines_.data() + i * k, k);
+  const std::span<Vec2> nav(nav_points_.data() + i * k, k);
+  action_points(cfg_.actions, t, a.pos, line);
+  for (std::size_t j = 0; j < k; ++j)
+    nav[j] = self.role == Role::kDefender ? defender_point(line[j], a.pos) : line[j];
+
+  Observation& o = obs_[i];
+  o.agent = agent;
+  o.role = self.role;
+  o.features = features(t, a, d);
+  o.nav_points = nav;
+  o.self = self.pos;
+  o.target = t;
+  o.attacker = a.pos;
+  o.decision = result_.decisions;
+  o.elapsed = static_cast<double>(world_.tick - last_decision_tick_) /
+              static_cast<double>(cfg_.sim.decision_ticks());
+  o.time_s = world_.time_s(cfg_.sim);
+}
+
+void Trial::decide() {
+  commands_.clear();
+  for (std::size_t i = 0; i < agents_.size(); ++i) {
+    observe(static_cast<int>(i));
+    const int a = result_.decisions == 0 ? agents_[i]->start(obs_[i])
+                                         : agents_[i]->step(0.0, obs_[i]);
+    if (a < 0 || a >= cfg_.actions.count)
+      throw std::logic_error(fmt::format("agent {} ({}) chose action {}, outside [0, {})", i,
+                                         agents_[i]->name(), a, cfg_.actions.count));
+    actions_[i] = a;
+    action_targets_[i] = obs_[i].nav_points[static_cast<std::size_t>(a)];
+    commands_.push_back({static_cast<int>(i), action_targets_[i]});
+  }
+  last_decision_tick_ = world_.tick;
+  ++result_.decisions;
+}
+
+void Trial::finish() {
+  result_.outcome = world_.outcome;
+  result_.ticks = world_.tick;
+  result_.duration_s = world_.time_s(cfg_.sim);
+  const Vec2 t = cfg_.sim.target();
+  for (std::size_t i = 0; i < agents_.size(); ++i) {
+    observe(static_cast<int>(i));
+    const std::size_t a = seen(world_, i, Role::kAttacker);
+    const double r = final_reward(cfg_, world_.robots[i].role, world_.outcome,
+                                  start_distance_mm_[a], distance(world_.robots[a].pos, t),
+                                  result_.duration_s);
+    result_.returns[i] += r;
+    agents_[i]->end(r, obs_[i]);
+  }
+}
+
+bool Trial::advance() {
+  if (over()) return false;
+  commands_.clear();
+  if (world_.tick % cfg_.sim.decision_ticks() == 0) decide();
+  step(cfg_.sim, world_, commands_);
+  if (over()) finish();
+  if (observer_ != nullptr) {
+    observer_->on_tick(*this);
+    if (over()) observer_->on_end(*this);
+  }
+  return !over();
+}
+
+const TrialResult& Trial::run(Rng& start_rng, TrialObserver* observer) {
+  begin(start_rng);
+  observer_ = observer;
+  if (observer_ != nullptr) observer_->on_start(*this);
+  while (advance()) {
+  }
+  observer_ = nullptr;
+  return result_;
+}
+
+}  // namespace keepout
