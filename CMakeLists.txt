@@ -57,7 +57,7 @@ add_executable(keepout_tests
   src/cli/cli_test.cc
 )
 target_include_directories(keepout_tests PRIVATE src)
-target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json GTest::gtest_main)
+target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")

@@ -30,7 +30,7 @@ class RandomAgent final : public Agent {
 
 // a fixed strategy: the attacker heads straight at the ball (the action point
 // nearest T); the defender interposes (the action whose point lies nearest the
-// attacker-ball segment). Ties go to the lowest index.
+// attacker-ball segment). Exact ties go to the lowest index.
 class HeuristicAgent final : public Agent {
  public:
   std::string_view name() const override { return "heuristic"; }

@@ -1,0 +1,143 @@
+// the keepout command, run as a user would
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+
+struct Result {
+  int code = -1;
+  std::string out;  // stdout and stderr together
+};
+
+Result keepout(const std::string& args) {
+  const std::string cmd = std::string(KEEPOUT_CLI) + " " + args + " 2>&1";
+  Result r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (p == nullptr) return r;
+  std::array<char, 4096> buf;
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) r.out.append(buf.data(), n);
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+std::string slurp(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+fs::path temp(const std::string& name) { return fs::path(::testing::TempDir()) / name; }
+
+TEST(Cli, PlayPrintsWinTable) {
+  const Result r = keepout("play --attacker heuristic --defender random --trials 200 --seed 7");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("attacker heuristic v defender random, 200 trials, seed 7"));
+  EXPECT_THAT(r.out, HasSubstr("95% interval (Wilson)"));
+  EXPECT_THAT(r.out, HasSubstr("attacker wins"));
+  EXPECT_THAT(r.out, HasSubstr("by impeding"));
+  EXPECT_THAT(r.out, HasSubstr("by time-out"));
+  EXPECT_THAT(r.out, HasSubstr("trials/s"));
+}
+
+TEST(Cli, PlayJsonIsOneObjectWithTheCounts) {
+  const Result r = keepout("play --trials 300 --seed 3 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["trials"], 300);
+  EXPECT_EQ(j["attacker_wins"].get<int>() + j["impeded"].get<int>() + j["timeouts"].get<int>(), 300);
+  EXPECT_EQ(j["defender_wins"].get<int>(), j["impeded"].get<int>() + j["timeouts"].get<int>());
+  EXPECT_GT(j["mean_trial_seconds"].get<double>(), 0.0);
+  EXPECT_GT(j["trials_per_second"].get<double>(), 0.0);
+  const auto ci = j["attacker_wins_ci95"];
+  EXPECT_LE(ci[0].get<double>(), j["attacker_wins_fraction"].get<double>());
+  EXPECT_GE(ci[1].get<double>(), j["attacker_wins_fraction"].get<double>());
+  // same seed, same counts
+  const auto again = nlohmann::json::parse(keepout("play --trials 300 --seed 3 --json").out);
+  EXPECT_EQ(again["attacker_wins"], j["attacker_wins"]);
+}
+
+TEST(Cli, BadConfigFailsNamingFileLineAndKey) {
+  const fs::path bad = temp("keepout_cli_bad.toml");
+  std::ofstream(bad) << "[arena]\nwidth_mm = 2800\n\n[defender]\nmax_speed_mm_s = 0\n";
+  const Result r = keepout("play --trials 5 --config " + bad.string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.out, HasSubstr(bad.string() + ":5:"));
+  EXPECT_THAT(r.out, HasSubstr("defender.max_speed_mm_s: must be a positive number"));
+
+  std::ofstream(bad) << "[timing]\ntick_ms = 10\n";
+  const Result u = keepout("config --config " + bad.string());
+  EXPECT_EQ(u.code, 2);
+  EXPECT_THAT(u.out, HasSubstr(bad.string() + ":2:1: unknown key 'timing.tick_ms'"));
+  fs::remove(bad);
+
+  const Result s = keepout("play --set rules.time_limit_s=soon");
+  EXPECT_EQ(s.code, 2);
+  EXPECT_THAT(s.out, HasSubstr("--set rules.time_limit_s=soon: rules.time_limit_s: expected a number"));
+
+  const Result agent = keepout("play --attacker nobody");
+  EXPECT_EQ(agent.code, 1);
+  EXPECT_THAT(agent.out, HasSubstr("unknown agent 'nobody'; known agents: random, heuristic"));
+}
+
+TEST(Cli, ConfigDumpReadsBack) {
+  const Result d = keepout("config --dump --set reward.kind=shaped --set rules.time_limit_s=12");
+  ASSERT_EQ(d.code, 0) << d.out;
+  EXPECT_THAT(d.out, HasSubstr("kind = \"shaped\""));
+  EXPECT_THAT(d.out, HasSubstr("time_limit_s = 12.0"));
+  const fs::path dumped = temp("keepout_cli_dump.toml");
+  std::ofstream(dumped) << d.out;
+  const Result back = keepout("config --dump --config " + dumped.string());
+  EXPECT_EQ(back.out, d.out);
+  fs::remove(dumped);
+}
+
+TEST(Cli, HelpOnEverySubcommand) {
+  for (const char* sub : {"", "play ", "config "}) {
+    const Result r = keepout(std::string(sub) + "--help");
+    EXPECT_EQ(r.code, 0) << sub;
+    EXPECT_THAT(r.out, HasSubstr("--")) << sub;
+  }
+  EXPECT_THAT(keepout("play --help").out, HasSubstr("--record"));
+  EXPECT_NE(keepout("").code, 0);  // a subcommand is required
+}
+
+// The golden replay: any change of behaviour shows here. Regenerate it only on
+// purpose, with scripts/update_golden.sh, and say why in the commit.
+TEST(Cli, RecordedReplayMatchesGoldenFile) {
+  const fs::path out = temp("keepout_cli_golden.jsonl");
+  const Result r = keepout("play --attacker random --defender heuristic --trials 3 --seed 1 --record " +
+                        out.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  const std::string golden = slurp(fs::path(KEEPOUT_SOURCE_DIR) / "tests/golden/replay_random_heuristic_seed1.jsonl");
+  ASSERT_FALSE(golden.empty());
+  EXPECT_TRUE(slurp(out) == golden) << "replay differs from tests/golden; see scripts/update_golden.sh";
+  EXPECT_FALSE(fs::exists(out.string() + ".partial"));
+  fs::remove(out);
+}
+
+TEST(Cli, SameSeedSameReplayBytes) {
+  const fs::path a = temp("keepout_cli_det_a.jsonl"), b = temp("keepout_cli_det_b.jsonl");
+  keepout("play --trials 5 --seed 99 --record " + a.string());
+  keepout("play --trials 5 --seed 99 --record " + b.string());
+  const std::string sa = slurp(a);
+  EXPECT_FALSE(sa.empty());
+  EXPECT_TRUE(sa == slurp(b));
+  fs::remove(a);
+  fs::remove(b);
+}
+
+}  // namespace

@@ -1,0 +1,139 @@
+#include <filesystem>
+#include <functional>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+std::string from_text(const std::string& toml) {
+  return error_of([&] { ConfigBuilder().text(toml, "exp.toml").build(); });
+}
+
+TEST(Config, DefaultsAreDesignValues) {
+  const Config c = ConfigBuilder().build();
+  EXPECT_EQ(c.game.sim.arena_width_mm, 2800.0);
+  EXPECT_EQ(c.game.sim.defender.max_speed_mm_s, 1000.0);
+  EXPECT_EQ(c.game.actions.count, 7);
+  EXPECT_EQ(c.game.reward.kind, RewardKind::kTerminal);
+}
+
+TEST(Config, FileValuesAndOverridesApplyInOrder) {
+  const Config c = ConfigBuilder()
+                       .text("[rules]\ntime_limit_s = 20\n[reward]\nkind = \"shaped\"\n", "a.toml")
+                       .set("rules.time_limit_s=30.5")
+                       .set("start.angular_separation_deg = [30, 60]")
+                       .set("rules.defender_may_enter_zone=true")
+                       .build();
+  EXPECT_EQ(c.game.sim.time_limit_s, 30.5);
+  EXPECT_EQ(c.game.reward.kind, RewardKind::kShaped);
+  EXPECT_EQ(c.game.start.angular_separation_deg[1], 60.0);
+  EXPECT_TRUE(c.game.sim.defender_may_enter_zone);
+  // a bare word is a string
+  EXPECT_EQ(ConfigBuilder().set("reward.kind=shaped").build().game.reward.kind,
+            RewardKind::kShaped);
+}
+
+TEST(Config, DottedKeysAndInlineTablesWorkAsInToml) {
+  const Config c = ConfigBuilder().text("arena.width_mm = 3000\nattacker = { max_speed_mm_s = 1200 }\n", "b.toml").build();
+  EXPECT_EQ(c.game.sim.arena_width_mm, 3000.0);
+  EXPECT_EQ(c.game.sim.attacker.max_speed_mm_s, 1200.0);
+}
+
+TEST(Config, UnknownKeyNamesFileLineAndKnownKeys) {
+  const std::string e = from_text("[arena]\nwidth_mm = 2800\nwidht_mm = 5\n");
+  EXPECT_THAT(e, HasSubstr("exp.toml:3:1"));
+  EXPECT_THAT(e, HasSubstr("unknown key 'arena.widht_mm'"));
+  EXPECT_THAT(e, HasSubstr("width_mm, height_mm"));
+}
+
+TEST(Config, UnknownSectionListsSections) {
+  const std::string e = from_text("\n[arean]\nwidth_mm = 5\n");
+  EXPECT_THAT(e, HasSubstr("exp.toml:2:"));
+  EXPECT_THAT(e, HasSubstr("'arean'"));
+  EXPECT_THAT(e, HasSubstr("arena, robots"));
+}
+
+TEST(Config, WrongTypesSayWhatWasExpected) {
+  EXPECT_THAT(from_text("[arena]\nwidth_mm = \"wide\"\n"),
+              HasSubstr("exp.toml:2:12: arena.width_mm: expected a number, got a string \"wide\""));
+  EXPECT_THAT(from_text("[actions]\ncount = 7.5\n"),
+              HasSubstr("actions.count: expected an integer, got a floating-point number"));
+  EXPECT_THAT(from_text("[rules]\ndefender_may_enter_zone = 1\n"),
+              HasSubstr("expected true or false"));
+  EXPECT_THAT(from_text("[start]\nattacker_distance_mm = [1, 2, 3]\n"),
+              HasSubstr("expected [min, max], two numbers"));
+  EXPECT_THAT(from_text("[reward]\nkind = \"shapped\"\n"),
+              HasSubstr(R"(expected "terminal" or "shaped", got a string "shapped")"));
+  EXPECT_THAT(from_text("arena = 3\n"), HasSubstr("arena: expected a table"));
+}
+
+TEST(Config, OutOfRangeNamesTheLineOfTheKey) {
+  const std::string e = from_text("# comment\n[attacker]\nmax_speed_mm_s = -3\n");
+  EXPECT_THAT(e, HasSubstr("exp.toml:3:"));
+  EXPECT_THAT(e, HasSubstr("attacker.max_speed_mm_s: must be a positive number (got -3.0)"));
+  EXPECT_THAT(from_text("[start]\nangular_separation_deg = [0, 270]\n"),
+              HasSubstr("start.angular_separation_deg: must be [min, max] with 0 <= min <= max <= 180"));
+  EXPECT_THAT(from_text("[timing]\ndecision_period_s = 0.105\n"),
+              HasSubstr("whole number of ticks"));
+}
+
+TEST(Config, SetErrorsNameTheOverride) {
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("arena.widht_mm=3").build(); }),
+              HasSubstr("--set arena.widht_mm=3: unknown key 'arena.widht_mm'; keys in [arena]"));
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("nothing").build(); }), HasSubstr("key=value"));
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("teams.attackers=0").build(); }),
+              HasSubstr("--set teams.attackers=0: teams.attackers: must be in [1, 8]"));
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("actions.count=many").build(); }),
+              HasSubstr("expected an integer, got a string \"many\""));
+}
+
+TEST(Config, SyntaxErrorsAndMissingFiles) {
+  EXPECT_THAT(from_text("[arena\n"), HasSubstr("exp.toml:1:"));
+  EXPECT_THAT(from_text("[arena\n"), HasSubstr("TOML syntax error"));
+  EXPECT_THAT(error_of([] { ConfigBuilder().file("/nonexistent/x.toml"); }),
+              HasSubstr("/nonexistent/x.toml: cannot read config file"));
+}
+
+TEST(Config, DumpListsEveryKeyAndReadsBackToTheSameConfig) {
+  const Config c = ConfigBuilder()
+                       .set("reward.kind=shaped")
+                       .set("arena.width_mm=3001.25")
+                       .set("start.attacker_distance_mm=[800, 1200]")
+                       .build();
+  const std::string dump = dump_config(c);
+  for (const std::string& key : config_keys()) {
+    const std::string leaf = key.substr(key.find('.') + 1);
+    EXPECT_THAT(dump, HasSubstr("\n" + leaf + " = ")) << key;
+  }
+  const Config back = ConfigBuilder().text(dump, "dump.toml").build();
+  EXPECT_EQ(dump_config(back), dump);
+  EXPECT_EQ(back.game.sim.arena_width_mm, 3001.25);
+  EXPECT_EQ(back.game.start.attacker_distance_mm[1], 1200.0);
+  EXPECT_THAT(dump_config(ConfigBuilder().build()), HasSubstr("defender_distance_mm = [0.0, inf]"));
+}
+
+TEST(Config, ReadsFiles) {
+  const auto path = std::filesystem::path(::testing::TempDir()) / "keepout_config_reads.toml";
+  std::ofstream(path) << "[defender]\nmax_speed_mm_s = 1200\n";
+  EXPECT_EQ(ConfigBuilder().file(path.string()).build().game.sim.defender.max_speed_mm_s, 1200.0);
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace keepout

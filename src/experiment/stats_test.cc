@@ -1,0 +1,49 @@
+#include <gtest/gtest.h>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+namespace {
+
+TEST(Wilson, KnownValues) {
+  // 5 of 10: 0.2366 .. 0.7634; 0 of 10: 0 .. 0.2775; 10 of 10: 0.7225 .. 1
+  const Interval half = wilson(5, 10);
+  EXPECT_NEAR(half.lo, 0.23659, 1e-5);
+  EXPECT_NEAR(half.hi, 0.76341, 1e-5);
+  const Interval none = wilson(0, 10);
+  EXPECT_DOUBLE_EQ(none.lo, 0.0);
+  EXPECT_NEAR(none.hi, 0.27753, 1e-5);
+  const Interval all = wilson(10, 10);
+  EXPECT_NEAR(all.lo, 0.72247, 1e-5);
+  EXPECT_DOUBLE_EQ(all.hi, 1.0);
+  const Interval big = wilson(420, 1000);
+  EXPECT_NEAR(big.lo, 0.38982, 1e-4);
+  EXPECT_NEAR(big.hi, 0.45079, 1e-4);
+  const Interval empty = wilson(0, 0);
+  EXPECT_EQ(empty.lo, 0.0);
+  EXPECT_EQ(empty.hi, 1.0);
+}
+
+TEST(WinTable, CountsOutcomes) {
+  WinTable t;
+  TrialResult r;
+  r.outcome = Outcome::kAttackerWins;
+  r.duration_s = 1.0;
+  t.add(r);
+  r.outcome = Outcome::kImpeded;
+  r.duration_s = 2.0;
+  t.add(r);
+  r.outcome = Outcome::kTimeout;
+  r.duration_s = 10.0;
+  t.add(r);
+  t.add(r);
+  EXPECT_EQ(t.trials, 4);
+  EXPECT_EQ(t.attacker_wins, 1);
+  EXPECT_EQ(t.defender_wins(), 3);
+  EXPECT_EQ(t.timeouts, 2);
+  EXPECT_DOUBLE_EQ(t.fraction(t.attacker_wins), 0.25);
+  EXPECT_DOUBLE_EQ(t.mean_trial_seconds(), 23.0 / 4.0);
+}
+
+}  // namespace
+}  // namespace keepout

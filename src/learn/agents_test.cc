@@ -1,0 +1,96 @@
+#include "keepout/learn.h"
+
+#include <array>
+#include <stdexcept>
+
+#include <gtest/gtest.h>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+namespace {
+
+Observation observation(Role role, Vec2 attacker, std::span<Vec2> nav, const ActionConfig& ac) {
+  Observation o;
+  o.role = role;
+  o.target = {1400.0, 1150.0};
+  o.attacker = attacker;
+  navigation_points(ac, role, o.target, attacker, nav);
+  o.nav_points = nav;
+  return o;
+}
+
+TEST(HeuristicAgent, AttackerGoesStraightAtTheBall) {
+  std::array<Vec2, 7> nav;
+  const ActionConfig ac;
+  EXPECT_EQ(HeuristicAgent::choose(observation(Role::kAttacker, {300, 300}, nav, ac)), 3);
+  // with an even K no point is T: one of the middle two, which are equally near
+  std::array<Vec2, 6> six;
+  const int k = HeuristicAgent::choose(observation(Role::kAttacker, {300, 300}, six, {6, 3.0}));
+  EXPECT_TRUE(k == 2 || k == 3) << k;
+}
+
+TEST(HeuristicAgent, DefenderInterposesOnTheSegment) {
+  std::array<Vec2, 7> nav;
+  const ActionConfig ac;
+  const Observation o = observation(Role::kDefender, {2400, 300}, nav, ac);
+  const int k = HeuristicAgent::choose(o);
+  EXPECT_EQ(k, 3);
+  // the point it heads for is the middle of the attacker-ball segment
+  EXPECT_NEAR(distance(nav[3], (o.attacker + o.target) * 0.5), 0.0, 1e-9);
+}
+
+TEST(RandomAgent, UniformOverThePoints) {
+  RandomAgent agent(17);
+  std::array<Vec2, 7> nav;
+  const Observation o = observation(Role::kAttacker, {300, 300}, nav, {});
+  std::array<int, 7> counts{};
+  for (int i = 0; i < 7000; ++i) ++counts[static_cast<std::size_t>(agent.step(0.0, o))];
+  for (int c : counts) EXPECT_NEAR(c, 1000, 160);  // 5 sigma
+}
+
+TEST(MakeAgent, KnowsItsNamesAndRejectsOthers) {
+  EXPECT_EQ(make_agent("random", 1)->name(), "random");
+  EXPECT_EQ(make_agent("heuristic", 1)->name(), "heuristic");
+  try {
+    make_agent("grawolf-typo", 1);
+    FAIL() << "no error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("random, heuristic"), std::string::npos);
+  }
+}
+
+// The game must leave something to learn and something to beat: each
+// heuristic beats the random player of its role, and no pairing is lopsided.
+class GameSanity : public ::testing::Test {
+ protected:
+  static WinTable play(const char* attacker, const char* defender, std::uint64_t seed) {
+    const GameConfig cfg;
+    auto a = make_agent(attacker, derive_seed(seed, 1));
+    auto d = make_agent(defender, derive_seed(seed, 2));
+    Agent* agents[] = {a.get(), d.get()};
+    Trial trial(cfg, agents);
+    Rng rng(derive_seed(seed, 0));
+    WinTable t;
+    for (int i = 0; i < 3000; ++i) t.add(trial.run(rng));
+    return t;
+  }
+  static Interval attacker_ci(const WinTable& t) { return wilson(t.attacker_wins, t.trials); }
+};
+
+TEST_F(GameSanity, HeuristicsBeatRandomAndNoPairingIsDegenerate) {
+  const WinTable rr = play("random", "random", 1);
+  const WinTable hr = play("heuristic", "random", 2);
+  const WinTable rh = play("random", "heuristic", 3);
+  const WinTable hh = play("heuristic", "heuristic", 4);
+  EXPECT_GT(attacker_ci(hr).lo, attacker_ci(rr).hi) << "heuristic attacker does not beat random";
+  EXPECT_LT(attacker_ci(rh).hi, attacker_ci(rr).lo) << "heuristic defender does not beat random";
+  for (const WinTable* t : {&rr, &hr, &rh, &hh}) {
+    const double f = t->fraction(t->attacker_wins);
+    EXPECT_GT(f, 0.05);
+    EXPECT_LT(f, 0.95);
+  }
+}
+
+}  // namespace
+}  // namespace keepout
