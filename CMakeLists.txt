@@ -23,6 +23,7 @@ find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(GTest REQUIRED)
+find_package(ZLIB REQUIRED)
 
 add_library(keepout
   src/geom/geom.cc
@@ -32,12 +33,14 @@ add_library(keepout
   src/game/start.cc
   src/game/trial.cc
   src/learn/agents.cc
+  src/learn/learners.cc
+  src/learn/tiles.cc
   src/experiment/config.cc
   src/experiment/stats.cc
   src/experiment/replay.cc
 )
 target_include_directories(keepout PUBLIC include PRIVATE src)
-target_link_libraries(keepout PUBLIC fmt::fmt PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(keepout PUBLIC fmt::fmt PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstddef>
 #include <numbers>
 
 namespace keepout {
@@ -69,6 +70,10 @@ class Rng {
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   // uniform integer in [0, n), unbiased; n > 0
   std::uint32_t below(std::uint32_t n);
+
+  // the whole generator state, for checkpoints
+  const std::uint64_t* state() const { return s_; }
+  void set_state(const std::uint64_t (&s)[4]) { for (int i = 0; i < 4; ++i) s_[i] = s[i]; }
 
  private:
   std::uint64_t s_[4];

@@ -1,16 +1,180 @@
-// learn: the agents. Each one owns its seeded generator, so a run is
-// reproducible whatever else runs beside it.
+// learn: the agents and the learning algorithms behind them. Every agent owns
+// its seeded generator, so a run is reproducible whatever runs beside it.
+// Knows nothing of drawing or files: checkpoints are bytes here.
 #pragma once
 
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "keepout/game.h"
+#include "keepout/tiles.h"
 
 namespace keepout {
+
+// --- configuration -----------------------------------------------------------
+
+enum class Exploration : std::uint8_t { kSoftmax, kEpsilonGreedy };
+std::string_view to_string(Exploration e);
+
+// step sizes and rates of one learner; defaults are the report's appendix
+struct LearnerConfig {
+  double gamma = 0.8;                  // discount
+  double lambda = 0.5;                 // trace decay
+  double alpha = 0.1;                  // critic: alpha_k = alpha / (1 + k / alpha_decay_steps)
+  double alpha_decay_steps = 200000.0;
+  double delta_win = 0.2;              // actor step while winning (WoLF)
+  double delta_lose = 0.4;             // ... while losing; pg uses delta_win always
+  double beta = 0.01;                  // theta_bar <- (1 - beta) theta_bar + beta theta (ours)
+  bool per_feature_step = true;        // divide alpha and delta by the active features per action (ours)
+  Exploration exploration = Exploration::kSoftmax;  // sarsa only
+  double epsilon = 0.1;                // sarsa, epsilon-greedy
+  double temperature = 0.1;            // sarsa, softmax over Q / temperature
+};
+// throws std::invalid_argument naming prefix.key
+void validate(const LearnerConfig& cfg, std::string_view prefix);
+
+struct LearnConfig {
+  TileConfig tiles;
+  LearnerConfig attacker;
+  LearnerConfig defender;
+  const LearnerConfig& of(Role role) const { return role == Role::kAttacker ? attacker : defender; }
+};
+
+// --- learners over binary features -------------------------------------------
+
+// A value became NaN or infinite: learning stops instead of going on with garbage
+class Divergence : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// A learner sees, each decision, the active feature indices of every action:
+// phi[a * n + i], n indices per action (tile coding: n = tilings; a matrix
+// game: n = 1, one-hot). start -> step* -> end, once per episode.
+class Learner {
+ public:
+  enum class Kind : std::uint8_t { kGraWolf, kPolicyGradient, kSarsa };
+
+  virtual ~Learner() = default;
+
+  Kind kind() const { return kind_; }
+  std::string_view kind_name() const;
+  int actions() const { return actions_; }
+  int features_per_action() const { return n_; }
+  std::uint32_t params() const { return params_; }
+
+  int start(std::span<const std::uint32_t> phi);
+  int step(double reward, double tau, std::span<const std::uint32_t> phi);
+  void end(double reward, double tau);
+
+  // the probability of each action in the state phi, as the learner acts now
+  virtual void policy(std::span<const std::uint32_t> phi, std::span<double> out) const = 0;
+  // Q_w(s, a) for every action
+  void q_values(std::span<const std::uint32_t> phi, std::span<double> out) const;
+
+  // a frozen learner acts but never changes
+  bool frozen() const { return frozen_; }
+  void set_frozen(bool f) { frozen_ = f; }
+  std::int64_t updates() const { return updates_; }  // k: learning steps so far
+  double w(std::uint32_t i) const { return w_[i]; }
+  double trace(std::uint32_t i) const { return slot_[i] < 0 ? 0.0 : trace_[static_cast<std::size_t>(slot_[i])].value; }
+  std::size_t active_traces() const { return trace_.size(); }
+
+  // the whole learnable state (parameters, schedules, generator) as bytes and back
+  void save(std::string& out) const;
+  void load(std::string_view& in);  // throws std::runtime_error on malformed input
+
+ protected:
+  Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint64_t seed);
+  // draw an action in phi
+  virtual int choose(std::span<const std::uint32_t> phi) = 0;
+  // one learning step for the stored (s, a), reward r, and (s', a') unless terminal
+  virtual void learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
+                     bool terminal) = 0;
+  virtual void save_extra(std::string&) const {}
+  virtual void load_extra(std::string_view&) {}
+
+  std::span<const std::uint32_t> phi_of(std::span<const std::uint32_t> phi, int a) const {
+    return phi.subspan(static_cast<std::size_t>(a * n_), static_cast<std::size_t>(n_));
+  }
+  double q(std::span<const std::uint32_t> phi_a) const;
+  // e <- lambda gamma^tau e + phi_sa; w <- w + alpha_k e td
+  void critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa, double td,
+                     double tau);
+  double step_scale(const LearnerConfig& cfg) const { return cfg.per_feature_step ? 1.0 / n_ : 1.0; }
+  [[noreturn]] void diverged(std::string_view what, std::uint32_t index, double value) const;
+  int sample(std::span<const double> p);
+
+  Kind kind_;
+  int actions_;
+  int n_;
+  std::uint32_t params_;
+  Rng rng_;
+  bool frozen_ = false;
+  std::int64_t updates_ = 0;
+  int t_ = 0;  // decisions since the episode started
+  std::vector<std::uint32_t> phi_;  // the current state's features
+  int action_ = -1;
+  std::vector<double> w_;
+  struct TraceEntry {
+    std::uint32_t index;
+    double value;
+  };
+  std::vector<TraceEntry> trace_;
+  std::vector<std::int32_t> slot_;  // index -> position in trace_, -1 for none
+  mutable std::vector<double> scratch_;  // 4 K values
+};
+
+// the policy-gradient actor (Gibbs over theta . phi) with the SARSA(lambda)
+// critic: GraWoLF (report 4.4) with wolf = true, plain PG with wolf = false
+class GraWolf final : public Learner {
+ public:
+  GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::uint32_t params,
+          std::uint64_t seed);
+  void policy(std::span<const std::uint32_t> phi, std::span<double> out) const override;
+  void average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const;
+  double theta(std::uint32_t i) const { return theta_[i]; }
+  double theta_bar(std::uint32_t i) const { return theta_[i] + scale_ * g_[i]; }
+  bool last_was_winning() const { return winning_; }
+  const LearnerConfig& config() const { return cfg_; }
+
+ private:
+  int choose(std::span<const std::uint32_t> phi) override;
+  void learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
+             bool terminal) override;
+  void save_extra(std::string& out) const override;
+  void load_extra(std::string_view& in) override;
+  void gibbs(std::span<const std::uint32_t> phi, bool average, std::span<double> out) const;
+
+  LearnerConfig cfg_;
+  bool wolf_;
+  std::vector<double> theta_;
+  // theta_bar = theta + scale_ * g_: the average decays toward theta for every
+  // entry at once through scale_, so a step touches only the active entries
+  std::vector<double> g_;
+  double scale_ = 1.0;
+  bool winning_ = false;
+};
+
+// SARSA(lambda) acting softmax or epsilon-greedy on its own Q; greedy when frozen
+class Sarsa final : public Learner {
+ public:
+  Sarsa(const LearnerConfig& cfg, int actions, int n, std::uint32_t params, std::uint64_t seed);
+  void policy(std::span<const std::uint32_t> phi, std::span<double> out) const override;
+
+ private:
+  int choose(std::span<const std::uint32_t> phi) override;
+  void learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
+             bool terminal) override;
+  LearnerConfig cfg_;
+};
+
+// --- agents ------------------------------------------------------------------
 
 // uniform over the K action points
 class RandomAgent final : public Agent {
@@ -41,10 +205,72 @@ class HeuristicAgent final : public Agent {
   static int choose(const Observation& obs);
 };
 
-// the agent names make_agent knows, for help texts and errors
+// a learner behind the Keepout tile coding
+class LearningAgent final : public Agent {
+ public:
+  LearningAgent(Role role, const TileConfig& tiles, const LearnerConfig& cfg, int actions,
+                std::unique_ptr<Learner> learner);
+  std::string_view name() const override { return learner_->kind_name(); }
+  int start(const Observation& obs) override;
+  int step(double reward, const Observation& obs) override;
+  void end(double reward, const Observation& obs) override;
+
+  Role role() const { return role_; }
+  const LearnerConfig& learner_config() const { return cfg_; }
+  Learner& learner() { return *learner_; }
+  const Learner& learner() const { return *learner_; }
+  KeepoutTiles& tiles() { return tiles_; }
+  const KeepoutTiles& tiles() const { return tiles_; }
+  std::int64_t trials() const { return trials_; }
+  void set_trials(std::int64_t n) { trials_ = n; }
+  // the action probabilities in the last observed state (for a viewer)
+  void last_policy(std::span<double> out) const { learner_->policy(phi_, out); }
+
+ private:
+  template <class F>
+  auto guarded(F&& f) -> decltype(f());
+
+  Role role_;
+  LearnerConfig cfg_;
+  KeepoutTiles tiles_;
+  std::unique_ptr<Learner> learner_;
+  std::vector<std::uint32_t> phi_;
+  std::int64_t trials_ = 0;
+};
+
+// the agent names make_agent knows (and ckpt:PATH), for help texts and errors
 std::span<const std::string_view> agent_names();
 
-// an agent by name; throws std::invalid_argument listing the known names
-std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed);
+// an agent by name for `role`; learners take their settings from cfg. Throws
+// std::invalid_argument listing the known names. ckpt: is handled by callers
+// that read files (see experiment.h: load_agent).
+std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnConfig& cfg,
+                                  int actions, std::uint64_t seed);
+// a learner by kind name (grawolf, pg, sarsa) over phi of `actions` x n indices
+std::unique_ptr<Learner> make_learner(std::string_view kind, const LearnerConfig& cfg, int actions,
+                                      int n, std::uint32_t params, std::uint64_t seed);
+// with default learning settings and K = 7
+std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Role role = Role::kAttacker);
+
+// --- checkpoints -------------------------------------------------------------
+
+// A checkpoint (format in docs/ALGORITHMS.md): magic, format version, total
+// length, learner kind, role, feature layout, config hash, the learner's
+// settings and state, the tile table, then a CRC-32 of everything before it.
+// Decoding checks each in turn and says which failed.
+constexpr std::uint32_t kCheckpointVersion = 1;
+std::string encode_checkpoint(const LearningAgent& agent);
+
+struct Checkpoint {
+  std::unique_ptr<LearningAgent> agent;  // frozen; unfreeze to go on learning
+  std::uint64_t config_hash = 0;
+  LearnerConfig learner;
+};
+// throws std::runtime_error saying what is wrong (truncated, corrupted, version, layout)
+Checkpoint decode_checkpoint(std::string_view bytes);
+
+// the hash of the settings a checkpoint must match to resume training
+std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions,
+                                  Learner::Kind kind);
 
 }  // namespace keepout

@@ -1,11 +1,14 @@
 #include <algorithm>
 #include <array>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <zlib.h>
 
+#include "bytes.h"
 #include "keepout/learn.h"
 
 namespace keepout {
@@ -19,7 +22,8 @@ double distance_to_segment(Vec2 p, Vec2 a, Vec2 b) {
   return distance(p, a + ab * s);
 }
 
-constexpr std::array<std::string_view, 2> kAgentNames = {"random", "heuristic"};
+constexpr std::array<std::string_view, 6> kAgentNames = {"random", "heuristic", "grawolf",
+                                                         "pg",     "sarsa",     "ckpt:PATH"};
 
 }  // namespace
 
@@ -39,13 +43,227 @@ int HeuristicAgent::choose(const Observation& obs) {
   return best;
 }
 
+// --- LearningAgent -----------------------------------------------------------
+
+LearningAgent::LearningAgent(Role role, const TileConfig& tiles, const LearnerConfig& cfg,
+                             int actions, std::unique_ptr<Learner> learner)
+    : role_(role), cfg_(cfg), tiles_(tiles, actions), learner_(std::move(learner)) {
+  if (learner_->actions() != actions || learner_->features_per_action() != tiles.tilings ||
+      learner_->params() != tiles.memory_size)
+    throw std::invalid_argument("LearningAgent: learner layout does not match the tile coding");
+  phi_.resize(static_cast<std::size_t>(actions * tiles.tilings));
+}
+
+template <class F>
+auto LearningAgent::guarded(F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const Divergence& e) {
+    throw Divergence(fmt::format("agent {} ({}), trial {}: {}", learner_->kind_name(),
+                                 to_string(role_), trials_, e.what()));
+  }
+}
+
+int LearningAgent::start(const Observation& obs) {
+  tiles_.encode(obs.features, phi_);
+  return guarded([&] { return learner_->start(phi_); });
+}
+
+int LearningAgent::step(double reward, const Observation& obs) {
+  tiles_.encode(obs.features, phi_);
+  return guarded([&] { return learner_->step(reward, obs.elapsed, phi_); });
+}
+
+void LearningAgent::end(double reward, const Observation& obs) {
+  guarded([&] { learner_->end(reward, obs.elapsed); });
+  ++trials_;
+}
+
+// --- factories ---------------------------------------------------------------
+
 std::span<const std::string_view> agent_names() { return kAgentNames; }
 
-std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed) {
+std::unique_ptr<Learner> make_learner(std::string_view kind, const LearnerConfig& cfg, int actions,
+                                      int n, std::uint32_t params, std::uint64_t seed) {
+  if (kind == "grawolf") return std::make_unique<GraWolf>(cfg, true, actions, n, params, seed);
+  if (kind == "pg") return std::make_unique<GraWolf>(cfg, false, actions, n, params, seed);
+  if (kind == "sarsa") return std::make_unique<Sarsa>(cfg, actions, n, params, seed);
+  throw std::invalid_argument(fmt::format("unknown learner '{}'; known: grawolf, pg, sarsa", kind));
+}
+
+std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnConfig& cfg,
+                                  int actions, std::uint64_t seed) {
   if (name == "random") return std::make_unique<RandomAgent>(seed);
   if (name == "heuristic") return std::make_unique<HeuristicAgent>();
+  if (name == "grawolf" || name == "pg" || name == "sarsa") {
+    const LearnerConfig& lc = cfg.of(role);
+    return std::make_unique<LearningAgent>(
+        role, cfg.tiles, lc, actions,
+        make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size, seed));
+  }
   throw std::invalid_argument(
       fmt::format("unknown agent '{}'; known agents: {}", name, fmt::join(kAgentNames, ", ")));
+}
+
+std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Role role) {
+  return make_agent(name, role, LearnConfig{}, ActionConfig{}.count, seed);
+}
+
+// --- checkpoints -------------------------------------------------------------
+
+namespace {
+
+constexpr char kMagic[8] = {'K', 'O', 'C', 'K', 'P', 'T', '\r', '\n'};
+constexpr std::size_t kHeader = 8 + 4 + 8;  // magic, version, total length
+
+void put_learner_config(std::string& out, const LearnerConfig& c) {
+  for (double v : {c.gamma, c.lambda, c.alpha, c.alpha_decay_steps, c.delta_win, c.delta_lose,
+                   c.beta, c.epsilon, c.temperature})
+    bytes::put_f64(out, v);
+  bytes::put_u8(out, c.per_feature_step ? 1 : 0);
+  bytes::put_u8(out, static_cast<std::uint8_t>(c.exploration));
+}
+
+LearnerConfig get_learner_config(std::string_view& in) {
+  LearnerConfig c;
+  for (double* v : {&c.gamma, &c.lambda, &c.alpha, &c.alpha_decay_steps, &c.delta_win,
+                    &c.delta_lose, &c.beta, &c.epsilon, &c.temperature})
+    *v = bytes::get_f64(in, "learner settings");
+  c.per_feature_step = bytes::get_u8(in, "learner settings") != 0;
+  const auto e = bytes::get_u8(in, "learner settings");
+  if (e > 1) throw std::runtime_error(fmt::format("unknown exploration {}", e));
+  c.exploration = static_cast<Exploration>(e);
+  validate(c, "checkpoint learner");
+  return c;
+}
+
+void put_tiles(std::string& out, const TileConfig& t) {
+  bytes::put_u32(out, static_cast<std::uint32_t>(t.tilings));
+  bytes::put_u8(out, static_cast<std::uint8_t>(t.mode));
+  bytes::put_u32(out, t.memory_size);
+  bytes::put_f64(out, t.distance_width_mm);
+  bytes::put_f64(out, t.speed_width_mm_s);
+  bytes::put_f64(out, t.angle_width_deg);
+}
+
+TileConfig get_tiles(std::string_view& in) {
+  TileConfig t;
+  t.tilings = static_cast<int>(bytes::get_u32(in, "tile layout"));
+  const auto mode = bytes::get_u8(in, "tile layout");
+  if (mode > 1) throw std::runtime_error(fmt::format("unknown tile mode {}", mode));
+  t.mode = static_cast<TileMode>(mode);
+  t.memory_size = bytes::get_u32(in, "tile layout");
+  t.distance_width_mm = bytes::get_f64(in, "tile layout");
+  t.speed_width_mm_s = bytes::get_f64(in, "tile layout");
+  t.angle_width_deg = bytes::get_f64(in, "tile layout");
+  validate(t);
+  return t;
+}
+
+std::uint32_t crc32_of(std::string_view s) {
+  return static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(s.data()), static_cast<uInt>(s.size())));
+}
+
+}  // namespace
+
+std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions,
+                                  Learner::Kind kind) {
+  std::string s;
+  bytes::put_u8(s, static_cast<std::uint8_t>(kind));
+  bytes::put_u32(s, static_cast<std::uint32_t>(actions));
+  put_tiles(s, tiles);
+  put_learner_config(s, cfg);
+  // FNV-1a, 64 bit
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
+  return h;
+}
+
+std::string encode_checkpoint(const LearningAgent& agent) {
+  const Learner& l = agent.learner();
+  const TileConfig& tiles = agent.tiles().config();
+  std::string out(kMagic, sizeof kMagic);
+  bytes::put_u32(out, kCheckpointVersion);
+  bytes::put_u64(out, 0);  // total length, filled in below
+  bytes::put_u8(out, static_cast<std::uint8_t>(l.kind()));
+  bytes::put_u8(out, static_cast<std::uint8_t>(agent.role()));
+  bytes::put_u32(out, static_cast<std::uint32_t>(l.actions()));
+  put_tiles(out, tiles);
+  bytes::put_u64(out, learner_config_hash(tiles, agent.learner_config(), l.actions(), l.kind()));
+  put_learner_config(out, agent.learner_config());
+  bytes::put_u64(out, static_cast<std::uint64_t>(agent.trials()));
+  l.save(out);
+  if (const IndexHashTable* iht = agent.tiles().iht()) {
+    bytes::put_u32(out, iht->count());
+    for (std::uint32_t i = 0; i < iht->count(); ++i) {
+      const auto key = iht->key(i);
+      bytes::put_u8(out, static_cast<std::uint8_t>(key.size()));
+      for (std::int64_t v : key) bytes::put_u64(out, static_cast<std::uint64_t>(v));
+    }
+  }
+  const std::uint64_t total = out.size() + 4;
+  for (int i = 0; i < 8; ++i) out[12 + static_cast<std::size_t>(i)] = static_cast<char>((total >> (8 * i)) & 0xff);
+  bytes::put_u32(out, crc32_of(out));
+  return out;
+}
+
+Checkpoint decode_checkpoint(std::string_view all) {
+  if (all.size() < kHeader + 4 || std::memcmp(all.data(), kMagic, sizeof kMagic) != 0)
+    throw std::runtime_error(all.size() >= sizeof kMagic && std::memcmp(all.data(), kMagic, sizeof kMagic) != 0
+                                 ? "not a keepout checkpoint (bad magic bytes)"
+                                 : fmt::format("truncated: {} bytes, shorter than the header", all.size()));
+  std::string_view in = all.substr(sizeof kMagic);
+  const auto version = bytes::get_u32(in, "version");
+  if (version != kCheckpointVersion)
+    throw std::runtime_error(fmt::format("format version {}; this keepout reads version {}",
+                                         version, kCheckpointVersion));
+  const auto total = bytes::get_u64(in, "length");
+  if (all.size() < total)
+    throw std::runtime_error(fmt::format("truncated: {} bytes of {}", all.size(), total));
+  if (all.size() > total)
+    throw std::runtime_error(fmt::format("{} bytes after the end of the checkpoint", all.size() - total));
+  const std::string_view body = all.substr(0, all.size() - 4);
+  std::string_view tail = all.substr(all.size() - 4);
+  const auto stored = bytes::get_u32(tail, "checksum");
+  if (stored != crc32_of(body))
+    throw std::runtime_error(fmt::format("corrupted: CRC-32 {:08x}, computed {:08x}", stored, crc32_of(body)));
+  in = body.substr(kHeader);
+
+  const auto kind = bytes::get_u8(in, "learner kind");
+  const auto role = bytes::get_u8(in, "role");
+  const auto actions = static_cast<int>(bytes::get_u32(in, "actions"));
+  if (kind > 2 || role > 1 || actions < 1 || actions > 64)
+    throw std::runtime_error("corrupted: learner kind, role or action count out of range");
+  const TileConfig tiles = get_tiles(in);
+  Checkpoint c;
+  c.config_hash = bytes::get_u64(in, "config hash");
+  c.learner = get_learner_config(in);
+  const auto trials = bytes::get_u64(in, "trial count");
+  const auto k = static_cast<Learner::Kind>(kind);
+  if (learner_config_hash(tiles, c.learner, actions, k) != c.config_hash)
+    throw std::runtime_error("corrupted: the config hash does not match the stored settings");
+  const char* names[] = {"grawolf", "pg", "sarsa"};
+  auto learner = make_learner(names[kind], c.learner, actions, tiles.tilings, tiles.memory_size, 0);
+  learner->load(in);
+  c.agent = std::make_unique<LearningAgent>(static_cast<Role>(role), tiles, c.learner, actions,
+                                            std::move(learner));
+  if (IndexHashTable* iht = c.agent->tiles().iht()) {
+    const auto count = bytes::get_u32(in, "tile table");
+    if (count > iht->size()) throw std::runtime_error("corrupted: more tile-table entries than its size");
+    std::array<std::int64_t, kMaxTileCoords> key;
+    for (std::uint32_t i = 0; i < count; ++i) {
+      const auto len = bytes::get_u8(in, "tile table");
+      if (len > kMaxTileCoords) throw std::runtime_error("corrupted: tile-table key too long");
+      for (std::size_t j = 0; j < len; ++j) key[j] = static_cast<std::int64_t>(bytes::get_u64(in, "tile table"));
+      if (iht->index(std::span(key.data(), len)) != i)
+        throw std::runtime_error("corrupted: duplicate tile-table key");
+    }
+  }
+  if (!in.empty()) throw std::runtime_error(fmt::format("corrupted: {} unread bytes", in.size()));
+  c.agent->set_trials(static_cast<std::int64_t>(trials));
+  c.agent->learner().set_frozen(true);
+  return c;
 }
 
 }  // namespace keepout

@@ -1,0 +1,107 @@
+// tiles: tile coding (CMAC), compatible with Sutton's tiles3, plus the Keepout
+// feature map. Part of the learn module.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "keepout/game.h"
+
+namespace keepout {
+
+// coordinates of one tile: [tiling, c_1 .. c_n, ints ...]; n + ints <= this - 1
+constexpr int kMaxTileCoords = 32;
+
+// tiles3's index hash table: a coordinate tuple gets the next free index the
+// first time it is seen; once the table is full, new tuples are hashed into
+// [0, size) and may collide (tiles3 does the same with Python's hash; ours is
+// a different hash, so only those fall-back values differ from tiles3's)
+class IndexHashTable {
+ public:
+  explicit IndexHashTable(std::uint32_t size);
+
+  std::uint32_t size() const { return size_; }
+  std::uint32_t count() const { return static_cast<std::uint32_t>(hashes_.size()); }
+  bool full() const { return count() >= size_; }
+  std::uint64_t overfull_count() const { return overfull_; }
+
+  std::uint32_t index(std::span<const std::int64_t> coords);
+  // without inserting (tiles3's readonly): nullopt for unseen tuples while there is room
+  std::optional<std::uint32_t> find(std::span<const std::int64_t> coords) const;
+
+  // the stored tuples in index order, for checkpoints
+  std::span<const std::int64_t> key(std::uint32_t index) const;
+  void clear();
+
+ private:
+  std::uint32_t lookup(std::span<const std::int64_t> coords, std::uint64_t h) const;
+
+  std::uint32_t size_;
+  std::uint64_t overfull_ = 0;
+  std::vector<std::uint32_t> slots_;     // open addressing: entry + 1, 0 = empty
+  std::vector<std::uint64_t> hashes_;    // per entry
+  std::vector<std::uint32_t> offsets_;   // per entry + 1, into keys_
+  std::vector<std::int64_t> keys_;
+};
+
+// the hash keepout uses for coordinate tuples (fast mode and IHT fall-back)
+std::uint64_t hash_coords(std::span<const std::int64_t> coords);
+// [0, size) from the top 32 bits of a hash, without division (Lemire's reduction)
+inline std::uint32_t reduce(std::uint64_t h, std::uint32_t size) {
+  return static_cast<std::uint32_t>(((h >> 32) * size) >> 32);
+}
+
+// tiles3: tiles(iht, numtilings, floats, ints); out.size() = num_tilings
+void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
+           std::span<const std::int64_t> ints, std::span<std::uint32_t> out);
+// tiles3: tileswrap(iht, numtilings, floats, wrapwidths, ints); width 0 = no wrap
+void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
+                std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
+                std::span<std::uint32_t> out);
+// the fast mode: the same coordinates hashed straight into [0, size)
+void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> floats,
+                  std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
+                  std::span<std::uint32_t> out);
+
+// --- the Keepout feature map -------------------------------------------------
+
+enum class TileMode : std::uint8_t { kHash, kIht };
+
+struct TileConfig {
+  int tilings = 16;
+  double distance_width_mm = 800.0;
+  double speed_width_mm_s = 1600.0;
+  double angle_width_deg = 20.0;        // angles are wrapped: 360 / width tiles round
+  std::uint32_t memory_size = 1u << 18;  // parameters per learner
+  TileMode mode = TileMode::kHash;
+};
+void validate(const TileConfig& cfg);  // throws std::invalid_argument naming the key
+
+// phi_sa for every action a of one state: the seven features scaled by their
+// tile widths, the action as the int input. The per-tiling coordinates of the
+// state are computed once and shared by the K actions.
+class KeepoutTiles {
+ public:
+  KeepoutTiles(const TileConfig& cfg, int actions);
+
+  int tilings() const { return cfg_.tilings; }
+  int actions() const { return actions_; }
+  std::uint32_t memory_size() const { return cfg_.memory_size; }
+  const TileConfig& config() const { return cfg_; }
+  IndexHashTable* iht() { return iht_ ? &*iht_ : nullptr; }
+  const IndexHashTable* iht() const { return iht_ ? &*iht_ : nullptr; }
+
+  // out[a * tilings + i] = index of tiling i for action a; out.size() = K * tilings
+  void encode(const Features& f, std::span<std::uint32_t> out);
+
+ private:
+  TileConfig cfg_;
+  int actions_;
+  std::array<double, kNumFeatures> inv_width_;
+  std::array<int, kNumFeatures> wrap_;
+  std::optional<IndexHashTable> iht_;
+};
+
+}  // namespace keepout

@@ -1,0 +1,340 @@
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "bytes.h"
+#include "keepout/learn.h"
+
+namespace keepout {
+
+namespace {
+
+// traces below this are dropped: at lambda gamma = 0.4 that is 23 decisions
+// after a tile was last active, and such a trace moves w by < 1e-9 alpha td
+constexpr double kTraceFloor = 1e-9;
+// theta_bar's common decay factor is folded back into g_ before it underflows
+constexpr double kScaleFloor = 1e-150;
+
+// softmax of logits into p (log-sum-exp)
+void softmax(std::span<const double> logits, std::span<double> p) {
+  const double m = *std::max_element(logits.begin(), logits.end());
+  double z = 0.0;
+  for (std::size_t i = 0; i < logits.size(); ++i) z += (p[i] = std::exp(logits[i] - m));
+  for (double& v : p) v /= z;
+}
+
+void put_sparse(std::string& out, const std::vector<double>& v) {
+  std::uint32_t nonzero = 0;
+  for (double x : v) nonzero += x != 0.0;
+  bytes::put_u32(out, nonzero);
+  for (std::uint32_t i = 0; i < v.size(); ++i)
+    if (v[i] != 0.0) {
+      bytes::put_u32(out, i);
+      bytes::put_f64(out, v[i]);
+    }
+}
+
+void get_sparse(std::string_view& in, std::vector<double>& v, std::string_view what) {
+  std::fill(v.begin(), v.end(), 0.0);
+  const std::uint32_t nonzero = bytes::get_u32(in, what);
+  if (nonzero > v.size()) throw std::runtime_error(fmt::format("{}: {} entries for a table of {}", what, nonzero, v.size()));
+  for (std::uint32_t k = 0; k < nonzero; ++k) {
+    const std::uint32_t i = bytes::get_u32(in, what);
+    if (i >= v.size()) throw std::runtime_error(fmt::format("{}: index {} outside the table of {}", what, i, v.size()));
+    v[i] = bytes::get_f64(in, what);
+    if (!std::isfinite(v[i])) throw std::runtime_error(fmt::format("{}[{}] is not finite", what, i));
+  }
+}
+
+void require(bool ok, std::string_view prefix, std::string_view key, std::string_view allowed) {
+  if (!ok) throw std::invalid_argument(fmt::format("{}.{}: {}", prefix, key, allowed));
+}
+
+}  // namespace
+
+std::string_view to_string(Exploration e) {
+  return e == Exploration::kSoftmax ? "softmax" : "epsilon-greedy";
+}
+
+void validate(const LearnerConfig& c, std::string_view p) {
+  auto unit = [](double v) { return v >= 0.0 && v <= 1.0; };
+  require(unit(c.gamma), p, "gamma", "must be in [0, 1]");
+  require(unit(c.lambda), p, "lambda", "must be in [0, 1]");
+  require(std::isfinite(c.alpha) && c.alpha >= 0.0, p, "alpha", "must be zero or positive");
+  require(c.alpha_decay_steps > 0.0, p, "alpha_decay_steps", "must be positive (inf: no decay)");
+  require(std::isfinite(c.delta_win) && c.delta_win >= 0.0, p, "delta_win", "must be zero or positive");
+  require(std::isfinite(c.delta_lose) && c.delta_lose >= 0.0, p, "delta_lose", "must be zero or positive");
+  require(c.beta > 0.0 && c.beta <= 1.0, p, "beta", "must be in (0, 1]");
+  require(unit(c.epsilon), p, "epsilon", "must be in [0, 1]");
+  require(std::isfinite(c.temperature) && c.temperature > 0.0, p, "temperature", "must be positive");
+}
+
+// --- Learner -----------------------------------------------------------------
+
+Learner::Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint64_t seed)
+    : kind_(kind), actions_(actions), n_(n), params_(params), rng_(seed) {
+  if (actions < 1 || n < 1 || params < 1)
+    throw std::invalid_argument("Learner: actions, features per action and params must be positive");
+  phi_.resize(static_cast<std::size_t>(actions * n));
+  w_.assign(params, 0.0);
+  slot_.assign(params, -1);
+  trace_.reserve(1024);
+  scratch_.resize(static_cast<std::size_t>(4 * actions));
+}
+
+std::string_view Learner::kind_name() const {
+  switch (kind_) {
+    case Kind::kGraWolf: return "grawolf";
+    case Kind::kPolicyGradient: return "pg";
+    case Kind::kSarsa: return "sarsa";
+  }
+  return "unknown";
+}
+
+int Learner::start(std::span<const std::uint32_t> phi) {
+  t_ = 0;
+  std::copy(phi.begin(), phi.end(), phi_.begin());
+  action_ = choose(phi);
+  return action_;
+}
+
+int Learner::step(double reward, double tau, std::span<const std::uint32_t> phi) {
+  const int next = choose(phi);  // a' from the policy before this step's updates
+  if (!frozen_) {
+    learn(reward, tau, phi, next, false);
+    ++updates_;
+  }
+  std::copy(phi.begin(), phi.end(), phi_.begin());
+  action_ = next;
+  ++t_;
+  return next;
+}
+
+void Learner::end(double reward, double tau) {
+  if (!frozen_) {
+    learn(reward, tau, {}, -1, true);
+    ++updates_;
+  }
+  for (const TraceEntry& e : trace_) slot_[e.index] = -1;
+  trace_.clear();
+  t_ = 0;
+  action_ = -1;
+}
+
+double Learner::q(std::span<const std::uint32_t> phi_a) const {
+  double s = 0.0;
+  for (std::uint32_t i : phi_a) s += w_[i];
+  return s;
+}
+
+void Learner::q_values(std::span<const std::uint32_t> phi, std::span<double> out) const {
+  for (int a = 0; a < actions_; ++a) out[static_cast<std::size_t>(a)] = q(phi_of(phi, a));
+}
+
+void Learner::diverged(std::string_view what, std::uint32_t index, double value) const {
+  throw Divergence(fmt::format("{}[{}] became {} at learning step {}", what, index, value, updates_));
+}
+
+int Learner::sample(std::span<const double> p) {
+  const double u = rng_.uniform();
+  double c = 0.0;
+  for (std::size_t a = 0; a + 1 < p.size(); ++a)
+    if (u < (c += p[a])) return static_cast<int>(a);
+  return static_cast<int>(p.size()) - 1;
+}
+
+void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
+                            double td, double tau) {
+  const double decay = cfg.lambda * std::pow(cfg.gamma, tau);
+  // decay, dropping the traces that no longer matter
+  for (std::size_t k = 0; k < trace_.size();) {
+    TraceEntry& e = trace_[k];
+    e.value *= decay;
+    if (std::abs(e.value) < kTraceFloor) {
+      slot_[e.index] = -1;
+      e = trace_.back();
+      trace_.pop_back();
+      if (k < trace_.size()) slot_[trace_[k].index] = static_cast<std::int32_t>(k);
+      continue;
+    }
+    ++k;
+  }
+  for (std::uint32_t i : phi_sa) {  // accumulating traces
+    if (slot_[i] >= 0) {
+      trace_[static_cast<std::size_t>(slot_[i])].value += 1.0;
+    } else {
+      slot_[i] = static_cast<std::int32_t>(trace_.size());
+      trace_.push_back({i, 1.0});
+    }
+  }
+  const double alpha = cfg.alpha / (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) *
+                       step_scale(cfg);
+  if (!std::isfinite(td)) diverged("td_error", 0, td);
+  const double step = alpha * td;
+  for (const TraceEntry& e : trace_) {
+    double& w = w_[e.index];
+    w += step * e.value;
+    if (!std::isfinite(w)) diverged("w", e.index, w);
+  }
+}
+
+void Learner::save(std::string& out) const {
+  if (!trace_.empty() || action_ != -1)
+    throw std::logic_error("a learner can be saved between episodes only");
+  bytes::put_u8(out, static_cast<std::uint8_t>(kind_));
+  bytes::put_u32(out, static_cast<std::uint32_t>(actions_));
+  bytes::put_u32(out, static_cast<std::uint32_t>(n_));
+  bytes::put_u32(out, params_);
+  for (int i = 0; i < 4; ++i) bytes::put_u64(out, rng_.state()[i]);
+  bytes::put_u64(out, static_cast<std::uint64_t>(updates_));
+  put_sparse(out, w_);
+  save_extra(out);
+}
+
+void Learner::load(std::string_view& in) {
+  const auto kind = bytes::get_u8(in, "learner kind");
+  if (kind != static_cast<std::uint8_t>(kind_))
+    throw std::runtime_error(fmt::format("learner kind {} where {} was expected", kind, kind_name()));
+  const auto a = bytes::get_u32(in, "actions"), n = bytes::get_u32(in, "features"),
+             p = bytes::get_u32(in, "params");
+  if (a != static_cast<std::uint32_t>(actions_) || n != static_cast<std::uint32_t>(n_) || p != params_)
+    throw std::runtime_error(fmt::format(
+        "feature layout {} actions x {} features in {} parameters, expected {} x {} in {}", a, n, p,
+        actions_, n_, params_));
+  std::uint64_t s[4];
+  for (auto& v : s) v = bytes::get_u64(in, "generator state");
+  rng_.set_state(s);
+  updates_ = static_cast<std::int64_t>(bytes::get_u64(in, "update count"));
+  get_sparse(in, w_, "w");
+  load_extra(in);
+}
+
+// --- GraWolf -----------------------------------------------------------------
+
+GraWolf::GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::uint32_t params,
+                 std::uint64_t seed)
+    : Learner(wolf ? Kind::kGraWolf : Kind::kPolicyGradient, actions, n, params, seed),
+      cfg_(cfg),
+      wolf_(wolf) {
+  theta_.assign(params, 0.0);
+  g_.assign(params, 0.0);
+}
+
+void GraWolf::gibbs(std::span<const std::uint32_t> phi, bool average, std::span<double> out) const {
+  std::span<double> logits(scratch_.data() + 3 * actions_, static_cast<std::size_t>(actions_));
+  for (int a = 0; a < actions_; ++a) {
+    double s = 0.0;
+    for (std::uint32_t i : phi_of(phi, a)) s += average ? theta_bar(i) : theta_[i];
+    logits[static_cast<std::size_t>(a)] = s;
+  }
+  softmax(logits, out);
+}
+
+void GraWolf::policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
+  gibbs(phi, false, out);
+}
+
+void GraWolf::average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
+  gibbs(phi, true, out);
+}
+
+int GraWolf::choose(std::span<const std::uint32_t> phi) {
+  std::span<double> p(scratch_.data(), static_cast<std::size_t>(actions_));
+  gibbs(phi, false, p);
+  return sample(p);
+}
+
+void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
+                    bool terminal) {
+  const auto k = static_cast<std::size_t>(actions_);
+  std::span<double> pi(scratch_.data(), k), pibar(scratch_.data() + k, k), qs(scratch_.data() + 2 * k, k);
+  // everything at s with the parameters before this step (the box's k subscripts)
+  const std::span<const std::uint32_t> s = phi_;
+  q_values(s, qs);
+  gibbs(s, false, pi);
+  gibbs(s, true, pibar);
+  double v = 0.0, vbar = 0.0;
+  for (std::size_t a = 0; a < k; ++a) {
+    v += pi[a] * qs[a];
+    vbar += pibar[a] * qs[a];
+  }
+  winning_ = v > vbar;  // eq. 8
+  const double delta = !wolf_ || winning_ ? cfg_.delta_win : cfg_.delta_lose;
+
+  // critic (eqs. 5, 6): Q(s', .) = 0 at the end of the trial
+  const double next_q = terminal ? 0.0 : q(phi_of(next, next_action));
+  const double td = reward + std::pow(cfg_.gamma, tau) * next_q - qs[static_cast<std::size_t>(action_)];
+  critic_update(cfg_, phi_of(s, action_), td, tau);
+
+  // actor (eq. 4 with the advantage of eq. 7)
+  const double step = delta * std::pow(cfg_.gamma, t_) * step_scale(cfg_);
+  for (int a = 0; a < actions_; ++a) {
+    const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
+    if (c == 0.0) continue;
+    const double shift = c / scale_;
+    for (std::uint32_t i : phi_of(s, a)) {
+      theta_[i] += c;
+      g_[i] -= shift;  // theta_bar stays where it was
+      if (!std::isfinite(theta_[i])) diverged("theta", i, theta_[i]);
+      if (!std::isfinite(g_[i])) diverged("theta_bar", i, g_[i]);
+    }
+  }
+  // theta_bar <- (1 - beta) theta_bar + beta theta, for every entry at once
+  scale_ *= 1.0 - cfg_.beta;
+  if (scale_ < kScaleFloor) {
+    for (double& g : g_) g *= scale_;
+    scale_ = 1.0;
+  }
+}
+
+// g_ and scale_ as they are, so that a resumed learner rounds as the original would
+void GraWolf::save_extra(std::string& out) const {
+  put_sparse(out, theta_);
+  put_sparse(out, g_);
+  bytes::put_f64(out, scale_);
+}
+
+void GraWolf::load_extra(std::string_view& in) {
+  get_sparse(in, theta_, "theta");
+  get_sparse(in, g_, "theta_bar");
+  scale_ = bytes::get_f64(in, "theta_bar scale");
+  if (!(scale_ >= kScaleFloor && scale_ <= 1.0))
+    throw std::runtime_error(fmt::format("theta_bar scale {} outside [{}, 1]", scale_, kScaleFloor));
+}
+
+// --- Sarsa -------------------------------------------------------------------
+
+Sarsa::Sarsa(const LearnerConfig& cfg, int actions, int n, std::uint32_t params, std::uint64_t seed)
+    : Learner(Kind::kSarsa, actions, n, params, seed), cfg_(cfg) {}
+
+void Sarsa::policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
+  const auto k = static_cast<std::size_t>(actions_);
+  std::span<double> qs(scratch_.data() + 2 * k, k);
+  q_values(phi, qs);
+  if (!frozen_ && cfg_.exploration == Exploration::kSoftmax) {
+    for (double& v : qs) v /= cfg_.temperature;
+    softmax(qs, out);
+    return;
+  }
+  const double best = *std::max_element(qs.begin(), qs.end());
+  const double ties = static_cast<double>(std::count(qs.begin(), qs.end(), best));
+  const double eps = frozen_ ? 0.0 : cfg_.epsilon;
+  for (std::size_t a = 0; a < k; ++a)
+    out[a] = eps / static_cast<double>(k) + (qs[a] == best ? (1.0 - eps) / ties : 0.0);
+}
+
+int Sarsa::choose(std::span<const std::uint32_t> phi) {
+  std::span<double> p(scratch_.data(), static_cast<std::size_t>(actions_));
+  policy(phi, p);
+  return sample(p);
+}
+
+void Sarsa::learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
+                  bool terminal) {
+  const double next_q = terminal ? 0.0 : q(phi_of(next, next_action));
+  const double td = reward + std::pow(cfg_.gamma, tau) * next_q - q(phi_of(phi_, action_));
+  critic_update(cfg_, phi_of(phi_, action_), td, tau);
+}
+
+}  // namespace keepout
