@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "keepout/game.h"
+#include "keepout/learn.h"
 
 namespace keepout {
 
@@ -18,6 +19,7 @@ namespace keepout {
 // everything a run is made from; grows with learners and experiments
 struct Config {
   GameConfig game;
+  LearnConfig learn;
 };
 
 // a bad config: the message names the file, line and column (or --set), the

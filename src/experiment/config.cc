@@ -4,6 +4,9 @@
 #include <sstream>
 
 #include <fmt/format.h>
+#include <limits>
+#include <span>
+#include <type_traits>
 #include <toml++/toml.h>
 
 #include "keepout/experiment.h"
@@ -13,12 +16,34 @@ namespace keepout {
 namespace {
 
 struct Key {
-  std::string_view path;  // dotted, as in the file
-  std::string_view doc;   // one line for the dump
+  std::string path;      // dotted, as in the file
+  std::string_view doc;  // one line for the dump
 };
 
 constexpr std::pair<std::string_view, RewardKind> kRewardKinds[] = {
     {"terminal", RewardKind::kTerminal}, {"shaped", RewardKind::kShaped}};
+constexpr std::pair<std::string_view, Exploration> kExplorations[] = {
+    {"softmax", Exploration::kSoftmax}, {"epsilon-greedy", Exploration::kEpsilonGreedy}};
+constexpr std::pair<std::string_view, TileMode> kTileModes[] = {{"hash", TileMode::kHash},
+                                                               {"iht", TileMode::kIht}};
+std::span<const std::pair<std::string_view, RewardKind>> choices(RewardKind) { return kRewardKinds; }
+std::span<const std::pair<std::string_view, Exploration>> choices(Exploration) { return kExplorations; }
+std::span<const std::pair<std::string_view, TileMode>> choices(TileMode) { return kTileModes; }
+
+template <class C, class F>
+void visit_learner(C& l, const std::string& p, F&& f) {
+  f(Key{p + ".gamma", "discount factor (report: 0.8)"}, l.gamma);
+  f(Key{p + ".lambda", "SARSA trace decay (report: 0.5)"}, l.lambda);
+  f(Key{p + ".alpha", "critic step: alpha / (1 + k / alpha_decay_steps) (report: 0.1)"}, l.alpha);
+  f(Key{p + ".alpha_decay_steps", "(report: 200000); inf for a constant alpha"}, l.alpha_decay_steps);
+  f(Key{p + ".delta_win", "actor step while winning (report: 0.2); pg always uses it"}, l.delta_win);
+  f(Key{p + ".delta_lose", "actor step while losing (report: 0.4)"}, l.delta_lose);
+  f(Key{p + ".beta", "rate of the average policy theta_bar (ours)"}, l.beta);
+  f(Key{p + ".per_feature_step", "divide alpha and delta by the tilings (ours)"}, l.per_feature_step);
+  f(Key{p + ".exploration", "sarsa: softmax or epsilon-greedy"}, l.exploration);
+  f(Key{p + ".epsilon", "sarsa, epsilon-greedy"}, l.epsilon);
+  f(Key{p + ".temperature", "sarsa, softmax over Q / temperature"}, l.temperature);
+}
 
 // The one list of config keys: reading, --set and the dump all walk it. Units
 // are in the names; degrees only where the name says _deg.
@@ -59,9 +84,22 @@ void visit_keys(C& c, F&& f) {
   f(Key{"reward.r0", "size of the win/loss reward"}, g.reward.r0);
   f(Key{"teams.attackers", "number of attackers (the rules cover 1 v 1 so far)"}, g.attackers);
   f(Key{"teams.defenders", "number of defenders"}, g.defenders);
+  auto& t = c.learn.tiles;
+  f(Key{"tiles.tilings", "tilings per feature vector (report: 16)"}, t.tilings);
+  f(Key{"tiles.distance_width_mm", "tile width for distances (report: 800)"}, t.distance_width_mm);
+  f(Key{"tiles.speed_width_mm_s", "tile width for speeds (report: 1600)"}, t.speed_width_mm_s);
+  f(Key{"tiles.angle_width_deg", "tile width for angles, wrapped (report: 20)"}, t.angle_width_deg);
+  f(Key{"tiles.memory_size", "parameters per learner"}, t.memory_size);
+  f(Key{"tiles.mode", "hash (fast, fixed table) or iht (tiles3's index hash table)"}, t.mode);
+  visit_learner(c.learn.attacker, "learner.attacker", f);
+  visit_learner(c.learn.defender, "learner.defender", f);
 }
 
-std::string_view section_of(std::string_view path) { return path.substr(0, path.find('.')); }
+// the table a key sits in: everything before its last dot
+std::string_view section_of(std::string_view path) {
+  const auto dot = path.rfind('.');
+  return dot == std::string_view::npos ? std::string_view{} : path.substr(0, dot);
+}
 
 std::string format_double(double v) {
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
@@ -77,7 +115,14 @@ std::string format_value(bool v) { return v ? "true" : "false"; }
 std::string format_value(const std::array<double, 2>& v) {
   return fmt::format("[{}, {}]", format_double(v[0]), format_double(v[1]));
 }
-std::string format_value(RewardKind v) { return fmt::format("\"{}\"", to_string(v)); }
+std::string format_value(std::uint32_t v) { return fmt::format("{}", v); }
+template <class E>
+  requires std::is_enum_v<E>
+std::string format_value(E v) {
+  for (auto [name, value] : choices(v))
+    if (value == v) return fmt::format("\"{}\"", name);
+  return "\"?\"";
+}
 
 std::string_view type_name(const toml::node& n) {
   switch (n.type()) {
@@ -135,42 +180,63 @@ struct Assign {
         !number(*a->get(1), field[1]))
       fail("[min, max], two numbers");
   }
-  void operator()(RewardKind& field) const {
+  void operator()(std::uint32_t& field) const {
+    auto i = node.as_integer();
+    if (i == nullptr) fail("an integer");
+    const std::int64_t v = i->get();
+    if (v < 0 || v > std::numeric_limits<std::uint32_t>::max())
+      throw ConfigError(fmt::format("{}: {}: {} is outside [0, {}]", where, key, v,
+                                    std::numeric_limits<std::uint32_t>::max()));
+    field = static_cast<std::uint32_t>(v);
+  }
+  template <class E>
+    requires std::is_enum_v<E>
+  void operator()(E& field) const {
     auto s = node.as_string();
     if (s != nullptr)
-      for (auto [name, kind] : kRewardKinds)
-        if (name == s->get()) { field = kind; return; }
-    fail(R"("terminal" or "shaped")");
+      for (auto [name, value] : choices(field))
+        if (name == s->get()) { field = value; return; }
+    std::string allowed;
+    for (auto [name, value] : choices(field))
+      allowed += fmt::format("{}\"{}\"", allowed.empty() ? "" : " or ", name);
+    fail(allowed);
   }
 };
 
-std::vector<std::string_view> key_paths() {
-  std::vector<std::string_view> keys;
-  Config c;
-  visit_keys(c, [&](Key k, auto&) { keys.push_back(k.path); });
+const std::vector<std::string>& key_paths() {
+  static const std::vector<std::string> keys = [] {
+    std::vector<std::string> k;
+    Config c;
+    visit_keys(c, [&](const Key& key, auto&) { k.push_back(key.path); });
+    return k;
+  }();
   return keys;
 }
 
 bool is_section(std::string_view path) {
-  for (auto k : key_paths())
+  for (const std::string& k : key_paths())
     if (k.size() > path.size() && k.starts_with(path) && k[path.size()] == '.') return true;
   return false;
 }
 
+// the keys and sub-tables directly inside a table
 std::string known_in(std::string_view section) {
-  std::string out;
-  for (auto k : key_paths()) {
-    if (section_of(k) != section) continue;
-    if (!out.empty()) out += ", ";
-    out += k.substr(section.size() + 1);
+  std::vector<std::string_view> names;
+  for (const std::string& k : key_paths()) {
+    if (k.size() <= section.size() || !k.starts_with(section) || k[section.size()] != '.') continue;
+    std::string_view rest = std::string_view(k).substr(section.size() + 1);
+    rest = rest.substr(0, rest.find('.'));
+    if (std::find(names.begin(), names.end(), rest) == names.end()) names.push_back(rest);
   }
+  std::string out;
+  for (auto n : names) out += (out.empty() ? "" : ", ") + std::string(n);
   return out;
 }
 
 std::string known_sections() {
   std::string out;
   std::string_view last;
-  for (auto k : key_paths()) {
+  for (const std::string& k : key_paths()) {
     if (section_of(k) == last) continue;
     last = section_of(k);
     if (!out.empty()) out += ", ";
@@ -187,7 +253,7 @@ void read_table(const toml::table& table, const std::string& prefix, std::string
     const std::string loc = location(source, node.source());
     const std::string key_loc = location(source, k.source());
     bool assigned = false;
-    visit_keys(cfg, [&](Key key, auto& field) {
+    visit_keys(cfg, [&](const Key& key, auto& field) {
       if (key.path != path) return;
       Assign{node, key.path, loc}(field);
       assigned = true;
@@ -203,7 +269,7 @@ void read_table(const toml::table& table, const std::string& prefix, std::string
     if (is_section(path))
       throw ConfigError(fmt::format("{}: {}: expected a table of keys ({}), got {}", loc, path,
                                     known_in(path), type_name(node)));
-    if (prefix.empty() || !is_section(std::string(section_of(path))))
+    if (!is_section(section_of(path)))
       throw ConfigError(fmt::format("{}: unknown section or key '{}'; sections: {}", key_loc, path,
                                     known_sections()));
     throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [{}]: {}", key_loc, path,
@@ -250,7 +316,7 @@ ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
     throw ConfigError(fmt::format("{}: expected key=value", source));
   const std::string_view key = trim(assignment.substr(0, eq));
   const std::string_view value = trim(assignment.substr(eq + 1));
-  const auto keys = key_paths();
+  const auto& keys = key_paths();
   if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
     const std::string_view section = section_of(key);
     throw ConfigError(is_section(section)
@@ -283,12 +349,15 @@ ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
 Config ConfigBuilder::build() const {
   try {
     validate(cfg_.game);
+    validate(cfg_.learn.tiles);
+    validate(cfg_.learn.attacker, "learner.attacker");
+    validate(cfg_.learn.defender, "learner.defender");
   } catch (const std::invalid_argument& e) {
     const std::string_view msg = e.what();
     const std::string_view key = msg.substr(0, msg.find(':'));
     std::string value;
     Config c = cfg_;
-    visit_keys(c, [&](Key k, auto& field) {
+    visit_keys(c, [&](const Key& k, auto& field) {
       if (k.path == key) value = format_value(field);
     });
     const auto it = where_.find(key);
@@ -303,10 +372,10 @@ std::string dump_config(const Config& cfg) {
   std::string out =
       "# keepout configuration: every key with its effective value.\n"
       "# Millimetres, seconds, degrees where a key says _deg.\n";
-  std::string_view section;
-  visit_keys(cfg, [&](Key k, const auto& field) {
+  std::string section;
+  visit_keys(cfg, [&](const Key& k, const auto& field) {
     if (section_of(k.path) != section) {
-      section = section_of(k.path);
+      section = std::string(section_of(k.path));
       out += fmt::format("\n[{}]\n", section);
     }
     const std::string line =
@@ -316,10 +385,6 @@ std::string dump_config(const Config& cfg) {
   return out;
 }
 
-std::vector<std::string> config_keys() {
-  std::vector<std::string> out;
-  for (auto k : key_paths()) out.emplace_back(k);
-  return out;
-}
+std::vector<std::string> config_keys() { return key_paths(); }
 
 }  // namespace keepout

@@ -118,7 +118,7 @@ TEST(Config, DumpListsEveryKeyAndReadsBackToTheSameConfig) {
                        .build();
   const std::string dump = dump_config(c);
   for (const std::string& key : config_keys()) {
-    const std::string leaf = key.substr(key.find('.') + 1);
+    const std::string leaf = key.substr(key.rfind('.') + 1);
     EXPECT_THAT(dump, HasSubstr("\n" + leaf + " = ")) << key;
   }
   const Config back = ConfigBuilder().text(dump, "dump.toml").build();
