@@ -38,13 +38,15 @@ add_library(keepout
   src/experiment/config.cc
   src/experiment/stats.cc
   src/experiment/replay.cc
+  src/matrix/matrix.cc
 )
 target_include_directories(keepout PUBLIC include PRIVATE src)
 target_link_libraries(keepout PUBLIC fmt::fmt PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB)
 
-add_executable(keepout_cli src/cli/main.cc src/cli/play.cc)
+add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
+  src/cli/matrix.cc)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
-target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11)
+target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 enable_testing()
 include(GoogleTest)

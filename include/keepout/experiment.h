@@ -101,6 +101,20 @@ class AtomicFile {
   bool committed_ = false;
 };
 
+// --- agents and checkpoints on disk -----------------------------------------
+
+// writes the agent's checkpoint atomically (temporary, fsync, rename)
+void save_checkpoint(const LearningAgent& agent, const std::string& path);
+// reads one; errors name the file and what is wrong with it
+Checkpoint read_checkpoint(const std::string& path);
+
+// An agent from a command-line name: random, heuristic, grawolf, pg, sarsa, or
+// ckpt:PATH, a saved learner (frozen unless `learning`; then its settings
+// must be those of cfg, or the load fails naming what differs). The role and
+// the number of actions must match the checkpoint's.
+std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
+                                  std::uint64_t seed, bool learning = false);
+
 // Writes a replay as JSON lines: a header with the arena, then per trial one
 // object per tick (time, positions, velocities, chosen actions and their
 // points) and an outcome line. Format in docs/MODEL.md.

@@ -25,5 +25,11 @@ struct ConfigArgs {
 using Action = std::function<int()>;
 Action add_play(CLI::App& app);
 Action add_config(CLI::App& app);
+Action add_train(CLI::App& app);
+Action add_tiles(CLI::App& app);
+Action add_matrix(CLI::App& app);
+
+// the agent names for help texts
+std::string agent_list();
 
 }  // namespace keepout::cli

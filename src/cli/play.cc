@@ -31,8 +31,8 @@ int play(const PlayArgs& a) {
   const Config cfg = a.config.build();
   if (cfg.game.attackers != 1 || cfg.game.defenders != 1)
     throw std::invalid_argument("keepout play runs 1 v 1 (teams.attackers = teams.defenders = 1)");
-  auto attacker = make_agent(a.attacker, derive_seed(a.seed, 1));
-  auto defender = make_agent(a.defender, derive_seed(a.seed, 2));
+  auto attacker = load_agent(a.attacker, Role::kAttacker, cfg, derive_seed(a.seed, 1));
+  auto defender = load_agent(a.defender, Role::kDefender, cfg, derive_seed(a.seed, 2));
   Agent* agents[] = {attacker.get(), defender.get()};
   Trial trial(cfg.game, agents);
   Rng start_rng(derive_seed(a.seed, 0));
@@ -83,13 +83,13 @@ int play(const PlayArgs& a) {
   return 0;
 }
 
+}  // namespace
+
 std::string agent_list() {
   std::string s;
   for (auto n : agent_names()) s += (s.empty() ? "" : ", ") + std::string(n);
-  return s;
+  return s + " (learners learn online; a checkpoint plays frozen)";
 }
-
-}  // namespace
 
 Action add_play(CLI::App& app) {
   auto* sub = app.add_subcommand("play", "run trials between two agents and print the win table");

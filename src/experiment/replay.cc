@@ -1,4 +1,9 @@
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
+#include <filesystem>
+#include <sstream>
 #include <cstdio>
 #include <cstring>
 #include <iterator>
@@ -26,10 +31,63 @@ void AtomicFile::commit() {
   out_.flush();
   if (!out_) throw std::runtime_error(fmt::format("{}: write failed", tmp_));
   out_.close();
+  // the data reaches the disk before the name points at it
+  const int fd = ::open(tmp_.c_str(), O_RDONLY);
+  if (fd < 0 || ::fsync(fd) != 0) {
+    if (fd >= 0) ::close(fd);
+    throw std::runtime_error(fmt::format("{}: fsync failed: {}", tmp_, std::strerror(errno)));
+  }
+  ::close(fd);
   if (std::rename(tmp_.c_str(), path_.c_str()) != 0)
     throw std::runtime_error(
         fmt::format("{}: cannot rename from {}: {}", path_, tmp_, std::strerror(errno)));
   committed_ = true;
+  const std::string dir = std::filesystem::path(path_).parent_path().string();
+  if (const int d = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY); d >= 0) {
+    ::fsync(d);
+    ::close(d);
+  }
+}
+
+void save_checkpoint(const LearningAgent& agent, const std::string& path) {
+  AtomicFile f(path);
+  f.stream() << encode_checkpoint(agent);
+  f.commit();
+}
+
+Checkpoint read_checkpoint(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(fmt::format("{}: cannot read checkpoint: {}", path, std::strerror(errno)));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  try {
+    return decode_checkpoint(ss.str());
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
+  }
+}
+
+std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
+                                  std::uint64_t seed, bool learning) {
+  if (!spec.starts_with("ckpt:")) return make_agent(spec, role, cfg.learn, cfg.game.actions.count, seed);
+  const std::string path(spec.substr(5));
+  Checkpoint c = read_checkpoint(path);
+  if (c.agent->role() != role)
+    throw std::runtime_error(fmt::format("{}: a checkpoint of a {} cannot play {}", path,
+                                         to_string(c.agent->role()), to_string(role)));
+  if (c.agent->learner().actions() != cfg.game.actions.count)
+    throw std::runtime_error(fmt::format("{}: learned with {} actions, the config has actions.count = {}",
+                                         path, c.agent->learner().actions(), cfg.game.actions.count));
+  if (learning) {
+    const Learner& l = c.agent->learner();
+    if (c.config_hash != learner_config_hash(cfg.learn.tiles, cfg.learn.of(role), l.actions(), l.kind()))
+      throw std::runtime_error(fmt::format(
+          "{}: saved with other [tiles] or [learner.{}] settings than this config; training can "
+          "resume only with the same settings (keepout config --dump shows them)",
+          path, to_string(role)));
+    c.agent->learner().set_frozen(false);
+  }
+  return std::move(c.agent);
 }
 
 namespace {

@@ -1,0 +1,68 @@
+// keepout tiles: code JSON lines of floats and ints with tiles3's algorithm
+#include <iostream>
+#include <memory>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "keepout/tiles.h"
+
+namespace keepout::cli {
+
+namespace {
+
+struct TilesArgs {
+  int tilings = 16;
+  std::uint32_t iht = 4096;
+  std::uint32_t hashed = 0;
+  std::vector<int> wrap;
+};
+
+int run_tiles(const TilesArgs& a) {
+  std::optional<IndexHashTable> iht;
+  if (a.hashed == 0) iht.emplace(a.iht);
+  std::vector<std::uint32_t> out(static_cast<std::size_t>(a.tilings));
+  std::vector<double> floats;
+  std::vector<std::int64_t> ints;
+  std::string line;
+  for (int n = 1; std::getline(std::cin, line); ++n) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      const auto j = nlohmann::json::parse(line);
+      if (!j.is_object() || !j.contains("floats") || !j["floats"].is_array())
+        throw std::invalid_argument(R"(expected {"floats": [numbers], "ints": [integers]})");
+      floats = j["floats"].get<std::vector<double>>();
+      ints = j.contains("ints") ? j["ints"].get<std::vector<std::int64_t>>() : std::vector<std::int64_t>{};
+      if (a.hashed != 0)
+        tiles_hashed(a.hashed, a.tilings, floats, a.wrap, ints, out);
+      else if (a.wrap.empty())
+        tiles(*iht, a.tilings, floats, ints, out);
+      else
+        tiles_wrap(*iht, a.tilings, floats, a.wrap, ints, out);
+    } catch (const std::exception& e) {
+      fmt::print(stderr, "keepout tiles: stdin:{}: {}\n", n, e.what());
+      return 2;
+    }
+    fmt::print("[{}]\n", fmt::join(out, ","));
+  }
+  return 0;
+}
+
+}  // namespace
+
+Action add_tiles(CLI::App& app) {
+  auto* sub = app.add_subcommand(
+      "tiles", "tile-code JSON lines {\"floats\": [...], \"ints\": [...]} from stdin, as tiles3 does");
+  auto args = std::make_shared<TilesArgs>();
+  sub->add_option("--tilings", args->tilings, "number of tilings")->check(CLI::Range(1, 64))->capture_default_str();
+  sub->add_option("--iht", args->iht, "size of the index hash table (shared by all lines)")
+      ->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--wrap-widths", args->wrap, "tileswrap: tiles per wrap for each float, 0 = no wrap")
+      ->delimiter(',');
+  sub->add_option("--hashed", args->hashed, "fast mode: hash into a table of this size, no IHT");
+  return [sub, args]() { return sub->parsed() ? run_tiles(*args) : -1; };
+}
+
+}  // namespace keepout::cli
