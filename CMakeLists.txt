@@ -56,6 +56,10 @@ add_executable(keepout_tests
   src/game/game_test.cc
   src/game/trial_test.cc
   src/learn/agents_test.cc
+  src/learn/tiles_test.cc
+  src/learn/learners_test.cc
+  src/learn/learning_test.cc
+  src/matrix/matrix_test.cc
   src/experiment/config_test.cc
   src/experiment/stats_test.cc
   src/experiment/replay_test.cc

@@ -30,7 +30,7 @@ struct LearnerConfig {
   double delta_win = 0.2;              // actor step while winning (WoLF)
   double delta_lose = 0.4;             // ... while losing; pg uses delta_win always
   double beta = 0.01;                  // theta_bar <- (1 - beta) theta_bar + beta theta (ours)
-  bool per_feature_step = true;        // divide alpha and delta by the active features per action (ours)
+  bool alpha_per_feature = true;       // critic: divide alpha by the active features per action (ours)
   Exploration exploration = Exploration::kSoftmax;  // sarsa only
   double epsilon = 0.1;                // sarsa, epsilon-greedy
   double temperature = 0.1;            // sarsa, softmax over Q / temperature
@@ -82,6 +82,7 @@ class Learner {
   void set_frozen(bool f) { frozen_ = f; }
   std::int64_t updates() const { return updates_; }  // k: learning steps so far
   double w(std::uint32_t i) const { return w_[i]; }
+  void set_w(std::uint32_t i, double v) { w_[i] = v; }  // for tests and tools
   double trace(std::uint32_t i) const { return slot_[i] < 0 ? 0.0 : trace_[static_cast<std::size_t>(slot_[i])].value; }
   std::size_t active_traces() const { return trace_.size(); }
 
@@ -106,7 +107,7 @@ class Learner {
   // e <- lambda gamma^tau e + phi_sa; w <- w + alpha_k e td
   void critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa, double td,
                      double tau);
-  double step_scale(const LearnerConfig& cfg) const { return cfg.per_feature_step ? 1.0 / n_ : 1.0; }
+  double alpha_scale(const LearnerConfig& cfg) const { return cfg.alpha_per_feature ? 1.0 / n_ : 1.0; }
   [[noreturn]] void diverged(std::string_view what, std::uint32_t index, double value) const;
   int sample(std::span<const double> p);
 
@@ -140,6 +141,11 @@ class GraWolf final : public Learner {
   void average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const;
   double theta(std::uint32_t i) const { return theta_[i]; }
   double theta_bar(std::uint32_t i) const { return theta_[i] + scale_ * g_[i]; }
+  // for tests and tools: set theta_i, keeping theta_bar_i
+  void set_theta(std::uint32_t i, double v) {
+    g_[i] -= (v - theta_[i]) / scale_;
+    theta_[i] = v;
+  }
   bool last_was_winning() const { return winning_; }
   const LearnerConfig& config() const { return cfg_; }
 

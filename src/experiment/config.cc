@@ -39,7 +39,7 @@ void visit_learner(C& l, const std::string& p, F&& f) {
   f(Key{p + ".delta_win", "actor step while winning (report: 0.2); pg always uses it"}, l.delta_win);
   f(Key{p + ".delta_lose", "actor step while losing (report: 0.4)"}, l.delta_lose);
   f(Key{p + ".beta", "rate of the average policy theta_bar (ours)"}, l.beta);
-  f(Key{p + ".per_feature_step", "divide alpha and delta by the tilings (ours)"}, l.per_feature_step);
+  f(Key{p + ".alpha_per_feature", "critic: alpha / tilings; the actor uses delta as given (ours)"}, l.alpha_per_feature);
   f(Key{p + ".exploration", "sarsa: softmax or epsilon-greedy"}, l.exploration);
   f(Key{p + ".epsilon", "sarsa, epsilon-greedy"}, l.epsilon);
   f(Key{p + ".temperature", "sarsa, softmax over Q / temperature"}, l.temperature);

@@ -120,7 +120,7 @@ void put_learner_config(std::string& out, const LearnerConfig& c) {
   for (double v : {c.gamma, c.lambda, c.alpha, c.alpha_decay_steps, c.delta_win, c.delta_lose,
                    c.beta, c.epsilon, c.temperature})
     bytes::put_f64(out, v);
-  bytes::put_u8(out, c.per_feature_step ? 1 : 0);
+  bytes::put_u8(out, c.alpha_per_feature ? 1 : 0);
   bytes::put_u8(out, static_cast<std::uint8_t>(c.exploration));
 }
 
@@ -129,7 +129,7 @@ LearnerConfig get_learner_config(std::string_view& in) {
   for (double* v : {&c.gamma, &c.lambda, &c.alpha, &c.alpha_decay_steps, &c.delta_win,
                     &c.delta_lose, &c.beta, &c.epsilon, &c.temperature})
     *v = bytes::get_f64(in, "learner settings");
-  c.per_feature_step = bytes::get_u8(in, "learner settings") != 0;
+  c.alpha_per_feature = bytes::get_u8(in, "learner settings") != 0;
   const auto e = bytes::get_u8(in, "learner settings");
   if (e > 1) throw std::runtime_error(fmt::format("unknown exploration {}", e));
   c.exploration = static_cast<Exploration>(e);

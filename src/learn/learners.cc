@@ -169,7 +169,7 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
     }
   }
   const double alpha = cfg.alpha / (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) *
-                       step_scale(cfg);
+                       alpha_scale(cfg);
   if (!std::isfinite(td)) diverged("td_error", 0, td);
   const double step = alpha * td;
   for (const TraceEntry& e : trace_) {
@@ -268,7 +268,7 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   critic_update(cfg_, phi_of(s, action_), td, tau);
 
   // actor (eq. 4 with the advantage of eq. 7)
-  const double step = delta * std::pow(cfg_.gamma, t_) * step_scale(cfg_);
+  const double step = delta * std::pow(cfg_.gamma, t_);
   for (int a = 0; a < actions_; ++a) {
     const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
     if (c == 0.0) continue;

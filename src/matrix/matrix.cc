@@ -100,7 +100,7 @@ class GraWolfMatrix final : public MatrixLearner {
     l.delta_win = c.delta_win;
     l.delta_lose = c.delta_lose;
     l.beta = c.beta;
-    l.per_feature_step = false;
+    l.alpha_per_feature = false;
     return l;
   }
   GraWolf learner_;

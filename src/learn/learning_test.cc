@@ -1,0 +1,166 @@
+// learning in Keepout, and checkpoints
+#include <filesystem>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "keepout/experiment.h"
+#include "keepout/learn.h"
+
+namespace keepout {
+namespace {
+
+using ::testing::HasSubstr;
+
+WinTable run(const Config& cfg, Agent& attacker, Agent& defender, int trials, Rng& rng) {
+  Agent* agents[] = {&attacker, &defender};
+  Trial trial(cfg.game, agents);
+  WinTable t;
+  for (int i = 0; i < trials; ++i) t.add(trial.run(rng));
+  return t;
+}
+
+// A GraWoLF attacker trained against the random defender, then frozen, wins
+// clearly more often than the random attacker does; likewise a defender.
+TEST(KeepoutLearning, TrainedGraWolfBeatsRandomInBothRoles) {
+  const Config cfg;
+  Rng rng(derive_seed(42, 0));
+  RandomAgent random_a(1), random_d(2);
+  const WinTable baseline = run(cfg, random_a, random_d, 6000, rng);
+  const Interval base = wilson(baseline.attacker_wins, baseline.trials);
+
+  auto attacker = make_agent("grawolf", Role::kAttacker, cfg.learn, 7, 3);
+  run(cfg, *attacker, random_d, 20000, rng);
+  dynamic_cast<LearningAgent&>(*attacker).learner().set_frozen(true);
+  const WinTable a = run(cfg, *attacker, random_d, 6000, rng);
+  const Interval ai = wilson(a.attacker_wins, a.trials);
+  EXPECT_GT(ai.lo, base.hi) << "trained attacker " << a.fraction(a.attacker_wins) << " vs random "
+                            << baseline.fraction(baseline.attacker_wins);
+
+  auto defender = make_agent("grawolf", Role::kDefender, cfg.learn, 7, 4);
+  run(cfg, random_a, *defender, 40000, rng);
+  dynamic_cast<LearningAgent&>(*defender).learner().set_frozen(true);
+  const WinTable d = run(cfg, random_a, *defender, 6000, rng);
+  const Interval di = wilson(d.attacker_wins, d.trials);
+  EXPECT_LT(di.hi, base.lo) << "random attacker v trained defender " << d.fraction(d.attacker_wins)
+                            << " vs random " << baseline.fraction(baseline.attacker_wins);
+}
+
+class Checkpoints : public ::testing::Test {
+ protected:
+  Config cfg;
+  std::unique_ptr<Agent> trained(const char* kind, int trials, Rng& rng, RandomAgent& opponent) {
+    auto agent = make_agent(kind, Role::kAttacker, cfg.learn, 7, 5);
+    run(cfg, *agent, opponent, trials, rng);
+    return agent;
+  }
+  static LearningAgent& la(Agent& a) { return dynamic_cast<LearningAgent&>(a); }
+  std::string path(const std::string& name) { return (std::filesystem::path(::testing::TempDir()) / name).string(); }
+};
+
+TEST_F(Checkpoints, ResumedLearnerContinuesBitIdentically) {
+  for (const char* kind : {"grawolf", "pg", "sarsa"}) {
+    for (TileMode mode : {TileMode::kHash, TileMode::kIht}) {
+      cfg.learn.tiles.mode = mode;
+      Rng rng(7);
+      RandomAgent opponent(8);
+      auto original = trained(kind, 150, rng, opponent);
+      const std::string saved = encode_checkpoint(la(*original));
+      Rng rng_copy = rng;
+      RandomAgent opponent_copy = opponent;
+
+      run(cfg, *original, opponent, 150, rng);
+      Checkpoint c = decode_checkpoint(saved);
+      c.agent->learner().set_frozen(false);
+      run(cfg, *c.agent, opponent_copy, 150, rng_copy);
+      EXPECT_TRUE(encode_checkpoint(la(*original)) == encode_checkpoint(*c.agent))
+          << kind << " mode " << static_cast<int>(mode);
+      EXPECT_EQ(c.agent->trials(), 300);
+    }
+  }
+}
+
+TEST_F(Checkpoints, FrozenCheckpointPlaysTheSamePolicy) {
+  Rng rng(3);
+  RandomAgent opponent(4);
+  auto agent = trained("grawolf", 300, rng, opponent);
+  Checkpoint c = decode_checkpoint(encode_checkpoint(la(*agent)));
+  EXPECT_TRUE(c.agent->learner().frozen());
+  Observation obs;
+  obs.features = {900, 500, 0.7, 300, -0.2, 100, 1.5};
+  std::vector<std::uint32_t> phi(7 * 16);
+  la(*agent).tiles().encode(obs.features, phi);
+  std::array<double, 7> p1, p2;
+  la(*agent).learner().policy(phi, p1);
+  c.agent->learner().policy(phi, p2);
+  EXPECT_EQ(p1, p2);
+}
+
+TEST_F(Checkpoints, DamagedFilesFailClearly) {
+  Rng rng(3);
+  RandomAgent opponent(4);
+  auto agent = trained("grawolf", 50, rng, opponent);
+  const std::string good = encode_checkpoint(la(*agent));
+  auto error = [](const std::string& bytes) {
+    try {
+      decode_checkpoint(bytes);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_THAT(error(good.substr(0, good.size() - 10)), HasSubstr("truncated"));
+  EXPECT_THAT(error(good.substr(0, 12)), HasSubstr("truncated"));
+  std::string flipped = good;
+  flipped[flipped.size() / 2] ^= 0x40;
+  EXPECT_THAT(error(flipped), HasSubstr("corrupted: CRC-32"));
+  std::string version = good;
+  version[8] = 2;
+  EXPECT_THAT(error(version), HasSubstr("format version 2; this keepout reads version 1"));
+  std::string magic = good;
+  magic[0] = 'X';
+  EXPECT_THAT(error(magic), HasSubstr("not a keepout checkpoint"));
+  EXPECT_THAT(error(good + "x"), HasSubstr("1 bytes after the end"));
+  EXPECT_THAT(error(""), HasSubstr("truncated"));
+  EXPECT_NO_THROW(decode_checkpoint(good));
+}
+
+TEST_F(Checkpoints, FilesRoundTripAndMismatchesAreRefused) {
+  Rng rng(3);
+  RandomAgent opponent(4);
+  auto agent = trained("pg", 50, rng, opponent);
+  const std::string file = path("keepout_ckpt_test.ckpt");
+  save_checkpoint(la(*agent), file);
+  EXPECT_FALSE(std::filesystem::exists(file + ".partial"));
+  auto loaded = load_agent("ckpt:" + file, Role::kAttacker, cfg, 1);
+  EXPECT_EQ(loaded->name(), "pg");
+  auto error = [&](auto&& f) {
+    try {
+      f();
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_THAT(error([&] { load_agent("ckpt:" + file, Role::kDefender, cfg, 1); }),
+              HasSubstr("a checkpoint of a attacker cannot play defender"));
+  Config other = cfg;
+  other.learn.attacker.gamma = 0.9;
+  EXPECT_NO_THROW(load_agent("ckpt:" + file, Role::kAttacker, other, 1));  // frozen: settings do not matter
+  EXPECT_THAT(error([&] { load_agent("ckpt:" + file, Role::kAttacker, other, 1, true); }),
+              HasSubstr("saved with other [tiles] or [learner.attacker] settings"));
+  Config fewer = cfg;
+  fewer.game.actions.count = 5;
+  EXPECT_THAT(error([&] { load_agent("ckpt:" + file, Role::kAttacker, fewer, 1); }),
+              HasSubstr("learned with 7 actions"));
+  EXPECT_THAT(error([&] { load_agent("ckpt:/nonexistent/a.ckpt", Role::kAttacker, cfg, 1); }),
+              HasSubstr("/nonexistent/a.ckpt: cannot read checkpoint"));
+  std::filesystem::resize_file(file, 100);
+  EXPECT_THAT(error([&] { load_agent("ckpt:" + file, Role::kAttacker, cfg, 1); }),
+              HasSubstr(file + ": truncated"));
+  std::filesystem::remove(file);
+}
+
+}  // namespace
+}  // namespace keepout

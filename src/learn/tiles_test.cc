@@ -1,0 +1,158 @@
+#include "keepout/tiles.h"
+
+#include <fstream>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+namespace keepout {
+namespace {
+
+using nlohmann::json;
+
+json vectors() {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/tiles3_vectors.json");
+  if (!in) return json();
+  return json::parse(in);
+}
+
+// every set of shared/testdata/tiles3_vectors.json: the same indices and, for
+// each index, the same coordinate tuple, in insertion order
+TEST(Tiles3, ReproducesEveryTestVector) {
+  const json v = vectors();
+  ASSERT_TRUE(v.contains("sets")) << "shared/testdata/tiles3_vectors.json not found beside the checkout";
+  int checked = 0;
+  for (const auto& [name, set] : v["sets"].items()) {
+    IndexHashTable iht(set["iht_size"].get<std::uint32_t>());
+    const int n = set["numtilings"].get<int>();
+    const bool wrap = set.contains("wrapwidths");
+    const std::vector<int> widths = wrap ? set["wrapwidths"].get<std::vector<int>>() : std::vector<int>{};
+    std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
+    for (const auto& vec : set["vectors"]) {
+      const auto floats = vec["floats"].get<std::vector<double>>();
+      const auto ints = vec["ints"].get<std::vector<std::int64_t>>();
+      if (wrap)
+        tiles_wrap(iht, n, floats, widths, ints, out);
+      else
+        tiles(iht, n, floats, ints, out);
+      ASSERT_EQ(out, vec["tiles"].get<std::vector<std::uint32_t>>()) << name << " vector " << checked;
+      const auto coords = vec["coords"].get<std::vector<std::vector<std::int64_t>>>();
+      for (int t = 0; t < n; ++t) {
+        const auto key = iht.key(out[static_cast<std::size_t>(t)]);
+        ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), coords[static_cast<std::size_t>(t)])
+            << name << " vector " << checked << " tiling " << t;
+      }
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 50 + 30 + 100 + 100);
+}
+
+TEST(IndexHashTable, FullTableFallsBackToHashing) {
+  IndexHashTable iht(8);
+  std::vector<std::uint32_t> out(4);
+  const std::vector<std::int64_t> none;
+  tiles(iht, 4, std::vector<double>{0.1}, none, out);
+  tiles(iht, 4, std::vector<double>{5.1}, none, out);
+  EXPECT_TRUE(iht.full());
+  EXPECT_EQ(iht.count(), 8u);
+  EXPECT_EQ(iht.overfull_count(), 0u);
+  tiles(iht, 4, std::vector<double>{9.7}, none, out);  // new tuples: collisions allowed
+  EXPECT_EQ(iht.count(), 8u);
+  EXPECT_EQ(iht.overfull_count(), 4u);
+  for (auto i : out) EXPECT_LT(i, 8u);
+  // the same tuple hashes to the same index every time
+  std::vector<std::uint32_t> again(4);
+  tiles(iht, 4, std::vector<double>{9.7}, none, again);
+  EXPECT_EQ(out, again);
+  // readonly look-ups do not insert
+  IndexHashTable fresh(8);
+  const std::vector<std::int64_t> key = {0, 1, 2};
+  EXPECT_FALSE(fresh.find(key).has_value());
+  EXPECT_EQ(fresh.count(), 0u);
+  EXPECT_EQ(fresh.index(key), 0u);
+  EXPECT_EQ(fresh.find(key), 0u);
+}
+
+TEST(TilesHashed, InRangeDeterministicAndSpread) {
+  std::vector<std::uint32_t> a(16), b(16);
+  const std::vector<double> f = {1.5, -2.25, 3.0};
+  const std::vector<int> wrap = {0, 18, 0};
+  const std::vector<std::int64_t> ints = {4};
+  tiles_hashed(1000, 16, f, wrap, ints, a);
+  tiles_hashed(1000, 16, f, wrap, ints, b);
+  EXPECT_EQ(a, b);
+  for (auto i : a) EXPECT_LT(i, 1000u);
+  EXPECT_GT(std::set<std::uint32_t>(a.begin(), a.end()).size(), 12u);
+}
+
+TEST(KeepoutTiles, HashModeIsTilesHashedOfTheScaledFeatures) {
+  TileConfig cfg;
+  KeepoutTiles kt(cfg, 7);
+  const Features f = {1234.5, 800.0, -2.5, 640.0, 3.0, 0.0, -0.1};
+  std::vector<std::uint32_t> all(7 * 16);
+  kt.encode(f, all);
+  const double deg = deg_to_rad(20.0);
+  const std::vector<double> scaled = {f[0] / 800.0, f[1] / 800.0, f[2] / deg, f[3] / 1600.0,
+                                      f[4] / deg,   f[5] / 1600.0, f[6] / deg};
+  const std::vector<int> wrap = {0, 0, 18, 0, 18, 0, 18};
+  std::vector<std::uint32_t> one(16);
+  for (std::int64_t a = 0; a < 7; ++a) {
+    tiles_hashed(cfg.memory_size, 16, scaled, wrap, std::vector<std::int64_t>{a}, one);
+    EXPECT_TRUE(std::equal(one.begin(), one.end(), all.begin() + a * 16)) << "action " << a;
+  }
+}
+
+TEST(KeepoutTiles, IhtModeIsTiles3TileswrapPerAction) {
+  TileConfig cfg;
+  cfg.mode = TileMode::kIht;
+  cfg.memory_size = 4096;
+  KeepoutTiles kt(cfg, 7);
+  IndexHashTable ref(4096);
+  const double deg = deg_to_rad(20.0);
+  const std::vector<int> wrap = {0, 0, 18, 0, 18, 0, 18};
+  std::vector<std::uint32_t> all(7 * 16), one(16);
+  for (int s = 0; s < 20; ++s) {
+    const Features f = {400.0 + 50 * s, 900.0 - 20 * s, -3.1 + 0.3 * s, 10.0 * s, 0.2 * s, 30.0, -0.4 * s};
+    kt.encode(f, all);
+    const std::vector<double> scaled = {f[0] / 800.0, f[1] / 800.0, f[2] / deg, f[3] / 1600.0,
+                                        f[4] / deg,   f[5] / 1600.0, f[6] / deg};
+    for (std::int64_t a = 0; a < 7; ++a) {
+      tiles_wrap(ref, 16, scaled, wrap, std::vector<std::int64_t>{a}, one);
+      ASSERT_TRUE(std::equal(one.begin(), one.end(), all.begin() + a * 16)) << s << " " << a;
+    }
+  }
+  EXPECT_EQ(kt.iht()->count(), ref.count());
+}
+
+TEST(KeepoutTiles, AnglesWrapAcrossPlusMinus180) {
+  KeepoutTiles kt(TileConfig{}, 7);
+  std::vector<std::uint32_t> a(7 * 16), b(7 * 16);
+  Features f = {1000.0, 600.0, kPi - 0.001, 500.0, 0.5, 300.0, -0.5};
+  kt.encode(f, a);
+  f[kSeparation] = -kPi + 0.001;  // 0.11 degrees away, across the wrap
+  kt.encode(f, b);
+  int same = 0;
+  for (int t = 0; t < 16; ++t) same += a[static_cast<std::size_t>(t)] == b[static_cast<std::size_t>(t)];
+  EXPECT_GE(same, 14);
+  f[kSeparation] = 0.0;  // the far side of the circle shares nothing
+  kt.encode(f, b);
+  same = 0;
+  for (int t = 0; t < 16; ++t) same += a[static_cast<std::size_t>(t)] == b[static_cast<std::size_t>(t)];
+  EXPECT_EQ(same, 0);
+}
+
+TEST(TileConfig, ValidateNamesTheKey) {
+  TileConfig c;
+  c.angle_width_deg = 25.0;
+  try {
+    validate(c);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("tiles.angle_width_deg"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace keepout
