@@ -70,5 +70,6 @@ target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
+target_link_libraries(keepout_tests PRIVATE fmt::fmt)
 add_dependencies(keepout_tests keepout_cli)
 gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -9,6 +9,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 namespace {
@@ -106,7 +107,7 @@ TEST(Cli, ConfigDumpReadsBack) {
 }
 
 TEST(Cli, HelpOnEverySubcommand) {
-  for (const char* sub : {"", "play ", "config "}) {
+  for (const char* sub : {"", "play ", "train ", "matrix ", "tiles ", "config "}) {
     const Result r = keepout(std::string(sub) + "--help");
     EXPECT_EQ(r.code, 0) << sub;
     EXPECT_THAT(r.out, HasSubstr("--")) << sub;
@@ -138,6 +139,94 @@ TEST(Cli, SameSeedSameReplayBytes) {
   EXPECT_TRUE(sa == slurp(b));
   fs::remove(a);
   fs::remove(b);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(Cli, TilesReproducesTiles3OnStdin) {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/tiles3_vectors.json");
+  ASSERT_TRUE(in) << "shared/testdata/tiles3_vectors.json not found beside the checkout";
+  const auto v = nlohmann::json::parse(in);
+  for (const char* name : {"random_8til_2f_1i", "walk_16til_7f_1i_wrap"}) {
+    const auto& set = v["sets"][name];
+    const fs::path input = temp(std::string("keepout_tiles_") + name + ".jsonl");
+    {
+      std::ofstream f(input);
+      for (const auto& vec : set["vectors"])
+        f << nlohmann::json{{"floats", vec["floats"]}, {"ints", vec["ints"]}}.dump() << "\n";
+    }
+    std::string args = fmt::format("tiles --tilings {} --iht {}", set["numtilings"].get<int>(),
+                                   set["iht_size"].get<int>());
+    if (set.contains("wrapwidths")) {
+      std::string w;
+      for (const auto& x : set["wrapwidths"]) w += (w.empty() ? "" : ",") + std::to_string(x.get<int>());
+      args += " --wrap-widths " + w;
+    }
+    const Result r = keepout(args + " < " + input.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    std::istringstream lines(r.out);
+    std::string line;
+    for (const auto& vec : set["vectors"]) {
+      ASSERT_TRUE(std::getline(lines, line));
+      EXPECT_EQ(nlohmann::json::parse(line), vec["tiles"]) << name;
+    }
+    fs::remove(input);
+  }
+  const fs::path bad = temp("keepout_tiles_bad.jsonl");
+  std::ofstream(bad) << "{\"floats\": [1, 2]}\n{\"floats\": \"x\"}\n";
+  const Result r = keepout("tiles --tilings 4 < " + bad.string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.out, HasSubstr("stdin:2:"));
+  fs::remove(bad);
+}
+
+TEST(Cli, TrainSavesCheckpointsThatPlayFrozen) {
+  const fs::path dir = temp("keepout_cli_train");
+  fs::remove_all(dir);
+  const Result t = keepout("train --attacker grawolf --defender sarsa --trials 400 --block 200 --seed 2 --json --save " +
+                           dir.string());
+  ASSERT_EQ(t.code, 0) << t.out;
+  const auto j = nlohmann::json::parse(t.out);
+  EXPECT_EQ(j["curve"].size(), 2u);
+  EXPECT_EQ(j["curve"][1]["trials"], 400);
+  EXPECT_EQ(j["saved"].size(), 2u);
+  ASSERT_TRUE(fs::exists(dir / "attacker.ckpt"));
+  ASSERT_TRUE(fs::exists(dir / "defender.ckpt"));
+  const Result p = keepout("play --trials 100 --json --attacker ckpt:" + (dir / "attacker.ckpt").string() +
+                           " --defender ckpt:" + (dir / "defender.ckpt").string());
+  ASSERT_EQ(p.code, 0) << p.out;
+  EXPECT_EQ(nlohmann::json::parse(p.out)["trials"], 100);
+  // training goes on from a checkpoint, with the same settings only
+  EXPECT_EQ(keepout("train --trials 10 --attacker ckpt:" + (dir / "attacker.ckpt").string()).code, 0);
+  const Result mismatch = keepout("train --trials 10 --set learner.attacker.gamma=0.9 --attacker ckpt:" +
+                                  (dir / "attacker.ckpt").string());
+  EXPECT_EQ(mismatch.code, 1);
+  EXPECT_THAT(mismatch.out, HasSubstr("saved with other"));
+  const Result wrong = keepout("play --trials 5 --defender ckpt:" + (dir / "attacker.ckpt").string());
+  EXPECT_EQ(wrong.code, 1);
+  EXPECT_THAT(wrong.out, HasSubstr("cannot play defender"));
+  fs::remove_all(dir);
+}
+
+TEST(Cli, MatrixPrintsDistancesAndJson) {
+  const Result r = keepout("matrix --game matching-pennies --row wolf-phc --col wolf-phc --steps 200000 --seed 3 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_LT(j["row_distance"].get<double>(), 0.1);
+  EXPECT_EQ(j["row_policy"].size(), 2u);
+  EXPECT_TRUE(j.contains("col_distance"));
+  const fs::path csv = temp("keepout_matrix.csv");
+  const Result t = keepout("matrix --game rps --steps 10000 --every 1000 --csv " + csv.string());
+  ASSERT_EQ(t.code, 0) << t.out;
+  EXPECT_THAT(t.out, HasSubstr("final distance from the equilibrium"));
+  int rows = 0;
+  std::ifstream in(csv);
+  for (std::string line; std::getline(in, line);) ++rows;
+  EXPECT_EQ(rows, 11);  // header and ten samples
+  fs::remove(csv);
+  EXPECT_NE(keepout("matrix --game chess").code, 0);
 }
 
 }  // namespace
