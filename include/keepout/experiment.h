@@ -16,10 +16,42 @@ namespace keepout {
 
 // --- configuration -----------------------------------------------------------
 
-// everything a run is made from; grows with learners and experiments
+// what `keepout experiment` runs: every pairing under every protocol at every
+// point of the sweep grid, `seeds` independent runs each
+struct ExperimentConfig {
+  std::string name = "experiment";
+  std::int64_t seed = 1;
+  int seeds = 10;
+  // "online": `trials` trials from scratch, all counted (the report's protocol);
+  // "train-eval": `train_trials` learning, then `eval_trials` frozen, the latter counted
+  std::vector<std::string> protocols = {"online"};
+  std::vector<std::string> pairings = {"random:random"};  // "attacker:defender"
+  int trials = 150;
+  int train_trials = 20000;
+  int eval_trials = 2000;
+  int block = 50;  // trials per row of the learning curve
+  // the report's attacker win fraction for each pairing (nan: none) and its trial count
+  std::vector<double> report_attacker_wins;
+  int report_trials = 150;
+  // --quick: the same experiment at demo scale
+  int quick_seeds = 4;
+  int quick_trials = 150;
+  int quick_train_trials = 2000;
+  int quick_eval_trials = 500;
+};
+
+// one axis of a sweep: a config key and the values (TOML text) it takes
+struct SweepAxis {
+  std::string key;
+  std::vector<std::string> values;
+};
+
+// everything a run is made from
 struct Config {
   GameConfig game;
   LearnConfig learn;
+  ExperimentConfig experiment;
+  std::vector<SweepAxis> sweep;  // the grid is their Cartesian product, in this order
 };
 
 // a bad config: the message names the file, line and column (or --set), the

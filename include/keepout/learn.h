@@ -25,7 +25,8 @@ std::string_view to_string(Exploration e);
 struct LearnerConfig {
   double gamma = 0.8;                  // discount
   double lambda = 0.5;                 // trace decay
-  double alpha = 0.1;                  // critic: alpha_k = alpha / (1 + k / alpha_decay_steps)
+  double alpha = 0.1;                  // critic: alpha_k = alpha c / (1 + k / alpha_decay_steps)
+  double alpha_scale = 1.0;            // c: the report writes its rates as a * c (section 7)
   double alpha_decay_steps = 200000.0;
   double delta_win = 0.2;              // actor step while winning (WoLF)
   double delta_lose = 0.4;             // ... while losing; pg uses delta_win always

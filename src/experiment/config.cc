@@ -34,7 +34,8 @@ template <class C, class F>
 void visit_learner(C& l, const std::string& p, F&& f) {
   f(Key{p + ".gamma", "discount factor (report: 0.8)"}, l.gamma);
   f(Key{p + ".lambda", "SARSA trace decay (report: 0.5)"}, l.lambda);
-  f(Key{p + ".alpha", "critic step: alpha / (1 + k / alpha_decay_steps) (report: 0.1)"}, l.alpha);
+  f(Key{p + ".alpha", "critic step: alpha c / (1 + k / alpha_decay_steps) (report: 0.1)"}, l.alpha);
+  f(Key{p + ".alpha_scale", "c in the report's rate forms a * c / (1 + t / 200000)"}, l.alpha_scale);
   f(Key{p + ".alpha_decay_steps", "(report: 200000); inf for a constant alpha"}, l.alpha_decay_steps);
   f(Key{p + ".delta_win", "actor step while winning (report: 0.2); pg always uses it"}, l.delta_win);
   f(Key{p + ".delta_lose", "actor step while losing (report: 0.4)"}, l.delta_lose);
@@ -93,6 +94,23 @@ void visit_keys(C& c, F&& f) {
   f(Key{"tiles.mode", "hash (fast, fixed table) or iht (tiles3's index hash table)"}, t.mode);
   visit_learner(c.learn.attacker, "learner.attacker", f);
   visit_learner(c.learn.defender, "learner.defender", f);
+  auto& e = c.experiment;
+  f(Key{"experiment.name", "names the results database: results/<name>.db"}, e.name);
+  f(Key{"experiment.seed", "run r uses derive_seed(seed, r)"}, e.seed);
+  f(Key{"experiment.seeds", "independent runs per pairing, protocol and grid point"}, e.seeds);
+  f(Key{"experiment.protocols", "online (trials from scratch) and/or train-eval"}, e.protocols);
+  f(Key{"experiment.pairings", "\"attacker:defender\" agent names"}, e.pairings);
+  f(Key{"experiment.trials", "online: trials per run"}, e.trials);
+  f(Key{"experiment.train_trials", "train-eval: learning trials"}, e.train_trials);
+  f(Key{"experiment.eval_trials", "train-eval: frozen trials counted"}, e.eval_trials);
+  f(Key{"experiment.block", "trials per point of the learning curve"}, e.block);
+  f(Key{"experiment.report_attacker_wins", "the report's figure per pairing (nan: none)"},
+    e.report_attacker_wins);
+  f(Key{"experiment.report_trials", "trials behind the report's figures"}, e.report_trials);
+  f(Key{"experiment.quick_seeds", "--quick: seeds"}, e.quick_seeds);
+  f(Key{"experiment.quick_trials", "--quick: online trials"}, e.quick_trials);
+  f(Key{"experiment.quick_train_trials", "--quick: learning trials"}, e.quick_train_trials);
+  f(Key{"experiment.quick_eval_trials", "--quick: frozen trials"}, e.quick_eval_trials);
 }
 
 // the table a key sits in: everything before its last dot
@@ -116,6 +134,23 @@ std::string format_value(const std::array<double, 2>& v) {
   return fmt::format("[{}, {}]", format_double(v[0]), format_double(v[1]));
 }
 std::string format_value(std::uint32_t v) { return fmt::format("{}", v); }
+std::string format_value(std::int64_t v) { return fmt::format("{}", v); }
+std::string quoted(std::string_view v) {
+  std::ostringstream os;
+  os << toml::value<std::string>(std::string(v));
+  return os.str();
+}
+std::string format_value(const std::string& v) { return quoted(v); }
+std::string format_value(const std::vector<std::string>& v) {
+  std::string out = "[";
+  for (const auto& x : v) out += (out.size() > 1 ? ", " : "") + quoted(x);
+  return out + "]";
+}
+std::string format_value(const std::vector<double>& v) {
+  std::string out = "[";
+  for (double x : v) out += (out.size() > 1 ? ", " : "") + format_double(x);
+  return out + "]";
+}
 template <class E>
   requires std::is_enum_v<E>
 std::string format_value(E v) {
@@ -179,6 +214,37 @@ struct Assign {
     if (a == nullptr || a->size() != 2 || !number(*a->get(0), field[0]) ||
         !number(*a->get(1), field[1]))
       fail("[min, max], two numbers");
+  }
+  void operator()(std::int64_t& field) const {
+    auto i = node.as_integer();
+    if (i == nullptr) fail("an integer");
+    field = i->get();
+  }
+  void operator()(std::string& field) const {
+    auto str = node.as_string();
+    if (str == nullptr) fail("a string");
+    field = str->get();
+  }
+  void operator()(std::vector<std::string>& field) const {
+    auto a = node.as_array();
+    if (a == nullptr) fail("an array of strings");
+    std::vector<std::string> out;
+    for (const auto& x : *a) {
+      if (!x.is_string()) fail("an array of strings");
+      out.push_back(x.as_string()->get());
+    }
+    field = std::move(out);
+  }
+  void operator()(std::vector<double>& field) const {
+    auto a = node.as_array();
+    if (a == nullptr) fail("an array of numbers");
+    std::vector<double> out;
+    for (const auto& x : *a) {
+      double v;
+      if (!number(x, v)) fail("an array of numbers");
+      out.push_back(v);
+    }
+    field = std::move(out);
   }
   void operator()(std::uint32_t& field) const {
     auto i = node.as_integer();
@@ -245,9 +311,15 @@ std::string known_sections() {
   return out;
 }
 
+void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder& builder,
+                std::vector<SweepAxis>& sweep);
+
 // reads every value of `table` into cfg; where records the source of each key
+// reads every value of `table` into cfg (where records the source of each
+// key); [sweep] tables are handed back in `sweeps`, to be read once the rest is in
 void read_table(const toml::table& table, const std::string& prefix, std::string_view source,
-                Config& cfg, std::map<std::string, std::string, std::less<>>& where) {
+                Config& cfg, std::map<std::string, std::string, std::less<>>& where,
+                std::vector<const toml::table*>& sweeps) {
   for (auto&& [k, node] : table) {
     const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
     const std::string loc = location(source, node.source());
@@ -262,8 +334,14 @@ void read_table(const toml::table& table, const std::string& prefix, std::string
       where[path] = loc;
       continue;
     }
+    if (path == "sweep") {
+      if (node.as_table() == nullptr)
+        throw ConfigError(fmt::format("{}: sweep: expected a table of \"key\" = [values]", loc));
+      sweeps.push_back(node.as_table());
+      continue;
+    }
     if (auto sub = node.as_table(); sub != nullptr && is_section(path)) {
-      read_table(*sub, path, source, cfg, where);
+      read_table(*sub, path, source, cfg, where, sweeps);
       continue;
     }
     if (is_section(path))
@@ -288,6 +366,82 @@ std::string_view trim(std::string_view s) {
   return s;
 }
 
+// a TOML value as text, numbers in their shortest exact form
+std::string toml_text(const toml::node& n) {
+  if (auto f = n.as_floating_point()) return format_double(f->get());
+  if (auto i = n.as_integer()) return fmt::format("{}", i->get());
+  if (auto b = n.as_boolean()) return b->get() ? "true" : "false";
+  if (auto str = n.as_string()) return quoted(str->get());
+  if (auto a = n.as_array()) {
+    std::string out = "[";
+    for (const auto& x : *a) out += (out.size() > 1 ? ", " : "") + toml_text(x);
+    return out + "]";
+  }
+  std::ostringstream os;
+  n.visit([&](auto&& x) { os << x; });
+  return os.str();
+}
+
+// [sweep]: "dotted.key" = [value, ...] (axes in the order of their keys); each
+// value is checked as --set would
+void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder& builder,
+                std::vector<SweepAxis>& sweep) {
+  for (auto&& [k, node] : table) {
+    const std::string key(k.str());
+    const std::string loc = location(source, k.source());
+    const auto& keys = key_paths();
+    if (std::find(keys.begin(), keys.end(), key) == keys.end() || key.starts_with("experiment."))
+      throw ConfigError(fmt::format("{}: sweep: '{}' is not a key that can be swept (quote the dotted "
+                                    "key, e.g. \"learner.attacker.alpha\" = [0.1, 0.2])", loc, key));
+    const toml::array* values = node.as_array();
+    if (values == nullptr || values->empty())
+      throw ConfigError(fmt::format("{}: sweep: {}: expected a non-empty array of values", loc, key));
+    SweepAxis axis{key, {}};
+    for (const auto& v : *values) {
+      axis.values.push_back(toml_text(v));
+      try {
+        ConfigBuilder(builder).set(key + "=" + axis.values.back()).build();
+      } catch (const ConfigError& e) {
+        throw ConfigError(fmt::format("{}: sweep: {}", location(source, v.source()), e.what()));
+      }
+    }
+    auto same = std::find_if(sweep.begin(), sweep.end(), [&](const SweepAxis& a) { return a.key == key; });
+    if (same != sweep.end())
+      *same = std::move(axis);
+    else
+      sweep.push_back(std::move(axis));
+  }
+}
+
+void validate_experiment(const ExperimentConfig& e) {
+  auto fail = [](std::string_view key, std::string msg) {
+    throw std::invalid_argument(fmt::format("{}: {}", key, msg));
+  };
+  if (e.name.empty() || e.name.find_first_of("/\\") != std::string::npos)
+    fail("experiment.name", "must be a non-empty name without slashes");
+  if (e.seed < 0) fail("experiment.seed", "must be zero or positive");
+  for (auto [v, key] : {std::pair{e.seeds, "experiment.seeds"}, {e.trials, "experiment.trials"},
+                        {e.train_trials, "experiment.train_trials"}, {e.eval_trials, "experiment.eval_trials"},
+                        {e.block, "experiment.block"}, {e.report_trials, "experiment.report_trials"},
+                        {e.quick_seeds, "experiment.quick_seeds"}, {e.quick_trials, "experiment.quick_trials"},
+                        {e.quick_train_trials, "experiment.quick_train_trials"},
+                        {e.quick_eval_trials, "experiment.quick_eval_trials"}})
+    if (v < 1) fail(key, "must be at least 1");
+  if (e.protocols.empty()) fail("experiment.protocols", "must name at least one protocol");
+  for (const auto& p : e.protocols)
+    if (p != "online" && p != "train-eval")
+      fail("experiment.protocols", fmt::format("unknown protocol \"{}\"; known: \"online\", \"train-eval\"", p));
+  if (e.pairings.empty()) fail("experiment.pairings", "must name at least one pairing");
+  for (const auto& p : e.pairings) {
+    const auto colon = p.find(':');
+    const bool ckpt_first = p.starts_with("ckpt:");
+    if (colon == std::string::npos || colon == 0 || (!ckpt_first && colon + 1 >= p.size()))
+      fail("experiment.pairings", fmt::format("\"{}\" is not \"attacker:defender\"", p));
+  }
+  if (!e.report_attacker_wins.empty() && e.report_attacker_wins.size() != e.pairings.size())
+    fail("experiment.report_attacker_wins", "must have one value per pairing (nan for none)");
+}
+
 }  // namespace
 
 ConfigBuilder& ConfigBuilder::file(const std::string& path) {
@@ -305,7 +459,9 @@ ConfigBuilder& ConfigBuilder::text(std::string_view toml_text, std::string_view 
   } catch (const toml::parse_error& e) {
     throw ConfigError(syntax_error(source_name, e));
   }
-  read_table(table, "", source_name, cfg_, where_);
+  std::vector<const toml::table*> sweeps;
+  read_table(table, "", source_name, cfg_, where_, sweeps);
+  for (const toml::table* t : sweeps) read_sweep(*t, source_name, *this, cfg_.sweep);
   return *this;
 }
 
@@ -341,7 +497,8 @@ ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
   }
   // locations inside the one-line snippet mean nothing to the user
   std::map<std::string, std::string, std::less<>> where;
-  read_table(table, "", source, cfg_, where);
+  std::vector<const toml::table*> sweeps;
+  read_table(table, "", source, cfg_, where, sweeps);
   for (auto& [k, loc] : where) where_[k] = source;
   return *this;
 }
@@ -352,6 +509,7 @@ Config ConfigBuilder::build() const {
     validate(cfg_.learn.tiles);
     validate(cfg_.learn.attacker, "learner.attacker");
     validate(cfg_.learn.defender, "learner.defender");
+    validate_experiment(cfg_.experiment);
   } catch (const std::invalid_argument& e) {
     const std::string_view msg = e.what();
     const std::string_view key = msg.substr(0, msg.find(':'));
@@ -382,6 +540,14 @@ std::string dump_config(const Config& cfg) {
         fmt::format("{} = {}", k.path.substr(section.size() + 1), format_value(field));
     out += k.doc.empty() ? line + "\n" : fmt::format("{:<40} # {}\n", line, k.doc);
   });
+  if (!cfg.sweep.empty()) {
+    out += "\n[sweep]\n";
+    for (const SweepAxis& a : cfg.sweep) {
+      std::string values;
+      for (const auto& v : a.values) values += (values.empty() ? "" : ", ") + v;
+      out += fmt::format("\"{}\" = [{}]\n", a.key, values);
+    }
+  }
   return out;
 }
 

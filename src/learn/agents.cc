@@ -117,8 +117,8 @@ constexpr char kMagic[8] = {'K', 'O', 'C', 'K', 'P', 'T', '\r', '\n'};
 constexpr std::size_t kHeader = 8 + 4 + 8;  // magic, version, total length
 
 void put_learner_config(std::string& out, const LearnerConfig& c) {
-  for (double v : {c.gamma, c.lambda, c.alpha, c.alpha_decay_steps, c.delta_win, c.delta_lose,
-                   c.beta, c.epsilon, c.temperature})
+  for (double v : {c.gamma, c.lambda, c.alpha, c.alpha_scale, c.alpha_decay_steps, c.delta_win,
+                   c.delta_lose, c.beta, c.epsilon, c.temperature})
     bytes::put_f64(out, v);
   bytes::put_u8(out, c.alpha_per_feature ? 1 : 0);
   bytes::put_u8(out, static_cast<std::uint8_t>(c.exploration));
@@ -126,8 +126,8 @@ void put_learner_config(std::string& out, const LearnerConfig& c) {
 
 LearnerConfig get_learner_config(std::string_view& in) {
   LearnerConfig c;
-  for (double* v : {&c.gamma, &c.lambda, &c.alpha, &c.alpha_decay_steps, &c.delta_win,
-                    &c.delta_lose, &c.beta, &c.epsilon, &c.temperature})
+  for (double* v : {&c.gamma, &c.lambda, &c.alpha, &c.alpha_scale, &c.alpha_decay_steps,
+                    &c.delta_win, &c.delta_lose, &c.beta, &c.epsilon, &c.temperature})
     *v = bytes::get_f64(in, "learner settings");
   c.alpha_per_feature = bytes::get_u8(in, "learner settings") != 0;
   const auto e = bytes::get_u8(in, "learner settings");

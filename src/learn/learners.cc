@@ -62,6 +62,7 @@ void validate(const LearnerConfig& c, std::string_view p) {
   require(unit(c.gamma), p, "gamma", "must be in [0, 1]");
   require(unit(c.lambda), p, "lambda", "must be in [0, 1]");
   require(std::isfinite(c.alpha) && c.alpha >= 0.0, p, "alpha", "must be zero or positive");
+  require(std::isfinite(c.alpha_scale) && c.alpha_scale >= 0.0, p, "alpha_scale", "must be zero or positive");
   require(c.alpha_decay_steps > 0.0, p, "alpha_decay_steps", "must be positive (inf: no decay)");
   require(std::isfinite(c.delta_win) && c.delta_win >= 0.0, p, "delta_win", "must be zero or positive");
   require(std::isfinite(c.delta_lose) && c.delta_lose >= 0.0, p, "delta_lose", "must be zero or positive");
@@ -168,8 +169,8 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
       trace_.push_back({i, 1.0});
     }
   }
-  const double alpha = cfg.alpha / (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) *
-                       alpha_scale(cfg);
+  const double alpha = cfg.alpha * cfg.alpha_scale /
+                       (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
   if (!std::isfinite(td)) diverged("td_error", 0, td);
   const double step = alpha * td;
   for (const TraceEntry& e : trace_) {
