@@ -24,6 +24,19 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(GTest REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+
+# the commit the binary is built from, recorded with every experiment
+execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE KEEPOUT_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+execute_process(COMMAND git status --porcelain --untracked-files=no WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE KEEPOUT_GIT_DIRTY OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT KEEPOUT_GIT_COMMIT)
+  set(KEEPOUT_GIT_COMMIT "unknown")
+elseif(KEEPOUT_GIT_DIRTY)
+  string(APPEND KEEPOUT_GIT_COMMIT "-dirty")
+endif()
 
 add_library(keepout
   src/geom/geom.cc
@@ -38,13 +51,18 @@ add_library(keepout
   src/experiment/config.cc
   src/experiment/stats.cc
   src/experiment/replay.cc
+  src/experiment/runner.cc
+  src/experiment/store.cc
   src/matrix/matrix.cc
 )
 target_include_directories(keepout PUBLIC include PRIVATE src)
-target_link_libraries(keepout PUBLIC fmt::fmt PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB)
+target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
+                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3)
+set_source_files_properties(src/experiment/store.cc PROPERTIES
+                            COMPILE_DEFINITIONS KEEPOUT_GIT_COMMIT="${KEEPOUT_GIT_COMMIT}")
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
-  src/cli/matrix.cc)
+  src/cli/matrix.cc src/cli/experiment.cc)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
 target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json)
 

@@ -3,6 +3,9 @@
 
 #include <cstdint>
 #include <fstream>
+#include <functional>
+#include <limits>
+#include <span>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -11,6 +14,8 @@
 
 #include "keepout/game.h"
 #include "keepout/learn.h"
+
+struct sqlite3;
 
 namespace keepout {
 
@@ -85,6 +90,16 @@ std::vector<std::string> config_keys();
 
 // --- statistics --------------------------------------------------------------
 
+// the mean of samples with its 95% Student-t interval (half width 0 for one sample)
+struct MeanInterval {
+  double mean = 0.0;
+  double half_width = 0.0;
+  int n = 0;
+};
+MeanInterval mean_interval(std::span<const double> samples);
+// Student's t quantile for a two-sided 95% interval
+double t_quantile_975(int degrees_of_freedom);
+
 struct Interval {
   double lo = 0.0;
   double hi = 0.0;
@@ -110,6 +125,105 @@ struct WinTable {
     return trials > 0 ? total_seconds / static_cast<double>(trials) : 0.0;
   }
 };
+
+// --- experiments -------------------------------------------------------------
+
+// one pairing under one protocol at one grid point: the unit results are grouped by
+struct Cell {
+  int index = 0;
+  std::string attacker;
+  std::string defender;
+  std::string protocol;           // "online" or "train-eval"
+  std::vector<std::string> grid;  // "key=value" for each sweep axis
+  Config config;                  // with the grid point applied
+};
+
+// one independent run of a cell
+struct RunSpec {
+  int index = 0;  // position in the plan: its seed is derive_seed(experiment seed, index)
+  int cell = 0;
+  int seed_index = 0;
+  std::uint64_t seed = 0;
+};
+
+struct Plan {
+  std::string name;
+  bool quick = false;
+  int seeds = 0, trials = 0, train_trials = 0, eval_trials = 0, block = 0;
+  std::vector<Cell> cells;
+  std::vector<RunSpec> runs;  // cell-major, seed-minor
+  std::string config_toml;    // the full effective config, for the record
+};
+
+// expands the experiment of `builder` (pairings x protocols x grid x seeds);
+// every grid point's config is built, so a bad point fails before anything runs
+Plan plan_experiment(const ConfigBuilder& builder, bool quick);
+
+struct Block {
+  std::string phase;  // "online", "train" or "eval"
+  int index = 0;
+  int first_trial = 0;
+  WinTable table;
+  double attacker_return = 0.0;  // summed over the block's trials
+  double defender_return = 0.0;
+};
+
+struct RunResult {
+  int run = -1;
+  WinTable counted;  // the trials the protocol counts (online: all; train-eval: eval)
+  double attacker_return = 0.0;
+  double defender_return = 0.0;
+  std::vector<Block> blocks;
+};
+
+// one run, from scratch; deterministic in (cell config, run seed)
+RunResult execute_run(const Plan& plan, const RunSpec& run);
+
+// the SQLite results database: experiment metadata, one row per run and per block
+class ResultStore {
+ public:
+  explicit ResultStore(const std::string& path);
+  ~ResultStore();
+  ResultStore(const ResultStore&) = delete;
+  ResultStore& operator=(const ResultStore&) = delete;
+
+  // the experiment's id. A new database gets the plan; an existing one must
+  // hold the same experiment and then only `resume` may go on with it
+  std::int64_t open_experiment(const Plan& plan, bool resume);
+  std::vector<RunResult> finished(std::int64_t experiment) const;
+  void save(std::int64_t experiment, const Plan& plan, const RunResult& result);  // one transaction
+  const std::string& path() const { return path_; }
+  ::sqlite3* handle() const { return db_; }
+
+ private:
+  std::string path_;
+  ::sqlite3* db_ = nullptr;
+};
+
+struct Progress {
+  int done = 0;
+  int total = 0;
+  std::int64_t trials = 0;
+  double seconds = 0.0;
+};
+
+// runs the plan's unfinished runs on `threads` threads (0: all cores), saving
+// each as it finishes; returns every run's result, in plan order
+std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
+                                      std::int64_t experiment,
+                                      const std::function<void(const Progress&)>& progress = {});
+
+// per-cell summary: mean of the runs' attacker win fractions with its t
+// interval, and the pooled Wilson interval
+struct CellSummary {
+  const Cell* cell = nullptr;
+  MeanInterval attacker;
+  Interval pooled;
+  WinTable total;
+  double report = std::numeric_limits<double>::quiet_NaN();  // the report's figure, if any
+  double z = 0.0;  // (ours - report) / combined standard error
+};
+std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results);
 
 // --- files -------------------------------------------------------------------
 

@@ -28,6 +28,7 @@ Action add_config(CLI::App& app);
 Action add_train(CLI::App& app);
 Action add_tiles(CLI::App& app);
 Action add_matrix(CLI::App& app);
+Action add_experiment(CLI::App& app);
 
 // the agent names for help texts
 std::string agent_list();

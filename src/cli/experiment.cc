@@ -1,0 +1,136 @@
+// keepout experiment: the report's experiments from config files
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "cli.h"
+
+namespace keepout::cli {
+
+namespace {
+
+struct ExperimentArgs {
+  std::string file;
+  std::vector<std::string> sets;
+  bool quick = false;
+  bool json = false;
+  bool resume = false;
+  std::string db;
+  int threads = 0;
+};
+
+std::string grid_text(const Cell& c) {
+  std::string s;
+  for (const auto& g : c.grid) s += (s.empty() ? "" : " ") + g;
+  return s;
+}
+
+std::string verdict(const CellSummary& s) {
+  if (std::isnan(s.report)) return "";
+  return std::abs(s.z) > 1.959964 ? fmt::format("differs (z = {:+.1f})", s.z)
+                                  : fmt::format("consistent (z = {:+.1f})", s.z);
+}
+
+void print_progress(const Progress& p, bool tty) {
+  const double rate = p.seconds > 0 ? p.trials / p.seconds : 0.0;
+  const int fresh = p.done;
+  const double eta = fresh > 0 && p.done < p.total ? p.seconds / fresh * (p.total - p.done) : 0.0;
+  const std::string line = fmt::format("  {}/{} runs, {:.0f} trials/s, ETA {:.0f} s", p.done, p.total, rate, eta);
+  if (tty)
+    fmt::print(stderr, "\r{:<60}{}", line, p.done == p.total ? "\n" : "");
+  else
+    fmt::print(stderr, "{}\n", line);
+}
+
+int experiment(const ExperimentArgs& a) {
+  ConfigBuilder builder;
+  builder.file(a.file);
+  for (const auto& s : a.sets) builder.set(s);
+  const Plan plan = plan_experiment(builder, a.quick);
+  const std::string db = !a.db.empty() ? a.db
+                                       : fmt::format("results/{}{}.db", plan.name, a.quick ? ".quick" : "");
+  if (const auto dir = std::filesystem::path(db).parent_path(); !dir.empty())
+    std::filesystem::create_directories(dir);
+  ResultStore store(db);
+  const std::int64_t id = store.open_experiment(plan, a.resume);
+
+  const bool tty = isatty(STDERR_FILENO) != 0;
+  if (!a.json)
+    fmt::print("keepout experiment {} ({}){}: {} cells x {} seeds = {} runs\nresults: {}\n\n", plan.name,
+               a.file, a.quick ? ", --quick" : "", plan.cells.size(), plan.seeds, plan.runs.size(), db);
+  std::fflush(stdout);
+  int last_report = -1;
+  auto started = std::chrono::steady_clock::now();
+  const auto results = run_experiment(plan, a.threads, &store, id, [&](const Progress& p) {
+    const auto now = std::chrono::steady_clock::now();
+    const bool due = tty || p.done == p.total ||
+                     std::chrono::duration<double>(now - started).count() > 10.0 ||
+                     p.done * 10 / p.total != last_report;
+    if (!due) return;
+    started = now;
+    last_report = p.done * 10 / p.total;
+    print_progress(p, tty);
+  });
+  const auto summary = summarize(plan, results);
+
+  if (a.json) {
+    std::string cells;
+    for (const CellSummary& s : summary) {
+      std::string grid;
+      for (const auto& g : s.cell->grid) grid += fmt::format("{}\"{}\"", grid.empty() ? "" : ",", g);
+      const double lo = s.attacker.mean - s.attacker.half_width, hi = s.attacker.mean + s.attacker.half_width;
+      cells += fmt::format(
+          R"({}{{"attacker":"{}","defender":"{}","protocol":"{}","grid":[{}],"runs":{},"trials":{},)"
+          R"("attacker_win_mean":{},"attacker_win_ci95":[{},{}],"pooled_ci95":[{},{}],)"
+          R"("defender_win_mean":{},"impeded":{},"timeouts":{},"mean_trial_seconds":{})",
+          cells.empty() ? "" : ",", s.cell->attacker, s.cell->defender, s.cell->protocol, grid,
+          s.attacker.n, s.total.trials, s.attacker.mean, lo, hi, s.pooled.lo, s.pooled.hi,
+          1.0 - s.attacker.mean, s.total.impeded, s.total.timeouts, s.total.mean_trial_seconds());
+      if (!std::isnan(s.report)) cells += fmt::format(R"(,"report":{},"z":{})", s.report, s.z);
+      cells += "}";
+    }
+    fmt::print(R"({{"experiment":"{}","quick":{},"db":"{}","seeds":{},"trials":{},"train_trials":{},)"
+               R"("eval_trials":{},"cells":[{}]}})" "\n",
+               plan.name, a.quick, db, plan.seeds, plan.trials, plan.train_trials, plan.eval_trials, cells);
+    return 0;
+  }
+  fmt::print("{:<11} {:<22} {:<22} {:<13} {:>17} {:>8}  {}\n", "protocol", "attacker", "defender",
+             "attacker wins", "95% (t, seeds)", "report", "");
+  for (const CellSummary& s : summary) {
+    if (!s.cell->grid.empty() && (&s == &summary.front() || (&s)[-1].cell->grid != s.cell->grid))
+      fmt::print("{}\n", grid_text(*s.cell));
+    fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}\n", s.cell->protocol, s.cell->attacker,
+               s.cell->defender, s.attacker.mean,
+               fmt::format("[{:.3f}, {:.3f}]", s.attacker.mean - s.attacker.half_width,
+                           s.attacker.mean + s.attacker.half_width),
+               std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), verdict(s));
+  }
+  fmt::print("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval; online: {} trials "
+             "a run from scratch; train-eval: {} learning, then {} frozen. 'report' is the report's figure "
+             "(one run of {} trials); z compares the two.\n",
+             plan.seeds, plan.trials, plan.train_trials, plan.eval_trials,
+             summary.empty() ? 150 : summary.front().cell->config.experiment.report_trials);
+  return 0;
+}
+
+}  // namespace
+
+Action add_experiment(CLI::App& app) {
+  auto* sub = app.add_subcommand("experiment", "run an experiment of the report from its config file");
+  auto args = std::make_shared<ExperimentArgs>();
+  sub->add_option("file", args->file, "the experiment's TOML file, e.g. configs/table1.toml")->required();
+  sub->add_option("--set", args->sets, "override one key (repeatable)")->type_name("KEY=VALUE")->allow_extra_args(false);
+  sub->add_flag("--quick", args->quick, "the same experiment at demo scale (the file's quick_* keys)");
+  sub->add_flag("--json", args->json, "print the results as one JSON object");
+  sub->add_flag("--resume", args->resume, "go on with the experiment already in the database, skipping finished runs");
+  sub->add_option("--db", args->db, "results database (default results/<name>[.quick].db)");
+  sub->add_option("--threads", args->threads, "worker threads (0: every core)")->capture_default_str();
+  return [sub, args]() { return sub->parsed() ? experiment(*args) : -1; };
+}
+
+}  // namespace keepout::cli

@@ -1,0 +1,248 @@
+// experiments: the plan, one run, the thread pool, and the summary
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+
+double t_quantile_975(int df) {
+  static constexpr double kTable[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306,
+                                      2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
+                                      2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+                                      2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
+  if (df < 1) return std::numeric_limits<double>::infinity();
+  if (df <= 30) return kTable[df - 1];
+  return 1.959964 + 2.5 / df;  // within 0.002 of the exact quantile beyond 30
+}
+
+MeanInterval mean_interval(std::span<const double> x) {
+  MeanInterval m;
+  m.n = static_cast<int>(x.size());
+  if (x.empty()) return m;
+  double sum = 0.0;
+  for (double v : x) sum += v;
+  m.mean = sum / m.n;
+  if (m.n < 2) return m;
+  double ss = 0.0;
+  for (double v : x) ss += (v - m.mean) * (v - m.mean);
+  m.half_width = t_quantile_975(m.n - 1) * std::sqrt(ss / (m.n - 1) / m.n);
+  return m;
+}
+
+Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
+  const Config base = builder.build();
+  const ExperimentConfig& e = base.experiment;
+  Plan plan;
+  plan.name = e.name;
+  plan.quick = quick;
+  plan.seeds = quick ? e.quick_seeds : e.seeds;
+  plan.trials = quick ? e.quick_trials : e.trials;
+  plan.train_trials = quick ? e.quick_train_trials : e.train_trials;
+  plan.eval_trials = quick ? e.quick_eval_trials : e.eval_trials;
+  plan.block = e.block;
+  plan.config_toml = dump_config(base);
+
+  // the grid: every combination of the sweep axes, the last axis fastest
+  std::vector<std::vector<std::string>> grid{{}};
+  for (const SweepAxis& axis : base.sweep) {
+    std::vector<std::vector<std::string>> next;
+    for (const auto& point : grid)
+      for (const auto& v : axis.values) {
+        next.push_back(point);
+        next.back().push_back(axis.key + "=" + v);
+      }
+    grid = std::move(next);
+  }
+  for (const auto& point : grid) {
+    ConfigBuilder b = builder;
+    for (const auto& set : point) b.set(set);
+    const Config cfg = b.build();
+    for (const auto& protocol : e.protocols)
+      for (const auto& pairing : e.pairings) {
+        // "ckpt:a.ckpt:random": the defender follows the last colon
+        const auto colon = pairing.rfind(':');
+        Cell c;
+        c.index = static_cast<int>(plan.cells.size());
+        c.attacker = pairing.substr(0, colon);
+        c.defender = pairing.substr(colon + 1);
+        c.protocol = protocol;
+        c.grid = point;
+        c.config = cfg;
+        for (const auto& name : {c.attacker, c.defender})
+          if (!name.starts_with("ckpt:")) make_agent(name, Role::kAttacker, cfg.learn, 1, 1);  // checks the name
+        plan.cells.push_back(std::move(c));
+      }
+  }
+  for (const Cell& c : plan.cells)
+    for (int s = 0; s < plan.seeds; ++s) {
+      RunSpec r;
+      r.index = static_cast<int>(plan.runs.size());
+      r.cell = c.index;
+      r.seed_index = s;
+      r.seed = derive_seed(static_cast<std::uint64_t>(e.seed), static_cast<std::uint64_t>(r.index));
+      plan.runs.push_back(r);
+    }
+  return plan;
+}
+
+namespace {
+
+void play_blocks(Trial& trial, Rng& rng, int trials, int block, const std::string& phase,
+                 RunResult& out, bool counted) {
+  Block b;
+  for (int i = 0; i < trials; ++i) {
+    if (b.table.trials == 0) {
+      b = Block{};
+      b.phase = phase;
+      b.index = static_cast<int>(std::count_if(out.blocks.begin(), out.blocks.end(),
+                                               [&](const Block& x) { return x.phase == phase; }));
+      b.first_trial = i;
+    }
+    const TrialResult& r = trial.run(rng);
+    b.table.add(r);
+    b.attacker_return += r.returns[0];
+    b.defender_return += r.returns[1];
+    if (counted) {
+      out.counted.add(r);
+      out.attacker_return += r.returns[0];
+      out.defender_return += r.returns[1];
+    }
+    if (b.table.trials == block || i + 1 == trials) {
+      out.blocks.push_back(b);
+      b.table = WinTable{};
+    }
+  }
+}
+
+void freeze(Agent& a) {
+  if (auto* l = dynamic_cast<LearningAgent*>(&a)) l->learner().set_frozen(true);
+}
+
+}  // namespace
+
+RunResult execute_run(const Plan& plan, const RunSpec& run) {
+  const Cell& cell = plan.cells.at(static_cast<std::size_t>(run.cell));
+  const Config& cfg = cell.config;
+  auto attacker = load_agent(cell.attacker, Role::kAttacker, cfg, derive_seed(run.seed, 1));
+  auto defender = load_agent(cell.defender, Role::kDefender, cfg, derive_seed(run.seed, 2));
+  Agent* agents[] = {attacker.get(), defender.get()};
+  Trial trial(cfg.game, agents);
+  Rng rng(derive_seed(run.seed, 0));
+  RunResult out;
+  out.run = run.index;
+  if (cell.protocol == "online") {
+    play_blocks(trial, rng, plan.trials, plan.block, "online", out, true);
+  } else {
+    play_blocks(trial, rng, plan.train_trials, plan.block, "train", out, false);
+    freeze(*attacker);
+    freeze(*defender);
+    play_blocks(trial, rng, plan.eval_trials, plan.block, "eval", out, true);
+  }
+  return out;
+}
+
+std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
+                                      std::int64_t experiment,
+                                      const std::function<void(const Progress&)>& progress) {
+  std::vector<RunResult> results(plan.runs.size());
+  std::vector<int> todo;
+  if (store != nullptr)
+    for (RunResult& r : store->finished(experiment)) {
+      const auto i = static_cast<std::size_t>(r.run);
+      results.at(i) = std::move(r);
+    }
+  for (const RunSpec& r : plan.runs)
+    if (results[static_cast<std::size_t>(r.index)].run < 0) todo.push_back(r.index);
+
+  if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::min<int>(threads, std::max<std::size_t>(1, todo.size()));
+  std::atomic<std::size_t> next{0};
+  std::mutex m;
+  std::condition_variable cv;
+  std::deque<RunResult> ready;
+  std::exception_ptr failure;
+  auto worker = [&] {
+    for (std::size_t k; (k = next.fetch_add(1)) < todo.size();) {
+      try {
+        RunResult r = execute_run(plan, plan.runs[static_cast<std::size_t>(todo[k])]);
+        std::lock_guard lock(m);
+        ready.push_back(std::move(r));
+      } catch (...) {
+        std::lock_guard lock(m);
+        if (!failure) failure = std::current_exception();
+        next = todo.size();
+      }
+      cv.notify_one();
+    }
+  };
+  std::vector<std::jthread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+
+  Progress p;
+  p.total = static_cast<int>(plan.runs.size());
+  p.done = p.total - static_cast<int>(todo.size());
+  const auto t0 = std::chrono::steady_clock::now();
+  const int already = p.done;
+  while (p.done - already < static_cast<int>(todo.size())) {
+    std::unique_lock lock(m);
+    cv.wait(lock, [&] { return !ready.empty() || failure; });
+    if (failure && ready.empty()) break;
+    RunResult r = std::move(ready.front());
+    ready.pop_front();
+    lock.unlock();
+    if (store != nullptr) store->save(experiment, plan, r);  // the main thread is the only writer
+    for (const Block& b : r.blocks) p.trials += b.table.trials;
+    results[static_cast<std::size_t>(r.run)] = std::move(r);
+    ++p.done;
+    p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (progress) progress(p);
+  }
+  pool.clear();
+  if (failure) std::rethrow_exception(failure);
+  return results;
+}
+
+std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results) {
+  std::vector<CellSummary> out(plan.cells.size());
+  std::vector<std::vector<double>> fractions(plan.cells.size());
+  for (const RunResult& r : results) {
+    if (r.run < 0) continue;
+    const auto c = static_cast<std::size_t>(plan.runs.at(static_cast<std::size_t>(r.run)).cell);
+    fractions[c].push_back(r.counted.fraction(r.counted.attacker_wins));
+    WinTable& t = out[c].total;
+    t.trials += r.counted.trials;
+    t.attacker_wins += r.counted.attacker_wins;
+    t.impeded += r.counted.impeded;
+    t.timeouts += r.counted.timeouts;
+    t.total_seconds += r.counted.total_seconds;
+  }
+  for (std::size_t c = 0; c < out.size(); ++c) {
+    const Cell& cell = plan.cells[c];
+    CellSummary& s = out[c];
+    s.cell = &cell;
+    s.attacker = mean_interval(fractions[c]);
+    s.pooled = wilson(s.total.attacker_wins, s.total.trials);
+    const ExperimentConfig& e = cell.config.experiment;
+    const std::string pairing = cell.attacker + ":" + cell.defender;
+    for (std::size_t i = 0; i < e.pairings.size() && i < e.report_attacker_wins.size(); ++i)
+      if (e.pairings[i] == pairing) s.report = e.report_attacker_wins[i];
+    if (!std::isnan(s.report)) {
+      // our mean's standard error and the binomial error of the report's single run
+      const double se_ours = s.attacker.n > 1 ? s.attacker.half_width / t_quantile_975(s.attacker.n - 1) : 0.0;
+      const double se = std::sqrt(se_ours * se_ours + s.report * (1 - s.report) / e.report_trials);
+      s.z = se > 0 ? (s.attacker.mean - s.report) / se : 0.0;
+    }
+  }
+  return out;
+}
+
+}  // namespace keepout

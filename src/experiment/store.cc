@@ -1,0 +1,227 @@
+// the results database (SQLite, WAL, one transaction per finished run)
+#include <sqlite3.h>
+
+#include <chrono>
+#include <ctime>
+
+#include <fmt/format.h>
+
+#include "keepout/experiment.h"
+
+#ifndef KEEPOUT_GIT_COMMIT
+#define KEEPOUT_GIT_COMMIT "unknown"
+#endif
+
+namespace keepout {
+
+namespace {
+
+constexpr const char* kSchema = R"sql(
+CREATE TABLE IF NOT EXISTS experiments(
+  id INTEGER PRIMARY KEY, name TEXT NOT NULL, config TEXT NOT NULL, git_commit TEXT NOT NULL,
+  started_at TEXT NOT NULL, quick INTEGER NOT NULL, seeds INTEGER NOT NULL, trials INTEGER NOT NULL,
+  train_trials INTEGER NOT NULL, eval_trials INTEGER NOT NULL, block INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS cells(
+  experiment INTEGER NOT NULL, cell INTEGER NOT NULL, attacker TEXT NOT NULL, defender TEXT NOT NULL,
+  protocol TEXT NOT NULL, grid TEXT NOT NULL, PRIMARY KEY(experiment, cell));
+CREATE TABLE IF NOT EXISTS runs(
+  experiment INTEGER NOT NULL, run INTEGER NOT NULL, cell INTEGER NOT NULL, seed_index INTEGER NOT NULL,
+  seed INTEGER NOT NULL, trials INTEGER NOT NULL, attacker_wins INTEGER NOT NULL, impeded INTEGER NOT NULL,
+  timeouts INTEGER NOT NULL, total_seconds REAL NOT NULL, attacker_return REAL NOT NULL,
+  defender_return REAL NOT NULL, finished_at TEXT NOT NULL, PRIMARY KEY(experiment, run));
+CREATE TABLE IF NOT EXISTS blocks(
+  experiment INTEGER NOT NULL, run INTEGER NOT NULL, phase TEXT NOT NULL, block INTEGER NOT NULL,
+  first_trial INTEGER NOT NULL, trials INTEGER NOT NULL, attacker_wins INTEGER NOT NULL,
+  impeded INTEGER NOT NULL, timeouts INTEGER NOT NULL, total_seconds REAL NOT NULL,
+  attacker_return REAL NOT NULL, defender_return REAL NOT NULL, PRIMARY KEY(experiment, run, phase, block));
+)sql";
+
+// a prepared statement, finalized on scope exit
+class Stmt {
+ public:
+  Stmt(sqlite3* db, const char* sql, const std::string& path) : db_(db), path_(path) {
+    if (sqlite3_prepare_v2(db, sql, -1, &s_, nullptr) != SQLITE_OK) fail("prepare");
+  }
+  ~Stmt() { sqlite3_finalize(s_); }
+  Stmt& bind(int i, std::int64_t v) { check(sqlite3_bind_int64(s_, i, v)); return *this; }
+  Stmt& bind(int i, double v) { check(sqlite3_bind_double(s_, i, v)); return *this; }
+  Stmt& bind(int i, const std::string& v) {
+    check(sqlite3_bind_text(s_, i, v.c_str(), static_cast<int>(v.size()), SQLITE_TRANSIENT));
+    return *this;
+  }
+  bool row() {
+    const int rc = sqlite3_step(s_);
+    if (rc == SQLITE_ROW) return true;
+    if (rc != SQLITE_DONE) fail("step");
+    return false;
+  }
+  void run() {
+    row();
+    sqlite3_reset(s_);
+  }
+  std::int64_t i64(int c) const { return sqlite3_column_int64(s_, c); }
+  double f64(int c) const { return sqlite3_column_double(s_, c); }
+  std::string text(int c) const {
+    const auto* t = sqlite3_column_text(s_, c);
+    return t ? reinterpret_cast<const char*>(t) : "";
+  }
+
+ private:
+  void check(int rc) { if (rc != SQLITE_OK) fail("bind"); }
+  [[noreturn]] void fail(const char* what) const {
+    throw std::runtime_error(fmt::format("{}: SQLite {} failed: {}", path_, what, sqlite3_errmsg(db_)));
+  }
+  sqlite3* db_;
+  sqlite3_stmt* s_ = nullptr;
+  const std::string& path_;
+};
+
+void exec(sqlite3* db, const char* sql, const std::string& path) {
+  char* err = nullptr;
+  if (sqlite3_exec(db, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string msg = err ? err : "unknown error";
+    sqlite3_free(err);
+    throw std::runtime_error(fmt::format("{}: SQLite: {}", path, msg));
+  }
+}
+
+std::string now_utc() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string join(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : "; ") + x;
+  return s;
+}
+
+void put_table(Stmt& st, int first, const WinTable& t) {
+  st.bind(first, t.trials).bind(first + 1, t.attacker_wins).bind(first + 2, t.impeded)
+      .bind(first + 3, t.timeouts).bind(first + 4, t.total_seconds);
+}
+
+WinTable get_table(const Stmt& st, int first) {
+  WinTable t;
+  t.trials = st.i64(first);
+  t.attacker_wins = st.i64(first + 1);
+  t.impeded = st.i64(first + 2);
+  t.timeouts = st.i64(first + 3);
+  t.total_seconds = st.f64(first + 4);
+  return t;
+}
+
+}  // namespace
+
+ResultStore::ResultStore(const std::string& path) : path_(path) {
+  if (sqlite3_open(path.c_str(), &db_) != SQLITE_OK) {
+    const std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw std::runtime_error(fmt::format("{}: cannot open the results database: {}", path, msg));
+  }
+  sqlite3_busy_timeout(db_, 10000);
+  exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;", path_);
+  exec(db_, kSchema, path_);
+}
+
+ResultStore::~ResultStore() { sqlite3_close(db_); }
+
+std::int64_t ResultStore::open_experiment(const Plan& plan, bool resume) {
+  {
+    Stmt q(db_, "SELECT id, config, quick FROM experiments ORDER BY id", path_);
+    if (q.row()) {
+      const bool same = q.text(1) == plan.config_toml && (q.i64(2) != 0) == plan.quick;
+      if (!same)
+        throw std::runtime_error(fmt::format(
+            "{}: holds another experiment (a different config{}); choose another --db", path_,
+            (q.i64(2) != 0) != plan.quick ? " or --quick" : ""));
+      if (!resume)
+        throw std::runtime_error(fmt::format(
+            "{}: already holds this experiment; --resume goes on with it, --db writes elsewhere", path_));
+      return q.i64(0);
+    }
+  }
+  exec(db_, "BEGIN IMMEDIATE", path_);
+  Stmt e(db_, "INSERT INTO experiments(name, config, git_commit, started_at, quick, seeds, trials, "
+              "train_trials, eval_trials, block) VALUES(?,?,?,?,?,?,?,?,?,?)", path_);
+  e.bind(1, plan.name).bind(2, plan.config_toml).bind(3, std::string(KEEPOUT_GIT_COMMIT))
+      .bind(4, now_utc()).bind(5, std::int64_t{plan.quick}).bind(6, std::int64_t{plan.seeds})
+      .bind(7, std::int64_t{plan.trials}).bind(8, std::int64_t{plan.train_trials})
+      .bind(9, std::int64_t{plan.eval_trials}).bind(10, std::int64_t{plan.block});
+  e.run();
+  const std::int64_t id = sqlite3_last_insert_rowid(db_);
+  Stmt c(db_, "INSERT INTO cells VALUES(?,?,?,?,?,?)", path_);
+  for (const Cell& cell : plan.cells) {
+    c.bind(1, id).bind(2, std::int64_t{cell.index}).bind(3, cell.attacker).bind(4, cell.defender)
+        .bind(5, cell.protocol).bind(6, join(cell.grid));
+    c.run();
+  }
+  exec(db_, "COMMIT", path_);
+  return id;
+}
+
+void ResultStore::save(std::int64_t experiment, const Plan& plan, const RunResult& r) {
+  const RunSpec& spec = plan.runs.at(static_cast<std::size_t>(r.run));
+  exec(db_, "BEGIN IMMEDIATE", path_);
+  try {
+    Stmt run(db_, "INSERT INTO runs VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?)", path_);
+    run.bind(1, experiment).bind(2, std::int64_t{r.run}).bind(3, std::int64_t{spec.cell})
+        .bind(4, std::int64_t{spec.seed_index}).bind(5, static_cast<std::int64_t>(spec.seed));
+    put_table(run, 6, r.counted);
+    run.bind(11, r.attacker_return).bind(12, r.defender_return).bind(13, now_utc());
+    run.run();
+    Stmt b(db_, "INSERT INTO blocks VALUES(?,?,?,?,?,?,?,?,?,?,?,?)", path_);
+    for (const Block& k : r.blocks) {
+      b.bind(1, experiment).bind(2, std::int64_t{r.run}).bind(3, k.phase).bind(4, std::int64_t{k.index})
+          .bind(5, std::int64_t{k.first_trial});
+      put_table(b, 6, k.table);
+      b.bind(11, k.attacker_return).bind(12, k.defender_return);
+      b.run();
+    }
+    exec(db_, "COMMIT", path_);
+  } catch (...) {
+    sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+std::vector<RunResult> ResultStore::finished(std::int64_t experiment) const {
+  std::vector<RunResult> out;
+  Stmt q(db_, "SELECT run, trials, attacker_wins, impeded, timeouts, total_seconds, attacker_return, "
+              "defender_return FROM runs WHERE experiment = ? ORDER BY run", path_);
+  q.bind(1, experiment);
+  while (q.row()) {
+    RunResult r;
+    r.run = static_cast<int>(q.i64(0));
+    r.counted = get_table(q, 1);
+    r.attacker_return = q.f64(6);
+    r.defender_return = q.f64(7);
+    out.push_back(r);
+  }
+  Stmt b(db_, "SELECT run, phase, block, first_trial, trials, attacker_wins, impeded, timeouts, "
+              "total_seconds, attacker_return, defender_return FROM blocks WHERE experiment = ? "
+              "ORDER BY run, phase DESC, block", path_);
+  b.bind(1, experiment);
+  std::size_t i = 0;
+  while (b.row()) {
+    const int run = static_cast<int>(b.i64(0));
+    while (i < out.size() && out[i].run < run) ++i;
+    if (i == out.size() || out[i].run != run) continue;
+    Block k;
+    k.phase = b.text(1);
+    k.index = static_cast<int>(b.i64(2));
+    k.first_trial = static_cast<int>(b.i64(3));
+    k.table = get_table(b, 4);
+    k.attacker_return = b.f64(9);
+    k.defender_return = b.f64(10);
+    out[i].blocks.push_back(k);
+  }
+  return out;
+}
+
+}  // namespace keepout
