@@ -38,6 +38,9 @@ struct ExperimentConfig {
   // the report's attacker win fraction for each pairing (nan: none) and its trial count
   std::vector<double> report_attacker_wins;
   int report_trials = 150;
+  // when not empty, the report's figures apply only at grid points holding this
+  // "key=value" (as `keepout experiment` prints it), e.g. "reward.kind='shaped'"
+  std::string report_grid;
   // --quick: the same experiment at demo scale
   int quick_seeds = 4;
   int quick_trials = 150;

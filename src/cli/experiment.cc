@@ -110,11 +110,17 @@ int experiment(const ExperimentArgs& a) {
                            s.attacker.mean + s.attacker.half_width),
                std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), verdict(s));
   }
-  fmt::print("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval; online: {} trials "
-             "a run from scratch; train-eval: {} learning, then {} frozen. 'report' is the report's figure "
-             "(one run of {} trials); z compares the two.\n",
-             plan.seeds, plan.trials, plan.train_trials, plan.eval_trials,
-             summary.empty() ? 150 : summary.front().cell->config.experiment.report_trials);
+  const ExperimentConfig& e = plan.cells.front().config.experiment;
+  std::string note = fmt::format("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval",
+                                 plan.seeds);
+  for (const auto& p : e.protocols)
+    note += p == "online" ? fmt::format("; online: {} trials a run from scratch", plan.trials)
+                          : fmt::format("; train-eval: {} learning trials, then {} frozen", plan.train_trials,
+                                        plan.eval_trials);
+  if (!e.report_attacker_wins.empty())
+    note += fmt::format(". 'report' is the report's figure (one run of {} trials); z compares the two",
+                        e.report_trials);
+  fmt::print("{}.\n", note);
   return 0;
 }
 

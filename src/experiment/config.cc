@@ -107,6 +107,7 @@ void visit_keys(C& c, F&& f) {
   f(Key{"experiment.report_attacker_wins", "the report's figure per pairing (nan: none)"},
     e.report_attacker_wins);
   f(Key{"experiment.report_trials", "trials behind the report's figures"}, e.report_trials);
+  f(Key{"experiment.report_grid", "only at grid points with this key=value (empty: all)"}, e.report_grid);
   f(Key{"experiment.quick_seeds", "--quick: seeds"}, e.quick_seeds);
   f(Key{"experiment.quick_trials", "--quick: online trials"}, e.quick_trials);
   f(Key{"experiment.quick_train_trials", "--quick: learning trials"}, e.quick_train_trials);

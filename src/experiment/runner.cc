@@ -233,7 +233,9 @@ std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> 
     s.pooled = wilson(s.total.attacker_wins, s.total.trials);
     const ExperimentConfig& e = cell.config.experiment;
     const std::string pairing = cell.attacker + ":" + cell.defender;
-    for (std::size_t i = 0; i < e.pairings.size() && i < e.report_attacker_wins.size(); ++i)
+    const bool at_point = e.report_grid.empty() ||
+                          std::find(cell.grid.begin(), cell.grid.end(), e.report_grid) != cell.grid.end();
+    for (std::size_t i = 0; at_point && i < e.pairings.size() && i < e.report_attacker_wins.size(); ++i)
       if (e.pairings[i] == pairing) s.report = e.report_attacker_wins[i];
     if (!std::isnan(s.report)) {
       // our mean's standard error and the binomial error of the report's single run
