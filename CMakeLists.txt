@@ -62,9 +62,15 @@ set_source_files_properties(src/experiment/store.cc PROPERTIES
                             COMPILE_DEFINITIONS KEEPOUT_GIT_COMMIT="${KEEPOUT_GIT_COMMIT}")
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
-  src/cli/matrix.cc src/cli/experiment.cc)
+  src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc
+  ${CMAKE_BINARY_DIR}/plot_script.cc)
+# the plot script goes inside the binary, so keepout plot works wherever it is installed
+file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
+configure_file(src/cli/plot_script.cc.in ${CMAKE_BINARY_DIR}/plot_script.cc @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS scripts/plot.py)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
-target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_include_directories(keepout_cli PRIVATE src/cli)
+target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
 
 enable_testing()
 include(GoogleTest)

@@ -29,6 +29,9 @@ Action add_train(CLI::App& app);
 Action add_tiles(CLI::App& app);
 Action add_matrix(CLI::App& app);
 Action add_experiment(CLI::App& app);
+Action add_export(CLI::App& app);
+Action add_plot(CLI::App& app);
+Action add_challenge(CLI::App& app);
 
 // the agent names for help texts
 std::string agent_list();

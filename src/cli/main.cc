@@ -45,8 +45,9 @@ int main(int argc, char** argv) {
   CLI::App app{"keepout: simultaneous multi-agent learning in the robot game Keepout"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "keepout 0.1.0");
-  const Action actions[] = {add_experiment(app), add_play(app), add_train(app), add_matrix(app),
-                            add_tiles(app),      add_config(app)};
+  const Action actions[] = {add_experiment(app), add_export(app), add_plot(app),
+                            add_play(app),       add_train(app),  add_challenge(app),
+                            add_matrix(app),     add_tiles(app),  add_config(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

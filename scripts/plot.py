@@ -1,0 +1,169 @@
+"""keepout plot: draws a results database (run by `keepout plot`, Debian's python3-matplotlib).
+
+argv: DB OUT.png WIDTH_PX HEIGHT_PX
+No sweep: attacker win fractions per cell with 95% intervals (and the report's
+figures), beside the learning curves. One sweep axis: a line per cell. Two:
+a heat map per pairing and protocol. Three: heat maps over the two longest
+axes, one panel per value of the shortest.
+"""
+import math
+import os
+import sqlite3
+import sys
+import tomllib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042]
+
+
+def t975(df):
+    return T975[df - 1] if df <= 30 else 1.959964 + 2.5 / df
+
+
+def mean_ci(xs):
+    n = len(xs)
+    if n == 0:
+        return float("nan"), 0.0
+    m = sum(xs) / n
+    if n < 2:
+        return m, 0.0
+    var = sum((x - m) ** 2 for x in xs) / (n - 1)
+    return m, t975(n - 1) * math.sqrt(var / n)
+
+
+def parse_grid(text):
+    out = []
+    for part in filter(None, (p.strip() for p in text.split(";"))):
+        key, _, value = part.partition("=")
+        out.append((key, value))
+    return out
+
+
+def main():
+    db, out, width, height = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+    con = sqlite3.connect(db)
+    exp = con.execute("SELECT id, name, config, quick FROM experiments ORDER BY id LIMIT 1").fetchone()
+    if exp is None:
+        sys.exit(f"{db}: no experiment in this database")
+    exp_id, name, config_text, quick = exp
+    config = tomllib.loads(config_text)
+    e = config.get("experiment", {})
+    report = dict(zip(e.get("pairings", []), e.get("report_attacker_wins", [])))
+    report_grid = e.get("report_grid", "")
+
+    cells = {}
+    for cell, attacker, defender, protocol, grid in con.execute(
+            "SELECT cell, attacker, defender, protocol, grid FROM cells WHERE experiment = ?", (exp_id,)):
+        cells[cell] = dict(attacker=attacker, defender=defender, protocol=protocol, grid=parse_grid(grid),
+                           grid_text=grid, fractions=[])
+    for cell, trials, wins in con.execute(
+            "SELECT cell, trials, attacker_wins FROM runs WHERE experiment = ?", (exp_id,)):
+        cells[cell]["fractions"].append(wins / trials)
+    if not any(c["fractions"] for c in cells.values()):
+        sys.exit(f"{db}: no finished runs to plot")
+
+    axes = []
+    for c in cells.values():
+        for i, (k, v) in enumerate(c["grid"]):
+            if len(axes) <= i:
+                axes.append((k, []))
+            if v not in axes[i][1]:
+                axes[i][1].append(v)
+    title = f"{name}{' (--quick)' if quick else ''}: attacker win fraction"
+    dpi = 100
+    fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi, layout="constrained")
+    label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}"  # noqa: E731
+
+    if not axes:
+        ax = fig.add_subplot(1, 2, 1)
+        order = sorted(cells.values(), key=lambda c: (c["protocol"], c["attacker"], c["defender"]))
+        ms = [mean_ci(c["fractions"]) for c in order]
+        ys = range(len(order))
+        ax.barh(list(ys), [m for m, _ in ms], xerr=[h for _, h in ms], color="#3a7", capsize=3)
+        for y, c in zip(ys, order):
+            r = report.get(f"{c['attacker']}:{c['defender']}")
+            if r is not None and not math.isnan(r):
+                ax.plot([r], [y], "kD", label="report" if y == 0 else None)
+        ax.set_yticks(list(ys), [label(c) for c in order], fontsize=8)
+        ax.set_xlim(0, 1)
+        ax.axvline(0.5, color="grey", lw=0.5)
+        ax.set_xlabel("attacker win fraction (mean of seeds, 95% t)")
+        ax.set_title("per cell (◆ report)", fontsize=9)
+        ax2 = fig.add_subplot(1, 2, 2)
+        curves = {}
+        for run_cell, phase, block, first, trials, wins in con.execute(
+                "SELECT r.cell, b.phase, b.block, b.first_trial, b.trials, b.attacker_wins FROM blocks b "
+                "JOIN runs r ON r.experiment = b.experiment AND r.run = b.run WHERE b.experiment = ?",
+                (exp_id,)):
+            if phase == "eval":
+                continue
+            curves.setdefault(run_cell, {}).setdefault(first + trials, []).append(wins / trials)
+        for cell, points in sorted(curves.items()):
+            xs = sorted(points)
+            mh = [mean_ci(points[x]) for x in xs]
+            m = [a for a, _ in mh]
+            ax2.plot(xs, m, label=label(cells[cell]))
+            ax2.fill_between(xs, [a - h for a, h in mh], [a + h for a, h in mh], alpha=0.2)
+        ax2.set_xscale("log")
+        ax2.set_ylim(0, 1)
+        ax2.set_xlabel("trials (learning)")
+        ax2.set_ylabel("attacker win fraction per block")
+        ax2.set_title("learning curves, 95% bands", fontsize=9)
+        ax2.legend(fontsize=6)
+    elif len(axes) == 1:
+        ax = fig.add_subplot(1, 1, 1)
+        key, values = axes[0]
+        groups = {}
+        for c in cells.values():
+            groups.setdefault(label(c), {})[c["grid"][0][1]] = mean_ci(c["fractions"])
+        for g, pts in groups.items():
+            xs = [v for v in values if v in pts]
+            m = [pts[v][0] for v in xs]
+            h = [pts[v][1] for v in xs]
+            ax.errorbar(range(len(xs)), m, yerr=h, capsize=3, marker="o", label=g)
+        ax.set_xticks(range(len(values)), values, fontsize=8)
+        ax.set_xlabel(key)
+        ax.set_ylim(0, 1)
+        ax.set_ylabel("attacker win fraction")
+        ax.legend(fontsize=7)
+    else:
+        order = sorted(range(len(axes)), key=lambda i: len(axes[i][1]))
+        panel_axes = order[:-2]
+        yi, xi = order[-2], order[-1]
+        panels = {}
+        for c in cells.values():
+            pkey = (label(c),) + tuple(c["grid"][i][1] for i in panel_axes)
+            panels.setdefault(pkey, {})[(c["grid"][yi][1], c["grid"][xi][1])] = mean_ci(c["fractions"])[0]
+        n = len(panels)
+        cols = min(n, 3)
+        rows = math.ceil(n / cols)
+        for p, (pkey, vals) in enumerate(sorted(panels.items())):
+            ax = fig.add_subplot(rows, cols, p + 1)
+            ys, xs = axes[yi][1], axes[xi][1]
+            grid = [[vals.get((y, x), float("nan")) for x in xs] for y in ys]
+            im = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+            for r, y in enumerate(ys):
+                for q, x in enumerate(xs):
+                    if not math.isnan(grid[r][q]):
+                        ax.text(q, r, f"{grid[r][q]:.2f}", ha="center", va="center", fontsize=6)
+            ax.set_xticks(range(len(xs)), xs, fontsize=6, rotation=30)
+            ax.set_yticks(range(len(ys)), ys, fontsize=6)
+            ax.set_xlabel(axes[xi][0], fontsize=7)
+            ax.set_ylabel(axes[yi][0], fontsize=7)
+            extra = ", ".join(f"{axes[i][0]}={v}" for i, v in zip(panel_axes, pkey[1:]))
+            ax.set_title(pkey[0] + (f"\n{extra}" if extra else ""), fontsize=7)
+        fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction")
+    fig.suptitle(title, fontsize=10)
+    tmp = out + ".partial.png"
+    fig.savefig(tmp, dpi=dpi)
+    os.replace(tmp, out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,76 @@
+// keepout challenge: how far can a fresh learner exploit a frozen policy? (Bowling & Veloso)
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "cli.h"
+#include "keepout/learn.h"
+
+namespace keepout::cli {
+
+namespace {
+
+struct ChallengeArgs {
+  ConfigArgs config;
+  std::string policy;
+  std::string challenger = "grawolf";
+  std::int64_t trials = 20000;
+  std::int64_t eval = 2000;
+  std::uint64_t seed = 1;
+  bool json = false;
+};
+
+int challenge(const ChallengeArgs& a) {
+  const Config cfg = a.config.build();
+  if (!a.policy.starts_with("ckpt:"))
+    throw std::invalid_argument("keepout challenge: --policy takes ckpt:PATH, a saved learner");
+  const Checkpoint probe = read_checkpoint(a.policy.substr(5));
+  const Role policy_role = probe.agent->role();
+  const Role challenger_role = policy_role == Role::kAttacker ? Role::kDefender : Role::kAttacker;
+  auto frozen = load_agent(a.policy, policy_role, cfg, derive_seed(a.seed, 1));
+  auto fresh = load_agent(a.challenger, challenger_role, cfg, derive_seed(a.seed, 2));
+  auto* learner = dynamic_cast<LearningAgent*>(fresh.get());
+  if (learner == nullptr)
+    throw std::invalid_argument("keepout challenge: the challenger must learn (grawolf, pg or sarsa)");
+  Agent* agents[2];
+  agents[policy_role == Role::kAttacker ? 0 : 1] = frozen.get();
+  agents[challenger_role == Role::kAttacker ? 0 : 1] = fresh.get();
+  Trial trial(cfg.game, agents);
+  Rng rng(derive_seed(a.seed, 0));
+  WinTable train, eval;
+  for (std::int64_t i = 0; i < a.trials; ++i) train.add(trial.run(rng));
+  learner->learner().set_frozen(true);
+  for (std::int64_t i = 0; i < a.eval; ++i) eval.add(trial.run(rng));
+  const bool attacks = challenger_role == Role::kAttacker;
+  const std::int64_t wins = attacks ? eval.attacker_wins : eval.defender_wins();
+  const Interval ci = wilson(wins, eval.trials);
+  const double f = eval.fraction(wins);
+  if (a.json) {
+    fmt::print(R"({{"policy":"{}","policy_role":"{}","challenger":"{}","trials":{},"eval_trials":{},)"
+               R"("challenger_wins":{},"challenger_win_fraction":{},"ci95":[{},{}]}})" "\n",
+               a.policy, to_string(policy_role), a.challenger, a.trials, a.eval, wins, f, ci.lo, ci.hi);
+    return 0;
+  }
+  fmt::print("keepout challenge: a fresh {} {} trained {} trials against the frozen {} {}, then {} frozen trials\n"
+             "the challenger wins {:.3f} [{:.3f}, {:.3f}] (95% Wilson) of the evaluation trials\n",
+             a.challenger, to_string(challenger_role), a.trials, to_string(policy_role), a.policy, a.eval, f,
+             ci.lo, ci.hi);
+  return 0;
+}
+
+}  // namespace
+
+Action add_challenge(CLI::App& app) {
+  auto* sub = app.add_subcommand("challenge", "train a fresh learner against a frozen policy: how far can it exploit it?");
+  auto args = std::make_shared<ChallengeArgs>();
+  args->config.add_to(*sub);
+  sub->add_option("--policy", args->policy, "the frozen policy: ckpt:PATH")->required();
+  sub->add_option("--challenger", args->challenger, "the learner that challenges it")->capture_default_str();
+  sub->add_option("--trials", args->trials, "challenger's training trials")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--eval", args->eval, "frozen evaluation trials")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--seed", args->seed, "seed")->capture_default_str();
+  sub->add_flag("--json", args->json, "print the result as one JSON object");
+  return [sub, args]() { return sub->parsed() ? challenge(*args) : -1; };
+}
+
+}  // namespace keepout::cli

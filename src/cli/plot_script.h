@@ -1,0 +1,4 @@
+#pragma once
+namespace keepout::cli {
+extern const char* const kPlotScript;  // scripts/plot.py
+}
