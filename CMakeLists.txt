@@ -87,6 +87,7 @@ add_executable(keepout_tests
   src/experiment/config_test.cc
   src/experiment/stats_test.cc
   src/experiment/replay_test.cc
+  src/experiment/experiment_test.cc
   src/cli/cli_test.cc
 )
 target_include_directories(keepout_tests PRIVATE src)
@@ -94,6 +95,6 @@ target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
-target_link_libraries(keepout_tests PRIVATE fmt::fmt)
+target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3)
 add_dependencies(keepout_tests keepout_cli)
 gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

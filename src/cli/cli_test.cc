@@ -1,4 +1,5 @@
 // the keepout command, run as a user would
+#include <fcntl.h>
 #include <sys/wait.h>
 
 #include <array>
@@ -22,8 +23,9 @@ struct Result {
   std::string out;  // stdout and stderr together
 };
 
-Result keepout(const std::string& args) {
-  const std::string cmd = std::string(KEEPOUT_CLI) + " " + args + " 2>&1";
+// runs the command; out holds stdout and stderr, or stdout alone
+Result keepout(const std::string& args, bool with_stderr = true) {
+  const std::string cmd = std::string(KEEPOUT_CLI) + " " + args + (with_stderr ? " 2>&1" : " 2>/dev/null");
   Result r;
   FILE* p = popen(cmd.c_str(), "r");
   if (p == nullptr) return r;
@@ -227,6 +229,187 @@ TEST(Cli, MatrixPrintsDistancesAndJson) {
   EXPECT_EQ(rows, 11);  // header and ten samples
   fs::remove(csv);
   EXPECT_NE(keepout("matrix --game chess").code, 0);
+}
+
+}  // namespace
+
+#include <signal.h>
+#include <spawn.h>
+#include <sqlite3.h>
+
+#include <chrono>
+#include <thread>
+
+extern char** environ;
+
+namespace {
+
+const char* kKillConfig = R"(
+[experiment]
+name = "kill"
+seed = 3
+seeds = 60
+protocols = ["train-eval"]
+pairings = ["grawolf:random"]
+train_trials = 400
+eval_trials = 100
+block = 100
+)";
+
+std::int64_t count_runs(const std::string& db) {
+  sqlite3* h = nullptr;
+  std::int64_t n = -1;
+  if (sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    sqlite3_busy_timeout(h, 1000);
+    sqlite3_stmt* st = nullptr;
+    if (sqlite3_prepare_v2(h, "SELECT count(*) FROM runs", -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
+      n = sqlite3_column_int64(st, 0);
+    sqlite3_finalize(st);
+  }
+  sqlite3_close(h);
+  return n;
+}
+
+std::string dump_runs(const std::string& db) {
+  sqlite3* h = nullptr;
+  std::string out;
+  sqlite3_open_v2(db.c_str(), &h, SQLITE_OPEN_READONLY, nullptr);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(h, "SELECT run, cell, seed, trials, attacker_wins, impeded, timeouts, total_seconds, "
+                        "attacker_return FROM runs ORDER BY run", -1, &st, nullptr);
+  while (sqlite3_step(st) == SQLITE_ROW) {
+    for (int c = 0; c < 9; ++c) out += std::string(reinterpret_cast<const char*>(sqlite3_column_text(st, c))) + ",";
+    out += "\n";
+  }
+  sqlite3_finalize(st);
+  sqlite3_prepare_v2(h, "SELECT run, phase, block, attacker_wins, defender_return FROM blocks ORDER BY run, phase, block",
+                     -1, &st, nullptr);
+  while (sqlite3_step(st) == SQLITE_ROW) {
+    for (int c = 0; c < 5; ++c) out += std::string(reinterpret_cast<const char*>(sqlite3_column_text(st, c))) + ",";
+    out += "\n";
+  }
+  sqlite3_finalize(st);
+  sqlite3_close(h);
+  return out;
+}
+
+void remove_db(const fs::path& db) {
+  for (const char* s : {"", "-wal", "-shm"}) fs::remove(db.string() + s);
+}
+
+// SIGKILL at an arbitrary moment loses only unfinished runs; resumed, the
+// results equal an uninterrupted experiment's
+TEST(Cli, ExperimentKilledAndResumedEqualsUninterrupted) {
+  const fs::path cfg = temp("keepout_kill.toml"), killed = temp("keepout_kill.db"), whole = temp("keepout_whole.db");
+  std::ofstream(cfg) << kKillConfig;
+  remove_db(killed);
+  remove_db(whole);
+  const Result w = keepout("experiment " + cfg.string() + " --threads 2 --db " + whole.string());
+  ASSERT_EQ(w.code, 0) << w.out;
+
+  const std::string bin = KEEPOUT_CLI, file = cfg.string(), db = killed.string();
+  std::vector<std::string> args = {bin, "experiment", file, "--threads", "1", "--db", db};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, 2, "/dev/null", O_WRONLY, 0);
+  pid_t pid;
+  ASSERT_EQ(posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&fa);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  std::int64_t done = 0;
+  while ((done = count_runs(db)) < 5 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the experiment finished before it could be killed";
+  const std::int64_t at_kill = count_runs(db);
+  EXPECT_GE(at_kill, 5);
+  EXPECT_LT(at_kill, 60) << "nothing was left to resume";
+
+  const Result again = keepout("experiment " + file + " --db " + db);
+  EXPECT_EQ(again.code, 1);
+  EXPECT_THAT(again.out, HasSubstr("--resume"));
+  const Result r = keepout("experiment " + file + " --threads 2 --resume --db " + db);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(count_runs(db), 60);
+  EXPECT_EQ(dump_runs(db), dump_runs(whole.string()));
+  remove_db(killed);
+  remove_db(whole);
+  fs::remove(cfg);
+}
+
+TEST(Cli, ExperimentJsonExportAndPlot) {
+  const fs::path cfg = temp("keepout_e2e.toml"), db = temp("keepout_e2e.db"), csv = temp("keepout_e2e_csv"),
+                 png = temp("keepout_e2e.png");
+  std::ofstream(cfg) << "[experiment]\nname = \"e2e\"\nseeds = 3\npairings = [\"heuristic:random\", \"random:random\"]\n"
+                        "report_attacker_wins = [0.8, 0.6]\ntrials = 60\nblock = 20\n";
+  remove_db(db);
+  const Result r = keepout("experiment " + cfg.string() + " --json --db " + db.string(), false);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_EQ(j["cells"].size(), 2u);
+  EXPECT_EQ(j["cells"][0]["attacker"], "heuristic");
+  EXPECT_EQ(j["cells"][0]["runs"], 3);
+  EXPECT_EQ(j["cells"][0]["trials"], 180);
+  EXPECT_GT(j["cells"][0]["attacker_win_mean"].get<double>(), j["cells"][1]["attacker_win_mean"].get<double>());
+  EXPECT_TRUE(j["cells"][0].contains("z"));
+
+  const Result text = keepout("experiment " + cfg.string() + " --resume --db " + db.string());
+  ASSERT_EQ(text.code, 0) << text.out;
+  EXPECT_THAT(text.out, HasSubstr("heuristic"));
+  EXPECT_THAT(text.out, HasSubstr("0.80"));
+
+  fs::remove_all(csv);
+  const Result e = keepout("export " + db.string() + " --csv " + csv.string());
+  ASSERT_EQ(e.code, 0) << e.out;
+  auto lines = [](const fs::path& p) {
+    int n = 0;
+    std::ifstream in(p);
+    for (std::string l; std::getline(in, l);) ++n;
+    return n;
+  };
+  EXPECT_EQ(lines(csv / "runs.csv"), 1 + 6);
+  EXPECT_EQ(lines(csv / "blocks.csv"), 1 + 6 * 3);
+  EXPECT_EQ(lines(csv / "summary.csv"), 1 + 2);
+  EXPECT_THAT(slurp(csv / "runs.csv"), HasSubstr("experiment,run,cell,attacker,defender"));
+
+  fs::remove(png);
+  const Result p = keepout("plot " + db.string() + " -o " + png.string() + " --width 900 --height 400");
+  ASSERT_EQ(p.code, 0) << p.out;
+  const std::string bytes = slurp(png);
+  ASSERT_GT(bytes.size(), 1000u);
+  ASSERT_EQ(bytes.substr(1, 3), "PNG");
+  auto be32 = [&](std::size_t at) {
+    return (static_cast<unsigned char>(bytes[at]) << 24) | (static_cast<unsigned char>(bytes[at + 1]) << 16) |
+           (static_cast<unsigned char>(bytes[at + 2]) << 8) | static_cast<unsigned char>(bytes[at + 3]);
+  };
+  EXPECT_EQ(be32(16), 900u);  // IHDR width
+  EXPECT_EQ(be32(20), 400u);  // IHDR height
+  EXPECT_NE(keepout("plot /nonexistent.db -o x.png").code, 0);
+  remove_db(db);
+  fs::remove_all(csv);
+  fs::remove(png);
+  fs::remove(cfg);
+}
+
+TEST(Cli, ChallengeExploitsAFrozenPolicy) {
+  const fs::path dir = temp("keepout_challenge");
+  fs::remove_all(dir);
+  ASSERT_EQ(keepout("train --attacker random --defender grawolf --trials 300 --save " + dir.string()).code, 0);
+  const Result r = keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() +
+                           " --challenger sarsa --trials 500 --eval 300 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["policy_role"], "defender");
+  EXPECT_EQ(j["eval_trials"], 300);
+  EXPECT_GE(j["challenger_win_fraction"].get<double>(), 0.0);
+  EXPECT_EQ(keepout("challenge --policy random").code, 1);
+  fs::remove_all(dir);
 }
 
 }  // namespace

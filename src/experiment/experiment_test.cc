@@ -1,0 +1,182 @@
+#include <filesystem>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "keepout/experiment.h"
+
+namespace keepout {
+namespace {
+
+using ::testing::HasSubstr;
+
+const char* kSmall = R"(
+[experiment]
+name = "small"
+seed = 5
+seeds = 3
+protocols = ["online", "train-eval"]
+pairings = ["grawolf:random", "random:random"]
+report_attacker_wins = [0.5, nan]
+trials = 40
+train_trials = 30
+eval_trials = 20
+block = 15
+
+[sweep]
+"rules.time_limit_s" = [5, 10]
+"reward.kind" = ["terminal", "shaped", "terminal"]
+)";
+
+ConfigBuilder small() {
+  ConfigBuilder b;
+  b.text(kSmall, "small.toml");
+  return b;
+}
+
+TEST(Plan, ExpandsPairingsProtocolsGridAndSeeds) {
+  const Plan p = plan_experiment(small(), false);
+  // axes in key order: reward.kind (3 values) then rules.time_limit_s (2)
+  ASSERT_EQ(p.cells.size(), 3u * 2u * 2u * 2u);
+  EXPECT_EQ(p.runs.size(), p.cells.size() * 3);
+  EXPECT_EQ(p.cells[0].grid, (std::vector<std::string>{"reward.kind='terminal'", "rules.time_limit_s=5"}));
+  EXPECT_EQ(p.cells[4].grid, (std::vector<std::string>{"reward.kind='terminal'", "rules.time_limit_s=10"}));
+  EXPECT_EQ(p.cells[0].protocol, "online");
+  EXPECT_EQ(p.cells[2].protocol, "train-eval");
+  EXPECT_EQ(p.cells[1].attacker, "random");
+  EXPECT_EQ(p.cells[4].config.game.sim.time_limit_s, 10.0);
+  EXPECT_EQ(p.cells[8].config.game.reward.kind, RewardKind::kShaped);
+  for (const RunSpec& r : p.runs) {
+    EXPECT_EQ(r.seed, derive_seed(5, static_cast<std::uint64_t>(r.index)));
+    EXPECT_EQ(r.cell, r.index / 3);
+  }
+  const Plan q = plan_experiment(small(), true);
+  EXPECT_EQ(q.seeds, 4);  // the quick_* defaults
+  EXPECT_TRUE(q.quick);
+}
+
+TEST(Plan, BadGridPointsAndPairingsFailBeforeRunning) {
+  ConfigBuilder b = small();
+  b.set("experiment.pairings=[\"grawolf:nobody\"]");
+  b.set("experiment.report_attacker_wins=[]");
+  EXPECT_THROW(plan_experiment(b, false), std::invalid_argument);
+  ConfigBuilder c;
+  EXPECT_THAT(
+      [&] {
+        try {
+          c.text("[sweep]\n\"timing.tick_s\" = [0.01, 0.03]\n", "s.toml");
+        } catch (const ConfigError& e) {
+          return std::string(e.what());
+        }
+        return std::string();
+      }(),
+      HasSubstr("s.toml:2:"));
+}
+
+std::vector<RunResult> run_small(int threads) {
+  const Plan p = plan_experiment(small(), false);
+  return run_experiment(p, threads, nullptr, 0);
+}
+
+void expect_same(const std::vector<RunResult>& a, const std::vector<RunResult>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].run, b[i].run);
+    EXPECT_EQ(a[i].counted.attacker_wins, b[i].counted.attacker_wins) << i;
+    EXPECT_EQ(a[i].counted.impeded, b[i].counted.impeded) << i;
+    EXPECT_EQ(a[i].counted.total_seconds, b[i].counted.total_seconds) << i;
+    EXPECT_EQ(a[i].attacker_return, b[i].attacker_return) << i;
+    ASSERT_EQ(a[i].blocks.size(), b[i].blocks.size()) << i;
+    for (std::size_t k = 0; k < a[i].blocks.size(); ++k) {
+      EXPECT_EQ(a[i].blocks[k].phase, b[i].blocks[k].phase);
+      EXPECT_EQ(a[i].blocks[k].table.attacker_wins, b[i].blocks[k].table.attacker_wins);
+      EXPECT_EQ(a[i].blocks[k].defender_return, b[i].blocks[k].defender_return);
+    }
+  }
+}
+
+TEST(RunExperiment, SameResultsWhateverTheThreadCount) {
+  const auto one = run_small(1);
+  expect_same(one, run_small(2));
+  expect_same(one, run_small(3));
+  // blocks: online 40 trials in blocks of 15 -> 15, 15, 10; train-eval 30 + 20 -> 15, 15 | 15, 5
+  ASSERT_EQ(one[0].blocks.size(), 3u);
+  EXPECT_EQ(one[0].blocks[2].table.trials, 10);
+  EXPECT_EQ(one[0].counted.trials, 40);
+  const RunResult& te = one[6];  // cell 2: train-eval
+  ASSERT_EQ(te.blocks.size(), 4u);
+  EXPECT_EQ(te.blocks[1].phase, "train");
+  EXPECT_EQ(te.blocks[2].phase, "eval");
+  EXPECT_EQ(te.blocks[2].first_trial, 0);
+  EXPECT_EQ(te.counted.trials, 20);
+}
+
+class Store : public ::testing::Test {
+ protected:
+  std::string path;
+  void SetUp() override {
+    path = (std::filesystem::path(::testing::TempDir()) /
+            (std::string("keepout_store_") + ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".db"))
+               .string();
+    for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(path + s);
+  }
+};
+
+TEST_F(Store, ResumeRunsOnlyWhatIsMissingAndEndsWithTheSameResults) {
+  const Plan p = plan_experiment(small(), false);
+  const auto full = run_experiment(p, 2, nullptr, 0);
+  {
+    ResultStore store(path);
+    const auto id = store.open_experiment(p, false);
+    for (std::size_t i = 0; i < full.size(); i += 3) store.save(id, p, full[i]);  // an interrupted run
+  }
+  ResultStore store(path);
+  EXPECT_THAT([&] {
+    try {
+      store.open_experiment(p, false);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  }(), HasSubstr("--resume"));
+  const auto id = store.open_experiment(p, true);
+  EXPECT_EQ(store.finished(id).size(), (full.size() + 2) / 3);
+  int fresh = 0;
+  const auto resumed = run_experiment(p, 2, &store, id, [&](const Progress&) { ++fresh; });
+  EXPECT_EQ(fresh, static_cast<int>(full.size() - (full.size() + 2) / 3));
+  expect_same(full, resumed);
+  expect_same(full, store.finished(id));  // and the database holds them all
+}
+
+TEST_F(Store, RefusesAnotherExperiment) {
+  const Plan p = plan_experiment(small(), false);
+  ResultStore(path).open_experiment(p, false);
+  ConfigBuilder b = small();
+  b.set("experiment.seeds=4");
+  const Plan other = plan_experiment(b, false);
+  ResultStore store(path);
+  EXPECT_THROW(store.open_experiment(other, true), std::runtime_error);
+}
+
+TEST(Summary, MeansIntervalsAndTheReportComparison) {
+  const double xs[] = {0.4, 0.5, 0.6};
+  const MeanInterval m = mean_interval(xs);
+  EXPECT_DOUBLE_EQ(m.mean, 0.5);
+  EXPECT_NEAR(m.half_width, 4.303 * 0.1 / std::sqrt(3.0), 1e-12);
+  EXPECT_EQ(mean_interval(std::span<const double>(xs, 1)).half_width, 0.0);
+  EXPECT_NEAR(t_quantile_975(60), 2.000, 0.002);
+  EXPECT_NEAR(t_quantile_975(120), 1.980, 0.002);
+
+  const Plan p = plan_experiment(small(), false);
+  const auto results = run_experiment(p, 2, nullptr, 0);
+  const auto s = summarize(p, results);
+  ASSERT_EQ(s.size(), p.cells.size());
+  EXPECT_EQ(s[0].total.trials, 3 * 40);
+  EXPECT_EQ(s[0].report, 0.5);  // grawolf:random
+  EXPECT_TRUE(std::isnan(s[1].report));
+  const double se = std::sqrt(std::pow(s[0].attacker.half_width / 4.303, 2) + 0.25 / 150);
+  EXPECT_NEAR(s[0].z, (s[0].attacker.mean - 0.5) / se, 1e-12);
+}
+
+}  // namespace
+}  // namespace keepout
