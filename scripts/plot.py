@@ -80,16 +80,20 @@ def main():
     fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi, layout="constrained")
     label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}"  # noqa: E731
 
-    if not axes:
+    if not axes or (len(axes) == 1 and len(axes[0][1]) <= 3):
+        # a short single axis reads better as bars and curves than as a line
+        if axes:
+            label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}, {c['grid_text']}"  # noqa: E731
         ax = fig.add_subplot(1, 2, 1)
-        order = sorted(cells.values(), key=lambda c: (c["protocol"], c["attacker"], c["defender"]))
+        order = sorted(cells.values(), key=lambda c: (c["grid_text"], c["protocol"], c["attacker"], c["defender"]))
         ms = [mean_ci(c["fractions"]) for c in order]
         ys = range(len(order))
         ax.barh(list(ys), [m for m, _ in ms], xerr=[h for _, h in ms], color="#3a7", capsize=3)
         for y, c in zip(ys, order):
             r = report.get(f"{c['attacker']}:{c['defender']}")
-            if r is not None and not math.isnan(r):
-                ax.plot([r], [y], "kD", label="report" if y == 0 else None)
+            at_point = not report_grid or report_grid in [f"{k}={v}" for k, v in c["grid"]]
+            if r is not None and not math.isnan(r) and at_point:
+                ax.plot([r], [y], "kD")
         ax.set_yticks(list(ys), [label(c) for c in order], fontsize=8)
         ax.set_xlim(0, 1)
         ax.axvline(0.5, color="grey", lw=0.5)
@@ -115,7 +119,7 @@ def main():
         ax2.set_xlabel("trials (learning)")
         ax2.set_ylabel("attacker win fraction per block")
         ax2.set_title("learning curves, 95% bands", fontsize=9)
-        ax2.legend(fontsize=6)
+        ax2.legend(fontsize=5)
     elif len(axes) == 1:
         ax = fig.add_subplot(1, 1, 1)
         key, values = axes[0]
