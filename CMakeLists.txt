@@ -54,15 +54,22 @@ add_library(keepout
   src/experiment/runner.cc
   src/experiment/store.cc
   src/matrix/matrix.cc
+  src/render/canvas.cc
+  src/render/draw.cc
+  src/render/scene.cc
 )
 target_include_directories(keepout PUBLIC include PRIVATE src)
+find_package(PNG REQUIRED)
+find_package(Freetype REQUIRED)
 target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
-                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3)
+                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 PNG::PNG Freetype::Freetype
+                              nlohmann_json::nlohmann_json)
 set_source_files_properties(src/experiment/store.cc PROPERTIES
                             COMPILE_DEFINITIONS KEEPOUT_GIT_COMMIT="${KEEPOUT_GIT_COMMIT}")
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
-  src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc
+  src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc
+  src/cli/view.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
@@ -70,6 +77,15 @@ configure_file(src/cli/plot_script.cc.in ${CMAKE_BINARY_DIR}/plot_script.cc @ONL
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS scripts/plot.py)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
 target_include_directories(keepout_cli PRIVATE src/cli)
+# the viewer is optional: without SDL2, keepout view says how to get it and everything else works
+find_package(SDL2 QUIET)
+if(SDL2_FOUND)
+  target_compile_definitions(keepout_cli PRIVATE KEEPOUT_HAVE_SDL2)
+  target_link_libraries(keepout_cli PRIVATE SDL2::SDL2)
+  set(KEEPOUT_HAVE_SDL2 ON)
+else()
+  message(STATUS "SDL2 not found: keepout view is not built (apt-get install libsdl2-dev)")
+endif()
 target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
 
 enable_testing()
@@ -84,6 +100,7 @@ add_executable(keepout_tests
   src/learn/learners_test.cc
   src/learn/learning_test.cc
   src/matrix/matrix_test.cc
+  src/render/render_test.cc
   src/experiment/config_test.cc
   src/experiment/stats_test.cc
   src/experiment/replay_test.cc
@@ -95,6 +112,9 @@ target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
-target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3)
+target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG)
+if(KEEPOUT_HAVE_SDL2)
+  target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
+endif()
 add_dependencies(keepout_tests keepout_cli)
 gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

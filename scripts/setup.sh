@@ -8,6 +8,7 @@ packages=(
   libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev libsqlite3-dev
   python3 python3-matplotlib
+  libpng-dev libfreetype-dev fonts-dejavu-core libsdl2-dev ffmpeg
 )
 
 missing=()

@@ -264,6 +264,33 @@ Checkpoint read_checkpoint(const std::string& path);
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning = false);
 
+// A replay read back: the header's settings and every trial's frames (one per
+// tick, from tick 0). A malformed line fails with the file, the line number
+// and what was wrong; a last trial cut short is kept, with a warning.
+struct Replay {
+  struct Robot {
+    Role role = Role::kAttacker;
+    Vec2 pos, vel;
+    int action = -1;
+    Vec2 target;
+  };
+  struct Frame {
+    std::int64_t tick = 0;
+    double time_s = 0.0;
+    std::vector<Robot> robots;
+  };
+  struct Trial {
+    int index = 0;
+    std::vector<Frame> frames;
+    std::string outcome;  // empty when the file ends inside the trial
+  };
+  SimConfig sim;
+  ActionConfig actions;
+  std::vector<Trial> trials;
+  std::vector<std::string> warnings;
+};
+Replay read_replay(const std::string& path);
+
 // Writes a replay as JSON lines: a header with the arena, then per trial one
 // object per tick (time, positions, velocities, chosen actions and their
 // points) and an outcome line. Format in docs/MODEL.md.

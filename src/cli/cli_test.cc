@@ -413,3 +413,112 @@ TEST(Cli, ChallengeExploitsAFrozenPolicy) {
 }
 
 }  // namespace
+
+#include <png.h>
+
+#include "keepout/experiment.h"
+#include "keepout/render.h"
+
+namespace {
+
+bool has_ffmpeg() { return std::system("command -v ffmpeg >/dev/null 2>&1 && command -v ffprobe >/dev/null 2>&1") == 0; }
+
+fs::path record_replay(const std::string& name, int trials) {
+  const fs::path p = temp(name);
+  const Result r = keepout(fmt::format("play --attacker grawolf --defender heuristic --trials {} --seed 4 --record {}",
+                                       trials, p.string()));
+  EXPECT_EQ(r.code, 0) << r.out;
+  return p;
+}
+
+TEST(Cli, RenderGifHasOneFramePerFourTicks) {
+  if (!has_ffmpeg()) GTEST_SKIP() << "ffmpeg is not installed (scripts/setup.sh installs it)";
+  const fs::path replay = record_replay("keepout_render.jsonl", 2), gif = temp("keepout_render.gif");
+  const keepout::Replay r = keepout::read_replay(replay.string());
+  int expected = 0;
+  for (const auto& t : r.trials) expected += static_cast<int>((t.frames.size() + 3) / 4);  // 25 fps of 10 ms ticks
+  const Result out = keepout("render " + replay.string() + " -o " + gif.string());
+  ASSERT_EQ(out.code, 0) << out.out;
+  FILE* p = popen(("ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames "
+                   "-of csv=p=0 " + gif.string()).c_str(), "r");
+  char buf[64] = {};
+  ASSERT_NE(fgets(buf, sizeof buf, p), nullptr);
+  pclose(p);
+  EXPECT_EQ(std::atoi(buf), expected);
+  fs::remove(gif);
+  fs::remove(replay);
+}
+
+TEST(Cli, RenderPngFramesAndErrors) {
+  const fs::path replay = record_replay("keepout_render2.jsonl", 1), dir = temp("keepout_frames"), png = temp("keepout_one.png");
+  fs::remove_all(dir);
+  const keepout::Replay r = keepout::read_replay(replay.string());
+  ASSERT_EQ(keepout("render " + replay.string() + " -o " + dir.string() + " --fps 10").code, 0);
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) n += e.path().extension() == ".png";
+  EXPECT_EQ(n, static_cast<int>((r.trials[0].frames.size() + 9) / 10));
+  ASSERT_EQ(keepout("render " + replay.string() + " -o " + png.string()).code, 0);
+  EXPECT_EQ(slurp(png).substr(1, 3), "PNG");
+  // a damaged replay names its line
+  std::string text = slurp(replay);
+  const auto second = text.find('\n') + 1;
+  text.insert(second, "{\"trial\": 0, \"tick\": \"zero\"}\n");
+  const fs::path bad = temp("keepout_render_bad.jsonl");
+  std::ofstream(bad) << text;
+  const Result e = keepout("render " + bad.string() + " -o " + png.string());
+  EXPECT_EQ(e.code, 1);
+  EXPECT_THAT(e.out, HasSubstr(bad.string() + ":2:"));
+  // cut short: rendered with a warning
+  std::ofstream(bad) << slurp(replay).substr(0, slurp(replay).size() / 2);
+  const Result w = keepout("render " + bad.string() + " -o " + png.string());
+  EXPECT_EQ(w.code, 0) << w.out;
+  EXPECT_THAT(w.out, HasSubstr("warning"));
+  EXPECT_THAT(keepout("render " + replay.string() + " -o x.bmp").out, HasSubstr(".gif, .mp4, .png or a folder"));
+  fs::remove_all(dir);
+  fs::remove(png);
+  fs::remove(bad);
+  fs::remove(replay);
+}
+
+#ifdef KEEPOUT_HAVE_SDL2
+// the SDL viewer on SDL's offscreen driver: it plays the replay to its end and
+// saves a screenshot showing the robots where the replay's last tick has them
+TEST(Cli, ViewerShowsTheReplayedRobots) {
+  const fs::path replay = record_replay("keepout_view.jsonl", 1), shot = temp("keepout_view.png");
+  fs::remove(shot);
+  setenv("SDL_VIDEODRIVER", "offscreen", 1);
+  const Result run = keepout("view " + replay.string() + " --speed max --exit-after 2 --scale 0.3 --screenshot " +
+                             shot.string());
+  ASSERT_EQ(run.code, 0) << run.out;
+  const keepout::Replay r = keepout::read_replay(replay.string());
+  const auto& last = r.trials.back().frames.back();
+  // decode the screenshot with the same library that wrote it
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  ASSERT_TRUE(png_image_begin_read_from_file(&img, shot.string().c_str()));
+  img.format = PNG_FORMAT_RGBA;
+  std::vector<unsigned char> px(PNG_IMAGE_SIZE(img));
+  ASSERT_TRUE(png_image_finish_read(&img, nullptr, px.data(), 0, nullptr));
+  keepout::RenderOptions o;
+  o.px_per_mm = 0.3;
+  EXPECT_EQ(static_cast<int>(img.width), keepout::canvas_width(r.sim, o));
+  for (std::size_t i = 0; i < last.robots.size(); ++i) {
+    const auto& rb = last.robots[i];
+    const keepout::Rgba want = rb.role == keepout::Role::kAttacker ? keepout::colors::kAttacker : keepout::colors::kDefender;
+    bool found = false;
+    for (int k = 0; k < 16 && !found; ++k) {  // a point inside this disc, outside the other
+      const keepout::Vec2 probe = rb.pos + keepout::polar(0.6 * r.sim.robot_radius_mm, k * keepout::kPi / 8);
+      const auto& other = last.robots[1 - i];
+      if (keepout::distance(probe, other.pos) < r.sim.robot_radius_mm + 10) continue;
+      const keepout::Vec2 p = keepout::to_pixels(r.sim, o, probe);
+      const std::size_t at = (static_cast<std::size_t>(p.y) * img.width + static_cast<std::size_t>(p.x)) * 4;
+      found = std::abs(px[at] - want.r) < 16 && std::abs(px[at + 1] - want.g) < 16 && std::abs(px[at + 2] - want.b) < 16;
+    }
+    EXPECT_TRUE(found) << "robot " << i << " not drawn at (" << rb.pos.x << ", " << rb.pos.y << ")";
+  }
+  fs::remove(shot);
+  fs::remove(replay);
+}
+#endif
+
+}  // namespace

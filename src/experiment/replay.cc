@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <nlohmann/json.hpp>
 
 #include "keepout/experiment.h"
 
@@ -116,10 +117,11 @@ void ReplayWriter::on_start(const Trial& trial) {
     fmt::format_to(std::back_inserter(line_),
                    R"({{"keepout_replay":1,"arena":{{"width_mm":{},"height_mm":{},)"
                    R"("ball_radius_mm":{},"zone_radius_mm":{}}},"robot_radius_mm":{},)"
-                   R"("tick_s":{},"decision_period_s":{},"actions":{}}})"
+                   R"("tick_s":{},"decision_period_s":{},"actions":{},"line_length_factor":{}}})"
                    "\n",
                    s.arena_width_mm, s.arena_height_mm, s.ball_radius_mm, s.zone_radius_mm,
-                   s.robot_radius_mm, s.tick_s, s.decision_period_s, trial.config().actions.count);
+                   s.robot_radius_mm, s.tick_s, s.decision_period_s, trial.config().actions.count,
+                   trial.config().actions.line_length_factor);
     header_written_ = true;
   }
   on_tick(trial);
@@ -145,6 +147,124 @@ void ReplayWriter::on_end(const Trial& trial) {
                  fmt::join(r.returns, ","));
   out_ << line_;
   line_.clear();
+}
+
+}  // namespace keepout
+
+namespace keepout {
+
+namespace {
+
+using nlohmann::json;
+
+double number(const json& j, const char* key, const std::string& where) {
+  if (!j.contains(key) || !j[key].is_number())
+    throw std::runtime_error(fmt::format("{}: expected a number \"{}\"", where, key));
+  return j[key].get<double>();
+}
+
+Vec2 point(const json& j, const std::string& where) {
+  if (!j.is_array() || j.size() != 2 || !j[0].is_number() || !j[1].is_number())
+    throw std::runtime_error(fmt::format("{}: expected a point [x, y]", where));
+  return {j[0].get<double>(), j[1].get<double>()};
+}
+
+}  // namespace
+
+Replay read_replay(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(fmt::format("{}: cannot read replay: {}", path, std::strerror(errno)));
+  Replay r;
+  std::string line;
+  int n = 0;
+  bool header = false;
+  while (std::getline(in, line)) {
+    ++n;
+    const std::string where = fmt::format("{}:{}", path, n);
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    json j;
+    try {
+      j = json::parse(line);
+    } catch (const json::parse_error& e) {
+      // a last line cut off mid-write is a truncated replay, anything else is damage
+      if (in.peek() == std::char_traits<char>::eof() && !r.trials.empty()) {
+        r.warnings.push_back(fmt::format("{}: the last line is cut off; ignored", where));
+        break;
+      }
+      throw std::runtime_error(fmt::format("{}: not JSON: {}", where, e.what()));
+    }
+    if (!j.is_object()) throw std::runtime_error(fmt::format("{}: expected a JSON object", where));
+    if (!header) {
+      if (!j.contains("keepout_replay"))
+        throw std::runtime_error(fmt::format("{}: expected the replay header {{\"keepout_replay\": 1, ...}}", where));
+      if (j["keepout_replay"] != 1)
+        throw std::runtime_error(fmt::format("{}: replay format {}; this keepout reads 1", where, j["keepout_replay"].dump()));
+      if (!j.contains("arena") || !j["arena"].is_object())
+        throw std::runtime_error(fmt::format("{}: expected \"arena\" in the header", where));
+      const json& a = j["arena"];
+      r.sim.arena_width_mm = number(a, "width_mm", where);
+      r.sim.arena_height_mm = number(a, "height_mm", where);
+      r.sim.ball_radius_mm = number(a, "ball_radius_mm", where);
+      r.sim.zone_radius_mm = number(a, "zone_radius_mm", where);
+      r.sim.robot_radius_mm = number(j, "robot_radius_mm", where);
+      r.sim.tick_s = number(j, "tick_s", where);
+      r.sim.decision_period_s = number(j, "decision_period_s", where);
+      r.actions.count = static_cast<int>(number(j, "actions", where));
+      if (j.contains("line_length_factor")) r.actions.line_length_factor = number(j, "line_length_factor", where);
+      try {
+        validate(r.sim);
+      } catch (const std::invalid_argument& e) {
+        throw std::runtime_error(fmt::format("{}: header: {}", where, e.what()));
+      }
+      header = true;
+      continue;
+    }
+    const int trial = static_cast<int>(number(j, "trial", where));
+    if (r.trials.empty() || r.trials.back().index != trial) {
+      if (!r.trials.empty() && r.trials.back().outcome.empty())
+        throw std::runtime_error(fmt::format("{}: trial {} starts before trial {} ended", where, trial,
+                                             r.trials.back().index));
+      r.trials.push_back({trial, {}, {}});
+    }
+    Replay::Trial& t = r.trials.back();
+    if (!t.outcome.empty())
+      throw std::runtime_error(fmt::format("{}: trial {} goes on after its outcome", where, trial));
+    if (j.contains("outcome")) {
+      if (!j["outcome"].is_string()) throw std::runtime_error(fmt::format("{}: expected \"outcome\" as text", where));
+      t.outcome = j["outcome"].get<std::string>();
+      continue;
+    }
+    Replay::Frame f;
+    f.tick = static_cast<std::int64_t>(number(j, "tick", where));
+    f.time_s = number(j, "t", where);
+    if (!t.frames.empty() && f.tick != t.frames.back().tick + 1)
+      throw std::runtime_error(fmt::format("{}: tick {} follows tick {}", where, f.tick, t.frames.back().tick));
+    if (!j.contains("robots") || !j["robots"].is_array())
+      throw std::runtime_error(fmt::format("{}: expected \"robots\": [...]", where));
+    for (const json& b : j["robots"]) {
+      Replay::Robot rb;
+      const std::string role = b.value("role", "");
+      if (role != "attacker" && role != "defender")
+        throw std::runtime_error(fmt::format("{}: robot role \"{}\"; expected attacker or defender", where, role));
+      rb.role = role == "attacker" ? Role::kAttacker : Role::kDefender;
+      rb.pos = {number(b, "x", where), number(b, "y", where)};
+      rb.vel = {number(b, "vx", where), number(b, "vy", where)};
+      rb.action = static_cast<int>(number(b, "action", where));
+      if (!b.contains("target")) throw std::runtime_error(fmt::format("{}: expected a robot \"target\"", where));
+      rb.target = point(b["target"], where);
+      f.robots.push_back(rb);
+    }
+    if (!t.frames.empty() && f.robots.size() != t.frames.back().robots.size())
+      throw std::runtime_error(fmt::format("{}: the number of robots changed", where));
+    t.frames.push_back(std::move(f));
+  }
+  if (!header) throw std::runtime_error(fmt::format("{}: empty: no replay header", path));
+  if (r.trials.empty()) throw std::runtime_error(fmt::format("{}: no trial in the replay", path));
+  if (r.trials.back().outcome.empty())
+    r.warnings.push_back(fmt::format("{}: trial {} has no outcome line: the replay is truncated; rendered up to tick {}",
+                                     path, r.trials.back().index,
+                                     r.trials.back().frames.empty() ? 0 : r.trials.back().frames.back().tick));
+  return r;
 }
 
 }  // namespace keepout

@@ -1,0 +1,120 @@
+#include <algorithm>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "keepout/render.h"
+
+namespace keepout {
+
+namespace {
+
+Rgba role_color(Role r) { return r == Role::kAttacker ? colors::kAttacker : colors::kDefender; }
+Rgba with_alpha(Rgba c, std::uint8_t a) { return {c.r, c.g, c.b, a}; }
+
+}  // namespace
+
+int canvas_width(const SimConfig& sim, const RenderOptions& o) {
+  return static_cast<int>(std::lround(sim.arena_width_mm * o.px_per_mm)) + 2 * o.margin_px;
+}
+
+int canvas_height(const SimConfig& sim, const RenderOptions& o) {
+  return static_cast<int>(std::lround(sim.arena_height_mm * o.px_per_mm)) + 2 * o.margin_px + o.panel_px;
+}
+
+Vec2 to_pixels(const SimConfig& sim, const RenderOptions& o, Vec2 mm) {
+  return {o.margin_px + mm.x * o.px_per_mm, o.margin_px + (sim.arena_height_mm - mm.y) * o.px_per_mm};
+}
+
+void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
+  const SimConfig& sim = scene.sim;
+  const double s = o.px_per_mm;
+  auto px = [&](Vec2 p) { return to_pixels(sim, o, p); };
+  cv.clear({12, 14, 18});
+  const Vec2 lo = px({0, sim.arena_height_mm}), hi = px({sim.arena_width_mm, 0});
+  cv.fill_rect(static_cast<int>(lo.x), static_cast<int>(lo.y), static_cast<int>(hi.x - lo.x),
+               static_cast<int>(hi.y - lo.y), colors::kField);
+  // walls
+  cv.line(lo.x, lo.y, hi.x, lo.y, 3, colors::kWall);
+  cv.line(lo.x, hi.y, hi.x, hi.y, 3, colors::kWall);
+  cv.line(lo.x, lo.y, lo.x, hi.y, 3, colors::kWall);
+  cv.line(hi.x, lo.y, hi.x, hi.y, 3, colors::kWall);
+  // target zone
+  const Vec2 t = px(sim.target());
+  cv.fill_circle(t.x, t.y, sim.zone_radius_mm * s, with_alpha(colors::kZone, 40));
+  cv.ring(t.x, t.y, sim.zone_radius_mm * s, 2, colors::kZone);
+
+  // in layers, so that no robot's marks hide another's: trails, lines, choices, targets
+  for (const Scene::Robot& r : scene.robots) {
+    if (!o.trails || r.trail.size() < 2) continue;
+    const Rgba c = role_color(r.role);
+    for (std::size_t i = 1; i < r.trail.size(); ++i) {
+      const Vec2 a = px(r.trail[i - 1]), b = px(r.trail[i]);
+      const auto alpha = static_cast<std::uint8_t>(20 + 160 * i / r.trail.size());
+      cv.line(a.x, a.y, b.x, b.y, 2, with_alpha(c, alpha));
+    }
+  }
+  if (o.action_lines) {
+    for (const Scene::Robot& r : scene.robots) {
+      if (r.line.size() < 2) continue;
+      const Rgba c = role_color(r.role);
+      const Vec2 a = px(r.line.front()), b = px(r.line.back());
+      cv.line(a.x, a.y, b.x, b.y, 1, with_alpha(c, 110));
+      for (const Vec2& q : r.line) {
+        const Vec2 p = px(q);
+        cv.fill_circle(p.x, p.y, 3, with_alpha(c, 170));
+      }
+    }
+    for (const Scene::Robot& r : scene.robots)
+      if (r.action >= 0 && r.action < static_cast<int>(r.line.size())) {
+        const Vec2 p = px(r.line[static_cast<std::size_t>(r.action)]);
+        cv.fill_circle(p.x, p.y, 5, colors::kChosen);
+      }
+  }
+  for (const Scene::Robot& r : scene.robots)
+    if (r.action >= 0) {  // where it is heading: for a defender the midpoint of P_k and the attacker
+      const Vec2 p = px(r.target);
+      cv.ring(p.x, p.y, 7, 2, role_color(r.role));
+    }
+  cv.fill_circle(t.x, t.y, std::max(2.0, sim.ball_radius_mm * s), colors::kBall);
+  for (const Scene::Robot& r : scene.robots) {
+    const Vec2 p = px(r.pos);
+    const double rr = sim.robot_radius_mm * s;
+    cv.fill_circle(p.x, p.y, rr, role_color(r.role));
+    const double speed = norm(r.vel);
+    if (speed > 1.0) {
+      const Vec2 u{r.vel.x / speed, -r.vel.y / speed};  // screen y points down
+      cv.line(p.x, p.y, p.x + u.x * rr, p.y + u.y * rr, 2, {255, 255, 255});  // heading
+      const double len = speed * 0.25 * s;  // where it would be in a quarter second
+      cv.line(p.x + u.x * rr, p.y + u.y * rr, p.x + u.x * (rr + len), p.y + u.y * (rr + len), 1,
+              {255, 255, 255, 150});
+    }
+  }
+
+  if (o.panel_px <= 0) return;
+  const int y0 = static_cast<int>(hi.y) + o.margin_px;
+  cv.text(o.margin_px, y0 + 14,
+          fmt::format("trial {}   t = {:.2f} s   attacker {} : {} defender", scene.trial, scene.time_s,
+                      scene.attacker_wins, scene.defender_wins),
+          14, colors::kText);
+  if (!scene.status.empty()) cv.text(o.margin_px, y0 + 34, scene.status, 12, {180, 180, 180});
+  if (!scene.help.empty()) cv.text(o.margin_px, y0 + o.panel_px - 8, scene.help, 11, {150, 150, 150});
+  // the policy of each learner: one bar per action point
+  int x = cv.width() - o.margin_px;
+  for (auto it = scene.robots.rbegin(); it != scene.robots.rend(); ++it) {
+    if (it->probabilities.empty()) continue;
+    const int k = static_cast<int>(it->probabilities.size());
+    const int bar = 9, gap = 2, height = std::max(10, o.panel_px - 60);
+    x -= std::max(k * (bar + gap), 130);
+    for (int a = 0; a < k; ++a) {
+      const int h = static_cast<int>(std::lround(it->probabilities[static_cast<std::size_t>(a)] * height));
+      const Rgba c = a == it->action ? colors::kChosen : role_color(it->role);
+      cv.fill_rect(x + a * (bar + gap), y0 + 4 + height - h, bar, h, c);
+      cv.fill_rect(x + a * (bar + gap), y0 + 4 + height, bar, 1, {90, 90, 90});
+    }
+    cv.text(x, y0 + height + 20, fmt::format("{} {}", to_string(it->role), it->agent), 11, colors::kText);
+    x -= 16;
+  }
+}
+
+}  // namespace keepout

@@ -1,0 +1,167 @@
+#include "keepout/render.h"
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "keepout/experiment.h"
+#include "keepout/learn.h"
+
+namespace keepout {
+namespace {
+
+using ::testing::HasSubstr;
+
+bool near(Rgba a, Rgba b, int tol = 12) {
+  return std::abs(a.r - b.r) <= tol && std::abs(a.g - b.g) <= tol && std::abs(a.b - b.b) <= tol;
+}
+
+Scene hand_scene() {
+  Scene s;
+  const Vec2 t = s.sim.target();
+  Scene::Robot a, d;
+  a.role = Role::kAttacker;
+  a.pos = t + Vec2{900.0, 300.0};
+  a.action = 5;
+  a.line.resize(7);
+  action_points(ActionConfig{}, t, a.pos, a.line);
+  a.target = a.line[5];
+  d.role = Role::kDefender;
+  d.pos = t + Vec2{-700.0, -400.0};
+  d.action = 1;
+  d.line = a.line;
+  d.target = defender_point(a.line[1], a.pos);
+  s.robots = {a, d};
+  return s;
+}
+
+TEST(Render, HandBuiltWorldLandsWhereItShould) {
+  const Scene s = hand_scene();
+  RenderOptions o;
+  Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
+  EXPECT_EQ(c.width(), 2800 / 4 + 32);
+  EXPECT_EQ(c.height(), 2300 / 4 + 32 + 96);
+  draw(s, o, c);
+  auto at = [&](Vec2 mm) {
+    const Vec2 p = to_pixels(s.sim, o, mm);
+    return c.at(static_cast<int>(p.x), static_cast<int>(p.y));
+  };
+  EXPECT_TRUE(near(at(s.robots[0].pos), colors::kAttacker));  // green attacker
+  EXPECT_TRUE(near(at(s.robots[1].pos), colors::kDefender));  // blue defender
+  EXPECT_TRUE(near(at(s.sim.target()), colors::kBall));
+  // the zone's circle, straight above T on its radius
+  EXPECT_TRUE(near(at(s.sim.target() + Vec2{0.0, 300.0}), colors::kZone, 40));
+  // the chosen action points are highlighted, the others are not
+  EXPECT_TRUE(near(at(s.robots[0].line[5]), colors::kChosen));
+  EXPECT_TRUE(near(at(s.robots[0].line[1]), colors::kChosen));  // the defender's choice
+  EXPECT_FALSE(near(at(s.robots[0].line[3] + Vec2{0, 0}), colors::kChosen));
+  // empty field far from everything
+  EXPECT_TRUE(near(at({200.0, 2100.0}), colors::kField, 2));
+  // y points up: a robot near the top wall is drawn near the top of the picture
+  EXPECT_LT(to_pixels(s.sim, o, {100, 2200}).y, to_pixels(s.sim, o, {100, 100}).y);
+}
+
+TEST(Render, PngRoundTripsThroughLibpng) {
+  const Scene s = hand_scene();
+  RenderOptions o;
+  o.px_per_mm = 0.1;
+  o.panel_px = 0;
+  Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
+  draw(s, o, c);
+  const auto path = (std::filesystem::path(::testing::TempDir()) / "keepout_render_test.png").string();
+  write_png(c, path);
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_GT(bytes.size(), 100u);
+  EXPECT_EQ(bytes.substr(1, 3), "PNG");
+  auto be32 = [&](std::size_t i) {
+    return (static_cast<unsigned char>(bytes[i]) << 24) | (static_cast<unsigned char>(bytes[i + 1]) << 16) |
+           (static_cast<unsigned char>(bytes[i + 2]) << 8) | static_cast<unsigned char>(bytes[i + 3]);
+  };
+  EXPECT_EQ(be32(16), static_cast<unsigned>(c.width()));
+  EXPECT_EQ(be32(20), static_cast<unsigned>(c.height()));
+  std::filesystem::remove(path);
+}
+
+TEST(Render, TextNeedsTheFontAndDrawsSomething) {
+  Canvas c(200, 40);
+  c.clear({0, 0, 0});
+  const int w = c.text(4, 30, "trial 12", 16, colors::kText);
+  ASSERT_GT(w, 40) << "DejaVu Sans Mono (fonts-dejavu-core) not found";
+  int lit = 0;
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 200; ++x) lit += c.at(x, y).r > 100;
+  EXPECT_GT(lit, 30);
+}
+
+std::string write(const std::string& name, const std::string& text) {
+  const auto path = (std::filesystem::path(::testing::TempDir()) / name).string();
+  std::ofstream(path) << text;
+  return path;
+}
+
+std::string recorded(int trials) {
+  const GameConfig cfg;
+  auto a = make_agent("random", 1);
+  auto d = make_agent("heuristic", 2);
+  Agent* agents[] = {a.get(), d.get()};
+  Trial trial(cfg, agents);
+  Rng rng(3);
+  std::ostringstream out;
+  ReplayWriter w(out);
+  for (int i = 0; i < trials; ++i) trial.run(rng, &w);
+  return out.str();
+}
+
+TEST(ReadReplay, ReadsWhatTheWriterWrote) {
+  const std::string text = recorded(2);
+  const Replay r = read_replay(write("keepout_rr_ok.jsonl", text));
+  ASSERT_EQ(r.trials.size(), 2u);
+  EXPECT_TRUE(r.warnings.empty());
+  EXPECT_EQ(r.trials[1].frames.front().tick, 0);
+  EXPECT_EQ(r.trials[0].frames.front().robots.size(), 2u);
+  EXPECT_FALSE(r.trials[0].outcome.empty());
+  EXPECT_EQ(r.actions.line_length_factor, 3.0);
+  const Scene s = replay_scene(r, 1, r.trials[1].frames.size() - 1);
+  EXPECT_EQ(s.attacker_wins + s.defender_wins, 1);
+  EXPECT_EQ(s.robots[0].line.size(), 7u);
+  EXPECT_THAT(s.status, HasSubstr("outcome"));
+}
+
+TEST(ReadReplay, TruncatedLastTrialIsKeptWithAWarning) {
+  std::string text = recorded(2);
+  text.resize(text.size() - 500);  // cut inside the second trial, mid-line
+  const Replay r = read_replay(write("keepout_rr_cut.jsonl", text));
+  ASSERT_EQ(r.trials.size(), 2u);
+  EXPECT_TRUE(r.trials[1].outcome.empty());
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_THAT(r.warnings.back(), HasSubstr("truncated"));
+}
+
+TEST(ReadReplay, MalformedLinesNameTheLine) {
+  const std::string good = recorded(1);
+  const auto header_end = good.find('\n') + 1;
+  auto error = [&](const std::string& text) {
+    try {
+      read_replay(write("keepout_rr_bad.jsonl", text));
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  EXPECT_THAT(error(good.substr(0, header_end) + "{not json\n" + good.substr(header_end)),
+              HasSubstr("keepout_rr_bad.jsonl:2: not JSON"));
+  EXPECT_THAT(error("{\"trial\": 0}\n"), HasSubstr(":1: expected the replay header"));
+  std::string no_x = good;
+  const auto pos = no_x.find("\"x\":", header_end);
+  no_x.replace(pos, 4, "\"q\":");
+  EXPECT_THAT(error(no_x), HasSubstr(":2: expected a number \"x\""));
+  EXPECT_THAT(error(""), HasSubstr("no replay header"));
+  EXPECT_THROW(read_replay("/nonexistent/r.jsonl"), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace keepout

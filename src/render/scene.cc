@@ -1,0 +1,76 @@
+#include <algorithm>
+
+#include "keepout/experiment.h"
+#include "keepout/learn.h"
+#include "keepout/render.h"
+
+namespace keepout {
+
+Scene replay_scene(const Replay& replay, std::size_t trial, std::size_t frame, int trail_ticks) {
+  const Replay::Trial& t = replay.trials.at(trial);
+  const Replay::Frame& f = t.frames.at(frame);
+  Scene s;
+  s.sim = replay.sim;
+  s.trial = t.index;
+  s.time_s = f.time_s;
+  for (std::size_t i = 0; i < trial; ++i) {
+    if (replay.trials[i].outcome == "attacker_wins") ++s.attacker_wins;
+    else if (!replay.trials[i].outcome.empty()) ++s.defender_wins;
+  }
+  if (frame + 1 == t.frames.size() && !t.outcome.empty()) s.status = "outcome: " + t.outcome;
+  // the action in frame n was chosen at the decision tick d = P floor((n - 1) / P), from frame d
+  const std::int64_t period = replay.sim.decision_ticks();
+  const std::int64_t first = t.frames.front().tick;
+  const std::int64_t d = f.tick > 0 ? (f.tick - 1) / period * period : 0;
+  const Replay::Frame& at_decision = t.frames[static_cast<std::size_t>(std::clamp<std::int64_t>(d - first, 0, static_cast<std::int64_t>(frame)))];
+  Vec2 attacker = at_decision.robots.front().pos;
+  for (const auto& rb : at_decision.robots)
+    if (rb.role == Role::kAttacker) { attacker = rb.pos; break; }
+  for (std::size_t i = 0; i < f.robots.size(); ++i) {
+    const Replay::Robot& rb = f.robots[i];
+    Scene::Robot r;
+    r.role = rb.role;
+    r.pos = rb.pos;
+    r.vel = rb.vel;
+    r.action = rb.action;
+    r.target = rb.target;
+    if (rb.action >= 0) {  // both roles choose from the attacker's line
+      r.line.resize(static_cast<std::size_t>(replay.actions.count));
+      action_points(replay.actions, replay.sim.target(), attacker, r.line);
+    }
+    const std::size_t from = frame > static_cast<std::size_t>(trail_ticks) ? frame - static_cast<std::size_t>(trail_ticks) : 0;
+    for (std::size_t k = from; k <= frame; ++k) r.trail.push_back(t.frames[k].robots[i].pos);
+    s.robots.push_back(std::move(r));
+  }
+  return s;
+}
+
+Scene trial_scene(const Trial& trial, std::span<Agent* const> agents) {
+  const World& w = trial.world();
+  Scene s;
+  s.sim = trial.config().sim;
+  s.time_s = w.time_s(s.sim);
+  for (std::size_t i = 0; i < w.robots.size(); ++i) {
+    Scene::Robot r;
+    r.role = w.robots[i].role;
+    r.pos = w.robots[i].pos;
+    r.vel = w.robots[i].vel;
+    r.action = trial.actions()[i];
+    r.target = trial.action_targets()[i];
+    if (r.action >= 0) {
+      const auto line = trial.action_line(static_cast<int>(i));
+      r.line.assign(line.begin(), line.end());
+    }
+    if (i < agents.size() && agents[i] != nullptr) {
+      r.agent = std::string(agents[i]->name());
+      if (const auto* l = dynamic_cast<const LearningAgent*>(agents[i]); l != nullptr && r.action >= 0) {
+        r.probabilities.resize(static_cast<std::size_t>(trial.config().actions.count));
+        l->last_policy(r.probabilities);
+      }
+    }
+    s.robots.push_back(std::move(r));
+  }
+  return s;
+}
+
+}  // namespace keepout
