@@ -487,8 +487,12 @@ TEST(Cli, ViewerShowsTheReplayedRobots) {
   const fs::path replay = record_replay("keepout_view.jsonl", 1), shot = temp("keepout_view.png");
   fs::remove(shot);
   setenv("SDL_VIDEODRIVER", "offscreen", 1);
+  // SDL's video back ends, loaded with dlopen, keep allocations LeakSanitizer
+  // cannot attribute; leak checks stay on for every other process
+  setenv("LSAN_OPTIONS", "detect_leaks=0", 1);
   const Result run = keepout("view " + replay.string() + " --speed max --exit-after 2 --scale 0.3 --screenshot " +
                              shot.string());
+  unsetenv("LSAN_OPTIONS");
   ASSERT_EQ(run.code, 0) << run.out;
   const keepout::Replay r = keepout::read_replay(replay.string());
   const auto& last = r.trials.back().frames.back();
