@@ -182,6 +182,7 @@ class Trial {
   void finish();
 
   GameConfig cfg_;
+  std::int64_t decision_ticks_;
   std::vector<Agent*> agents_;
   World world_;
   TrialResult result_;

@@ -29,7 +29,9 @@ constexpr double dot(Vec2 a, Vec2 b) { return a.x * b.x + a.y * b.y; }
 // z component of the 3-d cross product: positive when b is counter-clockwise of a
 constexpr double cross(Vec2 a, Vec2 b) { return a.x * b.y - a.y * b.x; }
 constexpr double norm2(Vec2 a) { return dot(a, a); }
-inline double norm(Vec2 a) { return std::hypot(a.x, a.y); }
+// sqrt of the dot product: hypot's overflow care costs several times more,
+// and keepout's lengths are millimetres, nowhere near overflow
+inline double norm(Vec2 a) { return std::sqrt(dot(a, a)); }
 inline double distance(Vec2 a, Vec2 b) { return norm(a - b); }
 // a rotated by +90 degrees (counter-clockwise)
 constexpr Vec2 perp_ccw(Vec2 a) { return {-a.y, a.x}; }

@@ -82,10 +82,12 @@ class Learner {
   bool frozen() const { return frozen_; }
   void set_frozen(bool f) { frozen_ = f; }
   std::int64_t updates() const { return updates_; }  // k: learning steps so far
-  double w(std::uint32_t i) const { return w_[i]; }
-  void set_w(std::uint32_t i, double v) { w_[i] = v; }  // for tests and tools
-  double trace(std::uint32_t i) const { return slot_[i] < 0 ? 0.0 : trace_[static_cast<std::size_t>(slot_[i])].value; }
-  std::size_t active_traces() const { return trace_.size(); }
+  double w(std::uint32_t i) const { return p_[i].w; }
+  void set_w(std::uint32_t i, double v) { p_[i].w = v; }  // for tests and tools
+  double trace(std::uint32_t i) const {
+    return p_[i].slot < 0 ? 0.0 : trace_value_[static_cast<std::size_t>(p_[i].slot)];
+  }
+  std::size_t active_traces() const { return trace_index_.size(); }
 
   // the whole learnable state (parameters, schedules, generator) as bytes and back
   void save(std::string& out) const;
@@ -122,13 +124,19 @@ class Learner {
   int t_ = 0;  // decisions since the episode started
   std::vector<std::uint32_t> phi_;  // the current state's features
   int action_ = -1;
-  std::vector<double> w_;
-  struct TraceEntry {
-    std::uint32_t index;
-    double value;
+  // everything a step touches for one feature index sits in one place: with
+  // the actions of a tiling hashed to neighbouring indices, a decision reads a
+  // few cache lines per tiling instead of one per array per action
+  struct Param {
+    double w = 0.0;      // critic
+    double theta = 0.0;  // actor (GraWolf)
+    double g = 0.0;      // theta_bar = theta + scale * g (GraWolf)
+    std::int32_t slot = -1;  // position in the trace arrays, -1 for none
+    std::int32_t pending = 0;  // times it is active in the step being learned
   };
-  std::vector<TraceEntry> trace_;
-  std::vector<std::int32_t> slot_;  // index -> position in trace_, -1 for none
+  std::vector<Param> p_;
+  std::vector<std::uint32_t> trace_index_;  // the active traces
+  std::vector<double> trace_value_;
   mutable std::vector<double> scratch_;  // 4 K values
 };
 
@@ -140,12 +148,12 @@ class GraWolf final : public Learner {
           std::uint64_t seed);
   void policy(std::span<const std::uint32_t> phi, std::span<double> out) const override;
   void average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const;
-  double theta(std::uint32_t i) const { return theta_[i]; }
-  double theta_bar(std::uint32_t i) const { return theta_[i] + scale_ * g_[i]; }
+  double theta(std::uint32_t i) const { return p_[i].theta; }
+  double theta_bar(std::uint32_t i) const { return p_[i].theta + scale_ * p_[i].g; }
   // for tests and tools: set theta_i, keeping theta_bar_i
   void set_theta(std::uint32_t i, double v) {
-    g_[i] -= (v - theta_[i]) / scale_;
-    theta_[i] = v;
+    p_[i].g -= (v - p_[i].theta) / scale_;
+    p_[i].theta = v;
   }
   bool last_was_winning() const { return winning_; }
   const LearnerConfig& config() const { return cfg_; }
@@ -160,10 +168,8 @@ class GraWolf final : public Learner {
 
   LearnerConfig cfg_;
   bool wolf_;
-  std::vector<double> theta_;
-  // theta_bar = theta + scale_ * g_: the average decays toward theta for every
+  // theta_bar = theta + scale_ * g: the average decays toward theta for every
   // entry at once through scale_, so a step touches only the active entries
-  std::vector<double> g_;
   double scale_ = 1.0;
   bool winning_ = false;
 };

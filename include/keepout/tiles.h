@@ -81,7 +81,9 @@ void validate(const TileConfig& cfg);  // throws std::invalid_argument naming th
 
 // phi_sa for every action a of one state: the seven features scaled by their
 // tile widths, the action as the int input. The per-tiling coordinates of the
-// state are computed once and shared by the K actions.
+// state are computed once and shared by the K actions. In IHT mode the
+// indices are tiles3's; in fast mode the state's tuple is hashed to a block of
+// K neighbouring indices and action a takes the a-th.
 class KeepoutTiles {
  public:
   KeepoutTiles(const TileConfig& cfg, int actions);

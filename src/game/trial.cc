@@ -25,8 +25,9 @@ std::size_t seen(const World& w, std::size_t self, Role role) {
 }  // namespace
 
 Trial::Trial(const GameConfig& cfg, std::span<Agent* const> agents)
-    : cfg_(cfg), agents_(agents.begin(), agents.end()) {
+    : cfg_(cfg), decision_ticks_(0), agents_(agents.begin(), agents.end()) {
   validate(cfg_);
+  decision_ticks_ = cfg_.sim.decision_ticks();
   const auto n = static_cast<std::size_t>(cfg_.attackers + cfg_.defenders);
   if (agents_.size() != n)
     throw std::invalid_argument(fmt::format(
@@ -87,8 +88,7 @@ void Trial::observe(int agent) {
   o.target = t;
   o.attacker = a.pos;
   o.decision = result_.decisions;
-  o.elapsed = static_cast<double>(world_.tick - last_decision_tick_) /
-              static_cast<double>(cfg_.sim.decision_ticks());
+  o.elapsed = static_cast<double>(world_.tick - last_decision_tick_) / static_cast<double>(decision_ticks_);
   o.time_s = world_.time_s(cfg_.sim);
 }
 
@@ -128,7 +128,7 @@ void Trial::finish() {
 bool Trial::advance() {
   if (over()) return false;
   commands_.clear();
-  if (world_.tick % cfg_.sim.decision_ticks() == 0) decide();
+  if (world_.tick % decision_ticks_ == 0) decide();
   step(cfg_.sim, world_, commands_);
   if (over()) finish();
   if (observer_ != nullptr) {

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <fmt/format.h>
 
@@ -24,26 +25,30 @@ void softmax(std::span<const double> logits, std::span<double> p) {
   for (double& v : p) v /= z;
 }
 
-void put_sparse(std::string& out, const std::vector<double>& v) {
+// one field of every entry: a count, then (index, value) for the nonzero ones
+template <class P>
+void put_sparse(std::string& out, const std::vector<P>& v, double P::*field) {
   std::uint32_t nonzero = 0;
-  for (double x : v) nonzero += x != 0.0;
+  for (const P& x : v) nonzero += x.*field != 0.0;
   bytes::put_u32(out, nonzero);
   for (std::uint32_t i = 0; i < v.size(); ++i)
-    if (v[i] != 0.0) {
+    if (v[i].*field != 0.0) {
       bytes::put_u32(out, i);
-      bytes::put_f64(out, v[i]);
+      bytes::put_f64(out, v[i].*field);
     }
 }
 
-void get_sparse(std::string_view& in, std::vector<double>& v, std::string_view what) {
-  std::fill(v.begin(), v.end(), 0.0);
+template <class P>
+void get_sparse(std::string_view& in, std::vector<P>& v, double P::*field, std::string_view what) {
+  for (P& x : v) x.*field = 0.0;
   const std::uint32_t nonzero = bytes::get_u32(in, what);
   if (nonzero > v.size()) throw std::runtime_error(fmt::format("{}: {} entries for a table of {}", what, nonzero, v.size()));
   for (std::uint32_t k = 0; k < nonzero; ++k) {
     const std::uint32_t i = bytes::get_u32(in, what);
     if (i >= v.size()) throw std::runtime_error(fmt::format("{}: index {} outside the table of {}", what, i, v.size()));
-    v[i] = bytes::get_f64(in, what);
-    if (!std::isfinite(v[i])) throw std::runtime_error(fmt::format("{}[{}] is not finite", what, i));
+    const double x = bytes::get_f64(in, what);
+    if (!std::isfinite(x)) throw std::runtime_error(fmt::format("{}[{}] is not finite", what, i));
+    v[i].*field = x;
   }
 }
 
@@ -78,9 +83,9 @@ Learner::Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint6
   if (actions < 1 || n < 1 || params < 1)
     throw std::invalid_argument("Learner: actions, features per action and params must be positive");
   phi_.resize(static_cast<std::size_t>(actions * n));
-  w_.assign(params, 0.0);
-  slot_.assign(params, -1);
-  trace_.reserve(1024);
+  p_.assign(params, Param{});
+  trace_index_.reserve(4096);
+  trace_value_.reserve(4096);
   scratch_.resize(static_cast<std::size_t>(4 * actions));
 }
 
@@ -117,15 +122,16 @@ void Learner::end(double reward, double tau) {
     learn(reward, tau, {}, -1, true);
     ++updates_;
   }
-  for (const TraceEntry& e : trace_) slot_[e.index] = -1;
-  trace_.clear();
+  for (std::uint32_t i : trace_index_) p_[i].slot = -1;
+  trace_index_.clear();
+  trace_value_.clear();
   t_ = 0;
   action_ = -1;
 }
 
 double Learner::q(std::span<const std::uint32_t> phi_a) const {
   double s = 0.0;
-  for (std::uint32_t i : phi_a) s += w_[i];
+  for (std::uint32_t i : phi_a) s += p_[i].w;
   return s;
 }
 
@@ -147,41 +153,47 @@ int Learner::sample(std::span<const double> p) {
 
 void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
                             double td, double tau) {
-  const double decay = cfg.lambda * std::pow(cfg.gamma, tau);
-  // decay, dropping the traces that no longer matter
-  for (std::size_t k = 0; k < trace_.size();) {
-    TraceEntry& e = trace_[k];
-    e.value *= decay;
-    if (std::abs(e.value) < kTraceFloor) {
-      slot_[e.index] = -1;
-      e = trace_.back();
-      trace_.pop_back();
-      if (k < trace_.size()) slot_[trace_[k].index] = static_cast<std::int32_t>(k);
-      continue;
+  const double decay = cfg.lambda * (tau == 1.0 ? cfg.gamma : std::pow(cfg.gamma, tau));
+  for (std::uint32_t i : phi_sa) {  // accumulating traces: e <- decay e + phi, in the pass below
+    Param& p = p_[i];
+    if (p.slot < 0) {
+      p.slot = static_cast<std::int32_t>(trace_index_.size());
+      trace_index_.push_back(i);
+      trace_value_.push_back(0.0);
     }
-    ++k;
-  }
-  for (std::uint32_t i : phi_sa) {  // accumulating traces
-    if (slot_[i] >= 0) {
-      trace_[static_cast<std::size_t>(slot_[i])].value += 1.0;
-    } else {
-      slot_[i] = static_cast<std::int32_t>(trace_.size());
-      trace_.push_back({i, 1.0});
-    }
+    ++p.pending;
   }
   const double alpha = cfg.alpha * cfg.alpha_scale /
                        (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
   if (!std::isfinite(td)) diverged("td_error", 0, td);
   const double step = alpha * td;
-  for (const TraceEntry& e : trace_) {
-    double& w = w_[e.index];
-    w += step * e.value;
-    if (!std::isfinite(w)) diverged("w", e.index, w);
+  // decay, update w, and drop the traces that no longer matter, in one pass
+  bool bad = false;
+  for (std::size_t k = 0; k < trace_index_.size();) {
+    Param& p = p_[trace_index_[k]];
+    const double e = trace_value_[k] * decay + p.pending;
+    p.pending = 0;
+    p.w += step * e;
+    bad |= !(std::abs(p.w) <= std::numeric_limits<double>::max());
+    if (std::abs(e) < kTraceFloor) {
+      p.slot = -1;
+      trace_index_[k] = trace_index_.back();
+      trace_value_[k] = trace_value_.back();
+      trace_index_.pop_back();
+      trace_value_.pop_back();
+      if (k < trace_index_.size()) p_[trace_index_[k]].slot = static_cast<std::int32_t>(k);
+      continue;
+    }
+    trace_value_[k] = e;
+    ++k;
   }
+  if (bad)
+    for (std::uint32_t i = 0; i < p_.size(); ++i)
+      if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
 }
 
 void Learner::save(std::string& out) const {
-  if (!trace_.empty() || action_ != -1)
+  if (!trace_index_.empty() || action_ != -1)
     throw std::logic_error("a learner can be saved between episodes only");
   bytes::put_u8(out, static_cast<std::uint8_t>(kind_));
   bytes::put_u32(out, static_cast<std::uint32_t>(actions_));
@@ -189,7 +201,7 @@ void Learner::save(std::string& out) const {
   bytes::put_u32(out, params_);
   for (int i = 0; i < 4; ++i) bytes::put_u64(out, rng_.state()[i]);
   bytes::put_u64(out, static_cast<std::uint64_t>(updates_));
-  put_sparse(out, w_);
+  put_sparse(out, p_, &Param::w);
   save_extra(out);
 }
 
@@ -207,7 +219,7 @@ void Learner::load(std::string_view& in) {
   for (auto& v : s) v = bytes::get_u64(in, "generator state");
   rng_.set_state(s);
   updates_ = static_cast<std::int64_t>(bytes::get_u64(in, "update count"));
-  get_sparse(in, w_, "w");
+  get_sparse(in, p_, &Param::w, "w");
   load_extra(in);
 }
 
@@ -217,16 +229,16 @@ GraWolf::GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::u
                  std::uint64_t seed)
     : Learner(wolf ? Kind::kGraWolf : Kind::kPolicyGradient, actions, n, params, seed),
       cfg_(cfg),
-      wolf_(wolf) {
-  theta_.assign(params, 0.0);
-  g_.assign(params, 0.0);
-}
+      wolf_(wolf) {}
 
 void GraWolf::gibbs(std::span<const std::uint32_t> phi, bool average, std::span<double> out) const {
   std::span<double> logits(scratch_.data() + 3 * actions_, static_cast<std::size_t>(actions_));
   for (int a = 0; a < actions_; ++a) {
     double s = 0.0;
-    for (std::uint32_t i : phi_of(phi, a)) s += average ? theta_bar(i) : theta_[i];
+    if (average)
+      for (std::uint32_t i : phi_of(phi, a)) s += p_[i].theta + scale_ * p_[i].g;
+    else
+      for (std::uint32_t i : phi_of(phi, a)) s += p_[i].theta;
     logits[static_cast<std::size_t>(a)] = s;
   }
   softmax(logits, out);
@@ -265,7 +277,8 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
 
   // critic (eqs. 5, 6): Q(s', .) = 0 at the end of the trial
   const double next_q = terminal ? 0.0 : q(phi_of(next, next_action));
-  const double td = reward + std::pow(cfg_.gamma, tau) * next_q - qs[static_cast<std::size_t>(action_)];
+  const double discount = tau == 1.0 ? cfg_.gamma : std::pow(cfg_.gamma, tau);
+  const double td = reward + discount * next_q - qs[static_cast<std::size_t>(action_)];
   critic_update(cfg_, phi_of(s, action_), td, tau);
 
   // actor (eq. 4 with the advantage of eq. 7)
@@ -275,30 +288,31 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
     if (c == 0.0) continue;
     const double shift = c / scale_;
     for (std::uint32_t i : phi_of(s, a)) {
-      theta_[i] += c;
-      g_[i] -= shift;  // theta_bar stays where it was
-      if (!std::isfinite(theta_[i])) diverged("theta", i, theta_[i]);
-      if (!std::isfinite(g_[i])) diverged("theta_bar", i, g_[i]);
+      Param& p = p_[i];
+      p.theta += c;
+      p.g -= shift;  // theta_bar stays where it was
+      if (!(std::abs(p.theta) <= std::numeric_limits<double>::max())) diverged("theta", i, p.theta);
+      if (!(std::abs(p.g) <= std::numeric_limits<double>::max())) diverged("theta_bar", i, p.g);
     }
   }
   // theta_bar <- (1 - beta) theta_bar + beta theta, for every entry at once
   scale_ *= 1.0 - cfg_.beta;
   if (scale_ < kScaleFloor) {
-    for (double& g : g_) g *= scale_;
+    for (Param& p : p_) p.g *= scale_;
     scale_ = 1.0;
   }
 }
 
 // g_ and scale_ as they are, so that a resumed learner rounds as the original would
 void GraWolf::save_extra(std::string& out) const {
-  put_sparse(out, theta_);
-  put_sparse(out, g_);
+  put_sparse(out, p_, &Param::theta);
+  put_sparse(out, p_, &Param::g);
   bytes::put_f64(out, scale_);
 }
 
 void GraWolf::load_extra(std::string_view& in) {
-  get_sparse(in, theta_, "theta");
-  get_sparse(in, g_, "theta_bar");
+  get_sparse(in, p_, &Param::theta, "theta");
+  get_sparse(in, p_, &Param::g, "theta_bar");
   scale_ = bytes::get_f64(in, "theta_bar scale");
   if (!(scale_ >= kScaleFloor && scale_ <= 1.0))
     throw std::runtime_error(fmt::format("theta_bar scale {} outside [{}, 1]", scale_, kScaleFloor));
@@ -334,7 +348,8 @@ int Sarsa::choose(std::span<const std::uint32_t> phi) {
 void Sarsa::learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
                   bool terminal) {
   const double next_q = terminal ? 0.0 : q(phi_of(next, next_action));
-  const double td = reward + std::pow(cfg_.gamma, tau) * next_q - q(phi_of(phi_, action_));
+  const double discount = tau == 1.0 ? cfg_.gamma : std::pow(cfg_.gamma, tau);
+  const double td = reward + discount * next_q - q(phi_of(phi_, action_));
   critic_update(cfg_, phi_of(phi_, action_), td, tau);
 }
 

@@ -24,12 +24,15 @@ constexpr std::uint64_t hash_finish(std::uint64_t h) {
 }
 constexpr std::uint64_t kHashSeed = 0x243f6a8885a308d3ULL;
 
-// Python's // and % for a positive divisor
+// Python's // and % for a positive divisor; a shift when n is a power of two
+// (the usual tiling counts), where >> of a signed value floors
 constexpr std::int64_t floor_div(std::int64_t a, std::int64_t n) {
+  if ((n & (n - 1)) == 0) return a >> std::countr_zero(static_cast<std::uint64_t>(n));
   const std::int64_t q = a / n;
   return (a % n != 0 && a < 0) ? q - 1 : q;
 }
 constexpr std::int64_t floor_mod(std::int64_t a, std::int64_t n) {
+  if ((n & (n - 1)) == 0) return a & (n - 1);
   const std::int64_t r = a % n;
   return r < 0 ? r + n : r;
 }
@@ -45,7 +48,7 @@ int tiling_coords(int tiling, int num_tilings, std::span<const std::int64_t> q,
     if (wrap.empty()) {
       c[n++] = floor_div(q[i] + b, num_tilings);  // tiles()
     } else {
-      const std::int64_t v = floor_div(q[i] + b % num_tilings, num_tilings);  // tileswrap()
+      const std::int64_t v = floor_div(q[i] + floor_mod(b, num_tilings), num_tilings);  // tileswrap()
       c[n++] = width != 0 ? floor_mod(v, width) : v;
     }
     b += 2 * tiling;
@@ -181,7 +184,7 @@ void validate(const TileConfig& c) {
   const double per_turn = 360.0 / c.angle_width_deg;
   if (!(c.angle_width_deg > 0.0) || std::abs(per_turn - std::round(per_turn)) > 1e-9)
     fail("tiles.angle_width_deg", "must divide 360 (angles wrap round)");
-  if (c.memory_size < 1) fail("tiles.memory_size", "must be at least 1");
+  if (c.memory_size < 64) fail("tiles.memory_size", "must be at least 64");
 }
 
 KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions) : cfg_(cfg), actions_(actions) {
@@ -218,12 +221,16 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
       }
     return;
   }
+  // fast mode: the state part of a tiling picks a block of K neighbouring
+  // entries and the action picks one in it, so the K actions' parameters
+  // share a cache line or two (docs/PERFORMANCE.md)
+  const auto k = static_cast<std::uint32_t>(actions_);
+  const std::uint32_t blocks = cfg_.memory_size / k;
   for (int t = 0; t < n; ++t) {
     std::uint64_t h = kHashSeed;
-    for (std::int64_t v : std::span(c[static_cast<std::size_t>(t)]).first(kNumFeatures + 1))
-      h = hash_step(h, v);
-    for (int a = 0; a < actions_; ++a)
-      out[static_cast<std::size_t>(a * n + t)] = reduce(hash_finish(hash_step(h, a)), cfg_.memory_size);
+    for (std::int64_t v : std::span(c[static_cast<std::size_t>(t)]).first(kNumFeatures + 1)) h = hash_step(h, v);
+    const std::uint32_t base = reduce(hash_finish(h), blocks) * k;
+    for (std::uint32_t a = 0; a < k; ++a) out[a * static_cast<std::uint32_t>(n) + static_cast<std::uint32_t>(t)] = base + a;
   }
 }
 

@@ -87,7 +87,9 @@ TEST(TilesHashed, InRangeDeterministicAndSpread) {
   EXPECT_GT(std::set<std::uint32_t>(a.begin(), a.end()).size(), 12u);
 }
 
-TEST(KeepoutTiles, HashModeIsTilesHashedOfTheScaledFeatures) {
+// fast mode: tiling t's tiles3 coordinate tuple of the state, hashed, picks a
+// block of K neighbouring indices; action a takes the a-th
+TEST(KeepoutTiles, HashModeIsABlockPerTilingOfTheScaledFeatures) {
   TileConfig cfg;
   KeepoutTiles kt(cfg, 7);
   const Features f = {1234.5, 800.0, -2.5, 640.0, 3.0, 0.0, -0.1};
@@ -97,10 +99,12 @@ TEST(KeepoutTiles, HashModeIsTilesHashedOfTheScaledFeatures) {
   const std::vector<double> scaled = {f[0] / 800.0, f[1] / 800.0, f[2] / deg, f[3] / 1600.0,
                                       f[4] / deg,   f[5] / 1600.0, f[6] / deg};
   const std::vector<int> wrap = {0, 0, 18, 0, 18, 0, 18};
-  std::vector<std::uint32_t> one(16);
-  for (std::int64_t a = 0; a < 7; ++a) {
-    tiles_hashed(cfg.memory_size, 16, scaled, wrap, std::vector<std::int64_t>{a}, one);
-    EXPECT_TRUE(std::equal(one.begin(), one.end(), all.begin() + a * 16)) << "action " << a;
+  IndexHashTable iht(64);  // only to read back the coordinate tuples
+  std::vector<std::uint32_t> t16(16);
+  tiles_wrap(iht, 16, scaled, wrap, {}, t16);
+  for (int t = 0; t < 16; ++t) {
+    const std::uint32_t base = reduce(hash_coords(iht.key(t16[static_cast<std::size_t>(t)])), cfg.memory_size / 7) * 7;
+    for (int a = 0; a < 7; ++a) EXPECT_EQ(all[static_cast<std::size_t>(a * 16 + t)], base + static_cast<std::uint32_t>(a)) << t << " " << a;
   }
 }
 

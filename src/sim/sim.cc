@@ -158,13 +158,15 @@ Outcome judge(const SimConfig& cfg, const World& world) {
       if (d.role == Role::kDefender && norm2(a.pos - d.pos) <= robot_touch * robot_touch)
         return Outcome::kImpeded;
   }
-  if (world.tick >= cfg.time_limit_ticks()) return Outcome::kTimeout;
+  // tick >= T0 / dt without a division per tick (validate() makes T0 a whole number of ticks)
+  if (static_cast<double>(world.tick) * cfg.tick_s >= cfg.time_limit_s - 0.5 * cfg.tick_s)
+    return Outcome::kTimeout;
   return Outcome::kRunning;
 }
 
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands) {
   if (world.outcome != Outcome::kRunning) return world.outcome;
-  const std::int64_t latency = cfg.latency_ticks();
+  const std::int64_t latency = commands.empty() ? 0 : cfg.latency_ticks();
   for (const Command& c : commands) {
     Robot& r = world.robots.at(static_cast<std::size_t>(c.robot));
     r.pending_point = c.nav_point;

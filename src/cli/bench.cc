@@ -1,0 +1,131 @@
+// keepout bench: end-to-end throughput, nothing but the loop in the timed part
+#include <algorithm>
+#include <chrono>
+#include <tuple>
+#include <memory>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "cli.h"
+#include "keepout/learn.h"
+
+namespace keepout::cli {
+
+namespace {
+
+struct BenchArgs {
+  ConfigArgs config;
+  double seconds = 1.0;
+  int repeats = 3;
+  bool json = false;
+  bool csv = false;
+  int threads = 0;
+};
+
+struct Count {
+  std::int64_t ticks = 0, decisions = 0, trials = 0;
+  double seconds = 0.0;
+};
+
+// one worker: its own agents and trial, warmed up, then timed for about `seconds`
+Count run_case(const Config& cfg, const std::string& a, const std::string& d, std::uint64_t seed, double seconds) {
+  auto attacker = load_agent(a, Role::kAttacker, cfg, derive_seed(seed, 1));
+  auto defender = load_agent(d, Role::kDefender, cfg, derive_seed(seed, 2));
+  Agent* agents[] = {attacker.get(), defender.get()};
+  Trial trial(cfg.game, agents);
+  Rng rng(derive_seed(seed, 0));
+  for (int i = 0; i < 200; ++i) trial.run(rng);  // warm-up: tables touched, vectors sized
+  Count c;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto now = t0;
+  while (std::chrono::duration<double>(now - t0).count() < seconds) {
+    for (int i = 0; i < 100; ++i) {
+      const TrialResult& r = trial.run(rng);
+      c.ticks += r.ticks;
+      c.decisions += static_cast<std::int64_t>(r.decisions) * 2;
+      ++c.trials;
+    }
+    now = std::chrono::steady_clock::now();
+  }
+  c.seconds = std::chrono::duration<double>(now - t0).count();
+  return c;
+}
+
+Count run_threads(const Config& cfg, const std::string& a, const std::string& d, int threads, double seconds) {
+  std::vector<Count> counts(static_cast<std::size_t>(threads));
+  {
+    std::vector<std::jthread> pool;
+    for (int t = 0; t < threads; ++t)
+      pool.emplace_back([&, t] { counts[static_cast<std::size_t>(t)] = run_case(cfg, a, d, 100 + t, seconds); });
+  }
+  Count total;
+  for (const Count& c : counts) {
+    total.ticks += c.ticks;
+    total.decisions += c.decisions;
+    total.trials += c.trials;
+    total.seconds = std::max(total.seconds, c.seconds);
+  }
+  return total;
+}
+
+int bench(const BenchArgs& a) {
+  const Config cfg = a.config.build();
+  const int all = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  struct Row {
+    std::string name;
+    int threads;
+    double ticks, decisions, trials;  // per second, median of the repeats
+  };
+  std::vector<Row> rows;
+  for (const auto& [name, att, def] : {std::tuple{"random_v_random", "random", "random"},
+                                       std::tuple{"grawolf_v_grawolf", "grawolf", "grawolf"}})
+    for (int threads : {1, all}) {
+      if (threads == all && all == 1 && !rows.empty() && rows.back().name == name) continue;
+      std::vector<Count> reps;
+      for (int r = 0; r < a.repeats; ++r) reps.push_back(run_threads(cfg, att, def, threads, a.seconds));
+      auto median = [&](auto f) {
+        std::vector<double> v;
+        for (const Count& c : reps) v.push_back(f(c) / c.seconds);
+        std::sort(v.begin(), v.end());
+        return v[v.size() / 2];
+      };
+      rows.push_back({name, threads, median([](const Count& c) { return double(c.ticks); }),
+                      median([](const Count& c) { return double(c.decisions); }),
+                      median([](const Count& c) { return double(c.trials); })});
+      if (!a.json && !a.csv)
+        fmt::print(stderr, "  {} on {} thread{} done\n", name, threads, threads == 1 ? "" : "s");
+    }
+  if (a.json) {
+    std::string out;
+    for (const Row& r : rows)
+      out += fmt::format(R"({}{{"case":"{}","threads":{},"env_steps_per_second":{:.0f},"agent_decisions_per_second":{:.0f},"trials_per_second":{:.0f}}})",
+                         out.empty() ? "" : ",", r.name, r.threads, r.ticks, r.decisions, r.trials);
+    fmt::print(R"({{"repeats":{},"seconds":{},"results":[{}]}})" "\n", a.repeats, a.seconds, out);
+  } else if (a.csv) {
+    fmt::print("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second\n");
+    for (const Row& r : rows) fmt::print("{},{},{:.0f},{:.0f},{:.0f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials);
+  } else {
+    fmt::print("{:<20} {:>7} {:>16} {:>20} {:>12}\n", "case", "threads", "env steps/s", "agent decisions/s", "trials/s");
+    for (const Row& r : rows)
+      fmt::print("{:<20} {:>7} {:>16.0f} {:>20.0f} {:>12.0f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials);
+    fmt::print("\nmedians of {} repeats of {} s each; learners learn at every decision\n", a.repeats, a.seconds);
+  }
+  return 0;
+}
+
+}  // namespace
+
+Action add_bench(CLI::App& app) {
+  auto* sub = app.add_subcommand("bench", "end-to-end throughput: physics ticks, decisions and trials per second");
+  auto args = std::make_shared<BenchArgs>();
+  args->config.add_to(*sub);
+  sub->add_option("--seconds", args->seconds, "timed seconds per repeat")->check(CLI::Range(0.05, 600.0))->capture_default_str();
+  sub->add_option("--repeats", args->repeats, "repeats; the median is reported")->check(CLI::Range(1, 100))->capture_default_str();
+  sub->add_option("--threads", args->threads, "threads for the many-thread case (0: every core)")->capture_default_str();
+  sub->add_flag("--json", args->json, "one JSON object");
+  sub->add_flag("--csv", args->csv, "CSV rows");
+  return [sub, args]() { return sub->parsed() ? bench(*args) : -1; };
+}
+
+}  // namespace keepout::cli
