@@ -118,3 +118,17 @@ if(KEEPOUT_HAVE_SDL2)
 endif()
 add_dependencies(keepout_tests keepout_cli)
 gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# heap allocations per decision, counted with a replaced operator new
+add_executable(keepout_alloc_test src/learn/alloc_test.cc)
+target_link_libraries(keepout_alloc_test PRIVATE keepout GTest::gtest_main)
+if(NOT KEEPOUT_SANITIZE)  # the sanitizers bring their own allocator
+  gtest_discover_tests(keepout_alloc_test DISCOVERY_TIMEOUT 60)
+endif()
+
+# micro-benchmarks (Google Benchmark); not part of the tests
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(keepout_bench bench/micro.cc)
+  target_link_libraries(keepout_bench PRIVATE keepout benchmark::benchmark)
+endif()

@@ -262,11 +262,23 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
                     bool terminal) {
   const auto k = static_cast<std::size_t>(actions_);
   std::span<double> pi(scratch_.data(), k), pibar(scratch_.data() + k, k), qs(scratch_.data() + 2 * k, k);
-  // everything at s with the parameters before this step (the box's k subscripts)
+  // everything at s with the parameters before this step (the box's k
+  // subscripts): Q, theta . phi and theta_bar . phi in one pass over the entries
   const std::span<const std::uint32_t> s = phi_;
-  q_values(s, qs);
-  gibbs(s, false, pi);
-  gibbs(s, true, pibar);
+  for (std::size_t a = 0; a < k; ++a) {
+    double q = 0.0, l = 0.0, lbar = 0.0;
+    for (std::uint32_t i : phi_of(s, static_cast<int>(a))) {
+      const Param& p = p_[i];
+      q += p.w;
+      l += p.theta;
+      lbar += p.theta + scale_ * p.g;
+    }
+    qs[a] = q;
+    pi[a] = l;
+    pibar[a] = lbar;
+  }
+  softmax(pi, pi);
+  softmax(pibar, pibar);
   double v = 0.0, vbar = 0.0;
   for (std::size_t a = 0; a < k; ++a) {
     v += pi[a] * qs[a];

@@ -1,6 +1,7 @@
 #include "keepout/tiles.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <stdexcept>
@@ -13,14 +14,26 @@ namespace {
 
 constexpr std::uint64_t kMul = 0x9e3779b97f4a7c15ULL;
 
-constexpr std::uint64_t hash_step(std::uint64_t h, std::int64_t c) {
-  return std::rotl(h ^ static_cast<std::uint64_t>(c), 27) * kMul;
+// the hash of a tuple: each coordinate times its own odd constant, summed
+// (independent multiplies, no dependency chain), then one avalanche. Two
+// tuples collide before the avalanche only if sum (c_i - c'_i) K_i = 0 mod 2^64
+constexpr std::uint64_t position_key(std::size_t i) {
+  std::uint64_t z = 0x9e3779b97f4a7c15ULL * (i + 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return (z ^ (z >> 31)) | 1;
 }
+constexpr auto kPositionKeys = [] {
+  std::array<std::uint64_t, kMaxTileCoords> k{};
+  for (std::size_t i = 0; i < k.size(); ++i) k[i] = position_key(i);
+  return k;
+}();
 constexpr std::uint64_t hash_finish(std::uint64_t h) {
   h ^= h >> 31;
   h *= 0xbf58476d1ce4e5b9ULL;
   h ^= h >> 29;
-  return h;
+  h *= kMul;
+  return h ^ (h >> 32);
 }
 constexpr std::uint64_t kHashSeed = 0x243f6a8885a308d3ULL;
 
@@ -35,6 +48,30 @@ constexpr std::int64_t floor_mod(std::int64_t a, std::int64_t n) {
   if ((n & (n - 1)) == 0) return a & (n - 1);
   const std::int64_t r = a % n;
   return r < 0 ? r + n : r;
+}
+
+// hash_coords of tiling t's tuple (t, c_1..c_k, ints...) without building the
+// tuple, for a power-of-two number of tilings (1 << shift): the hot path
+std::uint64_t hash_tiling(int t, int shift, std::span<const std::int64_t> q, const int* wrap,
+                          std::span<const std::int64_t> ints) {
+  const std::int64_t mask = (std::int64_t{1} << shift) - 1;
+  std::uint64_t h = kHashSeed + 1 + q.size() + ints.size() + static_cast<std::uint64_t>(t) * kPositionKeys[0];
+  std::int64_t b = t;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    std::int64_t c;
+    if (wrap == nullptr) {
+      c = (q[i] + b) >> shift;
+    } else {
+      c = (q[i] + (b & mask)) >> shift;
+      const int w = wrap[i];
+      if (w != 0 && (c < 0 || c >= w)) c = floor_mod(c, w);
+    }
+    h += static_cast<std::uint64_t>(c) * kPositionKeys[i + 1];
+    b += 2 * t;
+  }
+  for (std::size_t j = 0; j < ints.size(); ++j)
+    h += static_cast<std::uint64_t>(ints[j]) * kPositionKeys[q.size() + 1 + j];
+  return h;
 }
 
 // tiles3's coordinates of one tiling, into c (without the ints); returns the count
@@ -83,8 +120,8 @@ void code(int num_tilings, std::span<const double> floats, std::span<const int> 
 }  // namespace
 
 std::uint64_t hash_coords(std::span<const std::int64_t> coords) {
-  std::uint64_t h = kHashSeed;
-  for (std::int64_t c : coords) h = hash_step(h, c);
+  std::uint64_t h = kHashSeed + coords.size();
+  for (std::size_t i = 0; i < coords.size(); ++i) h += static_cast<std::uint64_t>(coords[i]) * kPositionKeys[i];
   return hash_finish(h);
 }
 
@@ -162,6 +199,20 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
                   std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
                   std::span<std::uint32_t> out) {
   if (size == 0) throw std::invalid_argument("tiles_hashed: size must be positive");
+  if (std::has_single_bit(static_cast<unsigned>(num_tilings))) {
+    check_sizes(num_tilings, floats.size(), ints.size(), out);
+    std::array<std::int64_t, kMaxTileCoords> q;
+    for (std::size_t i = 0; i < floats.size(); ++i)
+      q[i] = static_cast<std::int64_t>(std::floor(floats[i] * num_tilings));
+    std::array<int, kMaxTileCoords> w{};
+    std::copy_n(wrap_widths.begin(), std::min(wrap_widths.size(), floats.size()), w.begin());
+    const int shift = std::countr_zero(static_cast<unsigned>(num_tilings));
+    const std::span<const std::int64_t> qs(q.data(), floats.size());
+    for (int t = 0; t < num_tilings; ++t)
+      out[static_cast<std::size_t>(t)] =
+          reduce(hash_finish(hash_tiling(t, shift, qs, wrap_widths.empty() ? nullptr : w.data(), ints)), size);
+    return;
+  }
   std::array<int, kMaxTileCoords> w{};
   std::copy_n(wrap_widths.begin(), std::min(wrap_widths.size(), floats.size()), w.begin());
   const std::span<const int> wrap =
@@ -208,6 +259,19 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
   std::array<std::int64_t, kNumFeatures> q;
   for (std::size_t i = 0; i < q.size(); ++i)
     q[i] = static_cast<std::int64_t>(std::floor(f[i] * inv_width_[i] * n));
+  const auto k = static_cast<std::uint32_t>(actions_);
+  if (!iht_ && std::has_single_bit(static_cast<unsigned>(n))) {
+    // fast mode: the state part of a tiling picks a block of K neighbouring
+    // entries and the action picks one in it, so the K actions' parameters
+    // share a cache line or two (docs/PERFORMANCE.md)
+    const std::uint32_t blocks = cfg_.memory_size / k;
+    const int shift = std::countr_zero(static_cast<unsigned>(n));
+    for (int t = 0; t < n; ++t) {
+      const std::uint32_t base = reduce(hash_finish(hash_tiling(t, shift, q, wrap_.data(), {})), blocks) * k;
+      for (std::uint32_t a = 0; a < k; ++a) out[a * static_cast<std::uint32_t>(n) + static_cast<std::uint32_t>(t)] = base + a;
+    }
+    return;
+  }
   // coordinates of every tiling, with a slot at the end for the action
   std::array<std::array<std::int64_t, kNumFeatures + 2>, 64> c;
   for (int t = 0; t < n; ++t) tiling_coords(t, n, q, wrap_, c[static_cast<std::size_t>(t)].data());
@@ -221,14 +285,12 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
       }
     return;
   }
-  // fast mode: the state part of a tiling picks a block of K neighbouring
-  // entries and the action picks one in it, so the K actions' parameters
-  // share a cache line or two (docs/PERFORMANCE.md)
-  const auto k = static_cast<std::uint32_t>(actions_);
+  // fast mode, any number of tilings
   const std::uint32_t blocks = cfg_.memory_size / k;
   for (int t = 0; t < n; ++t) {
-    std::uint64_t h = kHashSeed;
-    for (std::int64_t v : std::span(c[static_cast<std::size_t>(t)]).first(kNumFeatures + 1)) h = hash_step(h, v);
+    std::uint64_t h = kHashSeed + kNumFeatures + 1;
+    const auto& ct = c[static_cast<std::size_t>(t)];
+    for (std::size_t i = 0; i < kNumFeatures + 1; ++i) h += static_cast<std::uint64_t>(ct[i]) * kPositionKeys[i];
     const std::uint32_t base = reduce(hash_finish(h), blocks) * k;
     for (std::uint32_t a = 0; a < k; ++a) out[a * static_cast<std::uint32_t>(n) + static_cast<std::uint32_t>(t)] = base + a;
   }
