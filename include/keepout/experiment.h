@@ -1,8 +1,10 @@
 // experiment: configuration files, statistics, and what runs write (replays).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <fstream>
+#include <memory>
 #include <functional>
 #include <limits>
 #include <span>
@@ -290,6 +292,25 @@ struct Replay {
   std::vector<std::string> warnings;
 };
 Replay read_replay(const std::string& path);
+
+// An attacker and a defender by name, their Trial and the generator of start
+// positions, all from one seed: stream 0 of it for the start positions, 1 for
+// the attacker, 2 for the defender. Every command that plays uses this, so a
+// seed means the same run everywhere.
+struct Match {
+  Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec, std::uint64_t seed,
+        bool learning = false);
+  Match(const Match&) = delete;
+  Match& operator=(const Match&) = delete;
+
+  const TrialResult& run(TrialObserver* observer = nullptr) { return trial.run(rng, observer); }
+
+  std::unique_ptr<Agent> attacker;
+  std::unique_ptr<Agent> defender;
+  std::array<Agent*, 2> agents;
+  Trial trial;
+  Rng rng;
+};
 
 // Writes a replay as JSON lines: a header with the arena, then per trial one
 // object per tick (time, positions, velocities, chosen actions and their

@@ -30,18 +30,14 @@ struct Count {
 
 // one worker: its own agents and trial, warmed up, then timed for about `seconds`
 Count run_case(const Config& cfg, const std::string& a, const std::string& d, std::uint64_t seed, double seconds) {
-  auto attacker = load_agent(a, Role::kAttacker, cfg, derive_seed(seed, 1));
-  auto defender = load_agent(d, Role::kDefender, cfg, derive_seed(seed, 2));
-  Agent* agents[] = {attacker.get(), defender.get()};
-  Trial trial(cfg.game, agents);
-  Rng rng(derive_seed(seed, 0));
-  for (int i = 0; i < 200; ++i) trial.run(rng);  // warm-up: tables touched, vectors sized
+  Match match(cfg, a, d, seed);
+  for (int i = 0; i < 200; ++i) match.run();  // warm-up: tables touched, vectors sized
   Count c;
   const auto t0 = std::chrono::steady_clock::now();
   auto now = t0;
   while (std::chrono::duration<double>(now - t0).count() < seconds) {
     for (int i = 0; i < 100; ++i) {
-      const TrialResult& r = trial.run(rng);
+      const TrialResult& r = match.run();
       c.ticks += r.ticks;
       c.decisions += static_cast<std::int64_t>(r.decisions) * 2;
       ++c.trials;

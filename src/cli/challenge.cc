@@ -27,21 +27,16 @@ int challenge(const ChallengeArgs& a) {
   const Checkpoint probe = read_checkpoint(a.policy.substr(5));
   const Role policy_role = probe.agent->role();
   const Role challenger_role = policy_role == Role::kAttacker ? Role::kDefender : Role::kAttacker;
-  auto frozen = load_agent(a.policy, policy_role, cfg, derive_seed(a.seed, 1));
-  auto fresh = load_agent(a.challenger, challenger_role, cfg, derive_seed(a.seed, 2));
-  auto* learner = dynamic_cast<LearningAgent*>(fresh.get());
-  if (learner == nullptr)
-    throw std::invalid_argument("keepout challenge: the challenger must learn (grawolf, pg or sarsa)");
-  Agent* agents[2];
-  agents[policy_role == Role::kAttacker ? 0 : 1] = frozen.get();
-  agents[challenger_role == Role::kAttacker ? 0 : 1] = fresh.get();
-  Trial trial(cfg.game, agents);
-  Rng rng(derive_seed(a.seed, 0));
-  WinTable train, eval;
-  for (std::int64_t i = 0; i < a.trials; ++i) train.add(trial.run(rng));
-  learner->learner().set_frozen(true);
-  for (std::int64_t i = 0; i < a.eval; ++i) eval.add(trial.run(rng));
   const bool attacks = challenger_role == Role::kAttacker;
+  if (a.challenger.starts_with("ckpt:") || a.challenger == "random" || a.challenger == "heuristic")
+    throw std::invalid_argument("keepout challenge: the challenger must be a fresh learner (grawolf, pg or sarsa)");
+  // the checkpoint stays frozen; the fresh challenger learns
+  Match match(cfg, attacks ? a.challenger : a.policy, attacks ? a.policy : a.challenger, a.seed);
+  auto& learner = dynamic_cast<LearningAgent&>(attacks ? *match.attacker : *match.defender);
+  WinTable train, eval;
+  for (std::int64_t i = 0; i < a.trials; ++i) train.add(match.run());
+  learner.learner().set_frozen(true);
+  for (std::int64_t i = 0; i < a.eval; ++i) eval.add(match.run());
   const std::int64_t wins = attacks ? eval.attacker_wins : eval.defender_wins();
   const Interval ci = wilson(wins, eval.trials);
   const double f = eval.fraction(wins);

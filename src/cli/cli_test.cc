@@ -1,6 +1,7 @@
 // the keepout command, run as a user would
 #include <fcntl.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -43,7 +44,10 @@ std::string slurp(const fs::path& path) {
   return ss.str();
 }
 
-fs::path temp(const std::string& name) { return fs::path(::testing::TempDir()) / name; }
+// per process, so that two test runs at once (release and sanitizer, or two checkouts) never share a file
+fs::path temp(const std::string& name) {
+  return fs::path(::testing::TempDir()) / (std::to_string(getpid()) + "_" + name);
+}
 
 TEST(Cli, PlayPrintsWinTable) {
   const Result r = keepout("play --attacker heuristic --defender random --trials 200 --seed 7");

@@ -31,11 +31,7 @@ int play(const PlayArgs& a) {
   const Config cfg = a.config.build();
   if (cfg.game.attackers != 1 || cfg.game.defenders != 1)
     throw std::invalid_argument("keepout play runs 1 v 1 (teams.attackers = teams.defenders = 1)");
-  auto attacker = load_agent(a.attacker, Role::kAttacker, cfg, derive_seed(a.seed, 1));
-  auto defender = load_agent(a.defender, Role::kDefender, cfg, derive_seed(a.seed, 2));
-  Agent* agents[] = {attacker.get(), defender.get()};
-  Trial trial(cfg.game, agents);
-  Rng start_rng(derive_seed(a.seed, 0));
+  Match match(cfg, a.attacker, a.defender, a.seed);
 
   std::unique_ptr<AtomicFile> file;
   std::unique_ptr<ReplayWriter> writer;
@@ -46,7 +42,7 @@ int play(const PlayArgs& a) {
 
   WinTable table;
   const auto t0 = std::chrono::steady_clock::now();
-  for (std::int64_t i = 0; i < a.trials; ++i) table.add(trial.run(start_rng, writer.get()));
+  for (std::int64_t i = 0; i < a.trials; ++i) table.add(match.run(writer.get()));
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (file) file->commit();
   const double per_second = wall > 0.0 ? static_cast<double>(table.trials) / wall : 0.0;

@@ -25,15 +25,11 @@ struct TrainArgs {
 
 int train(const TrainArgs& a) {
   const Config cfg = a.config.build();
-  auto attacker = load_agent(a.attacker, Role::kAttacker, cfg, derive_seed(a.seed, 1), true);
-  auto defender = load_agent(a.defender, Role::kDefender, cfg, derive_seed(a.seed, 2), true);
-  Agent* agents[] = {attacker.get(), defender.get()};
-  const std::array<LearningAgent*, 2> learners = {dynamic_cast<LearningAgent*>(attacker.get()),
-                                                 dynamic_cast<LearningAgent*>(defender.get())};
+  Match match(cfg, a.attacker, a.defender, a.seed, true);
+  const std::array<LearningAgent*, 2> learners = {dynamic_cast<LearningAgent*>(match.attacker.get()),
+                                                 dynamic_cast<LearningAgent*>(match.defender.get())};
   if (learners[0] == nullptr && learners[1] == nullptr)
     throw std::invalid_argument("keepout train: neither agent learns (use grawolf, pg, sarsa or ckpt:PATH)");
-  Trial trial(cfg.game, agents);
-  Rng start_rng(derive_seed(a.seed, 0));
 
   if (!a.json)
     fmt::print("keepout train: attacker {} v defender {}, {} trials in blocks of {}, seed {}\n\n"
@@ -43,7 +39,7 @@ int train(const TrainArgs& a) {
   std::string curve;
   WinTable block;
   for (std::int64_t i = 1; i <= a.trials; ++i) {
-    block.add(trial.run(start_rng));
+    block.add(match.run());
     if (block.trials < a.block && i < a.trials) continue;
     const Interval ci = wilson(block.attacker_wins, block.trials);
     const double f = block.fraction(block.attacker_wins);

@@ -42,16 +42,11 @@ class Source {
 class LiveSource final : public Source {
  public:
   LiveSource(const Config& cfg, const ViewArgs& a)
-      : cfg_(cfg),
-        attacker_(load_agent(a.attacker, Role::kAttacker, cfg, derive_seed(a.seed, 1))),
-        defender_(load_agent(a.defender, Role::kDefender, cfg, derive_seed(a.seed, 2))),
-        agents_{attacker_.get(), defender_.get()},
-        trial_(cfg.game, agents_),
-        rng_(derive_seed(a.seed, 0)) {
+      : cfg_(cfg), match_(cfg, a.attacker, a.defender, a.seed), trial_(match_.trial) {
     begin();
   }
   Scene scene() override {
-    Scene s = trial_scene(trial_, agents_);
+    Scene s = trial_scene(trial_, match_.agents);
     s.trial = trials_;
     s.attacker_wins = attacker_wins_;
     s.defender_wins = defender_wins_;
@@ -85,7 +80,7 @@ class LiveSource final : public Source {
 
  private:
   void begin() {
-    trial_.begin(rng_);
+    trial_.begin(match_.rng);
     hold_ = 0;
     trails_.assign(trial_.world().robots.size(), {});
     remember();
@@ -97,10 +92,8 @@ class LiveSource final : public Source {
     }
   }
   Config cfg_;
-  std::unique_ptr<Agent> attacker_, defender_;
-  std::array<Agent*, 2> agents_;
-  Trial trial_;
-  Rng rng_;
+  Match match_;
+  Trial& trial_;
   std::vector<std::deque<Vec2>> trails_;
   int trials_ = 0, hold_ = 0;
   std::int64_t attacker_wins_ = 0, defender_wins_ = 0;

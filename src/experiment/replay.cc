@@ -68,6 +68,14 @@ Checkpoint read_checkpoint(const std::string& path) {
   }
 }
 
+Match::Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec,
+             std::uint64_t seed, bool learning)
+    : attacker(load_agent(attacker_spec, Role::kAttacker, cfg, derive_seed(seed, 1), learning)),
+      defender(load_agent(defender_spec, Role::kDefender, cfg, derive_seed(seed, 2), learning)),
+      agents{attacker.get(), defender.get()},
+      trial(cfg.game, agents),
+      rng(derive_seed(seed, 0)) {}
+
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning) {
   if (!spec.starts_with("ckpt:")) return make_agent(spec, role, cfg.learn, cfg.game.actions.count, seed);

@@ -96,8 +96,8 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
 
 namespace {
 
-void play_blocks(Trial& trial, Rng& rng, int trials, int block, const std::string& phase,
-                 RunResult& out, bool counted) {
+void play_blocks(Match& match, int trials, int block, const std::string& phase, RunResult& out,
+                 bool counted) {
   Block b;
   for (int i = 0; i < trials; ++i) {
     if (b.table.trials == 0) {
@@ -107,7 +107,7 @@ void play_blocks(Trial& trial, Rng& rng, int trials, int block, const std::strin
                                                [&](const Block& x) { return x.phase == phase; }));
       b.first_trial = i;
     }
-    const TrialResult& r = trial.run(rng);
+    const TrialResult& r = match.run();
     b.table.add(r);
     b.attacker_return += r.returns[0];
     b.defender_return += r.returns[1];
@@ -132,20 +132,16 @@ void freeze(Agent& a) {
 RunResult execute_run(const Plan& plan, const RunSpec& run) {
   const Cell& cell = plan.cells.at(static_cast<std::size_t>(run.cell));
   const Config& cfg = cell.config;
-  auto attacker = load_agent(cell.attacker, Role::kAttacker, cfg, derive_seed(run.seed, 1));
-  auto defender = load_agent(cell.defender, Role::kDefender, cfg, derive_seed(run.seed, 2));
-  Agent* agents[] = {attacker.get(), defender.get()};
-  Trial trial(cfg.game, agents);
-  Rng rng(derive_seed(run.seed, 0));
+  Match m(cfg, cell.attacker, cell.defender, run.seed);
   RunResult out;
   out.run = run.index;
   if (cell.protocol == "online") {
-    play_blocks(trial, rng, plan.trials, plan.block, "online", out, true);
+    play_blocks(m, plan.trials, plan.block, "online", out, true);
   } else {
-    play_blocks(trial, rng, plan.train_trials, plan.block, "train", out, false);
-    freeze(*attacker);
-    freeze(*defender);
-    play_blocks(trial, rng, plan.eval_trials, plan.block, "eval", out, true);
+    play_blocks(m, plan.train_trials, plan.block, "train", out, false);
+    freeze(*m.attacker);
+    freeze(*m.defender);
+    play_blocks(m, plan.eval_trials, plan.block, "eval", out, true);
   }
   return out;
 }
