@@ -14,17 +14,12 @@ namespace {
 using nlohmann::json;
 
 TEST(ReplayWriter, HeaderTicksAndOutcomePerTrial) {
-  const GameConfig cfg;
-  auto a = make_agent("random", 1);
-  auto d = make_agent("heuristic", 2);
-  Agent* agents[] = {a.get(), d.get()};
-  Trial trial(cfg, agents);
-  Rng rng(8);
+  Match match(Config{}, "random", "heuristic", 8);
   std::ostringstream out;
   ReplayWriter writer(out);
   std::vector<TrialResult> results;
-  for (int i = 0; i < 3; ++i) results.push_back(trial.run(rng, &writer));
-  const World final_world = trial.world();
+  for (int i = 0; i < 3; ++i) results.push_back(match.run(&writer));
+  const World final_world = match.trial.world();
 
   std::istringstream in(out.str());
   std::string line;

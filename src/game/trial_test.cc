@@ -222,15 +222,10 @@ TEST(Trial, TwoVersusTwoRunsToAnOutcome) {
 }
 
 std::string replay(std::uint64_t seed, int trials) {
-  const GameConfig cfg;
-  auto a = make_agent("random", derive_seed(seed, 1));
-  auto d = make_agent("random", derive_seed(seed, 2));
-  Agent* agents[] = {a.get(), d.get()};
-  Trial trial(cfg, agents);
-  Rng rng(derive_seed(seed, 0));
+  Match match(Config{}, "random", "random", seed);
   std::ostringstream out;
   ReplayWriter writer(out);
-  for (int i = 0; i < trials; ++i) trial.run(rng, &writer);
+  for (int i = 0; i < trials; ++i) match.run(&writer);
   return out.str();
 }
 

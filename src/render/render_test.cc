@@ -104,15 +104,10 @@ std::string write(const std::string& name, const std::string& text) {
 }
 
 std::string recorded(int trials) {
-  const GameConfig cfg;
-  auto a = make_agent("random", 1);
-  auto d = make_agent("heuristic", 2);
-  Agent* agents[] = {a.get(), d.get()};
-  Trial trial(cfg, agents);
-  Rng rng(3);
+  Match match(Config{}, "random", "heuristic", 3);
   std::ostringstream out;
   ReplayWriter w(out);
-  for (int i = 0; i < trials; ++i) trial.run(rng, &w);
+  for (int i = 0; i < trials; ++i) match.run(&w);
   return out.str();
 }
 
