@@ -23,7 +23,7 @@ class IndexHashTable {
   explicit IndexHashTable(std::uint32_t size);
 
   std::uint32_t size() const { return size_; }
-  std::uint32_t count() const { return static_cast<std::uint32_t>(hashes_.size()); }
+  std::uint32_t count() const { return count_; }
   bool full() const { return count() >= size_; }
   std::uint64_t overfull_count() const { return overfull_; }
 
@@ -35,15 +35,22 @@ class IndexHashTable {
   std::span<const std::int64_t> key(std::uint32_t index) const;
   void clear();
 
+  // index() of a tuple whose hash_coords is already known (the tile coders' path)
+  std::uint32_t index_of(std::uint64_t hash, std::span<const std::int64_t> coords);
+
  private:
-  std::uint32_t lookup(std::span<const std::int64_t> coords, std::uint64_t h) const;
+  struct Slot {
+    std::uint64_t hash;
+    std::uint32_t entry;  // entry + 1, 0 = empty
+  };
+  std::size_t probe(std::uint64_t h, std::span<const std::int64_t> coords) const;
 
   std::uint32_t size_;
+  std::uint32_t count_ = 0;
   std::uint64_t overfull_ = 0;
-  std::vector<std::uint32_t> slots_;     // open addressing: entry + 1, 0 = empty
-  std::vector<std::uint64_t> hashes_;    // per entry
-  std::vector<std::uint32_t> offsets_;   // per entry + 1, into keys_
-  std::vector<std::int64_t> keys_;
+  std::vector<Slot> slots_;             // open addressing, linear probing
+  std::vector<std::size_t> offsets_;    // per entry + 1, into keys_
+  std::vector<std::int64_t> keys_;      // the tuples, one after another
 };
 
 // the hash keepout uses for coordinate tuples (fast mode and IHT fall-back)

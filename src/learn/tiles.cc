@@ -4,7 +4,10 @@
 #include <array>
 #include <bit>
 #include <cmath>
+#include <cstring>
+#include <memory>
 #include <stdexcept>
+#include <type_traits>
 
 #include <fmt/format.h>
 
@@ -49,30 +52,219 @@ constexpr std::int64_t floor_mod(std::int64_t a, std::int64_t n) {
   const std::int64_t r = a % n;
   return r < 0 ? r + n : r;
 }
-
-// hash_coords of tiling t's tuple (t, c_1..c_k, ints...) without building the
-// tuple, for a power-of-two number of tilings (1 << shift): the hot path
-std::uint64_t hash_tiling(int t, int shift, std::span<const std::int64_t> q, const int* wrap,
-                          std::span<const std::int64_t> ints) {
-  const std::int64_t mask = (std::int64_t{1} << shift) - 1;
-  std::uint64_t h = kHashSeed + 1 + q.size() + ints.size() + static_cast<std::uint64_t>(t) * kPositionKeys[0];
-  std::int64_t b = t;
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    std::int64_t c;
-    if (wrap == nullptr) {
-      c = (q[i] + b) >> shift;
-    } else {
-      c = (q[i] + (b & mask)) >> shift;
-      const int w = wrap[i];
-      if (w != 0 && (c < 0 || c >= w)) c = floor_mod(c, w);
-    }
-    h += static_cast<std::uint64_t>(c) * kPositionKeys[i + 1];
-    b += 2 * t;
-  }
-  for (std::size_t j = 0; j < ints.size(); ++j)
-    h += static_cast<std::uint64_t>(ints[j]) * kPositionKeys[q.size() + 1 + j];
-  return h;
+// floor_mod without a division for the common case of a within one width
+constexpr std::int64_t wrap_mod(std::int64_t a, std::int64_t w) {
+  if (a >= 0 && a < w) return a;
+  if (a < 0 && a >= -w) return a + w;
+  return floor_mod(a, w);
 }
+
+[[noreturn, gnu::noinline, gnu::cold]] void bad_float(double x, std::size_t i) {
+  throw std::invalid_argument(fmt::format(
+      "tiles: float input {} scaled by the tiling count is {}; expected a finite number below 2^52", i, x));
+}
+
+// floor(x) as an integer, exactly, without libm (the default x86-64 build has
+// no SSE4.1 round instruction); inputs whose floor is not a safe integer are
+// refused rather than turned into garbage indices
+[[gnu::always_inline]] inline std::int64_t floor_int(double x, std::size_t i) {
+  if (!(std::abs(x) < 0x1p52)) [[unlikely]]
+    bad_float(x, i);
+  const auto v = static_cast<std::int64_t>(x);  // truncates toward zero
+  return v - static_cast<std::int64_t>(static_cast<double>(v) > x);
+}
+
+void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, std::span<std::uint32_t> out) {
+  if (num_tilings < 1) throw std::invalid_argument("tiles: num_tilings must be at least 1");
+  if (1 + floats + ints > static_cast<std::size_t>(kMaxTileCoords))
+    throw std::invalid_argument(
+        fmt::format("tiles: at most {} floats and ints together", kMaxTileCoords - 1));
+  if (out.size() != static_cast<std::size_t>(num_tilings))
+    throw std::invalid_argument("tiles: out must hold num_tilings indices");
+}
+
+// --- power-of-two tilings: all tilings at once --------------------------------
+//
+// With n = 2^s tilings, q = floor(x n) = Q n + r (0 <= r < n), and tiling t's
+// offset for float i, t (2i + 1) = A n + B (0 <= B < n), the coordinate is
+//   tiles():     (q + t(2i+1)) >> s  = Q + A + carry
+//   tileswrap(): (q + B) >> s        = Q + carry, then mod the width w
+// with carry = (r + B) >> s, 0 or 1. So the hash sum of tiling t's tuple is a
+// per-call constant (Q's, ints), a per-(t, float count) constant (the A's), and
+// per float a value added in the tilings where it carries: the inner loop is
+// an add and a mask, with no multiply, over all tilings (docs/PERFORMANCE.md).
+
+constexpr int kMaxShift = 6;  // up to 64 tilings on this path
+constexpr int kMaxFastTilings = 1 << kMaxShift;
+
+// sum_{i < k} A_{t,i} K_{i+1}: tiles()'s whole-tile offsets, hashed
+using WholeTileSums = std::array<std::array<std::array<std::uint64_t, kMaxFastTilings>, kMaxTileCoords>, kMaxShift + 1>;
+const WholeTileSums& whole_tile_sums() {
+  static const auto table = [] {
+    auto v = std::make_unique<WholeTileSums>();
+    for (int s = 0; s <= kMaxShift; ++s)
+      for (int t = 0; t < (1 << s); ++t) {
+        std::uint64_t sum = 0;
+        for (std::size_t k = 0; k < static_cast<std::size_t>(kMaxTileCoords); ++k) {
+          (*v)[static_cast<std::size_t>(s)][k][static_cast<std::size_t>(t)] = sum;
+          const std::int64_t a = (static_cast<std::int64_t>(t) * static_cast<std::int64_t>(2 * k + 1)) >> s;
+          if (k + 1 < kPositionKeys.size()) sum += static_cast<std::uint64_t>(a) * kPositionKeys[k + 1];
+        }
+      }
+    return v;
+  }();
+  return *table;
+}
+
+// one float's share of every tiling's coordinate
+struct FloatPart {
+  std::int64_t q;      // floor(x n)
+  std::int64_t base;   // Q, or Q mod the wrap width
+  std::int64_t r;      // q mod n
+  std::int64_t width;  // wrap width, 0 = none
+};
+
+struct FastInput {
+  int shift = 0;
+  bool whole_tiles = false;  // tiles() (true) or tileswrap() (false) offsets
+  std::size_t k = 0;
+  std::array<FloatPart, kMaxTileCoords> part;
+  std::span<const std::int64_t> ints;
+
+  std::size_t tuple_size() const { return 1 + k + ints.size(); }
+  // every tiling's tuple (t, c_1..c_k, ints...), as tiles3 builds them, into
+  // c[t][0 .. tuple_size()); returns tuple_size()
+  template <std::size_t N, std::size_t Stride>
+  std::size_t fill_tuples(std::array<std::array<std::int64_t, Stride>, N>& c) const {
+    constexpr std::int64_t mask = static_cast<std::int64_t>(N) - 1;
+    constexpr int n = static_cast<int>(N);
+    for (int t = 0; t < n; ++t) c[static_cast<std::size_t>(t)][0] = t;
+    for (std::size_t i = 0; i < k; ++i) {
+      const FloatPart& p = part[i];
+      const auto step = static_cast<std::int64_t>(2 * i + 1);
+      if (whole_tiles) {
+        for (int t = 0; t < n; ++t) c[static_cast<std::size_t>(t)][i + 1] = (p.q + t * step) >> shift;
+      } else {
+        // Q + carry, wrapping round from the last tile to 0 (width 0: c never equals it but at 0)
+        for (int t = 0; t < n; ++t) {
+          const std::int64_t v = p.base + ((p.r + ((t * step) & mask)) >> shift);
+          c[static_cast<std::size_t>(t)][i + 1] = v == p.width ? 0 : v;
+        }
+      }
+    }
+    for (int t = 0; t < n; ++t)
+      for (std::size_t j = 0; j < ints.size(); ++j) c[static_cast<std::size_t>(t)][1 + k + j] = ints[j];
+    return tuple_size();
+  }
+};
+
+// the parts of floats[i] * scale[i] * N (scale null: 1); widths null for tiles()
+template <int N>
+[[gnu::always_inline]] inline void fast_input(FastInput& in, const double* floats, const double* scale,
+                                              std::size_t k, const int* widths,
+                                              std::span<const std::int64_t> ints) {
+  constexpr int shift = std::countr_zero(static_cast<unsigned>(N));
+  in.shift = shift;
+  in.whole_tiles = widths == nullptr;
+  in.k = k;
+  in.ints = ints;
+  for (std::size_t i = 0; i < k; ++i) {
+    const std::int64_t q = floor_int(scale ? floats[i] * scale[i] * N : floats[i] * N, i);
+    const std::int64_t w = widths ? widths[i] : 0;
+    const std::int64_t big = q >> shift;
+    in.part[i] = {q, w != 0 ? wrap_mod(big, w) : big, q & (N - 1), w};
+  }
+}
+
+// B_{t,i} = t (2i + 1) mod 2^s as bytes, for t < 64 (zero past 2^s)
+using CarryOffsets = std::array<std::array<std::array<std::uint8_t, kMaxFastTilings>, kMaxTileCoords>, kMaxShift + 1>;
+constexpr CarryOffsets kCarryOffsets = [] {
+  CarryOffsets b{};
+  for (int s = 0; s <= kMaxShift; ++s)
+    for (int i = 0; i < kMaxTileCoords; ++i)
+      for (int t = 0; t < (1 << s); ++t)
+        b[static_cast<std::size_t>(s)][static_cast<std::size_t>(i)][static_cast<std::size_t>(t)] =
+            static_cast<std::uint8_t>((t * (2 * i + 1)) & ((1 << s) - 1));
+  return b;
+}();
+
+// sixteen bytes as one vector (GCC and Clang's vector extension: SSE2 on any
+// x86-64, NEON on ARM, plain loops elsewhere)
+using Bytes16 = std::uint8_t __attribute__((vector_size(16)));
+
+// h[t] = the hash sum (before the avalanche) of tiling t's tuple, t < N. The
+// floats go in groups of four: per tiling, which of a group's floats carry is
+// a 4-bit number (found for 16 tilings at once, a byte each), and the group
+// adds the precomputed sum of that subset of its carry values.
+template <int N>
+[[gnu::always_inline]] inline void tiling_sums(const FastInput& in, std::uint64_t* h) {
+  constexpr int shift = std::countr_zero(static_cast<unsigned>(N));
+  constexpr std::size_t chunks = (N + 15) / 16;
+  constexpr std::size_t kMaxGroups = (kMaxTileCoords + 3) / 4;
+  std::uint64_t s0 = kHashSeed + in.tuple_size();
+  for (std::size_t j = 0; j < in.ints.size(); ++j)
+    s0 += static_cast<std::uint64_t>(in.ints[j]) * kPositionKeys[1 + in.k + j];
+  const std::size_t groups = (in.k + 3) / 4;
+  alignas(16) std::array<std::array<std::uint8_t, chunks * 16>, kMaxGroups> bits;
+  std::array<std::array<std::uint64_t, 16>, kMaxGroups> subset;
+  for (std::size_t g = 0; g < groups; ++g) {
+    std::array<std::uint64_t, 4> d{};
+    std::array<std::uint8_t, 4> r{};
+    const std::size_t members = std::min<std::size_t>(4, in.k - 4 * g);
+    for (std::size_t j = 0; j < members; ++j) {
+      const FloatPart& p = in.part[4 * g + j];
+      const std::uint64_t key = kPositionKeys[4 * g + j + 1];
+      const std::uint64_t bk = static_cast<std::uint64_t>(p.base) * key;
+      s0 += bk;
+      // what a carry adds: one tile more, or back round to 0 from the last
+      d[j] = (p.width != 0 && p.base == p.width - 1) ? 0 - bk : key;
+      r[j] = static_cast<std::uint8_t>(p.r);
+    }
+    auto& sums = subset[g];
+    sums[0] = 0;
+    for (unsigned m = 1; m < 16; ++m) sums[m] = sums[m & (m - 1)] + d[static_cast<std::size_t>(std::countr_zero(m))];
+    for (std::size_t c = 0; c < chunks; ++c) {
+      Bytes16 acc = {};
+      for (std::size_t j = 0; j < members; ++j) {
+        Bytes16 b;
+        std::memcpy(&b, &kCarryOffsets[shift][4 * g + j][16 * c], sizeof b);
+        const Bytes16 carry = (b + r[j]) >> shift;  // 0 or 1: r + B < 2n <= 128
+        acc |= carry << static_cast<int>(j);
+      }
+      std::memcpy(&bits[g][16 * c], &acc, sizeof acc);
+    }
+  }
+  for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] = s0 + t * kPositionKeys[0];
+  if (in.whole_tiles) {
+    const auto& whole = whole_tile_sums()[shift][in.k];
+    for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] += whole[t];
+  }
+  for (std::size_t g = 0; g < groups; ++g) {
+    const auto& sums = subset[g];
+    const auto& b = bits[g];
+    for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] += sums[b[t]];
+  }
+}
+
+// f(std::integral_constant<int, n>{}) for a power-of-two n <= 64
+template <class F>
+void with_tilings(int n, F&& f) {
+  switch (n) {
+    case 1: return f(std::integral_constant<int, 1>{});
+    case 2: return f(std::integral_constant<int, 2>{});
+    case 4: return f(std::integral_constant<int, 4>{});
+    case 8: return f(std::integral_constant<int, 8>{});
+    case 16: return f(std::integral_constant<int, 16>{});
+    case 32: return f(std::integral_constant<int, 32>{});
+    default: return f(std::integral_constant<int, 64>{});
+  }
+}
+
+bool fast_path(int num_tilings) {
+  return num_tilings <= kMaxFastTilings && std::has_single_bit(static_cast<unsigned>(num_tilings));
+}
+
+// --- any number of tilings: one tuple at a time --------------------------------
 
 // tiles3's coordinates of one tiling, into c (without the ints); returns the count
 int tiling_coords(int tiling, int num_tilings, std::span<const std::int64_t> q,
@@ -93,28 +285,53 @@ int tiling_coords(int tiling, int num_tilings, std::span<const std::int64_t> q,
   return n;
 }
 
-void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, std::span<std::uint32_t> out) {
-  if (num_tilings < 1) throw std::invalid_argument("tiles: num_tilings must be at least 1");
-  if (1 + floats + ints > static_cast<std::size_t>(kMaxTileCoords))
-    throw std::invalid_argument(
-        fmt::format("tiles: at most {} floats and ints together", kMaxTileCoords - 1));
-  if (out.size() != static_cast<std::size_t>(num_tilings))
-    throw std::invalid_argument("tiles: out must hold num_tilings indices");
-}
-
 template <class Index>
 void code(int num_tilings, std::span<const double> floats, std::span<const int> wrap,
           std::span<const std::int64_t> ints, std::span<std::uint32_t> out, Index&& index) {
-  check_sizes(num_tilings, floats.size(), ints.size(), out);
   std::array<std::int64_t, kMaxTileCoords> q;
-  for (std::size_t i = 0; i < floats.size(); ++i)
-    q[i] = static_cast<std::int64_t>(std::floor(floats[i] * num_tilings));
+  for (std::size_t i = 0; i < floats.size(); ++i) q[i] = floor_int(floats[i] * num_tilings, i);
   std::array<std::int64_t, kMaxTileCoords> c;
   for (int t = 0; t < num_tilings; ++t) {
     int n = tiling_coords(t, num_tilings, std::span(q.data(), floats.size()), wrap, c.data());
     for (std::int64_t v : ints) c[static_cast<std::size_t>(n++)] = v;
     out[static_cast<std::size_t>(t)] = index(std::span<const std::int64_t>(c.data(), static_cast<std::size_t>(n)));
   }
+}
+
+// tileswrap zips floats with widths: a missing width means no wrap
+std::array<int, kMaxTileCoords> zip_widths(std::span<const double> floats, std::span<const int> wrap_widths) {
+  std::array<int, kMaxTileCoords> w{};
+  const std::size_t n = std::min(wrap_widths.size(), floats.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    if (wrap_widths[i] < 0)
+      throw std::invalid_argument(fmt::format("tiles: wrap width {} is {}; expected 0 (no wrap) or more", i, wrap_widths[i]));
+    w[i] = wrap_widths[i];
+  }
+  return w;
+}
+
+// the fast path of tiles/tiles_wrap/tiles_hashed; widths null for tiles();
+// finish(t, hash, tuple) for every tiling (the tuple only if Tuples)
+template <bool Tuples, class Finish>
+void code_fast(int num_tilings, std::span<const double> floats, const int* widths,
+               std::span<const std::int64_t> ints, Finish&& finish) {
+  with_tilings(num_tilings, [&](auto n) {
+    constexpr int N = decltype(n)::value;
+    FastInput in;
+    fast_input<N>(in, floats.data(), nullptr, floats.size(), widths, ints);
+    alignas(64) std::array<std::uint64_t, N> h;
+    tiling_sums<N>(in, h.data());
+    if constexpr (Tuples) {
+      std::array<std::array<std::int64_t, kMaxTileCoords>, N> c;
+      const std::size_t len = in.fill_tuples(c);
+      for (int t = 0; t < N; ++t) {
+        const auto ut = static_cast<std::size_t>(t);
+        finish(t, hash_finish(h[ut]), std::span<const std::int64_t>(c[ut].data(), len));
+      }
+    } else {
+      for (int t = 0; t < N; ++t) finish(t, hash_finish(h[static_cast<std::size_t>(t)]), std::span<const std::int64_t>{});
+    }
+  });
 }
 
 }  // namespace
@@ -127,17 +344,16 @@ std::uint64_t hash_coords(std::span<const std::int64_t> coords) {
 
 IndexHashTable::IndexHashTable(std::uint32_t size) : size_(size) {
   if (size == 0) throw std::invalid_argument("IndexHashTable: size must be positive");
-  slots_.assign(std::bit_ceil(static_cast<std::size_t>(size) * 2), 0);
-  hashes_.reserve(size);
+  slots_.assign(std::bit_ceil(static_cast<std::size_t>(size) * 2), Slot{0, 0});
   offsets_.reserve(static_cast<std::size_t>(size) + 1);
   offsets_.push_back(0);
 }
 
 void IndexHashTable::clear() {
-  std::fill(slots_.begin(), slots_.end(), 0);
-  hashes_.clear();
+  std::fill(slots_.begin(), slots_.end(), Slot{0, 0});
   offsets_.assign(1, 0);
   keys_.clear();
+  count_ = 0;
   overfull_ = 0;
 }
 
@@ -145,80 +361,89 @@ std::span<const std::int64_t> IndexHashTable::key(std::uint32_t i) const {
   return std::span<const std::int64_t>(keys_).subspan(offsets_[i], offsets_[i + 1] - offsets_[i]);
 }
 
-// the slot holding coords, or the empty slot where they would go
-std::uint32_t IndexHashTable::lookup(std::span<const std::int64_t> coords, std::uint64_t h) const {
+std::uint32_t IndexHashTable::index_of(std::uint64_t h, std::span<const std::int64_t> coords) {
+  const std::size_t mask = slots_.size() - 1;
+  std::size_t s = h & mask;
+  for (;; s = (s + 1) & mask) {
+    const Slot& slot = slots_[s];
+    if (slot.entry == 0) break;
+    if (slot.hash != h) continue;
+    const std::size_t begin = offsets_[slot.entry - 1];
+    if (offsets_[slot.entry] - begin != coords.size()) continue;
+    if (std::memcmp(keys_.data() + begin, coords.data(), coords.size() * sizeof(std::int64_t)) == 0)
+      return slot.entry - 1;
+  }
+  if (full()) {
+    ++overfull_;
+    return reduce(h, size_);
+  }
+  keys_.insert(keys_.end(), coords.begin(), coords.end());
+  offsets_.push_back(keys_.size());
+  slots_[s] = Slot{h, ++count_};
+  return count_ - 1;
+}
+
+std::size_t IndexHashTable::probe(std::uint64_t h, std::span<const std::int64_t> coords) const {
   const std::size_t mask = slots_.size() - 1;
   for (std::size_t s = h & mask;; s = (s + 1) & mask) {
-    const std::uint32_t e = slots_[s];
-    if (e == 0) return static_cast<std::uint32_t>(s);
-    if (hashes_[e - 1] == h && std::ranges::equal(key(e - 1), coords))
-      return static_cast<std::uint32_t>(s);
+    const Slot& slot = slots_[s];
+    if (slot.entry == 0 || (slot.hash == h && std::ranges::equal(key(slot.entry - 1), coords))) return s;
   }
 }
 
 std::optional<std::uint32_t> IndexHashTable::find(std::span<const std::int64_t> coords) const {
   const std::uint64_t h = hash_coords(coords);
-  const std::uint32_t e = slots_[lookup(coords, h)];
+  const std::uint32_t e = slots_[probe(h, coords)].entry;
   if (e != 0) return e - 1;
   if (full()) return reduce(h, size_);
   return std::nullopt;
 }
 
 std::uint32_t IndexHashTable::index(std::span<const std::int64_t> coords) {
-  const std::uint64_t h = hash_coords(coords);
-  const std::uint32_t s = lookup(coords, h);
-  if (slots_[s] != 0) return slots_[s] - 1;
-  if (full()) {
-    ++overfull_;
-    return reduce(h, size_);
-  }
-  const std::uint32_t i = count();
-  hashes_.push_back(h);
-  keys_.insert(keys_.end(), coords.begin(), coords.end());
-  offsets_.push_back(static_cast<std::uint32_t>(keys_.size()));
-  slots_[s] = i + 1;
-  return i;
+  return index_of(hash_coords(coords), coords);
 }
 
 void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
            std::span<const std::int64_t> ints, std::span<std::uint32_t> out) {
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
+  if (fast_path(num_tilings)) {
+    code_fast<true>(num_tilings, floats, nullptr, ints,
+                    [&](int t, std::uint64_t h, auto tuple) { out[static_cast<std::size_t>(t)] = iht.index_of(h, tuple); });
+    return;
+  }
   code(num_tilings, floats, {}, ints, out, [&](auto c) { return iht.index(c); });
 }
 
 void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
                 std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
                 std::span<std::uint32_t> out) {
-  // tileswrap zips floats with widths: a missing width means no wrap
-  std::array<int, kMaxTileCoords> w{};
-  std::copy_n(wrap_widths.begin(), std::min(wrap_widths.size(), floats.size()), w.begin());
-  code(num_tilings, floats, std::span<const int>(w.data(), std::max<std::size_t>(floats.size(), 1)),
-       ints, out, [&](auto c) { return iht.index(c); });
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
+  const auto w = zip_widths(floats, wrap_widths);
+  const std::span<const int> widths(w.data(), std::max<std::size_t>(floats.size(), 1));
+  if (fast_path(num_tilings)) {
+    code_fast<true>(num_tilings, floats, w.data(), ints,
+                    [&](int t, std::uint64_t h, auto tuple) { out[static_cast<std::size_t>(t)] = iht.index_of(h, tuple); });
+    return;
+  }
+  code(num_tilings, floats, widths, ints, out, [&](auto c) { return iht.index(c); });
 }
 
 void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> floats,
                   std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
                   std::span<std::uint32_t> out) {
   if (size == 0) throw std::invalid_argument("tiles_hashed: size must be positive");
-  if (std::has_single_bit(static_cast<unsigned>(num_tilings))) {
-    check_sizes(num_tilings, floats.size(), ints.size(), out);
-    std::array<std::int64_t, kMaxTileCoords> q;
-    for (std::size_t i = 0; i < floats.size(); ++i)
-      q[i] = static_cast<std::int64_t>(std::floor(floats[i] * num_tilings));
-    std::array<int, kMaxTileCoords> w{};
-    std::copy_n(wrap_widths.begin(), std::min(wrap_widths.size(), floats.size()), w.begin());
-    const int shift = std::countr_zero(static_cast<unsigned>(num_tilings));
-    const std::span<const std::int64_t> qs(q.data(), floats.size());
-    for (int t = 0; t < num_tilings; ++t)
-      out[static_cast<std::size_t>(t)] =
-          reduce(hash_finish(hash_tiling(t, shift, qs, wrap_widths.empty() ? nullptr : w.data(), ints)), size);
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
+  std::array<int, kMaxTileCoords> w;
+  if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
+  if (fast_path(num_tilings)) {
+    code_fast<false>(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
+                     [&](int t, std::uint64_t h, auto) { out[static_cast<std::size_t>(t)] = reduce(h, size); });
     return;
   }
-  std::array<int, kMaxTileCoords> w{};
-  std::copy_n(wrap_widths.begin(), std::min(wrap_widths.size(), floats.size()), w.begin());
-  const std::span<const int> wrap =
+  const std::span<const int> widths =
       wrap_widths.empty() ? std::span<const int>{}
                           : std::span<const int>(w.data(), std::max<std::size_t>(floats.size(), 1));
-  code(num_tilings, floats, wrap, ints, out, [&](auto c) { return reduce(hash_coords(c), size); });
+  code(num_tilings, floats, widths, ints, out, [&](auto c) { return reduce(hash_coords(c), size); });
 }
 
 // --- Keepout feature map -----------------------------------------------------
@@ -256,27 +481,48 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
   const int n = cfg_.tilings;
   if (out.size() != static_cast<std::size_t>(actions_ * n))
     throw std::invalid_argument("KeepoutTiles::encode: out must hold actions * tilings indices");
-  std::array<std::int64_t, kNumFeatures> q;
-  for (std::size_t i = 0; i < q.size(); ++i)
-    q[i] = static_cast<std::int64_t>(std::floor(f[i] * inv_width_[i] * n));
   const auto k = static_cast<std::uint32_t>(actions_);
-  if (!iht_ && std::has_single_bit(static_cast<unsigned>(n))) {
-    // fast mode: the state part of a tiling picks a block of K neighbouring
-    // entries and the action picks one in it, so the K actions' parameters
-    // share a cache line or two (docs/PERFORMANCE.md)
-    const std::uint32_t blocks = cfg_.memory_size / k;
-    const int shift = std::countr_zero(static_cast<unsigned>(n));
-    for (int t = 0; t < n; ++t) {
-      const std::uint32_t base = reduce(hash_finish(hash_tiling(t, shift, q, wrap_.data(), {})), blocks) * k;
-      for (std::uint32_t a = 0; a < k; ++a) out[a * static_cast<std::uint32_t>(n) + static_cast<std::uint32_t>(t)] = base + a;
-    }
+  const auto un = static_cast<std::uint32_t>(n);
+  if (fast_path(n)) {
+    with_tilings(n, [&](auto nt) {
+      constexpr int N = decltype(nt)::value;
+      alignas(64) std::array<std::uint64_t, N> h;
+      FastInput in;
+      if (!iht_) {
+        // fast mode: the state part of a tiling picks a block of K neighbouring
+        // entries and the action picks one in it, so the K actions' parameters
+        // share a cache line or two (docs/PERFORMANCE.md)
+        fast_input<N>(in, f.data(), inv_width_.data(), kNumFeatures, wrap_.data(), {});
+        tiling_sums<N>(in, h.data());
+        const std::uint32_t blocks = cfg_.memory_size / k;
+        for (std::uint32_t t = 0; t < N; ++t) {
+          const std::uint32_t base = reduce(hash_finish(h[t]), blocks) * k;
+          for (std::uint32_t a = 0; a < k; ++a) out[a * N + t] = base + a;
+        }
+        return;
+      }
+      // IHT mode, action-major, as K calls of tiles3's tileswrap would insert them;
+      // the action only adds its own term to each tiling's hash sum
+      const std::array<std::int64_t, 1> action = {0};
+      fast_input<N>(in, f.data(), inv_width_.data(), kNumFeatures, wrap_.data(), action);
+      tiling_sums<N>(in, h.data());
+      const std::uint64_t action_key = kPositionKeys[1 + kNumFeatures];
+      std::array<std::array<std::int64_t, kNumFeatures + 2>, N> c;
+      in.fill_tuples(c);
+      for (std::uint32_t a = 0; a < k; ++a)
+        for (std::uint32_t t = 0; t < N; ++t) {
+          c[t][kNumFeatures + 1] = a;
+          out[a * N + t] = iht_->index_of(hash_finish(h[t] + a * action_key), c[t]);
+        }
+    });
     return;
   }
-  // coordinates of every tiling, with a slot at the end for the action
+  // any number of tilings: coordinates of every tiling, with a slot at the end for the action
+  std::array<std::int64_t, kNumFeatures> q;
+  for (std::size_t i = 0; i < q.size(); ++i) q[i] = floor_int(f[i] * inv_width_[i] * n, i);
   std::array<std::array<std::int64_t, kNumFeatures + 2>, 64> c;
   for (int t = 0; t < n; ++t) tiling_coords(t, n, q, wrap_, c[static_cast<std::size_t>(t)].data());
   if (iht_) {
-    // action-major, as K calls of tiles3's tileswrap would insert them
     for (int a = 0; a < actions_; ++a)
       for (int t = 0; t < n; ++t) {
         auto& ct = c[static_cast<std::size_t>(t)];
@@ -285,14 +531,11 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
       }
     return;
   }
-  // fast mode, any number of tilings
   const std::uint32_t blocks = cfg_.memory_size / k;
   for (int t = 0; t < n; ++t) {
-    std::uint64_t h = kHashSeed + kNumFeatures + 1;
-    const auto& ct = c[static_cast<std::size_t>(t)];
-    for (std::size_t i = 0; i < kNumFeatures + 1; ++i) h += static_cast<std::uint64_t>(ct[i]) * kPositionKeys[i];
-    const std::uint32_t base = reduce(hash_finish(h), blocks) * k;
-    for (std::uint32_t a = 0; a < k; ++a) out[a * static_cast<std::uint32_t>(n) + static_cast<std::uint32_t>(t)] = base + a;
+    const std::uint32_t base =
+        reduce(hash_coords(std::span<const std::int64_t>(c[static_cast<std::size_t>(t)].data(), kNumFeatures + 1)), blocks) * k;
+    for (std::uint32_t a = 0; a < k; ++a) out[a * un + static_cast<std::uint32_t>(t)] = base + a;
   }
 }
 
