@@ -1,6 +1,8 @@
 #include "keepout/tiles.h"
 
+#include <cmath>
 #include <fstream>
+#include <random>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -145,6 +147,89 @@ TEST(KeepoutTiles, AnglesWrapAcrossPlusMinus180) {
   same = 0;
   for (int t = 0; t < 16; ++t) same += a[static_cast<std::size_t>(t)] == b[static_cast<std::size_t>(t)];
   EXPECT_EQ(same, 0);
+}
+
+// tiles3's tuple of tiling t written out as its Python is (the reference the
+// all-tilings-at-once fast path must agree with)
+std::vector<std::int64_t> reference_tuple(int t, int n, const std::vector<double>& x, const std::vector<int>& wrap,
+                                          const std::vector<std::int64_t>& ints, bool tileswrap) {
+  auto fdiv = [](std::int64_t a, std::int64_t b) { return static_cast<std::int64_t>(std::floor(static_cast<double>(a) / static_cast<double>(b))); };
+  auto fmod = [](std::int64_t a, std::int64_t b) { return ((a % b) + b) % b; };
+  std::vector<std::int64_t> c = {t};
+  std::int64_t b = t;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    const auto q = static_cast<std::int64_t>(std::floor(x[i] * n));
+    if (!tileswrap) {
+      c.push_back(fdiv(q + b, n));
+    } else {
+      const std::int64_t v = fdiv(q + fmod(b, n), n);
+      const int w = i < wrap.size() ? wrap[i] : 0;
+      c.push_back(w != 0 ? fmod(v, w) : v);
+    }
+    b += 2 * t;
+  }
+  c.insert(c.end(), ints.begin(), ints.end());
+  return c;
+}
+
+// random floats (negative ones too), every power-of-two tiling count, 0 to 12
+// floats, wrap widths from 1 up: the fast path is tiles3's tuple, hashed
+TEST(TilesHashed, EqualsTheHashOfTiles3sTupleForAnyPowerOfTwoTilings) {
+  std::mt19937_64 gen(7);
+  std::uniform_real_distribution<double> u(-40.0, 40.0);
+  int checked = 0;
+  for (int rep = 0; rep < 400; ++rep) {
+    const int n = 1 << (rep % 7);
+    const std::size_t k = static_cast<std::size_t>(rep % 13);
+    std::vector<double> x(k);
+    for (double& v : x) v = u(gen);
+    std::vector<int> wrap(k);
+    for (int& w : wrap) w = static_cast<int>(gen() % 5 == 0 ? 0 : 1 + gen() % 20);
+    const std::vector<std::int64_t> ints = {static_cast<std::int64_t>(gen() % 9) - 4};
+    const bool tileswrap = rep % 2 == 1;
+    std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
+    tiles_hashed(1u << 20, n, x, tileswrap ? wrap : std::vector<int>{}, ints, out);
+    for (int t = 0; t < n; ++t) {
+      const auto c = reference_tuple(t, n, x, wrap, ints, tileswrap);
+      ASSERT_EQ(out[static_cast<std::size_t>(t)], reduce(hash_coords(c), 1u << 20)) << "rep " << rep << " tiling " << t;
+      ++checked;
+    }
+    // and tiles3's own calls store exactly those tuples
+    IndexHashTable iht(1u << 12);
+    if (tileswrap)
+      tiles_wrap(iht, n, x, wrap, ints, out);
+    else
+      tiles(iht, n, x, ints, out);
+    for (int t = 0; t < n; ++t) {
+      const auto key = iht.key(out[static_cast<std::size_t>(t)]);
+      ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), reference_tuple(t, n, x, wrap, ints, tileswrap)) << rep;
+    }
+  }
+  EXPECT_GT(checked, 5000);
+}
+
+TEST(Tiles, RefusesNonFiniteFloatsAndNegativeWidthsNamingThem) {
+  IndexHashTable iht(64);
+  std::vector<std::uint32_t> out(16);
+  const std::vector<std::int64_t> none;
+  auto message = [&](auto&& f) {
+    try {
+      f();
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message([&] { tiles(iht, 16, std::vector<double>{1.0, std::nan("")}, none, out); }).find("float input 1"),
+            std::string::npos);
+  EXPECT_NE(message([&] { tiles_hashed(64, 16, std::vector<double>{1e300}, {}, none, out); }).find("float input 0"),
+            std::string::npos);
+  EXPECT_NE(message([&] { tiles_wrap(iht, 16, std::vector<double>{1.0, 2.0}, std::vector<int>{0, -3}, none, out); })
+                .find("wrap width 1 is -3"),
+            std::string::npos);
+  KeepoutTiles kt(TileConfig{}, 7);
+  std::vector<std::uint32_t> phi(7 * 16);
+  EXPECT_THROW(kt.encode(Features{1.0, 1.0, 1.0, INFINITY, 1.0, 1.0, 1.0}, phi), std::invalid_argument);
 }
 
 TEST(TileConfig, ValidateNamesTheKey) {
