@@ -85,9 +85,9 @@ class Learner {
   double w(std::uint32_t i) const { return p_[i].w; }
   void set_w(std::uint32_t i, double v) { p_[i].w = v; }  // for tests and tools
   double trace(std::uint32_t i) const {
-    return p_[i].slot < 0 ? 0.0 : trace_value_[static_cast<std::size_t>(p_[i].slot)];
+    return p_[i].slot < 0 ? 0.0 : traces_[static_cast<std::size_t>(p_[i].slot)].value;
   }
-  std::size_t active_traces() const { return trace_index_.size(); }
+  std::size_t active_traces() const { return traces_.size(); }
 
   // the whole learnable state (parameters, schedules, generator) as bytes and back
   void save(std::string& out) const;
@@ -135,8 +135,11 @@ class Learner {
     std::int32_t pending = 0;  // times it is active in the step being learned
   };
   std::vector<Param> p_;
-  std::vector<std::uint32_t> trace_index_;  // the active traces
-  std::vector<double> trace_value_;
+  struct Trace {
+    std::uint32_t index;  // into p_
+    double value;
+  };
+  std::vector<Trace> traces_;  // the active traces
   mutable std::vector<double> scratch_;  // 4 K values
 };
 
@@ -172,6 +175,7 @@ class GraWolf final : public Learner {
   // entry at once through scale_, so a step touches only the active entries
   double scale_ = 1.0;
   bool winning_ = false;
+  std::vector<double> gamma_pow_;  // gamma^t, std::pow's values, grown as trials get longer
 };
 
 // SARSA(lambda) acting softmax or epsilon-greedy on its own Q; greedy when frozen

@@ -84,8 +84,7 @@ Learner::Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint6
     throw std::invalid_argument("Learner: actions, features per action and params must be positive");
   phi_.resize(static_cast<std::size_t>(actions * n));
   p_.assign(params, Param{});
-  trace_index_.reserve(4096);
-  trace_value_.reserve(4096);
+  traces_.reserve(4096);
   scratch_.resize(static_cast<std::size_t>(4 * actions));
 }
 
@@ -122,9 +121,8 @@ void Learner::end(double reward, double tau) {
     learn(reward, tau, {}, -1, true);
     ++updates_;
   }
-  for (std::uint32_t i : trace_index_) p_[i].slot = -1;
-  trace_index_.clear();
-  trace_value_.clear();
+  for (const Trace& tr : traces_) p_[tr.index].slot = -1;
+  traces_.clear();
   t_ = 0;
   action_ = -1;
 }
@@ -157,9 +155,8 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
   for (std::uint32_t i : phi_sa) {  // accumulating traces: e <- decay e + phi, in the pass below
     Param& p = p_[i];
     if (p.slot < 0) {
-      p.slot = static_cast<std::int32_t>(trace_index_.size());
-      trace_index_.push_back(i);
-      trace_value_.push_back(0.0);
+      p.slot = static_cast<std::int32_t>(traces_.size());
+      traces_.push_back({i, 0.0});
     }
     ++p.pending;
   }
@@ -169,22 +166,21 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
   const double step = alpha * td;
   // decay, update w, and drop the traces that no longer matter, in one pass
   bool bad = false;
-  for (std::size_t k = 0; k < trace_index_.size();) {
-    Param& p = p_[trace_index_[k]];
-    const double e = trace_value_[k] * decay + p.pending;
+  for (std::size_t k = 0; k < traces_.size();) {
+    Trace& tr = traces_[k];
+    Param& p = p_[tr.index];
+    const double e = tr.value * decay + p.pending;
     p.pending = 0;
     p.w += step * e;
     bad |= !(std::abs(p.w) <= std::numeric_limits<double>::max());
     if (std::abs(e) < kTraceFloor) {
       p.slot = -1;
-      trace_index_[k] = trace_index_.back();
-      trace_value_[k] = trace_value_.back();
-      trace_index_.pop_back();
-      trace_value_.pop_back();
-      if (k < trace_index_.size()) p_[trace_index_[k]].slot = static_cast<std::int32_t>(k);
+      tr = traces_.back();
+      traces_.pop_back();
+      if (k < traces_.size()) p_[tr.index].slot = static_cast<std::int32_t>(k);
       continue;
     }
-    trace_value_[k] = e;
+    tr.value = e;
     ++k;
   }
   if (bad)
@@ -193,7 +189,7 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
 }
 
 void Learner::save(std::string& out) const {
-  if (!trace_index_.empty() || action_ != -1)
+  if (!traces_.empty() || action_ != -1)
     throw std::logic_error("a learner can be saved between episodes only");
   bytes::put_u8(out, static_cast<std::uint8_t>(kind_));
   bytes::put_u32(out, static_cast<std::uint32_t>(actions_));
@@ -229,7 +225,9 @@ GraWolf::GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::u
                  std::uint64_t seed)
     : Learner(wolf ? Kind::kGraWolf : Kind::kPolicyGradient, actions, n, params, seed),
       cfg_(cfg),
-      wolf_(wolf) {}
+      wolf_(wolf) {
+  gamma_pow_.reserve(1024);
+}
 
 void GraWolf::gibbs(std::span<const std::uint32_t> phi, bool average, std::span<double> out) const {
   std::span<double> logits(scratch_.data() + 3 * actions_, static_cast<std::size_t>(actions_));
@@ -294,7 +292,10 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   critic_update(cfg_, phi_of(s, action_), td, tau);
 
   // actor (eq. 4 with the advantage of eq. 7)
-  const double step = delta * std::pow(cfg_.gamma, t_);
+  while (gamma_pow_.size() <= static_cast<std::size_t>(t_))
+    gamma_pow_.push_back(std::pow(cfg_.gamma, static_cast<double>(gamma_pow_.size())));
+  const double step = delta * gamma_pow_[static_cast<std::size_t>(t_)];
+  bool bad = false;
   for (int a = 0; a < actions_; ++a) {
     const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
     if (c == 0.0) continue;
@@ -303,10 +304,15 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
       Param& p = p_[i];
       p.theta += c;
       p.g -= shift;  // theta_bar stays where it was
-      if (!(std::abs(p.theta) <= std::numeric_limits<double>::max())) diverged("theta", i, p.theta);
-      if (!(std::abs(p.g) <= std::numeric_limits<double>::max())) diverged("theta_bar", i, p.g);
+      bad |= !(std::abs(p.theta) <= std::numeric_limits<double>::max()) ||
+             !(std::abs(p.g) <= std::numeric_limits<double>::max());
     }
   }
+  if (bad)
+    for (std::uint32_t i : s) {
+      if (!std::isfinite(p_[i].theta)) diverged("theta", i, p_[i].theta);
+      if (!std::isfinite(p_[i].g)) diverged("theta_bar", i, p_[i].g);
+    }
   // theta_bar <- (1 - beta) theta_bar + beta theta, for every entry at once
   scale_ *= 1.0 - cfg_.beta;
   if (scale_ < kScaleFloor) {
