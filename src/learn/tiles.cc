@@ -97,20 +97,22 @@ void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, std::spa
 constexpr int kMaxShift = 6;  // up to 64 tilings on this path
 constexpr int kMaxFastTilings = 1 << kMaxShift;
 
-// sum_{i < k} A_{t,i} K_{i+1}: tiles()'s whole-tile offsets, hashed
-using WholeTileSums = std::array<std::array<std::array<std::uint64_t, kMaxFastTilings>, kMaxTileCoords>, kMaxShift + 1>;
-const WholeTileSums& whole_tile_sums() {
+// t K_0 + sum_{i < k} A_{t,i} K_{i+1}: the tiling's own term and tiles()'s
+// whole-tile offsets, hashed; [kMaxShift + 1] holds t K_0 alone (tileswrap)
+using TilingTerms = std::array<std::array<std::array<std::uint64_t, kMaxFastTilings>, kMaxTileCoords>, kMaxShift + 2>;
+const TilingTerms& tiling_terms() {
   static const auto table = [] {
-    auto v = std::make_unique<WholeTileSums>();
+    auto v = std::make_unique<TilingTerms>();
     for (int s = 0; s <= kMaxShift; ++s)
       for (int t = 0; t < (1 << s); ++t) {
-        std::uint64_t sum = 0;
+        std::uint64_t sum = static_cast<std::uint64_t>(t) * kPositionKeys[0];
         for (std::size_t k = 0; k < static_cast<std::size_t>(kMaxTileCoords); ++k) {
           (*v)[static_cast<std::size_t>(s)][k][static_cast<std::size_t>(t)] = sum;
           const std::int64_t a = (static_cast<std::int64_t>(t) * static_cast<std::int64_t>(2 * k + 1)) >> s;
           if (k + 1 < kPositionKeys.size()) sum += static_cast<std::uint64_t>(a) * kPositionKeys[k + 1];
         }
       }
+    for (int t = 0; t < kMaxFastTilings; ++t) (*v)[kMaxShift + 1][0][static_cast<std::size_t>(t)] = static_cast<std::uint64_t>(t) * kPositionKeys[0];
     return v;
   }();
   return *table;
@@ -222,7 +224,10 @@ template <int N>
     }
     auto& sums = subset[g];
     sums[0] = 0;
-    for (unsigned m = 1; m < 16; ++m) sums[m] = sums[m & (m - 1)] + d[static_cast<std::size_t>(std::countr_zero(m))];
+#pragma GCC unroll 4
+    for (std::size_t j = 0; j < 4; ++j)
+#pragma GCC unroll 8
+      for (std::size_t m = 0; m < (std::size_t{1} << j); ++m) sums[(std::size_t{1} << j) + m] = sums[m] + d[j];
     for (std::size_t c = 0; c < chunks; ++c) {
       Bytes16 acc = {};
       for (std::size_t j = 0; j < members; ++j) {
@@ -234,16 +239,10 @@ template <int N>
       std::memcpy(&bits[g][16 * c], &acc, sizeof acc);
     }
   }
-  for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] = s0 + t * kPositionKeys[0];
-  if (in.whole_tiles) {
-    const auto& whole = whole_tile_sums()[shift][in.k];
-    for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] += whole[t];
-  }
-  for (std::size_t g = 0; g < groups; ++g) {
-    const auto& sums = subset[g];
-    const auto& b = bits[g];
-    for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] += sums[b[t]];
-  }
+  const auto& terms = in.whole_tiles ? tiling_terms()[shift][in.k] : tiling_terms()[kMaxShift + 1][0];
+  for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] = s0 + terms[t];
+  for (std::size_t g = 0; g < groups; ++g)
+    for (std::size_t t = 0; t < static_cast<std::size_t>(N); ++t) h[t] += subset[g][bits[g][t]];
 }
 
 // f(std::integral_constant<int, n>{}) for a power-of-two n <= 64
@@ -261,7 +260,7 @@ void with_tilings(int n, F&& f) {
 }
 
 bool fast_path(int num_tilings) {
-  return num_tilings <= kMaxFastTilings && std::has_single_bit(static_cast<unsigned>(num_tilings));
+  return num_tilings <= kMaxFastTilings && (num_tilings & (num_tilings - 1)) == 0;
 }
 
 // --- any number of tilings: one tuple at a time --------------------------------
@@ -495,9 +494,11 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
         fast_input<N>(in, f.data(), inv_width_.data(), kNumFeatures, wrap_.data(), {});
         tiling_sums<N>(in, h.data());
         const std::uint32_t blocks = cfg_.memory_size / k;
-        for (std::uint32_t t = 0; t < N; ++t) {
-          const std::uint32_t base = reduce(hash_finish(h[t]), blocks) * k;
-          for (std::uint32_t a = 0; a < k; ++a) out[a * N + t] = base + a;
+        alignas(64) std::array<std::uint32_t, N> base;
+        for (std::uint32_t t = 0; t < N; ++t) base[t] = reduce(hash_finish(h[t]), blocks) * k;
+        for (std::uint32_t a = 0; a < k; ++a) {
+          std::uint32_t* o = out.data() + a * N;
+          for (std::uint32_t t = 0; t < N; ++t) o[t] = base[t] + a;
         }
         return;
       }
