@@ -2,7 +2,7 @@
 JOBS ?= $(shell nproc)
 KEEPOUT := build/release/keepout
 
-.PHONY: demo test setup release asan test-release test-asan clean
+.PHONY: demo test bench setup release asan test-release test-asan clean
 
 # the main job, at demo scale (about a minute on 2 cores)
 demo: release
@@ -10,6 +10,10 @@ demo: release
 
 # the whole test suite: release build, then the sanitizer build
 test: test-release test-asan
+
+# speed on this machine, kept under bench/results/ (docs/PERFORMANCE.md)
+bench: release
+	./scripts/bench.sh
 
 setup:
 	./scripts/setup.sh

@@ -72,40 +72,57 @@ int bench(const BenchArgs& a) {
     std::string name;
     int threads;
     double ticks, decisions, trials;  // per second, median of the repeats
+    double speedup;                   // median over repeats of decisions/s against the 1-thread run beside it
   };
   std::vector<Row> rows;
   for (const auto& [name, att, def] : {std::tuple{"random_v_random", "random", "random"},
-                                       std::tuple{"grawolf_v_grawolf", "grawolf", "grawolf"}})
-    for (int threads : {1, all}) {
-      if (threads == all && all == 1 && !rows.empty() && rows.back().name == name) continue;
-      std::vector<Count> reps;
-      for (int r = 0; r < a.repeats; ++r) reps.push_back(run_threads(cfg, att, def, threads, a.seconds));
-      auto median = [&](auto f) {
+                                       std::tuple{"grawolf_v_grawolf", "grawolf", "grawolf"}}) {
+    // the 1-thread and the all-core runs alternate, so that a busy spell of a
+    // shared host hits both halves of a speed-up alike
+    std::vector<int> counts = {1};
+    if (all > 1) counts.push_back(all);
+    std::vector<std::vector<Count>> reps(counts.size());
+    for (int r = 0; r < a.repeats; ++r)
+      for (std::size_t k = 0; k < counts.size(); ++k) reps[k].push_back(run_threads(cfg, att, def, counts[k], a.seconds));
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    for (std::size_t k = 0; k < counts.size(); ++k) {
+      auto rate = [&](auto f) {
         std::vector<double> v;
-        for (const Count& c : reps) v.push_back(f(c) / c.seconds);
-        std::sort(v.begin(), v.end());
-        return v[v.size() / 2];
+        for (const Count& c : reps[k]) v.push_back(f(c) / c.seconds);
+        return median(v);
       };
-      rows.push_back({name, threads, median([](const Count& c) { return double(c.ticks); }),
-                      median([](const Count& c) { return double(c.decisions); }),
-                      median([](const Count& c) { return double(c.trials); })});
-      if (!a.json && !a.csv)
-        fmt::print(stderr, "  {} on {} thread{} done\n", name, threads, threads == 1 ? "" : "s");
+      std::vector<double> ratio;
+      for (int r = 0; r < a.repeats; ++r) {
+        const Count& one = reps[0][static_cast<std::size_t>(r)];
+        const Count& many = reps[k][static_cast<std::size_t>(r)];
+        ratio.push_back((double(many.decisions) / many.seconds) / (double(one.decisions) / one.seconds));
+      }
+      rows.push_back({name, counts[k], rate([](const Count& c) { return double(c.ticks); }),
+                      rate([](const Count& c) { return double(c.decisions); }),
+                      rate([](const Count& c) { return double(c.trials); }), median(ratio)});
     }
+    if (!a.json && !a.csv) fmt::print(stderr, "  {} done\n", name);
+  }
   if (a.json) {
     std::string out;
     for (const Row& r : rows)
-      out += fmt::format(R"({}{{"case":"{}","threads":{},"env_steps_per_second":{:.0f},"agent_decisions_per_second":{:.0f},"trials_per_second":{:.0f}}})",
-                         out.empty() ? "" : ",", r.name, r.threads, r.ticks, r.decisions, r.trials);
+      out += fmt::format(R"({}{{"case":"{}","threads":{},"env_steps_per_second":{:.0f},"agent_decisions_per_second":{:.0f},"trials_per_second":{:.0f},"speedup":{:.3f}}})",
+                         out.empty() ? "" : ",", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup);
     fmt::print(R"({{"repeats":{},"seconds":{},"results":[{}]}})" "\n", a.repeats, a.seconds, out);
   } else if (a.csv) {
-    fmt::print("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second\n");
-    for (const Row& r : rows) fmt::print("{},{},{:.0f},{:.0f},{:.0f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials);
-  } else {
-    fmt::print("{:<20} {:>7} {:>16} {:>20} {:>12}\n", "case", "threads", "env steps/s", "agent decisions/s", "trials/s");
+    fmt::print("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second,speedup\n");
     for (const Row& r : rows)
-      fmt::print("{:<20} {:>7} {:>16.0f} {:>20.0f} {:>12.0f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials);
-    fmt::print("\nmedians of {} repeats of {} s each; learners learn at every decision\n", a.repeats, a.seconds);
+      fmt::print("{},{},{:.0f},{:.0f},{:.0f},{:.3f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup);
+  } else {
+    fmt::print("{:<20} {:>7} {:>16} {:>20} {:>12} {:>8}\n", "case", "threads", "env steps/s", "agent decisions/s", "trials/s", "speedup");
+    for (const Row& r : rows)
+      fmt::print("{:<20} {:>7} {:>16.0f} {:>20.0f} {:>12.0f} {:>8.2f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup);
+    fmt::print("\nmedians of {} repeats of {} s each; learners learn at every decision; speedup: decisions/s\n"
+               "against the 1-thread run beside it (the runs alternate), median over the repeats\n",
+               a.repeats, a.seconds);
   }
   return 0;
 }

@@ -3,10 +3,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include <gmock/gmock.h>
@@ -433,6 +435,29 @@ fs::path record_replay(const std::string& name, int trials) {
                                        trials, p.string()));
   EXPECT_EQ(r.code, 0) << r.out;
   return p;
+}
+
+// keepout bench: every case on 1 thread and on 2, as JSON and CSV, with rates
+// that are positive and a 2-thread row whose decisions are not 1-thread ones
+TEST(Cli, BenchReportsEveryCaseAndThreadCount) {
+  const Result j = keepout("bench --seconds 0.05 --repeats 1 --threads 2 --json", false);
+  ASSERT_EQ(j.code, 0) << j.out;
+  const auto v = nlohmann::json::parse(j.out);
+  ASSERT_EQ(v["results"].size(), 4u) << j.out;
+  std::set<std::pair<std::string, int>> seen;
+  for (const auto& r : v["results"]) {
+    seen.insert({r["case"].get<std::string>(), r["threads"].get<int>()});
+    EXPECT_GT(r["agent_decisions_per_second"].get<double>(), 1000.0) << r;
+    EXPECT_GT(r["env_steps_per_second"].get<double>(), r["agent_decisions_per_second"].get<double>()) << r;
+    EXPECT_GT(r["speedup"].get<double>(), 0.0) << r;
+  }
+  EXPECT_EQ(seen, (std::set<std::pair<std::string, int>>{
+                      {"random_v_random", 1}, {"random_v_random", 2}, {"grawolf_v_grawolf", 1}, {"grawolf_v_grawolf", 2}}));
+  const Result c = keepout("bench --seconds 0.05 --repeats 1 --threads 2 --csv", false);
+  ASSERT_EQ(c.code, 0) << c.out;
+  EXPECT_THAT(c.out, ::testing::StartsWith("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second,speedup\n"));
+  EXPECT_EQ(std::count(c.out.begin(), c.out.end(), '\n'), 5);
+  EXPECT_NE(keepout("bench --seconds 0").code, 0);
 }
 
 TEST(Cli, RenderGifHasOneFramePerFourTicks) {
