@@ -41,6 +41,7 @@ endif()
 add_library(keepout
   src/geom/geom.cc
   src/sim/sim.cc
+  src/sim/plan.cc
   src/game/actions.cc
   src/game/features.cc
   src/game/start.cc
@@ -93,6 +94,7 @@ include(GoogleTest)
 add_executable(keepout_tests
   src/geom/geom_test.cc
   src/sim/sim_test.cc
+  src/sim/plan_test.cc
   src/game/game_test.cc
   src/game/trial_test.cc
   src/learn/agents_test.cc

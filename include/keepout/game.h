@@ -46,7 +46,7 @@ struct GameConfig {
   ActionConfig actions;
   StartConfig start;
   RewardConfig reward;
-  int attackers = 1;  // teams come later; the rules and tests cover 1 v 1
+  int attackers = 1;  // team sizes: robots 0..attackers-1 attack, the rest defend
   int defenders = 1;
 };
 
@@ -99,8 +99,9 @@ double final_reward(const GameConfig& cfg, Role role, Outcome outcome, double at
 // uniform over the part of the arena outside the zone that meets the distance
 // range; the defender is uniform over the disc closer to the ball, within the
 // ranges, outside the zone and not touching the attacker. Throws
-// std::runtime_error if the ranges cannot be met.
-World start_world(const GameConfig& cfg, Rng& rng);
+// std::runtime_error if the ranges cannot be met. Nobody starts on an
+// obstacle; with obstacles the world gets `planner` (built from cfg if null).
+World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner> planner = nullptr);
 
 // --- agents ------------------------------------------------------------------
 
@@ -182,12 +183,13 @@ class Trial {
   void finish();
 
   GameConfig cfg_;
+  std::shared_ptr<const Planner> planner_;  // with obstacles, built once
   std::int64_t decision_ticks_;
   std::vector<Agent*> agents_;
   World world_;
   TrialResult result_;
   std::vector<double> start_distance_mm_;  // per robot, |p - T| at the start
-  std::int64_t last_decision_tick_ = 0;
+  std::vector<std::int64_t> last_decision_tick_;  // per agent
   TrialObserver* observer_ = nullptr;
   // per agent, sized once
   std::vector<Observation> obs_;

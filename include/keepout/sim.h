@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <string_view>
 #include <vector>
@@ -20,6 +21,21 @@ struct RobotLimits {
   double max_accel_mm_s2 = 0.0;
 };
 
+// a static obstacle: robots collide with it (no bounce, they slide along) and
+// never pass through it
+struct Obstacle {
+  enum class Kind : std::uint8_t { kCircle, kRect, kWall };
+  Kind kind = Kind::kCircle;
+  Vec2 a;             // circle: centre; rect: lower-left corner; wall: one end
+  Vec2 b;             // rect: upper-right corner; wall: the other end
+  double size = 0.0;  // circle: radius; wall: thickness (a capsule round the segment)
+};
+std::string_view to_string(Obstacle::Kind kind);
+
+// the distance from p to the obstacle's surface, negative inside, and the
+// outward unit normal at the nearest surface point
+double signed_distance(const Obstacle& o, Vec2 p, Vec2* normal = nullptr);
+
 // static description of the game's physics; defaults are DESIGN.md section 1
 struct SimConfig {
   double arena_width_mm = 2800.0;
@@ -34,6 +50,8 @@ struct SimConfig {
   double decision_period_s = 0.100;  // agents choose an action point this often
   double time_limit_s = 10.0;        // T0: then the trial is aborted, defender wins
   bool defender_may_enter_zone = false;
+  std::vector<Obstacle> obstacles;  // none in the report's arena
+  double plan_cell_mm = 25.0;       // the path planner's grid, used when there are obstacles
 
   // the target point T, the ball centre, at the arena centre
   Vec2 target() const { return {0.5 * arena_width_mm, 0.5 * arena_height_mm}; }
@@ -52,7 +70,7 @@ void validate(const SimConfig& cfg);
 enum class Outcome : std::uint8_t {
   kRunning,
   kAttackerWins,  // an attacker touched the ball
-  kImpeded,       // an attacker and a defender touched: defender wins
+  kImpeded,       // every attacker was touched by a defender: defender wins
   kTimeout,       // T0 elapsed: defender wins
 };
 std::string_view to_string(Outcome outcome);
@@ -66,8 +84,14 @@ struct Robot {
   // a command in flight: it becomes nav_point at tick pending_tick (-1: none)
   Vec2 pending_point;
   std::int64_t pending_tick = -1;
-  // a wall or the zone rule stopped this robot during the last tick
+  // a wall, an obstacle, a team-mate or the zone rule stopped this robot during the last tick
   bool constrained = false;
+  // an attacker touched by a defender leaves play: it stops where it was
+  // touched and no longer moves, collides, impedes or wins
+  bool impeded = false;
+  // the planned way to nav_point round obstacles (empty: straight there)
+  std::vector<Vec2> path;
+  std::size_t next_waypoint = 0;
 };
 
 // a new navigation point for one robot, issued now and obeyed after the latency
@@ -76,22 +100,32 @@ struct Command {
   Vec2 nav_point;
 };
 
+class Planner;
+
 // the mutable state of one trial
 struct World {
   std::vector<Robot> robots;
+  // with obstacles: the planner built from the config (shared, read-only) and its scratch space
+  std::shared_ptr<const Planner> planner;
+  std::shared_ptr<struct PlanScratch> plan_scratch;
   std::int64_t tick = 0;
   Outcome outcome = Outcome::kRunning;
 
   double time_s(const SimConfig& cfg) const { return static_cast<double>(tick) * cfg.tick_s; }
 };
 
-// a world with robots at rest at the given positions, each heading for where it stands
+// a world with robots at rest at the given positions, each heading for where it
+// stands; with obstacles in cfg, also its planner
 World make_world(std::span<const Role> roles, std::span<const Vec2> positions);
+World make_world(const SimConfig& cfg, std::span<const Role> roles, std::span<const Vec2> positions);
 
-// advances the world by one tick: schedules `commands`, moves every robot with
-// the drive controller, applies walls and the zone rule, then checks the
-// outcome rules in order (ball touched, robots touched, time-out). Returns the
-// outcome; a world whose trial has ended no longer moves.
+// advances the world by one tick: schedules `commands` (a new navigation point
+// is planned round obstacles when it takes effect), moves every robot in play
+// with the drive controller, applies walls, obstacles, team-mate contacts and
+// the zone rule, then the outcome rules in order: an attacker touching the ball
+// wins; an attacker touching a defender is impeded and leaves play, and when no
+// attacker is left the defenders win; then the time-out. Returns the outcome; a
+// world whose trial has ended no longer moves.
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands = {});
 
 // the outcome rules alone, on the world as it stands
@@ -99,5 +133,8 @@ Outcome judge(const SimConfig& cfg, const World& world);
 
 // true when a defender's disc overlaps the target zone
 bool inside_zone(const SimConfig& cfg, Vec2 pos);
+
+// true when a disc of `radius` at p overlaps an obstacle
+bool hits_obstacle(const SimConfig& cfg, Vec2 p, double radius);
 
 }  // namespace keepout

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <limits>
 #include <span>
 #include <type_traits>
@@ -56,6 +57,9 @@ void visit_keys(C& c, F&& f) {
   f(Key{"arena.height_mm", "arena size along y"}, s.arena_height_mm);
   f(Key{"arena.ball_radius_mm", "the ball sits at the arena centre T"}, s.ball_radius_mm);
   f(Key{"arena.zone_radius_mm", "target zone: circle around T"}, s.zone_radius_mm);
+  f(Key{"arena.obstacles", "static obstacles: {kind = \"circle\", center_mm, radius_mm}, {kind = \"rect\", "
+        "min_mm, max_mm}, {kind = \"wall\", from_mm, to_mm, thickness_mm} (ours)"}, s.obstacles);
+  f(Key{"arena.plan_cell_mm", "grid of the path planner round obstacles (ours)"}, s.plan_cell_mm);
   f(Key{"robots.radius_mm", "every robot is a disc of this radius"}, s.robot_radius_mm);
   f(Key{"attacker.max_speed_mm_s", "report: attacker 15 vs defender 10 units"},
     s.attacker.max_speed_mm_s);
@@ -83,8 +87,8 @@ void visit_keys(C& c, F&& f) {
   f(Key{"reward.kind", "terminal (+-r0) or shaped (+-r0 + f(r) - g(t), report section 5.2)"},
     g.reward.kind);
   f(Key{"reward.r0", "size of the win/loss reward"}, g.reward.r0);
-  f(Key{"teams.attackers", "number of attackers (the rules cover 1 v 1 so far)"}, g.attackers);
-  f(Key{"teams.defenders", "number of defenders"}, g.defenders);
+  f(Key{"teams.attackers", "number of attackers; any of them touching the ball wins"}, g.attackers);
+  f(Key{"teams.defenders", "number of defenders; they win when every attacker is impeded"}, g.defenders);
   auto& t = c.learn.tiles;
   f(Key{"tiles.tilings", "tilings per feature vector (report: 16)"}, t.tilings);
   f(Key{"tiles.distance_width_mm", "tile width for distances (report: 800)"}, t.distance_width_mm);
@@ -150,6 +154,26 @@ std::string format_value(const std::vector<std::string>& v) {
 std::string format_value(const std::vector<double>& v) {
   std::string out = "[";
   for (double x : v) out += (out.size() > 1 ? ", " : "") + format_double(x);
+  return out + "]";
+}
+std::string format_value(const std::vector<Obstacle>& v) {
+  std::string out = "[";
+  auto pt = [](Vec2 p) { return fmt::format("[{}, {}]", format_double(p.x), format_double(p.y)); };
+  for (const Obstacle& o : v) {
+    out += out.size() > 1 ? ", " : "";
+    switch (o.kind) {
+      case Obstacle::Kind::kCircle:
+        out += fmt::format("{{kind = \"circle\", center_mm = {}, radius_mm = {}}}", pt(o.a), format_double(o.size));
+        break;
+      case Obstacle::Kind::kRect:
+        out += fmt::format("{{kind = \"rect\", min_mm = {}, max_mm = {}}}", pt(o.a), pt(o.b));
+        break;
+      case Obstacle::Kind::kWall:
+        out += fmt::format("{{kind = \"wall\", from_mm = {}, to_mm = {}, thickness_mm = {}}}", pt(o.a), pt(o.b),
+                           format_double(o.size));
+        break;
+    }
+  }
   return out + "]";
 }
 template <class E>
@@ -244,6 +268,64 @@ struct Assign {
       double v;
       if (!number(x, v)) fail("an array of numbers");
       out.push_back(v);
+    }
+    field = std::move(out);
+  }
+  void operator()(std::vector<Obstacle>& field) const {
+    auto a = node.as_array();
+    if (a == nullptr) fail("an array of obstacle tables");
+    std::vector<Obstacle> out;
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      const toml::table* t = a->get(i)->as_table();
+      const std::string at = fmt::format("{}[{}]", key, i);
+      if (t == nullptr) fail("an array of obstacle tables ({kind = \"circle\", ...})");
+      auto text = [&](std::string_view k) -> std::string {
+        auto v = t->get(k);
+        if (v == nullptr || !v->is_string())
+          throw ConfigError(fmt::format("{}: {}.{}: expected \"circle\", \"rect\" or \"wall\"", where, at, k));
+        return v->as_string()->get();
+      };
+      auto num = [&](std::string_view k) {
+        double v;
+        auto n = t->get(k);
+        if (n == nullptr || !number(*n, v)) throw ConfigError(fmt::format("{}: {}.{}: expected a number", where, at, k));
+        return v;
+      };
+      auto point = [&](std::string_view k) {
+        auto n = t->get(k);
+        auto p = n ? n->as_array() : nullptr;
+        Vec2 v;
+        if (p == nullptr || p->size() != 2 || !number(*p->get(0), v.x) || !number(*p->get(1), v.y))
+          throw ConfigError(fmt::format("{}: {}.{}: expected [x, y] in mm", where, at, k));
+        return v;
+      };
+      Obstacle o;
+      const std::string kind = text("kind");
+      std::vector<std::string_view> keys = {"kind"};
+      if (kind == "circle") {
+        o.kind = Obstacle::Kind::kCircle;
+        o.a = point("center_mm");
+        o.size = num("radius_mm");
+        keys.insert(keys.end(), {"center_mm", "radius_mm"});
+      } else if (kind == "rect") {
+        o.kind = Obstacle::Kind::kRect;
+        o.a = point("min_mm");
+        o.b = point("max_mm");
+        keys.insert(keys.end(), {"min_mm", "max_mm"});
+      } else if (kind == "wall") {
+        o.kind = Obstacle::Kind::kWall;
+        o.a = point("from_mm");
+        o.b = point("to_mm");
+        o.size = num("thickness_mm");
+        keys.insert(keys.end(), {"from_mm", "to_mm", "thickness_mm"});
+      } else {
+        throw ConfigError(fmt::format("{}: {}.kind: expected \"circle\", \"rect\" or \"wall\", got \"{}\"", where, at, kind));
+      }
+      for (auto&& [k, v] : *t)
+        if (std::find(keys.begin(), keys.end(), k.str()) == keys.end())
+          throw ConfigError(fmt::format("{}: {}: unknown key '{}' for a {} (keys: {})", where, at, k.str(), kind,
+                                        fmt::join(keys, ", ")));
+      out.push_back(o);
     }
     field = std::move(out);
   }

@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "keepout/game.h"
+#include "keepout/plan.h"
 
 namespace keepout {
 
@@ -30,6 +31,7 @@ bool inside_arena(const SimConfig& c, Vec2 p) {
 }
 
 bool clear_of(const SimConfig& c, const World& w, std::size_t placed, Vec2 p) {
+  if (hits_obstacle(c, p, c.robot_radius_mm)) return false;
   const double gap = 2.0 * c.robot_radius_mm;
   for (std::size_t i = 0; i < placed; ++i)
     if (norm2(w.robots[i].pos - p) <= gap * gap) return false;
@@ -74,7 +76,7 @@ double final_reward(const GameConfig& cfg, Role role, Outcome outcome, double at
   return role == Role::kAttacker ? attacker : -attacker;
 }
 
-World start_world(const GameConfig& cfg, Rng& rng) {
+World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner> planner) {
   const SimConfig& s = cfg.sim;
   const Vec2 t = s.target();
   const double outside_zone = s.zone_radius_mm + s.robot_radius_mm;
@@ -121,10 +123,15 @@ World start_world(const GameConfig& cfg, Rng& rng) {
     throw std::runtime_error(fmt::format(
         "start: no start position meets start.attacker_distance_mm = [{}, {}], "
         "start.defender_distance_mm = [{}, {}], start.angular_separation_deg = [{}, {}] in this "
-        "arena (the attacker must be outside the zone, the defender closer to the ball)",
+        "arena (the attacker must be outside the zone, the defender closer to the ball, and both clear "
+        "of the obstacles)",
         sr.attacker_distance_mm[0], sr.attacker_distance_mm[1], sr.defender_distance_mm[0],
         sr.defender_distance_mm[1], sr.angular_separation_deg[0], sr.angular_separation_deg[1]));
   for (Robot& r : w.robots) r.nav_point = r.pos;
+  if (!s.obstacles.empty()) {
+    w.planner = planner ? std::move(planner) : std::make_shared<const Planner>(s);
+    w.plan_scratch = std::make_shared<PlanScratch>();
+  }
   return w;
 }
 

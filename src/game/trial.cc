@@ -4,16 +4,25 @@
 #include <fmt/format.h>
 
 #include "keepout/game.h"
+#include "keepout/plan.h"
 
 namespace keepout {
 
 namespace {
 
 // the robot of `role` that agent `self` looks at: itself, or the nearest one
+// still in play (an impeded attacker has left it)
 std::size_t seen(const World& w, std::size_t self, Role role) {
   if (w.robots[self].role == role) return self;
   std::size_t best = self;
   double best_d2 = 0.0;
+  for (std::size_t i = 0; i < w.robots.size(); ++i) {
+    if (w.robots[i].role != role || w.robots[i].impeded) continue;
+    const double d2 = norm2(w.robots[i].pos - w.robots[self].pos);
+    if (best == self || d2 < best_d2) { best = i; best_d2 = d2; }
+  }
+  if (best != self) return best;
+  // nobody of that role in play (the trial is ending): the nearest of them at all
   for (std::size_t i = 0; i < w.robots.size(); ++i) {
     if (w.robots[i].role != role) continue;
     const double d2 = norm2(w.robots[i].pos - w.robots[self].pos);
@@ -42,6 +51,7 @@ Trial::Trial(const GameConfig& cfg, std::span<Agent* const> agents)
   actions_.assign(n, -1);
   action_targets_.resize(n);
   start_distance_mm_.resize(n);
+  last_decision_tick_.assign(n, 0);
   commands_.reserve(n);
   result_.returns.resize(n);
 }
@@ -52,7 +62,8 @@ std::span<const Vec2> Trial::action_line(int agent) const {
 }
 
 void Trial::begin(Rng& start_rng) {
-  world_ = start_world(cfg_, start_rng);
+  if (!cfg_.sim.obstacles.empty() && planner_ == nullptr) planner_ = std::make_shared<const Planner>(cfg_.sim);
+  world_ = start_world(cfg_, start_rng, planner_);
   const Vec2 t = cfg_.sim.target();
   for (std::size_t i = 0; i < world_.robots.size(); ++i)
     start_distance_mm_[i] = distance(world_.robots[i].pos, t);
@@ -63,7 +74,7 @@ void Trial::begin(Rng& start_rng) {
   result_.ticks = 0;
   result_.duration_s = 0.0;
   result_.decisions = 0;
-  last_decision_tick_ = 0;
+  std::fill(last_decision_tick_.begin(), last_decision_tick_.end(), 0);
 }
 
 void Trial::observe(int agent) {
@@ -88,13 +99,15 @@ void Trial::observe(int agent) {
   o.target = t;
   o.attacker = a.pos;
   o.decision = result_.decisions;
-  o.elapsed = static_cast<double>(world_.tick - last_decision_tick_) / static_cast<double>(decision_ticks_);
+  o.elapsed = static_cast<double>(world_.tick - last_decision_tick_[i]) / static_cast<double>(decision_ticks_);
   o.time_s = world_.time_s(cfg_.sim);
 }
 
 void Trial::decide() {
   commands_.clear();
   for (std::size_t i = 0; i < agents_.size(); ++i) {
+    // an impeded attacker has left play: its agent next hears of the trial at its end
+    if (world_.robots[i].impeded) continue;
     observe(static_cast<int>(i));
     const int a = result_.decisions == 0 ? agents_[i]->start(obs_[i])
                                          : agents_[i]->step(0.0, obs_[i]);
@@ -104,8 +117,8 @@ void Trial::decide() {
     actions_[i] = a;
     action_targets_[i] = obs_[i].nav_points[static_cast<std::size_t>(a)];
     commands_.push_back({static_cast<int>(i), action_targets_[i]});
+    last_decision_tick_[i] = world_.tick;
   }
-  last_decision_tick_ = world_.tick;
   ++result_.decisions;
 }
 

@@ -21,6 +21,7 @@ class InvariantChecker final : public TrialObserver {
   void on_start(const Trial& trial) override {
     prev_.clear();
     for (const Robot& r : trial.world().robots) prev_.push_back(r.vel);
+    prev_impeded_.assign(prev_.size(), false);
     check(trial, false);
   }
   void on_tick(const Trial& trial) override {
@@ -55,16 +56,26 @@ class InvariantChecker final : public TrialObserver {
                  r.pos.y >= s.robot_radius_mm && r.pos.y <= s.arena_height_mm - s.robot_radius_mm,
              "outside the arena" + at);
       expect(norm(r.vel) <= lim.max_speed_mm_s * (1 + 1e-12), "too fast" + at);
-      // a wall or the zone boundary may stop a robot harder than its motors can
-      if (moved && !r.constrained)
+      // a wall, an obstacle, a team-mate or the zone boundary may stop a robot
+      // harder than its motors can, and an impeded attacker stops dead
+      if (moved && !r.constrained && !r.impeded)
         expect(norm(r.vel - prev_[i]) <= lim.max_accel_mm_s2 * s.tick_s * (1 + 1e-9) + 1e-9,
                "accelerated too hard" + at);
       if (r.role == Role::kDefender && !s.defender_may_enter_zone)
         expect(!inside_zone(s, r.pos), "defender inside the zone" + at);
+      for (const Obstacle& o : s.obstacles)
+        expect(signed_distance(o, r.pos) >= s.robot_radius_mm - 1e-6, "inside an obstacle" + at);
+      for (std::size_t j = i + 1; j < robots.size(); ++j)
+        if (robots[j].role == r.role && !r.impeded && !robots[j].impeded)
+          // contacts settle in rounds against walls and the zone: to within a micron
+          expect(distance(robots[j].pos, r.pos) >= 2 * s.robot_radius_mm - 1e-3, "through a team-mate" + at);
+      if (r.impeded && moved) expect(norm(r.vel) == 0.0 || !prev_impeded_[i], "an impeded attacker moved" + at);
+      prev_impeded_[i] = r.impeded;
       prev_[i] = r.vel;
     }
   }
   std::vector<Vec2> prev_;
+  std::vector<bool> prev_impeded_;
 };
 
 struct Pairing {
@@ -95,6 +106,40 @@ TEST(TrialProperties, ThousandsOfRandomTrialsKeepEveryInvariant) {
   EXPECT_EQ(checker.violations, 0) << checker.first;
   EXPECT_EQ(table.trials, 4000);
   EXPECT_GT(checker.ticks, 4000 * 10);
+}
+
+// the obstacle arena of configs/obstacles.toml
+std::vector<Obstacle> obstacle_arena() {
+  return {{Obstacle::Kind::kCircle, {700, 600}, {}, 150},
+          {Obstacle::Kind::kRect, {1900, 1500}, {2200, 1800}, 0},
+          {Obstacle::Kind::kWall, {1400, 1700}, {1400, 2300}, 40},
+          {Obstacle::Kind::kWall, {400, 1750}, {900, 1950}, 40},
+          {Obstacle::Kind::kWall, {2000, 300}, {2450, 700}, 40}};
+}
+
+// no robot ever inside an obstacle or through a team-mate, 1 v 1 and 2 v 2,
+// whatever the agents do; nobody starts on an obstacle
+TEST(TrialProperties, ObstaclesAndTeamMatesAreNeverEntered) {
+  InvariantChecker checker;
+  WinTable table;
+  GameConfig cfg;
+  cfg.sim.obstacles = obstacle_arena();
+  std::uint64_t seed = 300;
+  for (const Pairing& p : {Pairing{"random", "random"}, Pairing{"heuristic", "heuristic"}})
+    run_checked(cfg, p, 1000, seed++, checker, table);
+  cfg.attackers = cfg.defenders = 2;
+  std::vector<std::unique_ptr<Agent>> owned;
+  std::vector<Agent*> agents;
+  for (int i = 0; i < 4; ++i) {
+    owned.push_back(make_agent(i % 2 ? "heuristic" : "random", derive_seed(seed, i)));
+    agents.push_back(owned.back().get());
+  }
+  Trial trial(cfg, agents);
+  Rng rng(seed);
+  for (int i = 0; i < 1000; ++i) table.add(trial.run(rng, &checker));
+  EXPECT_EQ(checker.violations, 0) << checker.first;
+  EXPECT_EQ(table.trials, 3000);
+  EXPECT_GT(checker.ticks, 3000 * 10);
 }
 
 TEST(TrialProperties, ShortTimeLimitEndsEveryTrialByT0) {

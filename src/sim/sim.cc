@@ -1,5 +1,7 @@
 #include "keepout/sim.h"
 
+#include "keepout/plan.h"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -34,12 +36,30 @@ void require_whole_ticks(double seconds, double tick_s, std::string_view field) 
 // further than the point in one tick; move the velocity toward that aim by at
 // most a_max * dt. Semi-implicit Euler: position moves with the new velocity.
 void drive(const RobotLimits& lim, double dt, Robot& r) {
-  const Vec2 to_point = r.nav_point - r.pos;
+  // with a planned path: aim at the next waypoint, taken once within a tick of
+  // it, at a speed from which the robot can slow to what the turn there allows
+  // (the cosine of the turn times the top speed; 0 at the last one)
+  Vec2 aim = r.nav_point;
+  double corner_speed = 0.0;
+  if (!r.path.empty()) {
+    while (r.next_waypoint + 1 < r.path.size() &&
+           distance(r.pos, r.path[r.next_waypoint]) <= lim.max_speed_mm_s * dt)
+      ++r.next_waypoint;
+    aim = r.path[r.next_waypoint];
+    if (r.next_waypoint + 1 < r.path.size()) {
+      const Vec2 in = unit_or(aim - r.pos, {});
+      const Vec2 out = unit_or(r.path[r.next_waypoint + 1] - aim, {});
+      corner_speed = lim.max_speed_mm_s * std::max(0.0, dot(in, out));
+    }
+  }
+  const Vec2 to_point = aim - r.pos;
   const double dist = norm(to_point);
   Vec2 wanted;
   if (dist > 0.0) {
-    const double speed =
-        std::min({lim.max_speed_mm_s, std::sqrt(2.0 * lim.max_accel_mm_s2 * dist), dist / dt});
+    double speed = std::min({lim.max_speed_mm_s, std::sqrt(2.0 * lim.max_accel_mm_s2 * dist), dist / dt});
+    if (corner_speed > 0.0)
+      speed = std::min(lim.max_speed_mm_s,
+                       std::max(speed, std::sqrt(corner_speed * corner_speed + 2.0 * lim.max_accel_mm_s2 * dist)));
     wanted = to_point * (speed / dist);
   }
   Vec2 dv = wanted - r.vel;
@@ -48,6 +68,49 @@ void drive(const RobotLimits& lim, double dt, Robot& r) {
   if (dv_len > dv_max) dv *= dv_max / dv_len;
   r.vel += dv;
   r.pos += r.vel * dt;
+}
+
+// obstacles stop a robot like walls: it is put back on the surface and loses
+// the part of its velocity into the obstacle
+void push_out_of_obstacles(const SimConfig& cfg, Robot& r) {
+  for (int pass = 0; pass < 2; ++pass)
+    for (const Obstacle& o : cfg.obstacles) {
+      Vec2 n;
+      const double d = signed_distance(o, r.pos, &n);
+      if (d >= cfg.robot_radius_mm) continue;
+      r.pos += n * (cfg.robot_radius_mm - d);
+      const double inward = dot(r.vel, n);
+      if (inward < 0.0) r.vel -= n * inward;
+      r.constrained = true;
+    }
+}
+
+// team-mates do not pass through each other: overlapping pairs are moved apart
+// equally along the line between them and lose their speed toward each other; true if any overlapped
+bool separate_team_mates(const SimConfig& cfg, World& w) {
+  const double gap = 2.0 * cfg.robot_radius_mm;
+  bool any = false;
+  for (std::size_t i = 0; i < w.robots.size(); ++i)
+    for (std::size_t j = i + 1; j < w.robots.size(); ++j) {
+      Robot& a = w.robots[i];
+      Robot& b = w.robots[j];
+      if (a.role != b.role || a.impeded || b.impeded) continue;
+      const Vec2 ab = b.pos - a.pos;
+      const double d2 = norm2(ab);
+      if (d2 >= gap * gap) continue;
+      const double d = std::sqrt(d2);
+      const Vec2 n = d > 0.0 ? ab * (1.0 / d) : Vec2{i < j ? 1.0 : -1.0, 0.0};
+      const double push = 0.5 * (gap - d) + kContactTolerance_mm;  // a hair more, so that rounds settle
+      a.pos -= n * push;
+      b.pos += n * push;
+      // each loses its own speed toward the other, as against a wall (so no robot speeds up)
+      const double a_in = dot(a.vel, n), b_in = dot(b.vel, n);
+      if (a_in > 0.0) a.vel -= n * a_in;
+      if (b_in < 0.0) b.vel -= n * b_in;
+      a.constrained = b.constrained = true;
+      any = true;
+    }
+  return any;
 }
 
 // walls clamp: the robot stops against the wall, no bounce
@@ -123,6 +186,31 @@ void validate(const SimConfig& c) {
           "must be shorter than the decision period (one command in flight per robot)");
   require(positive(c.time_limit_s), "rules.time_limit_s", "must be a positive number");
   require_whole_ticks(c.time_limit_s, c.tick_s, "rules.time_limit_s");
+  require(positive(c.plan_cell_mm) && c.plan_cell_mm <= c.robot_radius_mm, "arena.plan_cell_mm",
+          "must be positive and at most the robot radius");
+  for (auto [lim, name] : {std::pair{&c.attacker, "attacker"}, std::pair{&c.defender, "defender"}})
+    require(c.obstacles.empty() || lim->max_speed_mm_s * c.tick_s < c.robot_radius_mm,
+            fmt::format("{}.max_speed_mm_s", name),
+            "with obstacles, a robot must move less than its radius a tick (or it could pass through a wall)");
+  for (std::size_t i = 0; i < c.obstacles.size(); ++i) {
+    const Obstacle& o = c.obstacles[i];
+    const std::string key = fmt::format("arena.obstacles[{}]", i);
+    const bool finite = std::isfinite(o.a.x) && std::isfinite(o.a.y) && std::isfinite(o.b.x) &&
+                        std::isfinite(o.b.y) && std::isfinite(o.size);
+    require(finite, key, "coordinates and sizes must be finite numbers");
+    switch (o.kind) {
+      case Obstacle::Kind::kCircle: require(o.size > 0.0, key + ".radius_mm", "must be positive"); break;
+      case Obstacle::Kind::kRect:
+        require(o.a.x < o.b.x && o.a.y < o.b.y, key, "min_mm must be below max_mm in x and in y");
+        break;
+      case Obstacle::Kind::kWall:
+        require(o.size > 0.0, key + ".thickness_mm", "must be positive");
+        require(distance(o.a, o.b) > 0.0, key, "from_mm and to_mm must differ");
+        break;
+    }
+    require(signed_distance(o, c.target()) > c.zone_radius_mm, key,
+            "must leave the target zone free (the ball must stay reachable)");
+  }
 }
 
 World make_world(std::span<const Role> roles, std::span<const Vec2> positions) {
@@ -140,50 +228,113 @@ World make_world(std::span<const Role> roles, std::span<const Vec2> positions) {
   return w;
 }
 
+World make_world(const SimConfig& cfg, std::span<const Role> roles, std::span<const Vec2> positions) {
+  World w = make_world(roles, positions);
+  if (!cfg.obstacles.empty()) {
+    w.planner = std::make_shared<const Planner>(cfg);
+    w.plan_scratch = std::make_shared<PlanScratch>();
+  }
+  return w;
+}
+
 bool inside_zone(const SimConfig& cfg, Vec2 pos) {
   const double keep = cfg.zone_radius_mm + cfg.robot_radius_mm - kContactTolerance_mm;
   return norm2(pos - cfg.target()) < keep * keep;
 }
 
-Outcome judge(const SimConfig& cfg, const World& world) {
+namespace {
+
+// the outcome rules; with `world` non-null, attackers touched by a defender are marked impeded
+Outcome rules(const SimConfig& cfg, const World& world, World* mark) {
   const Vec2 t = cfg.target();
   const double ball_touch = cfg.robot_radius_mm + cfg.ball_radius_mm + kContactTolerance_mm;
   for (const Robot& r : world.robots)
-    if (r.role == Role::kAttacker && norm2(r.pos - t) <= ball_touch * ball_touch)
+    if (r.role == Role::kAttacker && !r.impeded && norm2(r.pos - t) <= ball_touch * ball_touch)
       return Outcome::kAttackerWins;
   const double robot_touch = 2.0 * cfg.robot_radius_mm + kContactTolerance_mm;
-  for (const Robot& a : world.robots) {
-    if (a.role != Role::kAttacker) continue;
+  bool any_left = false;
+  for (std::size_t i = 0; i < world.robots.size(); ++i) {
+    const Robot& a = world.robots[i];
+    if (a.role != Role::kAttacker || a.impeded) continue;
+    bool touched = false;
     for (const Robot& d : world.robots)
-      if (d.role == Role::kDefender && norm2(a.pos - d.pos) <= robot_touch * robot_touch)
-        return Outcome::kImpeded;
+      if (d.role == Role::kDefender && norm2(a.pos - d.pos) <= robot_touch * robot_touch) touched = true;
+    if (!touched) {
+      any_left = true;
+    } else if (mark != nullptr) {
+      Robot& m = mark->robots[i];
+      m.impeded = true;  // it stops from the next tick on
+      m.nav_point = m.pos;
+      m.pending_tick = -1;
+      m.path.clear();
+    }
   }
+  if (!any_left) return Outcome::kImpeded;
   // tick >= T0 / dt without a division per tick (validate() makes T0 a whole number of ticks)
   if (static_cast<double>(world.tick) * cfg.tick_s >= cfg.time_limit_s - 0.5 * cfg.tick_s)
     return Outcome::kTimeout;
   return Outcome::kRunning;
 }
 
+// a new navigation point: planned round the obstacles, or straight there
+void head_for(World& world, Robot& r, Vec2 point) {
+  r.nav_point = point;
+  r.next_waypoint = 0;
+  r.path.clear();
+  if (world.planner == nullptr) return;
+  if (!world.planner->plan(r.pos, point, *world.plan_scratch, r.path)) {
+    r.path.clear();
+    r.nav_point = r.pos;  // no way there: hold position
+    return;
+  }
+  r.nav_point = r.path.back();
+}
+
+}  // namespace
+
+Outcome judge(const SimConfig& cfg, const World& world) { return rules(cfg, world, nullptr); }
+
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands) {
   if (world.outcome != Outcome::kRunning) return world.outcome;
   const std::int64_t latency = commands.empty() ? 0 : cfg.latency_ticks();
   for (const Command& c : commands) {
     Robot& r = world.robots.at(static_cast<std::size_t>(c.robot));
+    if (r.impeded) continue;
     r.pending_point = c.nav_point;
     r.pending_tick = world.tick + latency;
   }
+  const bool obstacles = !cfg.obstacles.empty();
   for (Robot& r : world.robots) {
-    if (r.pending_tick >= 0 && r.pending_tick <= world.tick) {
-      r.nav_point = r.pending_point;
-      r.pending_tick = -1;
-    }
     r.constrained = false;
+    if (r.impeded) {
+      r.vel = {};
+      continue;
+    }
+    if (r.pending_tick >= 0 && r.pending_tick <= world.tick) {
+      head_for(world, r, r.pending_point);
+      r.pending_tick = -1;
+    } else if (obstacles && !r.path.empty() && r.next_waypoint < r.path.size() &&
+               !world.planner->line_clear(r.pos, r.path[r.next_waypoint])) {
+      head_for(world, r, r.nav_point);  // pushed off the path: plan again
+    }
     drive(cfg.limits(r.role), cfg.tick_s, r);
     clamp_to_arena(cfg, r);
+    if (obstacles) push_out_of_obstacles(cfg, r);
     if (r.role == Role::kDefender && !cfg.defender_may_enter_zone) keep_out_of_zone(cfg, r);
   }
+  if (world.robots.size() > 2) {
+    // contacts and the fixed constraints, a few rounds: a wall or the zone may
+    // push a robot back into its team-mate
+    for (int round = 0; round < 16 && separate_team_mates(cfg, world); ++round)
+      for (Robot& r : world.robots) {
+        if (r.impeded || !r.constrained) continue;
+        clamp_to_arena(cfg, r);
+        if (obstacles) push_out_of_obstacles(cfg, r);
+        if (r.role == Role::kDefender && !cfg.defender_may_enter_zone) keep_out_of_zone(cfg, r);
+      }
+  }
   ++world.tick;
-  world.outcome = judge(cfg, world);
+  world.outcome = rules(cfg, world, &world);
   return world.outcome;
 }
 
