@@ -69,9 +69,23 @@ class Learner {
   int features_per_action() const { return n_; }
   std::uint32_t params() const { return params_; }
 
-  int start(std::span<const std::uint32_t> phi);
-  int step(double reward, double tau, std::span<const std::uint32_t> phi);
-  void end(double reward, double tau);
+  // episode: which of the trajectories through these parameters (a team that
+  // shares one policy runs one episode per member at once; see add_episode)
+  int start(std::span<const std::uint32_t> phi, int episode = 0);
+  int step(double reward, double tau, std::span<const std::uint32_t> phi, int episode = 0);
+  void end(double reward, double tau, int episode = 0);
+  // another trajectory through the same parameters, with its own traces; its id
+  int add_episode();
+  int episodes() const { return static_cast<int>(episodes_.size()); }
+  // the action chosen at the last decision of an episode, and its decision count t
+  int action(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].action; }
+  int decisions(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].t; }
+
+  // learn from somebody else's transition (s, a at decision t, r, tau, s', a'),
+  // as a one-step update with no traces of its own (Tan's shared episodes);
+  // does not count toward updates()
+  void learn_transition(std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
+                        std::span<const std::uint32_t> next, int next_action, bool terminal);
 
   // the probability of each action in the state phi, as the learner acts now
   virtual void policy(std::span<const std::uint32_t> phi, std::span<double> out) const = 0;
@@ -84,10 +98,11 @@ class Learner {
   std::int64_t updates() const { return updates_; }  // k: learning steps so far
   double w(std::uint32_t i) const { return p_[i].w; }
   void set_w(std::uint32_t i, double v) { p_[i].w = v; }  // for tests and tools
-  double trace(std::uint32_t i) const {
-    return p_[i].slot < 0 ? 0.0 : traces_[static_cast<std::size_t>(p_[i].slot)].value;
+  double trace(std::uint32_t i, int episode = 0) const {
+    const Episode& e = episodes_[static_cast<std::size_t>(episode)];
+    return e.slot[i] < 0 ? 0.0 : e.traces[static_cast<std::size_t>(e.slot[i])].value;
   }
-  std::size_t active_traces() const { return traces_.size(); }
+  std::size_t active_traces(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].traces.size(); }
 
   // the whole learnable state (parameters, schedules, generator) as bytes and back
   void save(std::string& out) const;
@@ -121,9 +136,6 @@ class Learner {
   Rng rng_;
   bool frozen_ = false;
   std::int64_t updates_ = 0;
-  int t_ = 0;  // decisions since the episode started
-  std::vector<std::uint32_t> phi_;  // the current state's features
-  int action_ = -1;
   // everything a step touches for one feature index sits in one place: with
   // the actions of a tiling hashed to neighbouring indices, a decision reads a
   // few cache lines per tiling instead of one per array per action
@@ -131,15 +143,26 @@ class Learner {
     double w = 0.0;      // critic
     double theta = 0.0;  // actor (GraWolf)
     double g = 0.0;      // theta_bar = theta + scale * g (GraWolf)
-    std::int32_t slot = -1;  // position in the trace arrays, -1 for none
-    std::int32_t pending = 0;  // times it is active in the step being learned
   };
   std::vector<Param> p_;
   struct Trace {
-    std::uint32_t index;  // into p_
+    std::uint32_t index;   // into p_
+    std::int32_t pending;  // times it is active in the step being learned
     double value;
   };
-  std::vector<Trace> traces_;  // the active traces
+  // one trajectory: its state, its action, its traces
+  struct Episode {
+    std::vector<std::uint32_t> phi;  // the current state's features
+    int action = -1;
+    int t = 0;                        // decisions since the episode started
+    std::vector<Trace> traces;        // the active traces
+    std::vector<std::int32_t> slot;   // per parameter: its place in traces, -1 for none
+  };
+  Episode& new_episode();
+  void clear_traces(Episode& e);
+  std::vector<Episode> episodes_;
+  Episode* ep_ = nullptr;  // the one being stepped
+  Episode shadow_;         // for learn_transition
   mutable std::vector<double> scratch_;  // 4 K values
 };
 

@@ -82,10 +82,31 @@ Learner::Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint6
     : kind_(kind), actions_(actions), n_(n), params_(params), rng_(seed) {
   if (actions < 1 || n < 1 || params < 1)
     throw std::invalid_argument("Learner: actions, features per action and params must be positive");
-  phi_.resize(static_cast<std::size_t>(actions * n));
   p_.assign(params, Param{});
-  traces_.reserve(4096);
+  episodes_.reserve(16);
+  new_episode();
+  ep_ = &episodes_[0];
   scratch_.resize(static_cast<std::size_t>(4 * actions));
+}
+
+Learner::Episode& Learner::new_episode() {
+  if (episodes_.size() == episodes_.capacity()) throw std::logic_error("Learner: at most 16 episodes at once");
+  Episode& e = episodes_.emplace_back();
+  e.phi.resize(static_cast<std::size_t>(actions_ * n_));
+  e.traces.reserve(4096);
+  e.slot.assign(params_, -1);
+  return e;
+}
+
+int Learner::add_episode() {
+  new_episode();
+  ep_ = &episodes_[0];
+  return static_cast<int>(episodes_.size()) - 1;
+}
+
+void Learner::clear_traces(Episode& e) {
+  for (const Trace& tr : e.traces) e.slot[tr.index] = -1;
+  e.traces.clear();
 }
 
 std::string_view Learner::kind_name() const {
@@ -97,34 +118,53 @@ std::string_view Learner::kind_name() const {
   return "unknown";
 }
 
-int Learner::start(std::span<const std::uint32_t> phi) {
-  t_ = 0;
-  std::copy(phi.begin(), phi.end(), phi_.begin());
-  action_ = choose(phi);
-  return action_;
+int Learner::start(std::span<const std::uint32_t> phi, int episode) {
+  ep_ = &episodes_.at(static_cast<std::size_t>(episode));
+  ep_->t = 0;
+  std::copy(phi.begin(), phi.end(), ep_->phi.begin());
+  ep_->action = choose(phi);
+  return ep_->action;
 }
 
-int Learner::step(double reward, double tau, std::span<const std::uint32_t> phi) {
+int Learner::step(double reward, double tau, std::span<const std::uint32_t> phi, int episode) {
+  ep_ = &episodes_.at(static_cast<std::size_t>(episode));
   const int next = choose(phi);  // a' from the policy before this step's updates
   if (!frozen_) {
     learn(reward, tau, phi, next, false);
     ++updates_;
   }
-  std::copy(phi.begin(), phi.end(), phi_.begin());
-  action_ = next;
-  ++t_;
+  std::copy(phi.begin(), phi.end(), ep_->phi.begin());
+  ep_->action = next;
+  ++ep_->t;
   return next;
 }
 
-void Learner::end(double reward, double tau) {
+void Learner::end(double reward, double tau, int episode) {
+  ep_ = &episodes_.at(static_cast<std::size_t>(episode));
   if (!frozen_) {
     learn(reward, tau, {}, -1, true);
     ++updates_;
   }
-  for (const Trace& tr : traces_) p_[tr.index].slot = -1;
-  traces_.clear();
-  t_ = 0;
-  action_ = -1;
+  clear_traces(*ep_);
+  ep_->t = 0;
+  ep_->action = -1;
+}
+
+void Learner::learn_transition(std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
+                               std::span<const std::uint32_t> next, int next_action, bool terminal) {
+  if (frozen_) return;
+  if (shadow_.slot.empty()) {
+    shadow_.phi.resize(static_cast<std::size_t>(actions_ * n_));
+    shadow_.slot.assign(params_, -1);
+  }
+  Episode* const was = ep_;
+  ep_ = &shadow_;
+  std::copy(s.begin(), s.end(), shadow_.phi.begin());
+  shadow_.action = a;
+  shadow_.t = t;
+  learn(reward, tau, next, next_action, terminal);
+  clear_traces(shadow_);
+  ep_ = was;
 }
 
 double Learner::q(std::span<const std::uint32_t> phi_a) const {
@@ -152,13 +192,14 @@ int Learner::sample(std::span<const double> p) {
 void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
                             double td, double tau) {
   const double decay = cfg.lambda * (tau == 1.0 ? cfg.gamma : std::pow(cfg.gamma, tau));
+  Episode& ep = *ep_;
   for (std::uint32_t i : phi_sa) {  // accumulating traces: e <- decay e + phi, in the pass below
-    Param& p = p_[i];
-    if (p.slot < 0) {
-      p.slot = static_cast<std::int32_t>(traces_.size());
-      traces_.push_back({i, 0.0});
+    std::int32_t& slot = ep.slot[i];
+    if (slot < 0) {
+      slot = static_cast<std::int32_t>(ep.traces.size());
+      ep.traces.push_back({i, 0, 0.0});
     }
-    ++p.pending;
+    ++ep.traces[static_cast<std::size_t>(slot)].pending;
   }
   const double alpha = cfg.alpha * cfg.alpha_scale /
                        (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
@@ -166,18 +207,18 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
   const double step = alpha * td;
   // decay, update w, and drop the traces that no longer matter, in one pass
   bool bad = false;
-  for (std::size_t k = 0; k < traces_.size();) {
-    Trace& tr = traces_[k];
+  for (std::size_t k = 0; k < ep.traces.size();) {
+    Trace& tr = ep.traces[k];
     Param& p = p_[tr.index];
-    const double e = tr.value * decay + p.pending;
-    p.pending = 0;
+    const double e = tr.value * decay + tr.pending;
+    tr.pending = 0;
     p.w += step * e;
     bad |= !(std::abs(p.w) <= std::numeric_limits<double>::max());
     if (std::abs(e) < kTraceFloor) {
-      p.slot = -1;
-      tr = traces_.back();
-      traces_.pop_back();
-      if (k < traces_.size()) p_[tr.index].slot = static_cast<std::int32_t>(k);
+      ep.slot[tr.index] = -1;
+      tr = ep.traces.back();
+      ep.traces.pop_back();
+      if (k < ep.traces.size()) ep.slot[tr.index] = static_cast<std::int32_t>(k);
       continue;
     }
     tr.value = e;
@@ -189,8 +230,8 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
 }
 
 void Learner::save(std::string& out) const {
-  if (!traces_.empty() || action_ != -1)
-    throw std::logic_error("a learner can be saved between episodes only");
+  for (const Episode& e : episodes_)
+    if (!e.traces.empty() || e.action != -1) throw std::logic_error("a learner can be saved between episodes only");
   bytes::put_u8(out, static_cast<std::uint8_t>(kind_));
   bytes::put_u32(out, static_cast<std::uint32_t>(actions_));
   bytes::put_u32(out, static_cast<std::uint32_t>(n_));
@@ -262,7 +303,9 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   std::span<double> pi(scratch_.data(), k), pibar(scratch_.data() + k, k), qs(scratch_.data() + 2 * k, k);
   // everything at s with the parameters before this step (the box's k
   // subscripts): Q, theta . phi and theta_bar . phi in one pass over the entries
-  const std::span<const std::uint32_t> s = phi_;
+  const std::span<const std::uint32_t> s = ep_->phi;
+  const int action = ep_->action;
+  const int t = ep_->t;
   for (std::size_t a = 0; a < k; ++a) {
     double q = 0.0, l = 0.0, lbar = 0.0;
     for (std::uint32_t i : phi_of(s, static_cast<int>(a))) {
@@ -288,13 +331,13 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   // critic (eqs. 5, 6): Q(s', .) = 0 at the end of the trial
   const double next_q = terminal ? 0.0 : q(phi_of(next, next_action));
   const double discount = tau == 1.0 ? cfg_.gamma : std::pow(cfg_.gamma, tau);
-  const double td = reward + discount * next_q - qs[static_cast<std::size_t>(action_)];
-  critic_update(cfg_, phi_of(s, action_), td, tau);
+  const double td = reward + discount * next_q - qs[static_cast<std::size_t>(action)];
+  critic_update(cfg_, phi_of(s, action), td, tau);
 
   // actor (eq. 4 with the advantage of eq. 7)
-  while (gamma_pow_.size() <= static_cast<std::size_t>(t_))
+  while (gamma_pow_.size() <= static_cast<std::size_t>(t))
     gamma_pow_.push_back(std::pow(cfg_.gamma, static_cast<double>(gamma_pow_.size())));
-  const double step = delta * gamma_pow_[static_cast<std::size_t>(t_)];
+  const double step = delta * gamma_pow_[static_cast<std::size_t>(t)];
   bool bad = false;
   for (int a = 0; a < actions_; ++a) {
     const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
@@ -367,8 +410,8 @@ void Sarsa::learn(double reward, double tau, std::span<const std::uint32_t> next
                   bool terminal) {
   const double next_q = terminal ? 0.0 : q(phi_of(next, next_action));
   const double discount = tau == 1.0 ? cfg_.gamma : std::pow(cfg_.gamma, tau);
-  const double td = reward + discount * next_q - q(phi_of(phi_, action_));
-  critic_update(cfg_, phi_of(phi_, action_), td, tau);
+  const double td = reward + discount * next_q - q(phi_of(ep_->phi, ep_->action));
+  critic_update(cfg_, phi_of(ep_->phi, ep_->action), td, tau);
 }
 
 }  // namespace keepout
