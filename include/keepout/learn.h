@@ -100,7 +100,8 @@ class Learner {
   void set_w(std::uint32_t i, double v) { p_[i].w = v; }  // for tests and tools
   double trace(std::uint32_t i, int episode = 0) const {
     const Episode& e = episodes_[static_cast<std::size_t>(episode)];
-    return e.slot[i] < 0 ? 0.0 : e.traces[static_cast<std::size_t>(e.slot[i])].value;
+    const std::int32_t k = episode == 0 ? p_[i].slot : e.slot[i];
+    return k < 0 ? 0.0 : e.traces[static_cast<std::size_t>(k)].value;
   }
   std::size_t active_traces(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].traces.size(); }
 
@@ -143,6 +144,7 @@ class Learner {
     double w = 0.0;      // critic
     double theta = 0.0;  // actor (GraWolf)
     double g = 0.0;      // theta_bar = theta + scale * g (GraWolf)
+    std::int32_t slot = -1;  // episode 0's trace of it (beside w: one cache line), -1 for none
   };
   std::vector<Param> p_;
   struct Trace {
@@ -156,8 +158,10 @@ class Learner {
     int action = -1;
     int t = 0;                        // decisions since the episode started
     std::vector<Trace> traces;        // the active traces
-    std::vector<std::int32_t> slot;   // per parameter: its place in traces, -1 for none
+    std::vector<std::int32_t> slot;   // other episodes: per parameter, its place in traces, -1 for none
   };
+  // where episode e keeps the trace slot of parameter i
+  std::int32_t& slot(Episode& e, std::uint32_t i) { return &e == &episodes_[0] ? p_[i].slot : e.slot[i]; }
   Episode& new_episode();
   void clear_traces(Episode& e);
   std::vector<Episode> episodes_;

@@ -94,7 +94,7 @@ Learner::Episode& Learner::new_episode() {
   Episode& e = episodes_.emplace_back();
   e.phi.resize(static_cast<std::size_t>(actions_ * n_));
   e.traces.reserve(4096);
-  e.slot.assign(params_, -1);
+  if (episodes_.size() > 1) e.slot.assign(params_, -1);  // episode 0 keeps its slots in p_
   return e;
 }
 
@@ -105,7 +105,7 @@ int Learner::add_episode() {
 }
 
 void Learner::clear_traces(Episode& e) {
-  for (const Trace& tr : e.traces) e.slot[tr.index] = -1;
+  for (const Trace& tr : e.traces) slot(e, tr.index) = -1;
   e.traces.clear();
 }
 
@@ -194,12 +194,12 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
   const double decay = cfg.lambda * (tau == 1.0 ? cfg.gamma : std::pow(cfg.gamma, tau));
   Episode& ep = *ep_;
   for (std::uint32_t i : phi_sa) {  // accumulating traces: e <- decay e + phi, in the pass below
-    std::int32_t& slot = ep.slot[i];
-    if (slot < 0) {
-      slot = static_cast<std::int32_t>(ep.traces.size());
+    std::int32_t& k = slot(ep, i);
+    if (k < 0) {
+      k = static_cast<std::int32_t>(ep.traces.size());
       ep.traces.push_back({i, 0, 0.0});
     }
-    ++ep.traces[static_cast<std::size_t>(slot)].pending;
+    ++ep.traces[static_cast<std::size_t>(k)].pending;
   }
   const double alpha = cfg.alpha * cfg.alpha_scale /
                        (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
@@ -215,10 +215,10 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
     p.w += step * e;
     bad |= !(std::abs(p.w) <= std::numeric_limits<double>::max());
     if (std::abs(e) < kTraceFloor) {
-      ep.slot[tr.index] = -1;
+      slot(ep, tr.index) = -1;
       tr = ep.traces.back();
       ep.traces.pop_back();
-      if (k < ep.traces.size()) ep.slot[tr.index] = static_cast<std::int32_t>(k);
+      if (k < ep.traces.size()) slot(ep, tr.index) = static_cast<std::int32_t>(k);
       continue;
     }
     tr.value = e;
