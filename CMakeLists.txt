@@ -101,6 +101,7 @@ add_executable(keepout_tests
   src/learn/tiles_test.cc
   src/learn/learners_test.cc
   src/learn/learning_test.cc
+  src/learn/cooperation_test.cc
   src/matrix/matrix_test.cc
   src/render/render_test.cc
   src/experiment/config_test.cc

@@ -297,6 +297,8 @@ Replay read_replay(const std::string& path);
 // positions, all from one seed: stream 0 of it for the start positions, 1 for
 // the attacker, 2 for the defender. Every command that plays uses this, so a
 // seed means the same run everywhere.
+// Seeds: the start positions use stream 0 of the seed; attacker i stream
+// 1 + 2i, defender i stream 2 + 2i (so 1 v 1 uses 1 and 2).
 struct Match {
   Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec, std::uint64_t seed,
         bool learning = false);
@@ -304,10 +306,13 @@ struct Match {
   Match& operator=(const Match&) = delete;
 
   const TrialResult& run(TrialObserver* observer = nullptr) { return trial.run(rng, observer); }
+  // member i of each team (attackers are robots 0..n-1, defenders the rest)
+  Agent& attacker(int i = 0) const { return *members[static_cast<std::size_t>(i)]; }
+  Agent& defender(int i = 0) const { return *members[static_cast<std::size_t>(attackers + i)]; }
 
-  std::unique_ptr<Agent> attacker;
-  std::unique_ptr<Agent> defender;
-  std::array<Agent*, 2> agents;
+  int attackers;
+  std::vector<std::unique_ptr<Agent>> members;
+  std::vector<Agent*> agents;
   Trial trial;
   Rng rng;
 };

@@ -86,6 +86,18 @@ std::string_view feature_name(int feature);
 
 Features features(Vec2 target, const Robot& attacker, const Robot& defender);
 
+// what a learner that shares sensations also sees: its nearest team-mate in play
+constexpr int kMateFeatures = 4;
+using MateFeatures = std::array<double, kMateFeatures>;
+enum MateFeature : int {
+  kMateDistance,  // |M - T|, mm
+  kMateAngle,     // signed angle at T from (self - T) to (M - T), rad
+  kMateSpeed,     // |v_M|, mm/s
+  kMateHeading,   // signed angle from (T - M) to v_M, rad; 0 at rest
+};
+// all zero when there is no team-mate in play
+MateFeatures mate_features(Vec2 target, const Robot& self, const Robot* mate);
+
 // --- rewards -----------------------------------------------------------------
 
 // the reward a robot of `role` receives when a trial ends with `outcome`;
@@ -110,6 +122,7 @@ struct Observation {
   int agent = 0;  // index of the agent's robot in the world
   Role role = Role::kAttacker;
   Features features{};
+  MateFeatures mate{};  // the nearest team-mate in play (zeros without one)
   std::span<const Vec2> nav_points;  // where each action k sends this agent
   Vec2 self;
   Vec2 target;
@@ -190,6 +203,7 @@ class Trial {
   TrialResult result_;
   std::vector<double> start_distance_mm_;  // per robot, |p - T| at the start
   std::vector<std::int64_t> last_decision_tick_;  // per agent
+  std::array<int, 2> team_size_{1, 1};            // attackers, defenders
   TrialObserver* observer_ = nullptr;
   // per agent, sized once
   std::vector<Observation> obs_;

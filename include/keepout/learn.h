@@ -39,11 +39,25 @@ struct LearnerConfig {
 // throws std::invalid_argument naming prefix.key
 void validate(const LearnerConfig& cfg, std::string_view prefix);
 
+// how the learners of one team cooperate (Tan 1993, the report's section 2)
+enum class Cooperation : std::uint8_t {
+  kIndependent,     // each learns alone from what it sees
+  kShareSensation,  // each also sees its nearest team-mate (four more features)
+  kShareEpisodes,   // each also learns from its team-mates' transitions
+  kSharePolicy,     // one set of parameters for the whole team
+};
+std::string_view to_string(Cooperation c);
+
 struct LearnConfig {
   TileConfig tiles;
   LearnerConfig attacker;
   LearnerConfig defender;
+  Cooperation attacker_cooperation = Cooperation::kIndependent;
+  Cooperation defender_cooperation = Cooperation::kIndependent;
   const LearnerConfig& of(Role role) const { return role == Role::kAttacker ? attacker : defender; }
+  Cooperation cooperation(Role role) const {
+    return role == Role::kAttacker ? attacker_cooperation : defender_cooperation;
+  }
 };
 
 // --- learners over binary features -------------------------------------------
@@ -249,11 +263,40 @@ class HeuristicAgent final : public Agent {
   static int choose(const Observation& obs);
 };
 
-// a learner behind the Keepout tile coding
+// the transitions the learners of a team share (Cooperation::kShareEpisodes):
+// each member posts what it learned from, and reads what the others posted
+// since it last looked. Entries are reused: no allocation once warm.
+class TeamLog {
+ public:
+  explicit TeamLog(int members) : cursor_(static_cast<std::size_t>(members), 0) {}
+  void post(int member, std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
+            std::span<const std::uint32_t> next, int next_action, bool terminal);
+  // learner.learn_transition for every transition of the others not yet read by `member`
+  void read(int member, Learner& learner);
+  std::size_t pending() const { return used_; }
+
+ private:
+  struct Entry {
+    int member;
+    std::vector<std::uint32_t> s, next;
+    int a, t, next_action;
+    double reward, tau;
+    bool terminal;
+  };
+  std::vector<Entry> entries_;
+  std::size_t used_ = 0;
+  std::vector<std::size_t> cursor_;
+};
+
+// a learner behind the Keepout tile coding; team-mates may share its tile
+// coder and learner (one policy, an episode each) or a TeamLog
 class LearningAgent final : public Agent {
  public:
   LearningAgent(Role role, const TileConfig& tiles, const LearnerConfig& cfg, int actions,
                 std::unique_ptr<Learner> learner);
+  LearningAgent(Role role, const LearnerConfig& cfg, std::shared_ptr<KeepoutTiles> tiles,
+                std::shared_ptr<Learner> learner, int episode = 0, std::shared_ptr<TeamLog> log = nullptr,
+                int member = 0);
   std::string_view name() const override { return learner_->kind_name(); }
   int start(const Observation& obs) override;
   int step(double reward, const Observation& obs) override;
@@ -263,8 +306,9 @@ class LearningAgent final : public Agent {
   const LearnerConfig& learner_config() const { return cfg_; }
   Learner& learner() { return *learner_; }
   const Learner& learner() const { return *learner_; }
-  KeepoutTiles& tiles() { return tiles_; }
-  const KeepoutTiles& tiles() const { return tiles_; }
+  KeepoutTiles& tiles() { return *tiles_; }
+  const KeepoutTiles& tiles() const { return *tiles_; }
+  int episode() const { return episode_; }
   std::int64_t trials() const { return trials_; }
   void set_trials(std::int64_t n) { trials_ = n; }
   // the action probabilities in the last observed state (for a viewer)
@@ -273,14 +317,23 @@ class LearningAgent final : public Agent {
  private:
   template <class F>
   auto guarded(F&& f) -> decltype(f());
+  void encode(const Observation& obs);
 
   Role role_;
   LearnerConfig cfg_;
-  KeepoutTiles tiles_;
-  std::unique_ptr<Learner> learner_;
-  std::vector<std::uint32_t> phi_;
+  std::shared_ptr<KeepoutTiles> tiles_;
+  std::shared_ptr<Learner> learner_;
+  int episode_ = 0;
+  std::shared_ptr<TeamLog> log_;
+  int member_ = 0;
+  std::vector<std::uint32_t> phi_, phi_prev_;
   std::int64_t trials_ = 0;
 };
+
+// a team of n agents named `name` for `role`, member i seeded seeds[i]; learners
+// cooperate as cfg.cooperation(role) says
+std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, int n, const LearnConfig& cfg,
+                                              int actions, std::span<const std::uint64_t> seeds);
 
 // the agent names make_agent knows (and ckpt:PATH), for help texts and errors
 std::span<const std::string_view> agent_names();

@@ -93,7 +93,9 @@ void validate(const TileConfig& cfg);  // throws std::invalid_argument naming th
 // K neighbouring indices and action a takes the a-th.
 class KeepoutTiles {
  public:
-  KeepoutTiles(const TileConfig& cfg, int actions);
+  // mate_features: 0, or kMateFeatures for a learner that shares sensations
+  // with a team-mate (its four features are tiled after the seven)
+  KeepoutTiles(const TileConfig& cfg, int actions, int mate_features = 0);
 
   int tilings() const { return cfg_.tilings; }
   int actions() const { return actions_; }
@@ -102,14 +104,19 @@ class KeepoutTiles {
   IndexHashTable* iht() { return iht_ ? &*iht_ : nullptr; }
   const IndexHashTable* iht() const { return iht_ ? &*iht_ : nullptr; }
 
+  int mate_features() const { return inputs_ - kNumFeatures; }
+
   // out[a * tilings + i] = index of tiling i for action a; out.size() = K * tilings
   void encode(const Features& f, std::span<std::uint32_t> out);
+  void encode(const Features& f, std::span<const double> mate, std::span<std::uint32_t> out);
 
  private:
+  static constexpr int kMaxKeepoutInputs = kNumFeatures + kMateFeatures;
   TileConfig cfg_;
   int actions_;
-  std::array<double, kNumFeatures> inv_width_;
-  std::array<int, kNumFeatures> wrap_;
+  int inputs_;
+  std::array<double, kMaxKeepoutInputs> inv_width_;
+  std::array<int, kMaxKeepoutInputs> wrap_;
   std::optional<IndexHashTable> iht_;
 };
 

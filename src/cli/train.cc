@@ -26,8 +26,8 @@ struct TrainArgs {
 int train(const TrainArgs& a) {
   const Config cfg = a.config.build();
   Match match(cfg, a.attacker, a.defender, a.seed, true);
-  const std::array<LearningAgent*, 2> learners = {dynamic_cast<LearningAgent*>(match.attacker.get()),
-                                                 dynamic_cast<LearningAgent*>(match.defender.get())};
+  const std::array<LearningAgent*, 2> learners = {dynamic_cast<LearningAgent*>(&match.attacker()),
+                                                 dynamic_cast<LearningAgent*>(&match.defender())};
   if (learners[0] == nullptr && learners[1] == nullptr)
     throw std::invalid_argument("keepout train: neither agent learns (use grawolf, pg, sarsa or ckpt:PATH)");
 

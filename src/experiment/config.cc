@@ -27,6 +27,12 @@ constexpr std::pair<std::string_view, Exploration> kExplorations[] = {
     {"softmax", Exploration::kSoftmax}, {"epsilon-greedy", Exploration::kEpsilonGreedy}};
 constexpr std::pair<std::string_view, TileMode> kTileModes[] = {{"hash", TileMode::kHash},
                                                                {"iht", TileMode::kIht}};
+constexpr std::pair<std::string_view, Cooperation> kCooperations[] = {
+    {"independent", Cooperation::kIndependent},
+    {"share-sensation", Cooperation::kShareSensation},
+    {"share-episodes", Cooperation::kShareEpisodes},
+    {"share-policy", Cooperation::kSharePolicy}};
+std::span<const std::pair<std::string_view, Cooperation>> choices(Cooperation) { return kCooperations; }
 std::span<const std::pair<std::string_view, RewardKind>> choices(RewardKind) { return kRewardKinds; }
 std::span<const std::pair<std::string_view, Exploration>> choices(Exploration) { return kExplorations; }
 std::span<const std::pair<std::string_view, TileMode>> choices(TileMode) { return kTileModes; }
@@ -89,6 +95,9 @@ void visit_keys(C& c, F&& f) {
   f(Key{"reward.r0", "size of the win/loss reward"}, g.reward.r0);
   f(Key{"teams.attackers", "number of attackers; any of them touching the ball wins"}, g.attackers);
   f(Key{"teams.defenders", "number of defenders; they win when every attacker is impeded"}, g.defenders);
+  f(Key{"cooperation.attacker", "how the attackers' learners cooperate: independent, share-sensation, "
+        "share-episodes or share-policy (Tan)"}, c.learn.attacker_cooperation);
+  f(Key{"cooperation.defender", "... the defenders'"}, c.learn.defender_cooperation);
   auto& t = c.learn.tiles;
   f(Key{"tiles.tilings", "tilings per feature vector (report: 16)"}, t.tilings);
   f(Key{"tiles.distance_width_mm", "tile width for distances (report: 800)"}, t.distance_width_mm);

@@ -68,11 +68,39 @@ Checkpoint read_checkpoint(const std::string& path) {
   }
 }
 
+namespace {
+
+std::vector<std::unique_ptr<Agent>> match_members(const Config& cfg, std::string_view attacker_spec,
+                                                  std::string_view defender_spec, std::uint64_t seed, bool learning) {
+  std::vector<std::unique_ptr<Agent>> all;
+  for (Role role : {Role::kAttacker, Role::kDefender}) {
+    const int n = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
+    const std::string_view spec = role == Role::kAttacker ? attacker_spec : defender_spec;
+    std::vector<std::uint64_t> seeds;
+    for (int i = 0; i < n; ++i)
+      seeds.push_back(derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * i)));
+    if (spec.starts_with("ckpt:")) {
+      for (int i = 0; i < n; ++i) all.push_back(load_agent(spec, role, cfg, seeds[static_cast<std::size_t>(i)], learning));
+      continue;
+    }
+    for (auto& a : make_team(spec, role, n, cfg.learn, cfg.game.actions.count, seeds)) all.push_back(std::move(a));
+  }
+  return all;
+}
+
+std::vector<Agent*> pointers(const std::vector<std::unique_ptr<Agent>>& v) {
+  std::vector<Agent*> out;
+  for (const auto& a : v) out.push_back(a.get());
+  return out;
+}
+
+}  // namespace
+
 Match::Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec,
              std::uint64_t seed, bool learning)
-    : attacker(load_agent(attacker_spec, Role::kAttacker, cfg, derive_seed(seed, 1), learning)),
-      defender(load_agent(defender_spec, Role::kDefender, cfg, derive_seed(seed, 2), learning)),
-      agents{attacker.get(), defender.get()},
+    : attackers(cfg.game.attackers),
+      members(match_members(cfg, attacker_spec, defender_spec, seed, learning)),
+      agents(pointers(members)),
       trial(cfg.game, agents),
       rng(derive_seed(seed, 0)) {}
 

@@ -139,8 +139,7 @@ RunResult execute_run(const Plan& plan, const RunSpec& run) {
     play_blocks(m, plan.trials, plan.block, "online", out, true);
   } else {
     play_blocks(m, plan.train_trials, plan.block, "train", out, false);
-    freeze(*m.attacker);
-    freeze(*m.defender);
+    for (Agent* a : m.agents) freeze(*a);
     play_blocks(m, plan.eval_trials, plan.block, "eval", out, true);
   }
   return out;

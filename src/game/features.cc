@@ -22,4 +22,14 @@ Features features(Vec2 target, const Robot& attacker, const Robot& defender) {
   return f;
 }
 
+MateFeatures mate_features(Vec2 target, const Robot& self, const Robot* mate) {
+  MateFeatures m{};
+  if (mate == nullptr) return m;
+  m[kMateDistance] = distance(mate->pos, target);
+  m[kMateAngle] = signed_angle(self.pos - target, mate->pos - target);
+  m[kMateSpeed] = norm(mate->vel);
+  m[kMateHeading] = signed_angle(target - mate->pos, mate->vel);
+  return m;
+}
+
 }  // namespace keepout

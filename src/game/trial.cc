@@ -52,6 +52,7 @@ Trial::Trial(const GameConfig& cfg, std::span<Agent* const> agents)
   action_targets_.resize(n);
   start_distance_mm_.resize(n);
   last_decision_tick_.assign(n, 0);
+  team_size_ = {cfg_.attackers, cfg_.defenders};
   commands_.reserve(n);
   result_.returns.resize(n);
 }
@@ -94,6 +95,17 @@ void Trial::observe(int agent) {
   o.agent = agent;
   o.role = self.role;
   o.features = features(t, a, d);
+  if (team_size_[static_cast<std::size_t>(self.role)] > 1) {
+    const Robot* mate = nullptr;
+    double best = 0.0;
+    for (std::size_t j = 0; j < world_.robots.size(); ++j) {
+      const Robot& m = world_.robots[j];
+      if (j == i || m.role != self.role || m.impeded) continue;
+      const double d2 = norm2(m.pos - self.pos);
+      if (mate == nullptr || d2 < best) { mate = &m; best = d2; }
+    }
+    o.mate = mate_features(t, self, mate);
+  }
   o.nav_points = nav;
   o.self = self.pos;
   o.target = t;

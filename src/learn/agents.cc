@@ -45,13 +45,66 @@ int HeuristicAgent::choose(const Observation& obs) {
 
 // --- LearningAgent -----------------------------------------------------------
 
+std::string_view to_string(Cooperation c) {
+  switch (c) {
+    case Cooperation::kIndependent: return "independent";
+    case Cooperation::kShareSensation: return "share-sensation";
+    case Cooperation::kShareEpisodes: return "share-episodes";
+    case Cooperation::kSharePolicy: return "share-policy";
+  }
+  return "unknown";
+}
+
+void TeamLog::post(int member, std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
+                   std::span<const std::uint32_t> next, int next_action, bool terminal) {
+  if (used_ == entries_.size()) entries_.emplace_back();
+  Entry& e = entries_[used_++];
+  e.member = member;
+  e.s.assign(s.begin(), s.end());
+  e.next.assign(next.begin(), next.end());
+  e.a = a;
+  e.t = t;
+  e.next_action = next_action;
+  e.reward = reward;
+  e.tau = tau;
+  e.terminal = terminal;
+}
+
+void TeamLog::read(int member, Learner& learner) {
+  std::size_t& c = cursor_[static_cast<std::size_t>(member)];
+  for (; c < used_; ++c) {
+    const Entry& e = entries_[c];
+    if (e.member != member) learner.learn_transition(e.s, e.a, e.t, e.reward, e.tau, e.next, e.next_action, e.terminal);
+  }
+  // everyone has read everything: start the log again (the entries keep their memory)
+  if (std::all_of(cursor_.begin(), cursor_.end(), [&](std::size_t k) { return k == used_; })) {
+    used_ = 0;
+    std::fill(cursor_.begin(), cursor_.end(), 0);
+  }
+}
+
 LearningAgent::LearningAgent(Role role, const TileConfig& tiles, const LearnerConfig& cfg,
                              int actions, std::unique_ptr<Learner> learner)
-    : role_(role), cfg_(cfg), tiles_(tiles, actions), learner_(std::move(learner)) {
-  if (learner_->actions() != actions || learner_->features_per_action() != tiles.tilings ||
-      learner_->params() != tiles.memory_size)
+    : LearningAgent(role, cfg, std::make_shared<KeepoutTiles>(tiles, actions), std::move(learner)) {}
+
+LearningAgent::LearningAgent(Role role, const LearnerConfig& cfg, std::shared_ptr<KeepoutTiles> tiles,
+                             std::shared_ptr<Learner> learner, int episode, std::shared_ptr<TeamLog> log,
+                             int member)
+    : role_(role),
+      cfg_(cfg),
+      tiles_(std::move(tiles)),
+      learner_(std::move(learner)),
+      episode_(episode),
+      log_(std::move(log)),
+      member_(member) {
+  const TileConfig& t = tiles_->config();
+  if (learner_->actions() != tiles_->actions() || learner_->features_per_action() != t.tilings ||
+      learner_->params() != t.memory_size)
     throw std::invalid_argument("LearningAgent: learner layout does not match the tile coding");
-  phi_.resize(static_cast<std::size_t>(actions * tiles.tilings));
+  if (episode_ < 0 || episode_ >= learner_->episodes())
+    throw std::invalid_argument("LearningAgent: no such episode in the learner");
+  phi_.resize(static_cast<std::size_t>(tiles_->actions() * t.tilings));
+  phi_prev_.resize(phi_.size());
 }
 
 template <class F>
@@ -64,18 +117,34 @@ auto LearningAgent::guarded(F&& f) -> decltype(f()) {
   }
 }
 
+void LearningAgent::encode(const Observation& obs) {
+  if (tiles_->mate_features() == 0)
+    tiles_->encode(obs.features, phi_);
+  else
+    tiles_->encode(obs.features, obs.mate, phi_);
+}
+
 int LearningAgent::start(const Observation& obs) {
-  tiles_.encode(obs.features, phi_);
-  return guarded([&] { return learner_->start(phi_); });
+  if (log_) guarded([&] { log_->read(member_, *learner_); });
+  encode(obs);
+  return guarded([&] { return learner_->start(phi_, episode_); });
 }
 
 int LearningAgent::step(double reward, const Observation& obs) {
-  tiles_.encode(obs.features, phi_);
-  return guarded([&] { return learner_->step(reward, obs.elapsed, phi_); });
+  if (log_) guarded([&] { log_->read(member_, *learner_); });
+  const int a = learner_->action(episode_), t = learner_->decisions(episode_);
+  if (log_) std::swap(phi_, phi_prev_);
+  encode(obs);
+  const int next = guarded([&] { return learner_->step(reward, obs.elapsed, phi_, episode_); });
+  if (log_ && !learner_->frozen()) log_->post(member_, phi_prev_, a, t, reward, obs.elapsed, phi_, next, false);
+  return next;
 }
 
 void LearningAgent::end(double reward, const Observation& obs) {
-  guarded([&] { learner_->end(reward, obs.elapsed); });
+  if (log_ && !learner_->frozen())
+    log_->post(member_, phi_, learner_->action(episode_), learner_->decisions(episode_), reward, obs.elapsed, {}, -1,
+               true);
+  guarded([&] { learner_->end(reward, obs.elapsed, episode_); });
   ++trials_;
 }
 
@@ -103,6 +172,48 @@ std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnC
   }
   throw std::invalid_argument(
       fmt::format("unknown agent '{}'; known agents: {}", name, fmt::join(kAgentNames, ", ")));
+}
+
+std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, int n, const LearnConfig& cfg,
+                                              int actions, std::span<const std::uint64_t> seeds) {
+  if (n < 1 || seeds.size() != static_cast<std::size_t>(n))
+    throw std::invalid_argument("make_team: one seed per member, at least one member");
+  std::vector<std::unique_ptr<Agent>> team;
+  const bool learner = name == "grawolf" || name == "pg" || name == "sarsa";
+  const Cooperation coop = cfg.cooperation(role);
+  if (!learner || n == 1 || coop == Cooperation::kIndependent) {
+    for (int i = 0; i < n; ++i) team.push_back(make_agent(name, role, cfg, actions, seeds[static_cast<std::size_t>(i)]));
+    return team;
+  }
+  const LearnerConfig& lc = cfg.of(role);
+  auto new_learner = [&](int i) {
+    return std::shared_ptr<Learner>(make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size,
+                                                 seeds[static_cast<std::size_t>(i)]));
+  };
+  switch (coop) {
+    case Cooperation::kShareSensation:
+      for (int i = 0; i < n; ++i)
+        team.push_back(std::make_unique<LearningAgent>(
+            role, lc, std::make_shared<KeepoutTiles>(cfg.tiles, actions, kMateFeatures), new_learner(i)));
+      break;
+    case Cooperation::kShareEpisodes: {
+      auto log = std::make_shared<TeamLog>(n);
+      for (int i = 0; i < n; ++i)
+        team.push_back(std::make_unique<LearningAgent>(role, lc, std::make_shared<KeepoutTiles>(cfg.tiles, actions),
+                                                       new_learner(i), 0, log, i));
+      break;
+    }
+    case Cooperation::kSharePolicy: {
+      // one learner and one tile coder (one IHT) for the team, an episode per member
+      auto shared = new_learner(0);
+      auto tiles = std::make_shared<KeepoutTiles>(cfg.tiles, actions);
+      for (int i = 0; i < n; ++i)
+        team.push_back(std::make_unique<LearningAgent>(role, lc, tiles, shared, i == 0 ? 0 : shared->add_episode()));
+      break;
+    }
+    case Cooperation::kIndependent: break;
+  }
+  return team;
 }
 
 std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Role role) {

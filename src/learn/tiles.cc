@@ -462,13 +462,23 @@ void validate(const TileConfig& c) {
   if (c.memory_size < 64) fail("tiles.memory_size", "must be at least 64");
 }
 
-KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions) : cfg_(cfg), actions_(actions) {
+KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions, int mate_features)
+    : cfg_(cfg), actions_(actions), inputs_(kNumFeatures + mate_features) {
   validate(cfg_);
+  if (mate_features != 0 && mate_features != kMateFeatures)
+    throw std::invalid_argument(fmt::format("KeepoutTiles: {} or 0 team-mate features", kMateFeatures));
   const double angle = deg_to_rad(cfg_.angle_width_deg);
   const int per_turn = static_cast<int>(std::lround(360.0 / cfg_.angle_width_deg));
-  for (int f = 0; f < kNumFeatures; ++f) {
-    const bool is_angle = f == kSeparation || f == kAttackerHeading || f == kDefenderHeading;
-    const bool is_speed = f == kAttackerSpeed || f == kDefenderSpeed;
+  for (int f = 0; f < inputs_; ++f) {
+    bool is_angle, is_speed;
+    if (f < kNumFeatures) {
+      is_angle = f == kSeparation || f == kAttackerHeading || f == kDefenderHeading;
+      is_speed = f == kAttackerSpeed || f == kDefenderSpeed;
+    } else {
+      const int m = f - kNumFeatures;
+      is_angle = m == kMateAngle || m == kMateHeading;
+      is_speed = m == kMateSpeed;
+    }
     const double width = is_angle ? angle : is_speed ? cfg_.speed_width_mm_s : cfg_.distance_width_mm;
     inv_width_[static_cast<std::size_t>(f)] = 1.0 / width;
     wrap_[static_cast<std::size_t>(f)] = is_angle ? per_turn : 0;
@@ -476,10 +486,19 @@ KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions) : cfg_(cfg), acti
   if (cfg_.mode == TileMode::kIht) iht_.emplace(cfg_.memory_size);
 }
 
-void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
+void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) { encode(f, {}, out); }
+
+void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::span<std::uint32_t> out) {
   const int n = cfg_.tilings;
   if (out.size() != static_cast<std::size_t>(actions_ * n))
     throw std::invalid_argument("KeepoutTiles::encode: out must hold actions * tilings indices");
+  if (static_cast<int>(mate.size()) != inputs_ - kNumFeatures)
+    throw std::invalid_argument(fmt::format("KeepoutTiles::encode: {} team-mate features given, {} expected",
+                                            mate.size(), inputs_ - kNumFeatures));
+  std::array<double, kMaxKeepoutInputs> x;
+  std::copy(f.begin(), f.end(), x.begin());
+  std::copy(mate.begin(), mate.end(), x.begin() + kNumFeatures);
+  const auto inputs = static_cast<std::size_t>(inputs_);
   const auto k = static_cast<std::uint32_t>(actions_);
   const auto un = static_cast<std::uint32_t>(n);
   if (fast_path(n)) {
@@ -491,7 +510,7 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
         // fast mode: the state part of a tiling picks a block of K neighbouring
         // entries and the action picks one in it, so the K actions' parameters
         // share a cache line or two (docs/PERFORMANCE.md)
-        fast_input<N>(in, f.data(), inv_width_.data(), kNumFeatures, wrap_.data(), {});
+        fast_input<N>(in, x.data(), inv_width_.data(), inputs, wrap_.data(), {});
         tiling_sums<N>(in, h.data());
         const std::uint32_t blocks = cfg_.memory_size / k;
         alignas(64) std::array<std::uint32_t, N> base;
@@ -505,37 +524,39 @@ void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) {
       // IHT mode, action-major, as K calls of tiles3's tileswrap would insert them;
       // the action only adds its own term to each tiling's hash sum
       const std::array<std::int64_t, 1> action = {0};
-      fast_input<N>(in, f.data(), inv_width_.data(), kNumFeatures, wrap_.data(), action);
+      fast_input<N>(in, x.data(), inv_width_.data(), inputs, wrap_.data(), action);
       tiling_sums<N>(in, h.data());
-      const std::uint64_t action_key = kPositionKeys[1 + kNumFeatures];
-      std::array<std::array<std::int64_t, kNumFeatures + 2>, N> c;
-      in.fill_tuples(c);
+      const std::uint64_t action_key = kPositionKeys[1 + inputs];
+      std::array<std::array<std::int64_t, kMaxKeepoutInputs + 2>, N> c;
+      const std::size_t len = in.fill_tuples(c);
       for (std::uint32_t a = 0; a < k; ++a)
         for (std::uint32_t t = 0; t < N; ++t) {
-          c[t][kNumFeatures + 1] = a;
-          out[a * N + t] = iht_->index_of(hash_finish(h[t] + a * action_key), c[t]);
+          c[t][inputs + 1] = a;
+          out[a * N + t] = iht_->index_of(hash_finish(h[t] + a * action_key), std::span<const std::int64_t>(c[t].data(), len));
         }
     });
     return;
   }
   // any number of tilings: coordinates of every tiling, with a slot at the end for the action
-  std::array<std::int64_t, kNumFeatures> q;
-  for (std::size_t i = 0; i < q.size(); ++i) q[i] = floor_int(f[i] * inv_width_[i] * n, i);
-  std::array<std::array<std::int64_t, kNumFeatures + 2>, 64> c;
-  for (int t = 0; t < n; ++t) tiling_coords(t, n, q, wrap_, c[static_cast<std::size_t>(t)].data());
+  std::array<std::int64_t, kMaxKeepoutInputs> q;
+  for (std::size_t i = 0; i < inputs; ++i) q[i] = floor_int(x[i] * inv_width_[i] * n, i);
+  std::array<std::array<std::int64_t, kMaxKeepoutInputs + 2>, 64> c;
+  const std::span<const std::int64_t> qs(q.data(), inputs);
+  const std::span<const int> ws(wrap_.data(), inputs);
+  for (int t = 0; t < n; ++t) tiling_coords(t, n, qs, ws, c[static_cast<std::size_t>(t)].data());
   if (iht_) {
     for (int a = 0; a < actions_; ++a)
       for (int t = 0; t < n; ++t) {
         auto& ct = c[static_cast<std::size_t>(t)];
-        ct[kNumFeatures + 1] = a;
-        out[static_cast<std::size_t>(a * n + t)] = iht_->index(ct);
+        ct[inputs + 1] = a;
+        out[static_cast<std::size_t>(a * n + t)] = iht_->index(std::span<const std::int64_t>(ct.data(), inputs + 2));
       }
     return;
   }
   const std::uint32_t blocks = cfg_.memory_size / k;
   for (int t = 0; t < n; ++t) {
     const std::uint32_t base =
-        reduce(hash_coords(std::span<const std::int64_t>(c[static_cast<std::size_t>(t)].data(), kNumFeatures + 1)), blocks) * k;
+        reduce(hash_coords(std::span<const std::int64_t>(c[static_cast<std::size_t>(t)].data(), inputs + 1)), blocks) * k;
     for (std::uint32_t a = 0; a < k; ++a) out[a * un + static_cast<std::uint32_t>(t)] = base + a;
   }
 }
