@@ -275,6 +275,7 @@ struct Replay {
     Vec2 pos, vel;
     int action = -1;
     Vec2 target;
+    bool impeded = false;  // an attacker that left play
   };
   struct Frame {
     std::int64_t tick = 0;

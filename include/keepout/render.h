@@ -74,6 +74,8 @@ struct Scene {
     std::vector<double> probabilities;  // its policy at the last decision (learners)
     std::string agent;                  // its name, for the panel
     std::vector<Vec2> trail;            // recent positions, oldest first
+    int number = 1;                     // in its team, from 1 (drawn on the robot in teams)
+    bool impeded = false;               // left play: drawn faded
   };
   SimConfig sim;
   std::vector<Robot> robots;

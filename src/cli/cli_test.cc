@@ -460,6 +460,29 @@ TEST(Cli, BenchReportsEveryCaseAndThreadCount) {
   EXPECT_NE(keepout("bench --seconds 0").code, 0);
 }
 
+// teams and obstacles from the command line; a bad obstacle is named with its file position
+TEST(Cli, TeamsAndObstaclesPlayRecordAndRender) {
+  const fs::path replay = temp("maze.jsonl"), png = temp("maze.png");
+  const Result r = keepout(fmt::format("play --config {}/configs/obstacles.toml --set teams.attackers=2 "
+                                       "--set teams.defenders=2 --trials 30 --record {} --json",
+                                       KEEPOUT_SOURCE_DIR, replay.string()), false);
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["trials"], 30);
+  EXPECT_THAT(slurp(replay), HasSubstr(R"("obstacles":[{"kind":"circle")"));
+  const Result img = keepout("render " + replay.string() + " -o " + png.string());
+  ASSERT_EQ(img.code, 0) << img.out;
+  EXPECT_GT(fs::file_size(png), 1000u);
+  const fs::path bad = temp("bad_obstacle.toml");
+  std::ofstream(bad) << "[arena]\nobstacles = [{kind = \"blob\", center_mm = [1, 2]}]\n";
+  const Result e = keepout("play --config " + bad.string());
+  EXPECT_NE(e.code, 0);
+  EXPECT_THAT(e.out, HasSubstr("arena.obstacles[0].kind"));
+  EXPECT_THAT(e.out, HasSubstr(bad.string() + ":2:"));
+  fs::remove(replay);
+  fs::remove(png);
+  fs::remove(bad);
+}
+
 TEST(Cli, RenderGifHasOneFramePerFourTicks) {
   if (!has_ffmpeg()) GTEST_SKIP() << "ffmpeg is not installed (scripts/setup.sh installs it)";
   const fs::path replay = record_replay("keepout_render.jsonl", 2), gif = temp("keepout_render.gif");

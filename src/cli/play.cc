@@ -29,8 +29,6 @@ struct Row {
 
 int play(const PlayArgs& a) {
   const Config cfg = a.config.build();
-  if (cfg.game.attackers != 1 || cfg.game.defenders != 1)
-    throw std::invalid_argument("keepout play runs 1 v 1 (teams.attackers = teams.defenders = 1)");
   Match match(cfg, a.attacker, a.defender, a.seed);
 
   std::unique_ptr<AtomicFile> file;
@@ -65,8 +63,11 @@ int play(const PlayArgs& a) {
     fmt::print("{}\n", out);
     return 0;
   }
-  fmt::print("keepout play: attacker {} v defender {}, {} trials, seed {}, {} reward\n\n",
-             a.attacker, a.defender, table.trials, a.seed, to_string(cfg.game.reward.kind));
+  const std::string teams = cfg.game.attackers == 1 && cfg.game.defenders == 1
+                                ? std::string()
+                                : fmt::format(" ({} v {})", cfg.game.attackers, cfg.game.defenders);
+  fmt::print("keepout play: attacker {} v defender {}{}, {} trials, seed {}, {} reward\n\n",
+             a.attacker, a.defender, teams, table.trials, a.seed, to_string(cfg.game.reward.kind));
   fmt::print("{:<16} {:>8} {:>9}  {}\n", "outcome", "trials", "fraction", "95% interval (Wilson)");
   for (const Row& r : rows) {
     const Interval ci = wilson(r.count, table.trials);

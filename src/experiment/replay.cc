@@ -136,9 +136,11 @@ void write_robots(std::string& line, const Trial& trial) {
     const Robot& r = robots[i];
     const Vec2 p = trial.action_targets()[i];
     fmt::format_to(std::back_inserter(line),
-                   R"({}{{"role":"{}","x":{},"y":{},"vx":{},"vy":{},"action":{},"target":[{},{}]}})",
+                   R"({}{{"role":"{}","x":{},"y":{},"vx":{},"vy":{},"action":{},"target":[{},{}]{}}})",
                    i == 0 ? "" : ",", to_string(r.role), r.pos.x, r.pos.y, r.vel.x, r.vel.y,
-                   trial.actions()[i], p.x, p.y);
+                   trial.actions()[i], p.x, p.y,
+                   // an attacker that left play while the trial goes on (1 v 1, impeding ends it)
+                   r.impeded && trial.world().outcome == Outcome::kRunning ? R"(,"impeded":true)" : "");
   }
   line += "]";
 }
@@ -153,11 +155,20 @@ void ReplayWriter::on_start(const Trial& trial) {
     fmt::format_to(std::back_inserter(line_),
                    R"({{"keepout_replay":1,"arena":{{"width_mm":{},"height_mm":{},)"
                    R"("ball_radius_mm":{},"zone_radius_mm":{}}},"robot_radius_mm":{},)"
-                   R"("tick_s":{},"decision_period_s":{},"actions":{},"line_length_factor":{}}})"
-                   "\n",
+                   R"("tick_s":{},"decision_period_s":{},"actions":{},"line_length_factor":{})",
                    s.arena_width_mm, s.arena_height_mm, s.ball_radius_mm, s.zone_radius_mm,
                    s.robot_radius_mm, s.tick_s, s.decision_period_s, trial.config().actions.count,
                    trial.config().actions.line_length_factor);
+    if (!s.obstacles.empty()) {
+      line_ += R"(,"obstacles":[)";
+      for (std::size_t i = 0; i < s.obstacles.size(); ++i) {
+        const Obstacle& o = s.obstacles[i];
+        fmt::format_to(std::back_inserter(line_), R"({}{{"kind":"{}","a":[{},{}],"b":[{},{}],"size":{}}})",
+                       i == 0 ? "" : ",", to_string(o.kind), o.a.x, o.a.y, o.b.x, o.b.y, o.size);
+      }
+      line_ += "]";
+    }
+    line_ += "}\n";
     header_written_ = true;
   }
   on_tick(trial);
@@ -247,6 +258,21 @@ Replay read_replay(const std::string& path) {
       r.sim.decision_period_s = number(j, "decision_period_s", where);
       r.actions.count = static_cast<int>(number(j, "actions", where));
       if (j.contains("line_length_factor")) r.actions.line_length_factor = number(j, "line_length_factor", where);
+      if (j.contains("obstacles")) {
+        if (!j["obstacles"].is_array()) throw std::runtime_error(fmt::format("{}: expected \"obstacles\": [...]", where));
+        for (const json& o : j["obstacles"]) {
+          Obstacle ob;
+          const std::string kind = o.is_object() ? o.value("kind", "") : "";
+          if (kind == "circle") ob.kind = Obstacle::Kind::kCircle;
+          else if (kind == "rect") ob.kind = Obstacle::Kind::kRect;
+          else if (kind == "wall") ob.kind = Obstacle::Kind::kWall;
+          else throw std::runtime_error(fmt::format("{}: obstacle kind \"{}\"; expected circle, rect or wall", where, kind));
+          ob.a = point(o.value("a", json()), where);
+          ob.b = point(o.value("b", json()), where);
+          ob.size = number(o, "size", where);
+          r.sim.obstacles.push_back(ob);
+        }
+      }
       try {
         validate(r.sim);
       } catch (const std::invalid_argument& e) {
@@ -288,6 +314,7 @@ Replay read_replay(const std::string& path) {
       rb.action = static_cast<int>(number(b, "action", where));
       if (!b.contains("target")) throw std::runtime_error(fmt::format("{}: expected a robot \"target\"", where));
       rb.target = point(b["target"], where);
+      rb.impeded = b.value("impeded", false);
       f.robots.push_back(rb);
     }
     if (!t.frames.empty() && f.robots.size() != t.frames.back().robots.size())

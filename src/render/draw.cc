@@ -43,6 +43,30 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
   const Vec2 t = px(sim.target());
   cv.fill_circle(t.x, t.y, sim.zone_radius_mm * s, with_alpha(colors::kZone, 40));
   cv.ring(t.x, t.y, sim.zone_radius_mm * s, 2, colors::kZone);
+  // obstacles
+  const Rgba obstacle{120, 124, 132};
+  for (const Obstacle& ob : sim.obstacles) {
+    switch (ob.kind) {
+      case Obstacle::Kind::kCircle: {
+        const Vec2 c = px(ob.a);
+        cv.fill_circle(c.x, c.y, ob.size * s, obstacle);
+        break;
+      }
+      case Obstacle::Kind::kRect: {
+        const Vec2 a = px({ob.a.x, ob.b.y}), b = px({ob.b.x, ob.a.y});
+        cv.fill_rect(static_cast<int>(std::lround(a.x)), static_cast<int>(std::lround(a.y)),
+                     static_cast<int>(std::lround(b.x - a.x)), static_cast<int>(std::lround(b.y - a.y)), obstacle);
+        break;
+      }
+      case Obstacle::Kind::kWall: {
+        const Vec2 a = px(ob.a), b = px(ob.b);
+        cv.line(a.x, a.y, b.x, b.y, std::max(1.0, ob.size * s), obstacle);
+        cv.fill_circle(a.x, a.y, 0.5 * ob.size * s, obstacle);  // the capsule's round ends
+        cv.fill_circle(b.x, b.y, 0.5 * ob.size * s, obstacle);
+        break;
+      }
+    }
+  }
 
   // in layers, so that no robot's marks hide another's: trails, lines, choices, targets
   for (const Scene::Robot& r : scene.robots) {
@@ -77,10 +101,17 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
       cv.ring(p.x, p.y, 7, 2, role_color(r.role));
     }
   cv.fill_circle(t.x, t.y, std::max(2.0, sim.ball_radius_mm * s), colors::kBall);
+  const bool teams = std::any_of(scene.robots.begin(), scene.robots.end(), [](const Scene::Robot& r) { return r.number > 1; });
   for (const Scene::Robot& r : scene.robots) {
     const Vec2 p = px(r.pos);
     const double rr = sim.robot_radius_mm * s;
-    cv.fill_circle(p.x, p.y, rr, role_color(r.role));
+    cv.fill_circle(p.x, p.y, rr, r.impeded ? with_alpha(role_color(r.role), 90) : role_color(r.role));
+    if (teams) {  // the robot's number in its team
+      const std::string label = std::to_string(r.number);
+      const int size = std::max(9, static_cast<int>(rr * 0.9));
+      cv.text(static_cast<int>(p.x) - size * static_cast<int>(label.size()) / 3, static_cast<int>(p.y) + size / 3, label,
+              size, {255, 255, 255});
+    }
     const double speed = norm(r.vel);
     if (speed > 1.0) {
       const Vec2 u{r.vel.x / speed, -r.vel.y / speed};  // screen y points down

@@ -38,6 +38,44 @@ Scene hand_scene() {
   return s;
 }
 
+// obstacles in grey where they are; in teams each robot carries its number
+// (white pixels on its disc), an impeded one is faded
+TEST(Render, ObstaclesAndNumberedTeams) {
+  Scene s = hand_scene();
+  s.sim.obstacles = {{Obstacle::Kind::kCircle, {500, 500}, {}, 150},
+                     {Obstacle::Kind::kRect, {2000, 1600}, {2300, 1900}, 0},
+                     {Obstacle::Kind::kWall, {300, 1800}, {900, 2000}, 40}};
+  Scene::Robot a2 = s.robots[0];
+  a2.pos = {2400, 500};
+  a2.number = 2;
+  a2.impeded = true;
+  a2.action = -1;
+  s.robots.insert(s.robots.begin() + 1, a2);
+  RenderOptions o;
+  Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
+  draw(s, o, c);
+  auto at = [&](Vec2 mm) {
+    const Vec2 p = to_pixels(s.sim, o, mm);
+    return c.at(static_cast<int>(p.x), static_cast<int>(p.y));
+  };
+  const Rgba grey{120, 124, 132};
+  EXPECT_TRUE(near(at({500, 500}), grey));
+  EXPECT_TRUE(near(at({2150, 1750}), grey));
+  EXPECT_TRUE(near(at({600, 1900}), grey));
+  EXPECT_FALSE(near(at({1200, 500}), grey));
+  // white digits on the robots' discs
+  auto white_on = [&](Vec2 mm) {
+    const Vec2 p = to_pixels(s.sim, o, mm);
+    int n = 0;
+    for (int y = -15; y <= 15; ++y)
+      for (int x = -15; x <= 15; ++x) n += near(c.at(static_cast<int>(p.x) + x, static_cast<int>(p.y) + y), {255, 255, 255}, 40);
+    return n;
+  };
+  EXPECT_GT(white_on(s.robots[0].pos), 5);
+  // the impeded attacker is drawn faded: not the full attacker green at its edge
+  EXPECT_FALSE(near(at(a2.pos + Vec2{0, 70}), colors::kAttacker));
+}
+
 TEST(Render, HandBuiltWorldLandsWhereItShould) {
   const Scene s = hand_scene();
   RenderOptions o;

@@ -23,20 +23,33 @@ Scene replay_scene(const Replay& replay, std::size_t trial, std::size_t frame, i
   const std::int64_t first = t.frames.front().tick;
   const std::int64_t d = f.tick > 0 ? (f.tick - 1) / period * period : 0;
   const Replay::Frame& at_decision = t.frames[static_cast<std::size_t>(std::clamp<std::int64_t>(d - first, 0, static_cast<std::int64_t>(frame)))];
-  Vec2 attacker = at_decision.robots.front().pos;
-  for (const auto& rb : at_decision.robots)
-    if (rb.role == Role::kAttacker) { attacker = rb.pos; break; }
+  // an attacker's line runs from itself; a defender's from the nearest attacker in play
+  auto line_attacker = [&](std::size_t i) {
+    const auto& rs = at_decision.robots;
+    if (rs[i].role == Role::kAttacker) return rs[i].pos;
+    Vec2 best = rs[i].pos;
+    double best_d = -1.0;
+    for (const auto& rb : rs)
+      if (rb.role == Role::kAttacker && !rb.impeded && (best_d < 0 || distance(rb.pos, rs[i].pos) < best_d)) {
+        best = rb.pos;
+        best_d = distance(rb.pos, rs[i].pos);
+      }
+    return best;
+  };
+  int numbers[2] = {0, 0};
   for (std::size_t i = 0; i < f.robots.size(); ++i) {
     const Replay::Robot& rb = f.robots[i];
     Scene::Robot r;
     r.role = rb.role;
+    r.number = ++numbers[static_cast<int>(rb.role)];
+    r.impeded = rb.impeded;
     r.pos = rb.pos;
     r.vel = rb.vel;
     r.action = rb.action;
     r.target = rb.target;
-    if (rb.action >= 0) {  // both roles choose from the attacker's line
+    if (rb.action >= 0 && !rb.impeded) {
       r.line.resize(static_cast<std::size_t>(replay.actions.count));
-      action_points(replay.actions, replay.sim.target(), attacker, r.line);
+      action_points(replay.actions, replay.sim.target(), line_attacker(i), r.line);
     }
     const std::size_t from = frame > static_cast<std::size_t>(trail_ticks) ? frame - static_cast<std::size_t>(trail_ticks) : 0;
     for (std::size_t k = from; k <= frame; ++k) r.trail.push_back(t.frames[k].robots[i].pos);
@@ -50,14 +63,17 @@ Scene trial_scene(const Trial& trial, std::span<Agent* const> agents) {
   Scene s;
   s.sim = trial.config().sim;
   s.time_s = w.time_s(s.sim);
+  int numbers[2] = {0, 0};
   for (std::size_t i = 0; i < w.robots.size(); ++i) {
     Scene::Robot r;
     r.role = w.robots[i].role;
+    r.number = ++numbers[static_cast<int>(r.role)];
+    r.impeded = w.robots[i].impeded;
     r.pos = w.robots[i].pos;
     r.vel = w.robots[i].vel;
     r.action = trial.actions()[i];
     r.target = trial.action_targets()[i];
-    if (r.action >= 0) {
+    if (r.action >= 0 && !r.impeded) {
       const auto line = trial.action_line(static_cast<int>(i));
       r.line.assign(line.begin(), line.end());
     }
