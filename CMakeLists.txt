@@ -27,16 +27,13 @@ find_package(ZLIB REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 
-# the commit the binary is built from, recorded with every experiment
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE KEEPOUT_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-execute_process(COMMAND git status --porcelain --untracked-files=no WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE KEEPOUT_GIT_DIRTY OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT KEEPOUT_GIT_COMMIT)
-  set(KEEPOUT_GIT_COMMIT "unknown")
-elseif(KEEPOUT_GIT_DIRTY)
-  string(APPEND KEEPOUT_GIT_COMMIT "-dirty")
-endif()
+# the commit the binary is built from, recorded with every experiment: read at
+# every build (not only when CMake configures), so the record follows the tree
+add_custom_target(keepout_git_commit
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${CMAKE_BINARY_DIR}/generated/git_commit.h
+          -P ${CMAKE_SOURCE_DIR}/cmake/git_commit.cmake
+  BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/git_commit.h
+  COMMENT "" VERBATIM)
 
 add_library(keepout
   src/geom/geom.cc
@@ -65,8 +62,8 @@ find_package(Freetype REQUIRED)
 target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
                       PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 PNG::PNG Freetype::Freetype
                               nlohmann_json::nlohmann_json)
-set_source_files_properties(src/experiment/store.cc PROPERTIES
-                            COMPILE_DEFINITIONS KEEPOUT_GIT_COMMIT="${KEEPOUT_GIT_COMMIT}")
+add_dependencies(keepout keepout_git_commit)
+target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc

@@ -8,9 +8,7 @@
 
 #include "keepout/experiment.h"
 
-#ifndef KEEPOUT_GIT_COMMIT
-#define KEEPOUT_GIT_COMMIT "unknown"
-#endif
+#include "git_commit.h"  // generated at build time (cmake/git_commit.cmake)
 
 namespace keepout {
 

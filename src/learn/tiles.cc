@@ -224,10 +224,11 @@ template <int N>
     }
     auto& sums = subset[g];
     sums[0] = 0;
-#pragma GCC unroll 4
-    for (std::size_t j = 0; j < 4; ++j)
-#pragma GCC unroll 8
-      for (std::size_t m = 0; m < (std::size_t{1} << j); ++m) sums[(std::size_t{1} << j) + m] = sums[m] + d[j];
+    sums[1] = d[0];
+    sums[2] = d[1];
+    sums[3] = d[1] + d[0];
+    for (std::size_t m = 0; m < 4; ++m) sums[4 + m] = sums[m] + d[2];
+    for (std::size_t m = 0; m < 8; ++m) sums[8 + m] = sums[m] + d[3];
     for (std::size_t c = 0; c < chunks; ++c) {
       Bytes16 acc = {};
       for (std::size_t j = 0; j < members; ++j) {
@@ -497,7 +498,7 @@ void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::
                                             mate.size(), inputs_ - kNumFeatures));
   std::array<double, kMaxKeepoutInputs> x;
   std::copy(f.begin(), f.end(), x.begin());
-  std::copy(mate.begin(), mate.end(), x.begin() + kNumFeatures);
+  if (!mate.empty()) std::copy(mate.begin(), mate.end(), x.begin() + kNumFeatures);
   const auto inputs = static_cast<std::size_t>(inputs_);
   const auto k = static_cast<std::uint32_t>(actions_);
   const auto un = static_cast<std::uint32_t>(n);
@@ -510,15 +511,22 @@ void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::
         // fast mode: the state part of a tiling picks a block of K neighbouring
         // entries and the action picks one in it, so the K actions' parameters
         // share a cache line or two (docs/PERFORMANCE.md)
-        fast_input<N>(in, x.data(), inv_width_.data(), inputs, wrap_.data(), {});
-        tiling_sums<N>(in, h.data());
-        const std::uint32_t blocks = cfg_.memory_size / k;
-        alignas(64) std::array<std::uint32_t, N> base;
-        for (std::uint32_t t = 0; t < N; ++t) base[t] = reduce(hash_finish(h[t]), blocks) * k;
-        for (std::uint32_t a = 0; a < k; ++a) {
-          std::uint32_t* o = out.data() + a * N;
-          for (std::uint32_t t = 0; t < N; ++t) o[t] = base[t] + a;
-        }
+        // with the input count known to the compiler (7, or 11 with a team-mate)
+        auto hashed = [&](const double* xs, auto count) {
+          fast_input<N>(in, xs, inv_width_.data(), decltype(count)::value, wrap_.data(), {});
+          tiling_sums<N>(in, h.data());
+          const std::uint32_t blocks = cfg_.memory_size / k;
+          alignas(64) std::array<std::uint32_t, N> base;
+          for (std::uint32_t t = 0; t < N; ++t) base[t] = reduce(hash_finish(h[t]), blocks) * k;
+          for (std::uint32_t a = 0; a < k; ++a) {
+            std::uint32_t* o = out.data() + a * N;
+            for (std::uint32_t t = 0; t < N; ++t) o[t] = base[t] + a;
+          }
+        };
+        if (inputs == kNumFeatures)
+          hashed(f.data(), std::integral_constant<std::size_t, kNumFeatures>{});
+        else
+          hashed(x.data(), std::integral_constant<std::size_t, kMaxKeepoutInputs>{});
         return;
       }
       // IHT mode, action-major, as K calls of tiles3's tileswrap would insert them;
