@@ -105,7 +105,8 @@ class Planner;
 // the mutable state of one trial
 struct World {
   std::vector<Robot> robots;
-  // with obstacles: the planner built from the config (shared, read-only) and its scratch space
+  // with obstacles: the planner built from the config (shared, read-only) and
+  // its scratch space (a copy of the world shares it: step copies on one thread)
   std::shared_ptr<const Planner> planner;
   std::shared_ptr<struct PlanScratch> plan_scratch;
   std::int64_t tick = 0;

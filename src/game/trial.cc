@@ -64,7 +64,9 @@ std::span<const Vec2> Trial::action_line(int agent) const {
 
 void Trial::begin(Rng& start_rng) {
   if (!cfg_.sim.obstacles.empty() && planner_ == nullptr) planner_ = std::make_shared<const Planner>(cfg_.sim);
+  auto scratch = std::move(world_.plan_scratch);  // the planner's working memory, kept from trial to trial
   world_ = start_world(cfg_, start_rng, planner_);
+  if (scratch && world_.plan_scratch) world_.plan_scratch = std::move(scratch);
   const Vec2 t = cfg_.sim.target();
   for (std::size_t i = 0; i < world_.robots.size(); ++i)
     start_distance_mm_[i] = distance(world_.robots[i].pos, t);

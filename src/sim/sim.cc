@@ -244,7 +244,7 @@ bool inside_zone(const SimConfig& cfg, Vec2 pos) {
 
 namespace {
 
-// the outcome rules; with `world` non-null, attackers touched by a defender are marked impeded
+// the outcome rules; with `mark` non-null (the same world), attackers touched by a defender are marked impeded
 Outcome rules(const SimConfig& cfg, const World& world, World* mark) {
   const Vec2 t = cfg.target();
   const double ball_touch = cfg.robot_radius_mm + cfg.ball_radius_mm + kContactTolerance_mm;
