@@ -203,7 +203,6 @@ class Trial {
   TrialResult result_;
   std::vector<double> start_distance_mm_;  // per robot, |p - T| at the start
   std::vector<std::int64_t> last_decision_tick_;  // per agent
-  std::array<int, 2> team_size_{1, 1};            // attackers, defenders
   TrialObserver* observer_ = nullptr;
   // per agent, sized once
   std::vector<Observation> obs_;

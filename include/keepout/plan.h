@@ -19,7 +19,9 @@ struct PlanScratch {
   std::vector<std::int32_t> parent;
   std::vector<std::uint32_t> seen;  // generation stamps
   std::vector<std::pair<double, std::int32_t>> heap;
-  std::vector<std::int32_t> cells;
+  std::vector<std::int32_t> cells, start_cells;  // the goal's and the start's anchor cells
+  std::vector<double> goal_cost;
+  std::vector<Vec2> raw;  // the path before smoothing
   std::uint32_t generation = 0;
 };
 

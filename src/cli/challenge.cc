@@ -32,10 +32,8 @@ int challenge(const ChallengeArgs& a) {
     throw std::invalid_argument("keepout challenge: the challenger must be a fresh learner (grawolf, pg or sarsa)");
   // the checkpoint stays frozen; the fresh challenger learns
   Match match(cfg, attacks ? a.challenger : a.policy, attacks ? a.policy : a.challenger, a.seed);
-  auto& learner = dynamic_cast<LearningAgent&>(attacks ? match.attacker() : match.defender());
   WinTable train, eval;
   for (std::int64_t i = 0; i < a.trials; ++i) train.add(match.run());
-  (void)learner;
   for (Agent* agent : match.agents)  // every member of the challenger's team
     if (auto* l = dynamic_cast<LearningAgent*>(agent); l != nullptr && l->role() == challenger_role)
       l->learner().set_frozen(true);

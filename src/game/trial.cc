@@ -52,7 +52,6 @@ Trial::Trial(const GameConfig& cfg, std::span<Agent* const> agents)
   action_targets_.resize(n);
   start_distance_mm_.resize(n);
   last_decision_tick_.assign(n, 0);
-  team_size_ = {cfg_.attackers, cfg_.defenders};
   commands_.reserve(n);
   result_.returns.resize(n);
 }
@@ -97,7 +96,7 @@ void Trial::observe(int agent) {
   o.agent = agent;
   o.role = self.role;
   o.features = features(t, a, d);
-  if (team_size_[static_cast<std::size_t>(self.role)] > 1) {
+  if ((self.role == Role::kAttacker ? cfg_.attackers : cfg_.defenders) > 1) {
     const Robot* mate = nullptr;
     double best = 0.0;
     for (std::size_t j = 0; j < world_.robots.size(); ++j) {

@@ -213,10 +213,11 @@ bool Planner::plan(Vec2 from, Vec2 to, PlanScratch& s, std::vector<Vec2>& path) 
   std::vector<std::int32_t>& goal_cells = s.cells;
   anchors(goal, goal_cells);
   if (goal_cells.empty()) return false;
-  std::vector<std::int32_t> start_cells;
+  std::vector<std::int32_t>& start_cells = s.start_cells;
   anchors(from, start_cells);
   if (start_cells.empty()) return false;
-  std::vector<double> goal_cost(goal_cells.size());
+  std::vector<double>& goal_cost = s.goal_cost;
+  goal_cost.resize(goal_cells.size());
   for (std::size_t i = 0; i < goal_cells.size(); ++i) goal_cost[i] = distance(cell_of(goal_cells[i]), goal);
 
   auto& heap = s.heap;
@@ -264,7 +265,8 @@ bool Planner::plan(Vec2 from, Vec2 to, PlanScratch& s, std::vector<Vec2>& path) 
   }
   if (best_cell < 0) return false;
   // from, the cells, the goal; then the longest straight hops that stay free
-  std::vector<Vec2> raw = {goal};
+  std::vector<Vec2>& raw = s.raw;
+  raw.assign(1, goal);
   for (std::int32_t c = best_cell; c >= 0; c = s.parent[static_cast<std::size_t>(c)]) raw.push_back(cell_of(c));
   raw.push_back(from);
   std::reverse(raw.begin(), raw.end());
