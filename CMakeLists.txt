@@ -55,6 +55,8 @@ add_library(keepout
   src/render/canvas.cc
   src/render/draw.cc
   src/render/scene.cc
+  src/robot/nxt.cc
+  src/robot/nxt_json.cc
 )
 target_include_directories(keepout PUBLIC include PRIVATE src)
 find_package(PNG REQUIRED)
@@ -67,14 +69,14 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc
-  src/cli/view.cc src/cli/bench.cc
+  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
 configure_file(src/cli/plot_script.cc.in ${CMAKE_BINARY_DIR}/plot_script.cc @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS scripts/plot.py)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
-target_include_directories(keepout_cli PRIVATE src/cli)
+target_include_directories(keepout_cli PRIVATE src/cli src)
 # the viewer is optional: without SDL2, keepout view says how to get it and everything else works
 find_package(SDL2 QUIET)
 if(SDL2_FOUND)
@@ -106,6 +108,7 @@ add_executable(keepout_tests
   src/experiment/replay_test.cc
   src/experiment/experiment_test.cc
   src/cli/cli_test.cc
+  src/robot/nxt_test.cc
 )
 target_include_directories(keepout_tests PRIVATE src)
 target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)

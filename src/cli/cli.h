@@ -34,7 +34,8 @@ Action add_plot(CLI::App& app);
 Action add_challenge(CLI::App& app);
 Action add_render(CLI::App& app);
 Action add_bench(CLI::App& app);
-Action add_view(CLI::App& app);  // the SDL2 viewer, or a message saying it was not built
+Action add_view(CLI::App& app);
+Action add_nxt(CLI::App& app);   // keepout nxt encode / decode  // the SDL2 viewer, or a message saying it was not built
 
 // the agent names for help texts
 std::string agent_list();

@@ -578,3 +578,61 @@ TEST(Cli, ViewerShowsTheReplayedRobots) {
 #endif
 
 }  // namespace
+
+namespace {
+
+// keepout nxt encode/decode on the vectors file's own lines: the same
+// telegrams, the same decoded fields and errors, and bad lines named
+TEST(Cli, NxtEncodeAndDecodeTheVectors) {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/robot_protocol_vectors.json");
+  ASSERT_TRUE(in) << "shared/testdata/robot_protocol_vectors.json not found beside the checkout";
+  const auto vectors = nlohmann::json::parse(in)["nxt"]["vectors"];
+  const fs::path enc = temp("keepout_nxt_encode.jsonl"), dec = temp("keepout_nxt_decode.jsonl");
+  std::vector<nlohmann::json> sent, replied;
+  {
+    std::ofstream e(enc), d(dec);
+    for (const auto& v : vectors) {
+      if (v["telegram_hex"].is_null()) continue;
+      e << nlohmann::json{{"command", v["command"]}, {"args", v["args"]}, {"reply", v["reply_requested"]}}.dump() << "\n";
+      sent.push_back(v);
+      if (!v.contains("reply_hex")) continue;
+      d << nlohmann::json{{"command", v["command"]}, {"reply_hex", v["reply_hex"]}}.dump() << "\n";
+      replied.push_back(v);
+    }
+  }
+  const Result re = keepout("nxt encode < " + enc.string(), false);
+  ASSERT_EQ(re.code, 0) << re.out;
+  std::istringstream el(re.out);
+  std::string line;
+  for (const auto& v : sent) {
+    ASSERT_TRUE(std::getline(el, line));
+    EXPECT_EQ(line, v["telegram_hex"].get<std::string>()) << v["id"];
+  }
+  const Result rd = keepout("nxt decode < " + dec.string(), false);
+  ASSERT_EQ(rd.code, 0) << rd.out;
+  std::istringstream dl(rd.out);
+  for (const auto& v : replied) {
+    ASSERT_TRUE(std::getline(dl, line));
+    const auto got = nlohmann::json::parse(line);
+    if (v.contains("decoded")) {
+      nlohmann::json want = nlohmann::json::object();
+      for (const auto& [k, x] : v["decoded"].items())
+        want[k] = x.is_object() ? (x.contains("value") ? x["value"] : x["hex"]) : x;
+      EXPECT_EQ(got, want) << v["id"];
+    } else {
+      EXPECT_EQ(got["error"], v["raises"]["type"]) << v["id"];
+    }
+  }
+  fs::remove(enc);
+  fs::remove(dec);
+  const fs::path bad = temp("keepout_nxt_bad.jsonl");
+  std::ofstream(bad) << R"({"command": "PLAYTONE", "args": {"frequency_hz": 440, "duration_ms": 500}})" "\n"
+                     << R"({"command": "PLAYTONE", "args": {"frequency_hz": 440, "duration_ms": -1}})" "\n";
+  const Result rb = keepout("nxt encode < " + bad.string());
+  EXPECT_EQ(rb.code, 2);
+  EXPECT_THAT(rb.out, HasSubstr("06008003b801f401"));
+  EXPECT_THAT(rb.out, HasSubstr("stdin:2: args.duration_ms: ushort format requires 0 <= number <= 65535"));
+  fs::remove(bad);
+}
+
+}  // namespace

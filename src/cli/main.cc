@@ -48,7 +48,8 @@ int main(int argc, char** argv) {
   const Action actions[] = {add_experiment(app), add_export(app), add_plot(app),
                             add_play(app),       add_train(app),  add_challenge(app),
                             add_matrix(app),     add_tiles(app),  add_config(app),
-                            add_render(app),     add_view(app),   add_bench(app)};
+                            add_render(app),     add_view(app),   add_bench(app),
+                            add_nxt(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

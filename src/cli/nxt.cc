@@ -1,0 +1,121 @@
+// keepout nxt encode / decode: the NXT direct-command protocol on JSON lines,
+// for people debugging a brick with captured bytes (docs/ROBOTS.md)
+#include <iostream>
+#include <memory>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "keepout/nxt.h"
+#include "robot/nxt_json.h"
+
+namespace keepout::cli {
+
+namespace {
+
+// a line that cannot be used: where and what
+struct LineError {
+  std::string field, message;
+};
+
+const nxt::CommandSpec& command_of(const nlohmann::json& j) {
+  if (!j.is_object()) throw LineError{"", "expected a JSON object"};
+  if (!j.contains("command") || !j["command"].is_string())
+    throw LineError{"command", "missing; expected a command name such as \"SETOUTPUTSTATE\""};
+  const auto name = j["command"].get<std::string>();
+  const nxt::CommandSpec* s = nxt::find_command(name);
+  if (!s) {
+    std::string names;
+    for (const auto& c : nxt::commands()) names += (names.empty() ? "" : ", ") + std::string(c.name);
+    throw LineError{"command", fmt::format("unknown command \"{}\"; expected one of {}", name, names)};
+  }
+  return *s;
+}
+
+std::string encode_line(const nlohmann::json& j) {
+  const nxt::CommandSpec& s = command_of(j);
+  bool reply = s.reply;
+  if (j.contains("reply")) {
+    if (!j["reply"].is_boolean()) throw LineError{"reply", "expected true or false"};
+    reply = j["reply"].get<bool>();
+  }
+  try {
+    const nxt::Values args = nxt::args_from_json(s, j.contains("args") ? j["args"] : nlohmann::json::object());
+    return nxt::to_hex(nxt::frame(nxt::encode(s.command, args, reply)));
+  } catch (const nxt::JsonError& e) {
+    throw LineError{e.field(), e.what()};
+  } catch (const nxt::EncodeError& e) {
+    throw LineError{"args." + e.field(), e.what()};
+  }
+}
+
+std::string decode_line(const nlohmann::json& j) {
+  const nxt::CommandSpec& s = command_of(j);
+  const bool framed = j.contains("reply_hex");
+  const char* key = framed ? "reply_hex" : "reply_body_hex";
+  if (!j.contains(key) || !j[key].is_string())
+    throw LineError{"reply_hex", "missing; expected the reply's bytes as hex, length prefix included"};
+  nxt::Bytes bytes;
+  try {
+    bytes = nxt::from_hex(j[key].get<std::string>());
+  } catch (const std::invalid_argument& e) {
+    throw LineError{key, e.what()};
+  }
+  try {
+    const nxt::Bytes body = framed ? nxt::unframe(bytes) : bytes;
+    return nxt::fields_to_json(s, nxt::decode_reply(s.command, body)).dump();
+  } catch (const nxt::ProtocolError& e) {
+    nlohmann::ordered_json out = {{"error", e.name()}};
+    if (e.status())
+      out["status"] = *e.status();
+    else
+      out["message"] = e.what();
+    return out.dump();
+  }
+}
+
+int run(const char* verb, std::string (*line_of)(const nlohmann::json&)) {
+  std::string line;
+  int bad = 0;
+  for (int n = 1; std::getline(std::cin, line); ++n) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      nlohmann::json j;
+      try {
+        j = nlohmann::json::parse(line);
+      } catch (const nlohmann::json::parse_error& e) {
+        throw LineError{"", fmt::format("not JSON: {}", e.what())};
+      }
+      fmt::print("{}\n", line_of(j));
+    } catch (const LineError& e) {
+      ++bad;
+      const std::string where = e.field.empty() ? "" : e.field + ": ";
+      fmt::print(stderr, "keepout nxt {}: stdin:{}: {}{}\n", verb, n, where, e.message);
+      // keep one output line per input line, so outputs line up with inputs
+      nlohmann::ordered_json out = {{"error", "bad input"}, {"line", n}, {"field", e.field}, {"message", e.message}};
+      fmt::print("{}\n", out.dump());
+    }
+  }
+  std::fflush(stdout);
+  return bad == 0 ? 0 : 2;
+}
+
+}  // namespace
+
+Action add_nxt(CLI::App& app) {
+  auto* sub = app.add_subcommand("nxt", "the LEGO NXT direct-command protocol on JSON lines (stdin to stdout)");
+  sub->require_subcommand(1);
+  auto* enc = sub->add_subcommand(
+      "encode", R"(lines {"command": "SETOUTPUTSTATE", "args": {...}, "reply": false} -> hex telegrams, prefix included)");
+  auto* dec = sub->add_subcommand(
+      "decode", R"(lines {"command": "GETBATTERYLEVEL", "reply_hex": "..."} -> decoded fields, or {"error", "status"})");
+  return [sub, enc, dec]() {
+    if (!sub->parsed()) return -1;
+    if (enc->parsed()) return run("encode", encode_line);
+    if (dec->parsed()) return run("decode", decode_line);
+    return 2;
+  };
+}
+
+}  // namespace keepout::cli
