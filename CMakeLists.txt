@@ -57,6 +57,10 @@ add_library(keepout
   src/render/scene.cc
   src/robot/nxt.cc
   src/robot/nxt_json.cc
+  src/robot/link.cc
+  src/robot/brick.cc
+  src/robot/drive.cc
+  src/robot/sim_brick.cc
 )
 target_include_directories(keepout PUBLIC include PRIVATE src)
 find_package(PNG REQUIRED)
@@ -65,6 +69,16 @@ target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
                       PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 PNG::PNG Freetype::Freetype
                               nlohmann_json::nlohmann_json)
 add_dependencies(keepout keepout_git_commit)
+# Bluetooth RFCOMM to the NXT bricks is optional: without BlueZ a brick is
+# reached through a serial device bound with `rfcomm bind`
+find_path(BLUETOOTH_INCLUDE_DIR bluetooth/rfcomm.h)
+find_library(BLUETOOTH_LIBRARY bluetooth)
+if(BLUETOOTH_INCLUDE_DIR AND BLUETOOTH_LIBRARY)
+  target_compile_definitions(keepout PRIVATE KEEPOUT_HAVE_BLUETOOTH)
+  target_link_libraries(keepout PRIVATE ${BLUETOOTH_LIBRARY})
+else()
+  message(STATUS "BlueZ not found: RFCOMM sockets are not built (apt-get install libbluetooth-dev)")
+endif()
 target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
@@ -109,6 +123,7 @@ add_executable(keepout_tests
   src/experiment/experiment_test.cc
   src/cli/cli_test.cc
   src/robot/nxt_test.cc
+  src/robot/robot_test.cc
 )
 target_include_directories(keepout_tests PRIVATE src)
 target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)

@@ -1,0 +1,210 @@
+#include "keepout/robot.h"
+
+#include <cmath>
+#include <deque>
+
+#include <fcntl.h>
+#include <stdlib.h>
+#include <unistd.h>
+
+#include <fmt/format.h>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace keepout::robot {
+namespace {
+
+using nxt::Command;
+using nxt::Value;
+using ::testing::HasSubstr;
+
+BrickOptions fast() {
+  BrickOptions o;
+  o.pace = Millis{1};
+  o.reply_timeout = Millis{500};
+  return o;
+}
+
+// a real Brick over a real pseudo-terminal to a simulated brick
+TEST(SimulatedBrick, AnswersOverAPseudoTerminalLikeABrick) {
+  SimBrick sim(DriveConfig{}, Pose{{1000, 1000}, 0});
+  PtyBrick pty(sim);
+  {
+    Brick brick([&] { return open_serial(pty.slave_path()); }, fast());
+    EXPECT_EQ(brick.battery_millivolts(), 7900);
+    brick.set_power(1, 60);
+    brick.set_power(2, 60);
+    // no-reply commands: wait until the brick has read them
+    (void)brick.call(Command::kKeepAlive);
+    EXPECT_EQ(sim.powers().left, 60);
+    EXPECT_EQ(sim.powers().right, 60);
+    sim.advance(1.0);
+    const auto st = brick.call(Command::kGetOutputState, {{"port", Value::of(1)}});
+    EXPECT_EQ(nxt::find(st, "power")->integer, 60);
+    // 60% of 160 rpm for a second: 576 degrees
+    EXPECT_EQ(nxt::find(st, "tacho_count")->integer, 576);
+    EXPECT_NEAR(sim.pose().pos.x, 1000 + 0.6 * DriveConfig{}.max_wheel_speed_mm_s(), 1e-6);
+    // error replies become named errors
+    try {
+      (void)brick.call(Command::kMessageRead,
+                       {{"remote_inbox", Value::of(10)}, {"local_inbox", Value::of(0)}, {"remove", Value::of(1)}});
+      ADD_FAILURE();
+    } catch (const nxt::ProtocolError& e) {
+      EXPECT_EQ(e.name(), "NoActiveProgramError");
+    }
+    (void)brick.call(Command::kStartProgram, {{"name", Value::of_bytes("keepout.rxe")}});
+    (void)brick.call(Command::kMessageWrite, {{"inbox", Value::of(3)}, {"message", Value::of_bytes("GO")}});
+    const auto m = brick.call(Command::kMessageRead,
+                              {{"remote_inbox", Value::of(3)}, {"local_inbox", Value::of(0)}, {"remove", Value::of(1)}});
+    EXPECT_EQ(nxt::find(m, "message")->bytes, std::string("GO\0", 3));
+    EXPECT_THROW((void)brick.call(Command::kMessageRead, {{"remote_inbox", Value::of(3)},
+                                                          {"local_inbox", Value::of(0)},
+                                                          {"remove", Value::of(1)}}),
+                 nxt::ProtocolError);
+    EXPECT_THROW((void)brick.call(Command::kStartProgram, {{"name", Value::of_bytes("missing.rxe")}}),
+                 nxt::ProtocolError);
+    EXPECT_EQ(brick.reconnects(), 0);
+  }
+  // the Brick stopped every motor when it went
+  for (int i = 0; i < 200 && sim.powers().left != 0; ++i) std::this_thread::sleep_for(Millis{5});
+  EXPECT_EQ(sim.powers().left, 0);
+  EXPECT_EQ(sim.powers().right, 0);
+}
+
+TEST(SimulatedBrick, RefusesWhatTheFirmwareRefuses) {
+  SimBrick sim(DriveConfig{}, Pose{});
+  EXPECT_EQ(nxt::to_hex(sim.handle(nxt::Bytes{0x00, 0x7f})), "027fbe");      // unknown opcode
+  EXPECT_EQ(nxt::to_hex(sim.handle(nxt::Bytes{0x00, 0x06})), "0206bf");      // GETOUTPUTSTATE without a port
+  EXPECT_EQ(nxt::to_hex(sim.handle(nxt::Bytes{0x00, 0x06, 0x07})), "0206c0");  // no port 7
+  EXPECT_TRUE(sim.handle(nxt::Bytes{0x80, 0x03, 0xb8, 0x01, 0xf4, 0x01}).empty());  // PLAYTONE, no reply
+  EXPECT_EQ(nxt::to_hex(sim.handle(nxt::encode(Command::kLsRead, {{"port", Value::of(0)}}))), "0210e0");
+}
+
+// an in-memory link that fails on demand and records when it was written
+class FlakyLink : public Link {
+ public:
+  struct Shared {
+    int fail_writes = 0;
+    std::vector<std::chrono::steady_clock::time_point> writes;
+    SimBrick* brick = nullptr;
+  };
+  explicit FlakyLink(Shared& s) : s_(s) {}
+  void write(std::span<const std::uint8_t> b) override {
+    if (s_.fail_writes > 0) {
+      --s_.fail_writes;
+      throw LinkError("flaky: dropped");
+    }
+    s_.writes.push_back(std::chrono::steady_clock::now());
+    const nxt::Bytes reply = s_.brick->handle(nxt::unframe(b));
+    if (!reply.empty()) {
+      const nxt::Bytes f = nxt::frame(reply);
+      pending_.insert(pending_.end(), f.begin(), f.end());
+    }
+  }
+  void read(std::span<std::uint8_t> out, Millis timeout) override {
+    if (pending_.size() < out.size()) throw LinkError(fmt::format("flaky: no reply within {} ms", timeout.count()));
+    for (auto& b : out) {
+      b = pending_.front();
+      pending_.pop_front();
+    }
+  }
+  std::string name() const override { return "flaky"; }
+
+ private:
+  Shared& s_;
+  std::deque<std::uint8_t> pending_;
+};
+
+TEST(Brick, ReconnectsAndResendsWhenTheLinkDrops) {
+  SimBrick sim(DriveConfig{}, Pose{});
+  FlakyLink::Shared s;
+  s.brick = &sim;
+  s.fail_writes = 2;
+  Brick brick([&] { return std::make_unique<FlakyLink>(s); }, fast());
+  EXPECT_EQ(brick.battery_millivolts(), 7900);
+  EXPECT_EQ(brick.reconnects(), 2);
+  s.fail_writes = 5;  // more than the retries
+  try {
+    (void)brick.battery_millivolts();
+    ADD_FAILURE();
+  } catch (const LinkError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("gave up after 3 tries"));
+  }
+}
+
+TEST(Brick, WaitsThePaceBetweenTelegrams) {
+  SimBrick sim(DriveConfig{}, Pose{});
+  FlakyLink::Shared s;
+  s.brick = &sim;
+  BrickOptions o;
+  o.pace = Millis{30};
+  Brick brick([&] { return std::make_unique<FlakyLink>(s); }, o);
+  brick.set_power(1, 50);  // no reply
+  brick.set_power(2, 50);
+  (void)brick.battery_millivolts();  // a reply
+  brick.set_power(1, 0);
+  ASSERT_EQ(s.writes.size(), 4u);
+  for (std::size_t i = 1; i < s.writes.size(); ++i)
+    EXPECT_GE(s.writes[i] - s.writes[i - 1], Millis{30}) << i;
+}
+
+TEST(Brick, TimesOutWhenNoBrickAnswers) {
+  // a pseudo-terminal nobody answers on
+  const int master = ::posix_openpt(O_RDWR | O_NOCTTY);
+  ASSERT_GE(master, 0);
+  ASSERT_EQ(::grantpt(master), 0);
+  ASSERT_EQ(::unlockpt(master), 0);
+  const std::string slave = ::ptsname(master);
+  auto o = fast();
+  o.reply_timeout = Millis{50};
+  o.retries = 1;
+  {
+    Brick brick([&] { return open_serial(slave); }, o);
+    try {
+      (void)brick.battery_millivolts();
+      ADD_FAILURE();
+    } catch (const LinkError& e) {
+      EXPECT_THAT(e.what(), HasSubstr(slave + ": no reply within 50 ms"));
+      EXPECT_THAT(e.what(), HasSubstr("gave up after 2 tries"));
+    }
+  }
+  ::close(master);
+  Brick gone([]() -> std::unique_ptr<Link> { return open_serial("/nonexistent/rfcomm0"); }, o);
+  try {
+    (void)gone.battery_millivolts();
+    ADD_FAILURE();
+  } catch (const LinkError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("/nonexistent/rfcomm0: cannot open"));
+  }
+}
+
+TEST(Drive, TurnsTowardsThePointAndArrives) {
+  const DriveConfig c;
+  const Pose p{{0, 0}, 0};
+  const auto ahead = drive_to(c, p, {500, 0}, 1000);
+  EXPECT_EQ(ahead.left, ahead.right);
+  EXPECT_GT(ahead.left, 50);
+  const auto left = drive_to(c, p, {500, 300}, 1000);
+  EXPECT_GT(left.right, left.left);
+  const auto behind = drive_to(c, p, {-500, 10}, 1000);
+  EXPECT_EQ(behind.left, -behind.right);
+  EXPECT_LT(behind.left, 0);  // spins anticlockwise towards +y side
+  EXPECT_EQ(drive_to(c, p, {10, 0}, 1000).left, 0);
+  DriveConfig r = c;
+  r.reverse = true;
+  EXPECT_EQ(drive_to(r, p, {500, 0}, 1000).left, -ahead.left);
+  // closed loop: from any heading it gets there
+  for (int k = 0; k < 8; ++k) {
+    Pose q{{0, 0}, k * kPi / 4};
+    const Vec2 goal{800, -400};
+    for (int i = 0; i < 1000 && distance(q.pos, goal) > c.arrive_mm; ++i) move(c, drive_to(c, q, goal, 400), 0.01, q);
+    EXPECT_LE(distance(q.pos, goal), c.arrive_mm + 1) << k;
+  }
+  DriveConfig bad = c;
+  bad.left_port = bad.right_port;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace keepout::robot
