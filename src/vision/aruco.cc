@@ -1,0 +1,54 @@
+// The one file that calls OpenCV's ArUco API: in OpenCV 4.7 it moved from the
+// contrib module (cv::aruco::detectMarkers, drawMarker) into objdetect
+// (cv::aruco::ArucoDetector, generateImageMarker). Debian 12 ships 4.6.
+#include <opencv2/aruco.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "keepout/vision.h"
+
+namespace keepout::vision {
+
+namespace {
+
+const cv::Ptr<cv::aruco::Dictionary>& dictionary() {
+  static const cv::Ptr<cv::aruco::Dictionary> d = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50);
+  return d;
+}
+
+cv::Ptr<cv::aruco::DetectorParameters> parameters() {
+  auto p = cv::aruco::DetectorParameters::create();
+  p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;  // sub-pixel corners: millimetres, not centimetres
+  // two threshold windows (7 and 23 px) instead of three: half the time, and
+  // still robust to the lighting gradient of an overhead lamp
+  p->adaptiveThreshWinSizeMin = 7;
+  p->adaptiveThreshWinSizeMax = 23;
+  p->adaptiveThreshWinSizeStep = 16;
+  return p;
+}
+
+}  // namespace
+
+std::vector<Detection> detect_markers(const cv::Mat& image) {
+  static const cv::Ptr<cv::aruco::DetectorParameters> params = parameters();
+  cv::Mat grey = image;
+  if (image.channels() != 1) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<int> ids;
+  cv::aruco::detectMarkers(grey, dictionary(), corners, ids, params);
+  std::vector<Detection> out(ids.size());
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    out[i].id = ids[i];
+    for (std::size_t k = 0; k < 4; ++k) out[i].corners[k] = {corners[i][k].x, corners[i][k].y};
+  }
+  std::sort(out.begin(), out.end(), [](const Detection& a, const Detection& b) { return a.id < b.id; });
+  return out;
+}
+
+cv::Mat marker_image(int id, int side, int quiet) {
+  cv::Mat m;
+  cv::aruco::drawMarker(dictionary(), id, side, m, 1);
+  if (quiet > 0) cv::copyMakeBorder(m, m, quiet, quiet, quiet, quiet, cv::BORDER_CONSTANT, cv::Scalar(255));
+  return m;
+}
+
+}  // namespace keepout::vision

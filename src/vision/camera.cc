@@ -1,0 +1,225 @@
+// a synthetic overhead camera, frame sources, and the tracking overlay
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include <fmt/format.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "keepout/vision.h"
+
+namespace keepout::vision {
+
+namespace {
+
+constexpr int kMarkerPx = 60;    // the marker pictures warped into frames: 6 cells of 10 px
+constexpr int kQuietPx = 10;     // one cell of white round each
+constexpr double kRobotRadiusMm = 90.0;
+
+cv::Point to_point(Vec2 p) { return {static_cast<int>(std::lround(p.x)), static_cast<int>(std::lround(p.y))}; }
+
+}  // namespace
+
+SyntheticCamera::SyntheticCamera(const CameraConfig& c, double field_w_mm, double field_h_mm)
+    : c_(c), w_(field_w_mm), h_(field_h_mm), rng_(c.seed) {
+  if (c_.width_px < 64 || c_.height_px < 64) throw std::invalid_argument("camera: width_px and height_px must be at least 64");
+  const double out = 0.5 * c_.corner_marker_mm + 40.0;  // the calibration markers sit just outside the corners
+  corner_mm_ = {Vec2{-out, -out}, Vec2{w_ + out, -out}, Vec2{w_ + out, h_ + out}, Vec2{-out, h_ + out}};
+  std::array<Vec2, 4> px;
+  if (c_.field_corners_px.empty()) {
+    const double span_w = w_ + 2 * (out + c_.corner_marker_mm), span_h = h_ + 2 * (out + c_.corner_marker_mm);
+    const double s = std::min(c_.width_px / span_w, c_.height_px / span_h);
+    const double cx = 0.5 * c_.width_px, cy = 0.5 * c_.height_px;
+    auto map = [&](double x, double y) { return Vec2{cx + s * (x - 0.5 * w_), cy - s * (y - 0.5 * h_)}; };
+    px = {map(0, 0), map(w_, 0), map(w_, h_), map(0, h_)};
+  } else {
+    if (c_.field_corners_px.size() != 4) throw std::invalid_argument("camera.field_corners_px: expected 4 points");
+    std::copy(c_.field_corners_px.begin(), c_.field_corners_px.end(), px.begin());
+  }
+  truth_ = FieldCalibration(px, {Vec2{0, 0}, Vec2{w_, 0}, Vec2{w_, h_}, Vec2{0, h_}});
+  marker_cache_.resize(kMaxMarkerId + 1);
+}
+
+void SyntheticCamera::draw_marker(cv::Mat& img, int id, Vec2 c, double heading, double side_mm) {
+  if (id < 0 || id > kMaxMarkerId) throw std::invalid_argument(fmt::format("camera: marker id {} outside 0..{}", id, kMaxMarkerId));
+  cv::Mat& m = marker_cache_[static_cast<std::size_t>(id)];
+  if (m.empty()) m = marker_image(id, kMarkerPx, kQuietPx);
+  const double outer = side_mm * (kMarkerPx + 2.0 * kQuietPx) / kMarkerPx;
+  const Vec2 up{std::cos(heading), std::sin(heading)}, right{std::sin(heading), -std::cos(heading)};
+  const double h = 0.5 * outer;
+  const std::array<Vec2, 4> mm = {c - right * h + up * h, c + right * h + up * h, c + right * h - up * h,
+                                  c - right * h - up * h};
+  std::array<cv::Point2f, 4> dst, src;
+  double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
+  for (std::size_t i = 0; i < 4; ++i) {
+    const Vec2 p = truth_.to_image(mm[i]);
+    x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+    dst[i] = cv::Point2f(static_cast<float>(p.x), static_cast<float>(p.y));
+  }
+  const float s = static_cast<float>(m.cols);
+  src = {cv::Point2f(0, 0), cv::Point2f(s, 0), cv::Point2f(s, s), cv::Point2f(0, s)};
+  cv::Rect roi(static_cast<int>(std::floor(x0)) - 1, static_cast<int>(std::floor(y0)) - 1,
+               static_cast<int>(std::ceil(x1 - x0)) + 3, static_cast<int>(std::ceil(y1 - y0)) + 3);
+  roi &= cv::Rect(0, 0, img.cols, img.rows);
+  if (roi.area() == 0) return;
+  for (auto& p : dst) p -= cv::Point2f(static_cast<float>(roi.x), static_cast<float>(roi.y));
+  const cv::Mat t = cv::getPerspectiveTransform(src.data(), dst.data());
+  cv::Mat view = img(roi);
+  cv::warpPerspective(m, view, t, roi.size(), cv::INTER_LINEAR, cv::BORDER_TRANSPARENT);
+}
+
+cv::Mat SyntheticCamera::render(const std::vector<MarkerPose>& robots, double t_s) {
+  cv::Mat img(c_.height_px, c_.width_px, CV_8UC1, cv::Scalar(110));
+  // the floor of the field, its edge and the target zone
+  std::vector<cv::Point> field;
+  for (Vec2 p : {Vec2{0, 0}, Vec2{w_, 0}, Vec2{w_, h_}, Vec2{0, h_}}) field.push_back(to_point(truth_.to_image(p)));
+  cv::fillConvexPoly(img, field, cv::Scalar(150), cv::LINE_AA);
+  cv::polylines(img, field, true, cv::Scalar(70), 2, cv::LINE_AA);
+  for (std::size_t i = 0; i < 4; ++i) draw_marker(img, corner_ids_[i], corner_mm_[i], 0.5 * kPi, c_.corner_marker_mm);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (const MarkerPose& r : robots) {
+    // the robot's body, then its marker on top
+    std::vector<cv::Point> body;
+    for (int k = 0; k < 24; ++k) {
+      const double a = 2 * kPi * k / 24;
+      body.push_back(to_point(truth_.to_image(r.pos + Vec2{std::cos(a), std::sin(a)} * kRobotRadiusMm)));
+    }
+    cv::fillConvexPoly(img, body, cv::Scalar(45), cv::LINE_AA);
+    if (r.hidden) continue;
+    draw_marker(img, r.id, r.pos, r.heading, c_.marker_mm);
+    if (c_.occlusion_rate > 0 && u(rng_) < c_.occlusion_rate) {
+      // a blob (a cable, a hand's shadow) over part of the marker
+      const double rad = c_.marker_mm * (0.25 + 0.3 * u(rng_));
+      const Vec2 at = r.pos + Vec2{u(rng_) - 0.5, u(rng_) - 0.5} * c_.marker_mm;
+      const Vec2 p = truth_.to_image(at), q = truth_.to_image(at + Vec2{rad, 0});
+      cv::circle(img, to_point(p), std::max(1, static_cast<int>(norm(q - p))), cv::Scalar(30), cv::FILLED, cv::LINE_AA);
+    }
+  }
+  if (c_.blur_px > 0) cv::GaussianBlur(img, img, cv::Size(0, 0), c_.blur_px);
+  // lighting: a slow swing in brightness and a gradient across the image
+  if (c_.lighting > 0) {
+    const double swing = 1.0 + 0.6 * c_.lighting * std::sin(2 * kPi * t_s / 7.0);
+    std::vector<int> gain(static_cast<std::size_t>(img.cols));
+    for (int x = 0; x < img.cols; ++x)
+      gain[static_cast<std::size_t>(x)] =
+          static_cast<int>(256.0 * swing * (1.0 + 0.4 * c_.lighting * (2.0 * x / img.cols - 1.0)));
+    for (int y = 0; y < img.rows; ++y) {
+      std::uint8_t* row = img.ptr<std::uint8_t>(y);
+      for (int x = 0; x < img.cols; ++x) row[x] = cv::saturate_cast<std::uint8_t>((row[x] * gain[static_cast<std::size_t>(x)]) >> 8);
+    }
+  }
+  if (c_.noise > 0) {
+    cv::Mat n(img.size(), CV_16SC1);
+    cv::RNG rng(static_cast<std::uint64_t>(rng_()));
+    rng.fill(n, cv::RNG::NORMAL, 0.0, c_.noise);
+    cv::Mat wide;
+    img.convertTo(wide, CV_16SC1);
+    wide += n;
+    wide.convertTo(img, CV_8UC1);
+  }
+  return img;
+}
+
+// --- frame sources ------------------------------------------------------------------
+
+namespace {
+
+class CaptureSource : public FrameSource {
+ public:
+  CaptureSource(cv::VideoCapture cap, std::string name, double fps) : cap_(std::move(cap)), name_(std::move(name)), fps_(fps) {}
+  bool next(cv::Mat& frame, double& t_s) override {
+    if (!cap_.read(frame) || frame.empty()) return false;
+    const double ms = cap_.get(cv::CAP_PROP_POS_MSEC);
+    t_s = ms > 0 ? ms / 1000.0 : static_cast<double>(n_) / fps_;
+    ++n_;
+    return true;
+  }
+  std::string name() const override { return name_; }
+
+ private:
+  cv::VideoCapture cap_;
+  std::string name_;
+  double fps_;
+  long n_ = 0;
+};
+
+class FolderSource : public FrameSource {
+ public:
+  FolderSource(std::vector<std::filesystem::path> files, std::string name, double fps)
+      : files_(std::move(files)), name_(std::move(name)), fps_(fps) {}
+  bool next(cv::Mat& frame, double& t_s) override {
+    if (i_ >= files_.size()) return false;
+    frame = cv::imread(files_[i_].string(), cv::IMREAD_GRAYSCALE);
+    if (frame.empty()) throw std::runtime_error(fmt::format("{}: not an image OpenCV can read", files_[i_].string()));
+    t_s = static_cast<double>(i_) / fps_;
+    ++i_;
+    return true;
+  }
+  std::string name() const override { return name_; }
+
+ private:
+  std::vector<std::filesystem::path> files_;
+  std::string name_;
+  double fps_;
+  std::size_t i_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> open_source(const std::string& source, double fps) {
+  namespace fs = std::filesystem;
+  if (!(fps > 0)) throw std::invalid_argument("camera fps must be positive");
+  if (!source.empty() && std::all_of(source.begin(), source.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    cv::VideoCapture cap(std::stoi(source));
+    if (!cap.isOpened()) throw std::runtime_error(fmt::format("camera {}: cannot open (is one connected? /dev/video{})", source, source));
+    return std::make_unique<CaptureSource>(std::move(cap), "camera " + source, fps);
+  }
+  if (fs::is_directory(source)) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(source)) {
+      std::string ext = e.path().extension().string();
+      std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+      if (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" || ext == ".pgm" || ext == ".tif")
+        files.push_back(e.path());
+    }
+    if (files.empty()) throw std::runtime_error(fmt::format("{}: no images (.png, .jpg, .bmp, .pgm, .tif) in the folder", source));
+    std::sort(files.begin(), files.end());
+    return std::make_unique<FolderSource>(std::move(files), source, fps);
+  }
+  if (!fs::exists(source)) throw std::runtime_error(fmt::format("{}: no such file, folder or camera index", source));
+  cv::VideoCapture cap(source);
+  if (!cap.isOpened()) throw std::runtime_error(fmt::format("{}: not a video OpenCV can read", source));
+  return std::make_unique<CaptureSource>(std::move(cap), source, fps);
+}
+
+cv::Mat overlay(const cv::Mat& frame, const std::vector<Detection>& seen, const Tracker& tracker,
+                const FieldCalibration& cal) {
+  cv::Mat out;
+  if (frame.channels() == 1) cv::cvtColor(frame, out, cv::COLOR_GRAY2BGR);
+  else out = frame.clone();
+  for (const Detection& d : seen) {
+    std::vector<cv::Point> poly;
+    for (Vec2 p : d.corners) poly.push_back(to_point(p));
+    cv::polylines(out, poly, true, cv::Scalar(0, 200, 0), 2, cv::LINE_AA);
+    cv::putText(out, std::to_string(d.id), poly[0] + cv::Point(0, -4), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                cv::Scalar(0, 200, 0), 1, cv::LINE_AA);
+  }
+  if (!cal.valid()) return out;
+  for (std::size_t i = 0; i < tracker.tracks().size(); ++i) {
+    const TrackState& s = tracker.tracks()[i];
+    if (s.status == TrackState::Status::kNeverSeen) continue;
+    const cv::Scalar colour = s.status == TrackState::Status::kTracking ? cv::Scalar(0, 0, 255)
+                              : s.status == TrackState::Status::kCoasting ? cv::Scalar(0, 200, 255)
+                                                                         : cv::Scalar(128, 128, 128);
+    const cv::Point p = to_point(cal.to_image(s.pos));
+    cv::circle(out, p, 6, colour, 2, cv::LINE_AA);
+    cv::arrowedLine(out, p, to_point(cal.to_image(s.pos + s.vel * 0.5)), colour, 2, cv::LINE_AA);
+    cv::putText(out, fmt::format("#{} {}", tracker.markers()[i], to_string(s.status)), p + cv::Point(8, 16),
+                cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv::LINE_AA);
+  }
+  return out;
+}
+
+}  // namespace keepout::vision

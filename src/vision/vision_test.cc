@@ -1,0 +1,179 @@
+#include "keepout/vision.h"
+
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+
+#include "keepout/learn.h"
+#include "keepout/sim.h"
+
+namespace keepout::vision {
+namespace {
+
+constexpr double kW = 2800, kH = 2300;
+
+// a camera tilted so that the far side of the field looks shorter
+CameraConfig tilted() {
+  CameraConfig c;
+  c.width_px = 960;
+  c.height_px = 800;
+  c.field_corners_px = {{110, 725}, {850, 725}, {780, 85}, {180, 85}};
+  return c;
+}
+
+TEST(Vision, MarkersAreDetectedWithTheirIds) {
+  cv::Mat img(400, 400, CV_8UC1, cv::Scalar(255));
+  marker_image(7, 120, 20).copyTo(img(cv::Rect(40, 40, 160, 160)));
+  marker_image(12, 120, 20).copyTo(img(cv::Rect(220, 220, 160, 160)));
+  const auto d = detect_markers(img);
+  ASSERT_EQ(d.size(), 2u);
+  EXPECT_EQ(d[0].id, 7);
+  EXPECT_EQ(d[1].id, 12);
+  EXPECT_NEAR(d[0].corners[0].x, 60, 1.0);  // top-left of the black square
+  EXPECT_NEAR(d[0].corners[0].y, 60, 1.0);
+}
+
+TEST(Vision, CalibrationFromTheFourCornerMarkers) {
+  SyntheticCamera cam(tilted(), kW, kH);
+  const cv::Mat frame = cam.render({}, 0.0);
+  const auto seen = detect_markers(frame);
+  const auto cal = FieldCalibration::from_markers(seen, cam.corner_ids(), cam.corner_centres_mm());
+  ASSERT_TRUE(cal.has_value()) << seen.size() << " markers seen";
+  double worst = 0;
+  for (double x = 0; x <= kW; x += 350)
+    for (double y = 0; y <= kH; y += 287.5) {
+      const Vec2 p{x, y};
+      worst = std::max(worst, distance(cal->to_field(cam.truth().to_image(p)), p));
+    }
+  std::printf("calibration from corner markers, tilted camera: worst error %.2f mm over a 9x9 grid\n", worst);
+  EXPECT_LT(worst, 6.0);
+  // one corner hidden: no calibration
+  std::vector<Detection> three(seen.begin() + 1, seen.end());
+  EXPECT_FALSE(FieldCalibration::from_markers(three, cam.corner_ids(), cam.corner_centres_mm()).has_value());
+  EXPECT_THROW(FieldCalibration({Vec2{0, 0}, Vec2{1, 1}, Vec2{2, 2}, Vec2{3, 3}},
+                                {Vec2{0, 0}, Vec2{1, 0}, Vec2{1, 1}, Vec2{0, 1}}),
+               std::invalid_argument);
+}
+
+// ground truth: two robots of the simulator (acceleration-limited, as in the
+// game) sent to random points every 0.6 s for `seconds`, seen at 25 frames/s
+struct Truth {
+  std::vector<double> t;
+  std::vector<std::vector<MarkerPose>> poses;
+  std::vector<std::vector<Vec2>> vel;
+};
+
+Truth simulated(double seconds) {
+  Truth truth;
+  SimConfig cfg;
+  cfg.time_limit_s = 1e6;
+  const Role roles[] = {Role::kAttacker, Role::kDefender};
+  const Vec2 start[] = {{500, 500}, {2300, 1800}};
+  World w = make_world(cfg, roles, start);
+  Rng rng(9);
+  double heading[2] = {0.3, 2.0};
+  std::vector<Command> cmds;
+  for (std::int64_t tick = 0; tick * cfg.tick_s < seconds; ++tick) {
+    cmds.clear();
+    if (tick % 60 == 0)
+      for (int i = 0; i < 2; ++i) cmds.push_back({i, {rng.uniform(200, 2600), rng.uniform(200, 2100)}});
+    step(cfg, w, cmds);
+    w.outcome = Outcome::kRunning;  // no game here: they just drive
+    for (Robot& r : w.robots) r.impeded = false;
+    if (tick % 4 != 0) continue;
+    std::vector<MarkerPose> p;
+    std::vector<Vec2> v;
+    for (std::size_t i = 0; i < 2; ++i) {
+      const Robot& r = w.robots[i];
+      if (norm(r.vel) > 50) heading[i] = std::atan2(r.vel.y, r.vel.x);
+      p.push_back({10 + static_cast<int>(i), r.pos, heading[i], false});
+      v.push_back(r.vel);
+    }
+    truth.t.push_back(w.time_s(cfg));
+    truth.poses.push_back(p);
+    truth.vel.push_back(v);
+  }
+  return truth;
+}
+
+TEST(Vision, TracksSimulatedTrialsThroughTheSyntheticCamera) {
+  CameraConfig c = tilted();
+  c.occlusion_rate = 0.05;
+  SyntheticCamera cam(c, kW, kH);
+  const Truth truth = simulated(8.0);
+  const auto cal = FieldCalibration::from_markers(detect_markers(cam.render({}, 0)), cam.corner_ids(),
+                                                  cam.corner_centres_mm());
+  ASSERT_TRUE(cal.has_value());
+  Tracker tracker(TrackerConfig{}, {10, 11});
+  double pos2 = 0, vel2 = 0, raw2 = 0;
+  long n = 0, nraw = 0, missed = 0, frames = 0;
+  for (std::size_t f = 0; f < truth.t.size(); ++f) {
+    const cv::Mat frame = cam.render(truth.poses[f], truth.t[f]);
+    const auto seen = detect_markers(frame);
+    tracker.update(truth.t[f], seen, *cal);
+    ++frames;
+    for (std::size_t i = 0; i < 2; ++i) {
+      bool found = false;
+      for (const auto& s : seen)
+        if (s.id == truth.poses[f][i].id) {
+          raw2 += std::pow(distance(cal->centre(s), truth.poses[f][i].pos), 2);
+          ++nraw;
+          found = true;
+        }
+      if (!found) ++missed;
+      const TrackState& s = tracker.tracks()[i];
+      // skip the first frames, while the velocity settles
+      if (!s.usable() || f < 6) continue;
+      pos2 += std::pow(distance(s.pos, truth.poses[f][i].pos), 2);
+      vel2 += std::pow(distance(s.vel, truth.vel[f][i]), 2);
+      ++n;
+    }
+  }
+  const double pos_rmse = std::sqrt(pos2 / n), vel_rmse = std::sqrt(vel2 / n), raw_rmse = std::sqrt(raw2 / nraw);
+  std::printf("synthetic tracking, 8 s of two simulated robots driving to random points, tilted camera, %ld frames at 25/s: markers missed %ld of %ld; "
+              "raw marker centre RMSE %.2f mm; filtered position RMSE %.2f mm, velocity RMSE %.1f mm/s (n = %ld)\n",
+              frames, missed, 2 * frames, raw_rmse, pos_rmse, vel_rmse, n);
+  EXPECT_GT(n, 200);
+  EXPECT_LT(missed, frames / 5);
+  EXPECT_LT(pos_rmse, 6.0);
+  EXPECT_LT(vel_rmse, 160.0);
+}
+
+TEST(Vision, CoastsThroughMissedFramesThenIsLostThenFoundAgain) {
+  TrackerConfig c;
+  c.lost_after_s = 0.5;
+  KalmanTrack k(c);
+  using S = TrackState::Status;
+  EXPECT_EQ(k.state().status, S::kNeverSeen);
+  k.update(0.0, std::nullopt);
+  EXPECT_EQ(k.state().status, S::kNeverSeen);
+  const Vec2 v{500, -200};
+  auto at = [&](double t) { return Vec2{400, 1500} + v * t; };
+  double t = 0;
+  for (int f = 0; f < 25; ++f, t += 0.04) k.update(t, at(t));
+  EXPECT_EQ(k.state().status, S::kTracking);
+  EXPECT_LT(distance(k.state().vel, v), 20);
+  // 0.4 s without a detection: coasting on the estimated velocity
+  for (int f = 0; f < 10; ++f, t += 0.04) k.update(t, std::nullopt);
+  EXPECT_EQ(k.state().status, S::kCoasting);
+  EXPECT_TRUE(k.state().usable());
+  EXPECT_LT(distance(k.state().pos, at(t - 0.04)), 15);
+  for (int f = 0; f < 5; ++f, t += 0.04) k.update(t, at(t));
+  EXPECT_EQ(k.state().status, S::kTracking);
+  // 1 s without: lost
+  for (int f = 0; f < 25; ++f, t += 0.04) k.update(t, std::nullopt);
+  EXPECT_EQ(k.state().status, S::kLost);
+  EXPECT_FALSE(k.state().usable());
+  // seen again somewhere else: found, tracking from there
+  const Vec2 there{2000, 300};
+  k.update(t, there);
+  EXPECT_EQ(k.state().status, S::kTracking);
+  EXPECT_LT(distance(k.state().pos, there), 1e-9);
+  // a wild measurement far from the prediction is not taken
+  k.update(t + 0.04, there + Vec2{800, 0});
+  EXPECT_EQ(k.state().status, S::kCoasting);
+}
+
+}  // namespace
+}  // namespace keepout::vision
