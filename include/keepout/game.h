@@ -179,6 +179,16 @@ class Trial {
   // begin and advance to the end
   const TrialResult& run(Rng& start_rng, TrialObserver* observer = nullptr);
 
+  // A trial whose world is measured, not simulated (the robot loop, keepout
+  // robot): begin_measured starts it with the robots where they stand;
+  // measure() takes the robots' measured positions and velocities at `tick`,
+  // applies the rules (touched attackers leave play, the ball, T0), and, while
+  // the trial goes on, lets every agent in play choose: the navigation points
+  // are then action_targets(). Call it once per decision period. False once
+  // the trial is over (the agents have heard of its end).
+  void begin_measured(std::span<const Vec2> positions);
+  bool measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick);
+
   const GameConfig& config() const { return cfg_; }
   const World& world() const { return world_; }
   const TrialResult& result() const { return result_; }

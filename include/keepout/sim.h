@@ -132,6 +132,10 @@ Outcome step(const SimConfig& cfg, World& world, std::span<const Command> comman
 // the outcome rules alone, on the world as it stands
 Outcome judge(const SimConfig& cfg, const World& world);
 
+// judge, and mark every attacker a defender touches impeded (it leaves play):
+// the rules step applies, for a world whose robots were measured, not simulated
+Outcome judge_and_mark(const SimConfig& cfg, World& world);
+
 // true when a defender's disc overlaps the target zone
 bool inside_zone(const SimConfig& cfg, Vec2 pos);
 

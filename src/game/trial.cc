@@ -164,6 +164,48 @@ bool Trial::advance() {
   return !over();
 }
 
+void Trial::begin_measured(std::span<const Vec2> positions) {
+  std::vector<Role> roles;
+  for (int i = 0; i < cfg_.attackers; ++i) roles.push_back(Role::kAttacker);
+  for (int i = 0; i < cfg_.defenders; ++i) roles.push_back(Role::kDefender);
+  if (positions.size() != roles.size())
+    throw std::invalid_argument(fmt::format("Trial::begin_measured: {} positions for {} robots", positions.size(), roles.size()));
+  if (!cfg_.sim.obstacles.empty() && planner_ == nullptr) planner_ = std::make_shared<const Planner>(cfg_.sim);
+  world_ = make_world(cfg_.sim, roles, positions);
+  const Vec2 t = cfg_.sim.target();
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) start_distance_mm_[i] = distance(world_.robots[i].pos, t);
+  std::fill(actions_.begin(), actions_.end(), -1);
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) action_targets_[i] = world_.robots[i].pos;
+  std::fill(result_.returns.begin(), result_.returns.end(), 0.0);
+  result_.outcome = Outcome::kRunning;
+  result_.ticks = 0;
+  result_.duration_s = 0.0;
+  result_.decisions = 0;
+  std::fill(last_decision_tick_.begin(), last_decision_tick_.end(), 0);
+}
+
+bool Trial::measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {
+  if (over()) return false;
+  if (positions.size() != world_.robots.size() || velocities.size() != world_.robots.size())
+    throw std::invalid_argument("Trial::measure: one position and one velocity per robot");
+  if (tick < world_.tick) throw std::invalid_argument("Trial::measure: time went backwards");
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) {
+    Robot& r = world_.robots[i];
+    if (r.impeded) continue;  // left play where it was touched
+    r.pos = positions[i];
+    r.vel = velocities[i];
+  }
+  world_.tick = tick;
+  world_.outcome = judge_and_mark(cfg_.sim, world_);
+  if (over()) {
+    finish();
+    return false;
+  }
+  decide();
+  for (const Command& c : commands_) world_.robots[static_cast<std::size_t>(c.robot)].nav_point = c.nav_point;
+  return true;
+}
+
 const TrialResult& Trial::run(Rng& start_rng, TrialObserver* observer) {
   begin(start_rng);
   observer_ = observer;

@@ -280,5 +280,38 @@ TEST(Determinism, SameSeedSameBytes) {
   EXPECT_NE(first, replay(22, 20));
 }
 
+// a measured trial (the robot loop): positions come in, the rules and the
+// agents work on them as on the simulator's
+TEST(Trial, MeasuredWorldIsJudgedAndDecidedOn) {
+  GameConfig cfg;
+  auto a = make_agent("heuristic", 1, Role::kAttacker);
+  auto d = make_agent("random", 2, Role::kDefender);
+  Agent* agents[] = {a.get(), d.get()};
+  Trial trial(cfg, agents);
+  const Vec2 t = cfg.sim.target();
+  std::vector<Vec2> pos = {t + Vec2{-1000, 0}, t + Vec2{0, 800}}, vel = {Vec2{}, Vec2{}};
+  trial.begin_measured(pos);
+  EXPECT_TRUE(trial.measure(pos, vel, 0));
+  EXPECT_EQ(trial.result().decisions, 1);
+  EXPECT_EQ(trial.world().robots[0].nav_point, trial.action_targets()[0]);
+  // the heuristic attacker heads for the ball side of the line
+  EXPECT_LT(distance(trial.action_targets()[0], t), 1000.0);
+  pos[0] = t + Vec2{-500, 0};
+  vel[0] = {400, 0};
+  EXPECT_TRUE(trial.measure(pos, vel, 10));
+  EXPECT_EQ(trial.world().robots[0].vel, vel[0]);
+  EXPECT_THROW(trial.measure(pos, vel, 5), std::invalid_argument);  // time goes forward
+  pos[0] = t + Vec2{-cfg.sim.robot_radius_mm - cfg.sim.ball_radius_mm, 0};  // at the ball
+  EXPECT_FALSE(trial.measure(pos, vel, 20));
+  EXPECT_EQ(trial.result().outcome, Outcome::kAttackerWins);
+  EXPECT_NEAR(trial.result().duration_s, 0.2, 1e-12);
+  // a defender touching the attacker: impeded
+  pos = {t + Vec2{-1000, 0}, t + Vec2{-1000 + 2 * cfg.sim.robot_radius_mm, 0}};
+  trial.begin_measured(pos);
+  EXPECT_FALSE(trial.measure(pos, vel, 0));
+  EXPECT_EQ(trial.result().outcome, Outcome::kImpeded);
+  EXPECT_THROW(trial.begin_measured(std::vector<Vec2>(3)), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace keepout

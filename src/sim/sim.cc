@@ -294,6 +294,8 @@ void head_for(World& world, Robot& r, Vec2 point) {
 
 Outcome judge(const SimConfig& cfg, const World& world) { return rules(cfg, world, nullptr); }
 
+Outcome judge_and_mark(const SimConfig& cfg, World& world) { return rules(cfg, world, &world); }
+
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands) {
   if (world.outcome != Outcome::kRunning) return world.outcome;
   const std::int64_t latency = commands.empty() ? 0 : cfg.latency_ticks();

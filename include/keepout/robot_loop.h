@@ -1,0 +1,82 @@
+// The closed loop of the report's Fig. 3 (keepout robot): camera -> tracker
+// -> the world state -> agents (learning online, or frozen checkpoints) ->
+// actuation, trial after trial, with a log. Runs on real hardware (a camera,
+// NXT bricks over Bluetooth) or, for tests and rehearsal, on stand-ins that
+// speak the same bytes: the synthetic camera and simulated bricks on
+// pseudo-terminals, in simulated time. docs/ROBOTS.md.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "keepout/experiment.h"
+#include "keepout/robot.h"
+#include "keepout/vision.h"
+
+namespace keepout::robot {
+
+struct RobotSpec {
+  Role role = Role::kAttacker;
+  int marker = 10;
+  // "/dev/rfcomm0" (a serial device), "bt:00:16:53:01:02:03" (RFCOMM), "sim"
+  // (a simulated brick on a pseudo-terminal) or "none" (nothing drives it: a
+  // still robot, a box with a marker)
+  std::string brick = "sim";
+  std::string agent = "heuristic";  // random, heuristic, grawolf, pg, sarsa, ckpt:PATH
+};
+
+struct SessionConfig {
+  Config game;                       // the game, its learners and its seed
+  std::vector<RobotSpec> robots;     // attackers first, as in the game
+  // camera
+  std::string source = "synthetic";  // a camera index, a video file, a folder of images, or "synthetic"
+  double fps = 25.0;
+  vision::CameraConfig camera;       // the synthetic camera
+  // calibration: the four corner markers at these field points, or the
+  // field's corners (0,0), (W,0), (W,H), (0,H) at these pixels
+  std::array<int, 4> corner_markers = {0, 1, 2, 3};
+  std::vector<Vec2> corner_positions_mm;  // empty: just outside the field's corners
+  std::vector<Vec2> pixel_corners;        // non-empty: use these instead of the markers
+  vision::TrackerConfig tracker;
+  DriveConfig drive;
+  BrickOptions bricks;
+  // the session
+  int trials = 5;
+  std::string reset = "drive";       // "drive": back to start points; "key": a person places them, then Enter
+  bool learn = true;                 // learners learn online (checkpoints: only with learn)
+  double max_speed_mm_s = 300.0;     // the controller's top speed (the simulator's robots are faster)
+  double lost_timeout_s = 3.0;       // a robot lost this long aborts the trial (not counted)
+  double reset_timeout_s = 30.0;
+  std::string log;                   // JSON lines, one per decision and one per trial; empty: none
+  std::string save_dir;              // learners' checkpoints at the end; empty: none
+  std::string source_name = "(built in code)";
+};
+
+// reads robots.toml: errors name the file, the line and the key
+SessionConfig read_session(const std::string& path, const std::vector<std::string>& game_sets = {});
+
+struct SessionTrial {
+  Outcome outcome = Outcome::kRunning;
+  double duration_s = 0.0;
+  int decisions = 0;
+  bool aborted = false;  // a robot was lost, or the reset failed
+  std::string why;       // when aborted
+};
+
+struct SessionResult {
+  std::vector<SessionTrial> trials;
+  int attacker_wins = 0, defender_wins = 0, aborted = 0;
+  double frame_rate = 0.0;  // frames processed per second of session time
+  long telegrams = 0;       // sent to the bricks
+};
+
+// runs the session; `stop` set (by a signal) ends it at the next frame with
+// every motor stopped; `on_frame` (may be empty) sees every frame with its
+// overlay, for a window
+SessionResult run_session(const SessionConfig& cfg, const std::atomic<bool>& stop,
+                          const std::function<void(const cv::Mat&)>& on_frame = {});
+
+}  // namespace keepout::robot

@@ -1,0 +1,422 @@
+// keepout robot: the closed loop of the report's Fig. 3
+#include "keepout/robot_loop.h"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <optional>
+#include <thread>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "keepout/learn.h"
+
+namespace keepout::robot {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr double kSimStep_s = 0.005;      // the simulated bricks' bodies move in steps this long
+constexpr double kAtStart_mm = 40.0;      // a reset is done when every robot is this close to its start
+constexpr double kSettled_mm_s = 40.0;    // ... and this slow
+
+// one robot of the session: its brick (if any) and, with a simulated brick,
+// the stand-in's state
+struct Unit {
+  RobotSpec spec;
+  std::unique_ptr<SimBrick> sim;
+  std::unique_ptr<PtyBrick> pty;
+  std::unique_ptr<Brick> brick;
+  Pose still;  // a robot without a brick, in the simulated rig: where it was put
+  WheelPowers sent{-1000, -1000};
+};
+
+class Rig {
+ public:
+  Rig(const SessionConfig& cfg) : cfg_(cfg), synthetic_(cfg.source == "synthetic") {
+    for (const RobotSpec& s : cfg.robots) {
+      Unit u;
+      u.spec = s;
+      const bool sim = s.brick == "sim";
+      if (sim != synthetic_ && s.brick != "none")
+        throw std::invalid_argument(
+            fmt::format("{}: robot with marker {} has brick \"{}\" but the camera is \"{}\": simulated bricks "
+                        "go with the synthetic camera, real bricks with a real one",
+                        cfg.source_name, s.marker, s.brick, cfg.source));
+      if (sim) {
+        u.sim = std::make_unique<SimBrick>(cfg.drive, Pose{});
+        u.pty = std::make_unique<PtyBrick>(*u.sim);
+        const std::string path = u.pty->slave_path();
+        u.brick = std::make_unique<Brick>([path] { return open_serial(path); }, cfg.bricks);
+      } else if (s.brick != "none") {
+        const std::string b = s.brick;
+        if (b.rfind("bt:", 0) == 0) {
+          const std::string addr = b.substr(3);
+          u.brick = std::make_unique<Brick>([addr] { return open_rfcomm(addr); }, cfg.bricks);
+        } else {
+          u.brick = std::make_unique<Brick>([b] { return open_serial(b); }, cfg.bricks);
+        }
+      }
+      units_.push_back(std::move(u));
+    }
+    if (synthetic_) {
+      camera_ = std::make_unique<vision::SyntheticCamera>(cfg.camera, cfg.game.game.sim.arena_width_mm,
+                                                          cfg.game.game.sim.arena_height_mm);
+    } else {
+      source_ = vision::open_source(cfg.source, cfg.fps);
+    }
+  }
+
+  bool synthetic() const { return synthetic_; }
+  std::vector<Unit>& units() { return units_; }
+  const vision::SyntheticCamera* camera() const { return camera_.get(); }
+
+  // the next frame and its time (session seconds)
+  bool frame(cv::Mat& img, double& t) {
+    if (!synthetic_) {
+      if (!source_->next(img, t)) return false;
+      if (!t0_) t0_ = t;
+      t -= *t0_;
+      return true;
+    }
+    std::vector<vision::MarkerPose> poses;
+    for (const Unit& u : units_) {
+      const Pose p = u.sim ? u.sim->pose() : u.still;
+      poses.push_back({u.spec.marker, p.pos, p.heading, false});
+    }
+    img = camera_->render(poses, sim_t_);
+    t = sim_t_;
+    return true;
+  }
+
+  // until session time t: simulated bricks move (synthetic) or the clock runs (real)
+  void wait_until(double t) {
+    if (!synthetic_) {
+      if (!wall0_) wall0_ = Clock::now();
+      std::this_thread::sleep_until(*wall0_ + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t)));
+      return;
+    }
+    const SimConfig& s = cfg_.game.game.sim;
+    while (sim_t_ + 1e-12 < t) {
+      const double dt = std::min(kSimStep_s, t - sim_t_);
+      for (Unit& u : units_) {
+        if (!u.sim) continue;
+        u.sim->advance(dt);
+        // the arena's walls
+        Pose p = u.sim->pose();
+        const double r = s.robot_radius_mm;
+        const Vec2 c{std::clamp(p.pos.x, r, s.arena_width_mm - r), std::clamp(p.pos.y, r, s.arena_height_mm - r)};
+        if (c.x != p.pos.x || c.y != p.pos.y) {
+          p.pos = c;
+          u.sim->place(p);
+        }
+      }
+      sim_t_ += dt;
+    }
+  }
+
+  double frame_period() const { return 1.0 / cfg_.fps; }
+
+ private:
+  const SessionConfig& cfg_;
+  bool synthetic_;
+  std::vector<Unit> units_;
+  std::unique_ptr<vision::SyntheticCamera> camera_;
+  std::unique_ptr<vision::FrameSource> source_;
+  double sim_t_ = 0.0;
+  std::optional<double> t0_;
+  std::optional<Clock::time_point> wall0_;
+};
+
+void validate_session(const SessionConfig& cfg) {
+  if (cfg.robots.empty()) throw std::invalid_argument(fmt::format("{}: no [[robot]]", cfg.source_name));
+  bool defenders = false;
+  for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
+    if (cfg.robots[i].role == Role::kDefender) defenders = true;
+    else if (defenders)
+      throw std::invalid_argument(fmt::format("{}: robot {}: attackers come first, then defenders", cfg.source_name, i + 1));
+    for (std::size_t j = 0; j < i; ++j)
+      if (cfg.robots[j].marker == cfg.robots[i].marker)
+        throw std::invalid_argument(fmt::format("{}: robots {} and {} have the same marker {}", cfg.source_name, j + 1,
+                                                i + 1, cfg.robots[i].marker));
+    for (int c : cfg.corner_markers)
+      if (c == cfg.robots[i].marker && cfg.pixel_corners.empty())
+        throw std::invalid_argument(fmt::format("{}: robot {}'s marker {} is a corner marker", cfg.source_name, i + 1, c));
+  }
+  if (!(cfg.fps > 0)) throw std::invalid_argument(fmt::format("{}: camera.fps must be positive", cfg.source_name));
+  if (cfg.trials < 1) throw std::invalid_argument(fmt::format("{}: session.trials must be at least 1", cfg.source_name));
+  if (cfg.reset != "drive" && cfg.reset != "key")
+    throw std::invalid_argument(fmt::format("{}: session.reset must be \"drive\" or \"key\"", cfg.source_name));
+  validate(cfg.drive);
+  vision::validate(cfg.tracker);
+}
+
+nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
+
+}  // namespace
+
+SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& stop,
+                          const std::function<void(const cv::Mat&)>& on_frame) {
+  SessionConfig cfg = cfg_in;
+  validate_session(cfg);
+  int attackers = 0;
+  for (const auto& r : cfg.robots) attackers += r.role == Role::kAttacker;
+  cfg.game.game.attackers = attackers;
+  cfg.game.game.defenders = static_cast<int>(cfg.robots.size()) - attackers;
+  validate(cfg.game.game);
+  const SimConfig& sim = cfg.game.game.sim;
+  Rig rig(cfg);
+  auto& units = rig.units();
+  const std::size_t n = units.size();
+
+  // the agents
+  std::vector<std::unique_ptr<Agent>> agents;
+  std::vector<Agent*> ptrs;
+  for (std::size_t i = 0; i < n; ++i) {
+    agents.push_back(load_agent(cfg.robots[i].agent, cfg.robots[i].role, cfg.game,
+                                cfg.game.experiment.seed * 1000 + 1 + i, cfg.learn));
+    ptrs.push_back(agents.back().get());
+  }
+  Trial trial(cfg.game.game, ptrs);
+  Rng start_rng(cfg.game.experiment.seed);
+
+  std::vector<int> markers;
+  for (const auto& r : cfg.robots) markers.push_back(r.marker);
+  vision::Tracker tracker(cfg.tracker, markers);
+  std::ofstream log;
+  if (!cfg.log.empty()) {
+    log.open(cfg.log, std::ios::app);
+    if (!log) throw std::runtime_error(fmt::format("{}: cannot open the log for appending", cfg.log));
+  }
+  auto write_log = [&](const nlohmann::json& j) {
+    if (log) log << j.dump() << "\n" << std::flush;
+  };
+
+  SessionResult result;
+  const auto wall_start = Clock::now();
+  long frames = 0;
+  cv::Mat img;
+  double t = 0.0;
+  std::vector<vision::Detection> seen;
+
+  auto send = [&](Unit& u, WheelPowers p) {
+    if (!u.brick) return;
+    if (p.left == u.sent.left && p.right == u.sent.right) return;
+    u.brick->set_power(cfg.drive.left_port, p.left);
+    u.brick->set_power(cfg.drive.right_port, p.right);
+    u.sent = p;
+    result.telegrams += 2;
+  };
+  auto stop_all = [&] {
+    for (Unit& u : units) {
+      if (!u.brick) continue;
+      try {
+        u.brick->stop_motors();
+        ++result.telegrams;
+      } catch (const std::exception&) {  // best effort; the Brick's destructor tries again
+      }
+      u.sent = {0, 0};
+    }
+  };
+  // one frame: detections, tracks; false at the end of the source
+  vision::FieldCalibration cal;
+  auto next_frame = [&]() {
+    rig.wait_until(t + (frames == 0 ? 0.0 : rig.frame_period()));
+    if (!rig.frame(img, t)) return false;
+    ++frames;
+    seen = vision::detect_markers(img);
+    if (cal.valid()) tracker.update(t, seen, cal);
+    if (on_frame && cal.valid()) on_frame(vision::overlay(img, seen, tracker, cal));
+    for (Unit& u : units)
+      if (u.brick) u.brick->keep_alive_if_due();
+    return true;
+  };
+  auto pose_of = [&](std::size_t i) {
+    const auto& s = tracker.tracks()[i];
+    return Pose{s.pos, s.heading};
+  };
+
+  auto place = [&](const World& start, bool drive_there) {
+    if (!rig.synthetic()) return;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec2 p = start.robots[i].pos;
+      const Vec2 to_t = sim.target() - p;
+      const Pose pose{p, std::atan2(to_t.y, to_t.x)};
+      // robots without a brick are put there by hand; with a brick, at the
+      // first trial or when a person resets them
+      if (!units[i].sim) units[i].still = pose;
+      else if (!drive_there) units[i].sim->place(pose);
+    }
+  };
+  World start = start_world(cfg.game.game, start_rng);
+  place(start, false);  // before calibrating: nobody stands on a corner marker
+  try {
+    // calibration: the corner markers, or the configured pixels
+    const double w = sim.arena_width_mm, h = sim.arena_height_mm;
+    std::array<Vec2, 4> field_corners = {Vec2{0, 0}, Vec2{w, 0}, Vec2{w, h}, Vec2{0, h}};
+    if (!cfg.pixel_corners.empty()) {
+      std::array<Vec2, 4> px;
+      std::copy(cfg.pixel_corners.begin(), cfg.pixel_corners.end(), px.begin());
+      cal = vision::FieldCalibration(px, field_corners);
+    } else {
+      std::array<Vec2, 4> at;
+      if (cfg.corner_positions_mm.empty()) {
+        const double out = 0.5 * cfg.camera.corner_marker_mm + 40.0;
+        at = {Vec2{-out, -out}, Vec2{w + out, -out}, Vec2{w + out, h + out}, Vec2{-out, h + out}};
+      } else {
+        std::copy(cfg.corner_positions_mm.begin(), cfg.corner_positions_mm.end(), at.begin());
+      }
+      for (int k = 0; k < 50 && !cal.valid(); ++k) {
+        if (!next_frame()) break;
+        if (auto c = vision::FieldCalibration::from_markers(seen, cfg.corner_markers, at)) cal = *c;
+      }
+      if (!cal.valid()) {
+        std::string ids;
+        for (const auto& d : seen) ids += (ids.empty() ? "" : ", ") + std::to_string(d.id);
+        throw std::runtime_error(fmt::format("calibration: corner markers {}, {}, {}, {} not all seen in {} frames of "
+                                             "{} (last frame showed: {})",
+                                             cfg.corner_markers[0], cfg.corner_markers[1], cfg.corner_markers[2],
+                                             cfg.corner_markers[3], frames, cfg.source, ids.empty() ? "none" : ids));
+      }
+    }
+    write_log({{"event", "calibrated"}, {"t", t}, {"frames", frames}});
+
+    for (int k = 0; k < cfg.trials && !stop; ++k) {
+      SessionTrial st;
+      // --- reset: to new start points ---
+      if (k > 0) {
+        start = start_world(cfg.game.game, start_rng);
+        place(start, cfg.reset == "drive");
+      }
+      if (cfg.reset == "key" && !rig.synthetic()) {
+        fmt::print(stderr, "keepout robot: trial {}: place the robots at their start points, then press Enter:", k + 1);
+        for (std::size_t i = 0; i < n; ++i)
+          fmt::print(stderr, " {}@({:.0f}, {:.0f})", cfg.robots[i].marker, start.robots[i].pos.x, start.robots[i].pos.y);
+        fmt::print(stderr, "\n");
+        std::string line;
+        std::getline(std::cin, line);
+      }
+      // drive there (also after a manual placement: it settles the tracks)
+      const double reset_t0 = t;
+      bool ready = false;
+      while (!stop && next_frame()) {
+        bool all = true;
+        for (std::size_t i = 0; i < n; ++i) {
+          const auto& s = tracker.tracks()[i];
+          if (!s.usable()) {
+            all = false;
+            send(units[i], {0, 0});
+            continue;
+          }
+          const Vec2 goal = start.robots[i].pos;
+          const bool there = distance(s.pos, goal) <= kAtStart_mm;
+          if (!units[i].brick) continue;  // nothing to drive: it is where it is
+          if (!there || norm(s.vel) > kSettled_mm_s) all = false;
+          send(units[i], there ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), goal, cfg.max_speed_mm_s));
+        }
+        if (all && t - reset_t0 > 0.2) {
+          ready = true;
+          break;
+        }
+        if (t - reset_t0 > cfg.reset_timeout_s) break;
+      }
+      stop_all();
+      if (stop) break;
+      if (!ready) {
+        st.aborted = true;
+        st.why = fmt::format("reset: not every robot reached its start point within {} s", cfg.reset_timeout_s);
+        result.trials.push_back(st);
+        ++result.aborted;
+        write_log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
+        continue;
+      }
+      // --- the trial ---
+      std::vector<Vec2> pos(n), vel(n);
+      for (std::size_t i = 0; i < n; ++i) pos[i] = tracker.tracks()[i].pos;
+      trial.begin_measured(pos);
+      const double t0 = t;
+      double next_decision = t0;
+      double lost_since = -1;
+      bool running = true;
+      while (running && !stop && next_frame()) {
+        bool all = true;
+        for (std::size_t i = 0; i < n; ++i) {
+          pos[i] = tracker.tracks()[i].pos;
+          vel[i] = tracker.tracks()[i].vel;
+          if (!tracker.tracks()[i].usable() && !trial.world().robots[i].impeded) all = false;
+        }
+        if (!all) {  // someone is lost: hold still and wait
+          if (lost_since < 0) lost_since = t;
+          stop_all();
+          if (t - lost_since > cfg.lost_timeout_s) {
+            st.aborted = true;
+            st.why = fmt::format("a robot was lost for {} s", cfg.lost_timeout_s);
+            break;
+          }
+          continue;
+        }
+        lost_since = -1;
+        if (t + 1e-9 >= next_decision) {
+          const auto tick = static_cast<std::int64_t>(std::llround((t - t0) / sim.tick_s));
+          running = trial.measure(pos, vel, tick);
+          next_decision += sim.decision_period_s;
+          nlohmann::json robots = nlohmann::json::array();
+          for (std::size_t i = 0; i < n; ++i)
+            robots.push_back({{"marker", cfg.robots[i].marker},
+                              {"pos", vec(pos[i])},
+                              {"vel", vec(vel[i])},
+                              {"action", trial.actions()[i]},
+                              {"nav", vec(trial.world().robots[i].nav_point)},
+                              {"impeded", trial.world().robots[i].impeded}});
+          write_log({{"event", "decision"}, {"trial", k + 1}, {"t", std::round((t - t0) * 1000) / 1000}, {"robots", robots}});
+          if (!running) break;
+        }
+        for (std::size_t i = 0; i < n; ++i) {
+          const Robot& r = trial.world().robots[i];
+          send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), r.nav_point, cfg.max_speed_mm_s));
+        }
+      }
+      stop_all();
+      if (stop && trial.result().outcome == Outcome::kRunning) break;
+      if (st.aborted || trial.result().outcome == Outcome::kRunning) {
+        if (!st.aborted) {
+          st.aborted = true;
+          st.why = "the camera's frames ended";
+        }
+        ++result.aborted;
+        write_log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
+        result.trials.push_back(st);
+        if (st.why == "the camera's frames ended") break;
+        continue;
+      }
+      st.outcome = trial.result().outcome;
+      st.duration_s = trial.result().duration_s;
+      st.decisions = trial.result().decisions;
+      (st.outcome == Outcome::kAttackerWins ? result.attacker_wins : result.defender_wins) += 1;
+      result.trials.push_back(st);
+      write_log({{"event", "trial"},
+                 {"trial", k + 1},
+                 {"outcome", std::string(to_string(st.outcome))},
+                 {"duration_s", st.duration_s},
+                 {"decisions", st.decisions}});
+    }
+  } catch (...) {
+    stop_all();
+    throw;
+  }
+  stop_all();
+  const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
+  result.frame_rate = wall > 0 ? static_cast<double>(frames) / wall : 0.0;
+  if (!cfg.save_dir.empty() && cfg.learn) {
+    std::filesystem::create_directories(cfg.save_dir);
+    for (std::size_t i = 0; i < n; ++i)
+      if (const auto* la = dynamic_cast<const LearningAgent*>(agents[i].get()))
+        save_checkpoint(*la, fmt::format("{}/robot{}_{}.ckpt", cfg.save_dir, i + 1, to_string(cfg.robots[i].role)));
+  }
+  return result;
+}
+
+}  // namespace keepout::robot

@@ -1,0 +1,87 @@
+#include "keepout/robot_loop.h"
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+namespace keepout::robot {
+namespace {
+
+// hardware in the loop, with stand-ins: the synthetic camera renders the
+// simulated bricks' robots, the real tracker follows them, the agents choose,
+// and the real protocol drives the simulated bricks over pseudo-terminals
+TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
+  SessionConfig cfg;
+  cfg.game = ConfigBuilder().build();
+  cfg.robots = {{Role::kAttacker, 10, "sim", "heuristic"}, {Role::kDefender, 11, "none", "random"}};
+  cfg.camera.width_px = 800;
+  cfg.camera.height_px = 660;
+  cfg.bricks.pace = Millis{1};
+  cfg.trials = 3;
+  cfg.max_speed_mm_s = 400;
+  const auto log = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robot_log.jsonl");
+  std::filesystem::remove(log);
+  cfg.log = log.string();
+  std::atomic<bool> stop{false};
+  const SessionResult r = run_session(cfg, stop);
+  ASSERT_EQ(r.trials.size(), 3u);
+  for (const auto& t : r.trials) EXPECT_FALSE(t.aborted) << t.why;
+  EXPECT_GE(r.attacker_wins, 2);
+  EXPECT_GT(r.telegrams, 20);
+  std::ifstream in(log);
+  std::string line;
+  int decisions = 0, trials = 0;
+  while (std::getline(in, line)) {
+    decisions += line.find("\"event\":\"decision\"") != std::string::npos;
+    trials += line.find("\"event\":\"trial\"") != std::string::npos;
+  }
+  EXPECT_EQ(trials, 3);
+  EXPECT_GT(decisions, 3);
+  std::printf("robot loop, 3 trials in simulated time: %d attacker wins, %d decisions, %ld telegrams, %.0f frames/s\n",
+              r.attacker_wins, decisions, r.telegrams, r.frame_rate);
+  std::filesystem::remove(log);
+}
+
+TEST(RobotLoop, BadSessionsAreRefused) {
+  SessionConfig cfg;
+  cfg.game = ConfigBuilder().build();
+  std::atomic<bool> stop{false};
+  cfg.robots = {{Role::kDefender, 10, "sim", "random"}, {Role::kAttacker, 11, "sim", "random"}};
+  EXPECT_THROW(run_session(cfg, stop), std::invalid_argument);  // attackers first
+  cfg.robots = {{Role::kAttacker, 10, "sim", "random"}, {Role::kDefender, 10, "sim", "random"}};
+  EXPECT_THROW(run_session(cfg, stop), std::invalid_argument);  // one marker twice
+  cfg.robots = {{Role::kAttacker, 10, "/dev/rfcomm0", "random"}, {Role::kDefender, 11, "sim", "random"}};
+  EXPECT_THROW(run_session(cfg, stop), std::invalid_argument);  // a real brick and a synthetic camera
+}
+
+TEST(RobotLoop, SessionFileErrorsNameFileLineAndKey) {
+  const auto dir = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robots");
+  std::filesystem::create_directories(dir);
+  const auto f = dir / "robots.toml";
+  std::ofstream(f) << "[session]\ntrials = 2\nspeed = 3\n";
+  try {
+    (void)read_session(f.string());
+    ADD_FAILURE();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("robots.toml:3:9: session.speed: unknown key"), std::string::npos) << e.what();
+  }
+  std::ofstream(f) << "[[robot]]\nrole = \"goalie\"\nmarker = 3\n";
+  try {
+    (void)read_session(f.string());
+    ADD_FAILURE();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("robots.toml:2:8: robot[0].role: expected \"attacker\" or \"defender\""),
+              std::string::npos)
+        << e.what();
+  }
+  std::ofstream(f) << "[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"sim\"\n[camera]\nfps = 30\n";
+  const SessionConfig s = read_session(f.string(), {"rules.time_limit_s=20"});
+  EXPECT_EQ(s.robots.size(), 1u);
+  EXPECT_EQ(s.fps, 30);
+  EXPECT_EQ(s.game.game.sim.time_limit_s, 20);
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace keepout::robot
