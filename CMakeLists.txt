@@ -83,7 +83,7 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc
-  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc
+  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)

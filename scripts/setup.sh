@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev libsqlite3-dev
   python3 python3-matplotlib
   libpng-dev libfreetype-dev fonts-dejavu-core libsdl2-dev ffmpeg
+  libopencv-dev libopencv-contrib-dev libbluetooth-dev
 )
 
 missing=()

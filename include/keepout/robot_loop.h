@@ -55,6 +55,12 @@ struct SessionConfig {
   std::string source_name = "(built in code)";
 };
 
+// where the corner markers' centres are (configured, or just outside the
+// field's corners), and the calibration from configured pixel corners
+// (invalid when there are none: the markers are to be used)
+std::array<Vec2, 4> corner_marker_positions(const SessionConfig& s);
+vision::FieldCalibration pixel_calibration(const SessionConfig& s);
+
 // reads robots.toml: errors name the file, the line and the key
 SessionConfig read_session(const std::string& path, const std::vector<std::string>& game_sets = {});
 

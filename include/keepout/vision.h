@@ -159,6 +159,16 @@ class SyntheticCamera {
   std::vector<cv::Mat> marker_cache_;
 };
 
+// Ground truth for the tracker: robots of the simulator (acceleration-limited,
+// as in the game) sent to random points every 0.6 s, seen every 1/fps s;
+// marker ids first_marker, first_marker + 1, ...; headings along the velocity
+struct TruthFrame {
+  double t_s = 0.0;
+  std::vector<MarkerPose> markers;
+  std::vector<Vec2> velocities;
+};
+std::vector<TruthFrame> random_drive(double seconds, double fps, int robots, int first_marker, std::uint64_t seed);
+
 // --- frame sources ------------------------------------------------------------------
 
 // frames from a camera index ("0"), a video file, or a folder of images (read

@@ -35,7 +35,9 @@ Action add_challenge(CLI::App& app);
 Action add_render(CLI::App& app);
 Action add_bench(CLI::App& app);
 Action add_view(CLI::App& app);
-Action add_nxt(CLI::App& app);   // keepout nxt encode / decode  // the SDL2 viewer, or a message saying it was not built
+Action add_nxt(CLI::App& app);   // keepout nxt encode / decode
+Action add_track(CLI::App& app);  // the tracker alone (needs OpenCV)
+Action add_robot(CLI::App& app);  // the closed loop on robots (needs OpenCV)  // the SDL2 viewer, or a message saying it was not built
 
 // the agent names for help texts
 std::string agent_list();

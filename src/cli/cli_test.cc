@@ -636,3 +636,54 @@ TEST(Cli, NxtEncodeAndDecodeTheVectors) {
 }
 
 }  // namespace
+
+#ifdef KEEPOUT_HAVE_OPENCV
+namespace {
+
+// keepout track on a synthetic sequence written by keepout track itself
+TEST(Cli, TrackFollowsASyntheticSequence) {
+  const fs::path dir = temp("keepout_track_frames");
+  fs::remove_all(dir);
+  const Result m = keepout("track --make-synthetic " + dir.string() + " --seconds 2");
+  ASSERT_EQ(m.code, 0) << m.out;
+  EXPECT_TRUE(fs::exists(dir / "truth.jsonl"));
+  const Result r = keepout("track --source " + dir.string() + " --json", false);
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::istringstream lines(r.out), truth(slurp(dir / "truth.jsonl"));
+  std::string line, want;
+  int tracked = 0, n = 0;
+  double worst = 0;
+  while (std::getline(lines, line) && std::getline(truth, want)) {
+    const auto j = nlohmann::json::parse(line), w = nlohmann::json::parse(want);
+    ++n;
+    if (!j.contains("robots")) continue;
+    for (std::size_t i = 0; i < 2; ++i) {
+      if (j["robots"][i]["status"] != "tracking") continue;
+      ++tracked;
+      worst = std::max(worst, std::hypot(j["robots"][i]["x"].get<double>() - w["robots"][i]["x"].get<double>(),
+                                         j["robots"][i]["y"].get<double>() - w["robots"][i]["y"].get<double>()));
+    }
+  }
+  EXPECT_EQ(n, 51);
+  EXPECT_GT(tracked, 90);
+  EXPECT_LT(worst, 30.0);
+  const Result bad = keepout("track --source " + (dir / "nothing_here").string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_THAT(bad.out, HasSubstr("nothing_here: no such file, folder or camera index"));
+  fs::remove_all(dir);
+}
+
+TEST(Cli, RobotRehearsalRunsTrialsOnSimulatedBricks) {
+  const Result r = keepout("robot --config " + std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_sim.toml --trials 1");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("of 1 finished trials (0 aborted)"));
+  const fs::path bad = temp("keepout_bad_robots.toml");
+  std::ofstream(bad) << "[[robot]]\nrole = \"attacker\"\nmarker = 99\n";
+  const Result b = keepout("robot --config " + bad.string());
+  EXPECT_NE(b.code, 0);
+  EXPECT_THAT(b.out, HasSubstr(":3:10: robot[0].marker: expected a marker id of the 4x4 dictionary, 0..49"));
+  fs::remove(bad);
+}
+
+}  // namespace
+#endif

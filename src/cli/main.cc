@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
                             add_play(app),       add_train(app),  add_challenge(app),
                             add_matrix(app),     add_tiles(app),  add_config(app),
                             add_render(app),     add_view(app),   add_bench(app),
-                            add_nxt(app)};
+                            add_nxt(app),        add_track(app), add_robot(app)};
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

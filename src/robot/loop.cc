@@ -158,6 +158,21 @@ nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y *
 
 }  // namespace
 
+std::array<Vec2, 4> corner_marker_positions(const SessionConfig& s) {
+  const double w = s.game.game.sim.arena_width_mm, h = s.game.game.sim.arena_height_mm;
+  if (!s.corner_positions_mm.empty()) return {s.corner_positions_mm[0], s.corner_positions_mm[1],
+                                              s.corner_positions_mm[2], s.corner_positions_mm[3]};
+  const double out = 0.5 * s.camera.corner_marker_mm + 40.0;  // as the synthetic camera puts them
+  return {Vec2{-out, -out}, Vec2{w + out, -out}, Vec2{w + out, h + out}, Vec2{-out, h + out}};
+}
+
+vision::FieldCalibration pixel_calibration(const SessionConfig& s) {
+  if (s.pixel_corners.empty()) return {};
+  const double w = s.game.game.sim.arena_width_mm, h = s.game.game.sim.arena_height_mm;
+  return vision::FieldCalibration({s.pixel_corners[0], s.pixel_corners[1], s.pixel_corners[2], s.pixel_corners[3]},
+                                  {Vec2{0, 0}, Vec2{w, 0}, Vec2{w, h}, Vec2{0, h}});
+}
+
 SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& stop,
                           const std::function<void(const cv::Mat&)>& on_frame) {
   SessionConfig cfg = cfg_in;
@@ -254,21 +269,10 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
   World start = start_world(cfg.game.game, start_rng);
   place(start, false);  // before calibrating: nobody stands on a corner marker
   try {
-    // calibration: the corner markers, or the configured pixels
-    const double w = sim.arena_width_mm, h = sim.arena_height_mm;
-    std::array<Vec2, 4> field_corners = {Vec2{0, 0}, Vec2{w, 0}, Vec2{w, h}, Vec2{0, h}};
-    if (!cfg.pixel_corners.empty()) {
-      std::array<Vec2, 4> px;
-      std::copy(cfg.pixel_corners.begin(), cfg.pixel_corners.end(), px.begin());
-      cal = vision::FieldCalibration(px, field_corners);
-    } else {
-      std::array<Vec2, 4> at;
-      if (cfg.corner_positions_mm.empty()) {
-        const double out = 0.5 * cfg.camera.corner_marker_mm + 40.0;
-        at = {Vec2{-out, -out}, Vec2{w + out, -out}, Vec2{w + out, h + out}, Vec2{-out, h + out}};
-      } else {
-        std::copy(cfg.corner_positions_mm.begin(), cfg.corner_positions_mm.end(), at.begin());
-      }
+    // calibration: the configured pixels, or the corner markers
+    cal = pixel_calibration(cfg);
+    if (!cal.valid()) {
+      const std::array<Vec2, 4> at = corner_marker_positions(cfg);
       for (int k = 0; k < 50 && !cal.valid(); ++k) {
         if (!next_frame()) break;
         if (auto c = vision::FieldCalibration::from_markers(seen, cfg.corner_markers, at)) cal = *c;

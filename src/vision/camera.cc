@@ -10,6 +10,8 @@
 
 #include "keepout/vision.h"
 
+#include "keepout/sim.h"
+
 namespace keepout::vision {
 
 namespace {
@@ -120,6 +122,46 @@ cv::Mat SyntheticCamera::render(const std::vector<MarkerPose>& robots, double t_
     wide.convertTo(img, CV_8UC1);
   }
   return img;
+}
+
+std::vector<TruthFrame> random_drive(double seconds, double fps, int robots, int first_marker, std::uint64_t seed) {
+  if (!(fps > 0) || robots < 1 || robots > 8) throw std::invalid_argument("random_drive: fps > 0 and 1..8 robots");
+  SimConfig cfg;
+  cfg.time_limit_s = 1e9;
+  std::vector<Role> roles;
+  std::vector<Vec2> start;
+  Rng rng(seed);
+  for (int i = 0; i < robots; ++i) {
+    roles.push_back(i == 0 ? Role::kAttacker : Role::kDefender);
+    start.push_back({rng.uniform(300, cfg.arena_width_mm - 300), rng.uniform(300, cfg.arena_height_mm - 300)});
+  }
+  World w = make_world(cfg, roles, start);
+  std::vector<double> heading(static_cast<std::size_t>(robots), 0.0);
+  std::vector<Command> cmds;
+  std::vector<TruthFrame> out;
+  double next_frame = 0.0;
+  for (std::int64_t tick = 0; static_cast<double>(tick) * cfg.tick_s <= seconds; ++tick) {
+    cmds.clear();
+    if (tick % 60 == 0)
+      for (int i = 0; i < robots; ++i)
+        cmds.push_back({i, {rng.uniform(200, cfg.arena_width_mm - 200), rng.uniform(200, cfg.arena_height_mm - 200)}});
+    step(cfg, w, cmds);
+    w.outcome = Outcome::kRunning;  // no game here: they just drive
+    for (Robot& r : w.robots) r.impeded = false;
+    const double t = w.time_s(cfg);
+    if (t + 1e-9 < next_frame) continue;
+    next_frame += 1.0 / fps;
+    TruthFrame f;
+    f.t_s = t;
+    for (std::size_t i = 0; i < w.robots.size(); ++i) {
+      const Robot& r = w.robots[i];
+      if (norm(r.vel) > 50) heading[i] = std::atan2(r.vel.y, r.vel.x);
+      f.markers.push_back({first_marker + static_cast<int>(i), r.pos, heading[i], false});
+      f.velocities.push_back(r.vel);
+    }
+    out.push_back(std::move(f));
+  }
+  return out;
 }
 
 // --- frame sources ------------------------------------------------------------------

@@ -56,8 +56,7 @@ TEST(Vision, CalibrationFromTheFourCornerMarkers) {
                std::invalid_argument);
 }
 
-// ground truth: two robots of the simulator (acceleration-limited, as in the
-// game) sent to random points every 0.6 s for `seconds`, seen at 25 frames/s
+// ground truth: two simulated robots driving to random points, 25 frames/s
 struct Truth {
   std::vector<double> t;
   std::vector<std::vector<MarkerPose>> poses;
@@ -66,33 +65,10 @@ struct Truth {
 
 Truth simulated(double seconds) {
   Truth truth;
-  SimConfig cfg;
-  cfg.time_limit_s = 1e6;
-  const Role roles[] = {Role::kAttacker, Role::kDefender};
-  const Vec2 start[] = {{500, 500}, {2300, 1800}};
-  World w = make_world(cfg, roles, start);
-  Rng rng(9);
-  double heading[2] = {0.3, 2.0};
-  std::vector<Command> cmds;
-  for (std::int64_t tick = 0; tick * cfg.tick_s < seconds; ++tick) {
-    cmds.clear();
-    if (tick % 60 == 0)
-      for (int i = 0; i < 2; ++i) cmds.push_back({i, {rng.uniform(200, 2600), rng.uniform(200, 2100)}});
-    step(cfg, w, cmds);
-    w.outcome = Outcome::kRunning;  // no game here: they just drive
-    for (Robot& r : w.robots) r.impeded = false;
-    if (tick % 4 != 0) continue;
-    std::vector<MarkerPose> p;
-    std::vector<Vec2> v;
-    for (std::size_t i = 0; i < 2; ++i) {
-      const Robot& r = w.robots[i];
-      if (norm(r.vel) > 50) heading[i] = std::atan2(r.vel.y, r.vel.x);
-      p.push_back({10 + static_cast<int>(i), r.pos, heading[i], false});
-      v.push_back(r.vel);
-    }
-    truth.t.push_back(w.time_s(cfg));
-    truth.poses.push_back(p);
-    truth.vel.push_back(v);
+  for (const TruthFrame& f : random_drive(seconds, 25.0, 2, 10, 9)) {
+    truth.t.push_back(f.t_s);
+    truth.poses.push_back(f.markers);
+    truth.vel.push_back(f.velocities);
   }
   return truth;
 }

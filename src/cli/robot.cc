@@ -1,0 +1,228 @@
+// keepout track (the overhead camera's tracker on its own) and keepout robot
+// (the closed loop on robots); both need OpenCV, docs/ROBOTS.md
+#include <atomic>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+
+#ifdef KEEPOUT_HAVE_OPENCV
+#include <opencv2/highgui.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "keepout/robot_loop.h"
+#include "keepout/vision.h"
+#endif
+
+namespace keepout::cli {
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_signal(int) { g_stop = true; }
+
+#ifdef KEEPOUT_HAVE_OPENCV
+
+struct TrackArgs {
+  std::string source, config, overlay_dir, make_synthetic;
+  std::vector<int> markers;
+  double fps = 25.0, seconds = 10.0;
+  long frames = 0;
+  bool show = false, json = false;
+};
+
+// a synthetic sequence on disk: frames and the truth beside them
+int make_synthetic(const TrackArgs& a) {
+  namespace fs = std::filesystem;
+  fs::create_directories(a.make_synthetic);
+  const SimConfig sim;
+  vision::CameraConfig cam;
+  vision::SyntheticCamera camera(cam, sim.arena_width_mm, sim.arena_height_mm);
+  const auto frames = vision::random_drive(a.seconds, a.fps, 2, 10, 1);
+  const fs::path truth_path = fs::path(a.make_synthetic) / "truth.jsonl";
+  const fs::path tmp = truth_path.string() + ".tmp";
+  {
+    std::ofstream truth(tmp);
+    for (std::size_t i = 0; i < frames.size(); ++i) {
+      const cv::Mat img = camera.render(frames[i].markers, frames[i].t_s);
+      const std::string name = fmt::format("frame_{:05d}.png", i);
+      if (!cv::imwrite((fs::path(a.make_synthetic) / name).string(), img))
+        throw std::runtime_error(fmt::format("{}: cannot write {}", a.make_synthetic, name));
+      nlohmann::json robots = nlohmann::json::array();
+      for (std::size_t k = 0; k < frames[i].markers.size(); ++k) {
+        const auto& m = frames[i].markers[k];
+        robots.push_back({{"marker", m.id},
+                          {"x", m.pos.x},
+                          {"y", m.pos.y},
+                          {"vx", frames[i].velocities[k].x},
+                          {"vy", frames[i].velocities[k].y},
+                          {"heading", m.heading}});
+      }
+      truth << nlohmann::json{{"frame", name}, {"t", frames[i].t_s}, {"robots", robots}}.dump() << "\n";
+    }
+  }
+  fs::rename(tmp, truth_path);
+  fmt::print("wrote {} frames of 2 simulated robots (markers 10, 11) at {} frames/s to {}, truth in truth.jsonl\n",
+             frames.size(), a.fps, a.make_synthetic);
+  return 0;
+}
+
+int run_track(const TrackArgs& a) {
+  if (!a.make_synthetic.empty()) return make_synthetic(a);
+  if (a.source.empty()) throw std::invalid_argument("keepout track: --source is needed (a camera index, a video, a folder)");
+  robot::SessionConfig s;
+  if (!a.config.empty()) s = robot::read_session(a.config);
+  std::vector<int> markers = a.markers;
+  if (markers.empty())
+    for (const auto& r : s.robots) markers.push_back(r.marker);
+  if (markers.empty()) markers = {10, 11};
+  const std::array<Vec2, 4> corners_mm = robot::corner_marker_positions(s);
+  vision::FieldCalibration cal = robot::pixel_calibration(s);
+  auto source = vision::open_source(a.source, a.fps);
+  vision::Tracker tracker(s.tracker, markers);
+  if (!a.overlay_dir.empty()) std::filesystem::create_directories(a.overlay_dir);
+  cv::Mat frame;
+  double t = 0;
+  long n = 0;
+  std::vector<long> seen_count(markers.size(), 0), lost_count(markers.size(), 0);
+  while (!g_stop && (a.frames == 0 || n < a.frames) && source->next(frame, t)) {
+    const auto seen = vision::detect_markers(frame);
+    if (!cal.valid())
+      if (auto c = vision::FieldCalibration::from_markers(seen, s.corner_markers, corners_mm)) cal = *c;
+    ++n;
+    if (!cal.valid()) {
+      if (a.json) fmt::print("{}\n", nlohmann::json{{"t", t}, {"calibrated", false}, {"markers_seen", seen.size()}}.dump());
+      continue;
+    }
+    tracker.update(t, seen, cal);
+    nlohmann::json robots = nlohmann::json::array();
+    for (std::size_t i = 0; i < markers.size(); ++i) {
+      const auto& st = tracker.tracks()[i];
+      for (const auto& d : seen) seen_count[i] += d.id == markers[i];
+      lost_count[i] += st.status == vision::TrackState::Status::kLost;
+      robots.push_back({{"marker", markers[i]},
+                        {"status", std::string(vision::to_string(st.status))},
+                        {"x", std::round(st.pos.x * 10) / 10},
+                        {"y", std::round(st.pos.y * 10) / 10},
+                        {"vx", std::round(st.vel.x)},
+                        {"vy", std::round(st.vel.y)},
+                        {"heading", std::round(st.heading * 1000) / 1000}});
+    }
+    if (a.json) fmt::print("{}\n", nlohmann::json{{"t", t}, {"robots", robots}}.dump());
+    if (a.show || !a.overlay_dir.empty()) {
+      const cv::Mat o = vision::overlay(frame, seen, tracker, cal);
+      if (!a.overlay_dir.empty())
+        cv::imwrite((std::filesystem::path(a.overlay_dir) / fmt::format("overlay_{:05d}.png", n - 1)).string(), o);
+      if (a.show) {
+        cv::imshow("keepout track", o);
+        if ((cv::waitKey(1) & 0xff) == 'q') break;
+      }
+    }
+  }
+  if (!cal.valid())
+    throw std::runtime_error(fmt::format("{}: the four corner markers {}, {}, {}, {} were never all seen in {} frames; "
+                                         "give calibration.pixel_corners in --config instead",
+                                         source->name(), s.corner_markers[0], s.corner_markers[1], s.corner_markers[2],
+                                         s.corner_markers[3], n));
+  if (!a.json) {
+    fmt::print("{} frames from {}\n{:>8} {:>10} {:>12}\n", n, source->name(), "marker", "seen", "lost frames");
+    for (std::size_t i = 0; i < markers.size(); ++i)
+      fmt::print("{:>8} {:>9.1f}% {:>12}\n", markers[i], n ? 100.0 * seen_count[i] / n : 0.0, lost_count[i]);
+  }
+  return 0;
+}
+
+struct RobotArgs {
+  std::string config, log;
+  std::vector<std::string> sets;
+  int trials = 0;
+  bool show = false;
+};
+
+int run_robot(const RobotArgs& a) {
+  robot::SessionConfig s = robot::read_session(a.config, a.sets);
+  if (a.trials > 0) s.trials = a.trials;
+  if (!a.log.empty()) s.log = a.log;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  std::function<void(const cv::Mat&)> show;
+  if (a.show)
+    show = [](const cv::Mat& m) {
+      cv::imshow("keepout robot", m);
+      if ((cv::waitKey(1) & 0xff) == 'q') g_stop = true;
+    };
+  const robot::SessionResult r = robot::run_session(s, g_stop, show);
+  fmt::print("{:>6} {:>16} {:>11} {:>10}\n", "trial", "outcome", "duration_s", "decisions");
+  for (std::size_t i = 0; i < r.trials.size(); ++i) {
+    const auto& t = r.trials[i];
+    if (t.aborted)
+      fmt::print("{:>6} {:>16}  {}\n", i + 1, "aborted", t.why);
+    else
+      fmt::print("{:>6} {:>16} {:>11.2f} {:>10}\n", i + 1, to_string(t.outcome), t.duration_s, t.decisions);
+  }
+  fmt::print("attacker wins {} of {} finished trials ({} aborted); {} telegrams to the bricks; {:.0f} frames/s\n",
+             r.attacker_wins, r.attacker_wins + r.defender_wins, r.aborted, r.telegrams, r.frame_rate);
+  if (g_stop) fmt::print("stopped by a signal: every motor was stopped\n");
+  return 0;
+}
+
+#endif
+
+}  // namespace
+
+Action add_track(CLI::App& app) {
+  auto* sub = app.add_subcommand("track", "track the robots' markers in a camera, video or folder of images");
+#ifdef KEEPOUT_HAVE_OPENCV
+  auto a = std::make_shared<TrackArgs>();
+  sub->add_option("--source", a->source, "camera index (0), video file, or folder of images");
+  sub->add_option("--config", a->config, "robots.toml: robot markers, calibration, tracker settings");
+  sub->add_option("--markers", a->markers, "robot marker ids (default: from --config, else 10,11)")->delimiter(',');
+  sub->add_option("--fps", a->fps, "frame rate of a folder of images")->capture_default_str();
+  sub->add_option("--frames", a->frames, "stop after this many frames (0: all)");
+  sub->add_flag("--show", a->show, "a window with detections and estimates (q quits)");
+  sub->add_flag("--json", a->json, "one JSON line per frame: every robot's status, position, velocity, heading");
+  sub->add_option("--overlay", a->overlay_dir, "write each frame with its overlay as PNG into this folder");
+  sub->add_option("--make-synthetic", a->make_synthetic,
+                  "write a synthetic camera sequence (PNG frames and truth.jsonl) into this folder and exit");
+  sub->add_option("--seconds", a->seconds, "length of --make-synthetic")->capture_default_str();
+  return [sub, a]() {
+    if (!sub->parsed()) return -1;
+    return run_track(*a);
+  };
+#else
+  return [sub]() {
+    if (!sub->parsed()) return -1;
+    fmt::print(stderr, "keepout track: built without OpenCV (apt-get install libopencv-dev libopencv-contrib-dev, then rebuild)\n");
+    return 2;
+  };
+#endif
+}
+
+Action add_robot(CLI::App& app) {
+  auto* sub = app.add_subcommand("robot", "the closed loop on robots: camera, tracker, agents, NXT bricks (docs/ROBOTS.md)");
+#ifdef KEEPOUT_HAVE_OPENCV
+  auto a = std::make_shared<RobotArgs>();
+  sub->add_option("--config", a->config, "robots.toml: camera, calibration, bricks, robots and their agents")->required();
+  sub->add_option("--set", a->sets, "override one key of the game config, e.g. --set rules.time_limit_s=20");
+  sub->add_option("--trials", a->trials, "trials this session (default: session.trials)");
+  sub->add_option("--log", a->log, "append JSON lines (every decision, every trial) to this file");
+  sub->add_flag("--show", a->show, "a window with the camera's view, detections and estimates (q stops)");
+  return [sub, a]() {
+    if (!sub->parsed()) return -1;
+    return run_robot(*a);
+  };
+#else
+  return [sub]() {
+    if (!sub->parsed()) return -1;
+    fmt::print(stderr, "keepout robot: built without OpenCV (apt-get install libopencv-dev libopencv-contrib-dev, then rebuild)\n");
+    return 2;
+  };
+#endif
+}
+
+}  // namespace keepout::cli
