@@ -85,6 +85,8 @@ class Brick {
 
   std::string name() const;
   int reconnects() const { return reconnects_; }
+  // telegrams written to the link so far
+  long telegrams() const { return telegrams_; }
 
  private:
   void ensure_link();
@@ -96,6 +98,7 @@ class Brick {
   std::unique_ptr<Link> link_;
   std::chrono::steady_clock::time_point ready_at_{}, last_spoken_{};
   int reconnects_ = -1;  // the first connection is not a reconnect
+  long telegrams_ = 0;
 };
 
 // --- the differential-drive controller --------------------------------------

@@ -47,7 +47,9 @@ struct SessionConfig {
   int trials = 5;
   std::string reset = "drive";       // "drive": back to start points; "key": a person places them, then Enter
   bool learn = true;                 // learners learn online (checkpoints: only with learn)
-  double max_speed_mm_s = 300.0;     // the controller's top speed (the simulator's robots are faster)
+  // the controller's top speed for the faster role; the other role's in the
+  // game's ratio of role speeds (attacker 1500, defender 1000 mm/s: 2/3 of it)
+  double max_speed_mm_s = 300.0;
   double lost_timeout_s = 3.0;       // a robot lost this long aborts the trial (not counted)
   double reset_timeout_s = 30.0;
   std::string log;                   // JSON lines, one per decision and one per trial; empty: none

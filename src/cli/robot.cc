@@ -29,7 +29,7 @@ extern "C" void on_signal(int) { g_stop = true; }
 #ifdef KEEPOUT_HAVE_OPENCV
 
 struct TrackArgs {
-  std::string source, config, overlay_dir, make_synthetic;
+  std::string source, config, overlay_dir, make_synthetic, write_markers;
   std::vector<int> markers;
   double fps = 25.0, seconds = 10.0;
   long frames = 0;
@@ -72,7 +72,24 @@ int make_synthetic(const TrackArgs& a) {
   return 0;
 }
 
+// printable markers: the corner markers 0-3 and robot markers 10-17
+int write_markers(const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  std::vector<int> ids = {0, 1, 2, 3};
+  for (int i = 10; i < 18; ++i) ids.push_back(i);
+  for (int id : ids) {
+    const std::string path = (std::filesystem::path(dir) / fmt::format("marker_{:02d}.png", id)).string();
+    if (!cv::imwrite(path, vision::marker_image(id, 600, 100)))
+      throw std::runtime_error(fmt::format("{}: cannot write", path));
+  }
+  fmt::print("wrote {} markers (4x4 dictionary, 600 px and a 100 px white margin) to {}: print the black square "
+             "at the side configured (camera.marker_mm, 120 mm by default; corner markers 160 mm)\n",
+             ids.size(), dir);
+  return 0;
+}
+
 int run_track(const TrackArgs& a) {
+  if (!a.write_markers.empty()) return write_markers(a.write_markers);
   if (!a.make_synthetic.empty()) return make_synthetic(a);
   if (a.source.empty()) throw std::invalid_argument("keepout track: --source is needed (a camera index, a video, a folder)");
   robot::SessionConfig s;
@@ -190,6 +207,7 @@ Action add_track(CLI::App& app) {
   sub->add_option("--make-synthetic", a->make_synthetic,
                   "write a synthetic camera sequence (PNG frames and truth.jsonl) into this folder and exit");
   sub->add_option("--seconds", a->seconds, "length of --make-synthetic")->capture_default_str();
+  sub->add_option("--write-markers", a->write_markers, "write printable markers (corners 0-3, robots 10-17) as PNG into this folder and exit");
   return [sub, a]() {
     if (!sub->parsed()) return -1;
     return run_track(*a);

@@ -45,6 +45,7 @@ nxt::Bytes Brick::exchange(const nxt::Bytes& telegram, bool reply) {
       ensure_link();
       pace_wait();
       link_->write(packet);
+      ++telegrams_;
       last_spoken_ = Clock::now();
       if (!reply) {
         ready_at_ = Clock::now() + opt_.pace;

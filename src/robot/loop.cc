@@ -21,7 +21,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr double kSimStep_s = 0.005;      // the simulated bricks' bodies move in steps this long
 constexpr double kAtStart_mm = 40.0;      // a reset is done when every robot is this close to its start
-constexpr double kSettled_mm_s = 40.0;    // ... and this slow
+constexpr double kSettled_mm_s = 120.0;   // ... and this slow (a still robot's estimated speed is noisy)
 
 // one robot of the session: its brick (if any) and, with a simulated brick,
 // the stand-in's state
@@ -100,14 +100,45 @@ class Rig {
       return;
     }
     const SimConfig& s = cfg_.game.game.sim;
+    // every telegram sent has been read by its simulated brick before the
+    // world moves on, so a session replays bit for bit whatever the threads do
+    for (Unit& u : units_) {
+      if (!u.sim) continue;
+      const auto deadline = Clock::now() + std::chrono::seconds(2);
+      while (u.sim->telegrams() < u.brick->telegrams()) {
+        if (Clock::now() > deadline)
+          throw LinkError(fmt::format("{}: the simulated brick read {} of {} telegrams within 2 s", u.pty->slave_path(),
+                                      u.sim->telegrams(), u.brick->telegrams()));
+        std::this_thread::sleep_for(std::chrono::microseconds(50));
+      }
+    }
     while (sim_t_ + 1e-12 < t) {
       const double dt = std::min(kSimStep_s, t - sim_t_);
+      for (Unit& u : units_)
+        if (u.sim) u.sim->advance(dt);
+      // robots do not pass through each other: overlapping ones are pushed
+      // apart (half each; all of it when the other has no brick to move it),
+      // then kept inside the arena's walls
+      const double r = s.robot_radius_mm;
+      for (std::size_t i = 0; i < units_.size(); ++i)
+        for (std::size_t j = i + 1; j < units_.size(); ++j) {
+          Unit &a = units_[i], &b = units_[j];
+          if (!a.sim && !b.sim) continue;
+          Pose pa = a.sim ? a.sim->pose() : a.still, pb = b.sim ? b.sim->pose() : b.still;
+          const Vec2 d = pb.pos - pa.pos;
+          const double len = norm(d);
+          if (len >= 2 * r) continue;
+          const Vec2 u = len > 1e-9 ? d * (1.0 / len) : Vec2{1, 0};
+          const double push = 2 * r - len;
+          const double share_a = !b.sim ? 1.0 : !a.sim ? 0.0 : 0.5;
+          pa.pos = pa.pos - u * (push * share_a);
+          pb.pos = pb.pos + u * (push * (1.0 - share_a));
+          if (a.sim) a.sim->place(pa);
+          if (b.sim) b.sim->place(pb);
+        }
       for (Unit& u : units_) {
         if (!u.sim) continue;
-        u.sim->advance(dt);
-        // the arena's walls
         Pose p = u.sim->pose();
-        const double r = s.robot_radius_mm;
         const Vec2 c{std::clamp(p.pos.x, r, s.arena_width_mm - r), std::clamp(p.pos.y, r, s.arena_height_mm - r)};
         if (c.x != p.pos.x || c.y != p.pos.y) {
           p.pos = c;
@@ -249,6 +280,12 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
       if (u.brick) u.brick->keep_alive_if_due();
     return true;
   };
+  // each role's top speed: session.max_speed_mm_s for the faster role, the
+  // other in the game's ratio (the simulator's attacker is 1.5 times faster)
+  std::vector<double> top_speed(n);
+  const double fastest = std::max(sim.attacker.max_speed_mm_s, sim.defender.max_speed_mm_s);
+  for (std::size_t i = 0; i < n; ++i)
+    top_speed[i] = cfg.max_speed_mm_s * sim.limits(cfg.robots[i].role).max_speed_mm_s / fastest;
   auto pose_of = [&](std::size_t i) {
     const auto& s = tracker.tracks()[i];
     return Pose{s.pos, s.heading};
@@ -319,7 +356,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
           const bool there = distance(s.pos, goal) <= kAtStart_mm;
           if (!units[i].brick) continue;  // nothing to drive: it is where it is
           if (!there || norm(s.vel) > kSettled_mm_s) all = false;
-          send(units[i], there ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), goal, cfg.max_speed_mm_s));
+          send(units[i], there ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), goal, top_speed[i]));
         }
         if (all && t - reset_t0 > 0.2) {
           ready = true;
@@ -331,7 +368,13 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
       if (stop) break;
       if (!ready) {
         st.aborted = true;
-        st.why = fmt::format("reset: not every robot reached its start point within {} s", cfg.reset_timeout_s);
+        std::string who;
+        for (std::size_t i = 0; i < n; ++i) {
+          const auto& s = tracker.tracks()[i];
+          who += fmt::format("; robot {} {} {:.0f} mm from its start at {:.0f} mm/s", cfg.robots[i].marker,
+                             to_string(s.status), distance(s.pos, start.robots[i].pos), norm(s.vel));
+        }
+        st.why = fmt::format("reset: not every robot reached its start point within {} s{}", cfg.reset_timeout_s, who);
         result.trials.push_back(st);
         ++result.aborted;
         write_log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
@@ -380,7 +423,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
         }
         for (std::size_t i = 0; i < n; ++i) {
           const Robot& r = trial.world().robots[i];
-          send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), r.nav_point, cfg.max_speed_mm_s));
+          send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), r.nav_point, top_speed[i]));
         }
       }
       stop_all();

@@ -38,6 +38,16 @@ TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
   }
   EXPECT_EQ(trials, 3);
   EXPECT_GT(decisions, 3);
+  // the same seed and config: the same session, whatever the threads did
+  cfg.log.clear();
+  cfg.trials = 2;
+  const SessionResult again = run_session(cfg, stop);
+  ASSERT_EQ(again.trials.size(), 2u);
+  for (std::size_t i = 0; i < again.trials.size(); ++i) {
+    EXPECT_EQ(again.trials[i].outcome, r.trials[i].outcome) << i;
+    EXPECT_EQ(again.trials[i].duration_s, r.trials[i].duration_s) << i;
+    EXPECT_EQ(again.trials[i].decisions, r.trials[i].decisions) << i;
+  }
   std::printf("robot loop, 3 trials in simulated time: %d attacker wins, %d decisions, %ld telegrams, %.0f frames/s\n",
               r.attacker_wins, decisions, r.telegrams, r.frame_rate);
   std::filesystem::remove(log);

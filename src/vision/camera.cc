@@ -81,14 +81,16 @@ cv::Mat SyntheticCamera::render(const std::vector<MarkerPose>& robots, double t_
   cv::polylines(img, field, true, cv::Scalar(70), 2, cv::LINE_AA);
   for (std::size_t i = 0; i < 4; ++i) draw_marker(img, corner_ids_[i], corner_mm_[i], 0.5 * kPi, c_.corner_marker_mm);
   std::uniform_real_distribution<double> u(0.0, 1.0);
+  // the robots' bodies, then their markers on top (a marker sits higher than any robot's body)
   for (const MarkerPose& r : robots) {
-    // the robot's body, then its marker on top
     std::vector<cv::Point> body;
     for (int k = 0; k < 24; ++k) {
       const double a = 2 * kPi * k / 24;
       body.push_back(to_point(truth_.to_image(r.pos + Vec2{std::cos(a), std::sin(a)} * kRobotRadiusMm)));
     }
     cv::fillConvexPoly(img, body, cv::Scalar(45), cv::LINE_AA);
+  }
+  for (const MarkerPose& r : robots) {
     if (r.hidden) continue;
     draw_marker(img, r.id, r.pos, r.heading, c_.marker_mm);
     if (c_.occlusion_rate > 0 && u(rng_) < c_.occlusion_rate) {
