@@ -685,5 +685,12 @@ TEST(Cli, RobotRehearsalRunsTrialsOnSimulatedBricks) {
   fs::remove(bad);
 }
 
+TEST(Cli, RobotStopsEveryMotorOnASignal) {
+  const Result r = keepout("robot --config " + std::string(KEEPOUT_SOURCE_DIR) +
+                           "/configs/robots_sim.toml --trials 1000 & p=$!; sleep 3; kill -INT $p; wait $p");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("stopped by a signal: every motor was stopped"));
+}
+
 }  // namespace
 #endif

@@ -53,6 +53,30 @@ TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
   std::filesystem::remove(log);
 }
 
+// learning online on the robots, and the learner's checkpoint at the end
+TEST(RobotLoop, LearnersLearnOnlineAndAreSaved) {
+  SessionConfig cfg;
+  cfg.game = ConfigBuilder().build();
+  cfg.robots = {{Role::kAttacker, 10, "sim", "grawolf"}, {Role::kDefender, 11, "none", "random"}};
+  cfg.camera.width_px = 800;
+  cfg.camera.height_px = 660;
+  cfg.bricks.pace = Millis{1};
+  cfg.trials = 1;
+  cfg.max_speed_mm_s = 400;
+  const auto dir = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robot_ckpt");
+  std::filesystem::remove_all(dir);
+  cfg.save_dir = dir.string();
+  std::atomic<bool> stop{false};
+  const SessionResult r = run_session(cfg, stop);
+  ASSERT_EQ(r.trials.size(), 1u);
+  EXPECT_FALSE(r.trials[0].aborted) << r.trials[0].why;
+  const auto ckpt = dir / "robot1_attacker.ckpt";
+  ASSERT_TRUE(std::filesystem::exists(ckpt));
+  EXPECT_NO_THROW((void)read_checkpoint(ckpt.string()));
+  EXPECT_FALSE(std::filesystem::exists(dir / "robot2_defender.ckpt"));  // random does not learn
+  std::filesystem::remove_all(dir);
+}
+
 TEST(RobotLoop, BadSessionsAreRefused) {
   SessionConfig cfg;
   cfg.game = ConfigBuilder().build();

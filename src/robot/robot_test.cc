@@ -179,6 +179,17 @@ TEST(Brick, TimesOutWhenNoBrickAnswers) {
   }
 }
 
+TEST(Brick, RfcommAddressesAreChecked) {
+  try {
+    (void)open_rfcomm("00:16:53");
+    ADD_FAILURE();
+  } catch (const LinkError& e) {
+    // with BlueZ: the address is refused; without: it says how to get BlueZ
+    EXPECT_THAT(e.what(), HasSubstr("00:16:53"));
+    EXPECT_THAT(e.what(), have_bluetooth() ? HasSubstr("expected six hex pairs") : HasSubstr("without BlueZ"));
+  }
+}
+
 TEST(Drive, TurnsTowardsThePointAndArrives) {
   const DriveConfig c;
   const Pose p{{0, 0}, 0};
