@@ -155,7 +155,7 @@ int run_track(const TrackArgs& a) {
 }
 
 struct RobotArgs {
-  std::string config, log;
+  std::string config, log, overlay_dir;
   std::vector<std::string> sets;
   int trials = 0;
   bool show = false;
@@ -168,10 +168,18 @@ int run_robot(const RobotArgs& a) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::function<void(const cv::Mat&)> show;
-  if (a.show)
-    show = [](const cv::Mat& m) {
-      cv::imshow("keepout robot", m);
-      if ((cv::waitKey(1) & 0xff) == 'q') g_stop = true;
+  if (!a.overlay_dir.empty()) std::filesystem::create_directories(a.overlay_dir);
+  auto frame_no = std::make_shared<long>(0);
+  if (a.show || !a.overlay_dir.empty())
+    show = [&a, frame_no](const cv::Mat& m) {
+      if (!a.overlay_dir.empty()) {
+        const auto path = std::filesystem::path(a.overlay_dir) / fmt::format("frame_{:06d}.png", (*frame_no)++);
+        if (!cv::imwrite(path.string(), m)) throw std::runtime_error(fmt::format("{}: cannot write", path.string()));
+      }
+      if (a.show) {
+        cv::imshow("keepout robot", m);
+        if ((cv::waitKey(1) & 0xff) == 'q') g_stop = true;
+      }
     };
   const robot::SessionResult r = robot::run_session(s, g_stop, show);
   fmt::print("{:>6} {:>16} {:>11} {:>10}\n", "trial", "outcome", "duration_s", "decisions");
@@ -230,6 +238,7 @@ Action add_robot(CLI::App& app) {
   sub->add_option("--trials", a->trials, "trials this session (default: session.trials)");
   sub->add_option("--log", a->log, "append JSON lines (every decision, every trial) to this file");
   sub->add_flag("--show", a->show, "a window with the camera's view, detections and estimates (q stops)");
+  sub->add_option("--overlay", a->overlay_dir, "write every frame with its overlay as PNG into this folder");
   return [sub, a]() {
     if (!sub->parsed()) return -1;
     return run_robot(*a);

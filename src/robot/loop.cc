@@ -11,6 +11,7 @@
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "keepout/learn.h"
 
@@ -267,6 +268,29 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
       u.sent = {0, 0};
     }
   };
+  // the game over the camera's view: the zone, the ball, and where each robot
+  // is heading (its navigation point in a trial, its start point in a reset)
+  std::vector<Vec2> heading_to(n);
+  std::vector<bool> heading_set(n, false);
+  auto annotate = [&](cv::Mat& o, const vision::FieldCalibration& c) {
+    auto px = [&](Vec2 p) {
+      const Vec2 q = c.to_image(p);
+      return cv::Point(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
+    };
+    std::vector<cv::Point> zone;
+    for (int k = 0; k < 48; ++k) {
+      const double a = 2 * kPi * k / 48;
+      zone.push_back(px(sim.target() + Vec2{std::cos(a), std::sin(a)} * sim.zone_radius_mm));
+    }
+    cv::polylines(o, zone, true, cv::Scalar(200, 200, 0), 1, cv::LINE_AA);
+    cv::circle(o, px(sim.target()), 4, cv::Scalar(0, 140, 255), cv::FILLED, cv::LINE_AA);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!heading_set[i] || !tracker.tracks()[i].usable()) continue;
+      const cv::Scalar colour = cfg.robots[i].role == Role::kAttacker ? cv::Scalar(60, 180, 60) : cv::Scalar(200, 120, 40);
+      cv::line(o, px(tracker.tracks()[i].pos), px(heading_to[i]), colour, 1, cv::LINE_AA);
+      cv::drawMarker(o, px(heading_to[i]), colour, cv::MARKER_CROSS, 10, 2, cv::LINE_AA);
+    }
+  };
   // one frame: detections, tracks; false at the end of the source
   vision::FieldCalibration cal;
   auto next_frame = [&]() {
@@ -275,7 +299,11 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
     ++frames;
     seen = vision::detect_markers(img);
     if (cal.valid()) tracker.update(t, seen, cal);
-    if (on_frame && cal.valid()) on_frame(vision::overlay(img, seen, tracker, cal));
+    if (on_frame && cal.valid()) {
+      cv::Mat o = vision::overlay(img, seen, tracker, cal);
+      annotate(o, cal);
+      on_frame(o);
+    }
     for (Unit& u : units)
       if (u.brick) u.brick->keep_alive_if_due();
     return true;
@@ -353,6 +381,8 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
             continue;
           }
           const Vec2 goal = start.robots[i].pos;
+          heading_to[i] = goal;
+          heading_set[i] = true;
           const bool there = distance(s.pos, goal) <= kAtStart_mm;
           if (!units[i].brick) continue;  // nothing to drive: it is where it is
           if (!there || norm(s.vel) > kSettled_mm_s) all = false;
@@ -397,7 +427,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
         }
         if (!all) {  // someone is lost: hold still and wait
           if (lost_since < 0) lost_since = t;
-          stop_all();
+          for (Unit& u : units) send(u, {0, 0});
           if (t - lost_since > cfg.lost_timeout_s) {
             st.aborted = true;
             st.why = fmt::format("a robot was lost for {} s", cfg.lost_timeout_s);
@@ -423,6 +453,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
         }
         for (std::size_t i = 0; i < n; ++i) {
           const Robot& r = trial.world().robots[i];
+          heading_to[i] = r.nav_point;
           send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), r.nav_point, top_speed[i]));
         }
       }
