@@ -667,6 +667,19 @@ TEST(Cli, TrackFollowsASyntheticSequence) {
   EXPECT_EQ(n, 51);
   EXPECT_GT(tracked, 90);
   EXPECT_LT(worst, 30.0);
+  // the same frames as a video file
+  if (has_ffmpeg()) {
+    const fs::path video = temp("keepout_track.mp4");
+    ASSERT_EQ(std::system(("ffmpeg -loglevel error -y -framerate 25 -i " + (dir / "frame_%05d.png").string() +
+                           " -c:v libx264 -pix_fmt yuv420p -crf 18 " + video.string())
+                              .c_str()),
+              0);
+    const Result v = keepout("track --source " + video.string());
+    ASSERT_EQ(v.code, 0) << v.out;
+    EXPECT_THAT(v.out, HasSubstr("51 frames from " + video.string()));
+    EXPECT_THAT(v.out, HasSubstr("      10     100.0%            0"));
+    fs::remove(video);
+  }
   const Result bad = keepout("track --source " + (dir / "nothing_here").string());
   EXPECT_NE(bad.code, 0);
   EXPECT_THAT(bad.out, HasSubstr("nothing_here: no such file, folder or camera index"));
