@@ -83,7 +83,7 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc
-  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot.cc
+  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot_tool.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
@@ -111,8 +111,12 @@ if(OpenCV_FOUND)
   target_include_directories(keepout_vision PUBLIC include)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(keepout_vision PUBLIC keepout ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
-  target_compile_definitions(keepout_cli PRIVATE KEEPOUT_HAVE_OPENCV)
-  target_link_libraries(keepout_cli PRIVATE keepout_vision)
+  # a second binary, so that keepout does not load OpenCV's libraries at every
+  # start; keepout runs it for track and robot (src/cli/robot_tool.cc)
+  add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc)
+  set_target_properties(keepout_robot_cli PROPERTIES OUTPUT_NAME keepout-robot)
+  target_include_directories(keepout_robot_cli PRIVATE src/cli src)
+  target_link_libraries(keepout_robot_cli PRIVATE keepout_vision CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
   set(KEEPOUT_HAVE_OPENCV ON)
 else()
   message(STATUS "OpenCV with ArUco not found: keepout track and keepout robot are not built "
@@ -155,6 +159,7 @@ if(KEEPOUT_HAVE_OPENCV)
   target_sources(keepout_tests PRIVATE src/vision/vision_test.cc src/robot/loop_test.cc)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_OPENCV)
   target_link_libraries(keepout_tests PRIVATE keepout_vision)
+  add_dependencies(keepout_tests keepout_robot_cli)
 endif()
 add_dependencies(keepout_tests keepout_cli)
 gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

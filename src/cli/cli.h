@@ -34,10 +34,18 @@ Action add_plot(CLI::App& app);
 Action add_challenge(CLI::App& app);
 Action add_render(CLI::App& app);
 Action add_bench(CLI::App& app);
-Action add_view(CLI::App& app);
+Action add_view(CLI::App& app);  // the SDL2 viewer, or a message saying it was not built
 Action add_nxt(CLI::App& app);   // keepout nxt encode / decode
-Action add_track(CLI::App& app);  // the tracker alone (needs OpenCV)
-Action add_robot(CLI::App& app);  // the closed loop on robots (needs OpenCV)  // the SDL2 viewer, or a message saying it was not built
+// keepout track and keepout robot live in a second binary, keepout-robot,
+// built when OpenCV is found, so that keepout itself does not load OpenCV's
+// ~280 shared libraries at every start; keepout runs it for these two
+Action add_track(CLI::App& app);  // the tracker alone
+Action add_robot(CLI::App& app);  // the closed loop on robots
+// in keepout: if argv[1] is track or robot, replaces the process with
+// keepout-robot (beside keepout) and does not return; else returns
+void run_robot_tool_if_asked(int argc, char** argv);
+// in keepout: help entries for the two, so that keepout --help lists them
+void add_robot_tool_help(CLI::App& app);
 
 // the agent names for help texts
 std::string agent_list();

@@ -42,6 +42,7 @@ Action add_config(CLI::App& app) {
 
 int main(int argc, char** argv) {
   using namespace keepout::cli;
+  run_robot_tool_if_asked(argc, argv);
   CLI::App app{"keepout: simultaneous multi-agent learning in the robot game Keepout"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "keepout 0.1.0");
@@ -49,7 +50,8 @@ int main(int argc, char** argv) {
                             add_play(app),       add_train(app),  add_challenge(app),
                             add_matrix(app),     add_tiles(app),  add_config(app),
                             add_render(app),     add_view(app),   add_bench(app),
-                            add_nxt(app),        add_track(app), add_robot(app)};
+                            add_nxt(app)};
+  add_robot_tool_help(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -11,13 +11,11 @@
 
 #include "cli.h"
 
-#ifdef KEEPOUT_HAVE_OPENCV
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "keepout/robot_loop.h"
 #include "keepout/vision.h"
-#endif
 
 namespace keepout::cli {
 
@@ -25,8 +23,6 @@ namespace {
 
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop = true; }
-
-#ifdef KEEPOUT_HAVE_OPENCV
 
 struct TrackArgs {
   std::string source, config, overlay_dir, make_synthetic, write_markers;
@@ -196,13 +192,10 @@ int run_robot(const RobotArgs& a) {
   return 0;
 }
 
-#endif
-
 }  // namespace
 
 Action add_track(CLI::App& app) {
   auto* sub = app.add_subcommand("track", "track the robots' markers in a camera, video or folder of images");
-#ifdef KEEPOUT_HAVE_OPENCV
   auto a = std::make_shared<TrackArgs>();
   sub->add_option("--source", a->source, "camera index (0), video file, or folder of images");
   sub->add_option("--config", a->config, "robots.toml: robot markers, calibration, tracker settings");
@@ -220,18 +213,10 @@ Action add_track(CLI::App& app) {
     if (!sub->parsed()) return -1;
     return run_track(*a);
   };
-#else
-  return [sub]() {
-    if (!sub->parsed()) return -1;
-    fmt::print(stderr, "keepout track: built without OpenCV (apt-get install libopencv-dev libopencv-contrib-dev, then rebuild)\n");
-    return 2;
-  };
-#endif
 }
 
 Action add_robot(CLI::App& app) {
   auto* sub = app.add_subcommand("robot", "the closed loop on robots: camera, tracker, agents, NXT bricks (docs/ROBOTS.md)");
-#ifdef KEEPOUT_HAVE_OPENCV
   auto a = std::make_shared<RobotArgs>();
   sub->add_option("--config", a->config, "robots.toml: camera, calibration, bricks, robots and their agents")->required();
   sub->add_option("--set", a->sets, "override one key of the game config, e.g. --set rules.time_limit_s=20");
@@ -243,13 +228,6 @@ Action add_robot(CLI::App& app) {
     if (!sub->parsed()) return -1;
     return run_robot(*a);
   };
-#else
-  return [sub]() {
-    if (!sub->parsed()) return -1;
-    fmt::print(stderr, "keepout robot: built without OpenCV (apt-get install libopencv-dev libopencv-contrib-dev, then rebuild)\n");
-    return 2;
-  };
-#endif
 }
 
 }  // namespace keepout::cli
