@@ -83,7 +83,7 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc
-  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot_tool.cc
+  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot_tool.cc src/cli/run_app.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
@@ -113,7 +113,7 @@ if(OpenCV_FOUND)
   target_link_libraries(keepout_vision PUBLIC keepout ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   # a second binary, so that keepout does not load OpenCV's libraries at every
   # start; keepout runs it for track and robot (src/cli/robot_tool.cc)
-  add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc)
+  add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc src/cli/run_app.cc)
   set_target_properties(keepout_robot_cli PROPERTIES OUTPUT_NAME keepout-robot)
   target_include_directories(keepout_robot_cli PRIVATE src/cli src)
   target_link_libraries(keepout_robot_cli PRIVATE keepout_vision CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <functional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,10 @@ Action add_robot(CLI::App& app);  // the closed loop on robots
 void run_robot_tool_if_asked(int argc, char** argv);
 // in keepout: help entries for the two, so that keepout --help lists them
 void add_robot_tool_help(CLI::App& app);
+
+// parses, runs the chosen subcommand's action and returns the exit code: 2
+// for a config error, 1 for another error, each with a message on stderr
+int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> actions);
 
 // the agent names for help texts
 std::string agent_list();

@@ -52,20 +52,5 @@ int main(int argc, char** argv) {
                             add_render(app),     add_view(app),   add_bench(app),
                             add_nxt(app)};
   add_robot_tool_help(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
-  try {
-    for (const auto& act : actions)
-      if (int rc = act(); rc >= 0) return rc;
-  } catch (const keepout::ConfigError& e) {
-    fmt::print(stderr, "keepout: config error: {}\n", e.what());
-    return 2;
-  } catch (const std::exception& e) {
-    fmt::print(stderr, "keepout: error: {}\n", e.what());
-    return 1;
-  }
-  return 0;
+  return run_app(app, argc, argv, actions);
 }

@@ -79,6 +79,7 @@ SessionConfig read_session(const std::string& file, const std::vector<std::strin
     root = toml::parse_file(file);
   } catch (const toml::parse_error& e) {
     const auto& b = e.source().begin;
+    if (b.line == 0) throw ConfigError(fmt::format("{}: {}", file, e.description()));
     throw ConfigError(fmt::format("{}:{}:{}: {}", file, b.line, b.column, e.description()));
   }
   SessionConfig s;
