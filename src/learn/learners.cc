@@ -205,25 +205,34 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
                        (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
   if (!std::isfinite(td)) diverged("td_error", 0, td);
   const double step = alpha * td;
-  // decay, update w, and drop the traces that no longer matter, in one pass
+  // decay, update w, and drop the traces that no longer matter, in one pass;
+  // through plain pointers and a local count, so that the stores to w do not
+  // make the compiler reload the vector's bounds every trace (about half the
+  // instructions of this loop; the same arithmetic in the same order)
   bool bad = false;
-  for (std::size_t k = 0; k < ep.traces.size();) {
-    Trace& tr = ep.traces[k];
-    Param& p = p_[tr.index];
+  Trace* const traces = ep.traces.data();
+  Param* const params = p_.data();
+  // the first episode keeps its slots beside the parameters (slot())
+  std::int32_t* const slots = &ep == &episodes_[0] ? nullptr : ep.slot.data();
+  auto slot_of = [&](std::uint32_t i) -> std::int32_t& { return slots ? slots[i] : params[i].slot; };
+  std::size_t n = ep.traces.size();
+  for (std::size_t k = 0; k < n;) {
+    Trace& tr = traces[k];
+    Param& p = params[tr.index];
     const double e = tr.value * decay + tr.pending;
     tr.pending = 0;
     p.w += step * e;
     bad |= !(std::abs(p.w) <= std::numeric_limits<double>::max());
     if (std::abs(e) < kTraceFloor) {
-      slot(ep, tr.index) = -1;
-      tr = ep.traces.back();
-      ep.traces.pop_back();
-      if (k < ep.traces.size()) slot(ep, tr.index) = static_cast<std::int32_t>(k);
+      slot_of(tr.index) = -1;
+      tr = traces[--n];
+      if (k < n) slot_of(tr.index) = static_cast<std::int32_t>(k);
       continue;
     }
     tr.value = e;
     ++k;
   }
+  ep.traces.resize(n);
   if (bad)
     for (std::uint32_t i = 0; i < p_.size(); ++i)
       if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
