@@ -201,6 +201,8 @@ class Trial {
   std::span<const Vec2> action_line(int agent) const;
 
  private:
+  // the per-trial state of a new world_: start distances, actions, result
+  void reset();
   void observe(int agent);
   void decide();
   void finish();

@@ -66,6 +66,10 @@ void Trial::begin(Rng& start_rng) {
   auto scratch = std::move(world_.plan_scratch);  // the planner's working memory, kept from trial to trial
   world_ = start_world(cfg_, start_rng, planner_);
   if (scratch && world_.plan_scratch) world_.plan_scratch = std::move(scratch);
+  reset();
+}
+
+void Trial::reset() {
   const Vec2 t = cfg_.sim.target();
   for (std::size_t i = 0; i < world_.robots.size(); ++i)
     start_distance_mm_[i] = distance(world_.robots[i].pos, t);
@@ -172,16 +176,7 @@ void Trial::begin_measured(std::span<const Vec2> positions) {
     throw std::invalid_argument(fmt::format("Trial::begin_measured: {} positions for {} robots", positions.size(), roles.size()));
   if (!cfg_.sim.obstacles.empty() && planner_ == nullptr) planner_ = std::make_shared<const Planner>(cfg_.sim);
   world_ = make_world(cfg_.sim, roles, positions);
-  const Vec2 t = cfg_.sim.target();
-  for (std::size_t i = 0; i < world_.robots.size(); ++i) start_distance_mm_[i] = distance(world_.robots[i].pos, t);
-  std::fill(actions_.begin(), actions_.end(), -1);
-  for (std::size_t i = 0; i < world_.robots.size(); ++i) action_targets_[i] = world_.robots[i].pos;
-  std::fill(result_.returns.begin(), result_.returns.end(), 0.0);
-  result_.outcome = Outcome::kRunning;
-  result_.ticks = 0;
-  result_.duration_s = 0.0;
-  result_.decisions = 0;
-  std::fill(last_decision_tick_.begin(), last_decision_tick_.end(), 0);
+  reset();
 }
 
 bool Trial::measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {

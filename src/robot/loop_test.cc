@@ -8,18 +8,25 @@
 namespace keepout::robot {
 namespace {
 
+// an attacker with `agent` on a simulated brick against a still defender (no
+// brick), through the synthetic camera, for `trials` trials
+SessionConfig rehearsal(const std::string& agent, int trials) {
+  SessionConfig cfg;
+  cfg.game = ConfigBuilder().build();
+  cfg.robots = {{Role::kAttacker, 10, "sim", agent}, {Role::kDefender, 11, "none", "random"}};
+  cfg.camera.width_px = 800;
+  cfg.camera.height_px = 660;
+  cfg.bricks.pace = Millis{1};
+  cfg.trials = trials;
+  cfg.max_speed_mm_s = 400;
+  return cfg;
+}
+
 // hardware in the loop, with stand-ins: the synthetic camera renders the
 // simulated bricks' robots, the real tracker follows them, the agents choose,
 // and the real protocol drives the simulated bricks over pseudo-terminals
 TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
-  SessionConfig cfg;
-  cfg.game = ConfigBuilder().build();
-  cfg.robots = {{Role::kAttacker, 10, "sim", "heuristic"}, {Role::kDefender, 11, "none", "random"}};
-  cfg.camera.width_px = 800;
-  cfg.camera.height_px = 660;
-  cfg.bricks.pace = Millis{1};
-  cfg.trials = 3;
-  cfg.max_speed_mm_s = 400;
+  SessionConfig cfg = rehearsal("heuristic", 3);
   const auto log = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robot_log.jsonl");
   std::filesystem::remove(log);
   cfg.log = log.string();
@@ -55,14 +62,7 @@ TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
 
 // learning online on the robots, and the learner's checkpoint at the end
 TEST(RobotLoop, LearnersLearnOnlineAndAreSaved) {
-  SessionConfig cfg;
-  cfg.game = ConfigBuilder().build();
-  cfg.robots = {{Role::kAttacker, 10, "sim", "grawolf"}, {Role::kDefender, 11, "none", "random"}};
-  cfg.camera.width_px = 800;
-  cfg.camera.height_px = 660;
-  cfg.bricks.pace = Millis{1};
-  cfg.trials = 1;
-  cfg.max_speed_mm_s = 400;
+  SessionConfig cfg = rehearsal("grawolf", 1);
   const auto dir = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robot_ckpt");
   std::filesystem::remove_all(dir);
   cfg.save_dir = dir.string();
