@@ -27,6 +27,7 @@ class IndexHashTable {
   bool full() const { return count() >= size_; }
   std::uint64_t overfull_count() const { return overfull_; }
 
+  // the tuple's index, inserting it if new; at most kMaxTileCoords coordinates
   std::uint32_t index(std::span<const std::int64_t> coords);
   // without inserting (tiles3's readonly): nullopt for unseen tuples while there is room
   std::optional<std::uint32_t> find(std::span<const std::int64_t> coords) const;
@@ -35,26 +36,36 @@ class IndexHashTable {
   std::span<const std::int64_t> key(std::uint32_t index) const;
   void clear();
 
-  // index() of a tuple whose hash_coords is already known (the tile coders' path)
-  std::uint32_t index_of(std::uint64_t hash, std::span<const std::int64_t> coords);
-
  private:
+  // the look-up of the tile coders (tiles.cc): n tuples at once
+  template <class Hash, class Same, class Write>
+  friend void index_each(IndexHashTable& t, int n, std::size_t len, Hash&& hash, Same&& same, Write&& write,
+                         std::uint32_t* out);
+  // a tuple is stored as [entry, length, c_1 .. c_length]; a slot points at c_1,
+  // so a probe reads the slot and then one record, nothing else
   struct Slot {
     std::uint64_t hash;
-    std::uint32_t entry;  // entry + 1, 0 = empty
+    std::uint64_t at;  // position of the record's first coordinate in keys_, 0 = empty
   };
-  std::size_t probe(std::uint64_t h, std::span<const std::int64_t> coords) const;
+  template <class Same>
+  std::size_t probe(std::uint64_t h, std::size_t len, Same&& same) const;
+  // a new tuple into the empty slot s (or its fall-back index when full)
+  [[gnu::noinline]] std::uint32_t insert(std::size_t s, std::uint64_t h, std::span<const std::int64_t> coords);
 
   std::uint32_t size_;
   std::uint32_t count_ = 0;
   std::uint64_t overfull_ = 0;
   std::vector<Slot> slots_;             // open addressing, linear probing
-  std::vector<std::size_t> offsets_;    // per entry + 1, into keys_
-  std::vector<std::int64_t> keys_;      // the tuples, one after another
+  std::vector<std::size_t> offsets_;    // per entry, its first coordinate in keys_
+  std::vector<std::int64_t> keys_;      // the records, one after another
 };
 
-// the hash keepout uses for coordinate tuples (fast mode and IHT fall-back)
+// the hash keepout's fast mode uses for coordinate tuples (the IndexHashTable
+// finishes the same sum more lightly: its slots and fall-back indices)
 std::uint64_t hash_coords(std::span<const std::int64_t> coords);
+// the odd multiplier of position i in both hashes' sum (seed + size + sum c_i K_i),
+// for tests that need two tuples with the same hash
+std::uint64_t coord_key(std::size_t i);
 // [0, size) from the top 32 bits of a hash, without division (Lemire's reduction)
 inline std::uint32_t reduce(std::uint64_t h, std::uint32_t size) {
   return static_cast<std::uint32_t>(((h >> 32) * size) >> 32);

@@ -13,6 +13,66 @@
 
 namespace keepout {
 
+// where the probe for a tuple of len coordinates hashing to h ends: its slot,
+// or the empty slot it would take; same(key) says whether the record at key is it
+template <class Same>
+[[gnu::always_inline]] inline std::size_t IndexHashTable::probe(std::uint64_t h, std::size_t len, Same&& same) const {
+  const std::size_t mask = slots_.size() - 1;
+  for (std::size_t s = h & mask;; s = (s + 1) & mask) {
+    const Slot& slot = slots_[s];
+    if (slot.at == 0) return s;
+    const std::int64_t* key = keys_.data() + slot.at;
+    if (slot.hash == h && key[-1] == static_cast<std::int64_t>(len) && same(key)) return s;
+  }
+}
+
+// every IndexHashTable look-up: the indices of n tuples of len coordinates
+// into out[0 .. n), tuple i hashing to hash(i); same(i, key) says whether the
+// record at key is tuple i, write(i, dst) writes it. The probes go first, with
+// no call that could move the keys (so nothing is reloaded), then the tuples
+// not found are inserted in order, as tiles3 would insert them
+template <class Hash, class Same, class Write>
+[[gnu::always_inline]] inline void index_each(IndexHashTable& t, int n, std::size_t len, Hash&& hash, Same&& same,
+                                              Write&& write, std::uint32_t* out) {
+  const auto find = [&](int i, std::uint64_t h) {
+    return t.probe(h, len, [&](const std::int64_t* key) { return same(i, key); });
+  };
+  bool missed = false;
+  for (int i = 0; i < n; ++i) {
+    const std::uint64_t at = t.slots_[find(i, hash(i))].at;
+    missed |= at == 0;
+    out[i] = at == 0 ? 0 : static_cast<std::uint32_t>(t.keys_[at - 2]);
+  }
+  if (!missed) [[likely]]
+    return;
+  for (int i = 0; i < n; ++i) {
+    const std::uint64_t h = hash(i);
+    const std::size_t s = find(i, h);
+    if (const std::uint64_t at = t.slots_[s].at; at != 0) {
+      out[i] = static_cast<std::uint32_t>(t.keys_[at - 2]);
+      continue;
+    }
+    std::array<std::int64_t, kMaxTileCoords> c;
+    write(i, c.data());
+    out[i] = t.insert(s, h, std::span<const std::int64_t>(c.data(), len));
+  }
+}
+
+std::uint32_t IndexHashTable::insert(std::size_t s, std::uint64_t h, std::span<const std::int64_t> coords) {
+  if (full()) {
+    ++overfull_;
+    return reduce(h, size_);
+  }
+  const std::uint32_t entry = count_++;
+  keys_.push_back(entry);
+  keys_.push_back(static_cast<std::int64_t>(coords.size()));
+  const std::size_t at = keys_.size();
+  keys_.insert(keys_.end(), coords.begin(), coords.end());
+  offsets_.push_back(at);
+  slots_[s] = Slot{h, at};
+  return entry;
+}
+
 namespace {
 
 constexpr std::uint64_t kMul = 0x9e3779b97f4a7c15ULL;
@@ -39,6 +99,18 @@ constexpr std::uint64_t hash_finish(std::uint64_t h) {
   return h ^ (h >> 32);
 }
 constexpr std::uint64_t kHashSeed = 0x243f6a8885a308d3ULL;
+// the IndexHashTable's lighter finish: one multiply and a fold. A bijection of
+// the sum, like hash_finish, so tuples collide no more often; enough to spread
+// the slots, and the fall-back indices of a full table take its top bits
+constexpr std::uint64_t iht_finish(std::uint64_t h) {
+  h *= kMul;
+  return h ^ (h >> 29);
+}
+std::uint64_t coords_sum(std::span<const std::int64_t> coords) {
+  std::uint64_t h = kHashSeed + coords.size();
+  for (std::size_t i = 0; i < coords.size(); ++i) h += static_cast<std::uint64_t>(coords[i]) * kPositionKeys[i];
+  return h;
+}
 
 // Python's // and % for a positive divisor; a shift when n is a power of two
 // (the usual tiling counts), where >> of a signed value floors
@@ -74,13 +146,18 @@ constexpr std::int64_t wrap_mod(std::int64_t a, std::int64_t w) {
   return v - static_cast<std::int64_t>(static_cast<double>(v) > x);
 }
 
-void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, std::span<std::uint32_t> out) {
+[[noreturn, gnu::noinline, gnu::cold]] void bad_sizes(int num_tilings, std::size_t floats, std::size_t ints) {
   if (num_tilings < 1) throw std::invalid_argument("tiles: num_tilings must be at least 1");
   if (1 + floats + ints > static_cast<std::size_t>(kMaxTileCoords))
     throw std::invalid_argument(
         fmt::format("tiles: at most {} floats and ints together", kMaxTileCoords - 1));
-  if (out.size() != static_cast<std::size_t>(num_tilings))
-    throw std::invalid_argument("tiles: out must hold num_tilings indices");
+  throw std::invalid_argument("tiles: out must hold num_tilings indices");
+}
+
+inline void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, std::span<std::uint32_t> out) {
+  if (num_tilings < 1 || 1 + floats + ints > static_cast<std::size_t>(kMaxTileCoords) ||
+      out.size() != static_cast<std::size_t>(num_tilings)) [[unlikely]]
+    bad_sizes(num_tilings, floats, ints);
 }
 
 // --- power-of-two tilings: all tilings at once --------------------------------
@@ -134,29 +211,104 @@ struct FastInput {
   std::span<const std::int64_t> ints;
 
   std::size_t tuple_size() const { return 1 + k + ints.size(); }
-  // every tiling's tuple (t, c_1..c_k, ints...), as tiles3 builds them, into
-  // c[t][0 .. tuple_size()); returns tuple_size()
-  template <std::size_t N, std::size_t Stride>
-  std::size_t fill_tuples(std::array<std::array<std::int64_t, Stride>, N>& c) const {
-    constexpr std::int64_t mask = static_cast<std::int64_t>(N) - 1;
-    constexpr int n = static_cast<int>(N);
-    for (int t = 0; t < n; ++t) c[static_cast<std::size_t>(t)][0] = t;
-    for (std::size_t i = 0; i < k; ++i) {
-      const FloatPart& p = part[i];
-      const auto step = static_cast<std::int64_t>(2 * i + 1);
-      if (whole_tiles) {
-        for (int t = 0; t < n; ++t) c[static_cast<std::size_t>(t)][i + 1] = (p.q + t * step) >> shift;
-      } else {
-        // Q + carry, wrapping round from the last tile to 0 (width 0: c never equals it but at 0)
-        for (int t = 0; t < n; ++t) {
-          const std::int64_t v = p.base + ((p.r + ((t * step) & mask)) >> shift);
-          c[static_cast<std::size_t>(t)][i + 1] = v == p.width ? 0 : v;
+  // coordinate i of tiling t, with st = t (2i + 1), as tiles3 computes it
+  // (shift = log2 of the tiling count, as a constant)
+  template <bool WholeTiles, int Shift>
+  [[gnu::always_inline]] std::int64_t coord(std::size_t i, std::int64_t st) const {
+    const FloatPart& p = part[i];
+    if constexpr (WholeTiles) {
+      return (p.q + st) >> Shift;
+    } else {
+      // Q + carry, wrapping round from the last tile to 0 (width 0: c never equals it but at 0)
+      const std::int64_t v = p.base + ((p.r + (st & ((std::int64_t{1} << Shift) - 1))) >> Shift);
+      return v == p.width ? 0 : v;
+    }
+  }
+  // tiling t's tuple into c[0 .. tuple_size()), tail for the ints
+  template <bool WholeTiles, int Shift>
+  void write_tuple(std::int64_t* c, std::int64_t t, std::span<const std::int64_t> tail) const {
+    c[0] = t;
+    for (std::size_t i = 0; i < k; ++i) c[1 + i] = coord<WholeTiles, Shift>(i, t * static_cast<std::int64_t>(2 * i + 1));
+    for (std::size_t j = 0; j < tail.size(); ++j) c[1 + k + j] = tail[j];
+  }
+};
+
+// two 64-bit lanes (GCC and Clang's vector extension: SSE2 on any x86-64)
+using U64x2 = std::uint64_t __attribute__((vector_size(16)));
+
+// the coordinate steps of tiling t < 64 by tuple position: 0 for the tiling's
+// own position 0, t (2i + 1) at position i + 1 for float i
+using TilingSteps = std::array<std::array<std::uint64_t, kMaxTileCoords>, kMaxFastTilings>;
+constexpr TilingSteps kTilingSteps = [] {
+  TilingSteps v{};
+  for (std::size_t t = 0; t < v.size(); ++t)
+    for (std::size_t p = 1; p < v[t].size(); ++p) v[t][p] = t * (2 * p - 1);
+  return v;
+}();
+
+// the IHT probe's comparison of a stored tuple with a tiling's, two positions
+// at a time without building the tuple. Per float, as unsigned lanes (so that
+// shifts are logical, which SSE2 has for 64 bits):
+//   tiles():     c = ((q + 2^52) + t(2i+1)) >> s  -  2^52 >> s   (q + 2^52 >= 0: |q| <= 2^52)
+//   tileswrap(): carry = (r + (t(2i+1) & (n-1))) >> s,  c = base + (d & -carry)
+// with d = 1, or -base where a carry wraps round to tile 0 (as in tiling_sums).
+// Position 0, the tiling, has lanes that give 0, and t is added to it.
+template <bool WholeTiles, int Shift>
+struct TupleCheck {
+  static constexpr std::uint64_t kBias = std::uint64_t{1} << 52;
+  const FastInput& in;
+  std::size_t pairs;                         // positions 0 .. 2 pairs - 1 go as pairs
+  std::array<U64x2, kMaxTileCoords / 2> a;  // q + 2^52, or r
+  std::array<U64x2, kMaxTileCoords / 2> base, d;
+
+  explicit TupleCheck(const FastInput& fi) : in(fi), pairs((fi.k + 1) / 2) {
+    for (std::size_t j = 0; j < pairs; ++j)
+      for (int l = 0; l < 2; ++l) {
+        const std::size_t pos = 2 * j + static_cast<std::size_t>(l);
+        if (pos == 0) {
+          a[j][l] = WholeTiles ? kBias : 0;
+          base[j][l] = d[j][l] = 0;
+          continue;
+        }
+        const FloatPart& p = fi.part[pos - 1];
+        if constexpr (WholeTiles) {
+          a[j][l] = static_cast<std::uint64_t>(p.q) + kBias;
+        } else {
+          a[j][l] = static_cast<std::uint64_t>(p.r);
+          base[j][l] = static_cast<std::uint64_t>(p.base);
+          d[j][l] = (p.width != 0 && p.base == p.width - 1) ? 0 - static_cast<std::uint64_t>(p.base) : 1;
         }
       }
+  }
+  // whether key holds tiling t's tuple (t, c_1..c_k, tail...)
+  [[gnu::always_inline]] bool same(const std::int64_t* key, std::int64_t t, std::span<const std::int64_t> tail) const {
+    const std::uint64_t* st = kTilingSteps[static_cast<std::size_t>(t)].data();
+    U64x2 acc = {0, 0};
+    U64x2 tiling = {static_cast<std::uint64_t>(t), 0};  // added to position 0 only
+    for (std::size_t j = 0; j < pairs; ++j) {
+      U64x2 stored, step;
+      std::memcpy(&stored, key + 2 * j, sizeof stored);
+      std::memcpy(&step, st + 2 * j, sizeof step);
+      U64x2 c;
+      if constexpr (WholeTiles) {
+        c = ((a[j] + step) >> Shift) - (kBias >> Shift);
+      } else {
+        const U64x2 carry = (a[j] + (step & ((std::uint64_t{1} << Shift) - 1))) >> Shift;
+        c = base[j] + (d[j] & (0 - carry));
+      }
+      acc |= stored ^ (c + tiling);
+      tiling = U64x2{0, 0};
     }
-    for (int t = 0; t < n; ++t)
-      for (std::size_t j = 0; j < ints.size(); ++j) c[static_cast<std::size_t>(t)][1 + k + j] = ints[j];
-    return tuple_size();
+    std::int64_t diff = static_cast<std::int64_t>(acc[0] | acc[1]);
+    const std::size_t k = in.k;
+    if (k % 2 == 0)  // the last float, or the tiling when there are none, on its own
+      diff |= key[k] ^ (k == 0 ? t : in.coord<WholeTiles, Shift>(k - 1, t * static_cast<std::int64_t>(2 * k - 1)));
+    const std::int64_t* rest = key + 1 + k;
+    if (tail.size() == 1) [[likely]]  // the usual single int, without a loop
+      diff |= rest[0] ^ tail[0];
+    else
+      for (std::size_t j = 0; j < tail.size(); ++j) diff |= rest[j] ^ tail[j];
+    return diff == 0;
   }
 };
 
@@ -311,104 +463,92 @@ std::array<int, kMaxTileCoords> zip_widths(std::span<const double> floats, std::
 }
 
 // the fast path of tiles/tiles_wrap/tiles_hashed; widths null for tiles();
-// finish(t, hash, tuple) for every tiling (the tuple only if Tuples)
-template <bool Tuples, class Finish>
+// body(h, in, std::integral_constant<int, N>{}) with hash_finish(h[t]) the hash of tiling t's tuple
+template <class Body>
 void code_fast(int num_tilings, std::span<const double> floats, const int* widths,
-               std::span<const std::int64_t> ints, Finish&& finish) {
+               std::span<const std::int64_t> ints, Body&& body) {
   with_tilings(num_tilings, [&](auto n) {
     constexpr int N = decltype(n)::value;
     FastInput in;
     fast_input<N>(in, floats.data(), nullptr, floats.size(), widths, ints);
     alignas(64) std::array<std::uint64_t, N> h;
     tiling_sums<N>(in, h.data());
-    if constexpr (Tuples) {
-      std::array<std::array<std::int64_t, kMaxTileCoords>, N> c;
-      const std::size_t len = in.fill_tuples(c);
-      for (int t = 0; t < N; ++t) {
-        const auto ut = static_cast<std::size_t>(t);
-        finish(t, hash_finish(h[ut]), std::span<const std::int64_t>(c[ut].data(), len));
-      }
-    } else {
-      for (int t = 0; t < N; ++t) finish(t, hash_finish(h[static_cast<std::size_t>(t)]), std::span<const std::int64_t>{});
-    }
+    body(h.data(), in, n);
   });
+}
+
+// the indices in iht of the N tilings' tuples (t, the coordinates of in,
+// tail), whose hashes are h(t), into out[0 .. N)
+template <bool WholeTiles, int N, class Hash>
+[[gnu::always_inline]] inline void iht_indices(IndexHashTable& iht,
+                                               const TupleCheck<WholeTiles, std::countr_zero(unsigned{N})>& check,
+                                               std::span<const std::int64_t> tail, Hash&& h, std::uint32_t* out) {
+  constexpr int kShift = std::countr_zero(unsigned{N});
+  const FastInput& in = check.in;
+  const std::size_t len = 1 + in.k + tail.size();
+  index_each(
+      iht, N, len, h, [&](int t, const std::int64_t* key) { return check.same(key, t, tail); },
+      [&](int t, std::int64_t* c) { in.write_tuple<WholeTiles, kShift>(c, t, tail); }, out);
 }
 
 }  // namespace
 
-std::uint64_t hash_coords(std::span<const std::int64_t> coords) {
-  std::uint64_t h = kHashSeed + coords.size();
-  for (std::size_t i = 0; i < coords.size(); ++i) h += static_cast<std::uint64_t>(coords[i]) * kPositionKeys[i];
-  return hash_finish(h);
+std::uint64_t hash_coords(std::span<const std::int64_t> coords) { return hash_finish(coords_sum(coords)); }
+
+std::uint64_t coord_key(std::size_t i) {
+  if (i >= kPositionKeys.size()) throw std::out_of_range("coord_key: position past kMaxTileCoords");
+  return kPositionKeys[i];
 }
 
 IndexHashTable::IndexHashTable(std::uint32_t size) : size_(size) {
   if (size == 0) throw std::invalid_argument("IndexHashTable: size must be positive");
   slots_.assign(std::bit_ceil(static_cast<std::size_t>(size) * 2), Slot{0, 0});
-  offsets_.reserve(static_cast<std::size_t>(size) + 1);
-  offsets_.push_back(0);
+  offsets_.reserve(static_cast<std::size_t>(size));
 }
 
 void IndexHashTable::clear() {
   std::fill(slots_.begin(), slots_.end(), Slot{0, 0});
-  offsets_.assign(1, 0);
+  offsets_.clear();
   keys_.clear();
   count_ = 0;
   overfull_ = 0;
 }
 
 std::span<const std::int64_t> IndexHashTable::key(std::uint32_t i) const {
-  return std::span<const std::int64_t>(keys_).subspan(offsets_[i], offsets_[i + 1] - offsets_[i]);
-}
-
-std::uint32_t IndexHashTable::index_of(std::uint64_t h, std::span<const std::int64_t> coords) {
-  const std::size_t mask = slots_.size() - 1;
-  std::size_t s = h & mask;
-  for (;; s = (s + 1) & mask) {
-    const Slot& slot = slots_[s];
-    if (slot.entry == 0) break;
-    if (slot.hash != h) continue;
-    const std::size_t begin = offsets_[slot.entry - 1];
-    if (offsets_[slot.entry] - begin != coords.size()) continue;
-    if (std::memcmp(keys_.data() + begin, coords.data(), coords.size() * sizeof(std::int64_t)) == 0)
-      return slot.entry - 1;
-  }
-  if (full()) {
-    ++overfull_;
-    return reduce(h, size_);
-  }
-  keys_.insert(keys_.end(), coords.begin(), coords.end());
-  offsets_.push_back(keys_.size());
-  slots_[s] = Slot{h, ++count_};
-  return count_ - 1;
-}
-
-std::size_t IndexHashTable::probe(std::uint64_t h, std::span<const std::int64_t> coords) const {
-  const std::size_t mask = slots_.size() - 1;
-  for (std::size_t s = h & mask;; s = (s + 1) & mask) {
-    const Slot& slot = slots_[s];
-    if (slot.entry == 0 || (slot.hash == h && std::ranges::equal(key(slot.entry - 1), coords))) return s;
-  }
-}
-
-std::optional<std::uint32_t> IndexHashTable::find(std::span<const std::int64_t> coords) const {
-  const std::uint64_t h = hash_coords(coords);
-  const std::uint32_t e = slots_[probe(h, coords)].entry;
-  if (e != 0) return e - 1;
-  if (full()) return reduce(h, size_);
-  return std::nullopt;
+  const std::size_t at = offsets_[i];
+  return std::span<const std::int64_t>(keys_).subspan(at, static_cast<std::size_t>(keys_[at - 1]));
 }
 
 std::uint32_t IndexHashTable::index(std::span<const std::int64_t> coords) {
-  return index_of(hash_coords(coords), coords);
+  if (coords.size() > static_cast<std::size_t>(kMaxTileCoords))
+    throw std::invalid_argument(fmt::format("IndexHashTable: a tuple of {} coordinates; at most {}", coords.size(), kMaxTileCoords));
+  const std::uint64_t h = iht_finish(coords_sum(coords));
+  std::uint32_t out;
+  index_each(
+      *this, 1, coords.size(), [&](int) { return h; },
+      [&](int, const std::int64_t* key) { return std::equal(coords.begin(), coords.end(), key); },
+      [&](int, std::int64_t* c) { std::copy(coords.begin(), coords.end(), c); }, &out);
+  return out;
+}
+
+std::optional<std::uint32_t> IndexHashTable::find(std::span<const std::int64_t> coords) const {
+  const std::uint64_t h = iht_finish(coords_sum(coords));
+  const Slot& slot =
+      slots_[probe(h, coords.size(), [&](const std::int64_t* key) { return std::equal(coords.begin(), coords.end(), key); })];
+  if (slot.at != 0) return static_cast<std::uint32_t>(keys_[slot.at - 2]);
+  if (full()) return reduce(h, size_);
+  return std::nullopt;
 }
 
 void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
            std::span<const std::int64_t> ints, std::span<std::uint32_t> out) {
   check_sizes(num_tilings, floats.size(), ints.size(), out);
   if (fast_path(num_tilings)) {
-    code_fast<true>(num_tilings, floats, nullptr, ints,
-                    [&](int t, std::uint64_t h, auto tuple) { out[static_cast<std::size_t>(t)] = iht.index_of(h, tuple); });
+    code_fast(num_tilings, floats, nullptr, ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
+      constexpr int N = decltype(n)::value;
+      const TupleCheck<true, std::countr_zero(unsigned{N})> check(in);
+      iht_indices<true, N>(iht, check, ints, [&](int t) { return iht_finish(h[t]); }, out.data());
+    });
     return;
   }
   code(num_tilings, floats, {}, ints, out, [&](auto c) { return iht.index(c); });
@@ -421,8 +561,11 @@ void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> fl
   const auto w = zip_widths(floats, wrap_widths);
   const std::span<const int> widths(w.data(), std::max<std::size_t>(floats.size(), 1));
   if (fast_path(num_tilings)) {
-    code_fast<true>(num_tilings, floats, w.data(), ints,
-                    [&](int t, std::uint64_t h, auto tuple) { out[static_cast<std::size_t>(t)] = iht.index_of(h, tuple); });
+    code_fast(num_tilings, floats, w.data(), ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
+      constexpr int N = decltype(n)::value;
+      const TupleCheck<false, std::countr_zero(unsigned{N})> check(in);
+      iht_indices<false, N>(iht, check, ints, [&](int t) { return iht_finish(h[t]); }, out.data());
+    });
     return;
   }
   code(num_tilings, floats, widths, ints, out, [&](auto c) { return iht.index(c); });
@@ -436,8 +579,10 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
   std::array<int, kMaxTileCoords> w;
   if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
   if (fast_path(num_tilings)) {
-    code_fast<false>(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
-                     [&](int t, std::uint64_t h, auto) { out[static_cast<std::size_t>(t)] = reduce(h, size); });
+    code_fast(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
+              [&](const std::uint64_t* h, const FastInput&, auto n) {
+                for (int t = 0; t < decltype(n)::value; ++t) out[static_cast<std::size_t>(t)] = reduce(hash_finish(h[t]), size);
+              });
     return;
   }
   const std::span<const int> widths =
@@ -535,13 +680,12 @@ void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::
       fast_input<N>(in, x.data(), inv_width_.data(), inputs, wrap_.data(), action);
       tiling_sums<N>(in, h.data());
       const std::uint64_t action_key = kPositionKeys[1 + inputs];
-      std::array<std::array<std::int64_t, kMaxKeepoutInputs + 2>, N> c;
-      const std::size_t len = in.fill_tuples(c);
-      for (std::uint32_t a = 0; a < k; ++a)
-        for (std::uint32_t t = 0; t < N; ++t) {
-          c[t][inputs + 1] = a;
-          out[a * N + t] = iht_->index_of(hash_finish(h[t] + a * action_key), std::span<const std::int64_t>(c[t].data(), len));
-        }
+      const TupleCheck<false, std::countr_zero(unsigned{N})> check(in);
+      for (std::uint32_t a = 0; a < k; ++a) {
+        const std::array<std::int64_t, 1> tail = {a};
+        iht_indices<false, N>(*iht_, check, tail, [&](int t) { return iht_finish(h[static_cast<std::size_t>(t)] + a * action_key); },
+                              out.data() + a * N);
+      }
     });
     return;
   }

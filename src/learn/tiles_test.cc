@@ -208,6 +208,61 @@ TEST(TilesHashed, EqualsTheHashOfTiles3sTupleForAnyPowerOfTwoTilings) {
   EXPECT_GT(checked, 5000);
 }
 
+// the look-ups that hit: a second call finds every tuple the first inserted,
+// and a stored tuple with the same hash but other coordinates is told apart.
+// Two tuples with the same hash differ in at least two positions a and b
+// (c_a + K_b, c_b - K_a keeps the sum), so every pair of positions is tried:
+// the probe's comparison (two positions at a time, the tiling, the last float
+// on its own, the ints) must see at least one of them
+TEST(Tiles3, FindsWhatItStoredAndTellsApartTuplesOfTheSameHash) {
+  std::mt19937_64 gen(11);
+  std::uniform_real_distribution<double> u(-40.0, 40.0);
+  int collisions = 0;
+  for (int rep = 0; rep < 84; ++rep) {
+    const int n = 1 << (rep % 7);
+    const std::size_t k = static_cast<std::size_t>(rep % 12);
+    const bool tileswrap = rep % 2 == 1;
+    std::vector<double> x(k);
+    for (double& v : x) v = u(gen);
+    std::vector<int> wrap(k);
+    for (int& w : wrap) w = static_cast<int>(gen() % 5 == 0 ? 0 : 1 + gen() % 20);
+    std::vector<std::int64_t> ints(static_cast<std::size_t>(rep / 7 % 3));
+    for (auto& v : ints) v = static_cast<std::int64_t>(gen() % 9) - 4;
+    auto code = [&](IndexHashTable& iht, std::vector<std::uint32_t>& out) {
+      if (tileswrap)
+        tiles_wrap(iht, n, x, wrap, ints, out);
+      else
+        tiles(iht, n, x, ints, out);
+    };
+    std::vector<std::uint32_t> first(static_cast<std::size_t>(n)), again(first.size());
+    IndexHashTable iht(4096);
+    code(iht, first);
+    code(iht, again);
+    ASSERT_EQ(again, first) << "rep " << rep;
+    ASSERT_EQ(iht.count(), static_cast<std::uint32_t>(n)) << "rep " << rep;
+
+    const int t = static_cast<int>(gen() % static_cast<unsigned>(n));
+    const auto tuple = reference_tuple(t, n, x, wrap, ints, tileswrap);
+    for (std::size_t a = 0; a < tuple.size(); ++a)
+      for (std::size_t b = a + 1; b < tuple.size(); ++b) {
+        auto other = tuple;
+        other[a] = static_cast<std::int64_t>(static_cast<std::uint64_t>(other[a]) + coord_key(b));
+        other[b] = static_cast<std::int64_t>(static_cast<std::uint64_t>(other[b]) - coord_key(a));
+        ASSERT_EQ(hash_coords(other), hash_coords(tuple));
+        IndexHashTable table(4096);
+        ASSERT_EQ(table.index(other), 0u);  // stored first, under the hash tiling t's tuple has
+        std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
+        code(table, out);
+        const auto key = table.key(out[static_cast<std::size_t>(t)]);
+        ASSERT_NE(out[static_cast<std::size_t>(t)], 0u) << "rep " << rep << ": positions " << a << ", " << b;
+        ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), tuple) << "rep " << rep;
+        ASSERT_EQ(table.count(), static_cast<std::uint32_t>(n) + 1);
+        ++collisions;
+      }
+  }
+  EXPECT_GT(collisions, 2000);
+}
+
 TEST(Tiles, RefusesNonFiniteFloatsAndNegativeWidthsNamingThem) {
   IndexHashTable iht(64);
   std::vector<std::uint32_t> out(16);
