@@ -206,33 +206,35 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
   if (!std::isfinite(td)) diverged("td_error", 0, td);
   const double step = alpha * td;
   // decay, update w, and drop the traces that no longer matter, in one pass;
-  // through plain pointers and a local count, so that the stores to w do not
-  // make the compiler reload the vector's bounds every trace (about half the
-  // instructions of this loop; the same arithmetic in the same order)
-  bool bad = false;
+  // through plain pointers, so that the stores to w do not make the compiler
+  // reload the vector's bounds every trace (the same arithmetic in the same
+  // order). e >= 0 always (decay >= 0, increments of 1), so the floor needs no
+  // abs; w's finiteness is checked once, after the pass: guard stays +-0 while
+  // every w is finite and becomes NaN otherwise
+  double guard = 0.0;
   Trace* const traces = ep.traces.data();
   Param* const params = p_.data();
   // the first episode keeps its slots beside the parameters (slot())
   std::int32_t* const slots = &ep == &episodes_[0] ? nullptr : ep.slot.data();
   auto slot_of = [&](std::uint32_t i) -> std::int32_t& { return slots ? slots[i] : params[i].slot; };
-  std::size_t n = ep.traces.size();
-  for (std::size_t k = 0; k < n;) {
-    Trace& tr = traces[k];
-    Param& p = params[tr.index];
-    const double e = tr.value * decay + tr.pending;
-    tr.pending = 0;
+  Trace* end = traces + ep.traces.size();
+  for (Trace* tr = traces; tr != end;) {
+    Param& p = params[tr->index];
+    const double e = tr->value * decay + tr->pending;
+    tr->pending = 0;
     p.w += step * e;
-    bad |= !(std::abs(p.w) <= std::numeric_limits<double>::max());
-    if (std::abs(e) < kTraceFloor) {
-      slot_of(tr.index) = -1;
-      tr = traces[--n];
-      if (k < n) slot_of(tr.index) = static_cast<std::int32_t>(k);
+    guard += p.w * 0.0;
+    if (e < kTraceFloor) [[unlikely]] {
+      slot_of(tr->index) = -1;
+      *tr = *--end;
+      if (tr != end) slot_of(tr->index) = static_cast<std::int32_t>(tr - traces);
       continue;
     }
-    tr.value = e;
-    ++k;
+    tr->value = e;
+    ++tr;
   }
-  ep.traces.resize(n);
+  ep.traces.resize(static_cast<std::size_t>(end - traces));
+  const bool bad = guard != guard;
   if (bad)
     for (std::uint32_t i = 0; i < p_.size(); ++i)
       if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
@@ -347,7 +349,7 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   while (gamma_pow_.size() <= static_cast<std::size_t>(t))
     gamma_pow_.push_back(std::pow(cfg_.gamma, static_cast<double>(gamma_pow_.size())));
   const double step = delta * gamma_pow_[static_cast<std::size_t>(t)];
-  bool bad = false;
+  double guard = 0.0;  // +-0 while every updated entry is finite, NaN otherwise
   for (int a = 0; a < actions_; ++a) {
     const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
     if (c == 0.0) continue;
@@ -356,11 +358,10 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
       Param& p = p_[i];
       p.theta += c;
       p.g -= shift;  // theta_bar stays where it was
-      bad |= !(std::abs(p.theta) <= std::numeric_limits<double>::max()) ||
-             !(std::abs(p.g) <= std::numeric_limits<double>::max());
+      guard += p.theta * 0.0 + p.g * 0.0;
     }
   }
-  if (bad)
+  if (guard != guard)
     for (std::uint32_t i : s) {
       if (!std::isfinite(p_[i].theta)) diverged("theta", i, p_[i].theta);
       if (!std::isfinite(p_[i].g)) diverged("theta_bar", i, p_[i].g);

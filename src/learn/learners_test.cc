@@ -191,6 +191,22 @@ TEST(Learner, DivergenceNamesTheParameter) {
   }
 }
 
+// the actor's divergence too (its check runs once a step, after the updates)
+TEST(Learner, ActorDivergenceNamesTheParameter) {
+  LearnerConfig cfg = hand_config();
+  cfg.delta_win = cfg.delta_lose = 1e308;  // the actor's step overflows once Q(s, .) differ
+  GraWolf g(cfg, true, 2, 1, 4, 1);
+  try {
+    g.start(kA);
+    for (int i = 0; i < 20; ++i) g.step(i % 2 == 0 ? 100.0 : -100.0, 1.0, i % 2 == 0 ? kB : kA);
+    FAIL() << "no error";
+  } catch (const Divergence& e) {
+    const std::string m = e.what();
+    EXPECT_TRUE(m.find("theta[") != std::string::npos || m.find("theta_bar[") != std::string::npos) << m;
+    EXPECT_NE(m.find("became"), std::string::npos) << m;
+  }
+}
+
 TEST(LearningAgent, DivergenceNamesAgentTrialAndParameter) {
   LearnConfig lc;
   auto agent = make_agent("grawolf", Role::kDefender, lc, 7, 1);
