@@ -209,8 +209,9 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
   // through plain pointers, so that the stores to w do not make the compiler
   // reload the vector's bounds every trace (the same arithmetic in the same
   // order). e >= 0 always (decay >= 0, increments of 1), so the floor needs no
-  // abs; w's finiteness is checked once, after the pass: guard stays +-0 while
-  // every w is finite and becomes NaN otherwise
+  // abs; w's finiteness is checked once, after the pass, on the sum of the w
+  // it moved (finite while they all are; should the sum itself overflow, the
+  // table is looked at entry by entry and nothing is found)
   double guard = 0.0;
   Trace* const traces = ep.traces.data();
   Param* const params = p_.data();
@@ -223,7 +224,7 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
     const double e = tr->value * decay + tr->pending;
     tr->pending = 0;
     p.w += step * e;
-    guard += p.w * 0.0;
+    guard += p.w;
     if (e < kTraceFloor) [[unlikely]] {
       slot_of(tr->index) = -1;
       *tr = *--end;
@@ -234,7 +235,7 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
     ++tr;
   }
   ep.traces.resize(static_cast<std::size_t>(end - traces));
-  const bool bad = guard != guard;
+  const bool bad = !(std::abs(guard) <= std::numeric_limits<double>::max());
   if (bad)
     for (std::uint32_t i = 0; i < p_.size(); ++i)
       if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
@@ -349,19 +350,23 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   while (gamma_pow_.size() <= static_cast<std::size_t>(t))
     gamma_pow_.push_back(std::pow(cfg_.gamma, static_cast<double>(gamma_pow_.size())));
   const double step = delta * gamma_pow_[static_cast<std::size_t>(t)];
-  double guard = 0.0;  // +-0 while every updated entry is finite, NaN otherwise
+  // the sum of the updated entries: finite while they all are (or, rarely, it
+  // overflows: then the entries are looked at one by one and nothing is found)
+  double guard = 0.0;
   for (int a = 0; a < actions_; ++a) {
     const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
     if (c == 0.0) continue;
     const double shift = c / scale_;
     for (std::uint32_t i : phi_of(s, a)) {
       Param& p = p_[i];
-      p.theta += c;
-      p.g -= shift;  // theta_bar stays where it was
-      guard += p.theta * 0.0 + p.g * 0.0;
+      const double theta = p.theta + c, g = p.g - shift;  // theta_bar stays where it was
+      p.theta = theta;
+      p.g = g;
+      guard += theta;
+      guard += g;
     }
   }
-  if (guard != guard)
+  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
     for (std::uint32_t i : s) {
       if (!std::isfinite(p_[i].theta)) diverged("theta", i, p_[i].theta);
       if (!std::isfinite(p_[i].g)) diverged("theta_bar", i, p_[i].g);
