@@ -374,13 +374,15 @@ template <int N>
       d[j] = (p.width != 0 && p.base == p.width - 1) ? 0 - bk : key;
       r[j] = static_cast<std::uint8_t>(p.r);
     }
-    auto& sums = subset[g];
-    sums[0] = 0;
-    sums[1] = d[0];
-    sums[2] = d[1];
-    sums[3] = d[1] + d[0];
-    for (std::size_t m = 0; m < 4; ++m) sums[4 + m] = sums[m] + d[2];
-    for (std::size_t m = 0; m < 8; ++m) sums[8 + m] = sums[m] + d[3];
+    // sums[m] = the sum of d[j] over the bits j of m, built by doubling in
+    // 2-lane vectors (integer sums: any order gives the same value)
+    std::array<U64x2, 8> sums;
+    sums[0] = U64x2{0, d[0]};
+    sums[1] = sums[0] + d[1];
+    sums[2] = sums[0] + d[2];
+    sums[3] = sums[1] + d[2];
+    for (std::size_t m = 0; m < 4; ++m) sums[4 + m] = sums[m] + d[3];
+    std::memcpy(subset[g].data(), sums.data(), sizeof sums);
     for (std::size_t c = 0; c < chunks; ++c) {
       Bytes16 acc = {};
       for (std::size_t j = 0; j < members; ++j) {
