@@ -582,8 +582,9 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
   if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
   if (fast_path(num_tilings)) {
     code_fast(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
-              [&](const std::uint64_t* h, const FastInput&, auto n) {
-                for (int t = 0; t < decltype(n)::value; ++t) out[static_cast<std::size_t>(t)] = reduce(hash_finish(h[t]), size);
+              [&, size](const std::uint64_t* h, const FastInput&, auto n) {  // size by value: out's stores cannot change it
+                std::uint32_t* const o = out.data();
+                for (int t = 0; t < decltype(n)::value; ++t) o[t] = reduce(hash_finish(h[t]), size);
               });
     return;
   }
