@@ -204,7 +204,6 @@ struct FloatPart {
 };
 
 struct FastInput {
-  int shift = 0;
   bool whole_tiles = false;  // tiles() (true) or tileswrap() (false) offsets
   std::size_t k = 0;
   std::array<FloatPart, kMaxTileCoords> part;
@@ -318,7 +317,6 @@ template <int N>
                                               std::size_t k, const int* widths,
                                               std::span<const std::int64_t> ints) {
   constexpr int shift = std::countr_zero(static_cast<unsigned>(N));
-  in.shift = shift;
   in.whole_tiles = widths == nullptr;
   in.k = k;
   in.ints = ints;
