@@ -172,37 +172,53 @@ std::vector<std::int64_t> reference_tuple(int t, int n, const std::vector<double
   return c;
 }
 
-// random floats (negative ones too), every power-of-two tiling count, 0 to 12
-// floats, wrap widths from 1 up: the fast path is tiles3's tuple, hashed
-TEST(TilesHashed, EqualsTheHashOfTiles3sTupleForAnyPowerOfTwoTilings) {
-  std::mt19937_64 gen(7);
-  std::uniform_real_distribution<double> u(-40.0, 40.0);
-  int checked = 0;
-  for (int rep = 0; rep < 400; ++rep) {
-    const int n = 1 << (rep % 7);
-    const std::size_t k = static_cast<std::size_t>(rep % 13);
-    std::vector<double> x(k);
+// one random call: a power-of-two tiling count (1 to 64), floats (negative
+// ones too), wrap widths from 1 up (some 0), small ints; tiles() or tileswrap()
+struct RandomCall {
+  int n;
+  std::vector<double> x;
+  std::vector<int> wrap;
+  std::vector<std::int64_t> ints;
+  bool tileswrap;
+
+  RandomCall(std::mt19937_64& gen, int rep, std::size_t floats, std::size_t int_count)
+      : n(1 << (rep % 7)), x(floats), wrap(floats), ints(int_count), tileswrap(rep % 2 == 1) {
+    std::uniform_real_distribution<double> u(-40.0, 40.0);
     for (double& v : x) v = u(gen);
-    std::vector<int> wrap(k);
     for (int& w : wrap) w = static_cast<int>(gen() % 5 == 0 ? 0 : 1 + gen() % 20);
-    const std::vector<std::int64_t> ints = {static_cast<std::int64_t>(gen() % 9) - 4};
-    const bool tileswrap = rep % 2 == 1;
-    std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
-    tiles_hashed(1u << 20, n, x, tileswrap ? wrap : std::vector<int>{}, ints, out);
-    for (int t = 0; t < n; ++t) {
-      const auto c = reference_tuple(t, n, x, wrap, ints, tileswrap);
-      ASSERT_EQ(out[static_cast<std::size_t>(t)], reduce(hash_coords(c), 1u << 20)) << "rep " << rep << " tiling " << t;
-      ++checked;
-    }
-    // and tiles3's own calls store exactly those tuples
-    IndexHashTable iht(1u << 12);
+    for (auto& v : ints) v = static_cast<std::int64_t>(gen() % 9) - 4;
+  }
+  // tiles3's call, into out (n indices)
+  void code(IndexHashTable& iht, std::vector<std::uint32_t>& out) const {
     if (tileswrap)
       tiles_wrap(iht, n, x, wrap, ints, out);
     else
       tiles(iht, n, x, ints, out);
+  }
+  std::vector<std::int64_t> tuple(int t) const { return reference_tuple(t, n, x, wrap, ints, tileswrap); }
+};
+
+// random floats (negative ones too), every power-of-two tiling count, 0 to 12
+// floats, wrap widths from 1 up: the fast path is tiles3's tuple, hashed
+TEST(TilesHashed, EqualsTheHashOfTiles3sTupleForAnyPowerOfTwoTilings) {
+  std::mt19937_64 gen(7);
+  int checked = 0;
+  for (int rep = 0; rep < 400; ++rep) {
+    const RandomCall call(gen, rep, static_cast<std::size_t>(rep % 13), 1);
+    const int n = call.n;
+    std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
+    tiles_hashed(1u << 20, n, call.x, call.tileswrap ? call.wrap : std::vector<int>{}, call.ints, out);
+    for (int t = 0; t < n; ++t) {
+      ASSERT_EQ(out[static_cast<std::size_t>(t)], reduce(hash_coords(call.tuple(t)), 1u << 20))
+          << "rep " << rep << " tiling " << t;
+      ++checked;
+    }
+    // and tiles3's own calls store exactly those tuples
+    IndexHashTable iht(1u << 12);
+    call.code(iht, out);
     for (int t = 0; t < n; ++t) {
       const auto key = iht.key(out[static_cast<std::size_t>(t)]);
-      ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), reference_tuple(t, n, x, wrap, ints, tileswrap)) << rep;
+      ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), call.tuple(t)) << rep;
     }
   }
   EXPECT_GT(checked, 5000);
@@ -216,33 +232,19 @@ TEST(TilesHashed, EqualsTheHashOfTiles3sTupleForAnyPowerOfTwoTilings) {
 // on its own, the ints) must see at least one of them
 TEST(Tiles3, FindsWhatItStoredAndTellsApartTuplesOfTheSameHash) {
   std::mt19937_64 gen(11);
-  std::uniform_real_distribution<double> u(-40.0, 40.0);
   int collisions = 0;
   for (int rep = 0; rep < 84; ++rep) {
-    const int n = 1 << (rep % 7);
-    const std::size_t k = static_cast<std::size_t>(rep % 12);
-    const bool tileswrap = rep % 2 == 1;
-    std::vector<double> x(k);
-    for (double& v : x) v = u(gen);
-    std::vector<int> wrap(k);
-    for (int& w : wrap) w = static_cast<int>(gen() % 5 == 0 ? 0 : 1 + gen() % 20);
-    std::vector<std::int64_t> ints(static_cast<std::size_t>(rep / 7 % 3));
-    for (auto& v : ints) v = static_cast<std::int64_t>(gen() % 9) - 4;
-    auto code = [&](IndexHashTable& iht, std::vector<std::uint32_t>& out) {
-      if (tileswrap)
-        tiles_wrap(iht, n, x, wrap, ints, out);
-      else
-        tiles(iht, n, x, ints, out);
-    };
+    const RandomCall call(gen, rep, static_cast<std::size_t>(rep % 12), static_cast<std::size_t>(rep / 7 % 3));
+    const int n = call.n;
     std::vector<std::uint32_t> first(static_cast<std::size_t>(n)), again(first.size());
     IndexHashTable iht(4096);
-    code(iht, first);
-    code(iht, again);
+    call.code(iht, first);
+    call.code(iht, again);
     ASSERT_EQ(again, first) << "rep " << rep;
     ASSERT_EQ(iht.count(), static_cast<std::uint32_t>(n)) << "rep " << rep;
 
     const int t = static_cast<int>(gen() % static_cast<unsigned>(n));
-    const auto tuple = reference_tuple(t, n, x, wrap, ints, tileswrap);
+    const auto tuple = call.tuple(t);
     for (std::size_t a = 0; a < tuple.size(); ++a)
       for (std::size_t b = a + 1; b < tuple.size(); ++b) {
         auto other = tuple;
@@ -252,7 +254,7 @@ TEST(Tiles3, FindsWhatItStoredAndTellsApartTuplesOfTheSameHash) {
         IndexHashTable table(4096);
         ASSERT_EQ(table.index(other), 0u);  // stored first, under the hash tiling t's tuple has
         std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
-        code(table, out);
+        call.code(table, out);
         const auto key = table.key(out[static_cast<std::size_t>(t)]);
         ASSERT_NE(out[static_cast<std::size_t>(t)], 0u) << "rep " << rep << ": positions " << a << ", " << b;
         ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), tuple) << "rep " << rep;

@@ -8,6 +8,13 @@
 namespace keepout::robot {
 namespace {
 
+// a fresh path of this test process in the test's temporary folder (nothing there yet)
+std::filesystem::path fresh_temp_path(const std::string& name) {
+  auto p = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_" + name);
+  std::filesystem::remove_all(p);
+  return p;
+}
+
 // an attacker with `agent` on a simulated brick against a still defender (no
 // brick), through the synthetic camera, for `trials` trials
 SessionConfig rehearsal(const std::string& agent, int trials) {
@@ -27,8 +34,7 @@ SessionConfig rehearsal(const std::string& agent, int trials) {
 // and the real protocol drives the simulated bricks over pseudo-terminals
 TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
   SessionConfig cfg = rehearsal("heuristic", 3);
-  const auto log = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robot_log.jsonl");
-  std::filesystem::remove(log);
+  const auto log = fresh_temp_path("robot_log.jsonl");
   cfg.log = log.string();
   std::atomic<bool> stop{false};
   const SessionResult r = run_session(cfg, stop);
@@ -63,8 +69,7 @@ TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
 // learning online on the robots, and the learner's checkpoint at the end
 TEST(RobotLoop, LearnersLearnOnlineAndAreSaved) {
   SessionConfig cfg = rehearsal("grawolf", 1);
-  const auto dir = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robot_ckpt");
-  std::filesystem::remove_all(dir);
+  const auto dir = fresh_temp_path("robot_ckpt");
   cfg.save_dir = dir.string();
   std::atomic<bool> stop{false};
   const SessionResult r = run_session(cfg, stop);
@@ -90,7 +95,7 @@ TEST(RobotLoop, BadSessionsAreRefused) {
 }
 
 TEST(RobotLoop, SessionFileErrorsNameFileLineAndKey) {
-  const auto dir = std::filesystem::path(::testing::TempDir()) / (std::to_string(getpid()) + "_robots");
+  const auto dir = fresh_temp_path("robots");
   std::filesystem::create_directories(dir);
   const auto f = dir / "robots.toml";
   std::ofstream(f) << "[session]\ntrials = 2\nspeed = 3\n";
