@@ -142,6 +142,7 @@ add_executable(keepout_tests
   src/experiment/stats_test.cc
   src/experiment/replay_test.cc
   src/experiment/experiment_test.cc
+  src/experiment/report_game_test.cc
   src/cli/cli_test.cc
   src/robot/nxt_test.cc
   src/robot/robot_test.cc

@@ -227,7 +227,13 @@ struct CellSummary {
   WinTable total;
   double report = std::numeric_limits<double>::quiet_NaN();  // the report's figure, if any
   double z = 0.0;  // (ours - report) / combined standard error
+  // train-eval cells with a learner: the same frozen learners under the other
+  // evaluation policy (other_evaluation of the cell's); n = 0 when not played
+  MeanInterval other_evaluation;
 };
+// the evaluation policy that is not e, and the name of the phase it is played in
+EvalPolicy other_evaluation(EvalPolicy e);
+std::string eval_phase(EvalPolicy e);
 std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results);
 
 // --- files -------------------------------------------------------------------

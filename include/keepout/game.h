@@ -28,6 +28,9 @@ struct StartConfig {
   std::array<double, 2> attacker_distance_mm{0.0, kInf};  // |A - T|
   std::array<double, 2> defender_distance_mm{0.0, kInf};  // |D - T|, always < |A - T|
   std::array<double, 2> angular_separation_deg{0.0, 180.0};  // unsigned angle at T
+  // |D - T| / |A - T|: [0, 1] leaves the defender anywhere closer to the ball;
+  // with a separation of 0 a range inside (0, 1) puts it on the attacker's path
+  std::array<double, 2> defender_distance_fraction{0.0, 1.0};
 };
 
 enum class RewardKind : std::uint8_t {
@@ -137,9 +140,13 @@ struct Observation {
 // start -> step* -> end, once per trial.
 class Agent {
  public:
+  // what an agent returns to choose no action point: its robot keeps the
+  // navigation point it has (at the start of a trial: where it stands)
+  static constexpr int kStay = -1;
+
   virtual ~Agent() = default;
   virtual std::string_view name() const = 0;
-  // first decision of a trial
+  // first decision of a trial; an action index in [0, K), or kStay
   virtual int start(const Observation& obs) = 0;
   // a later decision: `reward` was earned since the previous decision
   virtual int step(double reward, const Observation& obs) = 0;

@@ -21,9 +21,24 @@ namespace keepout {
 enum class Exploration : std::uint8_t { kSoftmax, kEpsilonGreedy };
 std::string_view to_string(Exploration e);
 
+// how a frozen learner acts (evaluation.policy): by drawing from the policy it
+// learned with (GraWoLF, PG: Gibbs; SARSA: its softmax or epsilon-greedy), or
+// greedily (the most probable action; SARSA: the largest Q), ties at random
+enum class EvalPolicy : std::uint8_t { kSample, kGreedy };
+std::string_view to_string(EvalPolicy e);
+
+// which transition's duration tau decays the traces (eq. 5): the transition
+// being learned (the report's eq. 5 as written), or the one before it, the
+// interval that separates the traced state from the new one (semi-MDP)
+enum class TraceTau : std::uint8_t { kCurrent, kPrevious };
+std::string_view to_string(TraceTau t);
+
 // step sizes and rates of one learner; defaults are the report's appendix
 struct LearnerConfig {
-  double gamma = 0.8;                  // discount
+  double gamma = 0.8;                  // discount per decision period
+  // when not NaN: the discount per second of game time, and gamma becomes
+  // gamma_per_s ^ decision_period_s (the config builder derives it)
+  double gamma_per_s = std::numeric_limits<double>::quiet_NaN();
   double lambda = 0.5;                 // trace decay
   double alpha = 0.1;                  // critic: alpha_k = alpha c / (1 + k / alpha_decay_steps)
   double alpha_scale = 1.0;            // c: the report writes its rates as a * c (section 7)
@@ -32,6 +47,8 @@ struct LearnerConfig {
   double delta_lose = 0.4;             // ... while losing; pg uses delta_win always
   double beta = 0.01;                  // theta_bar <- (1 - beta) theta_bar + beta theta (ours)
   bool alpha_per_feature = true;       // critic: divide alpha by the active features per action (ours)
+  bool actor_gamma_t = true;           // the actor's step carries gamma^t (eq. 4); false: no factor
+  TraceTau trace_tau = TraceTau::kCurrent;
   Exploration exploration = Exploration::kSoftmax;  // sarsa only
   double epsilon = 0.1;                // sarsa, epsilon-greedy
   double temperature = 0.1;            // sarsa, softmax over Q / temperature
@@ -54,6 +71,7 @@ struct LearnConfig {
   LearnerConfig defender;
   Cooperation attacker_cooperation = Cooperation::kIndependent;
   Cooperation defender_cooperation = Cooperation::kIndependent;
+  EvalPolicy evaluation = EvalPolicy::kSample;  // how frozen learners act
   const LearnerConfig& of(Role role) const { return role == Role::kAttacker ? attacker : defender; }
   Cooperation cooperation(Role role) const {
     return role == Role::kAttacker ? attacker_cooperation : defender_cooperation;
@@ -109,6 +127,9 @@ class Learner {
   // a frozen learner acts but never changes
   bool frozen() const { return frozen_; }
   void set_frozen(bool f) { frozen_ = f; }
+  // how it acts while frozen (learning, it always samples its policy)
+  EvalPolicy evaluation() const { return evaluation_; }
+  void set_evaluation(EvalPolicy e) { evaluation_ = e; }
   std::int64_t updates() const { return updates_; }  // k: learning steps so far
   double w(std::uint32_t i) const { return p_[i].w; }
   void set_w(std::uint32_t i, double v) { p_[i].w = v; }  // for tests and tools
@@ -143,6 +164,8 @@ class Learner {
   double alpha_scale(const LearnerConfig& cfg) const { return cfg.alpha_per_feature ? 1.0 / n_ : 1.0; }
   [[noreturn]] void diverged(std::string_view what, std::uint32_t index, double value) const;
   int sample(std::span<const double> p);
+  // frozen and greedy: p becomes uniform over its largest entries
+  void greedy_if_evaluating(std::span<double> p) const;
 
   Kind kind_;
   int actions_;
@@ -150,6 +173,7 @@ class Learner {
   std::uint32_t params_;
   Rng rng_;
   bool frozen_ = false;
+  EvalPolicy evaluation_ = EvalPolicy::kSample;
   std::int64_t updates_ = 0;
   // everything a step touches for one feature index sits in one place: with
   // the actions of a tiling hashed to neighbouring indices, a decision reads a
@@ -171,6 +195,7 @@ class Learner {
     std::vector<std::uint32_t> phi;  // the current state's features
     int action = -1;
     int t = 0;                        // decisions since the episode started
+    double last_tau = 1.0;            // the previous transition's duration (TraceTau::kPrevious)
     std::vector<Trace> traces;        // the active traces
     std::vector<std::int32_t> slot;   // other episodes: per parameter, its place in traces, -1 for none
   };
@@ -200,6 +225,10 @@ class GraWolf final : public Learner {
     p_[i].theta = v;
   }
   bool last_was_winning() const { return winning_; }
+  // learning steps WoLF judged winning (eq. 8), of all learning steps since
+  // construction or load (not saved); PG counts them too, though it ignores them
+  std::int64_t winning_steps() const { return winning_steps_; }
+  std::int64_t judged_steps() const { return judged_steps_; }
   const LearnerConfig& config() const { return cfg_; }
 
  private:
@@ -216,6 +245,7 @@ class GraWolf final : public Learner {
   // entry at once through scale_, so a step touches only the active entries
   double scale_ = 1.0;
   bool winning_ = false;
+  std::int64_t winning_steps_ = 0, judged_steps_ = 0;
   std::vector<double> gamma_pow_;  // gamma^t, std::pow's values, grown as trials get longer
 };
 
@@ -248,6 +278,30 @@ class RandomAgent final : public Agent {
     return static_cast<int>(rng_.below(static_cast<std::uint32_t>(obs.nav_points.size())));
   }
   Rng rng_;
+};
+
+// stands still: keeps the navigation point it starts with, its own start
+// position (a floor: the report's defender "standing in the path")
+class StillAgent final : public Agent {
+ public:
+  std::string_view name() const override { return "still"; }
+  int start(const Observation&) override { return kStay; }
+  int step(double, const Observation&) override { return kStay; }
+  void end(double, const Observation&) override {}
+};
+
+// always the same action point k ("fixed:k"; the best of them is a floor)
+class FixedAgent final : public Agent {
+ public:
+  explicit FixedAgent(int action) : action_(action), name_("fixed:" + std::to_string(action)) {}
+  std::string_view name() const override { return name_; }
+  int start(const Observation&) override { return action_; }
+  int step(double, const Observation&) override { return action_; }
+  void end(double, const Observation&) override {}
+
+ private:
+  int action_;
+  std::string name_;
 };
 
 // a fixed strategy: the attacker heads straight at the ball (the action point
@@ -355,7 +409,7 @@ std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Rol
 // length, learner kind, role, feature layout, config hash, the learner's
 // settings and state, the tile table, then a CRC-32 of everything before it.
 // Decoding checks each in turn and says which failed.
-constexpr std::uint32_t kCheckpointVersion = 1;
+constexpr std::uint32_t kCheckpointVersion = 2;  // 2 added actor_gamma_t, trace_tau; 1 is read too
 std::string encode_checkpoint(const LearningAgent& agent);
 
 struct Checkpoint {

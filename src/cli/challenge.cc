@@ -28,7 +28,7 @@ int challenge(const ChallengeArgs& a) {
   const Role policy_role = probe.agent->role();
   const Role challenger_role = policy_role == Role::kAttacker ? Role::kDefender : Role::kAttacker;
   const bool attacks = challenger_role == Role::kAttacker;
-  if (a.challenger.starts_with("ckpt:") || a.challenger == "random" || a.challenger == "heuristic")
+  if (a.challenger != "grawolf" && a.challenger != "pg" && a.challenger != "sarsa")
     throw std::invalid_argument("keepout challenge: the challenger must be a fresh learner (grawolf, pg or sarsa)");
   // the checkpoint stays frozen; the fresh challenger learns
   Match match(cfg, attacks ? a.challenger : a.policy, attacks ? a.policy : a.challenger, a.seed);

@@ -99,7 +99,7 @@ TEST(Cli, BadConfigFailsNamingFileLineAndKey) {
 
   const Result agent = keepout("play --attacker nobody");
   EXPECT_EQ(agent.code, 1);
-  EXPECT_THAT(agent.out, HasSubstr("unknown agent 'nobody'; known agents: random, heuristic"));
+  EXPECT_THAT(agent.out, HasSubstr("unknown agent 'nobody'; known agents: random, still, fixed:K, heuristic"));
 }
 
 TEST(Cli, ConfigDumpReadsBack) {

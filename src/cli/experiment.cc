@@ -1,12 +1,14 @@
 // keepout experiment: the report's experiments from config files
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <memory>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "cli.h"
 
@@ -16,6 +18,7 @@ namespace {
 
 struct ExperimentArgs {
   std::string file;
+  std::vector<std::string> configs;  // game configs applied over the experiment file
   std::vector<std::string> sets;
   bool quick = false;
   bool json = false;
@@ -50,10 +53,15 @@ void print_progress(const Progress& p, bool tty) {
 int experiment(const ExperimentArgs& a) {
   ConfigBuilder builder;
   builder.file(a.file);
+  std::string stems;  // results/<name>.<config stems>[.quick].db
+  for (const auto& c : a.configs) {
+    builder.file(c);
+    stems += "." + std::filesystem::path(c).stem().string();
+  }
   for (const auto& s : a.sets) builder.set(s);
   const Plan plan = plan_experiment(builder, a.quick);
   const std::string db = !a.db.empty() ? a.db
-                                       : fmt::format("results/{}{}.db", plan.name, a.quick ? ".quick" : "");
+                                       : fmt::format("results/{}{}{}.db", plan.name, stems, a.quick ? ".quick" : "");
   if (const auto dir = std::filesystem::path(db).parent_path(); !dir.empty())
     std::filesystem::create_directories(dir);
   ResultStore store(db);
@@ -61,8 +69,9 @@ int experiment(const ExperimentArgs& a) {
 
   const bool tty = isatty(STDERR_FILENO) != 0;
   if (!a.json)
-    fmt::print("keepout experiment {} ({}){}: {} cells x {} seeds = {} runs\nresults: {}\n\n", plan.name,
-               a.file, a.quick ? ", --quick" : "", plan.cells.size(), plan.seeds, plan.runs.size(), db);
+    fmt::print("keepout experiment {} ({}{}){}: {} cells x {} seeds = {} runs\nresults: {}\n\n", plan.name,
+               a.file, a.configs.empty() ? "" : fmt::format(" in the game of {}", fmt::join(a.configs, ", ")),
+               a.quick ? ", --quick" : "", plan.cells.size(), plan.seeds, plan.runs.size(), db);
   std::fflush(stdout);
   int last_report = -1;
   auto started = std::chrono::steady_clock::now();
@@ -92,6 +101,13 @@ int experiment(const ExperimentArgs& a) {
           s.attacker.n, s.total.trials, s.attacker.mean, lo, hi, s.pooled.lo, s.pooled.hi,
           1.0 - s.attacker.mean, s.total.impeded, s.total.timeouts, s.total.mean_trial_seconds());
       if (!std::isnan(s.report)) cells += fmt::format(R"(,"report":{},"z":{})", s.report, s.z);
+      if (s.other_evaluation.n > 0)
+        cells += fmt::format(R"(,"evaluation":"{}","other_evaluation":{{"policy":"{}","attacker_win_mean":{},)"
+                             R"("attacker_win_ci95":[{},{}]}})",
+                             to_string(s.cell->config.learn.evaluation),
+                             to_string(other_evaluation(s.cell->config.learn.evaluation)), s.other_evaluation.mean,
+                             s.other_evaluation.mean - s.other_evaluation.half_width,
+                             s.other_evaluation.mean + s.other_evaluation.half_width);
       cells += "}";
     }
     fmt::print(R"({{"experiment":"{}","quick":{},"db":"{}","seeds":{},"trials":{},"train_trials":{},)"
@@ -99,24 +115,35 @@ int experiment(const ExperimentArgs& a) {
                plan.name, a.quick, db, plan.seeds, plan.trials, plan.train_trials, plan.eval_trials, cells);
     return 0;
   }
-  fmt::print("{:<11} {:<22} {:<22} {:<13} {:>17} {:>8}  {}\n", "protocol", "attacker", "defender",
-             "attacker wins", "95% (t, seeds)", "report", "");
+  const EvalPolicy counted = plan.cells.front().config.learn.evaluation;
+  const bool any_other = std::any_of(summary.begin(), summary.end(),
+                                     [](const CellSummary& s) { return s.other_evaluation.n > 0; });
+  fmt::print("{:<11} {:<22} {:<22} {:<13} {:>17} {:>8}  {}{}\n", "protocol", "attacker", "defender",
+             "attacker wins", "95% (t, seeds)", "report", any_other ? fmt::format("{:<24}  ", fmt::format(
+                 "frozen, {}", to_string(other_evaluation(counted)))) : "", "");
   for (const CellSummary& s : summary) {
     if (!s.cell->grid.empty() && (&s == &summary.front() || (&s)[-1].cell->grid != s.cell->grid))
       fmt::print("{}\n", grid_text(*s.cell));
-    fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}\n", s.cell->protocol, s.cell->attacker,
+    const MeanInterval& o = s.other_evaluation;
+    const std::string other =
+        !any_other ? ""
+        : o.n > 0  ? fmt::format("{:<24}  ", fmt::format("{:.3f} [{:.3f}, {:.3f}]", o.mean, o.mean - o.half_width,
+                                                          o.mean + o.half_width))
+                   : fmt::format("{:<24}  ", "");
+    fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}{}\n", s.cell->protocol, s.cell->attacker,
                s.cell->defender, s.attacker.mean,
                fmt::format("[{:.3f}, {:.3f}]", s.attacker.mean - s.attacker.half_width,
                            s.attacker.mean + s.attacker.half_width),
-               std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), verdict(s));
+               std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), other, verdict(s));
   }
   const ExperimentConfig& e = plan.cells.front().config.experiment;
   std::string note = fmt::format("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval",
                                  plan.seeds);
   for (const auto& p : e.protocols)
     note += p == "online" ? fmt::format("; online: {} trials a run from scratch", plan.trials)
-                          : fmt::format("; train-eval: {} learning trials, then {} frozen", plan.train_trials,
-                                        plan.eval_trials);
+                          : fmt::format("; train-eval: {} learning trials, then {} frozen (learners: {}; "
+                                        "then {} more, {})", plan.train_trials, plan.eval_trials, to_string(counted),
+                                        plan.eval_trials, to_string(other_evaluation(counted)));
   if (!e.report_attacker_wins.empty())
     note += fmt::format(". 'report' is the report's figure (one run of {} trials); z compares the two",
                         e.report_trials);
@@ -130,6 +157,10 @@ Action add_experiment(CLI::App& app) {
   auto* sub = app.add_subcommand("experiment", "run an experiment of the report from its config file");
   auto args = std::make_shared<ExperimentArgs>();
   sub->add_option("file", args->file, "the experiment's TOML file, e.g. configs/table1.toml")->required();
+  sub->add_option("--config", args->configs,
+                  "a game config applied over the experiment file, e.g. configs/report.toml (repeatable; "
+                  "the default database name gets its name: results/<name>.report.db)")
+      ->allow_extra_args(false);
   sub->add_option("--set", args->sets, "override one key (repeatable)")->type_name("KEY=VALUE")->allow_extra_args(false);
   sub->add_flag("--quick", args->quick, "the same experiment at demo scale (the file's quick_* keys)");
   sub->add_flag("--json", args->json, "print the results as one JSON object");

@@ -1,5 +1,7 @@
 // keepout train: learn for many trials, print the learning curve, save checkpoints
 #include <array>
+#include <cmath>
+#include <limits>
 #include <filesystem>
 #include <memory>
 
@@ -20,8 +22,43 @@ struct TrainArgs {
   std::int64_t block = 1000;
   std::uint64_t seed = 1;
   std::string save;
+  std::int64_t eval = 0;  // frozen trials under each evaluation policy at every point of the curve
   bool json = false;
 };
+
+// the fraction of learning steps WoLF judged winning since `since`, or NaN for
+// an agent that is not a GraWoLF/PG learner
+struct WinningSteps {
+  std::int64_t winning = 0, judged = 0;
+};
+WinningSteps winning_steps(const LearningAgent* l) {
+  const auto* g = l ? dynamic_cast<const GraWolf*>(&l->learner()) : nullptr;
+  return g ? WinningSteps{g->winning_steps(), g->judged_steps()} : WinningSteps{};
+}
+double share(const WinningSteps& now, const WinningSteps& then) {
+  const std::int64_t n = now.judged - then.judged;
+  return n > 0 ? static_cast<double>(now.winning - then.winning) / static_cast<double>(n)
+               : std::numeric_limits<double>::quiet_NaN();
+}
+std::string json_number(double v) { return std::isnan(v) ? "null" : fmt::format("{}", v); }
+
+// the learners frozen for `trials` trials under `policy`, then learning again
+WinTable evaluate(Match& match, const std::array<LearningAgent*, 2>& learners, EvalPolicy policy, std::int64_t trials,
+                  EvalPolicy restore) {
+  for (LearningAgent* l : learners)
+    if (l) {
+      l->learner().set_frozen(true);
+      l->learner().set_evaluation(policy);
+    }
+  WinTable t;
+  for (std::int64_t i = 0; i < trials; ++i) t.add(match.run());
+  for (LearningAgent* l : learners)
+    if (l) {
+      l->learner().set_frozen(false);
+      l->learner().set_evaluation(restore);
+    }
+  return t;
+}
 
 int train(const TrainArgs& a) {
   const Config cfg = a.config.build();
@@ -38,18 +75,39 @@ int train(const TrainArgs& a) {
                "mean trial");
   std::string curve;
   WinTable block;
+  std::array<WinningSteps, 2> judged = {winning_steps(learners[0]), winning_steps(learners[1])};
   for (std::int64_t i = 1; i <= a.trials; ++i) {
     block.add(match.run());
     if (block.trials < a.block && i < a.trials) continue;
     const Interval ci = wilson(block.attacker_wins, block.trials);
     const double f = block.fraction(block.attacker_wins);
-    if (a.json)
-      curve += fmt::format(R"({}{{"trials":{},"block_trials":{},"attacker_wins":{},"fraction":{},"ci95":[{},{}],"mean_trial_seconds":{}}})",
+    const std::array<WinningSteps, 2> now = {winning_steps(learners[0]), winning_steps(learners[1])};
+    const double wa = share(now[0], judged[0]), wd = share(now[1], judged[1]);
+    judged = now;
+    std::array<WinTable, 2> frozen;  // sample, greedy
+    if (a.eval > 0)
+      for (EvalPolicy p : {EvalPolicy::kSample, EvalPolicy::kGreedy})
+        frozen[static_cast<std::size_t>(p)] = evaluate(match, learners, p, a.eval, cfg.learn.evaluation);
+    if (a.json) {
+      curve += fmt::format(R"({}{{"trials":{},"block_trials":{},"attacker_wins":{},"fraction":{},"ci95":[{},{}],"mean_trial_seconds":{})",
                            curve.empty() ? "" : ",", i, block.trials, block.attacker_wins, f, ci.lo,
                            ci.hi, block.mean_trial_seconds());
-    else
-      fmt::print("{:>8} {:>9.3f}  [{:.3f}, {:.3f}]   {:>8.3f} s\n", i, f, ci.lo, ci.hi,
-                 block.mean_trial_seconds());
+      curve += fmt::format(R"(,"winning_steps":[{},{}])", json_number(wa), json_number(wd));
+      if (a.eval > 0)
+        curve += fmt::format(R"(,"frozen_sample":{},"frozen_greedy":{})", frozen[0].fraction(frozen[0].attacker_wins),
+                             frozen[1].fraction(frozen[1].attacker_wins));
+      curve += "}";
+    } else {
+      std::string extra;
+      if (a.eval > 0)
+        extra += fmt::format("   frozen: sample {:.3f}, greedy {:.3f}", frozen[0].fraction(frozen[0].attacker_wins),
+                             frozen[1].fraction(frozen[1].attacker_wins));
+      for (int r = 0; r < 2; ++r)
+        if (!std::isnan(r == 0 ? wa : wd))
+          extra += fmt::format("   {} winning {:.2f}", r == 0 ? "attacker" : "defender", r == 0 ? wa : wd);
+      fmt::print("{:>8} {:>9.3f}  [{:.3f}, {:.3f}]   {:>8.3f} s{}\n", i, f, ci.lo, ci.hi,
+                 block.mean_trial_seconds(), extra);
+    }
     block = WinTable{};
   }
 
@@ -83,6 +141,10 @@ Action add_train(CLI::App& app) {
       ->check(CLI::PositiveNumber)->capture_default_str();
   sub->add_option("--seed", args->seed, "seed of every generator in the run")->capture_default_str();
   sub->add_option("--save", args->save, "write DIR/attacker.ckpt and DIR/defender.ckpt for the learners");
+  sub->add_option("--eval", args->eval,
+                  "at every point of the curve, also play this many trials frozen under each evaluation policy "
+                  "(sample, then greedy; they count toward nothing and do not learn)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   sub->add_flag("--json", args->json, "print the curve as one JSON object");
   return [sub, args]() { return sub->parsed() ? train(*args) : -1; };
 }

@@ -32,6 +32,12 @@ constexpr std::pair<std::string_view, Cooperation> kCooperations[] = {
     {"share-sensation", Cooperation::kShareSensation},
     {"share-episodes", Cooperation::kShareEpisodes},
     {"share-policy", Cooperation::kSharePolicy}};
+constexpr std::pair<std::string_view, EvalPolicy> kEvalPolicies[] = {{"sample", EvalPolicy::kSample},
+                                                                     {"greedy", EvalPolicy::kGreedy}};
+constexpr std::pair<std::string_view, TraceTau> kTraceTaus[] = {{"current", TraceTau::kCurrent},
+                                                               {"previous", TraceTau::kPrevious}};
+std::span<const std::pair<std::string_view, EvalPolicy>> choices(EvalPolicy) { return kEvalPolicies; }
+std::span<const std::pair<std::string_view, TraceTau>> choices(TraceTau) { return kTraceTaus; }
 std::span<const std::pair<std::string_view, Cooperation>> choices(Cooperation) { return kCooperations; }
 std::span<const std::pair<std::string_view, RewardKind>> choices(RewardKind) { return kRewardKinds; }
 std::span<const std::pair<std::string_view, Exploration>> choices(Exploration) { return kExplorations; }
@@ -39,7 +45,9 @@ std::span<const std::pair<std::string_view, TileMode>> choices(TileMode) { retur
 
 template <class C, class F>
 void visit_learner(C& l, const std::string& p, F&& f) {
-  f(Key{p + ".gamma", "discount factor (report: 0.8)"}, l.gamma);
+  f(Key{p + ".gamma", "discount per decision period (report: 0.8)"}, l.gamma);
+  f(Key{p + ".gamma_per_s", "discount per second of game time; when set, gamma = gamma_per_s^decision_period_s "
+        "(nan: unset)"}, l.gamma_per_s);
   f(Key{p + ".lambda", "SARSA trace decay (report: 0.5)"}, l.lambda);
   f(Key{p + ".alpha", "critic step: alpha c / (1 + k / alpha_decay_steps) (report: 0.1)"}, l.alpha);
   f(Key{p + ".alpha_scale", "c in the report's rate forms a * c / (1 + t / 200000)"}, l.alpha_scale);
@@ -48,6 +56,10 @@ void visit_learner(C& l, const std::string& p, F&& f) {
   f(Key{p + ".delta_lose", "actor step while losing (report: 0.4)"}, l.delta_lose);
   f(Key{p + ".beta", "rate of the average policy theta_bar (ours)"}, l.beta);
   f(Key{p + ".alpha_per_feature", "critic: alpha / tilings; the actor uses delta as given (ours)"}, l.alpha_per_feature);
+  f(Key{p + ".actor_gamma_t", "actor step times gamma^t, t decisions into the trial (report eq. 4)"},
+    l.actor_gamma_t);
+  f(Key{p + ".trace_tau", "traces decay by gamma^tau of the current transition (report eq. 5) or the previous"},
+    l.trace_tau);
   f(Key{p + ".exploration", "sarsa: softmax or epsilon-greedy"}, l.exploration);
   f(Key{p + ".epsilon", "sarsa, epsilon-greedy"}, l.epsilon);
   f(Key{p + ".temperature", "sarsa, softmax over Q / temperature"}, l.temperature);
@@ -90,6 +102,8 @@ void visit_keys(C& c, F&& f) {
     g.start.defender_distance_mm);
   f(Key{"start.angular_separation_deg", "[min, max] of the angle at T between A and D"},
     g.start.angular_separation_deg);
+  f(Key{"start.defender_distance_fraction", "[min, max] of |D - T| / |A - T| (with separation 0: on A's path)"},
+    g.start.defender_distance_fraction);
   f(Key{"reward.kind", "terminal (+-r0) or shaped (+-r0 + f(r) - g(t), report section 5.2)"},
     g.reward.kind);
   f(Key{"reward.r0", "size of the win/loss reward"}, g.reward.r0);
@@ -98,6 +112,8 @@ void visit_keys(C& c, F&& f) {
   f(Key{"cooperation.attacker", "how the attackers' learners cooperate: independent, share-sensation, "
         "share-episodes or share-policy (Tan)"}, c.learn.attacker_cooperation);
   f(Key{"cooperation.defender", "... the defenders'"}, c.learn.defender_cooperation);
+  f(Key{"evaluation.policy", "how frozen learners act: sample (their policy) or greedy (its most probable "
+        "action)"}, c.learn.evaluation);
   auto& t = c.learn.tiles;
   f(Key{"tiles.tilings", "tilings per feature vector (report: 16)"}, t.tilings);
   f(Key{"tiles.distance_width_mm", "tile width for distances (report: 800)"}, t.distance_width_mm);
@@ -615,7 +631,20 @@ Config ConfigBuilder::build() const {
     throw ConfigError(value.empty() ? fmt::format("{}: {}", where, msg)
                                     : fmt::format("{}: {} (got {})", where, msg, value));
   }
-  return cfg_;
+  Config out = cfg_;
+  // a discount per second of game time sets the discount per decision period
+  for (auto [l, prefix] : {std::pair{&out.learn.attacker, "learner.attacker"}, {&out.learn.defender, "learner.defender"}}) {
+    if (std::isnan(l->gamma_per_s)) continue;
+    const double derived = std::pow(l->gamma_per_s, out.game.sim.decision_period_s);
+    const auto it = where_.find(fmt::format("{}.gamma", prefix));
+    if (it != where_.end() && l->gamma != derived)
+      throw ConfigError(fmt::format(
+          "{}: {}.gamma = {} and {}.gamma_per_s = {} disagree (gamma_per_s ^ timing.decision_period_s = {}); "
+          "set one of them", it->second, prefix, format_double(l->gamma), prefix, format_double(l->gamma_per_s),
+          format_double(derived)));
+    l->gamma = derived;
+  }
+  return out;
 }
 
 std::string dump_config(const Config& cfg) {

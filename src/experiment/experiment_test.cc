@@ -99,15 +99,19 @@ TEST(RunExperiment, SameResultsWhateverTheThreadCount) {
   const auto one = run_small(1);
   expect_same(one, run_small(2));
   expect_same(one, run_small(3));
-  // blocks: online 40 trials in blocks of 15 -> 15, 15, 10; train-eval 30 + 20 -> 15, 15 | 15, 5
+  // blocks: online 40 trials in blocks of 15 -> 15, 15, 10; train-eval 30 + 20 + 20 -> 15, 15 | 15, 5 | 15, 5
+  // (the last two: the same frozen learners under the other evaluation policy)
   ASSERT_EQ(one[0].blocks.size(), 3u);
   EXPECT_EQ(one[0].blocks[2].table.trials, 10);
   EXPECT_EQ(one[0].counted.trials, 40);
   const RunResult& te = one[6];  // cell 2: train-eval
-  ASSERT_EQ(te.blocks.size(), 4u);
+  ASSERT_EQ(te.blocks.size(), 6u);
   EXPECT_EQ(te.blocks[1].phase, "train");
   EXPECT_EQ(te.blocks[2].phase, "eval");
   EXPECT_EQ(te.blocks[2].first_trial, 0);
+  EXPECT_EQ(te.blocks[4].phase, "eval-greedy");
+  EXPECT_EQ(te.blocks[4].first_trial, 0);
+  EXPECT_EQ(te.blocks[5].table.trials, 5);
   EXPECT_EQ(te.counted.trials, 20);
 }
 

@@ -109,6 +109,7 @@ std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config
   if (!spec.starts_with("ckpt:")) return make_agent(spec, role, cfg.learn, cfg.game.actions.count, seed);
   const std::string path(spec.substr(5));
   Checkpoint c = read_checkpoint(path);
+  c.agent->learner().set_evaluation(cfg.learn.evaluation);
   if (c.agent->role() != role)
     throw std::runtime_error(fmt::format("{}: a checkpoint of a {} cannot play {}", path,
                                          to_string(c.agent->role()), to_string(role)));

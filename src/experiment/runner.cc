@@ -78,7 +78,7 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
         c.grid = point;
         c.config = cfg;
         for (const auto& name : {c.attacker, c.defender})
-          if (!name.starts_with("ckpt:")) make_agent(name, Role::kAttacker, cfg.learn, 1, 1);  // checks the name
+          if (!name.starts_with("ckpt:")) make_agent(name, Role::kAttacker, cfg.learn, cfg.game.actions.count, 1);  // checks the name
         plan.cells.push_back(std::move(c));
       }
   }
@@ -123,8 +123,15 @@ void play_blocks(Match& match, int trials, int block, const std::string& phase, 
   }
 }
 
-void freeze(Agent& a) {
-  if (auto* l = dynamic_cast<LearningAgent*>(&a)) l->learner().set_frozen(true);
+// freezes a learner; true if `a` is one
+bool freeze(Agent& a) {
+  auto* l = dynamic_cast<LearningAgent*>(&a);
+  if (l != nullptr) l->learner().set_frozen(true);
+  return l != nullptr;
+}
+
+void set_evaluation(Agent& a, EvalPolicy e) {
+  if (auto* l = dynamic_cast<LearningAgent*>(&a)) l->learner().set_evaluation(e);
 }
 
 }  // namespace
@@ -139,8 +146,16 @@ RunResult execute_run(const Plan& plan, const RunSpec& run) {
     play_blocks(m, plan.trials, plan.block, "online", out, true);
   } else {
     play_blocks(m, plan.train_trials, plan.block, "train", out, false);
-    for (Agent* a : m.agents) freeze(*a);
+    bool learners = false;
+    for (Agent* a : m.agents) learners |= freeze(*a);
     play_blocks(m, plan.eval_trials, plan.block, "eval", out, true);
+    // the same frozen learners under the other evaluation policy, recorded
+    // beside the counted one (so every learner is also seen as the others are)
+    if (learners) {
+      const EvalPolicy other = other_evaluation(cfg.learn.evaluation);
+      for (Agent* a : m.agents) set_evaluation(*a, other);
+      play_blocks(m, plan.eval_trials, plan.block, eval_phase(other), out, false);
+    }
   }
   return out;
 }
@@ -206,13 +221,27 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
   return results;
 }
 
+EvalPolicy other_evaluation(EvalPolicy e) {
+  return e == EvalPolicy::kSample ? EvalPolicy::kGreedy : EvalPolicy::kSample;
+}
+
+std::string eval_phase(EvalPolicy e) { return fmt::format("eval-{}", to_string(e)); }
+
 std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results) {
   std::vector<CellSummary> out(plan.cells.size());
-  std::vector<std::vector<double>> fractions(plan.cells.size());
+  std::vector<std::vector<double>> fractions(plan.cells.size()), others(plan.cells.size());
   for (const RunResult& r : results) {
     if (r.run < 0) continue;
     const auto c = static_cast<std::size_t>(plan.runs.at(static_cast<std::size_t>(r.run)).cell);
     fractions[c].push_back(r.counted.fraction(r.counted.attacker_wins));
+    const std::string other = eval_phase(other_evaluation(plan.cells[c].config.learn.evaluation));
+    WinTable o;
+    for (const Block& b : r.blocks)
+      if (b.phase == other) {
+        o.trials += b.table.trials;
+        o.attacker_wins += b.table.attacker_wins;
+      }
+    if (o.trials > 0) others[c].push_back(o.fraction(o.attacker_wins));
     WinTable& t = out[c].total;
     t.trials += r.counted.trials;
     t.attacker_wins += r.counted.attacker_wins;
@@ -225,6 +254,7 @@ std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> 
     CellSummary& s = out[c];
     s.cell = &cell;
     s.attacker = mean_interval(fractions[c]);
+    s.other_evaluation = mean_interval(others[c]);
     s.pooled = wilson(s.total.attacker_wins, s.total.trials);
     const ExperimentConfig& e = cell.config.experiment;
     const std::string pairing = cell.attacker + ":" + cell.defender;

@@ -203,7 +203,7 @@ std::vector<RunResult> ResultStore::finished(std::int64_t experiment) const {
   }
   Stmt b(db_, "SELECT run, phase, block, first_trial, trials, attacker_wins, impeded, timeouts, "
               "total_seconds, attacker_return, defender_return FROM blocks WHERE experiment = ? "
-              "ORDER BY run, phase DESC, block", path_);
+              "ORDER BY run, rowid", path_);  // in the order a run played them
   b.bind(1, experiment);
   std::size_t i = 0;
   while (b.row()) {

@@ -171,6 +171,31 @@ TEST(StartPositions, RangesAreObeyed) {
   EXPECT_LT(positive, 600);
 }
 
+TEST(StartPositions, DefenderDistanceFractionPutsItOnTheAttackersPath) {
+  GameConfig cfg;
+  cfg.start.angular_separation_deg = {0.0, 0.0};
+  cfg.start.defender_distance_fraction = {0.4, 0.6};
+  Rng rng(7);
+  const Vec2 t = cfg.sim.target();
+  for (int i = 0; i < 1000; ++i) {
+    const World w = start_world(cfg, rng);
+    const Vec2 a = w.robots[0].pos, d = w.robots[1].pos;
+    const double f = distance(d, t) / distance(a, t);
+    EXPECT_GE(f, 0.4 - 1e-12);
+    EXPECT_LE(f, 0.6 + 1e-12);
+    // on the segment from T to A: between the attacker and the ball
+    EXPECT_NEAR(std::abs(signed_angle(a - t, d - t)), 0.0, 1e-9);
+  }
+  // the default range [0, 1] draws exactly what the game drew before the key existed
+  GameConfig open;
+  Rng r1(3), r2(3);
+  GameConfig same = open;
+  same.start.defender_distance_fraction = {0.0, 1.0};
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(start_world(open, r1).robots[1].pos, start_world(same, r2).robots[1].pos);
+  cfg.start.defender_distance_fraction = {0.7, 1.5};
+  EXPECT_THROW(validate(cfg), std::invalid_argument);
+}
+
 TEST(StartPositions, ImpossibleRangesAreAnError) {
   GameConfig cfg;
   cfg.start.attacker_distance_mm = {0.0, 200.0};  // inside the zone

@@ -1,4 +1,5 @@
 // start positions, rewards and the game-level validation
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -55,6 +56,7 @@ void validate(const GameConfig& c) {
   require_range(c.start.attacker_distance_mm, "start.attacker_distance_mm", 0.0, StartConfig::kInf);
   require_range(c.start.defender_distance_mm, "start.defender_distance_mm", 0.0, StartConfig::kInf);
   require_range(c.start.angular_separation_deg, "start.angular_separation_deg", 0.0, 180.0);
+  require_range(c.start.defender_distance_fraction, "start.defender_distance_fraction", 0.0, 1.0);
   require(std::isfinite(c.reward.r0) && c.reward.r0 >= 0.0, "reward.r0",
           "must be zero or positive");
   require(c.attackers >= 1 && c.attackers <= 8, "teams.attackers", "must be in [1, 8]");
@@ -106,8 +108,9 @@ World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner
     // defender j keeps attacker j mod n closer to the ball than it is
     const Vec2 a = w.robots[(placed - n_att) % n_att].pos;
     const double d_a = distance(a, t);
-    const double d_lo = std::max(sr.defender_distance_mm[0], outside_zone);
-    const double d_hi = std::min(sr.defender_distance_mm[1], d_a);
+    const double d_lo =
+        std::max({sr.defender_distance_mm[0], outside_zone, sr.defender_distance_fraction[0] * d_a});
+    const double d_hi = std::min({sr.defender_distance_mm[1], d_a, sr.defender_distance_fraction[1] * d_a});
     bool ok = false;
     for (int k = 0; k < kDefenderTries && d_lo < d_hi && !ok; ++k) {
       const double sep = rng.uniform(sep_lo, sep_hi) * (rng.below(2) == 0 ? 1.0 : -1.0);
@@ -122,11 +125,12 @@ World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner
   if (placed < roles.size())
     throw std::runtime_error(fmt::format(
         "start: no start position meets start.attacker_distance_mm = [{}, {}], "
-        "start.defender_distance_mm = [{}, {}], start.angular_separation_deg = [{}, {}] in this "
-        "arena (the attacker must be outside the zone, the defender closer to the ball, and both clear "
+        "start.defender_distance_mm = [{}, {}], start.angular_separation_deg = [{}, {}], "
+        "start.defender_distance_fraction = [{}, {}] in this arena (the attacker must be outside the zone, the defender closer to the ball, and both clear "
         "of the obstacles)",
         sr.attacker_distance_mm[0], sr.attacker_distance_mm[1], sr.defender_distance_mm[0],
-        sr.defender_distance_mm[1], sr.angular_separation_deg[0], sr.angular_separation_deg[1]));
+        sr.defender_distance_mm[1], sr.angular_separation_deg[0], sr.angular_separation_deg[1],
+        sr.defender_distance_fraction[0], sr.defender_distance_fraction[1]));
   for (Robot& r : w.robots) r.nav_point = r.pos;
   if (!s.obstacles.empty()) {
     w.planner = planner ? std::move(planner) : std::make_shared<const Planner>(s);

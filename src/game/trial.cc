@@ -128,13 +128,14 @@ void Trial::decide() {
     observe(static_cast<int>(i));
     const int a = result_.decisions == 0 ? agents_[i]->start(obs_[i])
                                          : agents_[i]->step(0.0, obs_[i]);
+    last_decision_tick_[i] = world_.tick;
+    if (a == Agent::kStay) continue;  // keeps its navigation point and its last action
     if (a < 0 || a >= cfg_.actions.count)
       throw std::logic_error(fmt::format("agent {} ({}) chose action {}, outside [0, {})", i,
                                          agents_[i]->name(), a, cfg_.actions.count));
     actions_[i] = a;
     action_targets_[i] = obs_[i].nav_points[static_cast<std::size_t>(a)];
     commands_.push_back({static_cast<int>(i), action_targets_[i]});
-    last_decision_tick_[i] = world_.tick;
   }
   ++result_.decisions;
 }

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <array>
+#include <charconv>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -22,8 +23,8 @@ double distance_to_segment(Vec2 p, Vec2 a, Vec2 b) {
   return distance(p, a + ab * s);
 }
 
-constexpr std::array<std::string_view, 6> kAgentNames = {"random", "heuristic", "grawolf",
-                                                         "pg",     "sarsa",     "ckpt:PATH"};
+constexpr std::array<std::string_view, 8> kAgentNames = {"random", "still", "fixed:K", "heuristic",
+                                                         "grawolf", "pg",   "sarsa",   "ckpt:PATH"};
 
 }  // namespace
 
@@ -164,11 +165,21 @@ std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnC
                                   int actions, std::uint64_t seed) {
   if (name == "random") return std::make_unique<RandomAgent>(seed);
   if (name == "heuristic") return std::make_unique<HeuristicAgent>();
+  if (name == "still") return std::make_unique<StillAgent>();
+  if (name.starts_with("fixed:")) {
+    const std::string_view k = name.substr(6);
+    int a = -1;
+    const auto [end, ec] = std::from_chars(k.data(), k.data() + k.size(), a);
+    if (ec != std::errc{} || end != k.data() + k.size() || a < 0 || a >= actions)
+      throw std::invalid_argument(fmt::format("agent '{}': fixed:K takes an action index K in [0, {}) (actions.count)",
+                                              name, actions));
+    return std::make_unique<FixedAgent>(a);
+  }
   if (name == "grawolf" || name == "pg" || name == "sarsa") {
     const LearnerConfig& lc = cfg.of(role);
-    return std::make_unique<LearningAgent>(
-        role, cfg.tiles, lc, actions,
-        make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size, seed));
+    auto learner = make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size, seed);
+    learner->set_evaluation(cfg.evaluation);
+    return std::make_unique<LearningAgent>(role, cfg.tiles, lc, actions, std::move(learner));
   }
   throw std::invalid_argument(
       fmt::format("unknown agent '{}'; known agents: {}", name, fmt::join(kAgentNames, ", ")));
@@ -187,8 +198,10 @@ std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, 
   }
   const LearnerConfig& lc = cfg.of(role);
   auto new_learner = [&](int i) {
-    return std::shared_ptr<Learner>(make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size,
-                                                 seeds[static_cast<std::size_t>(i)]));
+    auto l = std::shared_ptr<Learner>(make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size,
+                                                   seeds[static_cast<std::size_t>(i)]));
+    l->set_evaluation(cfg.evaluation);
+    return l;
   };
   switch (coop) {
     case Cooperation::kShareSensation:
@@ -227,15 +240,20 @@ namespace {
 constexpr char kMagic[8] = {'K', 'O', 'C', 'K', 'P', 'T', '\r', '\n'};
 constexpr std::size_t kHeader = 8 + 4 + 8;  // magic, version, total length
 
-void put_learner_config(std::string& out, const LearnerConfig& c) {
+void put_learner_config(std::string& out, const LearnerConfig& c, bool hashing = false) {
   for (double v : {c.gamma, c.lambda, c.alpha, c.alpha_scale, c.alpha_decay_steps, c.delta_win,
                    c.delta_lose, c.beta, c.epsilon, c.temperature})
     bytes::put_f64(out, v);
   bytes::put_u8(out, c.alpha_per_feature ? 1 : 0);
   bytes::put_u8(out, static_cast<std::uint8_t>(c.exploration));
+  // version 2; hashed only when not the defaults, so that version 1 hashes still match
+  if (hashing && c.actor_gamma_t && c.trace_tau == TraceTau::kCurrent) return;
+  bytes::put_u8(out, c.actor_gamma_t ? 1 : 0);
+  bytes::put_u8(out, static_cast<std::uint8_t>(c.trace_tau));
 }
 
-LearnerConfig get_learner_config(std::string_view& in) {
+// version 1 checkpoints predate actor_gamma_t and trace_tau: they had the defaults
+LearnerConfig get_learner_config(std::string_view& in, std::uint32_t version) {
   LearnerConfig c;
   for (double* v : {&c.gamma, &c.lambda, &c.alpha, &c.alpha_scale, &c.alpha_decay_steps,
                     &c.delta_win, &c.delta_lose, &c.beta, &c.epsilon, &c.temperature})
@@ -244,6 +262,12 @@ LearnerConfig get_learner_config(std::string_view& in) {
   const auto e = bytes::get_u8(in, "learner settings");
   if (e > 1) throw std::runtime_error(fmt::format("unknown exploration {}", e));
   c.exploration = static_cast<Exploration>(e);
+  if (version >= 2) {
+    c.actor_gamma_t = bytes::get_u8(in, "learner settings") != 0;
+    const auto t = bytes::get_u8(in, "learner settings");
+    if (t > 1) throw std::runtime_error(fmt::format("unknown trace_tau {}", t));
+    c.trace_tau = static_cast<TraceTau>(t);
+  }
   validate(c, "checkpoint learner");
   return c;
 }
@@ -284,7 +308,7 @@ std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& 
   bytes::put_u8(s, static_cast<std::uint8_t>(kind));
   bytes::put_u32(s, static_cast<std::uint32_t>(actions));
   put_tiles(s, tiles);
-  put_learner_config(s, cfg);
+  put_learner_config(s, cfg, true);
   // FNV-1a, 64 bit
   std::uint64_t h = 0xcbf29ce484222325ULL;
   for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
@@ -326,8 +350,8 @@ Checkpoint decode_checkpoint(std::string_view all) {
                                  : fmt::format("truncated: {} bytes, shorter than the header", all.size()));
   std::string_view in = all.substr(sizeof kMagic);
   const auto version = bytes::get_u32(in, "version");
-  if (version != kCheckpointVersion)
-    throw std::runtime_error(fmt::format("format version {}; this keepout reads version {}",
+  if (version < 1 || version > kCheckpointVersion)
+    throw std::runtime_error(fmt::format("format version {}; this keepout reads versions 1 to {}",
                                          version, kCheckpointVersion));
   const auto total = bytes::get_u64(in, "length");
   if (all.size() < total)
@@ -349,7 +373,7 @@ Checkpoint decode_checkpoint(std::string_view all) {
   const TileConfig tiles = get_tiles(in);
   Checkpoint c;
   c.config_hash = bytes::get_u64(in, "config hash");
-  c.learner = get_learner_config(in);
+  c.learner = get_learner_config(in, version);
   const auto trials = bytes::get_u64(in, "trial count");
   const auto k = static_cast<Learner::Kind>(kind);
   if (learner_config_hash(tiles, c.learner, actions, k) != c.config_hash)

@@ -56,7 +56,40 @@ TEST(MakeAgent, KnowsItsNamesAndRejectsOthers) {
     make_agent("grawolf-typo", 1);
     FAIL() << "no error";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("random, heuristic"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("random, still, fixed:K, heuristic"), std::string::npos);
+  }
+}
+
+TEST(MakeAgent, StillAndFixedAgents) {
+  EXPECT_EQ(make_agent("still", 1)->name(), "still");
+  EXPECT_EQ(make_agent("fixed:6", 1)->name(), "fixed:6");
+  for (const char* bad : {"fixed:7", "fixed:-1", "fixed:", "fixed:2x", "fixed:1.5"}) {
+    try {
+      make_agent(bad, 1);
+      FAIL() << bad << ": no error";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("fixed:K takes an action index K in [0, 7)"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// a still robot never leaves its start position; a fixed one always commands its point
+TEST(StillAgent, StaysWhereItStartsAndFixedAlwaysChoosesItsPoint) {
+  const GameConfig cfg;
+  auto a = make_agent("fixed:1", 1);
+  auto d = make_agent("still", 2);
+  Agent* agents[] = {a.get(), d.get()};
+  Trial trial(cfg, agents);
+  Rng rng(4);
+  for (int n = 0; n < 50; ++n) {
+    trial.begin(rng);
+    const Vec2 start = trial.world().robots[1].pos;
+    while (trial.advance()) {
+      EXPECT_EQ(trial.world().robots[1].pos, start);
+      EXPECT_EQ(trial.actions()[1], -1);  // never chose an action point
+      EXPECT_EQ(trial.actions()[0], 1);
+      EXPECT_EQ(trial.action_targets()[0], trial.action_line(0)[1]);
+    }
   }
 }
 

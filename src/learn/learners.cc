@@ -62,9 +62,14 @@ std::string_view to_string(Exploration e) {
   return e == Exploration::kSoftmax ? "softmax" : "epsilon-greedy";
 }
 
+std::string_view to_string(EvalPolicy e) { return e == EvalPolicy::kSample ? "sample" : "greedy"; }
+
+std::string_view to_string(TraceTau t) { return t == TraceTau::kCurrent ? "current" : "previous"; }
+
 void validate(const LearnerConfig& c, std::string_view p) {
   auto unit = [](double v) { return v >= 0.0 && v <= 1.0; };
   require(unit(c.gamma), p, "gamma", "must be in [0, 1]");
+  require(std::isnan(c.gamma_per_s) || unit(c.gamma_per_s), p, "gamma_per_s", "must be in [0, 1] (nan: unset)");
   require(unit(c.lambda), p, "lambda", "must be in [0, 1]");
   require(std::isfinite(c.alpha) && c.alpha >= 0.0, p, "alpha", "must be zero or positive");
   require(std::isfinite(c.alpha_scale) && c.alpha_scale >= 0.0, p, "alpha_scale", "must be zero or positive");
@@ -121,6 +126,7 @@ std::string_view Learner::kind_name() const {
 int Learner::start(std::span<const std::uint32_t> phi, int episode) {
   ep_ = &episodes_.at(static_cast<std::size_t>(episode));
   ep_->t = 0;
+  ep_->last_tau = 1.0;
   std::copy(phi.begin(), phi.end(), ep_->phi.begin());
   ep_->action = choose(phi);
   return ep_->action;
@@ -181,6 +187,13 @@ void Learner::diverged(std::string_view what, std::uint32_t index, double value)
   throw Divergence(fmt::format("{}[{}] became {} at learning step {}", what, index, value, updates_));
 }
 
+void Learner::greedy_if_evaluating(std::span<double> p) const {
+  if (!frozen_ || evaluation_ != EvalPolicy::kGreedy) return;
+  const double best = *std::max_element(p.begin(), p.end());
+  const double ties = static_cast<double>(std::count(p.begin(), p.end(), best));
+  for (double& v : p) v = v == best ? 1.0 / ties : 0.0;
+}
+
 int Learner::sample(std::span<const double> p) {
   const double u = rng_.uniform();
   double c = 0.0;
@@ -191,8 +204,12 @@ int Learner::sample(std::span<const double> p) {
 
 void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
                             double td, double tau) {
-  const double decay = cfg.lambda * (tau == 1.0 ? cfg.gamma : std::pow(cfg.gamma, tau));
   Episode& ep = *ep_;
+  // the traces were laid down one transition ago: by default (the report's
+  // eq. 5) they decay by this transition's tau, or by the previous one's
+  const double decay_tau = cfg.trace_tau == TraceTau::kPrevious ? ep.last_tau : tau;
+  ep.last_tau = tau;
+  const double decay = cfg.lambda * (decay_tau == 1.0 ? cfg.gamma : std::pow(cfg.gamma, decay_tau));
   for (std::uint32_t i : phi_sa) {  // accumulating traces: e <- decay e + phi, in the pass below
     std::int32_t& k = slot(ep, i);
     if (k < 0) {
@@ -297,6 +314,7 @@ void GraWolf::gibbs(std::span<const std::uint32_t> phi, bool average, std::span<
 
 void GraWolf::policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
   gibbs(phi, false, out);
+  greedy_if_evaluating(out);
 }
 
 void GraWolf::average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
@@ -306,6 +324,7 @@ void GraWolf::average_policy(std::span<const std::uint32_t> phi, std::span<doubl
 int GraWolf::choose(std::span<const std::uint32_t> phi) {
   std::span<double> p(scratch_.data(), static_cast<std::size_t>(actions_));
   gibbs(phi, false, p);
+  greedy_if_evaluating(p);
   return sample(p);
 }
 
@@ -338,6 +357,8 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
     vbar += pibar[a] * qs[a];
   }
   winning_ = v > vbar;  // eq. 8
+  winning_steps_ += winning_;
+  ++judged_steps_;
   const double delta = !wolf_ || winning_ ? cfg_.delta_win : cfg_.delta_lose;
 
   // critic (eqs. 5, 6): Q(s', .) = 0 at the end of the trial
@@ -349,7 +370,7 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   // actor (eq. 4 with the advantage of eq. 7)
   while (gamma_pow_.size() <= static_cast<std::size_t>(t))
     gamma_pow_.push_back(std::pow(cfg_.gamma, static_cast<double>(gamma_pow_.size())));
-  const double step = delta * gamma_pow_[static_cast<std::size_t>(t)];
+  const double step = cfg_.actor_gamma_t ? delta * gamma_pow_[static_cast<std::size_t>(t)] : delta;
   // the sum of the updated entries: finite while they all are (or, rarely, it
   // overflows: then the entries are looked at one by one and nothing is found)
   double guard = 0.0;
@@ -403,14 +424,16 @@ void Sarsa::policy(std::span<const std::uint32_t> phi, std::span<double> out) co
   const auto k = static_cast<std::size_t>(actions_);
   std::span<double> qs(scratch_.data() + 2 * k, k);
   q_values(phi, qs);
-  if (!frozen_ && cfg_.exploration == Exploration::kSoftmax) {
+  // learning, or frozen and sampling: the behaviour policy; frozen and greedy: argmax Q
+  const bool greedy = frozen_ && evaluation_ == EvalPolicy::kGreedy;
+  if (!greedy && cfg_.exploration == Exploration::kSoftmax) {
     for (double& v : qs) v /= cfg_.temperature;
     softmax(qs, out);
     return;
   }
   const double best = *std::max_element(qs.begin(), qs.end());
   const double ties = static_cast<double>(std::count(qs.begin(), qs.end(), best));
-  const double eps = frozen_ ? 0.0 : cfg_.epsilon;
+  const double eps = greedy ? 0.0 : cfg_.epsilon;
   for (std::size_t a = 0; a < k; ++a)
     out[a] = eps / static_cast<double>(k) + (qs[a] == best ? (1.0 - eps) / ties : 0.0);
 }

@@ -102,6 +102,81 @@ TEST(GraWolf, TraceDecaysByLambdaGammaTau) {
   EXPECT_EQ(g.trace(kA[a]), 0.0);
 }
 
+// trace_tau = previous: the traces laid down before a transition decay by the
+// duration of the transition that separates them from the new state
+TEST(GraWolf, TraceDecayByThePreviousTransitionsTau) {
+  LearnerConfig cfg = hand_config();
+  cfg.trace_tau = TraceTau::kPrevious;
+  GraWolf g(cfg, true, 2, 1, 4, 3);
+  const int a = g.start(kA);
+  const int b = g.step(0.0, 1.0, kB);
+  g.step(0.0, 2.0, kA);  // the previous transition lasted 1: decay 0.5 * 0.8 = 0.4
+  EXPECT_DOUBLE_EQ(g.trace(kA[a]), 0.4);  // (the current rule: 0.5 * 0.8^2 = 0.32, TraceDecaysByLambdaGammaTau)
+  EXPECT_DOUBLE_EQ(g.trace(kB[b]), 1.0);
+  g.step(0.0, 0.5, kB);  // ... and this one by the 2 before it: 0.5 * 0.8^2 = 0.32 (the current rule: 0.5 * 0.8^0.5)
+  EXPECT_DOUBLE_EQ(g.trace(kB[b]), 0.32);
+  g.end(0.0, 1.0);
+  EXPECT_EQ(g.active_traces(), 0u);
+}
+
+// actor_gamma_t = false: the actor's step is delta, not delta gamma^t (eq. 4)
+TEST(GraWolf, ActorWithoutTheGammaToTheTFactor) {
+  for (bool factor : {true, false}) {
+    LearnerConfig cfg = hand_config();
+    cfg.actor_gamma_t = factor;
+    GraWolf g(cfg, false, 2, 1, 4, 5);  // pg: delta_w at every step
+    g.set_w(kB[0], 1.0);                // Q(B) = (1, 0), V = 0.5 under the uniform policy
+    g.start(kA);
+    g.step(0.0, 1.0, kB);
+    g.step(0.0, 1.0, kB);  // t = 1 at this step's state B
+    const double before = g.theta(kB[0]);
+    std::array<double, 2> pi, q;
+    g.policy(kB, pi);
+    g.q_values(kB, q);
+    const double v = pi[0] * q[0] + pi[1] * q[1];
+    g.step(0.0, 1.0, kA);  // learns at B with t = 2
+    EXPECT_NEAR(g.theta(kB[0]) - before, 0.2 * (factor ? 0.8 * 0.8 : 1.0) * pi[0] * (q[0] - v), 1e-15) << factor;
+  }
+}
+
+// evaluation.policy: a frozen GraWoLF samples its Gibbs policy or takes its
+// most probable action; learning, it always samples
+TEST(GraWolf, FrozenActsBySamplingOrGreedily) {
+  GraWolf g(hand_config(), true, 2, 1, 4, 9);
+  g.set_theta(kA[0], 0.5);  // pi(A) = (0.62, 0.38)
+  std::array<double, 2> p;
+  g.set_evaluation(EvalPolicy::kGreedy);
+  g.policy(kA, p);
+  EXPECT_LT(p[0], 1.0);  // not frozen: greedy does not apply
+  g.set_frozen(true);
+  g.policy(kA, p);
+  EXPECT_EQ(p[0], 1.0);
+  EXPECT_EQ(p[1], 0.0);
+  for (int i = 0; i < 200; ++i) EXPECT_EQ(g.start(kA), 0);
+  g.policy(kB, p);  // a tie: uniform over the tied actions
+  EXPECT_EQ(p[0], 0.5);
+  int ones = 0;
+  for (int i = 0; i < 400; ++i) ones += g.start(kB);
+  EXPECT_GT(ones, 150);
+  EXPECT_LT(ones, 250);
+  g.set_evaluation(EvalPolicy::kSample);
+  int zeros = 0;
+  for (int i = 0; i < 2000; ++i) zeros += g.start(kA) == 0;
+  EXPECT_NEAR(zeros / 2000.0, 1.0 / (1.0 + std::exp(-0.5)), 0.035);
+}
+
+// WoLF's verdict is counted at every learning step (the "winning fraction")
+TEST(GraWolf, CountsTheStepsItJudgedWinning) {
+  GraWolf g(hand_config(), true, 2, 1, 4, 7);
+  for (int trial = 0; trial < 30; ++trial) {
+    g.start(kB);
+    g.end(1.0, 1.0);
+  }
+  EXPECT_EQ(g.judged_steps(), 30);
+  EXPECT_GT(g.winning_steps(), 0);
+  EXPECT_LT(g.winning_steps(), 30);  // the first step is never winning (pi == pi_bar)
+}
+
 // the implemented actor step is delta gamma^t sum_a pi(a) Q(a) grad log pi(a);
 // grad log pi checked against finite differences of the policy itself
 TEST(GraWolf, ActorStepIsTheFiniteDifferencePolicyGradient) {
@@ -239,7 +314,10 @@ TEST(Sarsa, HandComputedUpdateAndPolicies) {
   EXPECT_DOUBLE_EQ(p[static_cast<std::size_t>(1 - a)], 0.1);
   s.set_frozen(true);
   s.policy(kA, p);
-  EXPECT_EQ(p[static_cast<std::size_t>(a)], 1.0);  // frozen: greedy
+  EXPECT_DOUBLE_EQ(p[static_cast<std::size_t>(a)], 0.9);  // frozen, sampling: the behaviour policy
+  s.set_evaluation(EvalPolicy::kGreedy);
+  s.policy(kA, p);
+  EXPECT_EQ(p[static_cast<std::size_t>(a)], 1.0);  // frozen, greedy
   const double w_before = s.w(kA[a]);
   s.start(kA);
   s.end(-5.0, 1.0);

@@ -116,8 +116,8 @@ TEST_F(Checkpoints, DamagedFilesFailClearly) {
   flipped[flipped.size() / 2] ^= 0x40;
   EXPECT_THAT(error(flipped), HasSubstr("corrupted: CRC-32"));
   std::string version = good;
-  version[8] = 2;
-  EXPECT_THAT(error(version), HasSubstr("format version 2; this keepout reads version 1"));
+  version[8] = 3;
+  EXPECT_THAT(error(version), HasSubstr("format version 3; this keepout reads versions 1 to 2"));
   std::string magic = good;
   magic[0] = 'X';
   EXPECT_THAT(error(magic), HasSubstr("not a keepout checkpoint"));
