@@ -152,7 +152,7 @@ target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
-target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG)
+target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG ZLIB::ZLIB)
 if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()

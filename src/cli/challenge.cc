@@ -17,6 +17,7 @@ struct ChallengeArgs {
   std::int64_t trials = 20000;
   std::int64_t eval = 2000;
   std::uint64_t seed = 1;
+  std::string challenger_evaluation;  // empty: evaluation.policy, like the frozen policy
   bool json = false;
 };
 
@@ -36,15 +37,22 @@ int challenge(const ChallengeArgs& a) {
   for (std::int64_t i = 0; i < a.trials; ++i) train.add(match.run());
   for (Agent* agent : match.agents)  // every member of the challenger's team
     if (auto* l = dynamic_cast<LearningAgent*>(agent); l != nullptr && l->role() == challenger_role)
+    {
       l->learner().set_frozen(true);
+      if (!a.challenger_evaluation.empty())
+        l->learner().set_evaluation(a.challenger_evaluation == "greedy" ? EvalPolicy::kGreedy : EvalPolicy::kSample);
+    }
   for (std::int64_t i = 0; i < a.eval; ++i) eval.add(match.run());
   const std::int64_t wins = attacks ? eval.attacker_wins : eval.defender_wins();
   const Interval ci = wilson(wins, eval.trials);
   const double f = eval.fraction(wins);
   if (a.json) {
     fmt::print(R"({{"policy":"{}","policy_role":"{}","challenger":"{}","trials":{},"eval_trials":{},)"
-               R"("challenger_wins":{},"challenger_win_fraction":{},"ci95":[{},{}]}})" "\n",
-               a.policy, to_string(policy_role), a.challenger, a.trials, a.eval, wins, f, ci.lo, ci.hi);
+               R"("challenger_wins":{},"challenger_win_fraction":{},"ci95":[{},{}],"policy_evaluation":"{}",)"
+               R"("challenger_evaluation":"{}"}})" "\n",
+               a.policy, to_string(policy_role), a.challenger, a.trials, a.eval, wins, f, ci.lo, ci.hi,
+               to_string(cfg.learn.evaluation),
+               a.challenger_evaluation.empty() ? to_string(cfg.learn.evaluation) : a.challenger_evaluation);
     return 0;
   }
   fmt::print("keepout challenge: a fresh {} {} trained {} trials against the frozen {} {}, then {} frozen trials\n"
@@ -65,6 +73,9 @@ Action add_challenge(CLI::App& app) {
   sub->add_option("--trials", args->trials, "challenger's training trials")->check(CLI::PositiveNumber)->capture_default_str();
   sub->add_option("--eval", args->eval, "frozen evaluation trials")->check(CLI::PositiveNumber)->capture_default_str();
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();
+  sub->add_option("--challenger-evaluation", args->challenger_evaluation,
+                  "how the frozen challenger acts: sample or greedy (default: evaluation.policy, as the policy)")
+      ->check(CLI::IsMember({"sample", "greedy"}));
   sub->add_flag("--json", args->json, "print the result as one JSON object");
   return [sub, args]() { return sub->parsed() ? challenge(*args) : -1; };
 }

@@ -218,6 +218,35 @@ TEST(Cli, TrainSavesCheckpointsThatPlayFrozen) {
   fs::remove_all(dir);
 }
 
+// evaluation.policy reaches checkpoints played frozen: a GraWoLF attacker
+// trained long enough wins more when it acts greedily than when it samples
+TEST(Cli, PlayedCheckpointsHonourTheEvaluationPolicy) {
+  const fs::path dir = temp("keepout_cli_eval");
+  fs::remove_all(dir);
+  const Result t = keepout("train --attacker grawolf --defender random --trials 6000 --block 3000 --eval 500 --seed 4 "
+                           "--json --save " + dir.string());
+  ASSERT_EQ(t.code, 0) << t.out;
+  const auto curve = nlohmann::json::parse(t.out)["curve"];
+  ASSERT_EQ(curve.size(), 2u);
+  for (const auto& point : curve) {
+    EXPECT_TRUE(point.contains("frozen_sample"));
+    EXPECT_TRUE(point.contains("frozen_greedy"));
+    EXPECT_GT(point["winning_steps"][0].get<double>(), 0.0);  // the attacker is GraWoLF: its steps are judged
+    EXPECT_LT(point["winning_steps"][0].get<double>(), 1.0);
+    EXPECT_TRUE(point["winning_steps"][1].is_null());  // the random defender has none
+  }
+  auto wins = [&](const std::string& policy) {
+    const Result p = keepout("play --trials 3000 --seed 9 --json --set evaluation.policy=" + policy +
+                             " --attacker ckpt:" + (dir / "attacker.ckpt").string());
+    EXPECT_EQ(p.code, 0) << p.out;
+    return nlohmann::json::parse(p.out)["attacker_wins_ci95"];
+  };
+  const auto sample = wins("sample"), greedy = wins("greedy");
+  EXPECT_GT(greedy[0].get<double>(), sample[1].get<double>()) << "greedy " << greedy << ", sample " << sample;
+  EXPECT_EQ(wins("greedy"), greedy);  // and a seed repeats it
+  fs::remove_all(dir);
+}
+
 TEST(Cli, MatrixPrintsDistancesAndJson) {
   const Result r = keepout("matrix --game matching-pennies --row wolf-phc --col wolf-phc --steps 200000 --seed 3 --json");
   ASSERT_EQ(r.code, 0) << r.out;
@@ -403,6 +432,30 @@ TEST(Cli, ExperimentJsonExportAndPlot) {
   fs::remove(cfg);
 }
 
+TEST(Cli, ExperimentInTheReportsGame) {
+  const fs::path db = temp("keepout_cli_report_game.db");
+  remove_db(db.string());
+  const Result r = keepout(fmt::format("experiment {0}/configs/table1.toml --config {0}/configs/report.toml --quick "
+                                       "--set experiment.quick_seeds=2 --set experiment.quick_train_trials=300 "
+                                       "--set experiment.quick_eval_trials=100 --set experiment.quick_trials=50 "
+                                       "--db {1} --json",
+                                       KEEPOUT_SOURCE_DIR, db.string()), false);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  int both = 0;
+  for (const auto& c : j["cells"])
+    if (c["protocol"] == "train-eval" && c["attacker"] != "random") {
+      EXPECT_EQ(c["evaluation"], "sample");
+      EXPECT_EQ(c["other_evaluation"]["policy"], "greedy");
+      ++both;
+    }
+  EXPECT_EQ(both, 4);  // L v L and L v R at two grid points
+  const Result t = keepout(fmt::format("config --config {0}/configs/report.toml --dump", KEEPOUT_SOURCE_DIR));
+  EXPECT_THAT(t.out, HasSubstr("angular_separation_deg = [0.0, 10.0]"));
+  EXPECT_THAT(t.out, HasSubstr("radius_mm = 60.0"));
+  remove_db(db.string());
+}
+
 TEST(Cli, ChallengeExploitsAFrozenPolicy) {
   const fs::path dir = temp("keepout_challenge");
   fs::remove_all(dir);
@@ -414,7 +467,14 @@ TEST(Cli, ChallengeExploitsAFrozenPolicy) {
   EXPECT_EQ(j["policy_role"], "defender");
   EXPECT_EQ(j["eval_trials"], 300);
   EXPECT_GE(j["challenger_win_fraction"].get<double>(), 0.0);
+  EXPECT_EQ(j["policy_evaluation"], "sample");
+  EXPECT_EQ(j["challenger_evaluation"], "sample");
+  const Result g = keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() +
+                           " --challenger sarsa --trials 500 --eval 300 --json --challenger-evaluation greedy");
+  ASSERT_EQ(g.code, 0) << g.out;
+  EXPECT_EQ(nlohmann::json::parse(g.out)["challenger_evaluation"], "greedy");
   EXPECT_EQ(keepout("challenge --policy random").code, 1);
+  EXPECT_EQ(keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() + " --challenger still").code, 1);
   fs::remove_all(dir);
 }
 

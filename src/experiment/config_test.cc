@@ -1,3 +1,4 @@
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <fstream>
@@ -126,6 +127,48 @@ TEST(Config, DumpListsEveryKeyAndReadsBackToTheSameConfig) {
   EXPECT_EQ(back.game.sim.arena_width_mm, 3001.25);
   EXPECT_EQ(back.game.start.attacker_distance_mm[1], 1200.0);
   EXPECT_THAT(dump_config(ConfigBuilder().build()), HasSubstr("defender_distance_mm = [0.0, inf]"));
+}
+
+TEST(Config, EvaluationPolicyAndLearnerOptions) {
+  const Config d = ConfigBuilder().build();
+  EXPECT_EQ(d.learn.evaluation, EvalPolicy::kSample);
+  EXPECT_TRUE(d.learn.attacker.actor_gamma_t);
+  EXPECT_EQ(d.learn.defender.trace_tau, TraceTau::kCurrent);
+  EXPECT_TRUE(std::isnan(d.learn.attacker.gamma_per_s));
+  const Config c = ConfigBuilder()
+                       .set("evaluation.policy=greedy")
+                       .set("learner.attacker.actor_gamma_t=false")
+                       .set("learner.defender.trace_tau=previous")
+                       .build();
+  EXPECT_EQ(c.learn.evaluation, EvalPolicy::kGreedy);
+  EXPECT_FALSE(c.learn.attacker.actor_gamma_t);
+  EXPECT_EQ(c.learn.defender.trace_tau, TraceTau::kPrevious);
+  const std::string dump = dump_config(c);
+  EXPECT_THAT(dump, HasSubstr("[evaluation]\npolicy = \"greedy\""));
+  EXPECT_EQ(dump_config(ConfigBuilder().text(dump, "dump.toml").build()), dump);
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("evaluation.policy=best").build(); }),
+              HasSubstr("evaluation.policy: expected \"sample\" or \"greedy\", got a string \"best\""));
+}
+
+// a discount per second of game time: gamma = gamma_per_s ^ decision period
+TEST(Config, GammaPerSecondSetsTheDiscountPerDecision) {
+  const Config c = ConfigBuilder()
+                       .set("learner.defender.gamma_per_s=0.5")
+                       .set("timing.decision_period_s=0.2")
+                       .build();
+  EXPECT_EQ(c.learn.defender.gamma, std::pow(0.5, 0.2));
+  EXPECT_EQ(c.learn.attacker.gamma, 0.8);  // the other role keeps its own
+  // the dump carries both, and reads back to the same
+  const std::string dump = dump_config(c);
+  EXPECT_EQ(ConfigBuilder().text(dump, "dump.toml").build().learn.defender.gamma, std::pow(0.5, 0.2));
+  // both set, and they disagree: an error naming both
+  EXPECT_THAT(error_of([] {
+                ConfigBuilder().set("learner.attacker.gamma=0.9").set("learner.attacker.gamma_per_s=0.5").build();
+              }),
+              HasSubstr("--set learner.attacker.gamma=0.9: learner.attacker.gamma = 0.9 and "
+                        "learner.attacker.gamma_per_s = 0.5 disagree"));
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("learner.attacker.gamma_per_s=1.5").build(); }),
+              HasSubstr("learner.attacker.gamma_per_s: must be in [0, 1] (nan: unset)"));
 }
 
 TEST(Config, ReadsFiles) {

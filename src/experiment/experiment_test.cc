@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <filesystem>
 
 #include <gmock/gmock.h>
@@ -113,6 +114,44 @@ TEST(RunExperiment, SameResultsWhateverTheThreadCount) {
   EXPECT_EQ(te.blocks[4].first_trial, 0);
   EXPECT_EQ(te.blocks[5].table.trials, 5);
   EXPECT_EQ(te.counted.trials, 20);
+}
+
+// every train-eval cell with a learner is also played under the other
+// evaluation policy; the summary carries it beside the counted one
+TEST(Summary, TrainEvalCellsReportBothEvaluations) {
+  for (const char* policy : {"sample", "greedy"}) {
+    ConfigBuilder b = small();
+    b.set(std::string("evaluation.policy=") + policy);
+    b.set("experiment.eval_trials=200");
+    b.set("experiment.train_trials=3000");
+    const Plan p = plan_experiment(b, false);
+    const auto results = run_experiment(p, 2, nullptr, 0);
+    const auto summary = summarize(p, results);
+    const std::string other = std::string("eval-") + (policy == std::string("sample") ? "greedy" : "sample");
+    int with_other = 0;
+    for (const CellSummary& s : summary) {
+      const bool learner = s.cell->attacker == "grawolf";
+      if (s.cell->protocol == "train-eval" && learner) {
+        EXPECT_EQ(s.other_evaluation.n, 3) << s.cell->index;
+        ++with_other;
+      } else {
+        EXPECT_EQ(s.other_evaluation.n, 0) << s.cell->index;  // online, or no learner: nothing else to play
+      }
+    }
+    EXPECT_EQ(with_other, 6);
+    for (const RunResult& r : results) {
+      const Cell& c = p.cells[static_cast<std::size_t>(p.runs[static_cast<std::size_t>(r.run)].cell)];
+      const bool has = std::any_of(r.blocks.begin(), r.blocks.end(), [&](const Block& k) { return k.phase == other; });
+      EXPECT_EQ(has, c.protocol == "train-eval" && c.attacker == "grawolf") << r.run;
+    }
+    // greedy play of a GraWoLF attacker trained 3000 trials beats its sampled play, in every grid point
+    for (const CellSummary& s : summary)
+      if (s.other_evaluation.n > 0) {
+        const double greedy = policy == std::string("greedy") ? s.attacker.mean : s.other_evaluation.mean;
+        const double sampled = policy == std::string("greedy") ? s.other_evaluation.mean : s.attacker.mean;
+        EXPECT_GT(greedy, sampled) << s.cell->index << " " << policy;
+      }
+  }
 }
 
 class Store : public ::testing::Test {

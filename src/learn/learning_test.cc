@@ -3,6 +3,7 @@
 #include <fstream>
 
 #include <gmock/gmock.h>
+#include <zlib.h>
 #include <gtest/gtest.h>
 
 #include "keepout/experiment.h"
@@ -95,6 +96,36 @@ TEST_F(Checkpoints, FrozenCheckpointPlaysTheSamePolicy) {
   la(*agent).learner().policy(phi, p1);
   c.agent->learner().policy(phi, p2);
   EXPECT_EQ(p1, p2);
+}
+
+// a checkpoint of format 1 (before actor_gamma_t and trace_tau) still loads,
+// with the defaults those settings had
+TEST_F(Checkpoints, VersionOneStillLoads) {
+  Rng rng(3);
+  RandomAgent opponent(4);
+  auto agent = trained("grawolf", 50, rng, opponent);
+  std::string v1 = encode_checkpoint(la(*agent));
+  // the settings end at byte 149: header 20, kind/role/actions 6, tiles 33, hash 8, settings 82
+  constexpr std::size_t kV2Fields = 149;
+  ASSERT_EQ(v1[kV2Fields], 1);      // actor_gamma_t
+  ASSERT_EQ(v1[kV2Fields + 1], 0);  // trace_tau current
+  v1.erase(kV2Fields, 2);
+  v1[8] = 1;
+  const std::uint64_t total = v1.size();
+  for (int i = 0; i < 8; ++i) v1[12 + static_cast<std::size_t>(i)] = static_cast<char>((total >> (8 * i)) & 0xff);
+  v1.resize(v1.size() - 4);
+  const auto crc = static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(v1.data()), static_cast<uInt>(v1.size())));
+  for (int i = 0; i < 4; ++i) v1.push_back(static_cast<char>((crc >> (8 * i)) & 0xff));
+  const Checkpoint c = decode_checkpoint(v1);
+  EXPECT_TRUE(c.learner.actor_gamma_t);
+  EXPECT_EQ(c.learner.trace_tau, TraceTau::kCurrent);
+  EXPECT_EQ(c.config_hash, learner_config_hash(la(*agent).tiles().config(), la(*agent).learner_config(), 7,
+                                               Learner::Kind::kGraWolf));
+  // a non-default option is part of the hash: a checkpoint cannot resume under other settings
+  LearnerConfig other = la(*agent).learner_config();
+  other.trace_tau = TraceTau::kPrevious;
+  EXPECT_NE(c.config_hash, learner_config_hash(la(*agent).tiles().config(), other, 7, Learner::Kind::kGraWolf));
 }
 
 TEST_F(Checkpoints, DamagedFilesFailClearly) {
