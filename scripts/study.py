@@ -165,18 +165,22 @@ def curve_points(r, study, game, role, learner, seeds):
 
 
 def ceiling_of(r, game, role, seeds):
-    """the best frozen result found for `role` against the random opponent: the
-    largest of the long runs' and the curves' last points (mean over their seeds)"""
+    """the best frozen result found for `role` against the random opponent by
+    any learner, variant and evaluation policy: the largest last point (mean over
+    its seeds) of the long runs, the curves, the WoLF variants and the options"""
     best, how = -1.0, ""
-    for study, learners, ss in (("ceilings", ("grawolf", "sarsa"), (101, 102)), ("curves", LEARNERS, seeds)):
-        for l in learners:
-            runs = curve_points(r, study, game, role, l, ss)
-            if not runs:
-                continue
-            for k, name in ((2, "sample"), (3, "greedy")):
-                m, _ = mean_ci([run[-1][k] for run in runs])
-                if m > best:
-                    best, how = m, f"{l}, {name}, {runs[0][-1][0]:,} trials ({len(runs)} seeds)"
+    candidates = [("ceilings", l, l, (101, 102)) for l in ("grawolf", "sarsa")] + \
+                 [("curves", l, l, seeds) for l in LEARNERS] + \
+                 [("wolf", str(i), label, seeds) for i, (label, _) in enumerate(wolf_variants(r, game, role, seeds))] + \
+                 [("options", str(i), "grawolf, " + label, seeds) for i, (label, _) in enumerate(OPTIONS)]
+    for study, key, label, ss in candidates:
+        runs = curve_points(r, study, game, role, key, ss)
+        if not runs:
+            continue
+        for k, name in ((2, "sample"), (3, "greedy")):
+            m, _ = mean_ci([run[-1][k] for run in runs])
+            if m > best:
+                best, how = m, f"{label}, frozen {name}, {runs[0][-1][0]:,} trials ({len(runs)} seeds)"
     return best, how
 
 
@@ -214,9 +218,14 @@ def summarize_curves(r, seeds):
                 w = f"{sum(win) / len(win):.2f}" if win and l != "sarsa" else "—"
                 lines.append(f"| {role} | {l} ({len(runs)} seeds) | {fmt_ci(*on)} | {fmt_ci(*sa)} | {fmt_ci(*gr)} | "
                              f"{share(sa[0]):.2f} / {share(gr[0]):.2f} | {reach(2)} / {reach(3)} | {w} |")
-            fls = ", ".join(f"{a} {v[0]:.3f} [{v[1]:.3f}, {v[2]:.3f}]" for a, v in fl.items())
-            lines.append(f"| {role} | floors ({FLOOR_TRIALS:,} trials, seed 1, Wilson) | {fls} | | | | | |")
-            lines.append(f"| {role} | ceiling | {ceil:.3f}: {how} | | | | | |")
+            lines.append(f"| {role} | ceiling: {how} | | | {ceil:.3f} | 1 | | |")
+        lines.append(f"\nFloors ({FLOOR_TRIALS:,} trials, seed 1, the role's win fraction with its 95% Wilson interval):\n")
+        lines.append("| role | " + " | ".join(FLOOR_AGENTS["defender"]) + " |")
+        lines.append("|---|" + "---|" * len(FLOOR_AGENTS["defender"]))
+        for role in ("attacker", "defender"):
+            fl = floors(r, game, role)
+            cells = [f"{fl[a][0]:.3f} [{fl[a][1]:.3f}, {fl[a][2]:.3f}]" if a in fl else "—" for a in FLOOR_AGENTS["defender"]]
+            lines.append(f"| {role} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
