@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The sensitivity of Keepout's outcome to the quantities the report leaves open.
 
 Each invented quantity is swept alone around a base game, and every point is

@@ -1,4 +1,4 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """The studies behind docs/RESULTS.md: floors, learning curves, ceilings, WoLF
 and the learner options, in both games (the open game and configs/report.toml).
 
