@@ -444,12 +444,14 @@ TEST(Cli, ExperimentInTheReportsGame) {
   const auto j = nlohmann::json::parse(r.out);
   int both = 0;
   for (const auto& c : j["cells"])
-    if (c["protocol"] == "train-eval" && c["attacker"] != "random") {
+    if (c["protocol"] == "train-eval" && (c["attacker"] == "grawolf" || c["defender"] == "grawolf")) {
       EXPECT_EQ(c["evaluation"], "sample");
       EXPECT_EQ(c["other_evaluation"]["policy"], "greedy");
       ++both;
+    } else {
+      EXPECT_FALSE(c.contains("other_evaluation"));  // online, or no learner to evaluate
     }
-  EXPECT_EQ(both, 4);  // L v L and L v R at two grid points
+  EXPECT_EQ(both, 6);  // L v L, L v R and R v L at two grid points
   const Result t = keepout(fmt::format("config --config {0}/configs/report.toml --dump", KEEPOUT_SOURCE_DIR));
   EXPECT_THAT(t.out, HasSubstr("angular_separation_deg = [0.0, 10.0]"));
   EXPECT_THAT(t.out, HasSubstr("radius_mm = 60.0"));
