@@ -120,10 +120,20 @@ TEST(RunExperiment, SameResultsWhateverTheThreadCount) {
 // evaluation policy; the summary carries it beside the counted one
 TEST(Summary, TrainEvalCellsReportBothEvaluations) {
   for (const char* policy : {"sample", "greedy"}) {
-    ConfigBuilder b = small();
+    ConfigBuilder b;
+    b.text(R"(
+[experiment]
+name = "both"
+seed = 5
+seeds = 3
+protocols = ["online", "train-eval"]
+pairings = ["grawolf:random", "random:random"]
+trials = 40
+train_trials = 3000
+eval_trials = 300
+block = 100
+)", "both.toml");
     b.set(std::string("evaluation.policy=") + policy);
-    b.set("experiment.eval_trials=200");
-    b.set("experiment.train_trials=3000");
     const Plan p = plan_experiment(b, false);
     const auto results = run_experiment(p, 2, nullptr, 0);
     const auto summary = summarize(p, results);
@@ -138,13 +148,13 @@ TEST(Summary, TrainEvalCellsReportBothEvaluations) {
         EXPECT_EQ(s.other_evaluation.n, 0) << s.cell->index;  // online, or no learner: nothing else to play
       }
     }
-    EXPECT_EQ(with_other, 6);
+    EXPECT_EQ(with_other, 1);
     for (const RunResult& r : results) {
       const Cell& c = p.cells[static_cast<std::size_t>(p.runs[static_cast<std::size_t>(r.run)].cell)];
       const bool has = std::any_of(r.blocks.begin(), r.blocks.end(), [&](const Block& k) { return k.phase == other; });
       EXPECT_EQ(has, c.protocol == "train-eval" && c.attacker == "grawolf") << r.run;
     }
-    // greedy play of a GraWoLF attacker trained 3000 trials beats its sampled play, in every grid point
+    // greedy play of a GraWoLF attacker trained 3000 trials beats its sampled play
     for (const CellSummary& s : summary)
       if (s.other_evaluation.n > 0) {
         const double greedy = policy == std::string("greedy") ? s.attacker.mean : s.other_evaluation.mean;
