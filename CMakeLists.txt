@@ -50,6 +50,7 @@ add_library(keepout
   src/experiment/stats.cc
   src/experiment/replay.cc
   src/experiment/runner.cc
+  src/experiment/oracle.cc
   src/experiment/store.cc
   src/matrix/matrix.cc
   src/render/canvas.cc
@@ -82,7 +83,7 @@ endif()
 target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
-  src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/render.cc
+  src/cli/matrix.cc src/cli/experiment.cc src/cli/results.cc src/cli/challenge.cc src/cli/oracle.cc src/cli/render.cc
   src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot_tool.cc src/cli/run_app.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed

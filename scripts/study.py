@@ -9,7 +9,7 @@ the summaries give means over seeds with 95% Student-t intervals (or 95% Wilson
 intervals for single runs).
 
 usage: scripts/study.py [--keepout BIN] [--out DIR] [--jobs N] [--seeds N] STUDY...
-studies: floors curves ceilings wolf selfplay matrix options all
+studies: floors curves ceilings oracle heuristic wolf selfplay matrix options all
   (curves and ceilings need floors; summaries: `summary`; plots: `plots`)
 """
 import argparse
@@ -264,6 +264,80 @@ def plot_curves(r, seeds, out_dir):
         print(f"wrote {path}", file=sys.stderr)
 
 
+# --- the hindsight oracle: the best fixed route of each start -----------------
+
+ORACLE_TRIALS, ORACLE_GRID = 2_000, 16
+
+
+def oracle_jobs(seeds):
+    for g, gargs in GAMES.items():
+        for role in ("attacker", "defender"):
+            for opponent in ("random", "heuristic"):
+                yield (f"{g}_{role}_{opponent}", ["oracle", "--role", role, "--opponent", opponent, "--trials",
+                                                   str(ORACLE_TRIALS), "--grid", str(ORACLE_GRID), "--seed", "1",
+                                                   "--json"] + gargs)
+
+
+VS_HEURISTIC_TRIALS = 200_000
+
+
+def vs_heuristic_jobs(seeds):
+    """learners against the heuristic opponent, whose oracle ceiling is a true bound on routes"""
+    for g, gargs in GAMES.items():
+        for role in ("attacker", "defender"):
+            for l in ("grawolf", "sarsa"):
+                for s in range(1, seeds + 1):
+                    yield (f"{g}_{role}_{l}_s{s}",
+                           ["train", "--trials", str(VS_HEURISTIC_TRIALS), "--block", "20000", "--eval", "2000",
+                            "--seed", str(s), "--json"] + gargs + pairing(role, l, "heuristic"))
+
+
+def summarize_vs_heuristic(r, seeds):
+    lines = ["| game | role | learner | frozen sample | frozen greedy | floor: still / heuristic / random play "
+             "against it | hindsight oracle | share of the gain to the oracle (sample / greedy) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for g in GAMES:
+        for role in ("attacker", "defender"):
+            o = r.load("oracle", f"{g}_{role}_heuristic")
+            # floors against the heuristic opponent, from the same floors study where they exist
+            for l in ("grawolf", "sarsa"):
+                runs = curve_points(r, "vs_heuristic", g, role, l, range(1, seeds + 1))
+                if not runs or o is None:
+                    continue
+                sa = mean_ci([run[-1][2] for run in runs])
+                gr = mean_ci([run[-1][3] for run in runs])
+                fl = r.load("vs_heuristic_floor", f"{g}_{role}")
+                floor = role_win(fl["attacker_wins"] / fl["trials"], role) if fl else float("nan")
+                best = o["oracle_win_fraction"]
+                share = lambda x: (x - floor) / (best - floor)
+                lines.append(f"| {g} | {role} | {l} ({len(runs)} seeds, {runs[0][-1][0]:,} trials) | {fmt_ci(*sa)} | "
+                             f"{fmt_ci(*gr)} | {floor:.3f} (random) | {best:.3f} | {share(sa[0]):.2f} / "
+                             f"{share(gr[0]):.2f} |")
+    return "\n".join(lines)
+
+
+def vs_heuristic_floor_jobs():
+    for g, gargs in GAMES.items():
+        for role in ("attacker", "defender"):
+            yield (f"{g}_{role}", ["play", "--trials", str(FLOOR_TRIALS), "--seed", "1", "--json"] + gargs +
+                   pairing(role, "random", "heuristic"))
+
+
+def summarize_oracle(r):
+    lines = [f"| game | role | opponent | direct route | hindsight oracle ({ORACLE_GRID}×{ORACLE_GRID} via points, "
+             f"{ORACLE_TRIALS:,} starts) |", "|---|---|---|---|---|"]
+    for g in GAMES:
+        for role in ("attacker", "defender"):
+            for opponent in ("random", "heuristic"):
+                d = r.load("oracle", f"{g}_{role}_{opponent}")
+                if d is None:
+                    continue
+                lines.append(f"| {g} | {role} | {opponent} | {d['direct_win_fraction']:.3f} "
+                             f"[{d['direct_ci95'][0]:.3f}, {d['direct_ci95'][1]:.3f}] | {d['oracle_win_fraction']:.3f} "
+                             f"[{d['oracle_ci95'][0]:.3f}, {d['oracle_ci95'][1]:.3f}] |")
+    return "\n".join(lines)
+
+
 # --- WoLF: GraWoLF against PG at delta_w, delta_l and the matched mean step ----
 
 WOLF_TRIALS = 100_000
@@ -450,7 +524,7 @@ def main():
     a = ap.parse_args()
     r = Runner(a.keepout, a.out, a.jobs)
     todo = a.studies if "all" not in a.studies else \
-        ["floors", "curves", "ceilings", "wolf", "selfplay", "matrix", "options", "summary", "plots"]
+        ["floors", "curves", "ceilings", "oracle", "heuristic", "wolf", "selfplay", "matrix", "options", "summary", "plots"]
     for study in todo:
         if study == "floors":
             r.run("floors", list(floors_jobs(a.seeds)))
@@ -466,6 +540,11 @@ def main():
             r.run("challenge", list(selfplay_jobs(r, a.seeds, 1)))
         elif study == "matrix":
             r.run("matrix", list(matrix_jobs(a.seeds)))
+        elif study == "oracle":
+            r.run("oracle", list(oracle_jobs(a.seeds)))
+        elif study == "heuristic":
+            r.run("vs_heuristic_floor", list(vs_heuristic_floor_jobs()))
+            r.run("vs_heuristic", list(vs_heuristic_jobs(a.seeds)))
         elif study == "options":
             r.run("options", list(options_jobs(a.seeds)))
         elif study == "summary":
@@ -473,7 +552,9 @@ def main():
                     "\n## WoLF in Keepout", summarize_wolf(r, a.seeds),
                     "\n## Self-play and exploitability", summarize_selfplay(r, a.seeds),
                     "\n## WoLF in the matrix games", summarize_matrix(r, a.seeds),
-                    "\n## Learner options", summarize_options(r, a.seeds)]
+                    "\n## Learner options", summarize_options(r, a.seeds),
+                    "\n## The hindsight oracle", summarize_oracle(r),
+                    "\n## Against the heuristic opponent, to the oracle", summarize_vs_heuristic(r, a.seeds)]
             out = "\n".join(text) + "\n"
             with open(os.path.join(a.out, "summary.md.partial"), "w") as f:
                 f.write(out)
@@ -482,8 +563,8 @@ def main():
         elif study == "plots":
             plot_curves(r, a.seeds, "docs/img")
         else:
-            sys.exit(f"study.py: unknown study '{study}'; known: floors curves ceilings wolf selfplay matrix "
-                     "options summary plots all")
+            sys.exit(f"study.py: unknown study '{study}'; known: floors curves ceilings oracle heuristic wolf "
+                     "selfplay matrix options summary plots all")
 
 
 if __name__ == "__main__":

@@ -324,6 +324,27 @@ struct Match {
   Rng rng;
 };
 
+// The hindsight oracle: a ceiling of a kind for one role against a fixed
+// opponent. For each of `trials` starts, every route of a grid x grid lattice
+// of via points over the arena is played against the same opponent with the
+// same future (remade from the same seed for every route), and the trial counts
+// as won when any route wins. An attacker's route is its via point, then the
+// ball; a defender's is its via point, where it waits; the direct route (the
+// attacker straight at the ball, the defender where it starts) is played first.
+// Knowing the opponent's future, it is an upper bound on what routes of this
+// kind could win, not a policy. The opponent must not learn (random, still,
+// heuristic, fixed:K); 1 v 1 only. Trial i starts from derive_seed(seed, 2i),
+// its opponent is seeded derive_seed(seed, 2i + 1).
+struct OracleResult {
+  int trials = 0;
+  int routes = 0;                     // a trial's candidates, the direct one included
+  std::int64_t oracle_wins = 0;       // trials that some route won for the role
+  std::int64_t direct_wins = 0;       // trials the direct route won
+  std::int64_t routes_played = 0;     // until the first win of each trial
+};
+OracleResult hindsight_oracle(const Config& cfg, Role role, std::string_view opponent, std::uint64_t seed,
+                              int trials, int grid);
+
 // Writes a replay as JSON lines: a header with the arena, then per trial one
 // object per tick (time, positions, velocities, chosen actions and their
 // points) and an outcome line. Format in docs/MODEL.md.

@@ -143,15 +143,20 @@ class Agent {
   // what an agent returns to choose no action point: its robot keeps the
   // navigation point it has (at the start of a trial: where it stands)
   static constexpr int kStay = -1;
+  // what an agent returns to head for a point of its own choosing, free_point(),
+  // instead of one of the K points (an oracle's or a planner's route)
+  static constexpr int kFree = -2;
 
   virtual ~Agent() = default;
   virtual std::string_view name() const = 0;
-  // first decision of a trial; an action index in [0, K), or kStay
+  // first decision of a trial; an action index in [0, K), kStay or kFree
   virtual int start(const Observation& obs) = 0;
   // a later decision: `reward` was earned since the previous decision
   virtual int step(double reward, const Observation& obs) = 0;
   // the trial ended with `reward`; obs is the terminal state
   virtual void end(double reward, const Observation& obs) = 0;
+  // the navigation point of a decision that returned kFree
+  virtual Vec2 free_point() const { return {}; }
 };
 
 // --- trials ------------------------------------------------------------------

@@ -304,6 +304,33 @@ class FixedAgent final : public Agent {
   std::string name_;
 };
 
+// follows a fixed route of free navigation points (Agent::kFree): heads for
+// each in turn, taking the next once within reach_mm of it, and holds the last
+// (the hindsight oracle's routes: an attacker via a point to the ball, a
+// defender to a point where it waits)
+class RouteAgent final : public Agent {
+ public:
+  explicit RouteAgent(std::vector<Vec2> route, double reach_mm = 30.0)
+      : route_(std::move(route)), reach_mm_(reach_mm) {}
+  std::string_view name() const override { return "route"; }
+  int start(const Observation& obs) override {
+    next_ = 0;
+    return go(obs);
+  }
+  int step(double, const Observation& obs) override { return go(obs); }
+  void end(double, const Observation&) override {}
+  Vec2 free_point() const override { return route_[next_]; }
+
+ private:
+  int go(const Observation& obs) {
+    while (next_ + 1 < route_.size() && distance(obs.self, route_[next_]) <= reach_mm_) ++next_;
+    return kFree;
+  }
+  std::vector<Vec2> route_;
+  double reach_mm_;
+  std::size_t next_ = 0;
+};
+
 // a fixed strategy: the attacker heads straight at the ball (the action point
 // nearest T); the defender interposes (the action whose point lies nearest the
 // attacker-ball segment). Exact ties go to the lowest index.

@@ -33,6 +33,7 @@ Action add_experiment(CLI::App& app);
 Action add_export(CLI::App& app);
 Action add_plot(CLI::App& app);
 Action add_challenge(CLI::App& app);
+Action add_oracle(CLI::App& app);
 Action add_render(CLI::App& app);
 Action add_bench(CLI::App& app);
 Action add_view(CLI::App& app);  // the SDL2 viewer, or a message saying it was not built

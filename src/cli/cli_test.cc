@@ -458,6 +458,17 @@ TEST(Cli, ExperimentInTheReportsGame) {
   remove_db(db.string());
 }
 
+TEST(Cli, OracleReportsTheBestRouteOfEachStart) {
+  const Result r = keepout("oracle --role defender --opponent heuristic --trials 100 --grid 8 --seed 2 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["routes"], 65);
+  EXPECT_GE(j["oracle_wins"].get<int>(), j["direct_wins"].get<int>());
+  const Result bad = keepout("oracle --opponent sarsa --trials 10");
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_THAT(bad.out, HasSubstr("the opponent must not learn"));
+}
+
 TEST(Cli, ChallengeExploitsAFrozenPolicy) {
   const fs::path dir = temp("keepout_challenge");
   fs::remove_all(dir);

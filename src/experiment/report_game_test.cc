@@ -61,3 +61,48 @@ TEST(ReportGame, HeuristicsAndRandomLeaveRoomToLearn) {
 
 }  // namespace
 }  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// the hindsight oracle: its direct defender route is the still agent, it never
+// does worse than that route, and with a via point an attacker gets round a
+// defender that stands in its path
+TEST(Oracle, BeatsItsDirectRouteAndGetsRoundAStillDefender) {
+  const Config open;
+  const OracleResult d = hindsight_oracle(open, Role::kDefender, "heuristic", 3, 200, 12);
+  EXPECT_EQ(d.trials, 200);
+  EXPECT_EQ(d.routes, 12 * 12 + 1);
+  EXPECT_GE(d.oracle_wins, d.direct_wins);
+  EXPECT_GT(d.oracle_wins, d.direct_wins + 20);  // many starts have some better place to wait
+  // the direct route, staying put, plays exactly as the still agent with the oracle's seeds
+  std::int64_t still_wins = 0;
+  for (int i = 0; i < 200; ++i) {
+    StillAgent still;
+    auto heuristic = make_agent("heuristic", derive_seed(3, 2 * static_cast<std::uint64_t>(i) + 1));
+    Agent* agents[] = {heuristic.get(), &still};
+    Trial trial(open.game, agents);
+    Rng rng(derive_seed(3, 2 * static_cast<std::uint64_t>(i)));
+    still_wins += trial.run(rng).outcome != Outcome::kAttackerWins;
+  }
+  EXPECT_EQ(d.direct_wins, still_wins);
+
+  const Config report = report_game();
+  const OracleResult a = hindsight_oracle(report, Role::kAttacker, "still", 4, 200, 12);
+  EXPECT_LT(a.direct_wins, 100);  // straight at the ball, it mostly runs into the defender
+  EXPECT_GE(a.oracle_wins, 196);  // via some point, it gets round
+}
+
+TEST(Oracle, RejectsLearningOpponentsAndTeams) {
+  const Config open;
+  EXPECT_THROW(hindsight_oracle(open, Role::kAttacker, "grawolf", 1, 10, 4), std::invalid_argument);
+  EXPECT_THROW(hindsight_oracle(open, Role::kAttacker, "ckpt:x.ckpt", 1, 10, 4), std::invalid_argument);
+  EXPECT_THROW(hindsight_oracle(open, Role::kAttacker, "fixed:9", 1, 10, 4), std::invalid_argument);
+  ConfigBuilder teams;
+  teams.set("teams.attackers=2");
+  EXPECT_THROW(hindsight_oracle(teams.build(), Role::kAttacker, "random", 1, 10, 4), std::invalid_argument);
+  EXPECT_THROW(hindsight_oracle(open, Role::kAttacker, "random", 1, 10, 0), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace keepout

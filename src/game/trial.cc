@@ -130,6 +130,12 @@ void Trial::decide() {
                                          : agents_[i]->step(0.0, obs_[i]);
     last_decision_tick_[i] = world_.tick;
     if (a == Agent::kStay) continue;  // keeps its navigation point and its last action
+    if (a == Agent::kFree) {          // a point of its own: no action index
+      actions_[i] = -1;
+      action_targets_[i] = agents_[i]->free_point();
+      commands_.push_back({static_cast<int>(i), action_targets_[i]});
+      continue;
+    }
     if (a < 0 || a >= cfg_.actions.count)
       throw std::logic_error(fmt::format("agent {} ({}) chose action {}, outside [0, {})", i,
                                          agents_[i]->name(), a, cfg_.actions.count));
