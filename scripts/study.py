@@ -293,7 +293,7 @@ def vs_heuristic_jobs(seeds):
 
 
 def summarize_vs_heuristic(r, seeds):
-    lines = ["| game | role | learner | frozen sample | frozen greedy | floor: still / heuristic / random play "
+    lines = ["| game | role | learner | frozen sample | frozen greedy | floor: random play "
              "against it | hindsight oracle | share of the gain to the oracle (sample / greedy) |",
              "|---|---|---|---|---|---|---|---|"]
     for g in GAMES:
