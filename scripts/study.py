@@ -410,7 +410,7 @@ def selfplay_jobs(r, seeds, stage):
     for g, gargs in GAMES.items():
         for i, (label, learner, sets) in enumerate(selfplay_variants(r, g, range(1, seeds + 1))):
             for s in range(1, seeds + 1):
-                d = os.path.join("results", "study", "selfplay_ckpt", f"{g}_{i}_s{s}")
+                d = os.path.join(r.out, "selfplay_ckpt", f"{g}_{i}_s{s}")
                 if stage == 0:
                     yield (f"{g}_{i}_s{s}", ["train", "--trials", str(SELFPLAY_TRIALS), "--block", "20000", "--eval",
                                              "4000", "--seed", str(s), "--json", "--attacker", learner, "--defender",
