@@ -249,7 +249,8 @@ class GraWolf final : public Learner {
   std::vector<double> gamma_pow_;  // gamma^t, std::pow's values, grown as trials get longer
 };
 
-// SARSA(lambda) acting softmax or epsilon-greedy on its own Q; greedy when frozen
+// SARSA(lambda) acting softmax or epsilon-greedy on its own Q; frozen, as its
+// evaluation() says (sampling that policy, or greedy on Q)
 class Sarsa final : public Learner {
  public:
   Sarsa(const LearnerConfig& cfg, int actions, int n, std::uint32_t params, std::uint64_t seed);
