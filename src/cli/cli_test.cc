@@ -452,6 +452,20 @@ TEST(Cli, ExperimentInTheReportsGame) {
       EXPECT_FALSE(c.contains("other_evaluation"));  // online, or no learner to evaluate
     }
   EXPECT_EQ(both, 6);  // L v L, L v R and R v L at two grid points
+  // without --db, the database is named after the experiment and the game config
+  const fs::path named = fs::path("results") / "keepout_cli_named.report.quick.db";
+  remove_db(named.string());
+  const Result n = keepout(fmt::format("experiment {0}/configs/table1.toml --config {0}/configs/report.toml --quick "
+                                       "--set experiment.name=keepout_cli_named --set experiment.quick_seeds=1 "
+                                       "--set experiment.quick_train_trials=50 --set experiment.quick_eval_trials=20 "
+                                       "--set experiment.quick_trials=20 --set experiment.pairings=[\\\"random:random\\\"] "
+                                       "--set experiment.report_attacker_wins=[]",
+                                       KEEPOUT_SOURCE_DIR), false);
+  ASSERT_EQ(n.code, 0) << n.out;
+  EXPECT_THAT(n.out, HasSubstr("in the game of " + std::string(KEEPOUT_SOURCE_DIR) + "/configs/report.toml"));
+  EXPECT_THAT(n.out, HasSubstr("results: results/keepout_cli_named.report.quick.db"));
+  EXPECT_TRUE(fs::exists(named));
+  remove_db(named.string());
   const Result t = keepout(fmt::format("config --config {0}/configs/report.toml --dump", KEEPOUT_SOURCE_DIR));
   EXPECT_THAT(t.out, HasSubstr("angular_separation_deg = [0.0, 10.0]"));
   EXPECT_THAT(t.out, HasSubstr("radius_mm = 60.0"));
