@@ -26,8 +26,9 @@ struct TrainArgs {
   bool json = false;
 };
 
-// the fraction of learning steps WoLF judged winning since `since`, or NaN for
-// an agent that is not a GraWoLF/PG learner
+// a GraWoLF/PG learner's count of the learning steps WoLF judged winning (zero
+// for any other agent); share() is the fraction between two counts, NaN when
+// no step was judged
 struct WinningSteps {
   std::int64_t winning = 0, judged = 0;
 };
