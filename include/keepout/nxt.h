@@ -6,7 +6,7 @@
 //
 // Names follow the LEGO documentation ("SETOUTPUTSTATE") and, for arguments
 // and reply fields, the public nxt-python library, whose telegrams the tests
-// reproduce (../shared/testdata/robot_protocol_vectors.json).
+// reproduce (tests/data/robot_protocol_vectors.json).
 #pragma once
 
 #include <cstdint>

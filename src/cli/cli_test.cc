@@ -154,8 +154,8 @@ TEST(Cli, SameSeedSameReplayBytes) {
 namespace {
 
 TEST(Cli, TilesReproducesTiles3OnStdin) {
-  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/tiles3_vectors.json");
-  ASSERT_TRUE(in) << "shared/testdata/tiles3_vectors.json not found beside the checkout";
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/tiles3_vectors.json");
+  ASSERT_TRUE(in) << "tests/data/tiles3_vectors.json not found in the checkout";
   const auto v = nlohmann::json::parse(in);
   for (const char* name : {"random_8til_2f_1i", "walk_16til_7f_1i_wrap"}) {
     const auto& set = v["sets"][name];
@@ -671,8 +671,8 @@ namespace {
 // keepout nxt encode/decode on the vectors file's own lines: the same
 // telegrams, the same decoded fields and errors, and bad lines named
 TEST(Cli, NxtEncodeAndDecodeTheVectors) {
-  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/robot_protocol_vectors.json");
-  ASSERT_TRUE(in) << "shared/testdata/robot_protocol_vectors.json not found beside the checkout";
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/robot_protocol_vectors.json");
+  ASSERT_TRUE(in) << "tests/data/robot_protocol_vectors.json not found in the checkout";
   const auto vectors = nlohmann::json::parse(in)["nxt"]["vectors"];
   const fs::path enc = temp("keepout_nxt_encode.jsonl"), dec = temp("keepout_nxt_decode.jsonl");
   std::vector<nlohmann::json> sent, replied;

@@ -14,16 +14,16 @@ namespace {
 using nlohmann::json;
 
 json vectors() {
-  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/tiles3_vectors.json");
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/tiles3_vectors.json");
   if (!in) return json();
   return json::parse(in);
 }
 
-// every set of shared/testdata/tiles3_vectors.json: the same indices and, for
+// every set of tests/data/tiles3_vectors.json: the same indices and, for
 // each index, the same coordinate tuple, in insertion order
 TEST(Tiles3, ReproducesEveryTestVector) {
   const json v = vectors();
-  ASSERT_TRUE(v.contains("sets")) << "shared/testdata/tiles3_vectors.json not found beside the checkout";
+  ASSERT_TRUE(v.contains("sets")) << "tests/data/tiles3_vectors.json not found in the checkout";
   int checked = 0;
   for (const auto& [name, set] : v["sets"].items()) {
     IndexHashTable iht(set["iht_size"].get<std::uint32_t>());

@@ -10,7 +10,7 @@ namespace keepout::nxt {
 namespace {
 
 nlohmann::json vectors() {
-  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/../shared/testdata/robot_protocol_vectors.json");
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/robot_protocol_vectors.json");
   if (!in) return {};
   return nlohmann::json::parse(in).at("nxt").at("vectors");
 }
@@ -21,7 +21,7 @@ Bytes hex(const std::string& s) { return from_hex(s); }
 // choice), the same decoded fields, the same error for an error reply
 TEST(NxtVectors, EveryTelegramReplyAndErrorAsNxtPython) {
   const auto all = vectors();
-  ASSERT_FALSE(all.empty()) << "shared/testdata/robot_protocol_vectors.json not found beside the checkout";
+  ASSERT_FALSE(all.empty()) << "tests/data/robot_protocol_vectors.json not found in the checkout";
   int telegrams = 0, replies = 0, errors = 0, encode_errors = 0;
   for (const auto& v : all) {
     SCOPED_TRACE(v.at("id").get<std::string>());
