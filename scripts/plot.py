@@ -1,6 +1,7 @@
 """keepout plot: draws a results database (run by `keepout plot`, Debian's python3-matplotlib).
 
-argv: DB OUT.png WIDTH_PX HEIGHT_PX
+argv: DB OUT.png WIDTH_PX HEIGHT_PX (keepout plot passes a temporary for OUT and
+renames it when this script succeeds; the database is opened read-only)
 No sweep: attacker win fractions per cell with 95% intervals (and the report's
 figures), beside the learning curves. One sweep axis: a line per cell. Two:
 a heat map per pairing and protocol. Three: heat maps over the two longest
@@ -10,6 +11,7 @@ import math
 import os
 import sqlite3
 import sys
+import urllib.parse
 import tomllib
 
 import matplotlib
@@ -47,7 +49,9 @@ def parse_grid(text):
 
 def main():
     db, out, width, height = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-    con = sqlite3.connect(db)
+    # read-only; immutable (nothing written, not even -shm) when no writer has a -wal file open
+    mode = "ro" if os.path.exists(db + "-wal") else "ro&immutable=1"
+    con = sqlite3.connect(f"file:{urllib.parse.quote(os.path.abspath(db))}?mode={mode}", uri=True)
     exp = con.execute("SELECT id, name, config, quick FROM experiments ORDER BY id LIMIT 1").fetchone()
     if exp is None:
         sys.exit(f"{db}: no experiment in this database")
@@ -164,9 +168,7 @@ def main():
             ax.set_title(pkey[0] + (f"\n{extra}" if extra else ""), fontsize=7)
         fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction")
     fig.suptitle(title, fontsize=10)
-    tmp = out + ".partial.png"
-    fig.savefig(tmp, dpi=dpi)
-    os.replace(tmp, out)
+    fig.savefig(out, dpi=dpi, format="png")
 
 
 if __name__ == "__main__":

@@ -81,6 +81,8 @@ class ConfigBuilder {
   // "dotted.key=value", value in TOML syntax; a bare word is taken as a string
   ConfigBuilder& set(std::string_view assignment);
   Config build() const;
+  // where a key was set ("file:line:col" or "--set k=v"), "" for a default
+  std::string source_of(std::string_view key) const;
 
  private:
   Config cfg_;
@@ -102,6 +104,10 @@ struct MeanInterval {
   int n = 0;
 };
 MeanInterval mean_interval(std::span<const double> samples);
+// mean -+ half width, clamped to what the quantity can take ([0, 1] for a
+// fraction: a t interval of win fractions may otherwise leave it)
+struct Interval;
+Interval bounds(const MeanInterval& m, double lo = 0.0, double hi = 1.0);
 // Student's t quantile for a two-sided 95% interval
 double t_quantile_975(int degrees_of_freedom);
 
@@ -185,9 +191,16 @@ struct RunResult {
 RunResult execute_run(const Plan& plan, const RunSpec& run);
 
 // the SQLite results database: experiment metadata, one row per run and per block
+// kWrite: an experiment's store; a new file gets keepout's tables, an
+// existing one must be keepout's (or an empty SQLite file), and one writer at
+// a time holds it (a second gets a clear error, not SQLite's). kRead: export
+// and plot; opened read-only, never written, refused unless it is a keepout
+// database that SQLite finds sound.
+enum class StoreAccess { kWrite, kRead };
+
 class ResultStore {
  public:
-  explicit ResultStore(const std::string& path);
+  explicit ResultStore(const std::string& path, StoreAccess access = StoreAccess::kWrite);
   ~ResultStore();
   ResultStore(const ResultStore&) = delete;
   ResultStore& operator=(const ResultStore&) = delete;
@@ -203,6 +216,7 @@ class ResultStore {
  private:
   std::string path_;
   ::sqlite3* db_ = nullptr;
+  int lock_fd_ = -1;  // kWrite: the file, flock()ed while this store is open
 };
 
 struct Progress {
@@ -238,9 +252,39 @@ std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> 
 
 // --- files -------------------------------------------------------------------
 
+// Where an output named `path` is written. Symbolic links are followed to the
+// file they name. A regular file (or a new one) is written to a temporary
+// beside it and renamed over it; anything else that exists (a device such as
+// /dev/null or /dev/full, a FIFO, a terminal) is written through, as a shell
+// redirection would, and never replaced. A directory is refused.
+struct OutputTarget {
+  std::string path;      // the file that is finally written (links resolved)
+  bool through = false;  // write straight into it: it is not a regular file
+};
+OutputTarget output_target(const std::string& path);
+// a name beside `path` for its temporary, distinct for every call in every
+// process (pid and a counter), ending in `ext` (".png" for tools that choose a
+// format by the name)
+std::string temporary_beside(const std::string& path, std::string_view ext = "");
+// fsync `tmp`, rename it to `path` and fsync the directory; throws naming both
+void publish(const std::string& tmp, const std::string& path);
+
+// The whole of a file that keepout reads (a config, a checkpoint): errors
+// name the file and say what it is not ("is a directory, not a config file"),
+// why it cannot be read, or that it is larger than max_bytes.
+std::string read_input_file(const std::string& path, std::string_view what, std::size_t max_bytes);
+// one line of a stream of lines (a replay, JSON lines on stdin), without its
+// newline; false at the end. A line longer than max_bytes is refused, naming
+// `where`, before it is all held in memory.
+bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where);
+inline constexpr std::size_t kMaxLineBytes = std::size_t{16} << 20;        // 16 MiB
+inline constexpr std::size_t kMaxConfigBytes = std::size_t{16} << 20;      // 16 MiB
+inline constexpr std::size_t kMaxCheckpointBytes = std::size_t{4} << 30;  // 4 GiB
+
 // A file that appears under its name only when commit() succeeds: it is
 // written to a temporary beside it and renamed, so an interrupted run never
-// leaves a half-written file under the real name.
+// leaves a half-written file under the real name (see OutputTarget for links
+// and special files). Errors name the file and the system's reason.
 class AtomicFile {
  public:
   explicit AtomicFile(std::string path);
@@ -249,12 +293,16 @@ class AtomicFile {
   AtomicFile& operator=(const AtomicFile&) = delete;
 
   std::ostream& stream() { return out_; }
-  void commit();  // flush, check, rename; throws std::runtime_error naming the file
+  // flush and fsync, so that only the rename is left; commit() does it if not done
+  void prepare();
+  void commit();  // prepare, rename; throws std::runtime_error naming the file
 
  private:
-  std::string path_;
-  std::string tmp_;
+  std::string path_;  // as given, for messages
+  OutputTarget target_;
+  std::string tmp_;   // empty when writing through
   std::ofstream out_;
+  bool prepared_ = false;
   bool committed_ = false;
 };
 

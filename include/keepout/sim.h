@@ -36,6 +36,10 @@ std::string_view to_string(Obstacle::Kind kind);
 // outward unit normal at the nearest surface point
 double signed_distance(const Obstacle& o, Vec2 p, Vec2* normal = nullptr);
 
+// the longest trial validate() accepts, in ticks: a bound on the work of one
+// trial (at about 10 million ticks a second, a second or so of simulation)
+inline constexpr std::int64_t kMaxTrialTicks = 10'000'000;
+
 // static description of the game's physics; defaults are DESIGN.md section 1
 struct SimConfig {
   double arena_width_mm = 2800.0;

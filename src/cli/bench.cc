@@ -67,7 +67,14 @@ Count run_threads(const Config& cfg, const std::string& a, const std::string& d,
 
 int bench(const BenchArgs& a) {
   const Config cfg = a.config.build();
-  const int all = a.threads > 0 ? a.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  // more threads than cores measure the scheduler: each thread's clock starts
+  // when it first runs, so the sum over staggered threads overstates the speed
+  if (a.threads > cores)
+    throw std::invalid_argument(fmt::format("bench: --threads {}: this machine has {} core{}; a speed-up is "
+                                            "measured on at most that many threads", a.threads, cores,
+                                            cores == 1 ? "" : "s"));
+  const int all = a.threads > 0 ? a.threads : cores;
   struct Row {
     std::string name;
     int threads;
@@ -135,7 +142,7 @@ Action add_bench(CLI::App& app) {
   args->config.add_to(*sub);
   sub->add_option("--seconds", args->seconds, "timed seconds per repeat")->check(CLI::Range(0.05, 600.0))->capture_default_str();
   sub->add_option("--repeats", args->repeats, "repeats; the median is reported")->check(CLI::Range(1, 100))->capture_default_str();
-  sub->add_option("--threads", args->threads, "threads for the many-thread case (0: every core)")->capture_default_str();
+  sub->add_option("--threads", args->threads, "threads for the many-thread case (0: every core; at most the cores)")->check(at_least(0))->capture_default_str();
   sub->add_flag("--json", args->json, "one JSON object");
   sub->add_flag("--csv", args->csv, "CSV rows");
   return [sub, args]() { return sub->parsed() ? bench(*args) : -1; };

@@ -70,8 +70,8 @@ Action add_challenge(CLI::App& app) {
   args->config.add_to(*sub);
   sub->add_option("--policy", args->policy, "the frozen policy: ckpt:PATH")->required();
   sub->add_option("--challenger", args->challenger, "the learner that challenges it")->capture_default_str();
-  sub->add_option("--trials", args->trials, "challenger's training trials")->check(CLI::PositiveNumber)->capture_default_str();
-  sub->add_option("--eval", args->eval, "frozen evaluation trials")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--trials", args->trials, "challenger's training trials")->check(at_least(1))->capture_default_str();
+  sub->add_option("--eval", args->eval, "frozen evaluation trials")->check(at_least(1))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();
   sub->add_option("--challenger-evaluation", args->challenger_evaluation,
                   "how the frozen challenger acts: sample or greedy (default: evaluation.policy, as the policy)")

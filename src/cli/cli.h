@@ -53,6 +53,10 @@ void add_robot_tool_help(CLI::App& app);
 // for a config error, 1 for another error, each with a message on stderr
 int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> actions);
 
+// an integer option's check: at least `min` (CLI11's PositiveNumber prints
+// the largest double, 309 digits, as its bound)
+CLI::Validator at_least(std::int64_t min);
+
 // the agent names for help texts
 std::string agent_list();
 

@@ -16,40 +16,16 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "cli/cli_test_util.h"
+
 namespace {
 
+using keepout_cli_test::keepout;
+using keepout_cli_test::Result;
+using keepout_cli_test::slurp;
+using keepout_cli_test::temp;
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
-
-struct Result {
-  int code = -1;
-  std::string out;  // stdout and stderr together
-};
-
-// runs the command; out holds stdout and stderr, or stdout alone
-Result keepout(const std::string& args, bool with_stderr = true) {
-  const std::string cmd = std::string(KEEPOUT_CLI) + " " + args + (with_stderr ? " 2>&1" : " 2>/dev/null");
-  Result r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (p == nullptr) return r;
-  std::array<char, 4096> buf;
-  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) r.out.append(buf.data(), n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// per process, so that two test runs at once (release and sanitizer, or two checkouts) never share a file
-fs::path temp(const std::string& name) {
-  return fs::path(::testing::TempDir()) / (std::to_string(getpid()) + "_" + name);
-}
 
 TEST(Cli, PlayPrintsWinTable) {
   const Result r = keepout("play --attacker heuristic --defender random --trials 200 --seed 7");

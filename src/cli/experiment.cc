@@ -92,7 +92,7 @@ int experiment(const ExperimentArgs& a) {
     for (const CellSummary& s : summary) {
       std::string grid;
       for (const auto& g : s.cell->grid) grid += fmt::format("{}\"{}\"", grid.empty() ? "" : ",", g);
-      const double lo = s.attacker.mean - s.attacker.half_width, hi = s.attacker.mean + s.attacker.half_width;
+      const auto [lo, hi] = bounds(s.attacker);
       cells += fmt::format(
           R"({}{{"attacker":"{}","defender":"{}","protocol":"{}","grid":[{}],"runs":{},"trials":{},)"
           R"("attacker_win_mean":{},"attacker_win_ci95":[{},{}],"pooled_ci95":[{},{}],)"
@@ -106,8 +106,7 @@ int experiment(const ExperimentArgs& a) {
                              R"("attacker_win_ci95":[{},{}]}})",
                              to_string(s.cell->config.learn.evaluation),
                              to_string(other_evaluation(s.cell->config.learn.evaluation)), s.other_evaluation.mean,
-                             s.other_evaluation.mean - s.other_evaluation.half_width,
-                             s.other_evaluation.mean + s.other_evaluation.half_width);
+                             bounds(s.other_evaluation).lo, bounds(s.other_evaluation).hi);
       cells += "}";
     }
     fmt::print(R"({{"experiment":"{}","quick":{},"db":"{}","seeds":{},"trials":{},"train_trials":{},)"
@@ -127,13 +126,12 @@ int experiment(const ExperimentArgs& a) {
     const MeanInterval& o = s.other_evaluation;
     const std::string other =
         !any_other ? ""
-        : o.n > 0  ? fmt::format("{:<24}  ", fmt::format("{:.3f} [{:.3f}, {:.3f}]", o.mean, o.mean - o.half_width,
-                                                          o.mean + o.half_width))
+        : o.n > 0  ? fmt::format("{:<24}  ", fmt::format("{:.3f} [{:.3f}, {:.3f}]", o.mean, bounds(o).lo,
+                                                          bounds(o).hi))
                    : fmt::format("{:<24}  ", "");
     fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}{}\n", s.cell->protocol, s.cell->attacker,
                s.cell->defender, s.attacker.mean,
-               fmt::format("[{:.3f}, {:.3f}]", s.attacker.mean - s.attacker.half_width,
-                           s.attacker.mean + s.attacker.half_width),
+               fmt::format("[{:.3f}, {:.3f}]", bounds(s.attacker).lo, bounds(s.attacker).hi),
                std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), other, verdict(s));
   }
   const ExperimentConfig& e = plan.cells.front().config.experiment;
@@ -166,7 +164,7 @@ Action add_experiment(CLI::App& app) {
   sub->add_flag("--json", args->json, "print the results as one JSON object");
   sub->add_flag("--resume", args->resume, "go on with the experiment already in the database, skipping finished runs");
   sub->add_option("--db", args->db, "results database (default results/<name>[.quick].db)");
-  sub->add_option("--threads", args->threads, "worker threads (0: every core)")->capture_default_str();
+  sub->add_option("--threads", args->threads, "worker threads (0: every core)")->check(at_least(0))->capture_default_str();
   return [sub, args]() { return sub->parsed() ? experiment(*args) : -1; };
 }
 

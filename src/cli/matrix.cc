@@ -77,7 +77,7 @@ Action add_matrix(CLI::App& app) {
   sub->add_option("--game", args->game, "game: " + names(matrix_game_names()))->capture_default_str();
   sub->add_option("--row", args->row, "row learner: " + names(matrix_learner_names()))->capture_default_str();
   sub->add_option("--col", args->col, "column learner")->capture_default_str();
-  sub->add_option("--steps", args->steps, "rounds to play")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--steps", args->steps, "rounds to play")->check(at_least(1))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();
   sub->add_option("--every", args->every, "print (and write to the CSV) every this many steps");
   sub->add_option("--csv", args->csv, "write step, distances and policies to this CSV file");

@@ -84,7 +84,7 @@ int run(const char* verb, std::string (*line_of)(const nlohmann::json&)) {
       nlohmann::json j;
       try {
         j = nlohmann::json::parse(line);
-      } catch (const nlohmann::json::parse_error& e) {
+      } catch (const nlohmann::json::exception& e) {  // a syntax error, or a number out of range (1e400)
         throw LineError{"", fmt::format("not JSON: {}", e.what())};
       }
       fmt::print("{}\n", line_of(j));

@@ -58,7 +58,7 @@ Action add_oracle(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--opponent", args->opponent, "the fixed opponent: random, still, heuristic or fixed:K")
       ->capture_default_str();
-  sub->add_option("--trials", args->trials, "starts")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--trials", args->trials, "starts")->check(at_least(1))->capture_default_str();
   sub->add_option("--grid", args->grid, "via points a side of the lattice over the arena")
       ->check(CLI::Range(1, 64))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();

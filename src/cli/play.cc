@@ -97,7 +97,7 @@ Action add_play(CLI::App& app) {
   sub->add_option("--defender", args->defender, "defender agent: " + agent_list())
       ->capture_default_str();
   sub->add_option("--trials", args->trials, "number of trials")
-      ->check(CLI::PositiveNumber)
+      ->check(at_least(1))
       ->capture_default_str();
   sub->add_option("--seed", args->seed, "seed of every generator in the run")->capture_default_str();
   sub->add_flag("--json", args->json, "print the summary as one JSON object");

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <filesystem>
 #include <memory>
 
@@ -48,8 +49,13 @@ class Ffmpeg {
       throw std::runtime_error("rendering GIF or MP4 needs the ffmpeg command: apt-get install ffmpeg "
                                "(or write PNG frames: -o folder/)");
     const std::string ext = std::filesystem::path(out).extension().string();
-    tmp_ = out + ".partial" + ext;
     out_ = out;
+    const OutputTarget target = output_target(out);
+    final_ = target.path;
+    // ffmpeg chooses the format by the name's extension: the temporary keeps it;
+    // a device or FIFO is written through with the format named
+    tmp_ = target.through ? target.path : temporary_beside(target.path, ext);
+    through_ = target.through;
     std::vector<std::string> args = {"ffmpeg", "-loglevel", "error", "-y", "-f", "rawvideo", "-pixel_format", "rgba",
                                      "-video_size", fmt::format("{}x{}", w, h), "-framerate", fmt::format("{}", fps),
                                      "-i", "-"};
@@ -58,6 +64,7 @@ class Ffmpeg {
     } else {
       args.insert(args.end(), {"-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p"});
     }
+    if (through_) args.insert(args.end(), {"-f", ext == ".gif" ? "gif" : "mp4"});
     args.push_back(tmp_);
     int fds[2];
     if (pipe(fds) != 0) throw std::runtime_error("render: cannot make a pipe to ffmpeg");
@@ -87,18 +94,56 @@ class Ffmpeg {
     int status = 0;
     waitpid(pid_, &status, 0);
     if (!keep || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-      std::filesystem::remove(tmp_);
+      if (!through_) std::filesystem::remove(tmp_);
       if (keep) throw std::runtime_error(fmt::format("render: ffmpeg failed writing {}", out_));
       return;
     }
-    std::filesystem::rename(tmp_, out_);
+    if (!through_) publish(tmp_, final_);
   }
 
  private:
-  std::string out_, tmp_;
+  std::string out_, final_, tmp_;
+  bool through_ = false;
   pid_t pid_ = 0;
   std::FILE* pipe_ = nullptr;
 };
+
+bool is_frame_name(const std::string& name) {
+  return name.size() == 15 && name.starts_with("frame_") && name.ends_with(".png") &&
+         std::all_of(name.begin() + 6, name.begin() + 11, [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// A folder of frames, frame_00000.png on: drawn into a folder beside it and
+// moved in only when all are written, replacing the frames of an earlier
+// render (whose extra frames would otherwise outlive it); other files stay.
+int write_frames(const Replay& replay, const std::vector<std::size_t>& trials, std::size_t step, int trail,
+                 const RenderOptions& o, Canvas& canvas, const std::filesystem::path& out) {
+  namespace fs = std::filesystem;
+  if (fs::exists(out) && !fs::is_directory(out))
+    throw std::runtime_error(fmt::format("{}: exists and is not a folder for frames", out.string()));
+  const fs::path parent = out.has_parent_path() ? out.parent_path() : fs::path(".");
+  fs::create_directories(parent);
+  const fs::path tmp = temporary_beside(fs::absolute(out).lexically_normal().string());
+  struct Cleanup {
+    fs::path dir;
+    ~Cleanup() {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    }
+  } cleanup{tmp};
+  fs::create_directory(tmp);
+  int frames = 0;
+  for (std::size_t t : trials)
+    for (std::size_t f = 0; f < replay.trials[t].frames.size(); f += step, ++frames) {
+      draw(replay_scene(replay, t, f, trail), o, canvas);
+      write_png(canvas, (tmp / fmt::format("frame_{:05}.png", frames)).string());
+    }
+  fs::create_directories(out);
+  for (const auto& e : fs::directory_iterator(out))
+    if (e.is_regular_file() && is_frame_name(e.path().filename().string())) fs::remove(e.path());
+  for (const auto& e : fs::directory_iterator(tmp)) fs::rename(e.path(), out / e.path().filename());
+  return frames;
+}
 
 int render(const RenderArgs& a) {
   const Replay replay = read_replay(a.replay);
@@ -129,12 +174,7 @@ int render(const RenderArgs& a) {
       }
     ff.finish();
   } else if (ext.empty()) {  // a folder of frames
-    std::filesystem::create_directories(out);
-    for (std::size_t t : trials)
-      for (std::size_t f = 0; f < replay.trials[t].frames.size(); f += step, ++frames) {
-        draw(replay_scene(replay, t, f, a.trail), o, canvas);
-        write_png(canvas, (out / fmt::format("frame_{:05}.png", frames)).string());
-      }
+    frames = write_frames(replay, trials, step, a.trail, o, canvas, out);
   } else {
     throw std::invalid_argument(fmt::format("render: {}: write .gif, .mp4, .png or a folder", a.out));
   }

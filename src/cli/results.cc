@@ -5,6 +5,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -27,39 +29,52 @@ std::string csv_field(std::string_view s) {
   return out + "\"";
 }
 
-// every row of a query as CSV, with its column names as the header
-void query_to_csv(sqlite3* db, const std::string& sql, const std::string& path) {
+// every row of a query as CSV, with its column names as the header, into a
+// file that is prepared (written and synced) but not yet renamed into place.
+// A column named seed is SQLite's signed 64 bits holding the unsigned seed
+// that --seed takes: it is written as that unsigned number.
+void query_to_csv(sqlite3* db, const std::string& sql, AtomicFile& f) {
   sqlite3_stmt* st = nullptr;
   if (sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) != SQLITE_OK)
     throw std::runtime_error(fmt::format("export: {}", sqlite3_errmsg(db)));
   std::unique_ptr<sqlite3_stmt, decltype(&sqlite3_finalize)> guard(st, sqlite3_finalize);
-  AtomicFile f(path);
   const int n = sqlite3_column_count(st);
-  for (int c = 0; c < n; ++c) f.stream() << (c ? "," : "") << csv_field(sqlite3_column_name(st, c));
+  std::vector<bool> seed(static_cast<std::size_t>(n));
+  for (int c = 0; c < n; ++c) {
+    seed[static_cast<std::size_t>(c)] = std::string_view(sqlite3_column_name(st, c)) == "seed";
+    f.stream() << (c ? "," : "") << csv_field(sqlite3_column_name(st, c));
+  }
   f.stream() << "\n";
   int rc;
   while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
     for (int c = 0; c < n; ++c) {
+      f.stream() << (c ? "," : "");
+      if (seed[static_cast<std::size_t>(c)] && sqlite3_column_type(st, c) == SQLITE_INTEGER) {
+        f.stream() << static_cast<std::uint64_t>(sqlite3_column_int64(st, c));
+        continue;
+      }
       const auto* t = sqlite3_column_text(st, c);
-      f.stream() << (c ? "," : "") << csv_field(t ? reinterpret_cast<const char*>(t) : "");
+      f.stream() << csv_field(t ? reinterpret_cast<const char*>(t) : "");
     }
     f.stream() << "\n";
   }
   if (rc != SQLITE_DONE) throw std::runtime_error(fmt::format("export: {}", sqlite3_errmsg(db)));
-  f.commit();
-}
-
-void require_file(const std::string& path) {
-  if (!std::filesystem::exists(path))
-    throw std::runtime_error(fmt::format("{}: no such results database", path));
+  f.prepare();
 }
 
 int export_csv(const std::string& db_path, const std::string& dir) {
-  require_file(db_path);
-  ResultStore store(db_path);
+  ResultStore store(db_path, StoreAccess::kRead);
   sqlite3* db = store.handle();
+  if (std::filesystem::exists(dir) && !std::filesystem::is_directory(dir))
+    throw std::runtime_error(fmt::format("{}: exists and is not a folder for the CSV files", dir));
   std::filesystem::create_directories(dir);
-  const auto in = [&](const char* name) { return (std::filesystem::path(dir) / name).string(); };
+  // all five files are written beside their names and renamed only when every
+  // one is complete: a failed export leaves the folder as it was
+  std::vector<std::unique_ptr<AtomicFile>> files;
+  const auto in = [&](const char* name) -> AtomicFile& {
+    files.push_back(std::make_unique<AtomicFile>((std::filesystem::path(dir) / name).string()));
+    return *files.back();
+  };
   query_to_csv(db, "SELECT id AS experiment, name, git_commit, started_at, quick, seeds, trials, "
                    "train_trials, eval_trials, block FROM experiments ORDER BY id", in("experiments.csv"));
   query_to_csv(db, "SELECT * FROM cells ORDER BY experiment, cell", in("cells.csv"));
@@ -77,13 +92,16 @@ int export_csv(const std::string& db_path, const std::string& dir) {
   std::map<std::pair<std::int64_t, std::int64_t>, std::vector<double>> fractions;
   {
     sqlite3_stmt* st = nullptr;
-    sqlite3_prepare_v2(db, "SELECT experiment, cell, attacker_wins, trials FROM runs", -1, &st, nullptr);
+    // in run order, so that the sums are the same however the runs were stored (a resume)
+    if (sqlite3_prepare_v2(db, "SELECT experiment, cell, attacker_wins, trials FROM runs ORDER BY experiment, run",
+                           -1, &st, nullptr) != SQLITE_OK)
+      throw std::runtime_error(fmt::format("export: {}", sqlite3_errmsg(db)));
     while (sqlite3_step(st) == SQLITE_ROW)
       fractions[{sqlite3_column_int64(st, 0), sqlite3_column_int64(st, 1)}].push_back(
           static_cast<double>(sqlite3_column_int64(st, 2)) / static_cast<double>(sqlite3_column_int64(st, 3)));
     sqlite3_finalize(st);
   }
-  AtomicFile f(in("summary.csv"));
+  AtomicFile& f = in("summary.csv");
   f.stream() << "experiment,cell,attacker,defender,protocol,grid,runs,attacker_win_mean,ci95_lo,ci95_hi\n";
   sqlite3_stmt* st = nullptr;
   sqlite3_prepare_v2(db, "SELECT experiment, cell, attacker, defender, protocol, grid FROM cells ORDER BY experiment, cell",
@@ -91,12 +109,14 @@ int export_csv(const std::string& db_path, const std::string& dir) {
   while (sqlite3_step(st) == SQLITE_ROW) {
     const auto key = std::pair{sqlite3_column_int64(st, 0), sqlite3_column_int64(st, 1)};
     const MeanInterval m = mean_interval(fractions[key]);
+    const Interval ci = bounds(m);
     auto text = [&](int c) { return csv_field(reinterpret_cast<const char*>(sqlite3_column_text(st, c))); };
     f.stream() << fmt::format("{},{},{},{},{},{},{},{},{},{}\n", key.first, key.second, text(2), text(3),
-                              text(4), text(5), m.n, m.mean, m.mean - m.half_width, m.mean + m.half_width);
+                              text(4), text(5), m.n, m.mean, ci.lo, ci.hi);
   }
   sqlite3_finalize(st);
-  f.commit();
+  f.prepare();
+  for (auto& file : files) file->commit();
   fmt::print("wrote experiments.csv, cells.csv, runs.csv, blocks.csv and summary.csv to {}\n", dir);
   return 0;
 }
@@ -117,7 +137,8 @@ int run_python(const std::vector<std::string>& args) {
 constexpr const char* kPython = "/usr/bin/python3";
 
 int plot(const std::string& db, const std::string& out, int width, int height) {
-  require_file(db);
+  ResultStore(db, StoreAccess::kRead);  // a clear error here, not a Python traceback
+  const OutputTarget target = output_target(out);
   if (access(kPython, X_OK) != 0 ||
       run_python({kPython, "-c", "import matplotlib, tomllib"}) != 0)
     throw std::runtime_error(
@@ -125,13 +146,20 @@ int plot(const std::string& db, const std::string& out, int width, int height) {
         "(scripts/setup.sh installs it)");
   char tmpl[] = "/tmp/keepout-plot-XXXXXX.py";
   const int fd = mkstemps(tmpl, 3);
-  if (fd < 0) throw std::runtime_error("cannot create a temporary file for the plot script");
+  if (fd < 0)
+    throw std::runtime_error(fmt::format("cannot create a temporary file for the plot script: {}", std::strerror(errno)));
   const std::string script = kPlotScript;
   const bool written = write(fd, script.data(), script.size()) == static_cast<ssize_t>(script.size());
   close(fd);
-  const int rc = written ? run_python({kPython, tmpl, db, out, std::to_string(width), std::to_string(height)}) : 1;
+  // the script draws into a temporary beside the output, renamed only when it succeeds
+  const std::string png = target.through ? target.path : temporary_beside(target.path, ".png");
+  const int rc = written ? run_python({kPython, tmpl, db, png, std::to_string(width), std::to_string(height)}) : 1;
   unlink(tmpl);
-  if (rc != 0) throw std::runtime_error(fmt::format("the plot script failed for {} (exit {})", db, rc));
+  if (rc != 0) {
+    if (!target.through) std::filesystem::remove(png);
+    throw std::runtime_error(fmt::format("the plot script failed for {} (exit {})", db, rc));
+  }
+  if (!target.through) publish(png, target.path);
   fmt::print("wrote {}\n", out);
   return 0;
 }

@@ -41,9 +41,9 @@ int make_synthetic(const TrackArgs& a) {
   vision::SyntheticCamera camera(cam, sim.arena_width_mm, sim.arena_height_mm);
   const auto frames = vision::random_drive(a.seconds, a.fps, 2, 10, 1);
   const fs::path truth_path = fs::path(a.make_synthetic) / "truth.jsonl";
-  const fs::path tmp = truth_path.string() + ".tmp";
   {
-    std::ofstream truth(tmp);
+    AtomicFile file(truth_path.string());
+    std::ostream& truth = file.stream();
     for (std::size_t i = 0; i < frames.size(); ++i) {
       const cv::Mat img = camera.render(frames[i].markers, frames[i].t_s);
       const std::string name = fmt::format("frame_{:05d}.png", i);
@@ -61,8 +61,8 @@ int make_synthetic(const TrackArgs& a) {
       }
       truth << nlohmann::json{{"frame", name}, {"t", frames[i].t_s}, {"robots", robots}}.dump() << "\n";
     }
+    file.commit();
   }
-  fs::rename(tmp, truth_path);
   fmt::print("wrote {} frames of 2 simulated robots (markers 10, 11) at {} frames/s to {}, truth in truth.jsonl\n",
              frames.size(), a.fps, a.make_synthetic);
   return 0;

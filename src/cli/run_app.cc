@@ -1,6 +1,8 @@
 // the part of main() both binaries share: parse, run the chosen subcommand,
 // turn errors into messages and exit codes
 #include <exception>
+#include <new>
+#include <string_view>
 
 #include <fmt/format.h>
 
@@ -8,7 +10,64 @@
 
 namespace keepout::cli {
 
+namespace {
+
+// CLI11 reads integers with strtoll/strtoull in base 0: "-1" becomes 2^64 - 1
+// for an unsigned option, "010" is octal, "0x10" hex, and a number past the
+// type's range is clamped. Every integer option is checked first: decimal
+// digits only, a sign only where the type has one, within 64 bits (CLI11 then
+// refuses what does not fit a narrower type).
+std::string integer_error(std::string& s, bool is_signed) {
+  std::string_view digits = s;
+  if (is_signed && digits.starts_with('-')) digits.remove_prefix(1);
+  const bool decimal = !digits.empty() && digits.find_first_not_of("0123456789") == std::string_view::npos;
+  if (!decimal)
+    return fmt::format("{} is not {} integer (decimal digits{})", s, is_signed ? "an" : "a non-negative",
+                       is_signed ? ", with a leading - if negative" : " only");
+  // leading zeros go (CLI11 would read 010 as octal 8); beyond 64 bits: compare as text
+  while (digits.size() > 1 && digits.front() == '0') digits.remove_prefix(1);
+  const std::string_view max = is_signed ? (s.starts_with('-') ? "9223372036854775808" : "9223372036854775807")
+                                         : "18446744073709551615";
+  if (digits.size() > max.size() || (digits.size() == max.size() && digits > max))
+    return fmt::format("{} is outside the range of a {}-bit integer", s, 64);
+  s = (s.starts_with('-') ? "-" : "") + std::string(digits);
+  return "";
+}
+
+void check_integers(CLI::App* app) {
+  for (CLI::Option* opt : app->get_options()) {
+    const std::string type = opt->get_type_name();
+    if (type != "INT" && type != "UINT") continue;
+    const bool is_signed = type == "INT";
+    opt->check(CLI::Validator([is_signed](std::string& s) { return integer_error(s, is_signed); },
+                              "", is_signed ? "integer" : "non-negative integer"));
+  }
+  for (CLI::App* sub : app->get_subcommands({})) check_integers(sub);
+}
+
+}  // namespace
+
+CLI::Validator at_least(std::int64_t min) {
+  return CLI::Validator(
+      [min](std::string& s) {
+        std::int64_t v = 0;
+        if (!CLI::detail::lexical_cast(s, v)) return fmt::format("{} is not an integer", s);
+        return v < min ? fmt::format("must be at least {}, got {}", min, s) : std::string();
+      },
+      fmt::format("at least {}", min), fmt::format("AT_LEAST_{}", min));
+}
+
 int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> actions) {
+  check_integers(&app);
+  // an unknown word where the subcommand goes: say so (CLI11 says only that a subcommand is required)
+  if (argc > 1 && argv[1][0] != '-' && app.get_subcommands([&](CLI::App* s) { return s->check_name(argv[1]); }).empty()) {
+    std::string names;
+    for (const CLI::App* s : app.get_subcommands({}))
+      if (!s->get_name().empty()) names += (names.empty() ? "" : ", ") + s->get_name();
+    fmt::print(stderr, "keepout: unknown command '{}'; the commands: {} (keepout --help says what each does)\n",
+               argv[1], names);
+    return 2;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -20,6 +79,10 @@ int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> action
   } catch (const keepout::ConfigError& e) {
     fmt::print(stderr, "keepout: config error: {}\n", e.what());
     return 2;
+  } catch (const std::bad_alloc&) {
+    fmt::print(stderr, "keepout: error: out of memory: the run needs more memory than this machine gives it "
+                       "(a large tiles.memory_size, a long run kept in memory, or a huge input file)\n");
+    return 1;
   } catch (const std::exception& e) {
     fmt::print(stderr, "keepout: error: {}\n", e.what());
     return 1;

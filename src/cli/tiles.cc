@@ -33,8 +33,23 @@ int run_tiles(const TilesArgs& a) {
       const auto j = nlohmann::json::parse(line);
       if (!j.is_object() || !j.contains("floats") || !j["floats"].is_array())
         throw std::invalid_argument(R"(expected {"floats": [numbers], "ints": [integers]})");
-      floats = j["floats"].get<std::vector<double>>();
-      ints = j.contains("ints") ? j["ints"].get<std::vector<std::int64_t>>() : std::vector<std::int64_t>{};
+      // read strictly: nlohmann's get<> would take 1.5 as the int 1 and a
+      // number past 64 bits modulo 2^64
+      floats.clear();
+      for (const auto& x : j["floats"]) {
+        if (!x.is_number()) throw std::invalid_argument(fmt::format("floats: {} is not a number", x.dump()));
+        floats.push_back(x.get<double>());
+      }
+      ints.clear();
+      if (j.contains("ints")) {
+        if (!j["ints"].is_array()) throw std::invalid_argument("ints: expected an array of integers");
+        for (const auto& x : j["ints"]) {
+          if (!x.is_number_integer() ||
+              (x.is_number_unsigned() && x.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)))
+            throw std::invalid_argument(fmt::format("ints: {} is not an integer of 64 bits", x.dump()));
+          ints.push_back(x.get<std::int64_t>());
+        }
+      }
       if (a.hashed != 0)
         tiles_hashed(a.hashed, a.tilings, floats, a.wrap, ints, out);
       else if (a.wrap.empty())
@@ -58,7 +73,7 @@ Action add_tiles(CLI::App& app) {
   auto args = std::make_shared<TilesArgs>();
   sub->add_option("--tilings", args->tilings, "number of tilings")->check(CLI::Range(1, 64))->capture_default_str();
   sub->add_option("--iht", args->iht, "size of the index hash table (shared by all lines)")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(at_least(1))->capture_default_str();
   sub->add_option("--wrap-widths", args->wrap, "tileswrap: tiles per wrap for each float, 0 = no wrap")
       ->delimiter(',');
   sub->add_option("--hashed", args->hashed, "fast mode: hash into a table of this size, no IHT");

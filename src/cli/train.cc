@@ -137,15 +137,15 @@ Action add_train(CLI::App& app) {
   args->config.add_to(*sub);
   sub->add_option("--attacker", args->attacker, "attacker agent: " + agent_list())->capture_default_str();
   sub->add_option("--defender", args->defender, "defender agent: " + agent_list())->capture_default_str();
-  sub->add_option("--trials", args->trials, "training trials")->check(CLI::PositiveNumber)->capture_default_str();
+  sub->add_option("--trials", args->trials, "training trials")->check(at_least(1))->capture_default_str();
   sub->add_option("--block", args->block, "trials per point of the learning curve")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(at_least(1))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed of every generator in the run")->capture_default_str();
   sub->add_option("--save", args->save, "write DIR/attacker.ckpt and DIR/defender.ckpt for the learners");
   sub->add_option("--eval", args->eval,
                   "at every point of the curve, also play this many trials frozen under each evaluation policy "
                   "(sample, then greedy; they count toward nothing and do not learn)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
+      ->check(at_least(0))->capture_default_str();
   sub->add_flag("--json", args->json, "print the curve as one JSON object");
   return [sub, args]() { return sub->parsed() ? train(*args) : -1; };
 }

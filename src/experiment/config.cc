@@ -553,11 +553,13 @@ void validate_experiment(const ExperimentConfig& e) {
 }  // namespace
 
 ConfigBuilder& ConfigBuilder::file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(fmt::format("{}: cannot read config file", path));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return text(ss.str(), path);
+  std::string bytes;
+  try {
+    bytes = read_input_file(path, "config file", kMaxConfigBytes);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(e.what());
+  }
+  return text(bytes, path);
 }
 
 ConfigBuilder& ConfigBuilder::text(std::string_view toml_text, std::string_view source_name) {
@@ -580,6 +582,9 @@ ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
     throw ConfigError(fmt::format("{}: expected key=value", source));
   const std::string_view key = trim(assignment.substr(0, eq));
   const std::string_view value = trim(assignment.substr(eq + 1));
+  // "a = 1\nb = 2" would set b too
+  if (std::any_of(value.begin(), value.end(), [](char c) { return static_cast<unsigned char>(c) < 0x20 && c != '\t'; }))
+    throw ConfigError(fmt::format("--set {}: the value must be one line, without control characters", key));
   const auto& keys = key_paths();
   if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
     const std::string_view section = section_of(key);
@@ -626,7 +631,12 @@ Config ConfigBuilder::build() const {
     visit_keys(c, [&](const Key& k, auto& field) {
       if (k.path == key) value = format_value(field);
     });
-    const auto it = where_.find(key);
+    // the key the check names; when that one was not set, the first key the
+    // message mentions that was (a check of several keys blames the one the user changed)
+    auto it = where_.find(key);
+    if (it == where_.end())
+      for (const std::string& k : key_paths())
+        if (msg.find(k) != std::string_view::npos && (it = where_.find(k)) != where_.end()) break;
     const std::string where = it != where_.end() ? it->second : "config (default value)";
     throw ConfigError(value.empty() ? fmt::format("{}: {}", where, msg)
                                     : fmt::format("{}: {} (got {})", where, msg, value));
@@ -645,6 +655,11 @@ Config ConfigBuilder::build() const {
     l->gamma = derived;
   }
   return out;
+}
+
+std::string ConfigBuilder::source_of(std::string_view key) const {
+  const auto it = where_.find(key);
+  return it == where_.end() ? "" : it->second;
 }
 
 std::string dump_config(const Config& cfg) {

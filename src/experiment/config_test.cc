@@ -104,11 +104,45 @@ TEST(Config, SetErrorsNameTheOverride) {
               HasSubstr("expected an integer, got a string \"many\""));
 }
 
+// a check of several keys blames the one that was set, with its file:line:col,
+// not "(default value)" of the key the check is written against
+TEST(Config, ChecksOfSeveralKeysBlameTheOneSet) {
+  EXPECT_THAT(from_text("[timing]\ntick_s = 0.3\n"),
+              HasSubstr("exp.toml:2:10: timing.latency_s: must be a whole number of ticks of timing.tick_s = 0.3 s"));
+  EXPECT_THAT(from_text("[robots]\nradius_mm = 700\n"),
+              HasSubstr("exp.toml:2:13: arena.zone_radius_mm: a defender must fit"));
+  EXPECT_THAT(from_text("[timing]\ntick_s = 1e9\n"), HasSubstr("exp.toml:2:10: timing.latency_s: must be at least 1 tick"));
+}
+
+// what would set another key, or be overridden, is refused
+TEST(Config, SetTakesOneValueOnOneLine) {
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("rules.time_limit_s=10\ntiming.tick_s=0.5").build(); }),
+              HasSubstr("--set rules.time_limit_s: the value must be one line"));
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("rules.time_limit_s=10\rtiming.tick_s=0.5").build(); }),
+              HasSubstr("must be one line"));
+  const Config c = ConfigBuilder().set("rules.time_limit_s = 12  ").build();
+  EXPECT_EQ(c.game.sim.time_limit_s, 12.0);
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("experiment.seed=99999999999999999999").build(); }),
+              HasSubstr("experiment.seed"));
+}
+
+TEST(Config, SweptKeySetOnTheCommandLineIsRefused) {
+  ConfigBuilder b;
+  b.text("[experiment]\nname = \"x\"\n[sweep]\n\"arena.zone_radius_mm\" = [200, 300]\n", "exp.toml");
+  EXPECT_NO_THROW(plan_experiment(b, true));
+  b.set("arena.zone_radius_mm=250");
+  EXPECT_THAT(error_of([&] { plan_experiment(b, true); }),
+              HasSubstr("--set arena.zone_radius_mm=250: arena.zone_radius_mm is swept by the experiment's [sweep]"));
+}
+
 TEST(Config, SyntaxErrorsAndMissingFiles) {
   EXPECT_THAT(from_text("[arena\n"), HasSubstr("exp.toml:1:"));
   EXPECT_THAT(from_text("[arena\n"), HasSubstr("TOML syntax error"));
   EXPECT_THAT(error_of([] { ConfigBuilder().file("/nonexistent/x.toml"); }),
-              HasSubstr("/nonexistent/x.toml: cannot read config file"));
+              HasSubstr("/nonexistent/x.toml: cannot read config file: No such file or directory"));
+  // a directory opens as a stream on Linux and reads as empty: refused by name
+  EXPECT_THAT(error_of([] { ConfigBuilder().file(::testing::TempDir()); }),
+              HasSubstr("is a directory, not a config file"));
 }
 
 TEST(Config, DumpListsEveryKeyAndReadsBackToTheSameConfig) {

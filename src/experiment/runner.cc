@@ -24,6 +24,10 @@ double t_quantile_975(int df) {
   return 1.959964 + 2.5 / df;  // within 0.002 of the exact quantile beyond 30
 }
 
+Interval bounds(const MeanInterval& m, double lo, double hi) {
+  return {std::clamp(m.mean - m.half_width, lo, hi), std::clamp(m.mean + m.half_width, lo, hi)};
+}
+
 MeanInterval mean_interval(std::span<const double> x) {
   MeanInterval m;
   m.n = static_cast<int>(x.size());
@@ -51,6 +55,12 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
   plan.block = e.block;
   plan.config_toml = dump_config(base);
 
+  // a --set of a swept key would be overridden at every grid point
+  for (const SweepAxis& axis : base.sweep)
+    if (const std::string src = builder.source_of(axis.key); src.starts_with("--set"))
+      throw ConfigError(fmt::format("{}: {} is swept by the experiment's [sweep] ({} values); the sweep would "
+                                    "override it at every point: drop the --set, or sweep other values in a "
+                                    "config file", src, axis.key, axis.values.size()));
   // the grid: every combination of the sweep axes, the last axis fastest
   std::vector<std::vector<std::string>> grid{{}};
   for (const SweepAxis& axis : base.sweep) {

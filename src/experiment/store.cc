@@ -1,5 +1,13 @@
 // the results database (SQLite, WAL, one transaction per finished run)
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <cctype>
+#include <filesystem>
+#include <utility>
+#include <vector>
 
 #include <chrono>
 #include <ctime>
@@ -115,19 +123,122 @@ WinTable get_table(const Stmt& st, int first) {
 
 }  // namespace
 
-ResultStore::ResultStore(const std::string& path) : path_(path) {
-  if (sqlite3_open(path.c_str(), &db_) != SQLITE_OK) {
+namespace {
+
+// the columns keepout reads of each of its tables
+constexpr std::pair<const char*, const char*> kTables[] = {
+    {"experiments", "id, name, config, git_commit, started_at, quick, seeds, trials, train_trials, eval_trials, block"},
+    {"cells", "experiment, cell, attacker, defender, protocol, grid"},
+    {"runs", "experiment, run, cell, seed_index, seed, trials, attacker_wins, impeded, timeouts, total_seconds, "
+             "attacker_return, defender_return, finished_at"},
+    {"blocks", "experiment, run, phase, block, first_trial, trials, attacker_wins, impeded, timeouts, "
+               "total_seconds, attacker_return, defender_return"},
+};
+
+// file:PATH?mode=ro, the path percent-encoded as RFC 3986 asks
+std::string sqlite_uri(const std::string& path, bool immutable) {
+  std::string uri = "file:";
+  for (unsigned char c : path) {
+    if (std::isalnum(c) || c == '/' || c == '.' || c == '_' || c == '-' || c == '~')
+      uri += static_cast<char>(c);
+    else
+      uri += fmt::format("%{:02X}", c);
+  }
+  return uri + (immutable ? "?mode=ro&immutable=1" : "?mode=ro");
+}
+
+std::vector<std::string> table_names(sqlite3* db, const std::string& path) {
+  std::vector<std::string> names;
+  Stmt q(db, "SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name", path);
+  while (q.row()) names.push_back(q.text(0));
+  return names;
+}
+
+// why the open database is not keepout's, or "" when it is; `empty_ok`
+// accepts an SQLite file without tables (a new store)
+std::string not_keepout(sqlite3* db, const std::string& path, bool empty_ok) {
+  const std::vector<std::string> names = table_names(db, path);
+  if (names.empty()) return empty_ok ? "" : "it holds no tables (no experiment was ever stored in it)";
+  for (const auto& [table, columns] : kTables) {
+    const std::string sql = fmt::format("SELECT {} FROM {} LIMIT 0", columns, table);
+    sqlite3_stmt* st = nullptr;
+    const int rc = sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr);
+    sqlite3_finalize(st);
+    if (rc != SQLITE_OK) {
+      std::string list;
+      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+      return fmt::format("{} (its tables: {})", sqlite3_errmsg(db), list);
+    }
+  }
+  return "";
+}
+
+}  // namespace
+
+ResultStore::ResultStore(const std::string& path, StoreAccess access) : path_(path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const bool reading = access == StoreAccess::kRead;
+  const auto st = fs::status(path, ec);
+  if (fs::is_directory(st)) throw std::runtime_error(fmt::format("{}: is a directory, not a results database", path));
+  if (reading && !fs::exists(st)) throw std::runtime_error(fmt::format("{}: no such results database", path));
+  if (fs::exists(st) && !fs::is_regular_file(st))
+    throw std::runtime_error(fmt::format("{}: is not a regular file, so not a results database", path));
+  const bool existed = fs::exists(st) && fs::file_size(path, ec) > 0;
+  if (reading && !existed)
+    throw std::runtime_error(fmt::format("{}: is empty, not a keepout results database", path));
+  // A reader of a WAL database would create its -wal and -shm files. When there
+  // is no -wal file, no writer is at work (nor was one cut short), and the file
+  // is opened as immutable, which writes nothing at all.
+  const bool immutable = reading && !fs::exists(path + "-wal", ec);
+  const int flags = reading ? SQLITE_OPEN_READONLY | SQLITE_OPEN_URI : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
+  const std::string name = reading ? sqlite_uri(fs::absolute(path).string(), immutable) : path;
+  if (sqlite3_open_v2(name.c_str(), &db_, flags, nullptr) != SQLITE_OK) {
     const std::string msg = db_ ? sqlite3_errmsg(db_) : "out of memory";
     sqlite3_close(db_);
     db_ = nullptr;
     throw std::runtime_error(fmt::format("{}: cannot open the results database: {}", path, msg));
   }
-  sqlite3_busy_timeout(db_, 10000);
-  exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;", path_);
-  exec(db_, kSchema, path_);
+  try {
+    sqlite3_busy_timeout(db_, 10000);
+    if (existed) {
+      // the first read is where SQLite finds that a file is not a database
+      std::string why;
+      try {
+        why = not_keepout(db_, path_, !reading);
+      } catch (const std::runtime_error&) {
+        why = sqlite3_errmsg(db_);
+      }
+      if (!why.empty())
+        throw std::runtime_error(fmt::format("{}: not a keepout results database: {}", path, why));
+      if (reading) {
+        Stmt check(db_, "PRAGMA quick_check", path_);
+        if (check.row() && check.text(0) != "ok")
+          throw std::runtime_error(fmt::format("{}: the database is damaged: {}", path, check.text(0)));
+      }
+    }
+    if (!reading) {
+      // one writer: a second experiment on the same file would wait on
+      // SQLite's locks and then fail with its message; say who holds it instead
+      lock_fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+      if (lock_fd_ < 0 || ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0)
+        throw std::runtime_error(fmt::format(
+            "{}: another keepout process is writing to this database; wait for it to finish or choose another --db",
+            path));
+      exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;", path_);
+      exec(db_, kSchema, path_);
+    }
+  } catch (...) {
+    if (lock_fd_ >= 0) ::close(lock_fd_);
+    sqlite3_close(db_);
+    throw;
+  }
 }
 
-ResultStore::~ResultStore() { sqlite3_close(db_); }
+ResultStore::~ResultStore() {
+  sqlite3_close(db_);
+  if (lock_fd_ >= 0) ::close(lock_fd_);
+}
 
 std::int64_t ResultStore::open_experiment(const Plan& plan, bool resume) {
   {

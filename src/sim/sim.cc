@@ -25,10 +25,18 @@ void require(bool ok, std::string_view field, std::string_view allowed) {
   if (!ok) throw std::invalid_argument(fmt::format("{}: {}", field, allowed));
 }
 
-void require_whole_ticks(double seconds, double tick_s, std::string_view field) {
+// a duration that the simulation can count in ticks: a whole number of them
+// (to a millionth of a tick), at least `min_ticks` and at most kMaxTrialTicks
+void require_whole_ticks(double seconds, double tick_s, std::string_view field, double min_ticks) {
   const double ticks = seconds / tick_s;
+  if (seconds > 0.0) min_ticks = std::max(min_ticks, 1.0);  // a positive time is not rounded to none
+  require(std::isfinite(ticks) && ticks <= static_cast<double>(kMaxTrialTicks), field,
+          fmt::format("must be at most {} ticks of timing.tick_s = {} s (a trial longer than that "
+                      "cannot be simulated)", kMaxTrialTicks, tick_s));
   require(std::abs(ticks - std::round(ticks)) < 1e-6, field,
-          fmt::format("must be a whole number of ticks of {} s", tick_s));
+          fmt::format("must be a whole number of ticks of timing.tick_s = {} s", tick_s));
+  require(std::round(ticks) >= min_ticks, field,
+          fmt::format("must be at least {} tick{} of timing.tick_s = {} s", min_ticks, min_ticks == 1.0 ? "" : "s", tick_s));
 }
 
 // the point-to-point controller: aim for the largest speed from which the robot
@@ -168,8 +176,8 @@ void validate(const SimConfig& c) {
   const double half_min = 0.5 * std::min(c.arena_width_mm, c.arena_height_mm);
   require(c.zone_radius_mm + 2.0 * c.robot_radius_mm < half_min, "arena.zone_radius_mm",
           fmt::format("a defender must fit between the zone and the walls: zone radius plus a "
-                      "robot diameter below half the smaller arena side "
-                      "({} mm)", half_min));
+                      "robot diameter (robots.radius_mm) below half the smaller arena side "
+                      "(arena.width_mm, arena.height_mm: {} mm)", half_min));
   for (auto [lim, name] : {std::pair{&c.attacker, "attacker"}, std::pair{&c.defender, "defender"}}) {
     require(positive(lim->max_speed_mm_s), fmt::format("{}.max_speed_mm_s", name),
             "must be a positive number");
@@ -179,19 +187,20 @@ void validate(const SimConfig& c) {
   require(positive(c.tick_s), "timing.tick_s", "must be a positive number");
   require(std::isfinite(c.latency_s) && c.latency_s >= 0.0, "timing.latency_s",
           "must be zero or positive");
-  require_whole_ticks(c.latency_s, c.tick_s, "timing.latency_s");
+  require_whole_ticks(c.latency_s, c.tick_s, "timing.latency_s", 0.0);
   require(positive(c.decision_period_s), "timing.decision_period_s", "must be a positive number");
-  require_whole_ticks(c.decision_period_s, c.tick_s, "timing.decision_period_s");
+  require_whole_ticks(c.decision_period_s, c.tick_s, "timing.decision_period_s", 1.0);
   require(c.latency_s < c.decision_period_s, "timing.latency_s",
-          "must be shorter than the decision period (one command in flight per robot)");
+          "must be shorter than timing.decision_period_s (one command in flight per robot)");
   require(positive(c.time_limit_s), "rules.time_limit_s", "must be a positive number");
-  require_whole_ticks(c.time_limit_s, c.tick_s, "rules.time_limit_s");
+  require_whole_ticks(c.time_limit_s, c.tick_s, "rules.time_limit_s", 1.0);
   require(positive(c.plan_cell_mm) && c.plan_cell_mm <= c.robot_radius_mm, "arena.plan_cell_mm",
-          "must be positive and at most the robot radius");
+          "must be positive and at most the robot radius (robots.radius_mm)");
   for (auto [lim, name] : {std::pair{&c.attacker, "attacker"}, std::pair{&c.defender, "defender"}})
     require(c.obstacles.empty() || lim->max_speed_mm_s * c.tick_s < c.robot_radius_mm,
             fmt::format("{}.max_speed_mm_s", name),
-            "with obstacles, a robot must move less than its radius a tick (or it could pass through a wall)");
+            "with obstacles, a robot must move less than its radius (robots.radius_mm) in a tick "
+            "(timing.tick_s), or it could pass through a wall");
   for (std::size_t i = 0; i < c.obstacles.size(); ++i) {
     const Obstacle& o = c.obstacles[i];
     const std::string key = fmt::format("arena.obstacles[{}]", i);

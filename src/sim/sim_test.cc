@@ -180,5 +180,41 @@ TEST_F(SimTest, ValidateNamesTheKey) {
   EXPECT_NO_THROW(validate(cfg));
 }
 
+// durations that round to no tick, or to more ticks than a trial may hold, are
+// refused with the key that is wrong (they used to divide by zero or run for ever)
+TEST_F(SimTest, ValidateRefusesWhatCannotBeSimulated) {
+  const auto refused = [](SimConfig c, std::string_view key) {
+    try {
+      validate(c);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what()).starts_with(key);
+    }
+    return false;
+  };
+  SimConfig c = cfg;
+  c.latency_s = 0.0;
+  c.decision_period_s = 1e-9;
+  EXPECT_TRUE(refused(c, "timing.decision_period_s"));
+  c = cfg;
+  c.latency_s = 0.0;
+  c.tick_s = 1e9;
+  EXPECT_TRUE(refused(c, "timing.decision_period_s"));
+  c = cfg;
+  c.time_limit_s = 1e-9;
+  EXPECT_TRUE(refused(c, "rules.time_limit_s"));
+  c = cfg;
+  c.latency_s = 0.0;
+  c.tick_s = 1e-9;
+  c.decision_period_s = 1e-9;
+  EXPECT_TRUE(refused(c, "rules.time_limit_s"));
+  c = cfg;
+  c.time_limit_s = 1e300;
+  EXPECT_TRUE(refused(c, "rules.time_limit_s"));
+  // the bound itself is accepted
+  c = cfg;
+  c.time_limit_s = static_cast<double>(kMaxTrialTicks) * c.tick_s;
+  EXPECT_NO_THROW(validate(c));
+}
+
 }  // namespace
 }  // namespace keepout
