@@ -175,7 +175,8 @@ struct Block {
   int index = 0;
   int first_trial = 0;
   WinTable table;
-  double attacker_return = 0.0;  // summed over the block's trials
+  // summed over the block's trials and over the team's agents (team_return)
+  double attacker_return = 0.0;
   double defender_return = 0.0;
 };
 

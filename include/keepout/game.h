@@ -168,6 +168,9 @@ struct TrialResult {
   int decisions = 0;
   std::vector<double> returns;  // per agent, undiscounted sum of rewards
 };
+// a team's return: the sum over its agents (agents are the attackers first);
+// in 1 v 1 simply returns[0] and returns[1]
+double team_return(const TrialResult& r, Role role, int attackers);
 
 // sees every tick of a trial, for recording and drawing
 class TrialObserver {

@@ -437,7 +437,9 @@ std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Rol
 // length, learner kind, role, feature layout, config hash, the learner's
 // settings and state, the tile table, then a CRC-32 of everything before it.
 // Decoding checks each in turn and says which failed.
-constexpr std::uint32_t kCheckpointVersion = 2;  // 2 added actor_gamma_t, trace_tau; 1 is read too
+// 2 added actor_gamma_t, trace_tau; 3 the team-mate inputs (share-sensation)
+// after the trial count; 1 and 2 are read too (as learners without team-mate inputs)
+constexpr std::uint32_t kCheckpointVersion = 3;
 std::string encode_checkpoint(const LearningAgent& agent);
 
 struct Checkpoint {
@@ -448,8 +450,10 @@ struct Checkpoint {
 // throws std::runtime_error saying what is wrong (truncated, corrupted, version, layout)
 Checkpoint decode_checkpoint(std::string_view bytes);
 
-// the hash of the settings a checkpoint must match to resume training
+// the hash of the settings a checkpoint must match to resume training;
+// mate_features (a share-sensation learner's team-mate inputs) adds to it
+// only when not 0, so that the hashes of other learners stay what they were
 std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions,
-                                  Learner::Kind kind);
+                                  Learner::Kind kind, int mate_features = 0);
 
 }  // namespace keepout

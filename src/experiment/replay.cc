@@ -206,9 +206,22 @@ std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config
   if (c.agent->learner().actions() != cfg.game.actions.count)
     throw std::runtime_error(fmt::format("{}: learned with {} actions, the config has actions.count = {}",
                                          path, c.agent->learner().actions(), cfg.game.actions.count));
+  // a share-sensation learner reads its nearest team-mate's features: it plays
+  // only where it has a team-mate and the team shares sensations, and no other learner does
+  const int team = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
+  const int wanted = team > 1 && cfg.learn.cooperation(role) == Cooperation::kShareSensation ? kMateFeatures : 0;
+  const int has = c.agent->tiles().mate_features();
+  if (has != wanted)
+    throw std::runtime_error(
+        has != 0 ? fmt::format("{}: learned with share-sensation (its nearest team-mate's {} features as inputs); "
+                               "it plays only in a team of {}s that shares sensations (teams.{}s > 1, "
+                               "cooperation.{} = \"share-sensation\")", path, has, to_string(role), to_string(role),
+                               to_string(role))
+                 : fmt::format("{}: learned without team-mate inputs; this config's {}s share sensations "
+                               "(cooperation.{} = \"share-sensation\")", path, to_string(role), to_string(role)));
   if (learning) {
     const Learner& l = c.agent->learner();
-    if (c.config_hash != learner_config_hash(cfg.learn.tiles, cfg.learn.of(role), l.actions(), l.kind()))
+    if (c.config_hash != learner_config_hash(cfg.learn.tiles, cfg.learn.of(role), l.actions(), l.kind(), wanted))
       throw std::runtime_error(fmt::format(
           "{}: saved with other [tiles] or [learner.{}] settings than this config; training can "
           "resume only with the same settings (keepout config --dump shows them)",

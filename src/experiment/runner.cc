@@ -119,12 +119,14 @@ void play_blocks(Match& match, int trials, int block, const std::string& phase, 
     }
     const TrialResult& r = match.run();
     b.table.add(r);
-    b.attacker_return += r.returns[0];
-    b.defender_return += r.returns[1];
+    const double att = team_return(r, Role::kAttacker, match.attackers);
+    const double def = team_return(r, Role::kDefender, match.attackers);
+    b.attacker_return += att;
+    b.defender_return += def;
     if (counted) {
       out.counted.add(r);
-      out.attacker_return += r.returns[0];
-      out.defender_return += r.returns[1];
+      out.attacker_return += att;
+      out.defender_return += def;
     }
     if (b.table.trials == block || i + 1 == trials) {
       out.blocks.push_back(b);

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <numeric>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -216,6 +217,12 @@ const TrialResult& Trial::run(Rng& start_rng, TrialObserver* observer) {
   }
   observer_ = nullptr;
   return result_;
+}
+
+double team_return(const TrialResult& r, Role role, int attackers) {
+  const auto split = r.returns.begin() + std::min<std::ptrdiff_t>(attackers, std::ssize(r.returns));
+  return role == Role::kAttacker ? std::accumulate(r.returns.begin(), split, 0.0)
+                                 : std::accumulate(split, r.returns.end(), 0.0);
 }
 
 }  // namespace keepout

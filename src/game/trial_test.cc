@@ -266,6 +266,29 @@ TEST(Trial, TwoVersusTwoRunsToAnOutcome) {
   EXPECT_EQ(checker.violations, 0) << checker.first;
 }
 
+// a team's return is the sum over its agents, whatever the team sizes
+TEST(Trial, TeamReturnsSumEachRole) {
+  TrialResult r;
+  r.returns = {1.0, 2.0, -4.0};
+  EXPECT_EQ(team_return(r, Role::kAttacker, 2), 3.0);
+  EXPECT_EQ(team_return(r, Role::kDefender, 2), -4.0);
+  EXPECT_EQ(team_return(r, Role::kAttacker, 1), 1.0);
+  EXPECT_EQ(team_return(r, Role::kDefender, 1), -2.0);
+  // and in a run of 2 v 1 with the shaped reward, each attacker's share counts
+  Config cfg;
+  cfg.game.attackers = 2;
+  cfg.game.reward.kind = RewardKind::kShaped;
+  Match match(cfg, "random", "random", 3);
+  double both = 0.0, first = 0.0;
+  for (int i = 0; i < 50; ++i) {
+    const TrialResult& t = match.run();
+    both += team_return(t, Role::kAttacker, 2);
+    first += t.returns[0];
+    EXPECT_DOUBLE_EQ(team_return(t, Role::kAttacker, 2), t.returns[0] + t.returns[1]);
+  }
+  EXPECT_NE(both, first);
+}
+
 std::string replay(std::uint64_t seed, int trials) {
   Match match(Config{}, "random", "random", seed);
   std::ostringstream out;

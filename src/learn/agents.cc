@@ -303,12 +303,13 @@ std::uint32_t crc32_of(std::string_view s) {
 }  // namespace
 
 std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions,
-                                  Learner::Kind kind) {
+                                  Learner::Kind kind, int mate_features) {
   std::string s;
   bytes::put_u8(s, static_cast<std::uint8_t>(kind));
   bytes::put_u32(s, static_cast<std::uint32_t>(actions));
   put_tiles(s, tiles);
   put_learner_config(s, cfg, true);
+  if (mate_features != 0) bytes::put_u8(s, static_cast<std::uint8_t>(mate_features));
   // FNV-1a, 64 bit
   std::uint64_t h = 0xcbf29ce484222325ULL;
   for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
@@ -325,9 +326,11 @@ std::string encode_checkpoint(const LearningAgent& agent) {
   bytes::put_u8(out, static_cast<std::uint8_t>(agent.role()));
   bytes::put_u32(out, static_cast<std::uint32_t>(l.actions()));
   put_tiles(out, tiles);
-  bytes::put_u64(out, learner_config_hash(tiles, agent.learner_config(), l.actions(), l.kind()));
+  const int mates = agent.tiles().mate_features();
+  bytes::put_u64(out, learner_config_hash(tiles, agent.learner_config(), l.actions(), l.kind(), mates));
   put_learner_config(out, agent.learner_config());
   bytes::put_u64(out, static_cast<std::uint64_t>(agent.trials()));
+  bytes::put_u8(out, static_cast<std::uint8_t>(mates));
   l.save(out);
   if (const IndexHashTable* iht = agent.tiles().iht()) {
     bytes::put_u32(out, iht->count());
@@ -375,14 +378,17 @@ Checkpoint decode_checkpoint(std::string_view all) {
   c.config_hash = bytes::get_u64(in, "config hash");
   c.learner = get_learner_config(in, version);
   const auto trials = bytes::get_u64(in, "trial count");
+  const int mates = version >= 3 ? bytes::get_u8(in, "team-mate inputs") : 0;
+  if (mates != 0 && mates != kMateFeatures)
+    throw std::runtime_error(fmt::format("corrupted: {} team-mate inputs (0 or {})", mates, kMateFeatures));
   const auto k = static_cast<Learner::Kind>(kind);
-  if (learner_config_hash(tiles, c.learner, actions, k) != c.config_hash)
+  if (learner_config_hash(tiles, c.learner, actions, k, mates) != c.config_hash)
     throw std::runtime_error("corrupted: the config hash does not match the stored settings");
   const char* names[] = {"grawolf", "pg", "sarsa"};
   auto learner = make_learner(names[kind], c.learner, actions, tiles.tilings, tiles.memory_size, 0);
   learner->load(in);
-  c.agent = std::make_unique<LearningAgent>(static_cast<Role>(role), tiles, c.learner, actions,
-                                            std::move(learner));
+  c.agent = std::make_unique<LearningAgent>(static_cast<Role>(role), c.learner,
+                                            std::make_shared<KeepoutTiles>(tiles, actions, mates), std::move(learner));
   if (IndexHashTable* iht = c.agent->tiles().iht()) {
     const auto count = bytes::get_u32(in, "tile table");
     if (count > iht->size()) throw std::runtime_error("corrupted: more tile-table entries than its size");

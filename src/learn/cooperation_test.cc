@@ -81,8 +81,47 @@ TEST(Cooperation, ShareSensationTilesTheTeamMate) {
   a.tiles().encode(f, MateFeatures{900.0, 1.0, 0.0, 0.0}, p1);
   a.tiles().encode(f, MateFeatures{1900.0, -2.0, 800.0, 1.0}, p2);
   EXPECT_NE(p1, p2);
-  // and the trial hands each attacker its mate
   for (int i = 0; i < 10; ++i) EXPECT_NE(m.run().outcome, Outcome::kRunning);
+}
+
+// an attacker that checks, at each of its decisions, that the trial handed it
+// its team-mate's features as the world has them at that moment
+class MateChecker final : public Agent {
+ public:
+  const Trial* trial = nullptr;
+  int checked = 0, wrong = 0, nonzero = 0;
+  std::string_view name() const override { return "mate-checker"; }
+  int start(const Observation& o) override { return check(o); }
+  int step(double, const Observation& o) override { return check(o); }
+  void end(double, const Observation&) override {}
+
+ private:
+  int check(const Observation& o) {
+    const auto& robots = trial->world().robots;
+    const Robot* mate = nullptr;
+    for (std::size_t j = 0; j < robots.size(); ++j)
+      if (static_cast<int>(j) != o.agent && robots[j].role == Role::kAttacker && !robots[j].impeded) mate = &robots[j];
+    const MateFeatures want = mate_features(o.target, robots[static_cast<std::size_t>(o.agent)], mate);
+    ++checked;
+    wrong += want != o.mate;
+    nonzero += o.mate != MateFeatures{};
+    return static_cast<int>(checked % 7);
+  }
+};
+
+TEST(Cooperation, TheTrialHandsEachAttackerItsTeamMate) {
+  GameConfig cfg;
+  cfg.attackers = 2;
+  MateChecker a0, a1;
+  auto defender = make_agent("random", 9, Role::kDefender);
+  std::vector<Agent*> agents = {&a0, &a1, defender.get()};
+  Trial trial(cfg, agents);
+  a0.trial = a1.trial = &trial;
+  Rng rng(2);
+  for (int i = 0; i < 20; ++i) trial.run(rng);
+  EXPECT_GT(a0.checked + a1.checked, 100);
+  EXPECT_EQ(a0.wrong + a1.wrong, 0);
+  EXPECT_GT(a0.nonzero + a1.nonzero, (a0.checked + a1.checked) / 2);
 }
 
 TEST(Cooperation, ConfigKeysNameTheModes) {

@@ -2,6 +2,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <zlib.h>
 #include <gtest/gtest.h>
@@ -82,6 +83,94 @@ TEST_F(Checkpoints, ResumedLearnerContinuesBitIdentically) {
   }
 }
 
+// every learner setting that differs from its default survives the round trip,
+// and the resumed learner still continues bit-identically under those settings
+TEST_F(Checkpoints, NonDefaultSettingsRoundTrip) {
+  LearnerConfig& l = cfg.learn.attacker;
+  l.gamma = 0.7;
+  l.lambda = 0.3;
+  l.alpha = 0.05;
+  l.alpha_scale = 2.0;
+  l.alpha_decay_steps = 5000.0;
+  l.delta_win = 0.1;
+  l.delta_lose = 0.3;
+  l.beta = 0.02;
+  l.alpha_per_feature = false;
+  l.actor_gamma_t = false;
+  l.trace_tau = TraceTau::kPrevious;
+  l.exploration = Exploration::kEpsilonGreedy;
+  l.epsilon = 0.2;
+  l.temperature = 0.3;
+  cfg.learn.tiles.tilings = 8;
+  cfg.learn.tiles.memory_size = 8192;
+  cfg.learn.tiles.mode = TileMode::kIht;
+  for (const char* kind : {"grawolf", "pg", "sarsa"}) {
+    Rng rng(11);
+    RandomAgent opponent(12);
+    auto original = trained(kind, 100, rng, opponent);
+    Checkpoint c = decode_checkpoint(encode_checkpoint(la(*original)));
+    const LearnerConfig& r = c.learner;
+    EXPECT_EQ(r.gamma, l.gamma) << kind;
+    EXPECT_EQ(r.lambda, l.lambda) << kind;
+    EXPECT_EQ(r.alpha, l.alpha) << kind;
+    EXPECT_EQ(r.alpha_scale, l.alpha_scale) << kind;
+    EXPECT_EQ(r.alpha_decay_steps, l.alpha_decay_steps) << kind;
+    EXPECT_EQ(r.delta_win, l.delta_win) << kind;
+    EXPECT_EQ(r.delta_lose, l.delta_lose) << kind;
+    EXPECT_EQ(r.beta, l.beta) << kind;
+    EXPECT_EQ(r.alpha_per_feature, l.alpha_per_feature) << kind;
+    EXPECT_EQ(r.actor_gamma_t, l.actor_gamma_t) << kind;
+    EXPECT_EQ(r.trace_tau, l.trace_tau) << kind;
+    EXPECT_EQ(r.exploration, l.exploration) << kind;
+    EXPECT_EQ(r.epsilon, l.epsilon) << kind;
+    EXPECT_EQ(r.temperature, l.temperature) << kind;
+    EXPECT_EQ(c.agent->tiles().config().tilings, 8) << kind;
+    EXPECT_EQ(c.agent->tiles().config().memory_size, 8192u) << kind;
+    EXPECT_EQ(c.agent->tiles().config().mode, TileMode::kIht) << kind;
+    EXPECT_EQ(c.config_hash, learner_config_hash(cfg.learn.tiles, l, 7, la(*original).learner().kind())) << kind;
+    // resumed, it learns as the original goes on learning
+    Rng rng_copy = rng;
+    RandomAgent opponent_copy = opponent;
+    c.agent->learner().set_frozen(false);
+    run(cfg, *original, opponent, 100, rng);
+    run(cfg, *c.agent, opponent_copy, 100, rng_copy);
+    EXPECT_TRUE(encode_checkpoint(la(*original)) == encode_checkpoint(*c.agent)) << kind;
+  }
+}
+
+// a share-sensation learner records its team-mate inputs, and loads only where
+// a team-mate's features are there to read
+TEST_F(Checkpoints, ShareSensationLearnerNeedsATeamThatSharesSensations) {
+  Config team;
+  team.game.attackers = 2;
+  team.learn.attacker_cooperation = Cooperation::kShareSensation;
+  Match m(team, "grawolf", "random", 3);
+  for (int i = 0; i < 20; ++i) m.run();
+  const std::string file = path("keepout_share_sensation.ckpt");
+  save_checkpoint(dynamic_cast<LearningAgent&>(m.attacker(0)), file);
+  const Checkpoint c = read_checkpoint(file);
+  EXPECT_EQ(c.agent->tiles().mate_features(), kMateFeatures);
+  EXPECT_NE(c.config_hash, learner_config_hash(team.learn.tiles, team.learn.attacker, 7, Learner::Kind::kGraWolf));
+  // in its own kind of team it plays, and resumes learning
+  EXPECT_NO_THROW(load_agent("ckpt:" + file, Role::kAttacker, team, 1, true));
+  // in 1 v 1, or in a team that does not share sensations, it is refused by name
+  try {
+    load_agent("ckpt:" + file, Role::kAttacker, Config{}, 1);
+    ADD_FAILURE() << "a share-sensation checkpoint loaded into 1 v 1";
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("learned with share-sensation"));
+  }
+  Config independent = team;
+  independent.learn.attacker_cooperation = Cooperation::kIndependent;
+  EXPECT_THROW(load_agent("ckpt:" + file, Role::kAttacker, independent, 1), std::runtime_error);
+  // and a learner without team-mate inputs is refused where they are expected
+  Match solo(Config{}, "grawolf", "random", 3);
+  solo.run();
+  save_checkpoint(dynamic_cast<LearningAgent&>(solo.attacker(0)), file);
+  EXPECT_THROW(load_agent("ckpt:" + file, Role::kAttacker, team, 1), std::runtime_error);
+  std::filesystem::remove(file);
+}
+
 TEST_F(Checkpoints, FrozenCheckpointPlaysTheSamePolicy) {
   Rng rng(3);
   RandomAgent opponent(4);
@@ -98,7 +187,7 @@ TEST_F(Checkpoints, FrozenCheckpointPlaysTheSamePolicy) {
   EXPECT_EQ(p1, p2);
 }
 
-// a checkpoint of format 1 (before actor_gamma_t and trace_tau) still loads,
+// a checkpoint of format 1 (before actor_gamma_t, trace_tau and the team-mate inputs) still loads,
 // with the defaults those settings had
 TEST_F(Checkpoints, VersionOneStillLoads) {
   Rng rng(3);
@@ -109,6 +198,10 @@ TEST_F(Checkpoints, VersionOneStillLoads) {
   constexpr std::size_t kV2Fields = 149;
   ASSERT_EQ(v1[kV2Fields], 1);      // actor_gamma_t
   ASSERT_EQ(v1[kV2Fields + 1], 0);  // trace_tau current
+  // format 3's team-mate input count follows the 8-byte trial count
+  constexpr std::size_t kV3Field = kV2Fields + 2 + 8;
+  ASSERT_EQ(v1[kV3Field], 0);
+  v1.erase(kV3Field, 1);
   v1.erase(kV2Fields, 2);
   v1[8] = 1;
   const std::uint64_t total = v1.size();
@@ -147,8 +240,9 @@ TEST_F(Checkpoints, DamagedFilesFailClearly) {
   flipped[flipped.size() / 2] ^= 0x40;
   EXPECT_THAT(error(flipped), HasSubstr("corrupted: CRC-32"));
   std::string version = good;
-  version[8] = 3;
-  EXPECT_THAT(error(version), HasSubstr("format version 3; this keepout reads versions 1 to 2"));
+  version[8] = static_cast<char>(kCheckpointVersion + 1);
+  EXPECT_THAT(error(version), HasSubstr(fmt::format("format version {}; this keepout reads versions 1 to {}",
+                                                    kCheckpointVersion + 1, kCheckpointVersion)));
   std::string magic = good;
   magic[0] = 'X';
   EXPECT_THAT(error(magic), HasSubstr("not a keepout checkpoint"));
