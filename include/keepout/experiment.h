@@ -32,7 +32,7 @@ struct ExperimentConfig {
   // "online": `trials` trials from scratch, all counted (the report's protocol);
   // "train-eval": `train_trials` learning, then `eval_trials` frozen, the latter counted
   std::vector<std::string> protocols = {"online"};
-  std::vector<std::string> pairings = {"random:random"};  // "attacker:defender"
+  std::vector<std::string> pairings = {"random:random"};  // "attacker:defender" (split_pairing)
   int trials = 150;
   int train_trials = 20000;
   int eval_trials = 2000;
@@ -138,6 +138,13 @@ struct WinTable {
 };
 
 // --- experiments -------------------------------------------------------------
+
+// "attacker:defender" as its two agent names. Either may be ckpt:PATH: a
+// defender checkpoint starts at ":ckpt:" ("random:ckpt:d.ckpt",
+// "ckpt:a.ckpt:ckpt:d.ckpt"); else an attacker checkpoint ends at the last
+// colon ("ckpt:a.ckpt:random"); else the first colon splits. Throws
+// std::invalid_argument when a name is empty or there is no colon.
+std::pair<std::string, std::string> split_pairing(std::string_view pairing);
 
 // one pairing under one protocol at one grid point: the unit results are grouped by
 struct Cell {

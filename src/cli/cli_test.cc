@@ -334,6 +334,10 @@ TEST(Cli, ExperimentKilledAndResumedEqualsUninterrupted) {
   std::int64_t done = 0;
   while ((done = count_runs(db)) < 5 && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  // a second writer while the first runs: a clear error, not SQLite's "database is locked"
+  const Result second = keepout("experiment " + file + " --resume --db " + db);
+  EXPECT_EQ(second.code, 1);
+  EXPECT_THAT(second.out, HasSubstr("another keepout process is writing to this database"));
   kill(pid, SIGKILL);
   int status = 0;
   waitpid(pid, &status, 0);
@@ -349,6 +353,14 @@ TEST(Cli, ExperimentKilledAndResumedEqualsUninterrupted) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_EQ(count_runs(db), 60);
   EXPECT_EQ(dump_runs(db), dump_runs(whole.string()));
+  // the summary is aggregated in run order: the same bytes however the runs were stored
+  const fs::path csv_killed = temp("keepout_kill_csv"), csv_whole = temp("keepout_whole_csv");
+  ASSERT_EQ(keepout("export " + db + " --csv " + csv_killed.string()).code, 0);
+  ASSERT_EQ(keepout("export " + whole.string() + " --csv " + csv_whole.string()).code, 0);
+  EXPECT_EQ(slurp(csv_killed / "summary.csv"), slurp(csv_whole / "summary.csv"));
+  EXPECT_EQ(slurp(csv_killed / "cells.csv"), slurp(csv_whole / "cells.csv"));
+  fs::remove_all(csv_killed);
+  fs::remove_all(csv_whole);
   remove_db(killed);
   remove_db(whole);
   fs::remove(cfg);
@@ -463,13 +475,20 @@ TEST(Cli, ChallengeExploitsAFrozenPolicy) {
   const fs::path dir = temp("keepout_challenge");
   fs::remove_all(dir);
   ASSERT_EQ(keepout("train --attacker random --defender grawolf --trials 300 --save " + dir.string()).code, 0);
+  // the challenger learns to beat the frozen defender: clearly more often than
+  // a random attacker does against it (measured: 0.77 [0.76, 0.79] v 0.57 [0.56, 0.59])
   const Result r = keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() +
-                           " --challenger sarsa --trials 500 --eval 300 --json");
+                           " --challenger sarsa --trials 20000 --eval 4000 --json");
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["policy_role"], "defender");
-  EXPECT_EQ(j["eval_trials"], 300);
-  EXPECT_GE(j["challenger_win_fraction"].get<double>(), 0.0);
+  EXPECT_EQ(j["eval_trials"], 4000);
+  EXPECT_DOUBLE_EQ(j["challenger_win_fraction"].get<double>(), j["challenger_wins"].get<double>() / 4000.0);
+  const Result base = keepout("play --attacker random --defender ckpt:" + (dir / "defender.ckpt").string() +
+                              " --trials 4000 --seed 5 --json");
+  ASSERT_EQ(base.code, 0) << base.out;
+  const double random_hi = nlohmann::json::parse(base.out)["attacker_wins_ci95"][1].get<double>();
+  EXPECT_GT(j["ci95"][0].get<double>(), random_hi) << r.out << base.out;
   EXPECT_EQ(j["policy_evaluation"], "sample");
   EXPECT_EQ(j["challenger_evaluation"], "sample");
   const Result g = keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() +

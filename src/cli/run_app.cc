@@ -39,8 +39,9 @@ void check_integers(CLI::App* app) {
     const std::string type = opt->get_type_name();
     if (type != "INT" && type != "UINT") continue;
     const bool is_signed = type == "INT";
-    opt->check(CLI::Validator([is_signed](std::string& s) { return integer_error(s, is_signed); },
-                              "", is_signed ? "integer" : "non-negative integer"));
+    // a transform, not a check: CLI11 keeps the string without leading zeros
+    opt->transform(CLI::Validator([is_signed](std::string& s) { return integer_error(s, is_signed); },
+                                  "", is_signed ? "integer" : "non-negative integer"));
   }
   for (CLI::App* sub : app->get_subcommands({})) check_integers(sub);
 }

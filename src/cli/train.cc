@@ -68,6 +68,14 @@ int train(const TrainArgs& a) {
                                                  dynamic_cast<LearningAgent*>(&match.defender())};
   if (learners[0] == nullptr && learners[1] == nullptr)
     throw std::invalid_argument("keepout train: neither agent learns (use grawolf, pg, sarsa or ckpt:PATH)");
+  // a --save that cannot be written fails now, not after the training
+  if (!a.save.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.save, ec);
+    if (ec) throw std::runtime_error(fmt::format("--save {}: cannot create the folder: {}", a.save, ec.message()));
+    for (const LearningAgent* l : learners)
+      if (l) AtomicFile((std::filesystem::path(a.save) / (std::string(to_string(l->role())) + ".ckpt")).string());
+  }
 
   if (!a.json)
     fmt::print("keepout train: attacker {} v defender {}, {} trials in blocks of {}, seed {}\n\n"

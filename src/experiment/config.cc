@@ -541,10 +541,11 @@ void validate_experiment(const ExperimentConfig& e) {
       fail("experiment.protocols", fmt::format("unknown protocol \"{}\"; known: \"online\", \"train-eval\"", p));
   if (e.pairings.empty()) fail("experiment.pairings", "must name at least one pairing");
   for (const auto& p : e.pairings) {
-    const auto colon = p.find(':');
-    const bool ckpt_first = p.starts_with("ckpt:");
-    if (colon == std::string::npos || colon == 0 || (!ckpt_first && colon + 1 >= p.size()))
-      fail("experiment.pairings", fmt::format("\"{}\" is not \"attacker:defender\"", p));
+    try {
+      split_pairing(p);
+    } catch (const std::invalid_argument& err) {
+      fail("experiment.pairings", err.what());
+    }
   }
   if (!e.report_attacker_wins.empty() && e.report_attacker_wins.size() != e.pairings.size())
     fail("experiment.report_attacker_wins", "must have one value per pairing (nan for none)");

@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <filesystem>
 
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -72,6 +73,29 @@ TEST(Plan, BadGridPointsAndPairingsFailBeforeRunning) {
         return std::string();
       }(),
       HasSubstr("s.toml:2:"));
+}
+
+TEST(Plan, PairingsNameCheckpointsOnEitherSide) {
+  using P = std::pair<std::string, std::string>;
+  EXPECT_EQ(split_pairing("grawolf:random"), (P{"grawolf", "random"}));
+  EXPECT_EQ(split_pairing("ckpt:runs/a:b/attacker.ckpt:random"), (P{"ckpt:runs/a:b/attacker.ckpt", "random"}));
+  EXPECT_EQ(split_pairing("random:ckpt:runs/d.ckpt"), (P{"random", "ckpt:runs/d.ckpt"}));
+  EXPECT_EQ(split_pairing("ckpt:a.ckpt:ckpt:d.ckpt"), (P{"ckpt:a.ckpt", "ckpt:d.ckpt"}));
+  for (const char* bad : {"random", ":random", "random:", "ckpt:", "ckpt:a.ckpt", "random:ckpt:"})
+    EXPECT_THROW(split_pairing(bad), std::invalid_argument) << bad;
+  // a defender checkpoint plays in an experiment
+  Match m(Config{}, "random", "grawolf", 1, true);
+  for (int i = 0; i < 5; ++i) m.run();
+  const std::string file = (std::filesystem::path(::testing::TempDir()) / "keepout_pairing_d.ckpt").string();
+  save_checkpoint(dynamic_cast<LearningAgent&>(m.defender()), file);
+  ConfigBuilder b = small();
+  b.set(fmt::format("experiment.pairings=[\"random:ckpt:{}\"]", file));
+  b.set("experiment.report_attacker_wins=[]");
+  const Plan p = plan_experiment(b, false);
+  EXPECT_EQ(p.cells.front().defender, "ckpt:" + file);
+  const auto results = run_experiment(p, 1, nullptr, 0);
+  EXPECT_GT(results.front().counted.trials, 0);
+  std::filesystem::remove(file);
 }
 
 std::vector<RunResult> run_small(int threads) {

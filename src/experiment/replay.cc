@@ -126,7 +126,7 @@ AtomicFile::~AtomicFile() {
 
 void AtomicFile::prepare() {
   if (prepared_) return;
-  errno = 0;
+  // errno is what the stream's failing write left (ENOSPC for a full device)
   out_.flush();
   if (!out_)
     throw std::runtime_error(fmt::format("{}: write failed: {}", target_.through ? path_ : tmp_,

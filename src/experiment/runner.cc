@@ -7,6 +7,7 @@
 #include <deque>
 #include <mutex>
 #include <thread>
+#include <tuple>
 
 #include <fmt/format.h>
 
@@ -40,6 +41,19 @@ MeanInterval mean_interval(std::span<const double> x) {
   for (double v : x) ss += (v - m.mean) * (v - m.mean);
   m.half_width = t_quantile_975(m.n - 1) * std::sqrt(ss / (m.n - 1) / m.n);
   return m;
+}
+
+std::pair<std::string, std::string> split_pairing(std::string_view p) {
+  std::size_t at = p.find(":ckpt:");
+  std::size_t skip = 1;
+  if (at == std::string_view::npos) at = p.starts_with("ckpt:") ? p.rfind(':') : p.find(':');
+  if (at == std::string_view::npos || at == 0 || at + skip >= p.size() || (p.starts_with("ckpt:") && at < 5))
+    throw std::invalid_argument(fmt::format("\"{}\" is not \"attacker:defender\"", p));
+  std::pair<std::string, std::string> out{std::string(p.substr(0, at)), std::string(p.substr(at + skip))};
+  for (const std::string& name : {out.first, out.second})
+    if (name.empty() || name == "ckpt:" || name == "ckpt")
+      throw std::invalid_argument(fmt::format("\"{}\" is not \"attacker:defender\"", p));
+  return out;
 }
 
 Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
@@ -78,12 +92,9 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
     const Config cfg = b.build();
     for (const auto& protocol : e.protocols)
       for (const auto& pairing : e.pairings) {
-        // "ckpt:a.ckpt:random": the defender follows the last colon
-        const auto colon = pairing.rfind(':');
         Cell c;
         c.index = static_cast<int>(plan.cells.size());
-        c.attacker = pairing.substr(0, colon);
-        c.defender = pairing.substr(colon + 1);
+        std::tie(c.attacker, c.defender) = split_pairing(pairing);
         c.protocol = protocol;
         c.grid = point;
         c.config = cfg;

@@ -77,7 +77,16 @@ TEST(RobotLoop, LearnersLearnOnlineAndAreSaved) {
   EXPECT_FALSE(r.trials[0].aborted) << r.trials[0].why;
   const auto ckpt = dir / "robot1_attacker.ckpt";
   ASSERT_TRUE(std::filesystem::exists(ckpt));
-  EXPECT_NO_THROW((void)read_checkpoint(ckpt.string()));
+  // the saved learner is the one that played: an attacker GraWoLF that has
+  // played the session's trial and changed its values by learning
+  const Checkpoint c = read_checkpoint(ckpt.string());
+  EXPECT_EQ(c.agent->role(), Role::kAttacker);
+  EXPECT_EQ(c.agent->learner().kind(), Learner::Kind::kGraWolf);
+  EXPECT_EQ(c.agent->trials(), 1);
+  EXPECT_GT(c.agent->learner().updates(), 0);
+  std::size_t learned = 0;
+  for (std::uint32_t i = 0; i < c.agent->learner().params(); ++i) learned += c.agent->learner().w(i) != 0.0;
+  EXPECT_GT(learned, 0u);
   EXPECT_FALSE(std::filesystem::exists(dir / "robot2_defender.ckpt"));  // random does not learn
   std::filesystem::remove_all(dir);
 }

@@ -1,0 +1,259 @@
+// the keepout command given what a careless or hostile user gives it: each
+// case ends in a clear error or a correct result (docs/RELIABILITY.md)
+#include <sys/stat.h>
+
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "cli/cli_test_util.h"
+
+namespace {
+
+using keepout_cli_test::keepout;
+using keepout_cli_test::Result;
+using keepout_cli_test::slurp;
+using keepout_cli_test::temp;
+using ::testing::HasSubstr;
+using ::testing::Not;
+namespace fs = std::filesystem;
+
+std::set<std::string> names_in(const fs::path& dir) {
+  std::set<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) out.insert(e.path().filename().string());
+  return out;
+}
+
+// a file holding `text`, for a command's standard input
+std::string input(const std::string& text) {
+  static int n = 0;
+  const fs::path p = temp("keepout_hostile_stdin_" + std::to_string(n++));
+  std::ofstream(p) << text << "\n";
+  return p.string();
+}
+
+// a small finished experiment's database, made once
+const fs::path& small_db() {
+  static const fs::path db = [] {
+    const fs::path dir = temp("keepout_hostile_db");
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const fs::path cfg = dir / "tiny.toml";
+    std::ofstream(cfg) << "[experiment]\nname = \"tiny\"\nseeds = 2\ntrials = 20\nprotocols = [\"online\"]\n"
+                          "pairings = [\"random:random\", \"heuristic:random\"]\n";
+    const Result r = keepout("experiment " + cfg.string() + " --db " + (dir / "tiny.db").string());
+    EXPECT_EQ(r.code, 0) << r.out;
+    return dir / "tiny.db";
+  }();
+  return db;
+}
+
+TEST(Hostile, DurationsThatCannotBeSimulatedAreConfigErrors) {
+  for (const char* sets : {"--set timing.latency_s=0 --set timing.decision_period_s=1e-9",
+                           "--set timing.latency_s=0 --set timing.tick_s=1e9", "--set rules.time_limit_s=1e-9",
+                           "--set timing.latency_s=0 --set timing.decision_period_s=1e-9 --set timing.tick_s=1e-9"}) {
+    const Result r = keepout(std::string("play --trials 2 ") + sets);
+    EXPECT_EQ(r.code, 2) << sets << "\n" << r.out;
+    EXPECT_THAT(r.out, HasSubstr("keepout: config error: --set")) << sets;
+  }
+}
+
+TEST(Hostile, OutputsThatAreDevicesOrLinksAreWrittenThroughNotReplaced) {
+  // a device: written through, still a device
+  ASSERT_EQ(keepout("play --trials 2 --record /dev/null").code, 0);
+  EXPECT_TRUE(fs::is_character_file("/dev/null"));
+  const Result full = keepout("play --trials 2 --record /dev/full");
+  EXPECT_EQ(full.code, 1);
+  EXPECT_THAT(full.out, HasSubstr("/dev/full: write failed: No space left on device"));
+  EXPECT_TRUE(fs::is_character_file("/dev/full"));
+  // a link: followed, still a link
+  const fs::path dir = temp("keepout_hostile_links");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::create_symlink("real.jsonl", dir / "link.jsonl");
+  ASSERT_EQ(keepout("play --trials 2 --record " + (dir / "link.jsonl").string()).code, 0);
+  EXPECT_TRUE(fs::is_symlink(fs::symlink_status(dir / "link.jsonl")));
+  EXPECT_THAT(slurp(dir / "real.jsonl"), HasSubstr("keepout_replay"));
+  // a directory is refused, and the reason for a file that cannot be opened is given
+  const Result d = keepout("play --trials 2 --record " + dir.string());
+  EXPECT_EQ(d.code, 1);
+  EXPECT_THAT(d.out, HasSubstr("is a directory, not a file to write"));
+  const Result missing = keepout("play --trials 2 --record " + (dir / "no/such/x.jsonl").string());
+  EXPECT_THAT(missing.out, HasSubstr("cannot open for writing: No such file or directory"));
+  fs::remove_all(dir);
+}
+
+TEST(Hostile, ExportAndPlotOnlyReadAndRefuseWhatIsNotKeepouts) {
+  const fs::path dir = temp("keepout_hostile_export");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // a finished database: exported and plotted without a byte or a file added beside it
+  const fs::path db = dir / "copy.db";
+  fs::copy_file(small_db(), db);
+  const std::string before = slurp(db);
+  ASSERT_EQ(keepout("export " + db.string() + " --csv " + (dir / "csv").string()).code, 0);
+  EXPECT_EQ(slurp(db), before);
+  EXPECT_EQ(names_in(dir), (std::set<std::string>{"copy.db", "csv"}));
+  // refused: a foreign SQLite file, an empty file, junk, a directory; each left as it was
+  ASSERT_EQ(keepout("config --dump --set experiment.name=x > /dev/null").code, 0);
+  std::ofstream(dir / "empty.db").flush();
+  std::ofstream(dir / "junk.db") << std::string(4096, 'j');
+  const std::string foreign = (dir / "foreign.db").string();
+  ASSERT_EQ(std::system(("/usr/bin/python3 -c \"import sqlite3; c = sqlite3.connect('" + foreign +
+                         "'); c.execute('create table x(a)'); c.commit()\"").c_str()), 0);
+  const std::string foreign_bytes = slurp(foreign);
+  for (const auto& [file, says] : std::vector<std::pair<std::string, std::string>>{
+           {"empty.db", "is empty, not a keepout results database"},
+           {"junk.db", "not a keepout results database: file is not a database"},
+           {"foreign.db", "not a keepout results database: no such table: experiments (its tables: x)"},
+           {"csv", "is a directory, not a results database"}}) {
+    const std::string path = (dir / file).string();
+    for (const std::string& cmd : {"export " + path + " --csv " + (dir / "out").string(),
+                                   "plot " + path + " -o " + (dir / "out.png").string()}) {
+      const Result r = keepout(cmd);
+      EXPECT_EQ(r.code, 1) << cmd << "\n" << r.out;
+      EXPECT_THAT(r.out, HasSubstr(says)) << cmd;
+      EXPECT_THAT(r.out, Not(HasSubstr("Traceback"))) << cmd;
+    }
+  }
+  EXPECT_EQ(slurp(foreign), foreign_bytes);
+  EXPECT_FALSE(fs::exists(dir / "out.png"));
+  // an experiment does not add its tables to a foreign database either
+  const Result r = keepout("experiment " + std::string(KEEPOUT_SOURCE_DIR) + "/configs/table1.toml --quick --db " + foreign);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("not a keepout results database"));
+  EXPECT_EQ(slurp(foreign), foreign_bytes);
+  fs::remove_all(dir);
+}
+
+TEST(Hostile, FailedOutputsLeaveNothingHalfDone) {
+  const fs::path dir = temp("keepout_hostile_half");
+  fs::remove_all(dir);
+  fs::create_directories(dir / "csv");
+  // an earlier export's files, and summary.csv made impossible to write (a directory)
+  ASSERT_EQ(keepout("export " + small_db().string() + " --csv " + (dir / "csv").string()).code, 0);
+  std::ofstream(dir / "csv" / "runs.csv") << "old\n";
+  fs::remove(dir / "csv" / "summary.csv");
+  fs::create_directory(dir / "csv" / "summary.csv");
+  const Result r = keepout("export " + small_db().string() + " --csv " + (dir / "csv").string());
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_EQ(slurp(dir / "csv" / "runs.csv"), "old\n");  // not replaced: the export failed as a whole
+  EXPECT_EQ(names_in(dir / "csv"),
+            (std::set<std::string>{"experiments.csv", "cells.csv", "runs.csv", "blocks.csv", "summary.csv"}));
+  // plot -o a directory: an error before drawing, nothing beside it
+  const Result p = keepout("plot " + small_db().string() + " -o " + (dir / "csv").string());
+  EXPECT_EQ(p.code, 1);
+  EXPECT_THAT(p.out, HasSubstr("is a directory, not a file to write"));
+  EXPECT_EQ(names_in(dir), (std::set<std::string>{"csv"}));
+  // frames rendered again into the same folder replace the earlier frames, extra ones included
+  const fs::path replay = dir / "r.jsonl", frames = dir / "frames";
+  ASSERT_EQ(keepout("play --trials 1 --seed 3 --record " + replay.string()).code, 0);
+  fs::create_directories(frames);
+  std::ofstream(frames / "frame_99999.png") << "stale";
+  std::ofstream(frames / "notes.txt") << "mine";
+  ASSERT_EQ(keepout("render " + replay.string() + " -o " + frames.string() + " --fps 2").code, 0);
+  EXPECT_FALSE(fs::exists(frames / "frame_99999.png"));
+  EXPECT_TRUE(fs::exists(frames / "frame_00000.png"));
+  EXPECT_EQ(slurp(frames / "notes.txt"), "mine");
+  EXPECT_EQ(names_in(dir), (std::set<std::string>{"csv", "frames", "r.jsonl"}));
+  fs::remove_all(dir);
+}
+
+TEST(Hostile, DirectoriesAreNotInputFiles) {
+  const std::string dir = ::testing::TempDir();
+  const Result c = keepout("config --config " + dir);
+  EXPECT_EQ(c.code, 2);
+  EXPECT_THAT(c.out, HasSubstr("is a directory, not a config file"));
+  const Result e = keepout("experiment " + dir);
+  EXPECT_EQ(e.code, 2);
+  EXPECT_THAT(e.out, HasSubstr("is a directory, not a config file"));
+  EXPECT_THAT(keepout("render " + dir + " -o x.gif").out, HasSubstr("is a directory, not a replay"));
+  EXPECT_THAT(keepout("play --attacker ckpt:" + dir).out, HasSubstr("is a directory, not a checkpoint"));
+}
+
+TEST(Hostile, NumbersAreReadStrictly) {
+  for (const char* seed : {"-1", "0x10", "1.5", "99999999999999999999", "1e3", "''"}) {
+    const Result r = keepout(std::string("play --trials 1 --seed ") + seed);
+    EXPECT_EQ(r.code, 105) << seed << "\n" << r.out;  // CLI11's validation error
+    EXPECT_THAT(r.out, HasSubstr("--seed")) << seed;
+  }
+  // 010 is ten, not octal eight; the largest seed is accepted and printed as given
+  EXPECT_THAT(keepout("play --trials 1 --json --seed 010").out, HasSubstr("\"seed\":10,"));
+  EXPECT_THAT(keepout("play --trials 1 --json --seed 18446744073709551615").out,
+              HasSubstr("\"seed\":18446744073709551615,"));
+  // bounds print as integers, not as the largest double
+  const Result t = keepout("play --trials 0");
+  EXPECT_THAT(t.out, HasSubstr("must be at least 1, got 0"));
+  EXPECT_LT(t.out.size(), 200u);
+  // tiles takes integers as integers
+  EXPECT_EQ(keepout("tiles < " + input("{\"floats\": [0.5], \"ints\": [1.5]}")).code, 2);
+  EXPECT_THAT(keepout("tiles < " + input("{\"floats\": [0.5], \"ints\": [18446744073709551615]}")).out,
+              HasSubstr("is not an integer of 64 bits"));
+  EXPECT_EQ(keepout("tiles < " + input("{\"floats\": [0.5], \"ints\": [3]}")).code, 0);
+  // bench measures a speed-up on at most the machine's cores
+  const Result b = keepout("bench --threads 1000 --seconds 0.05 --repeats 1");
+  EXPECT_EQ(b.code, 1);
+  EXPECT_THAT(b.out, HasSubstr("--threads 1000: this machine has"));
+}
+
+TEST(Hostile, OneBadJsonLineIsThatLinesError) {
+  // a number beyond a double is one line's error; the lines after it are still decoded
+  const Result r = keepout(
+      "nxt decode < " + input("{\"command\": \"GETBATTERYLEVEL\", \"reply_hex\": 1e400}\n"
+                              "{\"command\": \"GETBATTERYLEVEL\", \"reply_hex\": \"05000213001f1c\"}\n"),
+      false);
+  EXPECT_EQ(r.code, 2);
+  std::istringstream lines(r.out);
+  std::string first, second;
+  std::getline(lines, first);
+  std::getline(lines, second);
+  EXPECT_THAT(first, HasSubstr("\"error\""));
+  EXPECT_THAT(second, Not(HasSubstr("bad input")));
+}
+
+TEST(Hostile, SeedsAreExportedAsTheUnsignedNumbersTheyAre) {
+  const fs::path dir = temp("keepout_hostile_seeds");
+  fs::remove_all(dir);
+  ASSERT_EQ(keepout("export " + small_db().string() + " --csv " + dir.string()).code, 0);
+  const std::string runs = slurp(dir / "runs.csv");
+  std::istringstream in(runs);
+  std::string line;
+  std::getline(in, line);
+  ASSERT_THAT(line, HasSubstr(",seed_index,seed,"));
+  // the seed is the ninth column; the plan's seeds are spread over all 64 bits
+  int rows = 0, high = 0;
+  while (std::getline(in, line)) {
+    ++rows;
+    std::istringstream cols(line);
+    std::string seed;
+    for (int c = 0; c < 9; ++c) std::getline(cols, seed, ',');
+    EXPECT_EQ(seed.find('-'), std::string::npos) << line;
+    EXPECT_EQ(std::to_string(std::stoull(seed)), seed) << line;
+    high += std::stoull(seed) >= (std::uint64_t{1} << 63);
+  }
+  EXPECT_EQ(rows, 4);
+  fs::remove_all(dir);
+}
+
+TEST(Hostile, MessagesNameTheProblem) {
+  const Result u = keepout("flay");
+  EXPECT_EQ(u.code, 2);
+  EXPECT_THAT(u.out, HasSubstr("keepout: unknown command 'flay'; the commands: experiment, export"));
+  // a --save that cannot be written fails before the training, not after
+  const Result s = keepout("train --trials 100000000 --save /dev/null/x");
+  EXPECT_EQ(s.code, 1);
+  EXPECT_THAT(s.out, HasSubstr("--save /dev/null/x: cannot create the folder"));
+  EXPECT_THAT(s.out, Not(HasSubstr("trials")));
+  // a --set of a key the experiment sweeps
+  const Result w = keepout("experiment " + std::string(KEEPOUT_SOURCE_DIR) +
+                           "/configs/fig6_alpha.toml --quick --db " + temp("keepout_hostile_swept.db").string() +
+                           " --set learner.attacker.alpha=2");
+  EXPECT_EQ(w.code, 2) << w.out;
+  EXPECT_THAT(w.out, HasSubstr("is swept by the experiment's [sweep]"));
+}
+
+}  // namespace
