@@ -2,14 +2,15 @@
 JOBS ?= $(shell nproc)
 KEEPOUT := build/release/keepout
 
-.PHONY: demo test bench setup release asan test-release test-asan clean
+.PHONY: demo test bench setup release asan tsan fuzz test-release test-asan test-tsan test-fuzz soak clean
 
 # the main job, at demo scale (about a minute on 2 cores)
 demo: release
 	./scripts/demo.sh $(KEEPOUT)
 
-# the whole test suite: release build, then the sanitizer build
-test: test-release test-asan
+# the whole test suite: release build, the ASan/UBSan build, the threads under
+# ThreadSanitizer, and every fuzzer briefly (docs/RELIABILITY.md)
+test: test-release test-asan test-tsan test-fuzz
 
 # speed on this machine, kept under bench/results/ (docs/PERFORMANCE.md)
 bench: release
@@ -31,6 +32,21 @@ test-release: release
 
 test-asan: asan
 	ctest --preset asan -j $(JOBS)
+
+tsan: setup
+	cmake --preset tsan >/dev/null
+	cmake --build --preset tsan -j $(JOBS)
+
+test-tsan: tsan
+	ctest --preset tsan -j $(JOBS)
+
+# each libFuzzer target for 20 s, after its kept regression inputs (scripts/fuzz.sh)
+test-fuzz: setup
+	./scripts/fuzz.sh all 20
+
+# 50 SIGKILLs of a running experiment, each resumed (scripts/soak.sh); not part of test
+soak: release
+	./scripts/soak.sh 50 $(KEEPOUT)
 
 clean:
 	rm -rf build

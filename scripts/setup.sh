@@ -10,6 +10,7 @@ packages=(
   python3 python3-matplotlib
   libpng-dev libfreetype-dev fonts-dejavu-core libsdl2-dev ffmpeg
   libopencv-dev libopencv-contrib-dev libbluetooth-dev
+  clang libclang-rt-14-dev sqlite3
 )
 
 missing=()

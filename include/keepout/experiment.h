@@ -355,6 +355,8 @@ struct Replay {
   std::vector<std::string> warnings;
 };
 Replay read_replay(const std::string& path);
+// the same from a stream; `path` names it in messages
+Replay read_replay(std::istream& in, const std::string& path);
 
 // An attacker and a defender by name, their Trial and the generator of start
 // positions, all from one seed: stream 0 of it for the start positions, 1 for

@@ -1,7 +1,9 @@
 // the keepout command: each subcommand registers itself on the app
 #pragma once
 
+#include <cstdio>
 #include <functional>
+#include <istream>
 #include <span>
 #include <string>
 #include <vector>
@@ -56,6 +58,17 @@ int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> action
 // an integer option's check: at least `min` (CLI11's PositiveNumber prints
 // the largest double, 309 digits, as its bound)
 CLI::Validator at_least(std::int64_t min);
+
+// the line readers behind keepout tiles and keepout nxt, on any streams (the
+// fuzzers call them): JSON lines in, one output line per input line
+struct TilesArgs {
+  int tilings = 16;
+  std::uint32_t iht = 4096;
+  std::uint32_t hashed = 0;
+  std::vector<int> wrap;
+};
+int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE* err);
+int nxt_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err);
 
 // the agent names for help texts
 std::string agent_list();

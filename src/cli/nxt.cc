@@ -14,6 +14,13 @@ namespace keepout::cli {
 
 namespace {
 
+// one output line; bytes of the input that are not UTF-8 (in a message that
+// quotes it, or in a decoded file name) become U+FFFD instead of an exception
+template <class Json>
+std::string line_of_json(const Json& j) {
+  return j.dump(-1, ' ', false, Json::error_handler_t::replace);
+}
+
 // a line that cannot be used: where and what
 struct LineError {
   std::string field, message;
@@ -64,21 +71,22 @@ std::string decode_line(const nlohmann::json& j) {
   }
   try {
     const nxt::Bytes body = framed ? nxt::unframe(bytes) : bytes;
-    return nxt::fields_to_json(s, nxt::decode_reply(s.command, body)).dump();
+    return line_of_json(nxt::fields_to_json(s, nxt::decode_reply(s.command, body)));
   } catch (const nxt::ProtocolError& e) {
     nlohmann::ordered_json out = {{"error", e.name()}};
     if (e.status())
       out["status"] = *e.status();
     else
       out["message"] = e.what();
-    return out.dump();
+    return line_of_json(out);
   }
 }
 
-int run(const char* verb, std::string (*line_of)(const nlohmann::json&)) {
+int run(const char* verb, std::string (*line_of)(const nlohmann::json&), std::istream& in, std::FILE* out,
+        std::FILE* err) {
   std::string line;
   int bad = 0;
-  for (int n = 1; std::getline(std::cin, line); ++n) {
+  for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("stdin:{}", n)); ++n) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     try {
       nlohmann::json j;
@@ -87,21 +95,25 @@ int run(const char* verb, std::string (*line_of)(const nlohmann::json&)) {
       } catch (const nlohmann::json::exception& e) {  // a syntax error, or a number out of range (1e400)
         throw LineError{"", fmt::format("not JSON: {}", e.what())};
       }
-      fmt::print("{}\n", line_of(j));
+      fmt::print(out, "{}\n", line_of(j));
     } catch (const LineError& e) {
       ++bad;
       const std::string where = e.field.empty() ? "" : e.field + ": ";
-      fmt::print(stderr, "keepout nxt {}: stdin:{}: {}{}\n", verb, n, where, e.message);
+      fmt::print(err, "keepout nxt {}: stdin:{}: {}{}\n", verb, n, where, e.message);
       // keep one output line per input line, so outputs line up with inputs
-      nlohmann::ordered_json out = {{"error", "bad input"}, {"line", n}, {"field", e.field}, {"message", e.message}};
-      fmt::print("{}\n", out.dump());
+      nlohmann::ordered_json row = {{"error", "bad input"}, {"line", n}, {"field", e.field}, {"message", e.message}};
+      fmt::print(out, "{}\n", line_of_json(row));
     }
   }
-  std::fflush(stdout);
+  std::fflush(out);
   return bad == 0 ? 0 : 2;
 }
 
 }  // namespace
+
+int nxt_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err) {
+  return decode ? run("decode", decode_line, in, out, err) : run("encode", encode_line, in, out, err);
+}
 
 Action add_nxt(CLI::App& app) {
   auto* sub = app.add_subcommand("nxt", "the LEGO NXT direct-command protocol on JSON lines (stdin to stdout)");
@@ -112,8 +124,8 @@ Action add_nxt(CLI::App& app) {
       "decode", R"(lines {"command": "GETBATTERYLEVEL", "reply_hex": "..."} -> decoded fields, or {"error", "status"})");
   return [sub, enc, dec]() {
     if (!sub->parsed()) return -1;
-    if (enc->parsed()) return run("encode", encode_line);
-    if (dec->parsed()) return run("decode", decode_line);
+    if (enc->parsed()) return nxt_lines(false, std::cin, stdout, stderr);
+    if (dec->parsed()) return nxt_lines(true, std::cin, stdout, stderr);
     return 2;
   };
 }

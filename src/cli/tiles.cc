@@ -11,23 +11,14 @@
 
 namespace keepout::cli {
 
-namespace {
-
-struct TilesArgs {
-  int tilings = 16;
-  std::uint32_t iht = 4096;
-  std::uint32_t hashed = 0;
-  std::vector<int> wrap;
-};
-
-int run_tiles(const TilesArgs& a) {
+int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE* err) {
   std::optional<IndexHashTable> iht;
   if (a.hashed == 0) iht.emplace(a.iht);
-  std::vector<std::uint32_t> out(static_cast<std::size_t>(a.tilings));
+  std::vector<std::uint32_t> indices(static_cast<std::size_t>(a.tilings));
   std::vector<double> floats;
   std::vector<std::int64_t> ints;
   std::string line;
-  for (int n = 1; std::getline(std::cin, line); ++n) {
+  for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("stdin:{}", n)); ++n) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     try {
       const auto j = nlohmann::json::parse(line);
@@ -51,19 +42,23 @@ int run_tiles(const TilesArgs& a) {
         }
       }
       if (a.hashed != 0)
-        tiles_hashed(a.hashed, a.tilings, floats, a.wrap, ints, out);
+        tiles_hashed(a.hashed, a.tilings, floats, a.wrap, ints, indices);
       else if (a.wrap.empty())
-        tiles(*iht, a.tilings, floats, ints, out);
+        tiles(*iht, a.tilings, floats, ints, indices);
       else
-        tiles_wrap(*iht, a.tilings, floats, a.wrap, ints, out);
+        tiles_wrap(*iht, a.tilings, floats, a.wrap, ints, indices);
     } catch (const std::exception& e) {
-      fmt::print(stderr, "keepout tiles: stdin:{}: {}\n", n, e.what());
+      fmt::print(err, "keepout tiles: stdin:{}: {}\n", n, e.what());
       return 2;
     }
-    fmt::print("[{}]\n", fmt::join(out, ","));
+    fmt::print(out, "[{}]\n", fmt::join(indices, ","));
   }
   return 0;
 }
+
+namespace {
+
+int run_tiles(const TilesArgs& a) { return tiles_lines(a, std::cin, stdout, stderr); }
 
 }  // namespace
 

@@ -422,13 +422,15 @@ std::string known_sections() {
 void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder& builder,
                 std::vector<SweepAxis>& sweep);
 
-// reads every value of `table` into cfg; where records the source of each key
 // reads every value of `table` into cfg (where records the source of each
 // key); [sweep] tables are handed back in `sweeps`, to be read once the rest is in
 void read_table(const toml::table& table, const std::string& prefix, std::string_view source,
                 Config& cfg, std::map<std::string, std::string, std::less<>>& where,
                 std::vector<const toml::table*>& sweeps) {
-  for (auto&& [k, node] : table) {
+  for (auto&& entry : table) {
+    // not a structured binding: clang 14 (the fuzzers' compiler) cannot capture one in a lambda
+    const toml::key& k = entry.first;
+    const toml::node& node = entry.second;
     const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
     const std::string loc = location(source, node.source());
     const std::string key_loc = location(source, k.source());

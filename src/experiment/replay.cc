@@ -340,6 +340,10 @@ Replay read_replay(const std::string& path) {
     throw std::runtime_error(fmt::format("{}: is a directory, not a replay", path));
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(fmt::format("{}: cannot read replay: {}", path, std::strerror(errno)));
+  return read_replay(in, path);
+}
+
+Replay read_replay(std::istream& in, const std::string& path) {
   Replay r;
   std::string line;
   int n = 0;

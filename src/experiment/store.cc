@@ -4,6 +4,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
 #include <filesystem>
 #include <utility>
@@ -160,6 +161,13 @@ std::string not_keepout(sqlite3* db, const std::string& path, bool empty_ok) {
   const std::vector<std::string> names = table_names(db, path);
   if (names.empty()) return empty_ok ? "" : "it holds no tables (no experiment was ever stored in it)";
   for (const auto& [table, columns] : kTables) {
+    // a writer completes keepout's own tables (a store that an older keepout
+    // left with half its schema), but adds nothing to another program's database
+    if (empty_ok && std::find(names.begin(), names.end(), table) == names.end() &&
+        std::all_of(names.begin(), names.end(), [](const std::string& n) {
+          return std::any_of(std::begin(kTables), std::end(kTables), [&](const auto& t) { return n == t.first; });
+        }))
+      continue;
     const std::string sql = fmt::format("SELECT {} FROM {} LIMIT 0", columns, table);
     sqlite3_stmt* st = nullptr;
     const int rc = sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr);
@@ -226,7 +234,11 @@ ResultStore::ResultStore(const std::string& path, StoreAccess access) : path_(pa
             "{}: another keepout process is writing to this database; wait for it to finish or choose another --db",
             path));
       exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;", path_);
+      // in one transaction: a kill in the middle must not leave half the tables
+      // (the soak found it: scripts/soak.sh)
+      exec(db_, "BEGIN IMMEDIATE", path_);
       exec(db_, kSchema, path_);
+      exec(db_, "COMMIT", path_);
     }
   } catch (...) {
     if (lock_fd_ >= 0) ::close(lock_fd_);

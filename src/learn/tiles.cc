@@ -606,7 +606,9 @@ void validate(const TileConfig& c) {
   const double per_turn = 360.0 / c.angle_width_deg;
   if (!(c.angle_width_deg > 0.0) || std::abs(per_turn - std::round(per_turn)) > 1e-9)
     fail("tiles.angle_width_deg", "must divide 360 (angles wrap round)");
-  if (c.memory_size < 64) fail("tiles.memory_size", "must be at least 64");
+  // a learner holds a few vectors of memory_size doubles: 2^26 of them are 512 MiB each
+  if (c.memory_size < 64 || c.memory_size > (1u << 26))
+    fail("tiles.memory_size", "must be in [64, 67108864] (2^26: a learner keeps several vectors of this many doubles)");
 }
 
 KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions, int mate_features)
