@@ -47,3 +47,21 @@ TEST(WinTable, CountsOutcomes) {
 
 }  // namespace
 }  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// a t interval of win fractions is cut to [0, 1]: seeds that all lose, bar one
+TEST(MeanInterval, BoundsOfAFractionStayInZeroToOne) {
+  const std::vector<double> fractions = {0.0, 0.0, 0.0, 0.3};
+  const MeanInterval m = mean_interval(fractions);
+  ASSERT_LT(m.mean - m.half_width, 0.0);  // the raw interval leaves [0, 1]
+  const Interval b = bounds(m);
+  EXPECT_EQ(b.lo, 0.0);
+  EXPECT_DOUBLE_EQ(b.hi, m.mean + m.half_width);
+  const std::vector<double> high = {1.0, 1.0, 0.7};
+  EXPECT_EQ(bounds(mean_interval(high)).hi, 1.0);
+}
+
+}  // namespace
+}  // namespace keepout

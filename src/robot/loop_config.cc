@@ -75,8 +75,14 @@ void read_table(const std::string& file, const toml::table& t, const std::string
 
 SessionConfig read_session(const std::string& file, const std::vector<std::string>& game_sets) {
   toml::table root;
+  std::string bytes;
   try {
-    root = toml::parse_file(file);
+    bytes = read_input_file(file, "robots config file", kMaxConfigBytes);
+  } catch (const std::runtime_error& e) {
+    throw ConfigError(e.what());
+  }
+  try {
+    root = toml::parse(bytes, file);
   } catch (const toml::parse_error& e) {
     const auto& b = e.source().begin;
     if (b.line == 0) throw ConfigError(fmt::format("{}: {}", file, e.description()));
