@@ -11,13 +11,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   static std::FILE* null = std::fopen("/dev/null", "w");
   std::istringstream in(std::string(reinterpret_cast<const char*>(data), size));
 #if KEEPOUT_FUZZ_LINES == 0
+  // the input's length chooses the coder: odd, hashed with wrapping; even, an IHT
   keepout::cli::TilesArgs a;
   a.tilings = 8;
+  if (size % 2 == 1) {
+    a.hashed = 1024;
+    a.wrap = {4, 0};
+  }
   (void)keepout::cli::tiles_lines(a, in, null, null);
-  std::istringstream again(std::string(reinterpret_cast<const char*>(data), size));
-  a.hashed = 1024;
-  a.wrap = {4, 0};
-  (void)keepout::cli::tiles_lines(a, again, null, null);
 #else
   (void)keepout::cli::nxt_lines(KEEPOUT_FUZZ_LINES == 2, in, null, null);
 #endif

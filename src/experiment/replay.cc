@@ -113,7 +113,7 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), target_(outpu
   out_.open(name, target_.through ? std::ios::binary | std::ios::out
                                   : std::ios::binary | std::ios::out | std::ios::trunc);
   if (!out_)
-    throw std::runtime_error(fmt::format("{}: cannot open for writing: {}", target_.through ? path_ : tmp_,
+    throw std::runtime_error(fmt::format("{}: cannot open for writing: {}", path_,
                                          errno ? std::strerror(errno) : "unknown error"));
 }
 

@@ -6,12 +6,13 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <utility>
 #include <vector>
-
-#include <chrono>
-#include <ctime>
 
 #include <fmt/format.h>
 
@@ -155,19 +156,21 @@ std::vector<std::string> table_names(sqlite3* db, const std::string& path) {
   return names;
 }
 
-// why the open database is not keepout's, or "" when it is; `empty_ok`
-// accepts an SQLite file without tables (a new store)
-std::string not_keepout(sqlite3* db, const std::string& path, bool empty_ok) {
+// why the open database is not keepout's, or "" when it is. A writer
+// (`writing`) also takes an SQLite file without tables (a new store) and one
+// that holds some of keepout's tables and nothing else (a store cut short while
+// an older keepout created it): it adds the missing ones. Another program's
+// database gets nothing added.
+std::string not_keepout(sqlite3* db, const std::string& path, bool writing) {
   const std::vector<std::string> names = table_names(db, path);
-  if (names.empty()) return empty_ok ? "" : "it holds no tables (no experiment was ever stored in it)";
+  if (names.empty()) return writing ? "" : "it holds no tables (no experiment was ever stored in it)";
+  const auto ours = [](const std::string& n) {
+    return std::any_of(std::begin(kTables), std::end(kTables), [&](const auto& t) { return n == t.first; });
+  };
+  const bool only_ours = std::all_of(names.begin(), names.end(), ours);
   for (const auto& [table, columns] : kTables) {
-    // a writer completes keepout's own tables (a store that an older keepout
-    // left with half its schema), but adds nothing to another program's database
-    if (empty_ok && std::find(names.begin(), names.end(), table) == names.end() &&
-        std::all_of(names.begin(), names.end(), [](const std::string& n) {
-          return std::any_of(std::begin(kTables), std::end(kTables), [&](const auto& t) { return n == t.first; });
-        }))
-      continue;
+    const bool present = std::find(names.begin(), names.end(), table) != names.end();
+    if (!present && writing && only_ours) continue;
     const std::string sql = fmt::format("SELECT {} FROM {} LIMIT 0", columns, table);
     sqlite3_stmt* st = nullptr;
     const int rc = sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr);
@@ -197,7 +200,8 @@ ResultStore::ResultStore(const std::string& path, StoreAccess access) : path_(pa
     throw std::runtime_error(fmt::format("{}: is empty, not a keepout results database", path));
   // A reader of a WAL database would create its -wal and -shm files. When there
   // is no -wal file, no writer is at work (nor was one cut short), and the file
-  // is opened as immutable, which writes nothing at all.
+  // is opened as immutable, which writes nothing at all. (A writer that starts
+  // during that read is not seen; export it again once it has begun.)
   const bool immutable = reading && !fs::exists(path + "-wal", ec);
   const int flags = reading ? SQLITE_OPEN_READONLY | SQLITE_OPEN_URI : SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
   const std::string name = reading ? sqlite_uri(fs::absolute(path).string(), immutable) : path;
@@ -228,11 +232,16 @@ ResultStore::ResultStore(const std::string& path, StoreAccess access) : path_(pa
     if (!reading) {
       // one writer: a second experiment on the same file would wait on
       // SQLite's locks and then fail with its message; say who holds it instead
+      // (flock is apart from the POSIX locks SQLite takes, on Linux)
       lock_fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-      if (lock_fd_ < 0 || ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0)
-        throw std::runtime_error(fmt::format(
-            "{}: another keepout process is writing to this database; wait for it to finish or choose another --db",
-            path));
+      if (lock_fd_ < 0)
+        throw std::runtime_error(fmt::format("{}: cannot open to lock it: {}", path, std::strerror(errno)));
+      if (::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0)
+        throw std::runtime_error(
+            errno == EWOULDBLOCK
+                ? fmt::format("{}: another keepout process is writing to this database; wait for it to finish "
+                              "or choose another --db", path)
+                : fmt::format("{}: cannot lock it: {}", path, std::strerror(errno)));
       exec(db_, "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;", path_);
       // in one transaction: a kill in the middle must not leave half the tables
       // (the soak found it: scripts/soak.sh)
