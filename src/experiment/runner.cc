@@ -44,12 +44,11 @@ MeanInterval mean_interval(std::span<const double> x) {
 }
 
 std::pair<std::string, std::string> split_pairing(std::string_view p) {
-  std::size_t at = p.find(":ckpt:");
-  std::size_t skip = 1;
+  std::size_t at = p.find(":ckpt:");  // the colon before a defender checkpoint
   if (at == std::string_view::npos) at = p.starts_with("ckpt:") ? p.rfind(':') : p.find(':');
-  if (at == std::string_view::npos || at == 0 || at + skip >= p.size() || (p.starts_with("ckpt:") && at < 5))
+  if (at == std::string_view::npos || at == 0 || at + 1 >= p.size() || (p.starts_with("ckpt:") && at < 5))
     throw std::invalid_argument(fmt::format("\"{}\" is not \"attacker:defender\"", p));
-  std::pair<std::string, std::string> out{std::string(p.substr(0, at)), std::string(p.substr(at + skip))};
+  std::pair<std::string, std::string> out{std::string(p.substr(0, at)), std::string(p.substr(at + 1))};
   for (const std::string& name : {out.first, out.second})
     if (name.empty() || name == "ckpt:" || name == "ckpt")
       throw std::invalid_argument(fmt::format("\"{}\" is not \"attacker:defender\"", p));
