@@ -160,6 +160,13 @@ TEST(Hostile, FailedOutputsLeaveNothingHalfDone) {
   EXPECT_TRUE(fs::exists(frames / "frame_00000.png"));
   EXPECT_EQ(slurp(frames / "notes.txt"), "mine");
   EXPECT_EQ(names_in(dir), (std::set<std::string>{"csv", "frames", "r.jsonl"}));
+  // "frames/" with its slash is the same folder, and nothing is left beside or inside it
+  std::ofstream(frames / "frame_88888.png") << "stale";
+  ASSERT_EQ(keepout("render " + replay.string() + " -o " + frames.string() + "/ --fps 2").code, 0);
+  EXPECT_FALSE(fs::exists(frames / "frame_88888.png"));
+  EXPECT_EQ(names_in(dir), (std::set<std::string>{"csv", "frames", "r.jsonl"}));
+  for (const auto& name : names_in(frames))
+    EXPECT_TRUE(name == "notes.txt" || name.starts_with("frame_")) << name;
   fs::remove_all(dir);
 }
 

@@ -121,9 +121,11 @@ int write_frames(const Replay& replay, const std::vector<std::size_t>& trials, s
   namespace fs = std::filesystem;
   if (fs::exists(out) && !fs::is_directory(out))
     throw std::runtime_error(fmt::format("{}: exists and is not a folder for frames", out.string()));
-  const fs::path parent = out.has_parent_path() ? out.parent_path() : fs::path(".");
-  fs::create_directories(parent);
-  const fs::path tmp = temporary_beside(fs::absolute(out).lexically_normal().string());
+  // "frames/" names the folder frames: its temporary goes beside it, not inside
+  fs::path folder = fs::absolute(out).lexically_normal();
+  if (folder.filename().empty()) folder = folder.parent_path();
+  fs::create_directories(folder.parent_path());
+  const fs::path tmp = temporary_beside(folder.string());
   struct Cleanup {
     fs::path dir;
     ~Cleanup() {
@@ -138,10 +140,10 @@ int write_frames(const Replay& replay, const std::vector<std::size_t>& trials, s
       draw(replay_scene(replay, t, f, trail), o, canvas);
       write_png(canvas, (tmp / fmt::format("frame_{:05}.png", frames)).string());
     }
-  fs::create_directories(out);
-  for (const auto& e : fs::directory_iterator(out))
+  fs::create_directories(folder);
+  for (const auto& e : fs::directory_iterator(folder))
     if (e.is_regular_file() && is_frame_name(e.path().filename().string())) fs::remove(e.path());
-  for (const auto& e : fs::directory_iterator(tmp)) fs::rename(e.path(), out / e.path().filename());
+  for (const auto& e : fs::directory_iterator(tmp)) fs::rename(e.path(), folder / e.path().filename());
   return frames;
 }
 
