@@ -216,6 +216,9 @@ std::unique_ptr<FrameSource> open_source(const std::string& source, double fps) 
   namespace fs = std::filesystem;
   if (!(fps > 0)) throw std::invalid_argument("camera fps must be positive");
   if (!source.empty() && std::all_of(source.begin(), source.end(), [](char c) { return c >= '0' && c <= '9'; })) {
+    // a camera index is /dev/videoN: a few digits (std::stoi would throw a bare "stoi" past int)
+    if (source.size() > 4)
+      throw std::runtime_error(fmt::format("camera {}: not a camera index (0 to 9999, /dev/video0 on)", source));
     cv::VideoCapture cap(std::stoi(source));
     if (!cap.isOpened()) throw std::runtime_error(fmt::format("camera {}: cannot open (is one connected? /dev/video{})", source, source));
     return std::make_unique<CaptureSource>(std::move(cap), "camera " + source, fps);
