@@ -319,8 +319,8 @@ std::int64_t integer(const json& j, const char* key, const std::string& where, s
   if (!j.contains(key) || !j[key].is_number())
     throw std::runtime_error(fmt::format("{}: expected an integer \"{}\"", where, key));
   const json& v = j[key];
-  const bool whole = v.is_number_integer() || (std::isfinite(v.get<double>()) && std::trunc(v.get<double>()) == v.get<double>());
-  const double d = v.get<double>();
+  const double d = v.get<double>();  // finite: the parser refuses numbers past a double
+  const bool whole = v.is_number_integer() || std::trunc(d) == d;
   if (!whole || d < static_cast<double>(lo) || d > static_cast<double>(hi))
     throw std::runtime_error(fmt::format("{}: \"{}\": {} is not an integer in [{}, {}]", where, key, v.dump(), lo, hi));
   return v.is_number_unsigned() ? static_cast<std::int64_t>(v.get<std::uint64_t>())
