@@ -52,6 +52,7 @@ add_library(keepout
   src/game/actions.cc
   src/game/features.cc
   src/game/start.cc
+  src/game/env.cc
   src/game/trial.cc
   src/learn/agents.cc
   src/learn/learners.cc
@@ -97,7 +98,7 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 if(KEEPOUT_TSAN)
   enable_testing()
   include(GoogleTest)
-  add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc)
+  add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc src/game/env_test.cc)
   target_include_directories(keepout_tsan_tests PRIVATE src)
   target_link_libraries(keepout_tsan_tests PRIVATE keepout fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
                         GTest::gmock GTest::gtest_main)
@@ -172,6 +173,7 @@ add_executable(keepout_tests
   src/sim/sim_test.cc
   src/sim/plan_test.cc
   src/game/game_test.cc
+  src/game/env_test.cc
   src/game/trial_test.cc
   src/learn/agents_test.cc
   src/learn/tiles_test.cc

@@ -4,6 +4,7 @@
 #include <array>
 #include <vector>
 
+#include "keepout/env.h"
 #include "keepout/learn.h"
 #include "keepout/matrix.h"
 #include "keepout/tiles.h"

@@ -14,7 +14,7 @@
 #include <string_view>
 #include <vector>
 
-#include "keepout/game.h"
+#include "keepout/env.h"
 #include "keepout/learn.h"
 
 struct sqlite3;

@@ -1,6 +1,6 @@
 // game: what the report adds on top of the physics: the action line, the
-// seven state features, the rewards, start positions, the agent interface and
-// the Trial that joins agents to the simulated world.
+// seven state features, the rewards, start positions and the agent interface.
+// env.h makes these an environment, and the Trial that joins agents to it.
 #pragma once
 
 #include <array>
@@ -171,73 +171,5 @@ struct TrialResult {
 // a team's return: the sum over its agents (agents are the attackers first);
 // in 1 v 1 simply returns[0] and returns[1]
 double team_return(const TrialResult& r, Role role, int attackers);
-
-// sees every tick of a trial, for recording and drawing
-class TrialObserver {
- public:
-  virtual ~TrialObserver() = default;
-  virtual void on_start(const class Trial& trial) = 0;
-  virtual void on_tick(const class Trial& trial) = 0;
-  virtual void on_end(const class Trial& trial) = 0;
-};
-
-// Runs agents against a world: agent i drives robot i (attackers first). Can
-// be stepped a tick at a time (a viewer) or run to the end.
-class Trial {
- public:
-  Trial(const GameConfig& cfg, std::span<Agent* const> agents);
-
-  // draws new start positions; agents make their first decision at the first tick
-  void begin(Rng& start_rng);
-  // one physics tick, with decisions when one is due; false once the trial is over
-  bool advance();
-  // begin and advance to the end
-  const TrialResult& run(Rng& start_rng, TrialObserver* observer = nullptr);
-
-  // A trial whose world is measured, not simulated (the robot loop, keepout
-  // robot): begin_measured starts it with the robots where they stand;
-  // measure() takes the robots' measured positions and velocities at `tick`,
-  // applies the rules (touched attackers leave play, the ball, T0), and, while
-  // the trial goes on, lets every agent in play choose: the navigation points
-  // are then action_targets(). Call it once per decision period. False once
-  // the trial is over (the agents have heard of its end).
-  void begin_measured(std::span<const Vec2> positions);
-  bool measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick);
-
-  const GameConfig& config() const { return cfg_; }
-  const World& world() const { return world_; }
-  const TrialResult& result() const { return result_; }
-  bool over() const { return world_.outcome != Outcome::kRunning; }
-  // the action each agent chose at its last decision (-1 before the first) and
-  // the navigation point that action commanded
-  std::span<const int> actions() const { return actions_; }
-  std::span<const Vec2> action_targets() const { return action_targets_; }
-  // the current action line of agent i's attacker (K points)
-  std::span<const Vec2> action_line(int agent) const;
-
- private:
-  // the per-trial state of a new world_: start distances, actions, result
-  void reset();
-  void observe(int agent);
-  void decide();
-  void finish();
-
-  GameConfig cfg_;
-  std::shared_ptr<const Planner> planner_;  // with obstacles, built once
-  std::int64_t decision_ticks_;
-  std::vector<Agent*> agents_;
-  World world_;
-  TrialResult result_;
-  std::vector<double> start_distance_mm_;  // per robot, |p - T| at the start
-  std::vector<std::int64_t> last_decision_tick_;  // per agent
-  TrialObserver* observer_ = nullptr;
-  // per agent, sized once
-  std::vector<Observation> obs_;
-  std::vector<Vec2> nav_points_;   // agents * K
-  std::vector<Vec2> lines_;        // agents * K
-  std::vector<int> actions_;
-  std::vector<Vec2> action_targets_;
-  std::vector<Command> commands_;
-};
 
 }  // namespace keepout

@@ -13,7 +13,7 @@
 
 namespace keepout {
 
-// per-world working memory of the planner, reused from plan to plan
+// the planner's working memory, reused from plan to plan (step keeps one per thread)
 struct PlanScratch {
   std::vector<double> g;
   std::vector<std::int32_t> parent;

@@ -9,7 +9,7 @@
 #include <string_view>
 #include <vector>
 
-#include "keepout/game.h"
+#include "keepout/env.h"
 #include "keepout/sim.h"
 
 namespace keepout {

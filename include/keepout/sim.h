@@ -109,15 +109,37 @@ class Planner;
 // the mutable state of one trial
 struct World {
   std::vector<Robot> robots;
-  // with obstacles: the planner built from the config (shared, read-only) and
-  // its scratch space (a copy of the world shares it: step copies on one thread)
+  // with obstacles: the planner built from the config, shared and read-only, so
+  // a copy of a world is independent of its original (the planner's working
+  // memory is the stepping thread's own)
   std::shared_ptr<const Planner> planner;
-  std::shared_ptr<struct PlanScratch> plan_scratch;
   std::int64_t tick = 0;
   Outcome outcome = Outcome::kRunning;
 
   double time_s(const SimConfig& cfg) const { return static_cast<double>(tick) * cfg.tick_s; }
 };
+
+// the index of the robot of `role` nearest to p, skipping robot `skip`, among
+// those still in play (not impeded) when in_play_only; ties go to the lower
+// index; -1 when there is none. Robots: a range of anything with role, pos and
+// impeded (World::robots, a replay's frame).
+template <class Robots>
+std::ptrdiff_t nearest_robot(const Robots& robots, Vec2 p, Role role, std::size_t skip, bool in_play_only) {
+  std::ptrdiff_t best = -1;
+  double best_d2 = 0.0;
+  std::size_t i = 0;
+  for (const auto& r : robots) {
+    if (i != skip && r.role == role && !(in_play_only && r.impeded)) {
+      const double d2 = norm2(r.pos - p);
+      if (best < 0 || d2 < best_d2) {
+        best = static_cast<std::ptrdiff_t>(i);
+        best_d2 = d2;
+      }
+    }
+    ++i;
+  }
+  return best;
+}
 
 // a world with robots at rest at the given positions, each heading for where it
 // stands; with obstacles in cfg, also its planner

@@ -134,7 +134,6 @@ World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner
   for (Robot& r : w.robots) r.nav_point = r.pos;
   if (!s.obstacles.empty()) {
     w.planner = planner ? std::move(planner) : std::make_shared<const Planner>(s);
-    w.plan_scratch = std::make_shared<PlanScratch>();
   }
   return w;
 }

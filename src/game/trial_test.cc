@@ -5,7 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "keepout/experiment.h"
-#include "keepout/game.h"
+#include "keepout/env.h"
 #include "keepout/learn.h"
 
 namespace keepout {

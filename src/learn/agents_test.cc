@@ -1,3 +1,4 @@
+#include "keepout/env.h"
 #include "keepout/learn.h"
 
 #include <array>

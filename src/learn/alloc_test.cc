@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include "keepout/env.h"
 #include "keepout/learn.h"
 
 namespace {

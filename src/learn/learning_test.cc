@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "keepout/experiment.h"
+#include "keepout/env.h"
 #include "keepout/learn.h"
 
 namespace keepout {

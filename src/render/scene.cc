@@ -27,14 +27,8 @@ Scene replay_scene(const Replay& replay, std::size_t trial, std::size_t frame, i
   auto line_attacker = [&](std::size_t i) {
     const auto& rs = at_decision.robots;
     if (rs[i].role == Role::kAttacker) return rs[i].pos;
-    Vec2 best = rs[i].pos;
-    double best_d = -1.0;
-    for (const auto& rb : rs)
-      if (rb.role == Role::kAttacker && !rb.impeded && (best_d < 0 || distance(rb.pos, rs[i].pos) < best_d)) {
-        best = rb.pos;
-        best_d = distance(rb.pos, rs[i].pos);
-      }
-    return best;
+    const std::ptrdiff_t a = nearest_robot(rs, rs[i].pos, Role::kAttacker, i, true);
+    return a < 0 ? rs[i].pos : rs[static_cast<std::size_t>(a)].pos;
   };
   int numbers[2] = {0, 0};
   for (std::size_t i = 0; i < f.robots.size(); ++i) {

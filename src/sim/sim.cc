@@ -241,7 +241,6 @@ World make_world(const SimConfig& cfg, std::span<const Role> roles, std::span<co
   World w = make_world(roles, positions);
   if (!cfg.obstacles.empty()) {
     w.planner = std::make_shared<const Planner>(cfg);
-    w.plan_scratch = std::make_shared<PlanScratch>();
   }
   return w;
 }
@@ -291,7 +290,10 @@ void head_for(World& world, Robot& r, Vec2 point) {
   r.next_waypoint = 0;
   r.path.clear();
   if (world.planner == nullptr) return;
-  if (!world.planner->plan(r.pos, point, *world.plan_scratch, r.path)) {
+  // the planner's working memory: one per thread, reused from plan to plan
+  // (plans do not depend on what it held before)
+  thread_local PlanScratch scratch;
+  if (!world.planner->plan(r.pos, point, scratch, r.path)) {
     r.path.clear();
     r.nav_point = r.pos;  // no way there: hold position
     return;

@@ -1,0 +1,249 @@
+#include "keepout/env.h"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "keepout/plan.h"
+
+namespace keepout {
+
+namespace {
+
+// the robot of `role` that agent `self` looks at: itself, or the nearest one
+// still in play (an impeded attacker has left it)
+std::size_t seen(const World& w, std::size_t self, Role role) {
+  if (w.robots[self].role == role) return self;
+  std::ptrdiff_t r = nearest_robot(w.robots, w.robots[self].pos, role, self, true);
+  // nobody of that role in play (the trial is ending): the nearest of them at all
+  if (r < 0) r = nearest_robot(w.robots, w.robots[self].pos, role, self, false);
+  return r < 0 ? self : static_cast<std::size_t>(r);
+}
+
+}  // namespace
+
+Env::Env(const GameConfig& cfg) : cfg_(cfg), decision_ticks_(0) {
+  validate(cfg_);
+  decision_ticks_ = cfg_.sim.decision_ticks();
+  if (!cfg_.sim.obstacles.empty()) planner_ = std::make_shared<const Planner>(cfg_.sim);
+  const auto n = static_cast<std::size_t>(cfg_.attackers + cfg_.defenders);
+  const auto k = static_cast<std::size_t>(cfg_.actions.count);
+  roles_.assign(static_cast<std::size_t>(cfg_.attackers), Role::kAttacker);
+  roles_.resize(n, Role::kDefender);
+  obs_.of.resize(n);
+  obs_.nav_points.resize(n * k);
+  obs_.rebind();
+  rewards_.resize(n);
+  lines_.resize(n * k);
+  decision_lines_.resize(n * k);
+  actions_.assign(n, -1);
+  action_targets_.resize(n);
+  start_distance_mm_.resize(n);
+  last_decision_tick_.assign(n, 0);
+  commands_.reserve(n);
+  result_.returns.resize(n);
+  // a world to read before the first reset: everyone at the target, at rest
+  world_ = make_world(roles_, std::vector<Vec2>(n, cfg_.sim.target()));
+}
+
+Env::Observations& Env::Observations::operator=(const Observations& o) {
+  of = o.of;
+  nav_points = o.nav_points;
+  rebind();
+  return *this;
+}
+
+void Env::Observations::rebind() {
+  const std::size_t k = of.empty() ? 0 : nav_points.size() / of.size();
+  for (std::size_t i = 0; i < of.size(); ++i) of[i].nav_points = std::span<const Vec2>(nav_points).subspan(i * k, k);
+}
+
+Role Env::role(int agent) const { return roles_.at(static_cast<std::size_t>(agent)); }
+
+std::span<const Vec2> Env::action_line(int agent) const {
+  const auto k = static_cast<std::size_t>(cfg_.actions.count);
+  return std::span<const Vec2>(decision_lines_).subspan(static_cast<std::size_t>(agent) * k, k);
+}
+
+void Env::reset(Rng& start_rng) {
+  world_ = start_world(cfg_, start_rng, planner_);
+  measured_ = false;
+  start_trial();
+}
+
+void Env::reset(std::uint64_t seed) {
+  Rng rng(seed);
+  reset(rng);
+}
+
+void Env::reset(std::span<const Vec2> positions) {
+  if (positions.size() != roles_.size())
+    throw std::invalid_argument(
+        fmt::format("Env::reset: {} positions for {} robots", positions.size(), roles_.size()));
+  world_ = make_world(roles_, positions);
+  world_.planner = planner_;
+  measured_ = false;
+  start_trial();
+}
+
+void Env::start_trial() {
+  const Vec2 t = cfg_.sim.target();
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) {
+    start_distance_mm_[i] = distance(world_.robots[i].pos, t);
+    action_targets_[i] = world_.robots[i].pos;
+  }
+  std::fill(actions_.begin(), actions_.end(), -1);
+  std::fill(rewards_.begin(), rewards_.end(), 0.0);
+  std::fill(result_.returns.begin(), result_.returns.end(), 0.0);
+  result_.outcome = Outcome::kRunning;
+  result_.ticks = 0;
+  result_.duration_s = 0.0;
+  result_.decisions = 0;
+  std::fill(last_decision_tick_.begin(), last_decision_tick_.end(), 0);
+  decided_tick_ = -1;
+  truncated_ = false;
+  commands_.clear();
+  observe_in_play();
+  decision_lines_ = lines_;
+}
+
+void Env::observe(int agent) {
+  const auto i = static_cast<std::size_t>(agent);
+  const auto k = static_cast<std::size_t>(cfg_.actions.count);
+  const Robot& self = world_.robots[i];
+  const Robot& a = world_.robots[seen(world_, i, Role::kAttacker)];
+  const Robot& d = world_.robots[seen(world_, i, Role::kDefender)];
+  const Vec2 t = cfg_.sim.target();
+  const std::span<Vec2> line(lines_.data() + i * k, k);
+  const std::span<Vec2> nav(obs_.nav_points.data() + i * k, k);
+  action_points(cfg_.actions, t, a.pos, line);
+  for (std::size_t j = 0; j < k; ++j)
+    nav[j] = self.role == Role::kDefender ? defender_point(line[j], a.pos) : line[j];
+
+  Observation& o = obs_.of[i];
+  o.agent = agent;
+  o.role = self.role;
+  o.features = features(t, a, d);
+  if ((self.role == Role::kAttacker ? cfg_.attackers : cfg_.defenders) > 1) {
+    const std::ptrdiff_t m = nearest_robot(world_.robots, self.pos, self.role, i, true);
+    o.mate = mate_features(t, self, m < 0 ? nullptr : &world_.robots[static_cast<std::size_t>(m)]);
+  }
+  o.nav_points = nav;
+  o.self = self.pos;
+  o.target = t;
+  o.attacker = a.pos;
+  o.decision = result_.decisions;
+  o.elapsed = static_cast<double>(world_.tick - last_decision_tick_[i]) / static_cast<double>(decision_ticks_);
+  o.time_s = world_.time_s(cfg_.sim);
+}
+
+void Env::observe_in_play() {
+  for (std::size_t i = 0; i < roles_.size(); ++i)
+    if (!world_.robots[i].impeded) observe(static_cast<int>(i));
+}
+
+bool Env::decision_due() const {
+  return !over() && world_.tick % decision_ticks_ == 0 && decided_tick_ != world_.tick;
+}
+
+void Env::act(std::span<const Action> actions) {
+  if (actions.size() != roles_.size())
+    throw std::invalid_argument(fmt::format("Env::act: {} actions for {} agents", actions.size(), roles_.size()));
+  commands_.clear();
+  std::fill(rewards_.begin(), rewards_.end(), 0.0);
+  for (std::size_t i = 0; i < roles_.size(); ++i) {
+    // an impeded attacker has left play: it next hears of the trial at its end
+    if (world_.robots[i].impeded) continue;
+    last_decision_tick_[i] = world_.tick;
+    const auto k = static_cast<std::size_t>(cfg_.actions.count);
+    std::copy_n(lines_.begin() + static_cast<std::ptrdiff_t>(i * k), k,
+                decision_lines_.begin() + static_cast<std::ptrdiff_t>(i * k));
+    const Action& a = actions[i];
+    if (a.index == Agent::kStay) continue;  // keeps its navigation point and its last action
+    if (a.index == Agent::kFree) {          // a point of its own: no action index
+      actions_[i] = -1;
+      action_targets_[i] = a.point;
+    } else if (a.index < 0 || a.index >= cfg_.actions.count) {
+      throw std::invalid_argument(
+          fmt::format("agent {} chose action {}, outside [0, {})", i, a.index, cfg_.actions.count));
+    } else {
+      actions_[i] = a.index;
+      action_targets_[i] = obs_.of[i].nav_points[static_cast<std::size_t>(a.index)];
+    }
+    if (measured_)
+      world_.robots[i].nav_point = action_targets_[i];
+    else
+      commands_.push_back({static_cast<int>(i), action_targets_[i]});
+  }
+  decided_tick_ = world_.tick;
+  ++result_.decisions;
+}
+
+void Env::finish() {
+  result_.outcome = world_.outcome;
+  result_.ticks = world_.tick;
+  result_.duration_s = world_.time_s(cfg_.sim);
+  const Vec2 t = cfg_.sim.target();
+  for (std::size_t i = 0; i < roles_.size(); ++i) {
+    observe(static_cast<int>(i));
+    if (truncated_) {
+      rewards_[i] = 0.0;
+      continue;
+    }
+    const std::size_t a = seen(world_, i, Role::kAttacker);
+    rewards_[i] = final_reward(cfg_, roles_[i], world_.outcome, start_distance_mm_[a],
+                               distance(world_.robots[a].pos, t), result_.duration_s);
+    result_.returns[i] += rewards_[i];
+  }
+}
+
+bool Env::tick() {
+  if (over()) return false;
+  keepout::step(cfg_.sim, world_, commands_);
+  commands_.clear();
+  if (terminated()) {
+    finish();
+  } else if (world_.tick % decision_ticks_ == 0) {
+    if (max_decisions_ > 0 && result_.decisions >= max_decisions_) {
+      truncated_ = true;
+      finish();
+    } else {
+      observe_in_play();
+    }
+  }
+  return !over();
+}
+
+bool Env::step(std::span<const Action> actions) {
+  if (over()) return false;
+  act(actions);
+  while (tick() && !decision_due()) {
+  }
+  return !over();
+}
+
+bool Env::measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {
+  if (over()) return false;
+  if (positions.size() != world_.robots.size() || velocities.size() != world_.robots.size())
+    throw std::invalid_argument("Env::measure: one position and one velocity per robot");
+  if (tick < world_.tick) throw std::invalid_argument("Env::measure: time went backwards");
+  measured_ = true;
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) {
+    Robot& r = world_.robots[i];
+    if (r.impeded) continue;  // left play where it was touched
+    r.pos = positions[i];
+    r.vel = velocities[i];
+  }
+  world_.tick = tick;
+  decided_tick_ = -1;
+  world_.outcome = judge_and_mark(cfg_.sim, world_);
+  if (terminated()) {
+    finish();
+    return false;
+  }
+  observe_in_play();
+  return true;
+}
+
+}  // namespace keepout
