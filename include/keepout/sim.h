@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <stdexcept>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -35,6 +37,19 @@ std::string_view to_string(Obstacle::Kind kind);
 // the distance from p to the obstacle's surface, negative inside, and the
 // outward unit normal at the nearest surface point
 double signed_distance(const Obstacle& o, Vec2 p, Vec2* normal = nullptr);
+
+// what every validate() throws: the config key that is wrong and what it
+// should be, as data (what() is "key: message"). The config reader adds where
+// the key was set (file:line:col); callers that build configs in code see the key.
+class InvalidConfig : public std::invalid_argument {
+ public:
+  InvalidConfig(std::string key, std::string message);
+  const std::string& key() const { return key_; }
+  const std::string& message() const { return message_; }
+
+ private:
+  std::string key_, message_;
+};
 
 // the longest trial validate() accepts, in ticks: a bound on the work of one
 // trial (at about 10 million ticks a second, a second or so of simulation)

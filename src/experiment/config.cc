@@ -422,11 +422,44 @@ std::string known_sections() {
 void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder& builder,
                 std::vector<SweepAxis>& sweep);
 
+using Where = std::map<std::string, std::string, std::less<>>;
+
+// a key set again: forget where its parts (arena.obstacles[1], ...) were set
+void forget_parts(Where& where, const std::string& path) {
+  const std::string parts = path + "[";
+  for (auto it = where.lower_bound(parts); it != where.end() && it->first.starts_with(parts);) it = where.erase(it);
+}
+
+// where each element of an array of tables, and each of its keys, was set:
+// arena.obstacles[1], arena.obstacles[1].radius_mm, so that a check of one
+// obstacle names its line
+void record_parts(Where& where, const std::string& path, const toml::node& node, std::string_view source) {
+  const toml::array* a = node.as_array();
+  if (a == nullptr) return;
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    const std::string at = fmt::format("{}[{}]", path, i);
+    where[at] = location(source, a->get(i)->source());
+    if (const toml::table* t = a->get(i)->as_table())
+      for (auto&& entry : *t) where[fmt::format("{}.{}", at, entry.first.str())] = location(source, entry.second.source());
+  }
+}
+
+// the recorded place of `key`, or of the nearest part that contains it
+// (arena.obstacles[1].radius_mm, then arena.obstacles[1], then arena.obstacles)
+Where::const_iterator find_set(const Where& where, std::string_view key) {
+  while (!key.empty()) {
+    if (auto it = where.find(key); it != where.end()) return it;
+    const auto cut = key.find_last_of(".[");
+    if (cut == std::string_view::npos) break;
+    key = key.substr(0, cut);
+  }
+  return where.end();
+}
+
 // reads every value of `table` into cfg (where records the source of each
 // key); [sweep] tables are handed back in `sweeps`, to be read once the rest is in
 void read_table(const toml::table& table, const std::string& prefix, std::string_view source,
-                Config& cfg, std::map<std::string, std::string, std::less<>>& where,
-                std::vector<const toml::table*>& sweeps) {
+                Config& cfg, Where& where, std::vector<const toml::table*>& sweeps) {
   for (auto&& entry : table) {
     // not a structured binding: clang 14 (the fuzzers' compiler) cannot capture one in a lambda
     const toml::key& k = entry.first;
@@ -441,7 +474,9 @@ void read_table(const toml::table& table, const std::string& prefix, std::string
       assigned = true;
     });
     if (assigned) {
+      forget_parts(where, path);
       where[path] = loc;
+      record_parts(where, path, node, source);
       continue;
     }
     if (path == "sweep") {
@@ -524,9 +559,7 @@ void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder
 }
 
 void validate_experiment(const ExperimentConfig& e) {
-  auto fail = [](std::string_view key, std::string msg) {
-    throw std::invalid_argument(fmt::format("{}: {}", key, msg));
-  };
+  auto fail = [](std::string_view key, std::string msg) { throw InvalidConfig(std::string(key), std::move(msg)); };
   if (e.name.empty() || e.name.find_first_of("/\\") != std::string::npos)
     fail("experiment.name", "must be a non-empty name without slashes");
   if (e.seed < 0) fail("experiment.seed", "must be zero or positive");
@@ -612,9 +645,10 @@ ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
     leaf->insert_or_assign(rest, std::string(value));
   }
   // locations inside the one-line snippet mean nothing to the user
-  std::map<std::string, std::string, std::less<>> where;
+  Where where;
   std::vector<const toml::table*> sweeps;
   read_table(table, "", source, cfg_, where, sweeps);
+  forget_parts(where_, std::string(key));
   for (auto& [k, loc] : where) where_[k] = source;
   return *this;
 }
@@ -626,20 +660,20 @@ Config ConfigBuilder::build() const {
     validate(cfg_.learn.attacker, "learner.attacker");
     validate(cfg_.learn.defender, "learner.defender");
     validate_experiment(cfg_.experiment);
-  } catch (const std::invalid_argument& e) {
-    const std::string_view msg = e.what();
-    const std::string_view key = msg.substr(0, msg.find(':'));
+  } catch (const InvalidConfig& e) {
+    const std::string_view msg = e.what();  // "key: message"
     std::string value;
     Config c = cfg_;
     visit_keys(c, [&](const Key& k, auto& field) {
-      if (k.path == key) value = format_value(field);
+      if (k.path == e.key()) value = format_value(field);
     });
-    // the key the check names; when that one was not set, the first key the
-    // message mentions that was (a check of several keys blames the one the user changed)
-    auto it = where_.find(key);
+    // where the key the check names was set; when it was not, the first key
+    // the message mentions that was (a check of several keys blames the one
+    // the user changed)
+    auto it = find_set(where_, e.key());
     if (it == where_.end())
       for (const std::string& k : key_paths())
-        if (msg.find(k) != std::string_view::npos && (it = where_.find(k)) != where_.end()) break;
+        if (e.message().find(k) != std::string::npos && (it = where_.find(k)) != where_.end()) break;
     const std::string where = it != where_.end() ? it->second : "config (default value)";
     throw ConfigError(value.empty() ? fmt::format("{}: {}", where, msg)
                                     : fmt::format("{}: {} (got {})", where, msg, value));

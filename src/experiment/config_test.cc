@@ -114,6 +114,50 @@ TEST(Config, ChecksOfSeveralKeysBlameTheOneSet) {
   EXPECT_THAT(from_text("[timing]\ntick_s = 1e9\n"), HasSubstr("exp.toml:2:10: timing.latency_s: must be at least 1 tick"));
 }
 
+// a check of one obstacle names the line of that obstacle, or of its key;
+// obstacles set again by --set forget the file's places
+TEST(Config, ObstacleChecksNameTheirLine) {
+  const std::string arena =
+      "[arena]\nobstacles = [\n"
+      "  {kind = \"circle\", center_mm = [700, 600], radius_mm = 150},\n"
+      "  {kind = \"circle\", center_mm = [1400, 1150], radius_mm = 100},\n"
+      "  {kind = \"circle\", center_mm = [300, 300], radius_mm = -5},\n]\n";
+  EXPECT_THAT(from_text(arena), HasSubstr("exp.toml:4:3: arena.obstacles[1]: must leave the target zone free"));
+  std::string bad_radius = arena;
+  bad_radius.replace(bad_radius.find("[1400, 1150]"), 12, "[1400, 2000]");
+  EXPECT_THAT(from_text(bad_radius), HasSubstr("exp.toml:5:57: arena.obstacles[2].radius_mm: must be positive"));
+  EXPECT_THAT(error_of([&] {
+                ConfigBuilder()
+                    .text(arena, "exp.toml")
+                    .set(R"(arena.obstacles=[{kind="wall", from_mm=[1,1], to_mm=[1,1], thickness_mm=3}])")
+                    .build();
+              }),
+              HasSubstr(R"(--set arena.obstacles=[{kind="wall", from_mm=[1,1], to_mm=[1,1], thickness_mm=3}]: )"
+                        "arena.obstacles[0]: from_mm and to_mm must differ"));
+}
+
+// validate() throws the key and the message as data, for callers that build configs in code
+TEST(Config, ChecksCarryTheirKeyAndMessage) {
+  SimConfig s;
+  s.arena_width_mm = -1;
+  try {
+    validate(s);
+    FAIL() << "a negative width passed";
+  } catch (const InvalidConfig& e) {
+    EXPECT_EQ(e.key(), "arena.width_mm");
+    EXPECT_EQ(e.message(), "must be a positive number");
+    EXPECT_STREQ(e.what(), "arena.width_mm: must be a positive number");
+  }
+  LearnerConfig l;
+  l.lambda = 2;
+  try {
+    validate(l, "learner.defender");
+    FAIL() << "lambda 2 passed";
+  } catch (const InvalidConfig& e) {
+    EXPECT_EQ(e.key(), "learner.defender.lambda");
+  }
+}
+
 // what would set another key, or be overridden, is refused
 TEST(Config, SetTakesOneValueOnOneLine) {
   EXPECT_THAT(error_of([] { ConfigBuilder().set("rules.time_limit_s=10\ntiming.tick_s=0.5").build(); }),

@@ -13,7 +13,7 @@ namespace keepout {
 namespace {
 
 void require(bool ok, std::string_view key, std::string_view allowed) {
-  if (!ok) throw std::invalid_argument(fmt::format("{}: {}", key, allowed));
+  if (!ok) throw InvalidConfig(std::string(key), std::string(allowed));
 }
 
 void require_range(const std::array<double, 2>& r, std::string_view key, double lo, double hi) {

@@ -53,7 +53,7 @@ void get_sparse(std::string_view& in, std::vector<P>& v, double P::*field, std::
 }
 
 void require(bool ok, std::string_view prefix, std::string_view key, std::string_view allowed) {
-  if (!ok) throw std::invalid_argument(fmt::format("{}.{}: {}", prefix, key, allowed));
+  if (!ok) throw InvalidConfig(fmt::format("{}.{}", prefix, key), std::string(allowed));
 }
 
 }  // namespace

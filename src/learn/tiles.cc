@@ -596,7 +596,7 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
 
 void validate(const TileConfig& c) {
   auto fail = [](std::string_view key, std::string_view allowed) {
-    throw std::invalid_argument(fmt::format("{}: {}", key, allowed));
+    throw InvalidConfig(std::string(key), std::string(allowed));
   };
   if (c.tilings < 1 || c.tilings > 64) fail("tiles.tilings", "must be in [1, 64]");
   if (!(c.distance_width_mm > 0.0) || !std::isfinite(c.distance_width_mm))

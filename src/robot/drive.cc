@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "keepout/robot.h"
+#include "keepout/sim.h"
 
 namespace keepout::robot {
 
@@ -12,18 +13,18 @@ double DriveConfig::max_wheel_speed_mm_s() const { return max_rpm / 60.0 * 2.0 *
 
 void validate(const DriveConfig& c) {
   auto positive = [](double v, const char* key) {
-    if (!(v > 0.0) || !std::isfinite(v)) throw std::invalid_argument(fmt::format("{}: must be a positive number", key));
+    if (!(v > 0.0) || !std::isfinite(v)) throw InvalidConfig(key, "must be a positive number");
   };
   positive(c.wheel_base_mm, "drive.wheel_base_mm");
   positive(c.wheel_radius_mm, "drive.wheel_radius_mm");
   positive(c.max_rpm, "drive.max_rpm");
   positive(c.turn_gain, "drive.turn_gain");
   positive(c.slow_radius_mm, "drive.slow_radius_mm");
-  if (!(c.arrive_mm >= 0.0)) throw std::invalid_argument("drive.arrive_mm: must be 0 or more");
+  if (!(c.arrive_mm >= 0.0)) throw InvalidConfig("drive.arrive_mm", "must be 0 or more");
   for (auto [port, key] : {std::pair{c.left_port, "drive.left_port"}, std::pair{c.right_port, "drive.right_port"}})
-    if (port < 0 || port > 2) throw std::invalid_argument(fmt::format("{}: must be 0 (A), 1 (B) or 2 (C)", key));
-  if (c.left_port == c.right_port) throw std::invalid_argument("drive.right_port: must differ from drive.left_port");
-  if (c.min_power < 0 || c.min_power > 100) throw std::invalid_argument("drive.min_power: must be in [0, 100]");
+    if (port < 0 || port > 2) throw InvalidConfig(key, "must be 0 (A), 1 (B) or 2 (C)");
+  if (c.left_port == c.right_port) throw InvalidConfig("drive.right_port", "must differ from drive.left_port");
+  if (c.min_power < 0 || c.min_power > 100) throw InvalidConfig("drive.min_power", "must be in [0, 100]");
 }
 
 WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double max_speed_mm_s) {

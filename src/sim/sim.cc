@@ -22,7 +22,7 @@ std::int64_t whole_ticks(double seconds, double tick_s) {
 }
 
 void require(bool ok, std::string_view field, std::string_view allowed) {
-  if (!ok) throw std::invalid_argument(fmt::format("{}: {}", field, allowed));
+  if (!ok) throw InvalidConfig(std::string(field), std::string(allowed));
 }
 
 // a duration that the simulation can count in ticks: a whole number of them
@@ -146,6 +146,9 @@ void keep_out_of_zone(const SimConfig& cfg, Robot& r) {
 }
 
 }  // namespace
+
+InvalidConfig::InvalidConfig(std::string key, std::string message)
+    : std::invalid_argument(fmt::format("{}: {}", key, message)), key_(std::move(key)), message_(std::move(message)) {}
 
 std::string_view to_string(Role role) {
   return role == Role::kAttacker ? "attacker" : "defender";

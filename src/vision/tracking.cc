@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 #include <opencv2/imgproc.hpp>
 
+#include "keepout/sim.h"
 #include "keepout/vision.h"
 
 namespace keepout::vision {
@@ -68,13 +69,13 @@ double FieldCalibration::heading(const Detection& d) const {
 
 void validate(const TrackerConfig& c) {
   auto positive = [](double v, const char* key) {
-    if (!(v > 0.0) || !std::isfinite(v)) throw std::invalid_argument(fmt::format("{}: must be a positive number", key));
+    if (!(v > 0.0) || !std::isfinite(v)) throw InvalidConfig(key, "must be a positive number");
   };
   positive(c.position_noise_mm, "tracker.position_noise_mm");
   positive(c.accel_noise_mm_s2, "tracker.accel_noise_mm_s2");
   positive(c.lost_after_s, "tracker.lost_after_s");
   if (!(c.heading_smoothing > 0.0 && c.heading_smoothing <= 1.0))
-    throw std::invalid_argument("tracker.heading_smoothing: must be in (0, 1]");
+    throw InvalidConfig("tracker.heading_smoothing", "must be in (0, 1]");
 }
 
 std::string_view to_string(TrackState::Status s) {
