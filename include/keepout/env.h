@@ -94,7 +94,7 @@ class Env {
   // --- finer control: a tick at a time, or a measured world -------------------
 
   // the agents choose before the next tick (step() does: act, then tick until due)
-  bool decision_due() const;
+  bool decision_due() const { return !over() && world_.tick >= next_decision_tick_; }
   // the decision now: each agent in play takes actions[i]
   void act(std::span<const Action> actions);
   // one physics tick with the commands of the last act(); false once the trial is over
@@ -119,7 +119,9 @@ class Env {
   bool measured_ = false;
   bool truncated_ = false;
   int max_decisions_ = 0;
-  std::int64_t decided_tick_ = -1;  // the tick of the last act()
+  // the tick of the next decision: 0, then one decision period after each act()
+  // (no division per tick); a measured world decides at every measure()
+  std::int64_t next_decision_tick_ = 0;
   // per agent, sized once
   std::vector<Role> roles_;
   std::vector<double> start_distance_mm_;  // |p - T| at the start

@@ -85,7 +85,6 @@ enum Feature : int {
   kDefenderSpeed,     // |v_D|, mm/s
   kDefenderHeading,   // signed angle from (T - D) to v_D, rad; 0 at rest
 };
-std::string_view feature_name(int feature);
 
 Features features(Vec2 target, const Robot& attacker, const Robot& defender);
 

@@ -216,7 +216,6 @@ class GraWolf final : public Learner {
   GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::uint32_t params,
           std::uint64_t seed);
   void policy(std::span<const std::uint32_t> phi, std::span<double> out) const override;
-  void average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const;
   double theta(std::uint32_t i) const { return p_[i].theta; }
   double theta_bar(std::uint32_t i) const { return p_[i].theta + scale_ * p_[i].g; }
   // for tests and tools: set theta_i, keeping theta_bar_i

@@ -55,7 +55,7 @@ class InvalidConfig : public std::invalid_argument {
 // trial (at about 10 million ticks a second, a second or so of simulation)
 inline constexpr std::int64_t kMaxTrialTicks = 10'000'000;
 
-// static description of the game's physics; defaults are DESIGN.md section 1
+// static description of the game's physics; the defaults and where each comes from are in docs/MODEL.md
 struct SimConfig {
   double arena_width_mm = 2800.0;
   double arena_height_mm = 2300.0;

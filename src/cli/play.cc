@@ -3,6 +3,7 @@
 #include <memory>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "cli.h"
 #include "keepout/learn.h"
@@ -50,17 +51,21 @@ int play(const PlayArgs& a) {
                       {"  by impeding", "impeded", table.impeded},
                       {"  by time-out", "timeouts", table.timeouts}};
   if (a.json) {
-    std::string out = fmt::format(
-        R"({{"attacker":"{}","defender":"{}","seed":{},"reward":"{}","trials":{})", a.attacker,
-        a.defender, a.seed, to_string(cfg.game.reward.kind), table.trials);
+    nlohmann::ordered_json out = {{"attacker", a.attacker},
+                                  {"defender", a.defender},
+                                  {"seed", a.seed},
+                                  {"reward", to_string(cfg.game.reward.kind)},
+                                  {"trials", table.trials}};
     for (const Row& r : rows) {
       const Interval ci = wilson(r.count, table.trials);
-      out += fmt::format(R"(,"{0}":{1},"{0}_fraction":{2},"{0}_ci95":[{3},{4}])", r.key, r.count,
-                         table.fraction(r.count), ci.lo, ci.hi);
+      const std::string key(r.key);
+      out[key] = r.count;
+      out[key + "_fraction"] = table.fraction(r.count);
+      out[key + "_ci95"] = {ci.lo, ci.hi};
     }
-    out += fmt::format(R"(,"mean_trial_seconds":{},"trials_per_second":{}}})", 
-                       table.mean_trial_seconds(), per_second);
-    fmt::print("{}\n", out);
+    out["mean_trial_seconds"] = table.mean_trial_seconds();
+    out["trials_per_second"] = per_second;
+    fmt::print("{}\n", out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
     return 0;
   }
   const std::string teams = cfg.game.attackers == 1 && cfg.game.defenders == 1

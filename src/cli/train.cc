@@ -6,6 +6,7 @@
 #include <memory>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "cli.h"
 #include "keepout/learn.h"
@@ -41,7 +42,6 @@ double share(const WinningSteps& now, const WinningSteps& then) {
   return n > 0 ? static_cast<double>(now.winning - then.winning) / static_cast<double>(n)
                : std::numeric_limits<double>::quiet_NaN();
 }
-std::string json_number(double v) { return std::isnan(v) ? "null" : fmt::format("{}", v); }
 
 // the learners frozen for `trials` trials under `policy`, then learning again
 WinTable evaluate(Match& match, const std::array<LearningAgent*, 2>& learners, EvalPolicy policy, std::int64_t trials,
@@ -82,7 +82,7 @@ int train(const TrainArgs& a) {
                "{:>8} {:>9}  {:<16} {:>10}\n",
                a.attacker, a.defender, a.trials, a.block, a.seed, "trials", "attacker", "95% interval",
                "mean trial");
-  std::string curve;
+  nlohmann::ordered_json curve = nlohmann::ordered_json::array();
   WinTable block;
   std::array<WinningSteps, 2> judged = {winning_steps(learners[0]), winning_steps(learners[1])};
   for (std::int64_t i = 1; i <= a.trials; ++i) {
@@ -98,14 +98,19 @@ int train(const TrainArgs& a) {
       for (EvalPolicy p : {EvalPolicy::kSample, EvalPolicy::kGreedy})
         frozen[static_cast<std::size_t>(p)] = evaluate(match, learners, p, a.eval, cfg.learn.evaluation);
     if (a.json) {
-      curve += fmt::format(R"({}{{"trials":{},"block_trials":{},"attacker_wins":{},"fraction":{},"ci95":[{},{}],"mean_trial_seconds":{})",
-                           curve.empty() ? "" : ",", i, block.trials, block.attacker_wins, f, ci.lo,
-                           ci.hi, block.mean_trial_seconds());
-      curve += fmt::format(R"(,"winning_steps":[{},{}])", json_number(wa), json_number(wd));
-      if (a.eval > 0)
-        curve += fmt::format(R"(,"frozen_sample":{},"frozen_greedy":{})", frozen[0].fraction(frozen[0].attacker_wins),
-                             frozen[1].fraction(frozen[1].attacker_wins));
-      curve += "}";
+      // a share of no judged steps is NaN, which JSON writes as null
+      nlohmann::ordered_json point = {{"trials", i},
+                                      {"block_trials", block.trials},
+                                      {"attacker_wins", block.attacker_wins},
+                                      {"fraction", f},
+                                      {"ci95", {ci.lo, ci.hi}},
+                                      {"mean_trial_seconds", block.mean_trial_seconds()},
+                                      {"winning_steps", {wa, wd}}};
+      if (a.eval > 0) {
+        point["frozen_sample"] = frozen[0].fraction(frozen[0].attacker_wins);
+        point["frozen_greedy"] = frozen[1].fraction(frozen[1].attacker_wins);
+      }
+      curve.push_back(std::move(point));
     } else {
       std::string extra;
       if (a.eval > 0)
@@ -120,20 +125,26 @@ int train(const TrainArgs& a) {
     block = WinTable{};
   }
 
-  std::string saved;
+  nlohmann::ordered_json saved = nlohmann::ordered_json::array();
   if (!a.save.empty()) {
     std::filesystem::create_directories(a.save);
     for (LearningAgent* l : {learners[0], learners[1]}) {
       if (l == nullptr) continue;
       const std::string path = (std::filesystem::path(a.save) / (std::string(to_string(l->role())) + ".ckpt")).string();
       save_checkpoint(*l, path);
-      saved += fmt::format("{}\"{}\"", saved.empty() ? "" : ",", path);
+      saved.push_back(path);
       if (!a.json) fmt::print("saved {}\n", path);
     }
   }
   if (a.json)
-    fmt::print(R"({{"attacker":"{}","defender":"{}","seed":{},"trials":{},"block":{},"curve":[{}],"saved":[{}]}})" "\n",
-               a.attacker, a.defender, a.seed, a.trials, a.block, curve, saved);
+    fmt::print("{}\n", nlohmann::ordered_json{{"attacker", a.attacker},
+                                              {"defender", a.defender},
+                                              {"seed", a.seed},
+                                              {"trials", a.trials},
+                                              {"block", a.block},
+                                              {"curve", std::move(curve)},
+                                              {"saved", std::move(saved)}}
+                            .dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
   return 0;
 }
 

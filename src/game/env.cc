@@ -101,7 +101,7 @@ void Env::start_trial() {
   result_.duration_s = 0.0;
   result_.decisions = 0;
   std::fill(last_decision_tick_.begin(), last_decision_tick_.end(), 0);
-  decided_tick_ = -1;
+  next_decision_tick_ = 0;
   truncated_ = false;
   commands_.clear();
   observe_in_play();
@@ -143,10 +143,6 @@ void Env::observe_in_play() {
     if (!world_.robots[i].impeded) observe(static_cast<int>(i));
 }
 
-bool Env::decision_due() const {
-  return !over() && world_.tick % decision_ticks_ == 0 && decided_tick_ != world_.tick;
-}
-
 void Env::act(std::span<const Action> actions) {
   if (actions.size() != roles_.size())
     throw std::invalid_argument(fmt::format("Env::act: {} actions for {} agents", actions.size(), roles_.size()));
@@ -157,8 +153,7 @@ void Env::act(std::span<const Action> actions) {
     if (world_.robots[i].impeded) continue;
     last_decision_tick_[i] = world_.tick;
     const auto k = static_cast<std::size_t>(cfg_.actions.count);
-    std::copy_n(lines_.begin() + static_cast<std::ptrdiff_t>(i * k), k,
-                decision_lines_.begin() + static_cast<std::ptrdiff_t>(i * k));
+    for (std::size_t j = i * k; j < (i + 1) * k; ++j) decision_lines_[j] = lines_[j];
     const Action& a = actions[i];
     if (a.index == Agent::kStay) continue;  // keeps its navigation point and its last action
     if (a.index == Agent::kFree) {          // a point of its own: no action index
@@ -176,7 +171,7 @@ void Env::act(std::span<const Action> actions) {
     else
       commands_.push_back({static_cast<int>(i), action_targets_[i]});
   }
-  decided_tick_ = world_.tick;
+  next_decision_tick_ = world_.tick + decision_ticks_;
   ++result_.decisions;
 }
 
@@ -204,7 +199,7 @@ bool Env::tick() {
   commands_.clear();
   if (terminated()) {
     finish();
-  } else if (world_.tick % decision_ticks_ == 0) {
+  } else if (world_.tick >= next_decision_tick_) {
     if (max_decisions_ > 0 && result_.decisions >= max_decisions_) {
       truncated_ = true;
       finish();
@@ -236,7 +231,7 @@ bool Env::measure(std::span<const Vec2> positions, std::span<const Vec2> velocit
     r.vel = velocities[i];
   }
   world_.tick = tick;
-  decided_tick_ = -1;
+  next_decision_tick_ = tick;
   world_.outcome = judge_and_mark(cfg_.sim, world_);
   if (terminated()) {
     finish();

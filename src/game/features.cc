@@ -2,13 +2,6 @@
 
 namespace keepout {
 
-std::string_view feature_name(int f) {
-  static constexpr std::string_view names[kNumFeatures] = {
-      "attacker_distance_mm", "defender_distance_mm", "separation_rad", "attacker_speed_mm_s",
-      "attacker_heading_rad", "defender_speed_mm_s",  "defender_heading_rad"};
-  return f >= 0 && f < kNumFeatures ? names[f] : "unknown";
-}
-
 Features features(Vec2 target, const Robot& attacker, const Robot& defender) {
   Features f;
   f[kAttackerDistance] = distance(attacker.pos, target);

@@ -317,10 +317,6 @@ void GraWolf::policy(std::span<const std::uint32_t> phi, std::span<double> out) 
   greedy_if_evaluating(out);
 }
 
-void GraWolf::average_policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
-  gibbs(phi, true, out);
-}
-
 int GraWolf::choose(std::span<const std::uint32_t> phi) {
   std::span<double> p(scratch_.data(), static_cast<std::size_t>(actions_));
   gibbs(phi, false, p);
