@@ -37,6 +37,8 @@ enum class RewardKind : std::uint8_t {
   kTerminal,  // +1 winner, -1 loser (Bowling & Veloso)
   kShaped,    // R_A = +-R0 + f(r) - g(t), R_D = -R_A (report section 5.2)
 };
+inline constexpr Name<RewardKind> kRewardKindNames[] = {{"terminal", RewardKind::kTerminal},
+                                                        {"shaped", RewardKind::kShaped}};
 std::string_view to_string(RewardKind kind);
 
 struct RewardConfig {

@@ -19,18 +19,22 @@ namespace keepout {
 // --- configuration -----------------------------------------------------------
 
 enum class Exploration : std::uint8_t { kSoftmax, kEpsilonGreedy };
+inline constexpr Name<Exploration> kExplorationNames[] = {{"softmax", Exploration::kSoftmax},
+                                                          {"epsilon-greedy", Exploration::kEpsilonGreedy}};
 std::string_view to_string(Exploration e);
 
 // how a frozen learner acts (evaluation.policy): by drawing from the policy it
 // learned with (GraWoLF, PG: Gibbs; SARSA: its softmax or epsilon-greedy), or
 // greedily (the most probable action; SARSA: the largest Q), ties at random
 enum class EvalPolicy : std::uint8_t { kSample, kGreedy };
+inline constexpr Name<EvalPolicy> kEvalPolicyNames[] = {{"sample", EvalPolicy::kSample}, {"greedy", EvalPolicy::kGreedy}};
 std::string_view to_string(EvalPolicy e);
 
 // which transition's duration tau decays the traces (eq. 5): the transition
 // being learned (the report's eq. 5 as written), or the one before it, the
 // interval that separates the traced state from the new one (semi-MDP)
 enum class TraceTau : std::uint8_t { kCurrent, kPrevious };
+inline constexpr Name<TraceTau> kTraceTauNames[] = {{"current", TraceTau::kCurrent}, {"previous", TraceTau::kPrevious}};
 std::string_view to_string(TraceTau t);
 
 // step sizes and rates of one learner; defaults are the report's appendix
@@ -63,6 +67,10 @@ enum class Cooperation : std::uint8_t {
   kShareEpisodes,   // each also learns from its team-mates' transitions
   kSharePolicy,     // one set of parameters for the whole team
 };
+inline constexpr Name<Cooperation> kCooperationNames[] = {{"independent", Cooperation::kIndependent},
+                                                          {"share-sensation", Cooperation::kShareSensation},
+                                                          {"share-episodes", Cooperation::kShareEpisodes},
+                                                          {"share-policy", Cooperation::kSharePolicy}};
 std::string_view to_string(Cooperation c);
 
 struct LearnConfig {

@@ -12,10 +12,12 @@
 #include <vector>
 
 #include "keepout/geom.h"
+#include "keepout/names.h"
 
 namespace keepout {
 
 enum class Role : std::uint8_t { kAttacker, kDefender };
+inline constexpr Name<Role> kRoleNames[] = {{"attacker", Role::kAttacker}, {"defender", Role::kDefender}};
 std::string_view to_string(Role role);
 
 struct RobotLimits {
@@ -32,6 +34,8 @@ struct Obstacle {
   Vec2 b;             // rect: upper-right corner; wall: the other end
   double size = 0.0;  // circle: radius; wall: thickness (a capsule round the segment)
 };
+inline constexpr Name<Obstacle::Kind> kObstacleKindNames[] = {
+    {"circle", Obstacle::Kind::kCircle}, {"rect", Obstacle::Kind::kRect}, {"wall", Obstacle::Kind::kWall}};
 std::string_view to_string(Obstacle::Kind kind);
 
 // the distance from p to the obstacle's surface, negative inside, and the
@@ -92,6 +96,10 @@ enum class Outcome : std::uint8_t {
   kImpeded,       // every attacker was touched by a defender: defender wins
   kTimeout,       // T0 elapsed: defender wins
 };
+inline constexpr Name<Outcome> kOutcomeNames[] = {{"running", Outcome::kRunning},
+                                                  {"attacker_wins", Outcome::kAttackerWins},
+                                                  {"impeded", Outcome::kImpeded},
+                                                  {"timeout", Outcome::kTimeout}};
 std::string_view to_string(Outcome outcome);
 inline bool defender_won(Outcome o) { return o == Outcome::kImpeded || o == Outcome::kTimeout; }
 

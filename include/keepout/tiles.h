@@ -86,6 +86,7 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
 // --- the Keepout feature map -------------------------------------------------
 
 enum class TileMode : std::uint8_t { kHash, kIht };
+inline constexpr Name<TileMode> kTileModeNames[] = {{"hash", TileMode::kHash}, {"iht", TileMode::kIht}};
 
 struct TileConfig {
   int tilings = 16;

@@ -20,6 +20,7 @@
 #include <opencv2/core.hpp>
 
 #include "keepout/geom.h"
+#include "keepout/names.h"
 
 namespace keepout::vision {
 
@@ -80,6 +81,10 @@ struct TrackState {
   std::array<double, 4> variance{};  // diagonal of the covariance (x, y, vx, vy)
   bool usable() const { return status == Status::kTracking || status == Status::kCoasting; }
 };
+inline constexpr Name<TrackState::Status> kTrackStatusNames[] = {{"never-seen", TrackState::Status::kNeverSeen},
+                                                                 {"tracking", TrackState::Status::kTracking},
+                                                                 {"coasting", TrackState::Status::kCoasting},
+                                                                 {"lost", TrackState::Status::kLost}};
 std::string_view to_string(TrackState::Status s);
 
 // a constant-velocity Kalman filter, state (x, y, vx, vy)

@@ -40,7 +40,7 @@ int challenge(const ChallengeArgs& a) {
     {
       l->learner().set_frozen(true);
       if (!a.challenger_evaluation.empty())
-        l->learner().set_evaluation(a.challenger_evaluation == "greedy" ? EvalPolicy::kGreedy : EvalPolicy::kSample);
+        l->learner().set_evaluation(*value_in(kEvalPolicyNames, a.challenger_evaluation));
     }
   for (std::int64_t i = 0; i < a.eval; ++i) eval.add(match.run());
   const std::int64_t wins = attacks ? eval.attacker_wins : eval.defender_wins();
@@ -75,7 +75,8 @@ Action add_challenge(CLI::App& app) {
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();
   sub->add_option("--challenger-evaluation", args->challenger_evaluation,
                   "how the frozen challenger acts: sample or greedy (default: evaluation.policy, as the policy)")
-      ->check(CLI::IsMember({"sample", "greedy"}));
+      ->check(CLI::IsMember(std::vector<std::string>{std::string(to_string(EvalPolicy::kSample)),
+                                                     std::string(to_string(EvalPolicy::kGreedy))}));
   sub->add_flag("--json", args->json, "print the result as one JSON object");
   return [sub, args]() { return sub->parsed() ? challenge(*args) : -1; };
 }

@@ -21,27 +21,13 @@ struct Key {
   std::string_view doc;  // one line for the dump
 };
 
-constexpr std::pair<std::string_view, RewardKind> kRewardKinds[] = {
-    {"terminal", RewardKind::kTerminal}, {"shaped", RewardKind::kShaped}};
-constexpr std::pair<std::string_view, Exploration> kExplorations[] = {
-    {"softmax", Exploration::kSoftmax}, {"epsilon-greedy", Exploration::kEpsilonGreedy}};
-constexpr std::pair<std::string_view, TileMode> kTileModes[] = {{"hash", TileMode::kHash},
-                                                               {"iht", TileMode::kIht}};
-constexpr std::pair<std::string_view, Cooperation> kCooperations[] = {
-    {"independent", Cooperation::kIndependent},
-    {"share-sensation", Cooperation::kShareSensation},
-    {"share-episodes", Cooperation::kShareEpisodes},
-    {"share-policy", Cooperation::kSharePolicy}};
-constexpr std::pair<std::string_view, EvalPolicy> kEvalPolicies[] = {{"sample", EvalPolicy::kSample},
-                                                                     {"greedy", EvalPolicy::kGreedy}};
-constexpr std::pair<std::string_view, TraceTau> kTraceTaus[] = {{"current", TraceTau::kCurrent},
-                                                               {"previous", TraceTau::kPrevious}};
-std::span<const std::pair<std::string_view, EvalPolicy>> choices(EvalPolicy) { return kEvalPolicies; }
-std::span<const std::pair<std::string_view, TraceTau>> choices(TraceTau) { return kTraceTaus; }
-std::span<const std::pair<std::string_view, Cooperation>> choices(Cooperation) { return kCooperations; }
-std::span<const std::pair<std::string_view, RewardKind>> choices(RewardKind) { return kRewardKinds; }
-std::span<const std::pair<std::string_view, Exploration>> choices(Exploration) { return kExplorations; }
-std::span<const std::pair<std::string_view, TileMode>> choices(TileMode) { return kTileModes; }
+// the names a key of each enum type takes: the enum's own table
+std::span<const Name<EvalPolicy>> choices(EvalPolicy) { return kEvalPolicyNames; }
+std::span<const Name<TraceTau>> choices(TraceTau) { return kTraceTauNames; }
+std::span<const Name<Cooperation>> choices(Cooperation) { return kCooperationNames; }
+std::span<const Name<RewardKind>> choices(RewardKind) { return kRewardKindNames; }
+std::span<const Name<Exploration>> choices(Exploration) { return kExplorationNames; }
+std::span<const Name<TileMode>> choices(TileMode) { return kTileModeNames; }
 
 template <class C, class F>
 void visit_learner(C& l, const std::string& p, F&& f) {

@@ -3,6 +3,7 @@
 #include <functional>
 #include <fstream>
 
+#include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -11,6 +12,7 @@
 namespace keepout {
 namespace {
 
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 std::string error_of(const std::function<void()>& f) {
@@ -134,6 +136,24 @@ TEST(Config, ObstacleChecksNameTheirLine) {
               }),
               HasSubstr(R"(--set arena.obstacles=[{kind="wall", from_mm=[1,1], to_mm=[1,1], thickness_mm=3}]: )"
                         "arena.obstacles[0]: from_mm and to_mm must differ"));
+}
+
+// each enum's names live in one table: the config takes every name there,
+// to_string and --dump give it back, and an unknown name lists them all
+TEST(Config, EnumNamesComeFromTheirOneTable) {
+  for (const auto& [name, value] : kCooperationNames) {
+    const Config c = ConfigBuilder().set(fmt::format("cooperation.attacker={}", name)).build();
+    EXPECT_EQ(c.learn.attacker_cooperation, value);
+    EXPECT_EQ(to_string(value), name);
+    EXPECT_THAT(dump_config(c), HasSubstr(fmt::format("attacker = \"{}\"", name)));
+    EXPECT_EQ(value_in(kCooperationNames, name), value);
+  }
+  for (const auto& [name, value] : kOutcomeNames) EXPECT_EQ(to_string(value), name);
+  for (const auto& [name, value] : kObstacleKindNames) EXPECT_EQ(to_string(value), name);
+  for (const auto& [name, value] : kTileModeNames) EXPECT_EQ(ConfigBuilder().set(fmt::format("tiles.mode={}", name)).build().learn.tiles.mode, value);
+  EXPECT_EQ(value_in(kEvalPolicyNames, "greedyish"), std::nullopt);
+  EXPECT_THAT(error_of([] { ConfigBuilder().set("evaluation.policy=greedyish").build(); }),
+              AllOf(HasSubstr("sample"), HasSubstr("greedy")));
 }
 
 // validate() throws the key and the message as data, for callers that build configs in code

@@ -390,11 +390,10 @@ Replay read_replay(std::istream& in, const std::string& path) {
           if (!j["obstacles"].is_array()) throw std::runtime_error(fmt::format("{}: expected \"obstacles\": [...]", where));
           for (const json& o : j["obstacles"]) {
             Obstacle ob;
-            const std::string kind = o.is_object() ? o.value("kind", "") : "";
-            if (kind == "circle") ob.kind = Obstacle::Kind::kCircle;
-            else if (kind == "rect") ob.kind = Obstacle::Kind::kRect;
-            else if (kind == "wall") ob.kind = Obstacle::Kind::kWall;
-            else throw std::runtime_error(fmt::format("{}: obstacle kind \"{}\"; expected circle, rect or wall", where, kind));
+            const std::string kind = o.is_object() && o.contains("kind") && o["kind"].is_string() ? o["kind"].get<std::string>() : "";
+            const auto k = value_in(kObstacleKindNames, kind);
+            if (!k) throw std::runtime_error(fmt::format("{}: obstacle kind \"{}\"; expected circle, rect or wall", where, kind));
+            ob.kind = *k;
             ob.a = point(o.value("a", json()), where);
             ob.b = point(o.value("b", json()), where);
             ob.size = number(o, "size", where);

@@ -44,9 +44,7 @@ constexpr int kDefenderTries = 64;  // per attacker placement, before the attack
 
 }  // namespace
 
-std::string_view to_string(RewardKind kind) {
-  return kind == RewardKind::kTerminal ? "terminal" : "shaped";
-}
+std::string_view to_string(RewardKind kind) { return name_in(kRewardKindNames, kind); }
 
 void validate(const GameConfig& c) {
   validate(c.sim);

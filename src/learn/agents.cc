@@ -46,15 +46,7 @@ int HeuristicAgent::choose(const Observation& obs) {
 
 // --- LearningAgent -----------------------------------------------------------
 
-std::string_view to_string(Cooperation c) {
-  switch (c) {
-    case Cooperation::kIndependent: return "independent";
-    case Cooperation::kShareSensation: return "share-sensation";
-    case Cooperation::kShareEpisodes: return "share-episodes";
-    case Cooperation::kSharePolicy: return "share-policy";
-  }
-  return "unknown";
-}
+std::string_view to_string(Cooperation c) { return name_in(kCooperationNames, c); }
 
 void TeamLog::post(int member, std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
                    std::span<const std::uint32_t> next, int next_action, bool terminal) {

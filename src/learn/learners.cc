@@ -58,13 +58,11 @@ void require(bool ok, std::string_view prefix, std::string_view key, std::string
 
 }  // namespace
 
-std::string_view to_string(Exploration e) {
-  return e == Exploration::kSoftmax ? "softmax" : "epsilon-greedy";
-}
+std::string_view to_string(Exploration e) { return name_in(kExplorationNames, e); }
 
-std::string_view to_string(EvalPolicy e) { return e == EvalPolicy::kSample ? "sample" : "greedy"; }
+std::string_view to_string(EvalPolicy e) { return name_in(kEvalPolicyNames, e); }
 
-std::string_view to_string(TraceTau t) { return t == TraceTau::kCurrent ? "current" : "previous"; }
+std::string_view to_string(TraceTau t) { return name_in(kTraceTauNames, t); }
 
 void validate(const LearnerConfig& c, std::string_view p) {
   auto unit = [](double v) { return v >= 0.0 && v <= 1.0; };

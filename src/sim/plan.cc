@@ -56,14 +56,7 @@ constexpr int kDy[8] = {0, 0, 1, -1, 1, -1, 1, -1};
 
 }  // namespace
 
-std::string_view to_string(Obstacle::Kind k) {
-  switch (k) {
-    case Obstacle::Kind::kCircle: return "circle";
-    case Obstacle::Kind::kRect: return "rect";
-    case Obstacle::Kind::kWall: return "wall";
-  }
-  return "unknown";
-}
+std::string_view to_string(Obstacle::Kind k) { return name_in(kObstacleKindNames, k); }
 
 double signed_distance(const Obstacle& o, Vec2 p, Vec2* normal) {
   Vec2 n{1.0, 0.0};

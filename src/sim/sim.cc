@@ -150,19 +150,9 @@ void keep_out_of_zone(const SimConfig& cfg, Robot& r) {
 InvalidConfig::InvalidConfig(std::string key, std::string message)
     : std::invalid_argument(fmt::format("{}: {}", key, message)), key_(std::move(key)), message_(std::move(message)) {}
 
-std::string_view to_string(Role role) {
-  return role == Role::kAttacker ? "attacker" : "defender";
-}
+std::string_view to_string(Role role) { return name_in(kRoleNames, role); }
 
-std::string_view to_string(Outcome o) {
-  switch (o) {
-    case Outcome::kRunning: return "running";
-    case Outcome::kAttackerWins: return "attacker_wins";
-    case Outcome::kImpeded: return "impeded";
-    case Outcome::kTimeout: return "timeout";
-  }
-  return "unknown";
-}
+std::string_view to_string(Outcome o) { return name_in(kOutcomeNames, o); }
 
 std::int64_t SimConfig::latency_ticks() const { return whole_ticks(latency_s, tick_s); }
 std::int64_t SimConfig::decision_ticks() const { return whole_ticks(decision_period_s, tick_s); }

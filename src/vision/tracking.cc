@@ -78,15 +78,7 @@ void validate(const TrackerConfig& c) {
     throw InvalidConfig("tracker.heading_smoothing", "must be in (0, 1]");
 }
 
-std::string_view to_string(TrackState::Status s) {
-  switch (s) {
-    case TrackState::Status::kNeverSeen: return "never-seen";
-    case TrackState::Status::kTracking: return "tracking";
-    case TrackState::Status::kCoasting: return "coasting";
-    case TrackState::Status::kLost: return "lost";
-  }
-  return "?";
-}
+std::string_view to_string(TrackState::Status s) { return name_in(kTrackStatusNames, s); }
 
 KalmanTrack::KalmanTrack(const TrackerConfig& c) : c_(c), p_(cv::Matx44d::zeros()) { validate(c_); }
 
