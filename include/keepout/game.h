@@ -121,6 +121,14 @@ World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner
 
 // --- agents ------------------------------------------------------------------
 
+// how a frozen learner acts (evaluation.policy): by drawing from the policy it
+// learned with (GraWoLF, PG: Gibbs; SARSA: its softmax or epsilon-greedy), or
+// greedily (the most probable action; SARSA: the largest Q), ties at random
+enum class EvalPolicy : std::uint8_t { kSample, kGreedy };
+inline constexpr Name<EvalPolicy> kEvalPolicyNames[] = {{"sample", EvalPolicy::kSample}, {"greedy", EvalPolicy::kGreedy}};
+std::string_view to_string(EvalPolicy e);
+
+
 // what an agent is told at a decision
 struct Observation {
   int agent = 0;  // index of the agent's robot in the world
@@ -158,6 +166,15 @@ class Agent {
   virtual void end(double reward, const Observation& obs) = 0;
   // the navigation point of a decision that returned kFree
   virtual Vec2 free_point() const { return {}; }
+
+  // What an agent that learns can also do; the defaults are those of one that
+  // does not. set_frozen stops (true) or resumes learning and returns whether
+  // the agent learns at all; set_evaluation chooses how it acts while frozen.
+  virtual bool set_frozen(bool /*frozen*/) { return false; }
+  virtual void set_evaluation(EvalPolicy /*policy*/) {}
+  // the action probabilities of its last decision, for a viewer (out holds K);
+  // false when the agent has none to show
+  virtual bool last_policy(std::span<double> /*out*/) const { return false; }
 };
 
 // --- trials ------------------------------------------------------------------

@@ -23,13 +23,6 @@ inline constexpr Name<Exploration> kExplorationNames[] = {{"softmax", Exploratio
                                                           {"epsilon-greedy", Exploration::kEpsilonGreedy}};
 std::string_view to_string(Exploration e);
 
-// how a frozen learner acts (evaluation.policy): by drawing from the policy it
-// learned with (GraWoLF, PG: Gibbs; SARSA: its softmax or epsilon-greedy), or
-// greedily (the most probable action; SARSA: the largest Q), ties at random
-enum class EvalPolicy : std::uint8_t { kSample, kGreedy };
-inline constexpr Name<EvalPolicy> kEvalPolicyNames[] = {{"sample", EvalPolicy::kSample}, {"greedy", EvalPolicy::kGreedy}};
-std::string_view to_string(EvalPolicy e);
-
 // which transition's duration tau decays the traces (eq. 5): the transition
 // being learned (the report's eq. 5 as written), or the one before it, the
 // interval that separates the traced state from the new one (semi-MDP)
@@ -400,8 +393,16 @@ class LearningAgent final : public Agent {
   int episode() const { return episode_; }
   std::int64_t trials() const { return trials_; }
   void set_trials(std::int64_t n) { trials_ = n; }
-  // the action probabilities in the last observed state (for a viewer)
-  void last_policy(std::span<double> out) const { learner_->policy(phi_, out); }
+  bool set_frozen(bool frozen) override {
+    learner_->set_frozen(frozen);
+    return true;
+  }
+  void set_evaluation(EvalPolicy policy) override { learner_->set_evaluation(policy); }
+  // the action probabilities in the last observed state
+  bool last_policy(std::span<double> out) const override {
+    learner_->policy(phi_, out);
+    return true;
+  }
 
  private:
   template <class F>

@@ -35,13 +35,14 @@ int challenge(const ChallengeArgs& a) {
   Match match(cfg, attacks ? a.challenger : a.policy, attacks ? a.policy : a.challenger, a.seed);
   WinTable train, eval;
   for (std::int64_t i = 0; i < a.trials; ++i) train.add(match.run());
-  for (Agent* agent : match.agents)  // every member of the challenger's team
-    if (auto* l = dynamic_cast<LearningAgent*>(agent); l != nullptr && l->role() == challenger_role)
-    {
-      l->learner().set_frozen(true);
-      if (!a.challenger_evaluation.empty())
-        l->learner().set_evaluation(*value_in(kEvalPolicyNames, a.challenger_evaluation));
-    }
+  // every member of the challenger's team (the agents are the attackers first)
+  for (std::size_t i = 0; i < match.agents.size(); ++i) {
+    const Role role = static_cast<int>(i) < cfg.game.attackers ? Role::kAttacker : Role::kDefender;
+    if (role != challenger_role) continue;
+    match.agents[i]->set_frozen(true);
+    if (!a.challenger_evaluation.empty())
+      match.agents[i]->set_evaluation(*value_in(kEvalPolicyNames, a.challenger_evaluation));
+  }
   for (std::int64_t i = 0; i < a.eval; ++i) eval.add(match.run());
   const std::int64_t wins = attacks ? eval.attacker_wins : eval.defender_wins();
   const Interval ci = wilson(wins, eval.trials);

@@ -146,15 +146,9 @@ void play_blocks(Match& match, int trials, int block, const std::string& phase, 
 }
 
 // freezes a learner; true if `a` is one
-bool freeze(Agent& a) {
-  auto* l = dynamic_cast<LearningAgent*>(&a);
-  if (l != nullptr) l->learner().set_frozen(true);
-  return l != nullptr;
-}
+bool freeze(Agent& a) { return a.set_frozen(true); }
 
-void set_evaluation(Agent& a, EvalPolicy e) {
-  if (auto* l = dynamic_cast<LearningAgent*>(&a)) l->learner().set_evaluation(e);
-}
+void set_evaluation(Agent& a, EvalPolicy e) { a.set_evaluation(e); }
 
 }  // namespace
 

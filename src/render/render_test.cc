@@ -198,3 +198,34 @@ TEST(ReadReplay, MalformedLinesNameTheLine) {
 
 }  // namespace
 }  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// a live trial's scene: a learner shows its action probabilities (through the
+// Agent interface, no downcast), an agent that does not learn shows none
+TEST(Scene, LearnersShowTheirPolicyOthersNone) {
+  const GameConfig cfg;
+  auto a = make_agent("grawolf", 1, Role::kAttacker);
+  auto d = make_agent("random", 2, Role::kDefender);
+  Agent* agents[] = {a.get(), d.get()};
+  Trial trial(cfg, agents);
+  Rng rng(3);
+  trial.begin(rng);
+  trial.advance();  // the first decision
+  const Scene s = trial_scene(trial, agents);
+  ASSERT_EQ(s.robots.size(), 2u);
+  ASSERT_EQ(s.robots[0].probabilities.size(), static_cast<std::size_t>(cfg.actions.count));
+  double sum = 0;
+  for (double p : s.robots[0].probabilities) sum += p;
+  EXPECT_NEAR(sum, 1.0, 1e-12);
+  EXPECT_TRUE(s.robots[1].probabilities.empty());
+  EXPECT_EQ(s.robots[0].agent, "grawolf");
+  // and the capabilities behind it: only a learner can be frozen
+  EXPECT_TRUE(a->set_frozen(true));
+  EXPECT_FALSE(d->set_frozen(true));
+  EXPECT_TRUE(dynamic_cast<LearningAgent&>(*a).learner().frozen());
+}
+
+}  // namespace
+}  // namespace keepout

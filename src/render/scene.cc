@@ -1,7 +1,6 @@
 #include <algorithm>
 
 #include "keepout/experiment.h"
-#include "keepout/learn.h"
 #include "keepout/render.h"
 
 namespace keepout {
@@ -73,9 +72,9 @@ Scene trial_scene(const Trial& trial, std::span<Agent* const> agents) {
     }
     if (i < agents.size() && agents[i] != nullptr) {
       r.agent = std::string(agents[i]->name());
-      if (const auto* l = dynamic_cast<const LearningAgent*>(agents[i]); l != nullptr && r.action >= 0) {
+      if (r.action >= 0) {
         r.probabilities.resize(static_cast<std::size_t>(trial.config().actions.count));
-        l->last_policy(r.probabilities);
+        if (!agents[i]->last_policy(r.probabilities)) r.probabilities.clear();
       }
     }
     s.robots.push_back(std::move(r));

@@ -226,7 +226,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
     agents.push_back(load_agent(cfg.robots[i].agent, cfg.robots[i].role, cfg.game,
                                 cfg.game.experiment.seed * 1000 + 1 + i, cfg.learn));
     // session.learn = false: every learner plays frozen, a fresh one too
-    if (auto* la = dynamic_cast<LearningAgent*>(agents.back().get()); la && !cfg.learn) la->learner().set_frozen(true);
+    if (!cfg.learn) agents.back()->set_frozen(true);
     ptrs.push_back(agents.back().get());
   }
   Trial trial(cfg.game.game, ptrs);
