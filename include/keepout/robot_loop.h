@@ -77,7 +77,9 @@ struct SessionTrial {
 struct SessionResult {
   std::vector<SessionTrial> trials;
   int attacker_wins = 0, defender_wins = 0, aborted = 0;
-  double frame_rate = 0.0;  // frames processed per second of session time
+  // frames processed per wall-clock second: whether the loop keeps up with the
+  // camera (a rehearsal on a synthetic camera runs as fast as it can)
+  double frame_rate = 0.0;
   long telegrams = 0;       // sent to the bricks
 };
 

@@ -219,18 +219,25 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
   auto& units = rig.units();
   const std::size_t n = units.size();
 
-  // the agents
+  // the agents, seeded as keepout play and train seed them (Match): the
+  // team's i-th attacker from derive_seed(seed, 1 + 2i), its i-th defender
+  // from derive_seed(seed, 2 + 2i), the start positions from derive_seed(seed, 0)
   std::vector<std::unique_ptr<Agent>> agents;
   std::vector<Agent*> ptrs;
+  const auto seed = static_cast<std::uint64_t>(cfg.game.experiment.seed);
+  int in_team[2] = {0, 0};
   for (std::size_t i = 0; i < n; ++i) {
-    agents.push_back(load_agent(cfg.robots[i].agent, cfg.robots[i].role, cfg.game,
-                                cfg.game.experiment.seed * 1000 + 1 + i, cfg.learn));
+    const Role role = cfg.robots[i].role;
+    const int member = in_team[static_cast<int>(role)]++;
+    const std::uint64_t agent_seed =
+        derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * member));
+    agents.push_back(load_agent(cfg.robots[i].agent, role, cfg.game, agent_seed, cfg.learn));
     // session.learn = false: every learner plays frozen, a fresh one too
     if (!cfg.learn) agents.back()->set_frozen(true);
     ptrs.push_back(agents.back().get());
   }
   Trial trial(cfg.game.game, ptrs);
-  Rng start_rng(cfg.game.experiment.seed);
+  Rng start_rng(derive_seed(seed, 0));
 
   std::vector<int> markers;
   for (const auto& r : cfg.robots) markers.push_back(r.marker);
