@@ -28,6 +28,11 @@ struct RobotSpec {
   std::string agent = "heuristic";  // random, heuristic, grawolf, pg, sarsa, ckpt:PATH
 };
 
+// how the robots get to a trial's start: driven there, or placed by a person
+// who then presses Enter (session.reset)
+enum class ResetMode : std::uint8_t { kDrive, kKey };
+inline constexpr Name<ResetMode> kResetModeNames[] = {{"drive", ResetMode::kDrive}, {"key", ResetMode::kKey}};
+
 struct SessionConfig {
   Config game;                       // the game, its learners and its seed
   std::vector<RobotSpec> robots;     // attackers first, as in the game
@@ -45,7 +50,7 @@ struct SessionConfig {
   BrickOptions bricks;
   // the session
   int trials = 5;
-  std::string reset = "drive";       // "drive": back to start points; "key": a person places them, then Enter
+  ResetMode reset = ResetMode::kDrive;
   bool learn = true;                 // learners learn online (checkpoints: only with learn)
   // the controller's top speed for the faster role; the other role's in the
   // game's ratio of role speeds (attacker 1500, defender 1000 mm/s: 2/3 of it)
@@ -70,7 +75,8 @@ struct SessionTrial {
   Outcome outcome = Outcome::kRunning;
   double duration_s = 0.0;
   int decisions = 0;
-  bool aborted = false;  // a robot was lost, or the reset failed
+  bool aborted = false;  // a robot was lost, the reset failed, or the camera's frames ended
+  bool source_ended = false;  // aborted because the camera's frames ended: the session ends too
   std::string why;       // when aborted
 };
 

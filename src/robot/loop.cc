@@ -180,8 +180,6 @@ void validate_session(const SessionConfig& cfg) {
   }
   if (!(cfg.fps > 0)) throw std::invalid_argument(fmt::format("{}: camera.fps must be positive", cfg.source_name));
   if (cfg.trials < 1) throw std::invalid_argument(fmt::format("{}: session.trials must be at least 1", cfg.source_name));
-  if (cfg.reset != "drive" && cfg.reset != "key")
-    throw std::invalid_argument(fmt::format("{}: session.reset must be \"drive\" or \"key\"", cfg.source_name));
   validate(cfg.drive);
   vision::validate(cfg.tracker);
 }
@@ -367,9 +365,9 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
       // --- reset: to new start points ---
       if (k > 0) {
         start = start_world(cfg.game.game, start_rng);
-        place(start, cfg.reset == "drive");
+        place(start, cfg.reset == ResetMode::kDrive);
       }
-      if (cfg.reset == "key" && !rig.synthetic()) {
+      if (cfg.reset == ResetMode::kKey && !rig.synthetic()) {
         fmt::print(stderr, "keepout robot: trial {}: place the robots at their start points, then press Enter:", k + 1);
         for (std::size_t i = 0; i < n; ++i)
           fmt::print(stderr, " {}@({:.0f}, {:.0f})", cfg.robots[i].marker, start.robots[i].pos.x, start.robots[i].pos.y);
@@ -471,12 +469,13 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
       if (st.aborted || trial.result().outcome == Outcome::kRunning) {
         if (!st.aborted) {
           st.aborted = true;
+          st.source_ended = true;
           st.why = "the camera's frames ended";
         }
         ++result.aborted;
         write_log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
         result.trials.push_back(st);
-        if (st.why == "the camera's frames ended") break;
+        if (st.source_ended) break;
         continue;
       }
       st.outcome = trial.result().outcome;

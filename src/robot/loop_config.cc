@@ -163,7 +163,11 @@ SessionConfig read_session(const std::string& file, const std::vector<std::strin
        [&](const toml::node& n, const std::string& k) {
          read_table(file, table_of(n, k), "session.",
                     {{"trials", [&](auto& v, auto& kk) { s.trials = integer(file, v, kk); }},
-                     {"reset", [&](auto& v, auto& kk) { s.reset = text(file, v, kk); }},
+                     {"reset", [&](auto& v, auto& kk) {
+                        const auto mode = value_in(kResetModeNames, text(file, v, kk));
+                        if (!mode) fail(file, v, kk, "expected \"drive\" or \"key\"");
+                        s.reset = *mode;
+                      }},
                      {"learn", [&](auto& v, auto& kk) { s.learn = boolean(file, v, kk); }},
                      {"max_speed_mm_s", [&](auto& v, auto& kk) { s.max_speed_mm_s = number(file, v, kk); }},
                      {"lost_timeout_s", [&](auto& v, auto& kk) { s.lost_timeout_s = number(file, v, kk); }},
@@ -183,8 +187,9 @@ SessionConfig read_session(const std::string& file, const std::vector<std::strin
                       {{"role",
                         [&](auto& v, auto& kk) {
                           const std::string role = text(file, v, kk);
-                          if (role != "attacker" && role != "defender") fail(file, v, kk, "expected \"attacker\" or \"defender\"");
-                          r.role = role == "attacker" ? Role::kAttacker : Role::kDefender;
+                          const auto parsed = value_in(kRoleNames, role);
+                          if (!parsed) fail(file, v, kk, "expected \"attacker\" or \"defender\"");
+                          r.role = *parsed;
                           has_role = true;
                         }},
                        {"marker",

@@ -123,10 +123,21 @@ TEST(RobotLoop, SessionFileErrorsNameFileLineAndKey) {
               std::string::npos)
         << e.what();
   }
-  std::ofstream(f) << "[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"sim\"\n[camera]\nfps = 30\n";
+  std::ofstream(f) << "[session]\nreset = \"walk\"\n";
+  try {
+    (void)read_session(f.string());
+    ADD_FAILURE();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("robots.toml:2:9: session.reset: expected \"drive\" or \"key\""),
+              std::string::npos)
+        << e.what();
+  }
+  std::ofstream(f) << "[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"sim\"\n[camera]\nfps = 30\n"
+                      "[session]\nreset = \"key\"\n";
   const SessionConfig s = read_session(f.string(), {"rules.time_limit_s=20"});
   EXPECT_EQ(s.robots.size(), 1u);
   EXPECT_EQ(s.fps, 30);
+  EXPECT_EQ(s.reset, ResetMode::kKey);
   EXPECT_EQ(s.game.game.sim.time_limit_s, 20);
   std::filesystem::remove_all(dir);
 }
