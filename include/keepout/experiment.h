@@ -1,141 +1,31 @@
-// experiment: configuration files, statistics, and what runs write (replays).
+// experiment: experiments planned from a config and run on a thread pool,
+// their SQLite store and summaries; agents from checkpoints on disk, Match and
+// the hindsight oracle. Includes the rest of the module: config.h, stats.h,
+// files.h and replay.h.
 #pragma once
 
 #include <array>
 #include <cstdint>
-#include <fstream>
-#include <memory>
 #include <functional>
 #include <limits>
-#include <span>
 #include <map>
+#include <memory>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "keepout/config.h"
 #include "keepout/env.h"
+#include "keepout/files.h"
 #include "keepout/learn.h"
+#include "keepout/replay.h"
+#include "keepout/stats.h"
 
 struct sqlite3;
 
 namespace keepout {
-
-// --- configuration -----------------------------------------------------------
-
-// what `keepout experiment` runs: every pairing under every protocol at every
-// point of the sweep grid, `seeds` independent runs each
-struct ExperimentConfig {
-  std::string name = "experiment";
-  std::int64_t seed = 1;
-  int seeds = 10;
-  // "online": `trials` trials from scratch, all counted (the report's protocol);
-  // "train-eval": `train_trials` learning, then `eval_trials` frozen, the latter counted
-  std::vector<std::string> protocols = {"online"};
-  std::vector<std::string> pairings = {"random:random"};  // "attacker:defender" (split_pairing)
-  int trials = 150;
-  int train_trials = 20000;
-  int eval_trials = 2000;
-  int block = 50;  // trials per row of the learning curve
-  // the report's attacker win fraction for each pairing (nan: none) and its trial count
-  std::vector<double> report_attacker_wins;
-  int report_trials = 150;
-  // when not empty, the report's figures apply only at grid points holding this
-  // "key=value" (as `keepout experiment` prints it), e.g. "reward.kind='shaped'"
-  std::string report_grid;
-  // --quick: the same experiment at demo scale
-  int quick_seeds = 4;
-  int quick_trials = 150;
-  int quick_train_trials = 2000;
-  int quick_eval_trials = 500;
-};
-
-// one axis of a sweep: a config key and the values (TOML text) it takes
-struct SweepAxis {
-  std::string key;
-  std::vector<std::string> values;
-};
-
-// everything a run is made from
-struct Config {
-  GameConfig game;
-  LearnConfig learn;
-  ExperimentConfig experiment;
-  std::vector<SweepAxis> sweep;  // the grid is their Cartesian product, in this order
-};
-
-// a bad config: the message names the file, line and column (or --set), the
-// key, and what is allowed
-class ConfigError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-// Builds a Config from the defaults, then TOML files and --set overrides in the
-// order given; every key is checked for existence and type as it is read, and
-// the whole config for consistency by build().
-class ConfigBuilder {
- public:
-  ConfigBuilder& file(const std::string& path);
-  ConfigBuilder& text(std::string_view toml, std::string_view source_name);
-  // "dotted.key=value", value in TOML syntax; a bare word is taken as a string
-  ConfigBuilder& set(std::string_view assignment);
-  Config build() const;
-  // where a key was set ("file:line:col" or "--set k=v"), "" for a default
-  std::string source_of(std::string_view key) const;
-
- private:
-  Config cfg_;
-  std::map<std::string, std::string, std::less<>> where_;  // key -> "file:line:col"
-};
-
-// the full effective config as TOML, every key with its value and meaning
-std::string dump_config(const Config& cfg);
-
-// every dotted key the config files know, in dump order
-std::vector<std::string> config_keys();
-
-// --- statistics --------------------------------------------------------------
-
-// the mean of samples with its 95% Student-t interval (half width 0 for one sample)
-struct MeanInterval {
-  double mean = 0.0;
-  double half_width = 0.0;
-  int n = 0;
-};
-MeanInterval mean_interval(std::span<const double> samples);
-// mean -+ half width, clamped to what the quantity can take ([0, 1] for a
-// fraction: a t interval of win fractions may otherwise leave it)
-struct Interval;
-Interval bounds(const MeanInterval& m, double lo = 0.0, double hi = 1.0);
-// Student's t quantile for a two-sided 95% interval
-double t_quantile_975(int degrees_of_freedom);
-
-struct Interval {
-  double lo = 0.0;
-  double hi = 0.0;
-};
-
-// the Wilson score interval for `successes` out of `n`, 95% by default
-Interval wilson(std::int64_t successes, std::int64_t n, double z = 1.959963984540054);
-
-// outcome counts of a series of trials
-struct WinTable {
-  std::int64_t trials = 0;
-  std::int64_t attacker_wins = 0;
-  std::int64_t impeded = 0;
-  std::int64_t timeouts = 0;
-  double total_seconds = 0.0;  // simulated time, summed over trials
-
-  void add(const TrialResult& r);
-  std::int64_t defender_wins() const { return impeded + timeouts; }
-  double fraction(std::int64_t count) const {
-    return trials > 0 ? static_cast<double>(count) / static_cast<double>(trials) : 0.0;
-  }
-  double mean_trial_seconds() const {
-    return trials > 0 ? total_seconds / static_cast<double>(trials) : 0.0;
-  }
-};
 
 // --- experiments -------------------------------------------------------------
 
@@ -258,62 +148,6 @@ EvalPolicy other_evaluation(EvalPolicy e);
 std::string eval_phase(EvalPolicy e);
 std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results);
 
-// --- files -------------------------------------------------------------------
-
-// Where an output named `path` is written. Symbolic links are followed to the
-// file they name. A regular file (or a new one) is written to a temporary
-// beside it and renamed over it; anything else that exists (a device such as
-// /dev/null or /dev/full, a FIFO, a terminal) is written through, as a shell
-// redirection would, and never replaced. A directory is refused.
-struct OutputTarget {
-  std::string path;      // the file that is finally written (links resolved)
-  bool through = false;  // write straight into it: it is not a regular file
-};
-OutputTarget output_target(const std::string& path);
-// a name beside `path` for its temporary, distinct for every call in every
-// process (pid and a counter), ending in `ext` (".png" for tools that choose a
-// format by the name)
-std::string temporary_beside(const std::string& path, std::string_view ext = "");
-// fsync `tmp`, rename it to `path` and fsync the directory; throws naming both
-void publish(const std::string& tmp, const std::string& path);
-
-// The whole of a file that keepout reads (a config, a checkpoint): errors
-// name the file and say what it is not ("is a directory, not a config file"),
-// why it cannot be read, or that it is larger than max_bytes.
-std::string read_input_file(const std::string& path, std::string_view what, std::size_t max_bytes);
-// one line of a stream of lines (a replay, JSON lines on stdin), without its
-// newline; false at the end. A line longer than max_bytes is refused, naming
-// `where`, before it is all held in memory.
-bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where);
-inline constexpr std::size_t kMaxLineBytes = std::size_t{16} << 20;        // 16 MiB
-inline constexpr std::size_t kMaxConfigBytes = std::size_t{16} << 20;      // 16 MiB
-inline constexpr std::size_t kMaxCheckpointBytes = std::size_t{4} << 30;  // 4 GiB
-
-// A file that appears under its name only when commit() succeeds: it is
-// written to a temporary beside it and renamed, so an interrupted run never
-// leaves a half-written file under the real name (see OutputTarget for links
-// and special files). Errors name the file and the system's reason.
-class AtomicFile {
- public:
-  explicit AtomicFile(std::string path);
-  ~AtomicFile();  // removes the temporary unless committed
-  AtomicFile(const AtomicFile&) = delete;
-  AtomicFile& operator=(const AtomicFile&) = delete;
-
-  std::ostream& stream() { return out_; }
-  // flush and fsync, so that only the rename is left; commit() does it if not done
-  void prepare();
-  void commit();  // prepare, rename; throws std::runtime_error naming the file
-
- private:
-  std::string path_;  // as given, for messages
-  OutputTarget target_;
-  std::string tmp_;   // empty when writing through
-  std::ofstream out_;
-  bool prepared_ = false;
-  bool committed_ = false;
-};
-
 // --- agents and checkpoints on disk -----------------------------------------
 
 // writes the agent's checkpoint atomically (temporary, fsync, rename)
@@ -327,36 +161,6 @@ Checkpoint read_checkpoint(const std::string& path);
 // the number of actions must match the checkpoint's.
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning = false);
-
-// A replay read back: the header's settings and every trial's frames (one per
-// tick, from tick 0). A malformed line fails with the file, the line number
-// and what was wrong; a last trial cut short is kept, with a warning.
-struct Replay {
-  struct Robot {
-    Role role = Role::kAttacker;
-    Vec2 pos, vel;
-    int action = -1;
-    Vec2 target;
-    bool impeded = false;  // an attacker that left play
-  };
-  struct Frame {
-    std::int64_t tick = 0;
-    double time_s = 0.0;
-    std::vector<Robot> robots;
-  };
-  struct Trial {
-    int index = 0;
-    std::vector<Frame> frames;
-    std::string outcome;  // empty when the file ends inside the trial
-  };
-  SimConfig sim;
-  ActionConfig actions;
-  std::vector<Trial> trials;
-  std::vector<std::string> warnings;
-};
-Replay read_replay(const std::string& path);
-// the same from a stream; `path` names it in messages
-Replay read_replay(std::istream& in, const std::string& path);
 
 // An attacker and a defender by name, their Trial and the generator of start
 // positions, all from one seed: stream 0 of it for the start positions, 1 for
@@ -402,22 +206,5 @@ struct OracleResult {
 };
 OracleResult hindsight_oracle(const Config& cfg, Role role, std::string_view opponent, std::uint64_t seed,
                               int trials, int grid);
-
-// Writes a replay as JSON lines: a header with the arena, then per trial one
-// object per tick (time, positions, velocities, chosen actions and their
-// points) and an outcome line. Format in docs/MODEL.md.
-class ReplayWriter final : public TrialObserver {
- public:
-  explicit ReplayWriter(std::ostream& out) : out_(out) {}
-  void on_start(const Trial& trial) override;
-  void on_tick(const Trial& trial) override;
-  void on_end(const Trial& trial) override;
-
- private:
-  std::ostream& out_;
-  int trial_ = -1;
-  bool header_written_ = false;
-  std::string line_;
-};
 
 }  // namespace keepout

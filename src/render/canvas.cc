@@ -10,7 +10,7 @@
 
 #include <fmt/format.h>
 
-#include "keepout/experiment.h"
+#include "keepout/files.h"
 #include "keepout/render.h"
 
 namespace keepout {

@@ -1,6 +1,6 @@
 #include <algorithm>
 
-#include "keepout/experiment.h"
+#include "keepout/replay.h"
 #include "keepout/render.h"
 
 namespace keepout {
