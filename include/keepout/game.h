@@ -128,7 +128,6 @@ enum class EvalPolicy : std::uint8_t { kSample, kGreedy };
 inline constexpr Name<EvalPolicy> kEvalPolicyNames[] = {{"sample", EvalPolicy::kSample}, {"greedy", EvalPolicy::kGreedy}};
 std::string_view to_string(EvalPolicy e);
 
-
 // what an agent is told at a decision
 struct Observation {
   int agent = 0;  // index of the agent's robot in the world
