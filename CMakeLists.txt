@@ -60,6 +60,8 @@ add_library(keepout
   src/experiment/config.cc
   src/experiment/stats.cc
   src/experiment/replay.cc
+  src/experiment/files.cc
+  src/experiment/match.cc
   src/experiment/runner.cc
   src/experiment/oracle.cc
   src/experiment/store.cc

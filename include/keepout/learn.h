@@ -16,6 +16,58 @@
 
 namespace keepout {
 
+// --- the Keepout feature map: the seven features, tile coded -----------------
+
+enum class TileMode : std::uint8_t { kHash, kIht };
+inline constexpr Name<TileMode> kTileModeNames[] = {{"hash", TileMode::kHash}, {"iht", TileMode::kIht}};
+
+struct TileConfig {
+  int tilings = 16;
+  double distance_width_mm = 800.0;
+  double speed_width_mm_s = 1600.0;
+  double angle_width_deg = 20.0;        // angles are wrapped: 360 / width tiles round
+  std::uint32_t memory_size = 1u << 18;  // parameters per learner
+  TileMode mode = TileMode::kHash;
+};
+void validate(const TileConfig& cfg);  // throws std::invalid_argument naming the key
+
+// phi_sa for every action a of one state: the seven features scaled by their
+// tile widths, the action as the int input. The per-tiling coordinates of the
+// state are computed once and shared by the K actions. In IHT mode the
+// indices are tiles3's; in fast mode the state's tuple is hashed to a block of
+// K neighbouring indices and action a takes the a-th.
+class KeepoutTiles {
+ public:
+  // mate_features: 0, or kMateFeatures for a learner that shares sensations
+  // with a team-mate (its four features are tiled after the seven)
+  KeepoutTiles(const TileConfig& cfg, int actions, int mate_features = 0);
+
+  int tilings() const { return cfg_.tilings; }
+  int actions() const { return actions_; }
+  std::uint32_t memory_size() const { return cfg_.memory_size; }
+  const TileConfig& config() const { return cfg_; }
+  IndexHashTable* iht() { return iht_ ? &*iht_ : nullptr; }
+  const IndexHashTable* iht() const { return iht_ ? &*iht_ : nullptr; }
+
+  int mate_features() const { return inputs_ - kNumFeatures; }
+
+  // out[a * tilings + i] = index of tiling i for action a; out.size() = K * tilings
+  void encode(const Features& f, std::span<std::uint32_t> out);
+  void encode(const Features& f, std::span<const double> mate, std::span<std::uint32_t> out);
+
+ private:
+  static constexpr int kMaxKeepoutInputs = kNumFeatures + kMateFeatures;
+  void encode_fast(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out);
+  void encode_reference(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out);
+
+  TileConfig cfg_;
+  int actions_;
+  int inputs_;
+  std::array<double, kMaxKeepoutInputs> inv_width_;
+  std::array<int, kMaxKeepoutInputs> wrap_;
+  std::optional<IndexHashTable> iht_;
+};
+
 // --- configuration -----------------------------------------------------------
 
 enum class Exploration : std::uint8_t { kSoftmax, kEpsilonGreedy };

@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "keepout/geom.h"
-#include "keepout/learn.h"
 
 namespace keepout {
 

@@ -1,5 +1,6 @@
-// tiles: tile coding (CMAC), compatible with Sutton's tiles3, plus the Keepout
-// feature map. Part of the learn module.
+// tiles: tile coding (CMAC), compatible with Sutton's tiles3. Part of the
+// learn module, and knows nothing of the game (the Keepout feature map,
+// KeepoutTiles, is in learn.h).
 #pragma once
 
 #include <cstdint>
@@ -7,7 +8,6 @@
 #include <span>
 #include <vector>
 
-#include "keepout/game.h"
 
 namespace keepout {
 
@@ -37,20 +37,13 @@ class IndexHashTable {
   void clear();
 
  private:
-  // the look-up of the tile coders (tiles.cc): n tuples at once
-  template <class Hash, class Same, class Write>
-  friend void index_each(IndexHashTable& t, int n, std::size_t len, Hash&& hash, Same&& same, Write&& write,
-                         std::uint32_t* out);
+  friend struct IhtAccess;  // the look-ups of the tile coders (tiles.cc)
   // a tuple is stored as [entry, length, c_1 .. c_length]; a slot points at c_1,
   // so a probe reads the slot and then one record, nothing else
   struct Slot {
     std::uint64_t hash;
     std::uint64_t at;  // position of the record's first coordinate in keys_, 0 = empty
   };
-  template <class Same>
-  std::size_t probe(std::uint64_t h, std::size_t len, Same&& same) const;
-  // a new tuple into the empty slot s (or its fall-back index when full)
-  [[gnu::noinline]] std::uint32_t insert(std::size_t s, std::uint64_t h, std::span<const std::int64_t> coords);
 
   std::uint32_t size_;
   std::uint32_t count_ = 0;
@@ -82,54 +75,5 @@ void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> fl
 void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> floats,
                   std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
                   std::span<std::uint32_t> out);
-
-// --- the Keepout feature map -------------------------------------------------
-
-enum class TileMode : std::uint8_t { kHash, kIht };
-inline constexpr Name<TileMode> kTileModeNames[] = {{"hash", TileMode::kHash}, {"iht", TileMode::kIht}};
-
-struct TileConfig {
-  int tilings = 16;
-  double distance_width_mm = 800.0;
-  double speed_width_mm_s = 1600.0;
-  double angle_width_deg = 20.0;        // angles are wrapped: 360 / width tiles round
-  std::uint32_t memory_size = 1u << 18;  // parameters per learner
-  TileMode mode = TileMode::kHash;
-};
-void validate(const TileConfig& cfg);  // throws std::invalid_argument naming the key
-
-// phi_sa for every action a of one state: the seven features scaled by their
-// tile widths, the action as the int input. The per-tiling coordinates of the
-// state are computed once and shared by the K actions. In IHT mode the
-// indices are tiles3's; in fast mode the state's tuple is hashed to a block of
-// K neighbouring indices and action a takes the a-th.
-class KeepoutTiles {
- public:
-  // mate_features: 0, or kMateFeatures for a learner that shares sensations
-  // with a team-mate (its four features are tiled after the seven)
-  KeepoutTiles(const TileConfig& cfg, int actions, int mate_features = 0);
-
-  int tilings() const { return cfg_.tilings; }
-  int actions() const { return actions_; }
-  std::uint32_t memory_size() const { return cfg_.memory_size; }
-  const TileConfig& config() const { return cfg_; }
-  IndexHashTable* iht() { return iht_ ? &*iht_ : nullptr; }
-  const IndexHashTable* iht() const { return iht_ ? &*iht_ : nullptr; }
-
-  int mate_features() const { return inputs_ - kNumFeatures; }
-
-  // out[a * tilings + i] = index of tiling i for action a; out.size() = K * tilings
-  void encode(const Features& f, std::span<std::uint32_t> out);
-  void encode(const Features& f, std::span<const double> mate, std::span<std::uint32_t> out);
-
- private:
-  static constexpr int kMaxKeepoutInputs = kNumFeatures + kMateFeatures;
-  TileConfig cfg_;
-  int actions_;
-  int inputs_;
-  std::array<double, kMaxKeepoutInputs> inv_width_;
-  std::array<int, kMaxKeepoutInputs> wrap_;
-  std::optional<IndexHashTable> iht_;
-};
 
 }  // namespace keepout

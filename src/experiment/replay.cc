@@ -1,15 +1,11 @@
-#include <fcntl.h>
-#include <unistd.h>
+// replay.h: trials written as JSON lines (ReplayWriter) and read back
+#include "keepout/replay.h"
 
-#include <atomic>
-#include <cerrno>
 #include <cmath>
+#include <istream>
 #include <limits>
-#include <filesystem>
 #include <sstream>
-#include <cstdio>
-#include <cstring>
-#include <iterator>
+#include <stdexcept>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -18,218 +14,6 @@
 #include "keepout/experiment.h"
 
 namespace keepout {
-
-std::string read_input_file(const std::string& path, std::string_view what, std::size_t max_bytes) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  const fs::file_status st = fs::status(path, ec);
-  if (fs::is_directory(st)) throw std::runtime_error(fmt::format("{}: is a directory, not a {}", path, what));
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(fmt::format("{}: cannot read {}: {}", path, what, std::strerror(errno)));
-  std::string out;
-  char buf[1 << 16];
-  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
-    out.append(buf, static_cast<std::size_t>(in.gcount()));
-    if (out.size() > max_bytes)
-      throw std::runtime_error(fmt::format("{}: larger than {} bytes; not a {}", path, max_bytes, what));
-  }
-  if (in.bad()) throw std::runtime_error(fmt::format("{}: cannot read {}: {}", path, what, std::strerror(errno)));
-  return out;
-}
-
-bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where) {
-  line.clear();
-  std::streambuf* sb = in.rdbuf();
-  for (;;) {
-    const int c = sb->sbumpc();
-    if (c == std::char_traits<char>::eof()) {
-      in.setstate(std::ios::eofbit);
-      return !line.empty();
-    }
-    if (c == '\n') return true;
-    if (line.size() == max_bytes)
-      throw std::runtime_error(fmt::format("{}: a line longer than {} bytes", where, max_bytes));
-    line.push_back(static_cast<char>(c));
-  }
-}
-
-OutputTarget output_target(const std::string& path) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  fs::path p = path;
-  // follow a chain of links by hand, so that a dangling one names a new file
-  for (int hops = 0; fs::is_symlink(fs::symlink_status(p, ec)); ++hops) {
-    if (hops == 40) throw std::runtime_error(fmt::format("{}: too many levels of symbolic links", path));
-    const fs::path to = fs::read_symlink(p, ec);
-    if (ec) throw std::runtime_error(fmt::format("{}: cannot read the link: {}", path, ec.message()));
-    p = to.is_absolute() ? to : p.parent_path() / to;
-  }
-  const fs::file_status st = fs::status(p, ec);
-  if (fs::is_directory(st))
-    throw std::runtime_error(fmt::format("{}: is a directory, not a file to write", path));
-  return {p.string(), fs::exists(st) && !fs::is_regular_file(st)};
-}
-
-std::string temporary_beside(const std::string& path, std::string_view ext) {
-  static std::atomic<std::uint64_t> counter{0};
-  return fmt::format("{}.partial-{}-{}{}", path, ::getpid(), counter.fetch_add(1), ext);
-}
-
-namespace {
-
-void sync_file(const std::string& tmp) {
-  const int fd = ::open(tmp.c_str(), O_RDONLY);
-  if (fd < 0 || ::fsync(fd) != 0) {
-    const int err = errno;
-    if (fd >= 0) ::close(fd);
-    throw std::runtime_error(fmt::format("{}: fsync failed: {}", tmp, std::strerror(err)));
-  }
-  ::close(fd);
-}
-
-void rename_over(const std::string& tmp, const std::string& path) {
-  if (std::rename(tmp.c_str(), path.c_str()) != 0)
-    throw std::runtime_error(
-        fmt::format("{}: cannot rename from {}: {}", path, tmp, std::strerror(errno)));
-  const std::string dir = std::filesystem::path(path).parent_path().string();
-  if (const int d = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY); d >= 0) {
-    ::fsync(d);
-    ::close(d);
-  }
-}
-
-}  // namespace
-
-void publish(const std::string& tmp, const std::string& path) {
-  sync_file(tmp);  // the data reaches the disk before the name points at it
-  rename_over(tmp, path);
-}
-
-AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), target_(output_target(path_)) {
-  if (!target_.through) tmp_ = temporary_beside(target_.path);
-  const std::string& name = target_.through ? target_.path : tmp_;
-  errno = 0;
-  // through a device or FIFO: no truncation to ask for, and none possible
-  out_.open(name, target_.through ? std::ios::binary | std::ios::out
-                                  : std::ios::binary | std::ios::out | std::ios::trunc);
-  if (!out_)
-    throw std::runtime_error(fmt::format("{}: cannot open for writing: {}", path_,
-                                         errno ? std::strerror(errno) : "unknown error"));
-}
-
-AtomicFile::~AtomicFile() {
-  if (!committed_) {
-    out_.close();
-    if (!tmp_.empty()) std::remove(tmp_.c_str());
-  }
-}
-
-void AtomicFile::prepare() {
-  if (prepared_) return;
-  // errno is what the stream's failing write left (ENOSPC for a full device)
-  out_.flush();
-  if (!out_)
-    throw std::runtime_error(fmt::format("{}: write failed: {}", target_.through ? path_ : tmp_,
-                                         errno ? std::strerror(errno) : "unknown error"));
-  out_.close();
-  if (!out_) throw std::runtime_error(fmt::format("{}: write failed on close", target_.through ? path_ : tmp_));
-  if (!target_.through) sync_file(tmp_);
-  prepared_ = true;
-}
-
-void AtomicFile::commit() {
-  prepare();
-  if (!target_.through) rename_over(tmp_, target_.path);
-  committed_ = true;
-}
-
-void save_checkpoint(const LearningAgent& agent, const std::string& path) {
-  AtomicFile f(path);
-  f.stream() << encode_checkpoint(agent);
-  f.commit();
-}
-
-Checkpoint read_checkpoint(const std::string& path) {
-  const std::string bytes = read_input_file(path, "checkpoint", kMaxCheckpointBytes);
-  try {
-    return decode_checkpoint(bytes);
-  } catch (const std::exception& e) {
-    throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
-  }
-}
-
-namespace {
-
-std::vector<std::unique_ptr<Agent>> match_members(const Config& cfg, std::string_view attacker_spec,
-                                                  std::string_view defender_spec, std::uint64_t seed, bool learning) {
-  std::vector<std::unique_ptr<Agent>> all;
-  for (Role role : {Role::kAttacker, Role::kDefender}) {
-    const int n = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
-    const std::string_view spec = role == Role::kAttacker ? attacker_spec : defender_spec;
-    std::vector<std::uint64_t> seeds;
-    for (int i = 0; i < n; ++i)
-      seeds.push_back(derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * i)));
-    if (spec.starts_with("ckpt:")) {
-      for (int i = 0; i < n; ++i) all.push_back(load_agent(spec, role, cfg, seeds[static_cast<std::size_t>(i)], learning));
-      continue;
-    }
-    for (auto& a : make_team(spec, role, n, cfg.learn, cfg.game.actions.count, seeds)) all.push_back(std::move(a));
-  }
-  return all;
-}
-
-std::vector<Agent*> pointers(const std::vector<std::unique_ptr<Agent>>& v) {
-  std::vector<Agent*> out;
-  for (const auto& a : v) out.push_back(a.get());
-  return out;
-}
-
-}  // namespace
-
-Match::Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec,
-             std::uint64_t seed, bool learning)
-    : attackers(cfg.game.attackers),
-      members(match_members(cfg, attacker_spec, defender_spec, seed, learning)),
-      agents(pointers(members)),
-      trial(cfg.game, agents),
-      rng(derive_seed(seed, 0)) {}
-
-std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
-                                  std::uint64_t seed, bool learning) {
-  if (!spec.starts_with("ckpt:")) return make_agent(spec, role, cfg.learn, cfg.game.actions.count, seed);
-  const std::string path(spec.substr(5));
-  Checkpoint c = read_checkpoint(path);
-  c.agent->learner().set_evaluation(cfg.learn.evaluation);
-  if (c.agent->role() != role)
-    throw std::runtime_error(fmt::format("{}: a checkpoint of a {} cannot play {}", path,
-                                         to_string(c.agent->role()), to_string(role)));
-  if (c.agent->learner().actions() != cfg.game.actions.count)
-    throw std::runtime_error(fmt::format("{}: learned with {} actions, the config has actions.count = {}",
-                                         path, c.agent->learner().actions(), cfg.game.actions.count));
-  // a share-sensation learner reads its nearest team-mate's features: it plays
-  // only where it has a team-mate and the team shares sensations, and no other learner does
-  const int team = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
-  const int wanted = team > 1 && cfg.learn.cooperation(role) == Cooperation::kShareSensation ? kMateFeatures : 0;
-  const int has = c.agent->tiles().mate_features();
-  if (has != wanted)
-    throw std::runtime_error(
-        has != 0 ? fmt::format("{}: learned with share-sensation (its nearest team-mate's {} features as inputs); "
-                               "it plays only in a team of {}s that shares sensations (teams.{}s > 1, "
-                               "cooperation.{} = \"share-sensation\")", path, has, to_string(role), to_string(role),
-                               to_string(role))
-                 : fmt::format("{}: learned without team-mate inputs; this config's {}s share sensations "
-                               "(cooperation.{} = \"share-sensation\")", path, to_string(role), to_string(role)));
-  if (learning) {
-    const Learner& l = c.agent->learner();
-    if (c.config_hash != learner_config_hash(cfg.learn.tiles, cfg.learn.of(role), l.actions(), l.kind(), wanted))
-      throw std::runtime_error(fmt::format(
-          "{}: saved with other [tiles] or [learner.{}] settings than this config; training can "
-          "resume only with the same settings (keepout config --dump shows them)",
-          path, to_string(role)));
-    c.agent->learner().set_frozen(false);
-  }
-  return std::move(c.agent);
-}
 
 namespace {
 
@@ -299,10 +83,6 @@ void ReplayWriter::on_end(const Trial& trial) {
   out_ << line_;
   line_.clear();
 }
-
-}  // namespace keepout
-
-namespace keepout {
 
 namespace {
 

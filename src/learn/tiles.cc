@@ -11,67 +11,85 @@
 
 #include <fmt/format.h>
 
+#include "keepout/learn.h"  // KeepoutTiles, the feature map
+#include "tiles_reference.h"
+
 namespace keepout {
 
-// where the probe for a tuple of len coordinates hashing to h ends: its slot,
-// or the empty slot it would take; same(key) says whether the record at key is it
-template <class Same>
-[[gnu::always_inline]] inline std::size_t IndexHashTable::probe(std::uint64_t h, std::size_t len, Same&& same) const {
-  const std::size_t mask = slots_.size() - 1;
-  for (std::size_t s = h & mask;; s = (s + 1) & mask) {
-    const Slot& slot = slots_[s];
-    if (slot.at == 0) return s;
-    const std::int64_t* key = keys_.data() + slot.at;
-    if (slot.hash == h && key[-1] == static_cast<std::int64_t>(len) && same(key)) return s;
-  }
-}
+// the look-ups of IndexHashTable, the one place that reads its slots and records
+struct IhtAccess {
+  using Slot = IndexHashTable::Slot;
 
-// every IndexHashTable look-up: the indices of n tuples of len coordinates
-// into out[0 .. n), tuple i hashing to hash(i); same(i, key) says whether the
-// record at key is tuple i, write(i, dst) writes it. The probes go first, with
-// no call that could move the keys (so nothing is reloaded), then the tuples
-// not found are inserted in order, as tiles3 would insert them
-template <class Hash, class Same, class Write>
-[[gnu::always_inline]] inline void index_each(IndexHashTable& t, int n, std::size_t len, Hash&& hash, Same&& same,
-                                              Write&& write, std::uint32_t* out) {
-  const auto find = [&](int i, std::uint64_t h) {
-    return t.probe(h, len, [&](const std::int64_t* key) { return same(i, key); });
-  };
-  bool missed = false;
-  for (int i = 0; i < n; ++i) {
-    const std::uint64_t at = t.slots_[find(i, hash(i))].at;
-    missed |= at == 0;
-    out[i] = at == 0 ? 0 : static_cast<std::uint32_t>(t.keys_[at - 2]);
-  }
-  if (!missed) [[likely]]
-    return;
-  for (int i = 0; i < n; ++i) {
-    const std::uint64_t h = hash(i);
-    const std::size_t s = find(i, h);
-    if (const std::uint64_t at = t.slots_[s].at; at != 0) {
-      out[i] = static_cast<std::uint32_t>(t.keys_[at - 2]);
-      continue;
+  // where the probe for a tuple of len coordinates hashing to h ends: its slot,
+  // or the empty slot it would take; same(key) says whether the record at key is it
+  template <class Same>
+  [[gnu::always_inline]] static std::size_t probe(const IndexHashTable& t, std::uint64_t h, std::size_t len,
+                                                  Same&& same) {
+    const std::size_t mask = t.slots_.size() - 1;
+    for (std::size_t s = h & mask;; s = (s + 1) & mask) {
+      const Slot& slot = t.slots_[s];
+      if (slot.at == 0) return s;
+      const std::int64_t* key = t.keys_.data() + slot.at;
+      if (slot.hash == h && key[-1] == static_cast<std::int64_t>(len) && same(key)) return s;
     }
-    std::array<std::int64_t, kMaxTileCoords> c;
-    write(i, c.data());
-    out[i] = t.insert(s, h, std::span<const std::int64_t>(c.data(), len));
   }
-}
 
-std::uint32_t IndexHashTable::insert(std::size_t s, std::uint64_t h, std::span<const std::int64_t> coords) {
-  if (full()) {
-    ++overfull_;
-    return reduce(h, size_);
+  // the entry of the record at (a non-empty slot's) at
+  static std::uint32_t entry(const IndexHashTable& t, std::uint64_t at) {
+    return static_cast<std::uint32_t>(t.keys_[at - 2]);
   }
-  const std::uint32_t entry = count_++;
-  keys_.push_back(entry);
-  keys_.push_back(static_cast<std::int64_t>(coords.size()));
-  const std::size_t at = keys_.size();
-  keys_.insert(keys_.end(), coords.begin(), coords.end());
-  offsets_.push_back(at);
-  slots_[s] = Slot{h, at};
-  return entry;
-}
+  static std::uint64_t at(const IndexHashTable& t, std::size_t s) { return t.slots_[s].at; }
+
+  // a new tuple into the empty slot s (or its fall-back index when full); out
+  // of line, so that the probes around it keep their registers
+  [[gnu::noinline]] static std::uint32_t insert(IndexHashTable& t, std::size_t s, std::uint64_t h,
+                                                std::span<const std::int64_t> coords) {
+    if (t.full()) {
+      ++t.overfull_;
+      return reduce(h, t.size_);
+    }
+    const std::uint32_t entry = t.count_++;
+    t.keys_.push_back(entry);
+    t.keys_.push_back(static_cast<std::int64_t>(coords.size()));
+    const std::size_t at = t.keys_.size();
+    t.keys_.insert(t.keys_.end(), coords.begin(), coords.end());
+    t.offsets_.push_back(at);
+    t.slots_[s] = Slot{h, at};
+    return entry;
+  }
+
+  // every IndexHashTable look-up: the indices of n tuples of len coordinates
+  // into out[0 .. n), tuple i hashing to hash(i); same(i, key) says whether the
+  // record at key is tuple i, write(i, dst) writes it. The probes go first, with
+  // no call that could move the keys (so nothing is reloaded), then the tuples
+  // not found are inserted in order, as tiles3 would insert them
+  template <class Hash, class Same, class Write>
+  [[gnu::always_inline]] static void index_each(IndexHashTable& t, int n, std::size_t len, Hash&& hash, Same&& same,
+                                                Write&& write, std::uint32_t* out) {
+    const auto find = [&](int i, std::uint64_t h) {
+      return probe(t, h, len, [&](const std::int64_t* key) { return same(i, key); });
+    };
+    bool missed = false;
+    for (int i = 0; i < n; ++i) {
+      const std::uint64_t a = at(t, find(i, hash(i)));
+      missed |= a == 0;
+      out[i] = a == 0 ? 0 : entry(t, a);
+    }
+    if (!missed) [[likely]]
+      return;
+    for (int i = 0; i < n; ++i) {
+      const std::uint64_t h = hash(i);
+      const std::size_t s = find(i, h);
+      if (const std::uint64_t a = at(t, s); a != 0) {
+        out[i] = entry(t, a);
+        continue;
+      }
+      std::array<std::int64_t, kMaxTileCoords> c;
+      write(i, c.data());
+      out[i] = insert(t, s, h, std::span<const std::int64_t>(c.data(), len));
+    }
+  }
+};
 
 namespace {
 
@@ -416,7 +434,11 @@ bool fast_path(int num_tilings) {
   return num_tilings <= kMaxFastTilings && (num_tilings & (num_tilings - 1)) == 0;
 }
 
-// --- any number of tilings: one tuple at a time --------------------------------
+// --- the reference path: any number of tilings, one tuple at a time ------------
+//
+// tiles3's Python, written out: each tiling's coordinates, then one look-up.
+// The public functions take it when the tiling count is not a power of two up
+// to 64; tiles_test checks on random inputs that the fast path agrees with it.
 
 // tiles3's coordinates of one tiling, into c (without the ints); returns the count
 int tiling_coords(int tiling, int num_tilings, std::span<const std::int64_t> q,
@@ -486,7 +508,7 @@ template <bool WholeTiles, int N, class Hash>
   constexpr int kShift = std::countr_zero(unsigned{N});
   const FastInput& in = check.in;
   const std::size_t len = 1 + in.k + tail.size();
-  index_each(
+  IhtAccess::index_each(
       iht, N, len, h, [&](int t, const std::int64_t* key) { return check.same(key, t, tail); },
       [&](int t, std::int64_t* c) { in.write_tuple<WholeTiles, kShift>(c, t, tail); }, out);
 }
@@ -524,7 +546,7 @@ std::uint32_t IndexHashTable::index(std::span<const std::int64_t> coords) {
     throw std::invalid_argument(fmt::format("IndexHashTable: a tuple of {} coordinates; at most {}", coords.size(), kMaxTileCoords));
   const std::uint64_t h = iht_finish(coords_sum(coords));
   std::uint32_t out;
-  index_each(
+  IhtAccess::index_each(
       *this, 1, coords.size(), [&](int) { return h; },
       [&](int, const std::int64_t* key) { return std::equal(coords.begin(), coords.end(), key); },
       [&](int, std::int64_t* c) { std::copy(coords.begin(), coords.end(), c); }, &out);
@@ -533,24 +555,18 @@ std::uint32_t IndexHashTable::index(std::span<const std::int64_t> coords) {
 
 std::optional<std::uint32_t> IndexHashTable::find(std::span<const std::int64_t> coords) const {
   const std::uint64_t h = iht_finish(coords_sum(coords));
-  const Slot& slot =
-      slots_[probe(h, coords.size(), [&](const std::int64_t* key) { return std::equal(coords.begin(), coords.end(), key); })];
-  if (slot.at != 0) return static_cast<std::uint32_t>(keys_[slot.at - 2]);
+  const std::size_t s = IhtAccess::probe(
+      *this, h, coords.size(), [&](const std::int64_t* key) { return std::equal(coords.begin(), coords.end(), key); });
+  if (const std::uint64_t at = IhtAccess::at(*this, s); at != 0) return IhtAccess::entry(*this, at);
   if (full()) return reduce(h, size_);
   return std::nullopt;
 }
 
+namespace tiles_reference {
+
 void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
            std::span<const std::int64_t> ints, std::span<std::uint32_t> out) {
   check_sizes(num_tilings, floats.size(), ints.size(), out);
-  if (fast_path(num_tilings)) {
-    code_fast(num_tilings, floats, nullptr, ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
-      constexpr int N = decltype(n)::value;
-      const TupleCheck<true, std::countr_zero(unsigned{N})> check(in);
-      iht_indices<true, N>(iht, check, ints, [&](int t) { return iht_finish(h[t]); }, out.data());
-    });
-    return;
-  }
   code(num_tilings, floats, {}, ints, out, [&](auto c) { return iht.index(c); });
 }
 
@@ -559,15 +575,8 @@ void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> fl
                 std::span<std::uint32_t> out) {
   check_sizes(num_tilings, floats.size(), ints.size(), out);
   const auto w = zip_widths(floats, wrap_widths);
+  // never empty: an empty span is how code() tells tiles() from tileswrap()
   const std::span<const int> widths(w.data(), std::max<std::size_t>(floats.size(), 1));
-  if (fast_path(num_tilings)) {
-    code_fast(num_tilings, floats, w.data(), ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
-      constexpr int N = decltype(n)::value;
-      const TupleCheck<false, std::countr_zero(unsigned{N})> check(in);
-      iht_indices<false, N>(iht, check, ints, [&](int t) { return iht_finish(h[t]); }, out.data());
-    });
-    return;
-  }
   code(num_tilings, floats, widths, ints, out, [&](auto c) { return iht.index(c); });
 }
 
@@ -576,20 +585,56 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
                   std::span<std::uint32_t> out) {
   if (size == 0) throw std::invalid_argument("tiles_hashed: size must be positive");
   check_sizes(num_tilings, floats.size(), ints.size(), out);
-  std::array<int, kMaxTileCoords> w;
+  std::array<int, kMaxTileCoords> w{};
   if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
-  if (fast_path(num_tilings)) {
-    code_fast(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
-              [&, size](const std::uint64_t* h, const FastInput&, auto n) {  // size by value: out's stores cannot change it
-                std::uint32_t* const o = out.data();
-                for (int t = 0; t < decltype(n)::value; ++t) o[t] = reduce(hash_finish(h[t]), size);
-              });
-    return;
-  }
   const std::span<const int> widths =
       wrap_widths.empty() ? std::span<const int>{}
                           : std::span<const int>(w.data(), std::max<std::size_t>(floats.size(), 1));
   code(num_tilings, floats, widths, ints, out, [&](auto c) { return reduce(hash_coords(c), size); });
+}
+
+}  // namespace tiles_reference
+
+// --- the public functions: the fast path, or the reference -------------------
+
+void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
+           std::span<const std::int64_t> ints, std::span<std::uint32_t> out) {
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
+  if (!fast_path(num_tilings)) return tiles_reference::tiles(iht, num_tilings, floats, ints, out);
+  code_fast(num_tilings, floats, nullptr, ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
+    constexpr int N = decltype(n)::value;
+    const TupleCheck<true, std::countr_zero(unsigned{N})> check(in);
+    iht_indices<true, N>(iht, check, ints, [&](int t) { return iht_finish(h[t]); }, out.data());
+  });
+}
+
+void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
+                std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
+                std::span<std::uint32_t> out) {
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
+  if (!fast_path(num_tilings)) return tiles_reference::tiles_wrap(iht, num_tilings, floats, wrap_widths, ints, out);
+  const auto w = zip_widths(floats, wrap_widths);
+  code_fast(num_tilings, floats, w.data(), ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
+    constexpr int N = decltype(n)::value;
+    const TupleCheck<false, std::countr_zero(unsigned{N})> check(in);
+    iht_indices<false, N>(iht, check, ints, [&](int t) { return iht_finish(h[t]); }, out.data());
+  });
+}
+
+void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> floats,
+                  std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
+                  std::span<std::uint32_t> out) {
+  if (size == 0) throw std::invalid_argument("tiles_hashed: size must be positive");
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
+  if (!fast_path(num_tilings))
+    return tiles_reference::tiles_hashed(size, num_tilings, floats, wrap_widths, ints, out);
+  std::array<int, kMaxTileCoords> w;
+  if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
+  code_fast(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
+            [&, size](const std::uint64_t* h, const FastInput&, auto n) {
+              std::uint32_t* const o = out.data();
+              for (int t = 0; t < decltype(n)::value; ++t) o[t] = reduce(hash_finish(h[t]), size);
+            });
 }
 
 // --- Keepout feature map -----------------------------------------------------
@@ -638,8 +683,7 @@ KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions, int mate_features
 void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) { encode(f, {}, out); }
 
 void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::span<std::uint32_t> out) {
-  const int n = cfg_.tilings;
-  if (out.size() != static_cast<std::size_t>(actions_ * n))
+  if (out.size() != static_cast<std::size_t>(actions_ * cfg_.tilings))
     throw std::invalid_argument("KeepoutTiles::encode: out must hold actions * tilings indices");
   if (static_cast<int>(mate.size()) != inputs_ - kNumFeatures)
     throw std::invalid_argument(fmt::format("KeepoutTiles::encode: {} team-mate features given, {} expected",
@@ -647,73 +691,79 @@ void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::
   std::array<double, kMaxKeepoutInputs> x;
   std::copy(f.begin(), f.end(), x.begin());
   if (!mate.empty()) std::copy(mate.begin(), mate.end(), x.begin() + kNumFeatures);
+  if (fast_path(cfg_.tilings))
+    encode_fast(x, out);
+  else
+    encode_reference(x, out);
+}
+
+// tiles3's calls on the scaled features: in IHT mode K calls of tileswrap, one
+// an action (with the action as the int); in fast mode the state's tuple of each
+// tiling hashed to one of memory_size / K blocks, and action a the a-th in it
+void KeepoutTiles::encode_reference(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out) {
+  const auto n = static_cast<std::size_t>(cfg_.tilings);
+  const auto inputs = static_cast<std::size_t>(inputs_);
+  std::array<double, kMaxKeepoutInputs> scaled;
+  for (std::size_t i = 0; i < inputs; ++i) scaled[i] = x[i] * inv_width_[i];
+  const std::span<const double> xs(scaled.data(), inputs);
+  const std::span<const int> ws(wrap_.data(), inputs);
+  if (iht_) {
+    for (int a = 0; a < actions_; ++a) {
+      const std::array<std::int64_t, 1> action = {a};
+      tiles_reference::tiles_wrap(*iht_, cfg_.tilings, xs, ws, action, out.subspan(static_cast<std::size_t>(a) * n, n));
+    }
+    return;
+  }
+  const auto k = static_cast<std::uint32_t>(actions_);
+  std::array<std::uint32_t, 64> block;
+  tiles_reference::tiles_hashed(cfg_.memory_size / k, cfg_.tilings, xs, ws, {}, std::span(block.data(), n));
+  for (std::uint32_t a = 0; a < k; ++a)
+    for (std::size_t t = 0; t < n; ++t) out[a * n + t] = block[t] * k + a;
+}
+
+// the same indices, all tilings at once (power-of-two tiling counts)
+void KeepoutTiles::encode_fast(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out) {
   const auto inputs = static_cast<std::size_t>(inputs_);
   const auto k = static_cast<std::uint32_t>(actions_);
-  const auto un = static_cast<std::uint32_t>(n);
-  if (fast_path(n)) {
-    with_tilings(n, [&](auto nt) {
-      constexpr int N = decltype(nt)::value;
-      alignas(64) std::array<std::uint64_t, N> h;
-      FastInput in;
-      if (!iht_) {
-        // fast mode: the state part of a tiling picks a block of K neighbouring
-        // entries and the action picks one in it, so the K actions' parameters
-        // share a cache line or two (docs/PERFORMANCE.md)
-        // with the input count known to the compiler (7, or 11 with a team-mate)
-        auto hashed = [&](const double* xs, auto count) {
-          fast_input<N>(in, xs, inv_width_.data(), decltype(count)::value, wrap_.data(), {});
-          tiling_sums<N>(in, h.data());
-          const std::uint32_t blocks = cfg_.memory_size / k;
-          alignas(64) std::array<std::uint32_t, N> base;
-          for (std::uint32_t t = 0; t < N; ++t) base[t] = reduce(hash_finish(h[t]), blocks) * k;
-          for (std::uint32_t a = 0; a < k; ++a) {
-            std::uint32_t* o = out.data() + a * N;
-            for (std::uint32_t t = 0; t < N; ++t) o[t] = base[t] + a;
-          }
-        };
-        if (inputs == kNumFeatures)
-          hashed(f.data(), std::integral_constant<std::size_t, kNumFeatures>{});
-        else
-          hashed(x.data(), std::integral_constant<std::size_t, kMaxKeepoutInputs>{});
-        return;
-      }
-      // IHT mode, action-major, as K calls of tiles3's tileswrap would insert them;
-      // the action only adds its own term to each tiling's hash sum
-      const std::array<std::int64_t, 1> action = {0};
-      fast_input<N>(in, x.data(), inv_width_.data(), inputs, wrap_.data(), action);
-      tiling_sums<N>(in, h.data());
-      const std::uint64_t action_key = kPositionKeys[1 + inputs];
-      const TupleCheck<false, std::countr_zero(unsigned{N})> check(in);
-      for (std::uint32_t a = 0; a < k; ++a) {
-        const std::array<std::int64_t, 1> tail = {a};
-        iht_indices<false, N>(*iht_, check, tail, [&](int t) { return iht_finish(h[static_cast<std::size_t>(t)] + a * action_key); },
-                              out.data() + a * N);
-      }
-    });
-    return;
-  }
-  // any number of tilings: coordinates of every tiling, with a slot at the end for the action
-  std::array<std::int64_t, kMaxKeepoutInputs> q;
-  for (std::size_t i = 0; i < inputs; ++i) q[i] = floor_int(x[i] * inv_width_[i] * n, i);
-  std::array<std::array<std::int64_t, kMaxKeepoutInputs + 2>, 64> c;
-  const std::span<const std::int64_t> qs(q.data(), inputs);
-  const std::span<const int> ws(wrap_.data(), inputs);
-  for (int t = 0; t < n; ++t) tiling_coords(t, n, qs, ws, c[static_cast<std::size_t>(t)].data());
-  if (iht_) {
-    for (int a = 0; a < actions_; ++a)
-      for (int t = 0; t < n; ++t) {
-        auto& ct = c[static_cast<std::size_t>(t)];
-        ct[inputs + 1] = a;
-        out[static_cast<std::size_t>(a * n + t)] = iht_->index(std::span<const std::int64_t>(ct.data(), inputs + 2));
-      }
-    return;
-  }
-  const std::uint32_t blocks = cfg_.memory_size / k;
-  for (int t = 0; t < n; ++t) {
-    const std::uint32_t base =
-        reduce(hash_coords(std::span<const std::int64_t>(c[static_cast<std::size_t>(t)].data(), inputs + 1)), blocks) * k;
-    for (std::uint32_t a = 0; a < k; ++a) out[a * un + static_cast<std::uint32_t>(t)] = base + a;
-  }
+  with_tilings(cfg_.tilings, [&](auto nt) {
+    constexpr int N = decltype(nt)::value;
+    alignas(64) std::array<std::uint64_t, N> h;
+    FastInput in;
+    if (!iht_) {
+      // fast mode: the K actions' parameters of a tiling are neighbours, and
+      // share a cache line or two (docs/PERFORMANCE.md); the input count is a
+      // constant (7, or 11 with a team-mate)
+      auto hashed = [&](auto count) {
+        fast_input<N>(in, x.data(), inv_width_.data(), decltype(count)::value, wrap_.data(), {});
+        tiling_sums<N>(in, h.data());
+        const std::uint32_t blocks = cfg_.memory_size / k;
+        alignas(64) std::array<std::uint32_t, N> base;
+        for (std::uint32_t t = 0; t < N; ++t) base[t] = reduce(hash_finish(h[t]), blocks) * k;
+        for (std::uint32_t a = 0; a < k; ++a) {
+          std::uint32_t* o = out.data() + a * N;
+          for (std::uint32_t t = 0; t < N; ++t) o[t] = base[t] + a;
+        }
+      };
+      if (inputs == kNumFeatures)
+        hashed(std::integral_constant<std::size_t, kNumFeatures>{});
+      else
+        hashed(std::integral_constant<std::size_t, kMaxKeepoutInputs>{});
+      return;
+    }
+    // IHT mode, action-major, as the K calls of tileswrap insert them; the
+    // action only adds its own term to each tiling's hash sum
+    const std::array<std::int64_t, 1> action = {0};
+    fast_input<N>(in, x.data(), inv_width_.data(), inputs, wrap_.data(), action);
+    tiling_sums<N>(in, h.data());
+    const std::uint64_t action_key = kPositionKeys[1 + inputs];
+    const TupleCheck<false, std::countr_zero(unsigned{N})> check(in);
+    for (std::uint32_t a = 0; a < k; ++a) {
+      const std::array<std::int64_t, 1> tail = {a};
+      iht_indices<false, N>(*iht_, check, tail,
+                            [&](int t) { return iht_finish(h[static_cast<std::size_t>(t)] + a * action_key); },
+                            out.data() + a * N);
+    }
+  });
 }
 
 }  // namespace keepout

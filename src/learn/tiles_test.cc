@@ -8,6 +8,9 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "keepout/learn.h"
+#include "tiles_reference.h"
+
 namespace keepout {
 namespace {
 
@@ -263,6 +266,121 @@ TEST(Tiles3, FindsWhatItStoredAndTellsApartTuplesOfTheSameHash) {
       }
   }
   EXPECT_GT(collisions, 2000);
+}
+
+// the fast path (every power-of-two tiling count) and the reference path of
+// tiles.cc give the same indices on random calls, and insert the same tuples in
+// the same order into their tables, a small one that fills (its fall-back
+// indices too) and a large one; for any tiling count the reference's tuples are
+// tiles3's as its Python writes them
+TEST(Tiles, FastPathAgreesWithTheReferenceOnRandomInputs) {
+  std::mt19937_64 gen(23);
+  for (const std::uint32_t size : {48u, 1u << 14}) {
+    IndexHashTable fast(size), ref(size);
+    int calls = 0;
+    for (int rep = 0; rep < 700; ++rep) {
+      const RandomCall call(gen, rep, static_cast<std::size_t>(rep % 13), static_cast<std::size_t>(rep / 13 % 3));
+      const auto n = static_cast<std::size_t>(call.n);
+      std::vector<std::uint32_t> a(n), b(n);
+      const std::vector<int> widths = call.tileswrap ? call.wrap : std::vector<int>{};
+      if (call.tileswrap) {
+        tiles_wrap(fast, call.n, call.x, call.wrap, call.ints, a);
+        tiles_reference::tiles_wrap(ref, call.n, call.x, call.wrap, call.ints, b);
+      } else {
+        tiles(fast, call.n, call.x, call.ints, a);
+        tiles_reference::tiles(ref, call.n, call.x, call.ints, b);
+      }
+      ASSERT_EQ(a, b) << "size " << size << " rep " << rep << " tilings " << n;
+      ASSERT_EQ(fast.count(), ref.count());
+      ASSERT_EQ(fast.overfull_count(), ref.overfull_count());
+      const auto hashed = static_cast<std::uint32_t>(1 + gen() % (1u << 20));
+      tiles_hashed(hashed, call.n, call.x, widths, call.ints, a);
+      tiles_reference::tiles_hashed(hashed, call.n, call.x, widths, call.ints, b);
+      ASSERT_EQ(a, b) << "hashed, rep " << rep;
+      ++calls;
+    }
+    EXPECT_EQ(calls, 700);
+    if (size == 48u) {
+      EXPECT_GT(fast.overfull_count(), 1000u);
+    }
+  }
+  // any count: 3, 5, 12 and 48 tilings store tiles3's tuples
+  for (const int n : {3, 5, 12, 48}) {
+    IndexHashTable iht(1u << 12);
+    for (int rep = 0; rep < 40; ++rep) {
+      RandomCall call(gen, rep, static_cast<std::size_t>(rep % 9), 1);
+      call.n = n;
+      std::vector<std::uint32_t> out(static_cast<std::size_t>(n));
+      call.code(iht, out);
+      for (int t = 0; t < n; ++t) {
+        const auto key = iht.key(out[static_cast<std::size_t>(t)]);
+        ASSERT_EQ(std::vector<std::int64_t>(key.begin(), key.end()), call.tuple(t)) << n << " tilings, rep " << rep;
+      }
+    }
+  }
+}
+
+// KeepoutTiles is tiles3's calls on the scaled features, on both paths: in IHT
+// mode K tileswrap calls, in fast mode a block per tiling of the state's tuple
+// hashed; every tiling count from 1 to 64 that a config allows, a learner with
+// and without a team-mate's features
+TEST(KeepoutTiles, EveryTilingCountIsTheReferenceCallsOnTheScaledFeatures) {
+  std::mt19937_64 gen(29);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int checked = 0;
+  for (const int n : {1, 2, 3, 4, 7, 8, 16, 24, 32, 64}) {
+    for (const TileMode mode : {TileMode::kHash, TileMode::kIht}) {
+      for (const int mates : {0, kMateFeatures}) {
+        TileConfig cfg;
+        cfg.tilings = n;
+        cfg.mode = mode;
+        cfg.memory_size = 1u << 16;
+        const int k = 5;
+        KeepoutTiles kt(cfg, k, mates);
+        IndexHashTable ref(cfg.memory_size);
+        const double angle = deg_to_rad(cfg.angle_width_deg);
+        std::vector<double> inv(kNumFeatures + static_cast<std::size_t>(mates));
+        std::vector<int> wrap(inv.size(), 0);
+        for (std::size_t i = 0; i < inv.size(); ++i) {
+          const bool is_angle = i < kNumFeatures ? (i == kSeparation || i == kAttackerHeading || i == kDefenderHeading)
+                                                 : (i - kNumFeatures == kMateAngle || i - kNumFeatures == kMateHeading);
+          const bool is_speed = i < kNumFeatures ? (i == kAttackerSpeed || i == kDefenderSpeed)
+                                                 : i - kNumFeatures == kMateSpeed;
+          inv[i] = 1.0 / (is_angle ? angle : is_speed ? cfg.speed_width_mm_s : cfg.distance_width_mm);
+          wrap[i] = is_angle ? 18 : 0;
+        }
+        const auto un = static_cast<std::size_t>(n);
+        std::vector<std::uint32_t> got(static_cast<std::size_t>(k) * un), want(got.size()), block(un);
+        for (int rep = 0; rep < 30; ++rep) {
+          Features f;
+          std::vector<double> mate(static_cast<std::size_t>(mates));
+          std::vector<double> scaled(inv.size());
+          for (std::size_t i = 0; i < inv.size(); ++i) {
+            const double v = wrap[i] != 0 ? kPi * u(gen) : 4000.0 * u(gen);
+            (i < kNumFeatures ? f[i] : mate[i - kNumFeatures]) = v;
+            scaled[i] = v * inv[i];
+          }
+          kt.encode(f, mate, got);
+          if (mode == TileMode::kIht) {
+            for (std::int64_t a = 0; a < k; ++a)
+              tiles_reference::tiles_wrap(ref, n, scaled, wrap, std::vector<std::int64_t>{a},
+                                          std::span(want).subspan(static_cast<std::size_t>(a) * un, un));
+          } else {
+            tiles_reference::tiles_hashed(cfg.memory_size / k, n, scaled, wrap, {}, block);
+            for (std::size_t a = 0; a < static_cast<std::size_t>(k); ++a)
+              for (std::size_t t = 0; t < un; ++t)
+                want[a * un + t] = block[t] * static_cast<std::uint32_t>(k) + static_cast<std::uint32_t>(a);
+          }
+          ASSERT_EQ(got, want) << n << " tilings, mode " << static_cast<int>(mode) << ", mates " << mates << ", rep " << rep;
+          ++checked;
+        }
+        if (mode == TileMode::kIht) {
+          EXPECT_EQ(kt.iht()->count(), ref.count());
+        }
+      }
+    }
+  }
+  EXPECT_EQ(checked, 10 * 2 * 2 * 30);
 }
 
 TEST(Tiles, RefusesNonFiniteFloatsAndNegativeWidthsNamingThem) {

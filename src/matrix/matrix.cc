@@ -10,6 +10,8 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "keepout/learn.h"  // the matrix GraWoLF is the game's GraWolf on one state
+
 namespace keepout {
 
 namespace {

@@ -1,0 +1,144 @@
+// files.h: outputs written atomically (or through to devices and FIFOs), inputs
+// read with a bound
+#include "keepout/files.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <istream>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace keepout {
+
+std::string read_input_file(const std::string& path, std::string_view what, std::size_t max_bytes) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (fs::is_directory(st)) throw std::runtime_error(fmt::format("{}: is a directory, not a {}", path, what));
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(fmt::format("{}: cannot read {}: {}", path, what, std::strerror(errno)));
+  std::string out;
+  char buf[1 << 16];
+  while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+    out.append(buf, static_cast<std::size_t>(in.gcount()));
+    if (out.size() > max_bytes)
+      throw std::runtime_error(fmt::format("{}: larger than {} bytes; not a {}", path, max_bytes, what));
+  }
+  if (in.bad()) throw std::runtime_error(fmt::format("{}: cannot read {}: {}", path, what, std::strerror(errno)));
+  return out;
+}
+
+bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where) {
+  line.clear();
+  std::streambuf* sb = in.rdbuf();
+  for (;;) {
+    const int c = sb->sbumpc();
+    if (c == std::char_traits<char>::eof()) {
+      in.setstate(std::ios::eofbit);
+      return !line.empty();
+    }
+    if (c == '\n') return true;
+    if (line.size() == max_bytes)
+      throw std::runtime_error(fmt::format("{}: a line longer than {} bytes", where, max_bytes));
+    line.push_back(static_cast<char>(c));
+  }
+}
+
+OutputTarget output_target(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path p = path;
+  // follow a chain of links by hand, so that a dangling one names a new file
+  for (int hops = 0; fs::is_symlink(fs::symlink_status(p, ec)); ++hops) {
+    if (hops == 40) throw std::runtime_error(fmt::format("{}: too many levels of symbolic links", path));
+    const fs::path to = fs::read_symlink(p, ec);
+    if (ec) throw std::runtime_error(fmt::format("{}: cannot read the link: {}", path, ec.message()));
+    p = to.is_absolute() ? to : p.parent_path() / to;
+  }
+  const fs::file_status st = fs::status(p, ec);
+  if (fs::is_directory(st))
+    throw std::runtime_error(fmt::format("{}: is a directory, not a file to write", path));
+  return {p.string(), fs::exists(st) && !fs::is_regular_file(st)};
+}
+
+std::string temporary_beside(const std::string& path, std::string_view ext) {
+  static std::atomic<std::uint64_t> counter{0};
+  return fmt::format("{}.partial-{}-{}{}", path, ::getpid(), counter.fetch_add(1), ext);
+}
+
+namespace {
+
+void sync_file(const std::string& tmp) {
+  const int fd = ::open(tmp.c_str(), O_RDONLY);
+  if (fd < 0 || ::fsync(fd) != 0) {
+    const int err = errno;
+    if (fd >= 0) ::close(fd);
+    throw std::runtime_error(fmt::format("{}: fsync failed: {}", tmp, std::strerror(err)));
+  }
+  ::close(fd);
+}
+
+void rename_over(const std::string& tmp, const std::string& path) {
+  if (std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw std::runtime_error(
+        fmt::format("{}: cannot rename from {}: {}", path, tmp, std::strerror(errno)));
+  const std::string dir = std::filesystem::path(path).parent_path().string();
+  if (const int d = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY); d >= 0) {
+    ::fsync(d);
+    ::close(d);
+  }
+}
+
+}  // namespace
+
+void publish(const std::string& tmp, const std::string& path) {
+  sync_file(tmp);  // the data reaches the disk before the name points at it
+  rename_over(tmp, path);
+}
+
+AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), target_(output_target(path_)) {
+  if (!target_.through) tmp_ = temporary_beside(target_.path);
+  const std::string& name = target_.through ? target_.path : tmp_;
+  errno = 0;
+  // through a device or FIFO: no truncation to ask for, and none possible
+  out_.open(name, target_.through ? std::ios::binary | std::ios::out
+                                  : std::ios::binary | std::ios::out | std::ios::trunc);
+  if (!out_)
+    throw std::runtime_error(fmt::format("{}: cannot open for writing: {}", path_,
+                                         errno ? std::strerror(errno) : "unknown error"));
+}
+
+AtomicFile::~AtomicFile() {
+  if (!committed_) {
+    out_.close();
+    if (!tmp_.empty()) std::remove(tmp_.c_str());
+  }
+}
+
+void AtomicFile::prepare() {
+  if (prepared_) return;
+  // errno is what the stream's failing write left (ENOSPC for a full device)
+  out_.flush();
+  if (!out_)
+    throw std::runtime_error(fmt::format("{}: write failed: {}", target_.through ? path_ : tmp_,
+                                         errno ? std::strerror(errno) : "unknown error"));
+  out_.close();
+  if (!out_) throw std::runtime_error(fmt::format("{}: write failed on close", target_.through ? path_ : tmp_));
+  if (!target_.through) sync_file(tmp_);
+  prepared_ = true;
+}
+
+void AtomicFile::commit() {
+  prepare();
+  if (!target_.through) rename_over(tmp_, target_.path);
+  committed_ = true;
+}
+
+}  // namespace keepout
