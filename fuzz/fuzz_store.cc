@@ -1,11 +1,11 @@
 // libFuzzer: a results database file, opened as keepout export and plot open
-// it (read-only) and then read as export reads it
-#include <sqlite3.h>
+// it (read-only) and then read as they read it: every exported table
 #include <unistd.h>
 
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include "keepout/experiment.h"
@@ -18,14 +18,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   try {
     keepout::ResultStore store(path, keepout::StoreAccess::kRead);
-    for (const char* sql : {"SELECT * FROM experiments", "SELECT * FROM cells", "SELECT * FROM runs",
-                            "SELECT * FROM blocks"}) {
-      sqlite3_stmt* st = nullptr;
-      if (sqlite3_prepare_v2(store.handle(), sql, -1, &st, nullptr) == SQLITE_OK)
-        while (sqlite3_step(st) == SQLITE_ROW)
-          for (int c = 0; c < sqlite3_column_count(st); ++c) (void)sqlite3_column_text(st, c);
-      sqlite3_finalize(st);
+    for (const auto& [name, table] : keepout::kExportTableNames) {
+      std::ostringstream csv;
+      store.export_csv(table, csv);
     }
+    (void)store.first_experiment();
     (void)store.finished(1);
   } catch (const std::runtime_error&) {
   }

@@ -1,17 +1,19 @@
 """keepout plot: draws a results database (run by `keepout plot`, Debian's python3-matplotlib).
 
-argv: DB OUT.png WIDTH_PX HEIGHT_PX (keepout plot passes a temporary for OUT and
-renames it when this script succeeds; the database is opened read-only)
+argv: DIR DB OUT.png WIDTH_PX HEIGHT_PX. DIR holds what `keepout export` writes
+(experiments.csv, cells.csv, runs.csv, blocks.csv) and config.toml, the first
+experiment's config; DB is named in messages only, the database is read by
+keepout alone. keepout plot passes a temporary for OUT and renames it when this
+script succeeds.
 No sweep: attacker win fractions per cell with 95% intervals (and the report's
 figures), beside the learning curves. One sweep axis: a line per cell. Two:
 a heat map per pairing and protocol. Three: heat maps over the two longest
 axes, one panel per value of the shortest.
 """
+import csv
 import math
 import os
-import sqlite3
 import sys
-import urllib.parse
 import tomllib
 
 import matplotlib
@@ -47,28 +49,30 @@ def parse_grid(text):
     return out
 
 
+def read_table(folder, name):
+    with open(os.path.join(folder, f"{name}.csv"), newline="", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
 def main():
-    db, out, width, height = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-    # read-only; immutable (nothing written, not even -shm) when no writer has a -wal file open
-    mode = "ro" if os.path.exists(db + "-wal") else "ro&immutable=1"
-    con = sqlite3.connect(f"file:{urllib.parse.quote(os.path.abspath(db))}?mode={mode}", uri=True)
-    exp = con.execute("SELECT id, name, config, quick FROM experiments ORDER BY id LIMIT 1").fetchone()
-    if exp is None:
+    folder, db, out, width, height = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
+    experiments = read_table(folder, "experiments")
+    if not experiments:
         sys.exit(f"{db}: no experiment in this database")
-    exp_id, name, config_text, quick = exp
-    config = tomllib.loads(config_text)
+    exp_id, name, quick = experiments[0]["experiment"], experiments[0]["name"], experiments[0]["quick"] == "1"
+    with open(os.path.join(folder, "config.toml"), "rb") as f:
+        config = tomllib.load(f)
     e = config.get("experiment", {})
     report = dict(zip(e.get("pairings", []), e.get("report_attacker_wins", [])))
     report_grid = e.get("report_grid", "")
 
+    mine = lambda table: [r for r in read_table(folder, table) if r["experiment"] == exp_id]  # noqa: E731
     cells = {}
-    for cell, attacker, defender, protocol, grid in con.execute(
-            "SELECT cell, attacker, defender, protocol, grid FROM cells WHERE experiment = ?", (exp_id,)):
-        cells[cell] = dict(attacker=attacker, defender=defender, protocol=protocol, grid=parse_grid(grid),
-                           grid_text=grid, fractions=[])
-    for cell, trials, wins in con.execute(
-            "SELECT cell, trials, attacker_wins FROM runs WHERE experiment = ?", (exp_id,)):
-        cells[cell]["fractions"].append(wins / trials)
+    for r in mine("cells"):
+        cells[int(r["cell"])] = dict(attacker=r["attacker"], defender=r["defender"], protocol=r["protocol"],
+                                     grid=parse_grid(r["grid"]), grid_text=r["grid"], fractions=[])
+    for r in mine("runs"):
+        cells[int(r["cell"])]["fractions"].append(int(r["attacker_wins"]) / int(r["trials"]))
     if not any(c["fractions"] for c in cells.values()):
         sys.exit(f"{db}: no finished runs to plot")
 
@@ -105,13 +109,12 @@ def main():
         ax.set_title("per cell (◆ report)", fontsize=9)
         ax2 = fig.add_subplot(1, 2, 2)
         curves = {}
-        for run_cell, phase, block, first, trials, wins in con.execute(
-                "SELECT r.cell, b.phase, b.block, b.first_trial, b.trials, b.attacker_wins FROM blocks b "
-                "JOIN runs r ON r.experiment = b.experiment AND r.run = b.run WHERE b.experiment = ?",
-                (exp_id,)):
-            if phase == "eval":
+        for b in mine("blocks"):
+            if b["phase"] == "eval":
                 continue
-            curves.setdefault(run_cell, {}).setdefault(first + trials, []).append(wins / trials)
+            trials = int(b["trials"])
+            curves.setdefault(int(b["cell"]), {}).setdefault(int(b["first_trial"]) + trials, []).append(
+                int(b["attacker_wins"]) / trials)
         for cell, points in sorted(curves.items()):
             xs = sorted(points)
             mh = [mean_ci(points[x]) for x in xs]

@@ -10,6 +10,8 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <optional>
+#include <ostream>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -96,6 +98,16 @@ RunResult execute_run(const Plan& plan, const RunSpec& run);
 // database that SQLite finds sound.
 enum class StoreAccess { kWrite, kRead };
 
+// the CSV files of `keepout export` (and what `keepout plot` reads): the
+// experiments, their cells, their runs and blocks (each with its cell), and a
+// summary per cell (the mean of the runs' attacker win fractions, its t interval)
+enum class ExportTable : std::uint8_t { kExperiments, kCells, kRuns, kBlocks, kSummary };
+inline constexpr Name<ExportTable> kExportTableNames[] = {{"experiments", ExportTable::kExperiments},
+                                                          {"cells", ExportTable::kCells},
+                                                          {"runs", ExportTable::kRuns},
+                                                          {"blocks", ExportTable::kBlocks},
+                                                          {"summary", ExportTable::kSummary}};
+
 class ResultStore {
  public:
   explicit ResultStore(const std::string& path, StoreAccess access = StoreAccess::kWrite);
@@ -109,7 +121,12 @@ class ResultStore {
   std::vector<RunResult> finished(std::int64_t experiment) const;
   void save(std::int64_t experiment, const Plan& plan, const RunResult& result);  // one transaction
   const std::string& path() const { return path_; }
-  ::sqlite3* handle() const { return db_; }
+
+  // the tables `keepout export` writes, as CSV with a header of column names
+  // (configs/README.md lists the columns); every experiment of the database
+  void export_csv(ExportTable table, std::ostream& out) const;
+  // the first experiment's id and config (the TOML that made it), if any
+  std::optional<std::pair<std::int64_t, std::string>> first_experiment() const;
 
  private:
   std::string path_;

@@ -11,6 +11,8 @@
 #include <cstring>
 #include <ctime>
 #include <filesystem>
+#include <map>
+#include <ostream>
 #include <utility>
 #include <vector>
 
@@ -73,6 +75,9 @@ class Stmt {
     const auto* t = sqlite3_column_text(s_, c);
     return t ? reinterpret_cast<const char*>(t) : "";
   }
+  int columns() const { return sqlite3_column_count(s_); }
+  std::string_view name(int c) const { return sqlite3_column_name(s_, c); }
+  bool is_integer(int c) const { return sqlite3_column_type(s_, c) == SQLITE_INTEGER; }
 
  private:
   void check(int rc) { if (rc != SQLITE_OK) fail("bind"); }
@@ -352,6 +357,90 @@ std::vector<RunResult> ResultStore::finished(std::int64_t experiment) const {
     out[i].blocks.push_back(k);
   }
   return out;
+}
+
+namespace {
+
+std::string csv_field(std::string_view s) {
+  if (s.find_first_of(",\"\n\r") == std::string_view::npos) return std::string(s);
+  std::string out = "\"";
+  for (char c : s) out += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return out + "\"";
+}
+
+// every row of a query as CSV, its column names as the header. A column named
+// seed is SQLite's signed 64 bits holding the unsigned seed that --seed takes:
+// it is written as that unsigned number
+void query_csv(Stmt& q, std::ostream& out) {
+  const int n = q.columns();
+  for (int c = 0; c < n; ++c) out << (c ? "," : "") << csv_field(q.name(c));
+  out << "\n";
+  while (q.row()) {
+    for (int c = 0; c < n; ++c) {
+      out << (c ? "," : "");
+      if (q.name(c) == "seed" && q.is_integer(c))
+        out << static_cast<std::uint64_t>(q.i64(c));
+      else
+        out << csv_field(q.text(c));
+    }
+    out << "\n";
+  }
+}
+
+}  // namespace
+
+void ResultStore::export_csv(ExportTable table, std::ostream& out) const {
+  switch (table) {
+    case ExportTable::kExperiments: {
+      Stmt q(db_, "SELECT id AS experiment, name, git_commit, started_at, quick, seeds, trials, "
+                  "train_trials, eval_trials, block FROM experiments ORDER BY id", path_);
+      return query_csv(q, out);
+    }
+    case ExportTable::kCells: {
+      Stmt q(db_, "SELECT experiment, cell, attacker, defender, protocol, grid FROM cells ORDER BY experiment, cell",
+             path_);
+      return query_csv(q, out);
+    }
+    case ExportTable::kRuns: {
+      Stmt q(db_, "SELECT r.experiment, r.run, r.cell, c.attacker, c.defender, c.protocol, c.grid, "
+                  "r.seed_index, r.seed, r.trials, r.attacker_wins, r.impeded, r.timeouts, "
+                  "r.total_seconds / r.trials AS mean_trial_seconds, r.attacker_return, r.defender_return, "
+                  "r.finished_at FROM runs r JOIN cells c ON c.experiment = r.experiment AND c.cell = r.cell "
+                  "ORDER BY r.experiment, r.run", path_);
+      return query_csv(q, out);
+    }
+    case ExportTable::kBlocks: {
+      Stmt q(db_, "SELECT b.experiment, b.run, r.cell, b.phase, b.block, b.first_trial, b.trials, "
+                  "b.attacker_wins, b.impeded, b.timeouts, b.total_seconds / b.trials AS mean_trial_seconds, "
+                  "b.attacker_return, b.defender_return FROM blocks b JOIN runs r ON r.experiment = "
+                  "b.experiment AND r.run = b.run ORDER BY b.experiment, b.run, b.phase, b.block", path_);
+      return query_csv(q, out);
+    }
+    case ExportTable::kSummary: {
+      // in run order, so that the sums are the same however the runs were stored (a resume)
+      std::map<std::pair<std::int64_t, std::int64_t>, std::vector<double>> fractions;
+      Stmt r(db_, "SELECT experiment, cell, attacker_wins, trials FROM runs ORDER BY experiment, run", path_);
+      while (r.row())
+        fractions[{r.i64(0), r.i64(1)}].push_back(static_cast<double>(r.i64(2)) / static_cast<double>(r.i64(3)));
+      out << "experiment,cell,attacker,defender,protocol,grid,runs,attacker_win_mean,ci95_lo,ci95_hi\n";
+      Stmt c(db_, "SELECT experiment, cell, attacker, defender, protocol, grid FROM cells ORDER BY experiment, cell",
+             path_);
+      while (c.row()) {
+        const MeanInterval m = mean_interval(fractions[{c.i64(0), c.i64(1)}]);
+        const Interval ci = bounds(m);
+        out << fmt::format("{},{},{},{},{},{},{},{},{},{}\n", c.i64(0), c.i64(1), csv_field(c.text(2)),
+                           csv_field(c.text(3)), csv_field(c.text(4)), csv_field(c.text(5)), m.n, m.mean, ci.lo,
+                           ci.hi);
+      }
+      return;
+    }
+  }
+}
+
+std::optional<std::pair<std::int64_t, std::string>> ResultStore::first_experiment() const {
+  Stmt q(db_, "SELECT id, config FROM experiments ORDER BY id LIMIT 1", path_);
+  if (!q.row()) return std::nullopt;
+  return std::pair{q.i64(0), q.text(1)};
 }
 
 }  // namespace keepout
