@@ -11,23 +11,30 @@
 #include <toml++/toml.h>
 
 #include "keepout/experiment.h"
+#include "keys.h"
 
 namespace keepout {
 
+// the names a key of each enum type takes: the enum's own table (found by the
+// key machinery, keys.h, through the enum's namespace)
+static std::span<const Name<EvalPolicy>> choices(EvalPolicy) { return kEvalPolicyNames; }
+static std::span<const Name<TraceTau>> choices(TraceTau) { return kTraceTauNames; }
+static std::span<const Name<Cooperation>> choices(Cooperation) { return kCooperationNames; }
+static std::span<const Name<RewardKind>> choices(RewardKind) { return kRewardKindNames; }
+static std::span<const Name<Exploration>> choices(Exploration) { return kExplorationNames; }
+static std::span<const Name<TileMode>> choices(TileMode) { return kTileModeNames; }
+
+// the static obstacles of arena.obstacles, in TOML and from it
+static std::string format_value(const std::vector<Obstacle>& v);
+static void assign(const keys::Assign& a, std::vector<Obstacle>& field);
+
 namespace {
 
-struct Key {
-  std::string path;      // dotted, as in the file
-  std::string_view doc;  // one line for the dump
-};
-
-// the names a key of each enum type takes: the enum's own table
-std::span<const Name<EvalPolicy>> choices(EvalPolicy) { return kEvalPolicyNames; }
-std::span<const Name<TraceTau>> choices(TraceTau) { return kTraceTauNames; }
-std::span<const Name<Cooperation>> choices(Cooperation) { return kCooperationNames; }
-std::span<const Name<RewardKind>> choices(RewardKind) { return kRewardKindNames; }
-std::span<const Name<Exploration>> choices(Exploration) { return kExplorationNames; }
-std::span<const Name<TileMode>> choices(TileMode) { return kTileModeNames; }
+using keys::Key;
+using keys::Where;
+using keys::format_double;
+using keys::location;
+using keys::section_of;
 
 template <class C, class F>
 void visit_learner(C& l, const std::string& p, F&& f) {
@@ -129,388 +136,20 @@ void visit_keys(C& c, F&& f) {
   f(Key{"experiment.quick_eval_trials", "--quick: frozen trials"}, e.quick_eval_trials);
 }
 
-// the table a key sits in: everything before its last dot
-std::string_view section_of(std::string_view path) {
-  const auto dot = path.rfind('.');
-  return dot == std::string_view::npos ? std::string_view{} : path.substr(0, dot);
-}
-
-std::string format_double(double v) {
-  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
-  if (std::isnan(v)) return "nan";
-  std::string s = fmt::format("{}", v);
-  if (s.find_first_of(".e") == std::string::npos) s += ".0";
-  return s;
-}
-
-std::string format_value(double v) { return format_double(v); }
-std::string format_value(int v) { return fmt::format("{}", v); }
-std::string format_value(bool v) { return v ? "true" : "false"; }
-std::string format_value(const std::array<double, 2>& v) {
-  return fmt::format("[{}, {}]", format_double(v[0]), format_double(v[1]));
-}
-std::string format_value(std::uint32_t v) { return fmt::format("{}", v); }
-std::string format_value(std::int64_t v) { return fmt::format("{}", v); }
-std::string quoted(std::string_view v) {
-  std::ostringstream os;
-  os << toml::value<std::string>(std::string(v));
-  return os.str();
-}
-std::string format_value(const std::string& v) { return quoted(v); }
-std::string format_value(const std::vector<std::string>& v) {
-  std::string out = "[";
-  for (const auto& x : v) out += (out.size() > 1 ? ", " : "") + quoted(x);
-  return out + "]";
-}
-std::string format_value(const std::vector<double>& v) {
-  std::string out = "[";
-  for (double x : v) out += (out.size() > 1 ? ", " : "") + format_double(x);
-  return out + "]";
-}
-std::string format_value(const std::vector<Obstacle>& v) {
-  std::string out = "[";
-  auto pt = [](Vec2 p) { return fmt::format("[{}, {}]", format_double(p.x), format_double(p.y)); };
-  for (const Obstacle& o : v) {
-    out += out.size() > 1 ? ", " : "";
-    switch (o.kind) {
-      case Obstacle::Kind::kCircle:
-        out += fmt::format("{{kind = \"circle\", center_mm = {}, radius_mm = {}}}", pt(o.a), format_double(o.size));
-        break;
-      case Obstacle::Kind::kRect:
-        out += fmt::format("{{kind = \"rect\", min_mm = {}, max_mm = {}}}", pt(o.a), pt(o.b));
-        break;
-      case Obstacle::Kind::kWall:
-        out += fmt::format("{{kind = \"wall\", from_mm = {}, to_mm = {}, thickness_mm = {}}}", pt(o.a), pt(o.b),
-                           format_double(o.size));
-        break;
-    }
-  }
-  return out + "]";
-}
-template <class E>
-  requires std::is_enum_v<E>
-std::string format_value(E v) {
-  for (auto [name, value] : choices(v))
-    if (value == v) return fmt::format("\"{}\"", name);
-  return "\"?\"";
-}
-
-std::string_view type_name(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a floating-point number";
-    case toml::node_type::boolean: return "a boolean";
-    default: return "a date or time";
-  }
-}
-
-std::string location(std::string_view source, const toml::source_region& where) {
-  const auto& b = where.begin;
-  if (b.line == 0) return std::string(source);
-  return fmt::format("{}:{}:{}", source, b.line, b.column);
-}
-
-// assigns one TOML value to the field it names, or says what was expected
-struct Assign {
-  const toml::node& node;
-  std::string_view key;
-  std::string where;
-
-  [[noreturn]] void fail(std::string_view expected) const {
-    std::string got(type_name(node));
-    if (auto str = node.as_string()) got += fmt::format(" \"{}\"", str->get());
-    throw ConfigError(fmt::format("{}: {}: expected {}, got {}", where, key, expected, got));
-  }
-  static bool number(const toml::node& n, double& out) {
-    if (auto f = n.as_floating_point()) { out = f->get(); return true; }
-    if (auto i = n.as_integer()) { out = static_cast<double>(i->get()); return true; }
-    return false;
-  }
-  void operator()(double& field) const {
-    if (!number(node, field)) fail("a number");
-  }
-  void operator()(int& field) const {
-    auto i = node.as_integer();
-    if (i == nullptr) fail("an integer");
-    const std::int64_t v = i->get();
-    if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
-      throw ConfigError(fmt::format("{}: {}: {} does not fit an int", where, key, v));
-    field = static_cast<int>(v);
-  }
-  void operator()(bool& field) const {
-    auto b = node.as_boolean();
-    if (b == nullptr) fail("true or false");
-    field = b->get();
-  }
-  void operator()(std::array<double, 2>& field) const {
-    auto a = node.as_array();
-    if (a == nullptr || a->size() != 2 || !number(*a->get(0), field[0]) ||
-        !number(*a->get(1), field[1]))
-      fail("[min, max], two numbers");
-  }
-  void operator()(std::int64_t& field) const {
-    auto i = node.as_integer();
-    if (i == nullptr) fail("an integer");
-    field = i->get();
-  }
-  void operator()(std::string& field) const {
-    auto str = node.as_string();
-    if (str == nullptr) fail("a string");
-    field = str->get();
-  }
-  void operator()(std::vector<std::string>& field) const {
-    auto a = node.as_array();
-    if (a == nullptr) fail("an array of strings");
-    std::vector<std::string> out;
-    for (const auto& x : *a) {
-      if (!x.is_string()) fail("an array of strings");
-      out.push_back(x.as_string()->get());
-    }
-    field = std::move(out);
-  }
-  void operator()(std::vector<double>& field) const {
-    auto a = node.as_array();
-    if (a == nullptr) fail("an array of numbers");
-    std::vector<double> out;
-    for (const auto& x : *a) {
-      double v;
-      if (!number(x, v)) fail("an array of numbers");
-      out.push_back(v);
-    }
-    field = std::move(out);
-  }
-  void operator()(std::vector<Obstacle>& field) const {
-    auto a = node.as_array();
-    if (a == nullptr) fail("an array of obstacle tables");
-    std::vector<Obstacle> out;
-    for (std::size_t i = 0; i < a->size(); ++i) {
-      const toml::table* t = a->get(i)->as_table();
-      const std::string at = fmt::format("{}[{}]", key, i);
-      if (t == nullptr) fail("an array of obstacle tables ({kind = \"circle\", ...})");
-      auto text = [&](std::string_view k) -> std::string {
-        auto v = t->get(k);
-        if (v == nullptr || !v->is_string())
-          throw ConfigError(fmt::format("{}: {}.{}: expected \"circle\", \"rect\" or \"wall\"", where, at, k));
-        return v->as_string()->get();
-      };
-      auto num = [&](std::string_view k) {
-        double v;
-        auto n = t->get(k);
-        if (n == nullptr || !number(*n, v)) throw ConfigError(fmt::format("{}: {}.{}: expected a number", where, at, k));
-        return v;
-      };
-      auto point = [&](std::string_view k) {
-        auto n = t->get(k);
-        auto p = n ? n->as_array() : nullptr;
-        Vec2 v;
-        if (p == nullptr || p->size() != 2 || !number(*p->get(0), v.x) || !number(*p->get(1), v.y))
-          throw ConfigError(fmt::format("{}: {}.{}: expected [x, y] in mm", where, at, k));
-        return v;
-      };
-      Obstacle o;
-      const std::string kind = text("kind");
-      std::vector<std::string_view> keys = {"kind"};
-      if (kind == "circle") {
-        o.kind = Obstacle::Kind::kCircle;
-        o.a = point("center_mm");
-        o.size = num("radius_mm");
-        keys.insert(keys.end(), {"center_mm", "radius_mm"});
-      } else if (kind == "rect") {
-        o.kind = Obstacle::Kind::kRect;
-        o.a = point("min_mm");
-        o.b = point("max_mm");
-        keys.insert(keys.end(), {"min_mm", "max_mm"});
-      } else if (kind == "wall") {
-        o.kind = Obstacle::Kind::kWall;
-        o.a = point("from_mm");
-        o.b = point("to_mm");
-        o.size = num("thickness_mm");
-        keys.insert(keys.end(), {"from_mm", "to_mm", "thickness_mm"});
-      } else {
-        throw ConfigError(fmt::format("{}: {}.kind: expected \"circle\", \"rect\" or \"wall\", got \"{}\"", where, at, kind));
-      }
-      for (auto&& [k, v] : *t)
-        if (std::find(keys.begin(), keys.end(), k.str()) == keys.end())
-          throw ConfigError(fmt::format("{}: {}: unknown key '{}' for a {} (keys: {})", where, at, k.str(), kind,
-                                        fmt::join(keys, ", ")));
-      out.push_back(o);
-    }
-    field = std::move(out);
-  }
-  void operator()(std::uint32_t& field) const {
-    auto i = node.as_integer();
-    if (i == nullptr) fail("an integer");
-    const std::int64_t v = i->get();
-    if (v < 0 || v > std::numeric_limits<std::uint32_t>::max())
-      throw ConfigError(fmt::format("{}: {}: {} is outside [0, {}]", where, key, v,
-                                    std::numeric_limits<std::uint32_t>::max()));
-    field = static_cast<std::uint32_t>(v);
-  }
-  template <class E>
-    requires std::is_enum_v<E>
-  void operator()(E& field) const {
-    auto s = node.as_string();
-    if (s != nullptr)
-      for (auto [name, value] : choices(field))
-        if (name == s->get()) { field = value; return; }
-    std::string allowed;
-    for (auto [name, value] : choices(field))
-      allowed += fmt::format("{}\"{}\"", allowed.empty() ? "" : " or ", name);
-    fail(allowed);
-  }
+// the game's key list
+struct GameKeys {
+  template <class C, class F>
+  void operator()(C& c, F&& f) const { visit_keys(c, f); }
 };
-
-const std::vector<std::string>& key_paths() {
-  static const std::vector<std::string> keys = [] {
-    std::vector<std::string> k;
-    Config c;
-    visit_keys(c, [&](const Key& key, auto&) { k.push_back(key.path); });
-    return k;
-  }();
-  return keys;
+const keys::KeyList<Config, GameKeys>& key_list() {
+  static const keys::KeyList<Config, GameKeys> list{GameKeys{}};
+  return list;
 }
-
-bool is_section(std::string_view path) {
-  for (const std::string& k : key_paths())
-    if (k.size() > path.size() && k.starts_with(path) && k[path.size()] == '.') return true;
-  return false;
-}
-
-// the keys and sub-tables directly inside a table
-std::string known_in(std::string_view section) {
-  std::vector<std::string_view> names;
-  for (const std::string& k : key_paths()) {
-    if (k.size() <= section.size() || !k.starts_with(section) || k[section.size()] != '.') continue;
-    std::string_view rest = std::string_view(k).substr(section.size() + 1);
-    rest = rest.substr(0, rest.find('.'));
-    if (std::find(names.begin(), names.end(), rest) == names.end()) names.push_back(rest);
-  }
-  std::string out;
-  for (auto n : names) out += (out.empty() ? "" : ", ") + std::string(n);
-  return out;
-}
-
-std::string known_sections() {
-  std::string out;
-  std::string_view last;
-  for (const std::string& k : key_paths()) {
-    if (section_of(k) == last) continue;
-    last = section_of(k);
-    if (!out.empty()) out += ", ";
-    out += last;
-  }
-  return out;
-}
-
-void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder& builder,
-                std::vector<SweepAxis>& sweep);
-
-using Where = std::map<std::string, std::string, std::less<>>;
-
-// a key set again: forget where its parts (arena.obstacles[1], ...) were set
-void forget_parts(Where& where, const std::string& path) {
-  const std::string parts = path + "[";
-  for (auto it = where.lower_bound(parts); it != where.end() && it->first.starts_with(parts);) it = where.erase(it);
-}
-
-// where each element of an array of tables, and each of its keys, was set:
-// arena.obstacles[1], arena.obstacles[1].radius_mm, so that a check of one
-// obstacle names its line
-void record_parts(Where& where, const std::string& path, const toml::node& node, std::string_view source) {
-  const toml::array* a = node.as_array();
-  if (a == nullptr) return;
-  for (std::size_t i = 0; i < a->size(); ++i) {
-    const std::string at = fmt::format("{}[{}]", path, i);
-    where[at] = location(source, a->get(i)->source());
-    if (const toml::table* t = a->get(i)->as_table())
-      for (auto&& entry : *t) where[fmt::format("{}.{}", at, entry.first.str())] = location(source, entry.second.source());
-  }
-}
-
-// the recorded place of `key`, or of the nearest part that contains it
-// (arena.obstacles[1].radius_mm, then arena.obstacles[1], then arena.obstacles)
-Where::const_iterator find_set(const Where& where, std::string_view key) {
-  while (!key.empty()) {
-    if (auto it = where.find(key); it != where.end()) return it;
-    const auto cut = key.find_last_of(".[");
-    if (cut == std::string_view::npos) break;
-    key = key.substr(0, cut);
-  }
-  return where.end();
-}
-
-// reads every value of `table` into cfg (where records the source of each
-// key); [sweep] tables are handed back in `sweeps`, to be read once the rest is in
-void read_table(const toml::table& table, const std::string& prefix, std::string_view source,
-                Config& cfg, Where& where, std::vector<const toml::table*>& sweeps) {
-  for (auto&& entry : table) {
-    // not a structured binding: clang 14 (the fuzzers' compiler) cannot capture one in a lambda
-    const toml::key& k = entry.first;
-    const toml::node& node = entry.second;
-    const std::string path = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
-    const std::string loc = location(source, node.source());
-    const std::string key_loc = location(source, k.source());
-    bool assigned = false;
-    visit_keys(cfg, [&](const Key& key, auto& field) {
-      if (key.path != path) return;
-      Assign{node, key.path, loc}(field);
-      assigned = true;
-    });
-    if (assigned) {
-      forget_parts(where, path);
-      where[path] = loc;
-      record_parts(where, path, node, source);
-      continue;
-    }
-    if (path == "sweep") {
-      if (node.as_table() == nullptr)
-        throw ConfigError(fmt::format("{}: sweep: expected a table of \"key\" = [values]", loc));
-      sweeps.push_back(node.as_table());
-      continue;
-    }
-    if (auto sub = node.as_table(); sub != nullptr && is_section(path)) {
-      read_table(*sub, path, source, cfg, where, sweeps);
-      continue;
-    }
-    if (is_section(path))
-      throw ConfigError(fmt::format("{}: {}: expected a table of keys ({}), got {}", loc, path,
-                                    known_in(path), type_name(node)));
-    if (!is_section(section_of(path)))
-      throw ConfigError(fmt::format("{}: unknown section or key '{}'; sections: {}", key_loc, path,
-                                    known_sections()));
-    throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [{}]: {}", key_loc, path,
-                                  section_of(path), known_in(section_of(path))));
-  }
-}
+const std::vector<std::string>& key_paths() { return key_list().paths(); }
 
 std::string syntax_error(std::string_view source, const toml::parse_error& e) {
   const auto& b = e.source().begin;
   return fmt::format("{}:{}:{}: TOML syntax error: {}", source, b.line, b.column, e.description());
-}
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.front()))) s.remove_prefix(1);
-  while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.remove_suffix(1);
-  return s;
-}
-
-// a TOML value as text, numbers in their shortest exact form
-std::string toml_text(const toml::node& n) {
-  if (auto f = n.as_floating_point()) return format_double(f->get());
-  if (auto i = n.as_integer()) return fmt::format("{}", i->get());
-  if (auto b = n.as_boolean()) return b->get() ? "true" : "false";
-  if (auto str = n.as_string()) return quoted(str->get());
-  if (auto a = n.as_array()) {
-    std::string out = "[";
-    for (const auto& x : *a) out += (out.size() > 1 ? ", " : "") + toml_text(x);
-    return out + "]";
-  }
-  std::ostringstream os;
-  n.visit([&](auto&& x) { os << x; });
-  return os.str();
 }
 
 // [sweep]: "dotted.key" = [value, ...] (axes in the order of their keys); each
@@ -529,7 +168,7 @@ void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder
       throw ConfigError(fmt::format("{}: sweep: {}: expected a non-empty array of values", loc, key));
     SweepAxis axis{key, {}};
     for (const auto& v : *values) {
-      axis.values.push_back(toml_text(v));
+      axis.values.push_back(keys::toml_text(v));
       try {
         ConfigBuilder(builder).set(key + "=" + axis.values.back()).build();
       } catch (const ConfigError& e) {
@@ -591,51 +230,21 @@ ConfigBuilder& ConfigBuilder::text(std::string_view toml_text, std::string_view 
   } catch (const toml::parse_error& e) {
     throw ConfigError(syntax_error(source_name, e));
   }
+  // [sweep] tables are read once the rest is in
   std::vector<const toml::table*> sweeps;
-  read_table(table, "", source_name, cfg_, where_, sweeps);
+  key_list().read(table, "", source_name, cfg_, where_, [&](const std::string& path, const toml::node& node) {
+    if (path != "sweep") return false;
+    if (node.as_table() == nullptr)
+      throw ConfigError(fmt::format("{}: sweep: expected a table of \"key\" = [values]", location(source_name, node.source())));
+    sweeps.push_back(node.as_table());
+    return true;
+  });
   for (const toml::table* t : sweeps) read_sweep(*t, source_name, *this, cfg_.sweep);
   return *this;
 }
 
 ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
-  const auto eq = assignment.find('=');
-  const std::string source = fmt::format("--set {}", assignment);
-  if (eq == std::string_view::npos)
-    throw ConfigError(fmt::format("{}: expected key=value", source));
-  const std::string_view key = trim(assignment.substr(0, eq));
-  const std::string_view value = trim(assignment.substr(eq + 1));
-  // "a = 1\nb = 2" would set b too
-  if (std::any_of(value.begin(), value.end(), [](char c) { return static_cast<unsigned char>(c) < 0x20 && c != '\t'; }))
-    throw ConfigError(fmt::format("--set {}: the value must be one line, without control characters", key));
-  const auto& keys = key_paths();
-  if (std::find(keys.begin(), keys.end(), key) == keys.end()) {
-    const std::string_view section = section_of(key);
-    throw ConfigError(is_section(section)
-                          ? fmt::format("{}: unknown key '{}'; keys in [{}]: {}", source, key,
-                                        section, known_in(section))
-                          : fmt::format("{}: unknown key '{}'; sections: {}", source, key,
-                                        known_sections()));
-  }
-  toml::table table;
-  try {
-    table = toml::parse(fmt::format("{} = {}", key, value), source);
-  } catch (const toml::parse_error&) {
-    // a bare word such as shaped: take it as a string
-    table = toml::table{};
-    toml::table* leaf = &table;
-    std::string_view rest = key;
-    for (auto dot = rest.find('.'); dot != std::string_view::npos; dot = rest.find('.')) {
-      leaf = leaf->emplace<toml::table>(rest.substr(0, dot)).first->second.as_table();
-      rest.remove_prefix(dot + 1);
-    }
-    leaf->insert_or_assign(rest, std::string(value));
-  }
-  // locations inside the one-line snippet mean nothing to the user
-  Where where;
-  std::vector<const toml::table*> sweeps;
-  read_table(table, "", source, cfg_, where, sweeps);
-  forget_parts(where_, std::string(key));
-  for (auto& [k, loc] : where) where_[k] = source;
+  key_list().set(assignment, cfg_, where_);
   return *this;
 }
 
@@ -647,22 +256,7 @@ Config ConfigBuilder::build() const {
     validate(cfg_.learn.defender, "learner.defender");
     validate_experiment(cfg_.experiment);
   } catch (const InvalidConfig& e) {
-    const std::string_view msg = e.what();  // "key: message"
-    std::string value;
-    Config c = cfg_;
-    visit_keys(c, [&](const Key& k, auto& field) {
-      if (k.path == e.key()) value = format_value(field);
-    });
-    // where the key the check names was set; when it was not, the first key
-    // the message mentions that was (a check of several keys blames the one
-    // the user changed)
-    auto it = find_set(where_, e.key());
-    if (it == where_.end())
-      for (const std::string& k : key_paths())
-        if (e.message().find(k) != std::string::npos && (it = where_.find(k)) != where_.end()) break;
-    const std::string where = it != where_.end() ? it->second : "config (default value)";
-    throw ConfigError(value.empty() ? fmt::format("{}: {}", where, msg)
-                                    : fmt::format("{}: {} (got {})", where, msg, value));
+    key_list().fail_check(e, cfg_, where_);
   }
   Config out = cfg_;
   // a discount per second of game time sets the discount per decision period
@@ -689,16 +283,7 @@ std::string dump_config(const Config& cfg) {
   std::string out =
       "# keepout configuration: every key with its effective value.\n"
       "# Millimetres, seconds, degrees where a key says _deg.\n";
-  std::string section;
-  visit_keys(cfg, [&](const Key& k, const auto& field) {
-    if (section_of(k.path) != section) {
-      section = std::string(section_of(k.path));
-      out += fmt::format("\n[{}]\n", section);
-    }
-    const std::string line =
-        fmt::format("{} = {}", k.path.substr(section.size() + 1), format_value(field));
-    out += k.doc.empty() ? line + "\n" : fmt::format("{:<40} # {}\n", line, k.doc);
-  });
+  out += key_list().dump(cfg);
   if (!cfg.sweep.empty()) {
     out += "\n[sweep]\n";
     for (const SweepAxis& a : cfg.sweep) {
@@ -711,5 +296,91 @@ std::string dump_config(const Config& cfg) {
 }
 
 std::vector<std::string> config_keys() { return key_paths(); }
+
+
+static std::string format_value(const std::vector<Obstacle>& v) {
+  using keys::format_double;
+  std::string out = "[";
+  auto pt = [](Vec2 p) { return fmt::format("[{}, {}]", format_double(p.x), format_double(p.y)); };
+  for (const Obstacle& o : v) {
+    out += out.size() > 1 ? ", " : "";
+    switch (o.kind) {
+      case Obstacle::Kind::kCircle:
+        out += fmt::format("{{kind = \"circle\", center_mm = {}, radius_mm = {}}}", pt(o.a), format_double(o.size));
+        break;
+      case Obstacle::Kind::kRect:
+        out += fmt::format("{{kind = \"rect\", min_mm = {}, max_mm = {}}}", pt(o.a), pt(o.b));
+        break;
+      case Obstacle::Kind::kWall:
+        out += fmt::format("{{kind = \"wall\", from_mm = {}, to_mm = {}, thickness_mm = {}}}", pt(o.a), pt(o.b),
+                           format_double(o.size));
+        break;
+    }
+  }
+  return out + "]";
+}
+
+static void assign(const keys::Assign& to, std::vector<Obstacle>& field) {
+  const toml::node& node = to.node;
+  const std::string& where = to.where;
+  const std::string_view key = to.key;
+  const auto number = &keys::Assign::number;
+  auto a = node.as_array();
+  if (a == nullptr) to.fail("an array of obstacle tables");
+  std::vector<Obstacle> out;
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    const toml::table* t = a->get(i)->as_table();
+    const std::string at = fmt::format("{}[{}]", key, i);
+    if (t == nullptr) to.fail("an array of obstacle tables ({kind = \"circle\", ...})");
+    auto text = [&](std::string_view k) -> std::string {
+      auto v = t->get(k);
+      if (v == nullptr || !v->is_string())
+        throw ConfigError(fmt::format("{}: {}.{}: expected \"circle\", \"rect\" or \"wall\"", where, at, k));
+      return v->as_string()->get();
+    };
+    auto num = [&](std::string_view k) {
+      double v;
+      auto n = t->get(k);
+      if (n == nullptr || !number(*n, v)) throw ConfigError(fmt::format("{}: {}.{}: expected a number", where, at, k));
+      return v;
+    };
+    auto point = [&](std::string_view k) {
+      auto n = t->get(k);
+      auto p = n ? n->as_array() : nullptr;
+      Vec2 v;
+      if (p == nullptr || p->size() != 2 || !number(*p->get(0), v.x) || !number(*p->get(1), v.y))
+        throw ConfigError(fmt::format("{}: {}.{}: expected [x, y] in mm", where, at, k));
+      return v;
+    };
+    Obstacle o;
+    const std::string kind = text("kind");
+    std::vector<std::string_view> keys = {"kind"};
+    if (kind == "circle") {
+      o.kind = Obstacle::Kind::kCircle;
+      o.a = point("center_mm");
+      o.size = num("radius_mm");
+      keys.insert(keys.end(), {"center_mm", "radius_mm"});
+    } else if (kind == "rect") {
+      o.kind = Obstacle::Kind::kRect;
+      o.a = point("min_mm");
+      o.b = point("max_mm");
+      keys.insert(keys.end(), {"min_mm", "max_mm"});
+    } else if (kind == "wall") {
+      o.kind = Obstacle::Kind::kWall;
+      o.a = point("from_mm");
+      o.b = point("to_mm");
+      o.size = num("thickness_mm");
+      keys.insert(keys.end(), {"from_mm", "to_mm", "thickness_mm"});
+    } else {
+      throw ConfigError(fmt::format("{}: {}.kind: expected \"circle\", \"rect\" or \"wall\", got \"{}\"", where, at, kind));
+    }
+    for (auto&& [k, v] : *t)
+      if (std::find(keys.begin(), keys.end(), k.str()) == keys.end())
+        throw ConfigError(fmt::format("{}: {}: unknown key '{}' for a {} (keys: {})", where, at, k.str(), kind,
+                                      fmt::join(keys, ", ")));
+    out.push_back(o);
+  }
+  field = std::move(out);
+}
 
 }  // namespace keepout
