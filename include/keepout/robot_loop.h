@@ -60,6 +60,7 @@ struct SessionConfig {
   std::string log;                   // JSON lines, one per decision and one per trial; empty: none
   std::string save_dir;              // learners' checkpoints at the end; empty: none
   std::string source_name = "(built in code)";
+  std::string game_file;             // robots.toml's game key: the game config file (empty: defaults)
 };
 
 // where the corner markers' centres are (configured, or just outside the
@@ -69,7 +70,16 @@ std::array<Vec2, 4> corner_marker_positions(const SessionConfig& s);
 vision::FieldCalibration pixel_calibration(const SessionConfig& s);
 
 // reads robots.toml: errors name the file, the line and the key
-SessionConfig read_session(const std::string& path, const std::vector<std::string>& game_sets = {});
+// robots.toml, then --set overrides: a key of robots.toml (docs/ROBOTS.md) or
+// else of the game config. Errors are ConfigErrors naming file:line:col (or
+// the --set) and the key, as the game config's are
+SessionConfig read_session(const std::string& path, const std::vector<std::string>& sets = {});
+// throws InvalidConfig naming the key (read_session turns it into its place)
+void validate_session(const SessionConfig& s);
+// every key of robots.toml with its effective value, as TOML (keepout robot --dump)
+std::string dump_session(const SessionConfig& s);
+// every dotted key robots.toml knows, in dump order
+std::vector<std::string> session_keys();
 
 struct SessionTrial {
   Outcome outcome = Outcome::kRunning;

@@ -775,9 +775,25 @@ TEST(Cli, RobotRehearsalRunsTrialsOnSimulatedBricks) {
   const fs::path bad = temp("keepout_bad_robots.toml");
   std::ofstream(bad) << "[[robot]]\nrole = \"attacker\"\nmarker = 99\n";
   const Result b = keepout("robot --config " + bad.string());
-  EXPECT_NE(b.code, 0);
+  EXPECT_EQ(b.code, 2);
   EXPECT_THAT(b.out, HasSubstr(":3:10: robot[0].marker: expected a marker id of the 4x4 dictionary, 0..49"));
   fs::remove(bad);
+}
+
+// --dump and --set as the game config has them, exit 2 for a config error
+TEST(Cli, RobotConfigDumpsAndSetsLikeTheGameConfig) {
+  const std::string sim = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_sim.toml";
+  const Result d = keepout("robot --config " + sim + " --set session.trials=4 --dump");
+  ASSERT_EQ(d.code, 0) << d.out;
+  EXPECT_THAT(d.out, HasSubstr("[session]\ntrials = 4 "));
+  EXPECT_THAT(d.out, HasSubstr("pace_ms = 1 "));
+  EXPECT_THAT(d.out, Not(HasSubstr("finished trials")));  // it ran nothing
+  const Result b = keepout("robot --config " + sim + " --set drive.min_power=101");
+  EXPECT_EQ(b.code, 2) << b.out;
+  EXPECT_THAT(b.out, HasSubstr("--set drive.min_power=101: drive.min_power: must be in [0, 100] (got 101)"));
+  const Result g = keepout("robot --config " + sim + " --set rules.time_limit_s=0 --dump");
+  EXPECT_EQ(g.code, 2) << g.out;
+  EXPECT_THAT(g.out, HasSubstr("rules.time_limit_s"));
 }
 
 TEST(Cli, RobotStopsEveryMotorOnASignal) {

@@ -155,12 +155,17 @@ struct RobotArgs {
   std::vector<std::string> sets;
   int trials = 0;
   bool show = false;
+  bool dump = false;
 };
 
 int run_robot(const RobotArgs& a) {
   robot::SessionConfig s = robot::read_session(a.config, a.sets);
   if (a.trials > 0) s.trials = a.trials;
   if (!a.log.empty()) s.log = a.log;
+  if (a.dump) {
+    fmt::print("{}", robot::dump_session(s));
+    return 0;
+  }
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::function<void(const cv::Mat&)> show;
@@ -219,7 +224,10 @@ Action add_robot(CLI::App& app) {
   auto* sub = app.add_subcommand("robot", "the closed loop on robots: camera, tracker, agents, NXT bricks (docs/ROBOTS.md)");
   auto a = std::make_shared<RobotArgs>();
   sub->add_option("--config", a->config, "robots.toml: camera, calibration, bricks, robots and their agents")->required();
-  sub->add_option("--set", a->sets, "override one key of the game config, e.g. --set rules.time_limit_s=20");
+  sub->add_option("--set", a->sets,
+                  "override one key of robots.toml or else of the game config, e.g. --set session.trials=2 "
+                  "--set rules.time_limit_s=20");
+  sub->add_flag("--dump", a->dump, "print every key of robots.toml with its effective value, and run nothing");
   sub->add_option("--trials", a->trials, "trials this session (default: session.trials)");
   sub->add_option("--log", a->log, "append JSON lines (every decision, every trial) to this file");
   sub->add_flag("--show", a->show, "a window with the camera's view, detections and estimates (q stops)");

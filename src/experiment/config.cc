@@ -141,10 +141,7 @@ struct GameKeys {
   template <class C, class F>
   void operator()(C& c, F&& f) const { visit_keys(c, f); }
 };
-const keys::KeyList<Config, GameKeys>& key_list() {
-  static const keys::KeyList<Config, GameKeys> list{GameKeys{}};
-  return list;
-}
+const auto& key_list() { return keys::list_of<Config, GameKeys>(); }
 const std::vector<std::string>& key_paths() { return key_list().paths(); }
 
 std::string syntax_error(std::string_view source, const toml::parse_error& e) {

@@ -54,7 +54,7 @@ inline std::string format_double(double v) {
   if (s.find_first_of(".e") == std::string::npos) s += ".0";
   return s;
 }
-inline std::string quoted(std::string_view v) {
+inline std::string quote_toml(std::string_view v) {
   std::ostringstream os;
   os << toml::value<std::string>(std::string(v));
   return os.str();
@@ -68,10 +68,11 @@ inline std::string format_value(const std::array<double, 2>& v) {
 }
 inline std::string format_value(std::uint32_t v) { return fmt::format("{}", v); }
 inline std::string format_value(std::int64_t v) { return fmt::format("{}", v); }
-inline std::string format_value(const std::string& v) { return quoted(v); }
+inline std::string format_value(std::uint64_t v) { return fmt::format("{}", v); }
+inline std::string format_value(const std::string& v) { return quote_toml(v); }
 inline std::string format_value(const std::vector<std::string>& v) {
   std::string out = "[";
-  for (const auto& x : v) out += (out.size() > 1 ? ", " : "") + quoted(x);
+  for (const auto& x : v) out += (out.size() > 1 ? ", " : "") + quote_toml(x);
   return out + "]";
 }
 inline std::string format_value(const std::vector<double>& v) {
@@ -109,7 +110,8 @@ inline std::string location(std::string_view source, const toml::source_region& 
 struct Assign {
   const toml::node& node;
   std::string_view key;
-  std::string where;
+  std::string where;         // the value's file:line:col
+  std::string_view source;   // the file (or --set ...), for the places of parts of the value
 
   [[noreturn]] void fail(std::string_view expected) const {
     std::string got(type_name(node));
@@ -150,6 +152,11 @@ struct Assign {
     auto i = node.as_integer();
     if (i == nullptr) fail("an integer");
     field = i->get();
+  }
+  void operator()(std::uint64_t& field) const {
+    auto i = node.as_integer();
+    if (i == nullptr || i->get() < 0) fail("an integer, 0 or more");
+    field = static_cast<std::uint64_t>(i->get());
   }
   void operator()(std::string& field) const {
     auto str = node.as_string();
@@ -211,7 +218,7 @@ inline std::string toml_text(const toml::node& n) {
   if (auto f = n.as_floating_point()) return format_double(f->get());
   if (auto i = n.as_integer()) return fmt::format("{}", i->get());
   if (auto b = n.as_boolean()) return b->get() ? "true" : "false";
-  if (auto str = n.as_string()) return quoted(str->get());
+  if (auto str = n.as_string()) return quote_toml(str->get());
   if (auto a = n.as_array()) {
     std::string out = "[";
     for (const auto& x : *a) out += (out.size() > 1 ? ", " : "") + toml_text(x);
@@ -319,7 +326,7 @@ class KeyList {
       bool assigned = false;
       visit_(root, [&](const Key& key, auto& field) {
         if (key.path != path) return;
-        Assign{node, key.path, loc}(field);
+        Assign{node, key.path, loc, source}(field);
         assigned = true;
       });
       if (assigned) {
@@ -386,7 +393,8 @@ class KeyList {
   // a failed check as a ConfigError: where the key it names was set (when it
   // was not, the first key its message mentions that was: a check of several
   // keys blames the one the user changed), the message and the value
-  [[noreturn]] void fail_check(const InvalidConfig& e, const Root& root, const Where& where) const {
+  [[noreturn]] void fail_check(const InvalidConfig& e, const Root& root, const Where& where,
+                               std::string_view unset = "config (default value)") const {
     std::string value;
     visit_(root, [&](const Key& k, const auto& field) {
       if (k.path == e.key()) value = format_value(field);
@@ -395,7 +403,7 @@ class KeyList {
     if (it == where.end())
       for (const std::string& k : paths_)
         if (e.message().find(k) != std::string::npos && (it = where.find(k)) != where.end()) break;
-    const std::string at = it != where.end() ? it->second : "config (default value)";
+    const std::string at = it != where.end() ? it->second : std::string(unset);
     const std::string_view msg = e.what();  // "key: message"
     throw ConfigError(value.empty() ? fmt::format("{}: {}", at, msg) : fmt::format("{}: {} (got {})", at, msg, value));
   }
@@ -421,5 +429,12 @@ class KeyList {
   Visit visit_;
   std::vector<std::string> paths_;
 };
+
+// the one KeyList of a root type and its visit, built on first use
+template <class Root, class Visit>
+const KeyList<Root, Visit>& list_of() {
+  static const KeyList<Root, Visit> list{Visit{}};
+  return list;
+}
 
 }  // namespace keepout::keys

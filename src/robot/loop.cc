@@ -163,27 +163,6 @@ class Rig {
   std::optional<Clock::time_point> wall0_;
 };
 
-void validate_session(const SessionConfig& cfg) {
-  if (cfg.robots.empty()) throw std::invalid_argument(fmt::format("{}: no [[robot]]", cfg.source_name));
-  bool defenders = false;
-  for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
-    if (cfg.robots[i].role == Role::kDefender) defenders = true;
-    else if (defenders)
-      throw std::invalid_argument(fmt::format("{}: robot {}: attackers come first, then defenders", cfg.source_name, i + 1));
-    for (std::size_t j = 0; j < i; ++j)
-      if (cfg.robots[j].marker == cfg.robots[i].marker)
-        throw std::invalid_argument(fmt::format("{}: robots {} and {} have the same marker {}", cfg.source_name, j + 1,
-                                                i + 1, cfg.robots[i].marker));
-    for (int c : cfg.corner_markers)
-      if (c == cfg.robots[i].marker && cfg.pixel_corners.empty())
-        throw std::invalid_argument(fmt::format("{}: robot {}'s marker {} is a corner marker", cfg.source_name, i + 1, c));
-  }
-  if (!(cfg.fps > 0)) throw std::invalid_argument(fmt::format("{}: camera.fps must be positive", cfg.source_name));
-  if (cfg.trials < 1) throw std::invalid_argument(fmt::format("{}: session.trials must be at least 1", cfg.source_name));
-  validate(cfg.drive);
-  vision::validate(cfg.tracker);
-}
-
 nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
 
 }  // namespace
@@ -206,6 +185,7 @@ vision::FieldCalibration pixel_calibration(const SessionConfig& s) {
 SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& stop,
                           const std::function<void(const cv::Mat&)>& on_frame) {
   SessionConfig cfg = cfg_in;
+  if (cfg.robots.empty()) throw ConfigError(fmt::format("{}: robot: a session needs at least one [[robot]]", cfg.source_name));
   validate_session(cfg);
   int attackers = 0;
   for (const auto& r : cfg.robots) attackers += r.role == Role::kAttacker;

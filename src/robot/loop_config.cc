@@ -1,217 +1,289 @@
-// robots.toml: the session of keepout robot (docs/ROBOTS.md lists every key)
+// robots.toml: the session of keepout robot (docs/ROBOTS.md lists every key).
+// Read by the same machinery as the game config (src/experiment/keys.h): one
+// list of keys behind the file, --set, --dump and the checks' file:line:col.
+#include <cmath>
 #include <filesystem>
-#include <functional>
-#include <map>
 
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
 #include "keepout/robot_loop.h"
+#include "../experiment/keys.h"
 
 namespace keepout::robot {
 
+// the key machinery's hooks for the session's own types (found through this
+// namespace): a duration in whole units, a list of points, four marker ids,
+// the reset mode and the [[robot]] tables
+template <class D>  // Millis or const Millis
+struct Duration {
+  D& value;
+  std::int64_t ms_per_unit;  // 1: milliseconds, 1000: seconds
+};
+template <class V>  // std::vector<Vec2>, const or not
+struct Points {
+  V& value;
+};
+template <class A>  // std::array<int, 4>, const or not
+struct MarkerIds {
+  A& value;
+};
+// the wrappers of a field of a SessionConfig or a const one
+template <class D>
+Duration<D> duration(D& value, std::int64_t ms_per_unit) { return {value, ms_per_unit}; }
+template <class V>
+Points<V> points(V& value) { return {value}; }
+template <class A>
+MarkerIds<A> marker_ids(A& value) { return {value}; }
+
+static std::span<const Name<ResetMode>> choices(ResetMode) { return kResetModeNames; }
+
+template <class D>
+static std::string format_value(const Duration<D>& d) {
+  return fmt::format("{}", d.value.count() / d.ms_per_unit);
+}
+static void assign(const keys::Assign& to, Duration<Millis>& d) {
+  auto i = to.node.as_integer();
+  if (i == nullptr) to.fail("an integer");
+  if (i->get() < 0 || i->get() > 1'000'000'000 / d.ms_per_unit) to.fail_at(to.key, "must be in [0, 1e9] ms");
+  d.value = Millis{i->get() * d.ms_per_unit};
+}
+
+template <class V>
+static std::string format_value(const Points<V>& p) {
+  std::string out = "[";
+  for (const Vec2& v : p.value)
+    out += fmt::format("{}[{}, {}]", out.size() > 1 ? ", " : "", keys::format_double(v.x), keys::format_double(v.y));
+  return out + "]";
+}
+static void assign(const keys::Assign& to, Points<std::vector<Vec2>>& p) {
+  auto a = to.node.as_array();
+  if (a == nullptr) to.fail("an array of points [x, y]");
+  std::vector<Vec2> out;
+  for (const auto& x : *a) {
+    auto q = x.as_array();
+    Vec2 v;
+    if (q == nullptr || q->size() != 2 || !keys::Assign::number(*q->get(0), v.x) ||
+        !keys::Assign::number(*q->get(1), v.y))
+      to.fail("an array of points [x, y]");
+    out.push_back(v);
+  }
+  p.value = std::move(out);
+}
+
+template <class A>
+static std::string format_value(const MarkerIds<A>& m) {
+  return fmt::format("[{}, {}, {}, {}]", m.value[0], m.value[1], m.value[2], m.value[3]);
+}
+static void assign(const keys::Assign& to, MarkerIds<std::array<int, 4>>& m) {
+  auto a = to.node.as_array();
+  if (a == nullptr || a->size() != 4) to.fail("4 marker ids");
+  for (std::size_t i = 0; i < 4; ++i) {
+    auto id = a->get(i)->as_integer();
+    if (id == nullptr || id->get() < 0 || id->get() > vision::kMaxMarkerId)
+      to.fail(fmt::format("4 marker ids of the 4x4 dictionary, 0..{}", vision::kMaxMarkerId));
+    m.value[i] = static_cast<int>(id->get());
+  }
+}
+
+static std::string format_value(const std::vector<RobotSpec>& robots) {
+  std::string out = "[";
+  for (const RobotSpec& r : robots)
+    out += fmt::format("{}{{role = \"{}\", marker = {}, brick = {}, agent = {}}}", out.size() > 1 ? ", " : "",
+                       name_in(kRoleNames, r.role), r.marker, keys::quote_toml(r.brick), keys::quote_toml(r.agent));
+  return out + "]";
+}
+static void assign(const keys::Assign& to, std::vector<RobotSpec>& robots) {
+  auto a = to.node.as_array();
+  if (a == nullptr) to.fail("[[robot]] tables");
+  std::vector<RobotSpec> out;
+  for (std::size_t i = 0; i < a->size(); ++i) {
+    const std::string at = fmt::format("{}[{}]", to.key, i);
+    const toml::table* t = a->get(i)->as_table();
+    if (t == nullptr) to.fail_at(at, "expected a [[robot]] table");
+    RobotSpec r;
+    bool has_role = false, has_marker = false;
+    for (auto&& entry : *t) {
+      const std::string_view k = entry.first.str();
+      const toml::node& v = entry.second;
+      const std::string key = fmt::format("{}.{}", at, k);
+      const keys::Assign value{v, key, keys::location(to.source, v.source()), to.source};
+      if (k == "role") {
+        const auto s = v.as_string();
+        const auto role = s ? value_in(kRoleNames, s->get()) : std::nullopt;
+        if (!role) value.fail("\"attacker\" or \"defender\"");
+        r.role = *role;
+        has_role = true;
+      } else if (k == "marker") {
+        value(r.marker);
+        if (r.marker < 0 || r.marker > vision::kMaxMarkerId)
+          value.fail(fmt::format("a marker id of the 4x4 dictionary, 0..{}", vision::kMaxMarkerId));
+        has_marker = true;
+      } else if (k == "brick") {
+        value(r.brick);
+      } else if (k == "agent") {
+        value(r.agent);
+      } else {
+        throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [[robot]]: role, marker, brick, agent",
+                                      keys::location(to.source, entry.first.source()), key));
+      }
+    }
+    if (!has_role || !has_marker)
+      throw ConfigError(fmt::format("{}: {}: needs role and marker", keys::location(to.source, t->source()), at));
+    out.push_back(r);
+  }
+  robots = std::move(out);
+}
+
 namespace {
 
-std::string where(const std::string& file, const toml::node& n) {
-  const auto& b = n.source().begin;
-  return b.line == 0 ? file : fmt::format("{}:{}:{}", file, b.line, b.column);
+using keys::Key;
+
+// The one list of robots.toml's keys. Top-level keys first (a dump is TOML).
+template <class S, class F>
+void visit_session(S& s, F&& f) {
+  f(Key{"game", "the game config file, relative to this file (empty: the defaults)"}, s.game_file);
+  f(Key{"robot", "[[robot]] tables, attackers first: role, marker (ArUco 4x4 id), brick (/dev/rfcomm0, "
+        "bt:ADDRESS, sim or none), agent (random, heuristic, grawolf, pg, sarsa, ckpt:PATH)"}, s.robots);
+  f(Key{"camera.source", "a camera index, a video file, a folder of images, or synthetic"}, s.source);
+  f(Key{"camera.fps", "frames a second of the video or image folder (a live camera sets its own)"}, s.fps);
+  auto& cam = s.camera;
+  f(Key{"camera.width_px", "the synthetic camera's image"}, cam.width_px);
+  f(Key{"camera.height_px", ""}, cam.height_px);
+  auto field_corners = points(cam.field_corners_px);
+  f(Key{"camera.field_corners_px", "where the field's corners (0,0), (W,0), (W,H), (0,H) appear: 4 points or "
+        "none (straight down)"}, field_corners);
+  f(Key{"camera.marker_mm", "robot markers' side"}, cam.marker_mm);
+  f(Key{"camera.corner_marker_mm", "calibration markers' side"}, cam.corner_marker_mm);
+  f(Key{"camera.blur_px", "synthetic: Gaussian sigma (0: none)"}, cam.blur_px);
+  f(Key{"camera.noise", "synthetic: sigma of per-pixel noise, grey levels"}, cam.noise);
+  f(Key{"camera.lighting", "synthetic: brightness swings by up to this fraction"}, cam.lighting);
+  f(Key{"camera.occlusion_rate", "synthetic: chance per marker per frame that a blob hides part of it"},
+    cam.occlusion_rate);
+  f(Key{"camera.seed", "synthetic: its noise and occlusions"}, cam.seed);
+  auto corners = marker_ids(s.corner_markers);
+  f(Key{"calibration.corner_markers", "the four corner markers' ids"}, corners);
+  auto positions = points(s.corner_positions_mm);
+  f(Key{"calibration.corner_positions_mm", "their centres on the field: 4 points, or none (just outside the "
+        "corners)"}, positions);
+  auto pixels = points(s.pixel_corners);
+  f(Key{"calibration.pixel_corners", "the field's corners in pixels: 4 points instead of the markers, or none"},
+    pixels);
+  auto& trk = s.tracker;
+  f(Key{"tracker.position_noise_mm", "sigma of a marker centre measurement"}, trk.position_noise_mm);
+  f(Key{"tracker.accel_noise_mm_s2", "sigma of the unmodelled acceleration"}, trk.accel_noise_mm_s2);
+  f(Key{"tracker.heading_smoothing", "(0, 1]: weight of a new heading measurement"}, trk.heading_smoothing);
+  f(Key{"tracker.lost_after_s", "coasting longer than this: lost"}, trk.lost_after_s);
+  auto& drv = s.drive;
+  f(Key{"drive.wheel_base_mm", "between the wheels' contact points"}, drv.wheel_base_mm);
+  f(Key{"drive.wheel_radius_mm", ""}, drv.wheel_radius_mm);
+  f(Key{"drive.max_rpm", "a wheel's speed at power 100"}, drv.max_rpm);
+  f(Key{"drive.left_port", "0 (A), 1 (B) or 2 (C)"}, drv.left_port);
+  f(Key{"drive.right_port", ""}, drv.right_port);
+  f(Key{"drive.reverse", "motors mounted backwards"}, drv.reverse);
+  f(Key{"drive.turn_gain", "rad/s of turn per rad of heading error"}, drv.turn_gain);
+  f(Key{"drive.slow_radius_mm", "closer than this the speed falls off linearly"}, drv.slow_radius_mm);
+  f(Key{"drive.arrive_mm", "this close counts as there"}, drv.arrive_mm);
+  f(Key{"drive.min_power", "below this a motor does not turn a loaded wheel"}, drv.min_power);
+  auto pace = duration(s.bricks.pace, 1);
+  f(Key{"bricks.pace_ms", "wait this long after each reply (a real brick needs ~30)"}, pace);
+  auto reply = duration(s.bricks.reply_timeout, 1);
+  f(Key{"bricks.reply_timeout_ms", ""}, reply);
+  f(Key{"bricks.retries", "reconnect and resend this many times"}, s.bricks.retries);
+  auto keep_alive = duration(s.bricks.keep_alive, 1000);
+  f(Key{"bricks.keep_alive_s", "send KEEPALIVE after this long without a word"}, keep_alive);
+  f(Key{"session.trials", "trials this session"}, s.trials);
+  f(Key{"session.reset", "drive (the robots drive to the next start) or key (placed by hand, then Enter)"}, s.reset);
+  f(Key{"session.learn", "learners learn online"}, s.learn);
+  f(Key{"session.max_speed_mm_s", "the faster role's top speed; the other's in the game's ratio"}, s.max_speed_mm_s);
+  f(Key{"session.lost_timeout_s", "a robot lost this long aborts the trial (not counted)"}, s.lost_timeout_s);
+  f(Key{"session.reset_timeout_s", "driving to a start takes at most this long"}, s.reset_timeout_s);
+  f(Key{"session.log", "JSON lines, one a decision and one a trial (empty: none)"}, s.log);
+  f(Key{"session.save", "a folder for the learners' checkpoints at the end (empty: none)"}, s.save_dir);
 }
 
-[[noreturn]] void fail(const std::string& file, const toml::node& n, const std::string& key, const std::string& what) {
-  throw ConfigError(fmt::format("{}: {}: {}", where(file, n), key, what));
-}
-
-double number(const std::string& file, const toml::node& n, const std::string& key) {
-  if (auto f = n.as_floating_point()) return f->get();
-  if (auto i = n.as_integer()) return static_cast<double>(i->get());
-  fail(file, n, key, "expected a number");
-}
-int integer(const std::string& file, const toml::node& n, const std::string& key) {
-  auto i = n.as_integer();
-  if (!i || i->get() < -1000000000 || i->get() > 1000000000) fail(file, n, key, "expected an integer");
-  return static_cast<int>(i->get());
-}
-bool boolean(const std::string& file, const toml::node& n, const std::string& key) {
-  auto b = n.as_boolean();
-  if (!b) fail(file, n, key, "expected true or false");
-  return b->get();
-}
-std::string text(const std::string& file, const toml::node& n, const std::string& key) {
-  auto s = n.as_string();
-  if (!s) fail(file, n, key, "expected a string");
-  return s->get();
-}
-std::vector<Vec2> points(const std::string& file, const toml::node& n, const std::string& key, std::size_t count) {
-  auto a = n.as_array();
-  if (!a || a->size() != count) fail(file, n, key, fmt::format("expected {} points [x, y]", count));
-  std::vector<Vec2> out;
-  for (std::size_t i = 0; i < a->size(); ++i) {
-    auto p = a->get(i)->as_array();
-    const std::string k = fmt::format("{}[{}]", key, i);
-    if (!p || p->size() != 2) fail(file, *a->get(i), k, "expected a point [x, y]");
-    out.push_back({number(file, *p->get(0), k), number(file, *p->get(1), k)});
-  }
-  return out;
-}
-
-using Setter = std::function<void(const toml::node&, const std::string& key)>;
-
-void read_table(const std::string& file, const toml::table& t, const std::string& prefix,
-                const std::map<std::string, Setter>& keys) {
-  for (const auto& [k, v] : t) {
-    const std::string key = prefix + std::string(k.str());
-    auto it = keys.find(std::string(k.str()));
-    if (it == keys.end()) {
-      std::string known;
-      for (const auto& [name, _] : keys) known += (known.empty() ? "" : ", ") + name;
-      const std::string table = prefix.empty() ? std::string("the top level") : fmt::format("[{}]", std::string_view(prefix).substr(0, prefix.size() - 1));
-      fail(file, v, key, fmt::format("unknown key; {} has {}", table, known));
-    }
-    it->second(v, key);
-  }
-}
+struct SessionKeys {
+  template <class S, class F>
+  void operator()(S& s, F&& f) const { visit_session(s, f); }
+};
+const auto& key_list() { return keys::list_of<SessionConfig, SessionKeys>(); }
 
 }  // namespace
 
-SessionConfig read_session(const std::string& file, const std::vector<std::string>& game_sets) {
-  toml::table root;
+// (no [[robot]] is allowed here: keepout track reads robots.toml for its
+// calibration alone; run_session refuses a session without robots)
+void validate_session(const SessionConfig& s) {
+  auto fail = [](std::string key, std::string message) { throw InvalidConfig(std::move(key), std::move(message)); };
+  bool defenders = false;
+  for (std::size_t i = 0; i < s.robots.size(); ++i) {
+    const RobotSpec& r = s.robots[i];
+    if (r.role == Role::kDefender)
+      defenders = true;
+    else if (defenders)
+      fail(fmt::format("robot[{}].role", i), "attackers come first, then defenders");
+    for (std::size_t j = 0; j < i; ++j)
+      if (s.robots[j].marker == r.marker)
+        fail(fmt::format("robot[{}].marker", i), fmt::format("robot[{}] has the same marker {}", j, r.marker));
+    for (int c : s.corner_markers)
+      if (c == r.marker && s.pixel_corners.empty())
+        fail(fmt::format("robot[{}].marker", i), fmt::format("{} is a corner marker (calibration.corner_markers)", c));
+  }
+  for (const auto& [points, key] : {std::pair{&s.camera.field_corners_px, "camera.field_corners_px"},
+                                    {&s.corner_positions_mm, "calibration.corner_positions_mm"},
+                                    {&s.pixel_corners, "calibration.pixel_corners"}})
+    if (!points->empty() && points->size() != 4) fail(key, "must be 4 points [x, y], or none");
+  if (!(s.fps > 0) || !std::isfinite(s.fps)) fail("camera.fps", "must be a positive number");
+  if (s.camera.width_px < 16 || s.camera.height_px < 16 || s.camera.width_px > 8192 || s.camera.height_px > 8192)
+    fail(s.camera.width_px < 16 || s.camera.width_px > 8192 ? "camera.width_px" : "camera.height_px",
+         "must be in [16, 8192] pixels");
+  if (s.trials < 1) fail("session.trials", "must be at least 1");
+  for (const auto& [v, key] : {std::pair{s.max_speed_mm_s, "session.max_speed_mm_s"},
+                               {s.lost_timeout_s, "session.lost_timeout_s"},
+                               {s.reset_timeout_s, "session.reset_timeout_s"}})
+    if (!(v > 0) || !std::isfinite(v)) fail(key, "must be a positive number");
+  if (s.bricks.retries < 0) fail("bricks.retries", "must be 0 or more");
+  if (s.bricks.reply_timeout.count() < 1) fail("bricks.reply_timeout_ms", "must be at least 1");
+  if (s.bricks.keep_alive.count() < 1000) fail("bricks.keep_alive_s", "must be at least 1");
+  validate(s.drive);
+  vision::validate(s.tracker);
+}
+
+SessionConfig read_session(const std::string& file, const std::vector<std::string>& sets) {
   std::string bytes;
   try {
     bytes = read_input_file(file, "robots config file", kMaxConfigBytes);
   } catch (const std::runtime_error& e) {
     throw ConfigError(e.what());
   }
+  toml::table root;
   try {
     root = toml::parse(bytes, file);
   } catch (const toml::parse_error& e) {
     const auto& b = e.source().begin;
-    if (b.line == 0) throw ConfigError(fmt::format("{}: {}", file, e.description()));
-    throw ConfigError(fmt::format("{}:{}:{}: {}", file, b.line, b.column, e.description()));
+    throw ConfigError(fmt::format("{}:{}:{}: TOML syntax error: {}", file, b.line, b.column, e.description()));
   }
   SessionConfig s;
   s.source_name = file;
-  std::string game_file;
-  auto table_of = [&](const toml::node& n, const std::string& key) -> const toml::table& {
-    auto t = n.as_table();
-    if (!t) fail(file, n, key, "expected a table");
-    return *t;
-  };
-  auto& cam = s.camera;
-  auto& trk = s.tracker;
-  auto& drv = s.drive;
-  std::map<std::string, Setter> top = {
-      {"game", [&](const toml::node& n, const std::string& k) { game_file = text(file, n, k); }},
-      {"camera",
-       [&](const toml::node& n, const std::string& k) {
-         read_table(file, table_of(n, k), "camera.",
-                    {{"source", [&](auto& v, auto& kk) { s.source = text(file, v, kk); }},
-                     {"fps", [&](auto& v, auto& kk) { s.fps = number(file, v, kk); }},
-                     {"width_px", [&](auto& v, auto& kk) { cam.width_px = integer(file, v, kk); }},
-                     {"height_px", [&](auto& v, auto& kk) { cam.height_px = integer(file, v, kk); }},
-                     {"field_corners_px", [&](auto& v, auto& kk) { cam.field_corners_px = points(file, v, kk, 4); }},
-                     {"marker_mm", [&](auto& v, auto& kk) { cam.marker_mm = number(file, v, kk); }},
-                     {"corner_marker_mm", [&](auto& v, auto& kk) { cam.corner_marker_mm = number(file, v, kk); }},
-                     {"blur_px", [&](auto& v, auto& kk) { cam.blur_px = number(file, v, kk); }},
-                     {"noise", [&](auto& v, auto& kk) { cam.noise = number(file, v, kk); }},
-                     {"lighting", [&](auto& v, auto& kk) { cam.lighting = number(file, v, kk); }},
-                     {"occlusion_rate", [&](auto& v, auto& kk) { cam.occlusion_rate = number(file, v, kk); }},
-                     {"seed", [&](auto& v, auto& kk) { cam.seed = static_cast<std::uint64_t>(integer(file, v, kk)); }}});
-       }},
-      {"calibration",
-       [&](const toml::node& n, const std::string& k) {
-         read_table(file, table_of(n, k), "calibration.",
-                    {{"corner_markers",
-                      [&](auto& v, auto& kk) {
-                        auto a = v.as_array();
-                        if (!a || a->size() != 4) fail(file, v, kk, "expected 4 marker ids");
-                        for (std::size_t i = 0; i < 4; ++i) s.corner_markers[i] = integer(file, *a->get(i), kk);
-                      }},
-                     {"corner_positions_mm", [&](auto& v, auto& kk) { s.corner_positions_mm = points(file, v, kk, 4); }},
-                     {"pixel_corners", [&](auto& v, auto& kk) { s.pixel_corners = points(file, v, kk, 4); }}});
-       }},
-      {"tracker",
-       [&](const toml::node& n, const std::string& k) {
-         read_table(file, table_of(n, k), "tracker.",
-                    {{"position_noise_mm", [&](auto& v, auto& kk) { trk.position_noise_mm = number(file, v, kk); }},
-                     {"accel_noise_mm_s2", [&](auto& v, auto& kk) { trk.accel_noise_mm_s2 = number(file, v, kk); }},
-                     {"heading_smoothing", [&](auto& v, auto& kk) { trk.heading_smoothing = number(file, v, kk); }},
-                     {"lost_after_s", [&](auto& v, auto& kk) { trk.lost_after_s = number(file, v, kk); }}});
-       }},
-      {"drive",
-       [&](const toml::node& n, const std::string& k) {
-         read_table(file, table_of(n, k), "drive.",
-                    {{"wheel_base_mm", [&](auto& v, auto& kk) { drv.wheel_base_mm = number(file, v, kk); }},
-                     {"wheel_radius_mm", [&](auto& v, auto& kk) { drv.wheel_radius_mm = number(file, v, kk); }},
-                     {"max_rpm", [&](auto& v, auto& kk) { drv.max_rpm = number(file, v, kk); }},
-                     {"left_port", [&](auto& v, auto& kk) { drv.left_port = integer(file, v, kk); }},
-                     {"right_port", [&](auto& v, auto& kk) { drv.right_port = integer(file, v, kk); }},
-                     {"reverse", [&](auto& v, auto& kk) { drv.reverse = boolean(file, v, kk); }},
-                     {"turn_gain", [&](auto& v, auto& kk) { drv.turn_gain = number(file, v, kk); }},
-                     {"slow_radius_mm", [&](auto& v, auto& kk) { drv.slow_radius_mm = number(file, v, kk); }},
-                     {"arrive_mm", [&](auto& v, auto& kk) { drv.arrive_mm = number(file, v, kk); }},
-                     {"min_power", [&](auto& v, auto& kk) { drv.min_power = integer(file, v, kk); }}});
-       }},
-      {"bricks",
-       [&](const toml::node& n, const std::string& k) {
-         read_table(file, table_of(n, k), "bricks.",
-                    {{"pace_ms", [&](auto& v, auto& kk) { s.bricks.pace = Millis{integer(file, v, kk)}; }},
-                     {"reply_timeout_ms", [&](auto& v, auto& kk) { s.bricks.reply_timeout = Millis{integer(file, v, kk)}; }},
-                     {"retries", [&](auto& v, auto& kk) { s.bricks.retries = integer(file, v, kk); }},
-                     {"keep_alive_s", [&](auto& v, auto& kk) { s.bricks.keep_alive = Millis{1000 * integer(file, v, kk)}; }}});
-       }},
-      {"session",
-       [&](const toml::node& n, const std::string& k) {
-         read_table(file, table_of(n, k), "session.",
-                    {{"trials", [&](auto& v, auto& kk) { s.trials = integer(file, v, kk); }},
-                     {"reset", [&](auto& v, auto& kk) {
-                        const auto mode = value_in(kResetModeNames, text(file, v, kk));
-                        if (!mode) fail(file, v, kk, "expected \"drive\" or \"key\"");
-                        s.reset = *mode;
-                      }},
-                     {"learn", [&](auto& v, auto& kk) { s.learn = boolean(file, v, kk); }},
-                     {"max_speed_mm_s", [&](auto& v, auto& kk) { s.max_speed_mm_s = number(file, v, kk); }},
-                     {"lost_timeout_s", [&](auto& v, auto& kk) { s.lost_timeout_s = number(file, v, kk); }},
-                     {"reset_timeout_s", [&](auto& v, auto& kk) { s.reset_timeout_s = number(file, v, kk); }},
-                     {"log", [&](auto& v, auto& kk) { s.log = text(file, v, kk); }},
-                     {"save", [&](auto& v, auto& kk) { s.save_dir = text(file, v, kk); }}});
-       }},
-      {"robot",
-       [&](const toml::node& n, const std::string& k) {
-         auto a = n.as_array();
-         if (!a) fail(file, n, k, "expected [[robot]] tables");
-         for (std::size_t i = 0; i < a->size(); ++i) {
-           RobotSpec r;
-           const std::string prefix = fmt::format("robot[{}].", i);
-           bool has_role = false, has_marker = false;
-           read_table(file, table_of(*a->get(i), prefix), prefix,
-                      {{"role",
-                        [&](auto& v, auto& kk) {
-                          const std::string role = text(file, v, kk);
-                          const auto parsed = value_in(kRoleNames, role);
-                          if (!parsed) fail(file, v, kk, "expected \"attacker\" or \"defender\"");
-                          r.role = *parsed;
-                          has_role = true;
-                        }},
-                       {"marker",
-                        [&](auto& v, auto& kk) {
-                          r.marker = integer(file, v, kk);
-                          if (r.marker < 0 || r.marker > vision::kMaxMarkerId)
-                            fail(file, v, kk, fmt::format("expected a marker id of the 4x4 dictionary, 0..{}", vision::kMaxMarkerId));
-                          has_marker = true;
-                        }},
-                       {"brick", [&](auto& v, auto& kk) { r.brick = text(file, v, kk); }},
-                       {"agent", [&](auto& v, auto& kk) { r.agent = text(file, v, kk); }}});
-           if (!has_role || !has_marker)
-             fail(file, *a->get(i), prefix.substr(0, prefix.size() - 1), "needs role and marker");
-           s.robots.push_back(r);
-         }
-       }},
-  };
-  read_table(file, root, "", top);
+  keys::Where where;
+  key_list().read(root, "", file, s, where, [](const std::string&, const toml::node&) { return false; });
+  // --set: a key of robots.toml, or else one of the game's
+  std::vector<std::string> game_sets;
+  for (const std::string& set : sets) {
+    const std::string_view key = keys::trim(std::string_view(set).substr(0, set.find('=')));
+    if (key_list().is_key(key) || key_list().is_section(keys::section_of(key)))
+      key_list().set(set, s, where);
+    else
+      game_sets.push_back(set);
+  }
+  try {
+    validate_session(s);
+  } catch (const InvalidConfig& e) {
+    key_list().fail_check(e, s, where, file);
+  }
   ConfigBuilder b;
-  if (!game_file.empty()) {
+  if (!s.game_file.empty()) {
     // a relative path is taken from the session file's folder
-    std::filesystem::path g(game_file);
+    std::filesystem::path g(s.game_file);
     if (g.is_relative()) g = std::filesystem::path(file).parent_path() / g;
     b.file(g.string());
   }
@@ -219,5 +291,13 @@ SessionConfig read_session(const std::string& file, const std::vector<std::strin
   s.game = b.build();
   return s;
 }
+
+std::string dump_session(const SessionConfig& s) {
+  return "# keepout robot: every key of robots.toml with its effective value.\n"
+         "# The game's keys: keepout config --dump (with --config set to the game file).\n\n" +
+         key_list().dump(s);
+}
+
+std::vector<std::string> session_keys() { return key_list().paths(); }
 
 }  // namespace keepout::robot

@@ -112,7 +112,9 @@ TEST(RobotLoop, SessionFileErrorsNameFileLineAndKey) {
     (void)read_session(f.string());
     ADD_FAILURE();
   } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("robots.toml:3:9: session.speed: unknown key"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("robots.toml:3:1: unknown key 'session.speed'; keys in [session]: trials, "),
+              std::string::npos)
+        << e.what();
   }
   std::ofstream(f) << "[[robot]]\nrole = \"goalie\"\nmarker = 3\n";
   try {
@@ -139,6 +141,75 @@ TEST(RobotLoop, SessionFileErrorsNameFileLineAndKey) {
   EXPECT_EQ(s.fps, 30);
   EXPECT_EQ(s.reset, ResetMode::kKey);
   EXPECT_EQ(s.game.game.sim.time_limit_s, 20);
+  std::filesystem::remove_all(dir);
+}
+
+// robots.toml goes through the game config's machinery: its dump is a
+// robots.toml that reads back to the same dump, --set takes its keys (and the
+// game's), and the session's checks name the file:line:col of the key they blame
+TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
+  const auto dir = fresh_temp_path("robots");
+  std::filesystem::create_directories(dir);
+  const auto f = dir / "robots.toml";
+  std::ofstream(f) << "[[robot]]\nrole = \"attacker\"\nmarker = 10\nagent = \"grawolf\"\n"
+                      "[[robot]]\nrole = \"defender\"\nmarker = 11\nbrick = \"none\"\n"
+                      "[calibration]\npixel_corners = [[1, 2], [3, 4], [5, 6], [7, 8]]\n[bricks]\nkeep_alive_s = 5\n";
+  const SessionConfig s = read_session(f.string(), {"session.trials=7", "camera.seed=99", "rules.time_limit_s=12"});
+  EXPECT_EQ(s.trials, 7);
+  EXPECT_EQ(s.camera.seed, 99u);
+  EXPECT_EQ(s.game.game.sim.time_limit_s, 12);
+  EXPECT_EQ(s.bricks.keep_alive, Millis{5000});
+  ASSERT_EQ(s.pixel_corners.size(), 4u);
+  EXPECT_EQ(s.pixel_corners[3].y, 8);
+  const std::string dump = dump_session(s);
+  EXPECT_NE(dump.find("trials = 7"), std::string::npos) << dump;
+  EXPECT_NE(dump.find("keep_alive_s = 5"), std::string::npos) << dump;
+  const auto again = dir / "again.toml";
+  std::ofstream(again) << dump;
+  EXPECT_EQ(dump_session(read_session(again.string())), dump);
+  EXPECT_EQ(read_session(again.string()).robots[1].brick, "none");
+  EXPECT_GT(session_keys().size(), 40u);
+
+  auto error = [&](const std::string& text, const std::vector<std::string>& sets = {}) {
+    std::ofstream(f) << text;
+    try {
+      (void)read_session(f.string(), sets);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string two = "[[robot]]\nrole = \"attacker\"\nmarker = 10\n[[robot]]\nrole = \"defender\"\nmarker = 11\n";
+  EXPECT_NE(error(two + "[camera]\nfps = 0\n").find("robots.toml:8:7: camera.fps: must be a positive number (got 0.0)"),
+            std::string::npos);
+  EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\nmarker = 10\n[[robot]]\nrole = \"defender\"\nmarker = 10\n")
+                .find("robots.toml:6:10: robot[1].marker: robot[0] has the same marker 10"),
+            std::string::npos);
+  EXPECT_NE(error("[[robot]]\nrole = \"defender\"\nmarker = 10\n[[robot]]\nrole = \"attacker\"\nmarker = 11\n")
+                .find("robots.toml:5:8: robot[1].role: attackers come first"),
+            std::string::npos);
+  EXPECT_NE(error(two, {"session.trials=0"}).find("--set session.trials=0: session.trials: must be at least 1"),
+            std::string::npos);
+  EXPECT_NE(error(two, {"drive.left_port=2"}).find("--set drive.left_port=2: drive.right_port: must differ"),
+            std::string::npos);
+  EXPECT_NE(error(two + "[calibration]\npixel_corners = [[1, 2]]\n")
+                .find("robots.toml:8:17: calibration.pixel_corners: must be 4 points"),
+            std::string::npos);
+  EXPECT_NE(error(two + "[bricks]\npace_ms = -1\n").find("robots.toml:8:11: bricks.pace_ms: must be in [0, 1e9] ms"),
+            std::string::npos);
+  EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\n").find("robots.toml:1:1: robot[0]: needs role and marker"),
+            std::string::npos);
+  EXPECT_NE(error(two, {"session.speed=1"}).find("unknown key 'session.speed'; keys in [session]"), std::string::npos);
+  std::ofstream(f) << "[session]\ntrials = 2\n";  // keepout track reads a calibration alone
+  const SessionConfig none = read_session(f.string());
+  std::atomic<bool> stop{false};
+  try {
+    (void)run_session(none, stop);
+    ADD_FAILURE();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("robots.toml: robot: a session needs at least one [[robot]]"),
+              std::string::npos);
+  }
   std::filesystem::remove_all(dir);
 }
 
