@@ -3,6 +3,7 @@
 // Knows nothing of drawing or files: checkpoints are bytes here.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -102,7 +103,55 @@ struct LearnerConfig {
   double epsilon = 0.1;                // sarsa, epsilon-greedy
   double temperature = 0.1;            // sarsa, softmax over Q / temperature
 };
-// throws std::invalid_argument naming prefix.key
+// One learner setting: its name (the config key is learner.<role>.NAME), its
+// line of documentation, and for a number the rule it must keep
+template <class T>
+struct LearnerSetting {
+  std::string_view name;
+  std::string_view doc;
+  bool (*ok)(T) = nullptr;  // nullptr: any value of the type
+  std::string_view rule = {};
+};
+
+// Every learner setting, once. The config keys, validate(), the checkpoint
+// (each setting stored under its name) and the config hash (each setting that
+// is not its default) all walk this list: a new setting is a field above, a
+// line here, and its use. f(LearnerSetting<T>, field) for each; C is
+// LearnerConfig or const LearnerConfig.
+template <class C, class F>
+void visit_learner_settings(C& l, F&& f) {
+  using D = LearnerSetting<double>;
+  constexpr auto unit = +[](double v) { return v >= 0.0 && v <= 1.0; };
+  constexpr auto at_least_0 = +[](double v) { return std::isfinite(v) && v >= 0.0; };
+  f(D{"gamma", "discount per decision period (report: 0.8)", unit, "must be in [0, 1]"}, l.gamma);
+  f(D{"gamma_per_s", "discount per second of game time; when set, gamma = gamma_per_s^decision_period_s "
+      "(nan: unset)", +[](double v) { return std::isnan(v) || (v >= 0.0 && v <= 1.0); }, "must be in [0, 1] (nan: unset)"},
+    l.gamma_per_s);
+  f(D{"lambda", "SARSA trace decay (report: 0.5)", unit, "must be in [0, 1]"}, l.lambda);
+  f(D{"alpha", "critic step: alpha c / (1 + k / alpha_decay_steps) (report: 0.1)", at_least_0,
+      "must be zero or positive"}, l.alpha);
+  f(D{"alpha_scale", "c in the report's rate forms a * c / (1 + t / 200000)", at_least_0, "must be zero or positive"},
+    l.alpha_scale);
+  f(D{"alpha_decay_steps", "(report: 200000); inf for a constant alpha", +[](double v) { return v > 0.0; },
+      "must be positive (inf: no decay)"}, l.alpha_decay_steps);
+  f(D{"delta_win", "actor step while winning (report: 0.2); pg always uses it", at_least_0, "must be zero or positive"},
+    l.delta_win);
+  f(D{"delta_lose", "actor step while losing (report: 0.4)", at_least_0, "must be zero or positive"}, l.delta_lose);
+  f(D{"beta", "rate of the average policy theta_bar (ours)", +[](double v) { return v > 0.0 && v <= 1.0; },
+      "must be in (0, 1]"}, l.beta);
+  f(LearnerSetting<bool>{"alpha_per_feature", "critic: alpha / tilings; the actor uses delta as given (ours)"},
+    l.alpha_per_feature);
+  f(LearnerSetting<bool>{"actor_gamma_t", "actor step times gamma^t, t decisions into the trial (report eq. 4)"},
+    l.actor_gamma_t);
+  f(LearnerSetting<TraceTau>{"trace_tau", "traces decay by gamma^tau of the current transition (report eq. 5) or "
+                             "the previous"}, l.trace_tau);
+  f(LearnerSetting<Exploration>{"exploration", "sarsa: softmax or epsilon-greedy"}, l.exploration);
+  f(D{"epsilon", "sarsa, epsilon-greedy", unit, "must be in [0, 1]"}, l.epsilon);
+  f(D{"temperature", "sarsa, softmax over Q / temperature", +[](double v) { return std::isfinite(v) && v > 0.0; },
+      "must be positive"}, l.temperature);
+}
+
+// throws InvalidConfig naming prefix.NAME and the rule it breaks
 void validate(const LearnerConfig& cfg, std::string_view prefix);
 
 // how the learners of one team cooperate (Tan 1993, the report's section 2)
@@ -498,8 +547,9 @@ std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Rol
 // settings and state, the tile table, then a CRC-32 of everything before it.
 // Decoding checks each in turn and says which failed.
 // 2 added actor_gamma_t, trace_tau; 3 the team-mate inputs (share-sensation)
-// after the trial count; 1 and 2 are read too (as learners without team-mate inputs)
-constexpr std::uint32_t kCheckpointVersion = 3;
+// after the trial count; 4 stores the settings by name, from the one list
+// (visit_learner_settings). 1 to 3 are read too
+constexpr std::uint32_t kCheckpointVersion = 4;
 std::string encode_checkpoint(const LearningAgent& agent);
 
 struct Checkpoint {

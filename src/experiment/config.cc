@@ -36,26 +36,10 @@ using keys::format_double;
 using keys::location;
 using keys::section_of;
 
+// learner.<role>.NAME for every setting of the learners' one list (learn.h)
 template <class C, class F>
 void visit_learner(C& l, const std::string& p, F&& f) {
-  f(Key{p + ".gamma", "discount per decision period (report: 0.8)"}, l.gamma);
-  f(Key{p + ".gamma_per_s", "discount per second of game time; when set, gamma = gamma_per_s^decision_period_s "
-        "(nan: unset)"}, l.gamma_per_s);
-  f(Key{p + ".lambda", "SARSA trace decay (report: 0.5)"}, l.lambda);
-  f(Key{p + ".alpha", "critic step: alpha c / (1 + k / alpha_decay_steps) (report: 0.1)"}, l.alpha);
-  f(Key{p + ".alpha_scale", "c in the report's rate forms a * c / (1 + t / 200000)"}, l.alpha_scale);
-  f(Key{p + ".alpha_decay_steps", "(report: 200000); inf for a constant alpha"}, l.alpha_decay_steps);
-  f(Key{p + ".delta_win", "actor step while winning (report: 0.2); pg always uses it"}, l.delta_win);
-  f(Key{p + ".delta_lose", "actor step while losing (report: 0.4)"}, l.delta_lose);
-  f(Key{p + ".beta", "rate of the average policy theta_bar (ours)"}, l.beta);
-  f(Key{p + ".alpha_per_feature", "critic: alpha / tilings; the actor uses delta as given (ours)"}, l.alpha_per_feature);
-  f(Key{p + ".actor_gamma_t", "actor step times gamma^t, t decisions into the trial (report eq. 4)"},
-    l.actor_gamma_t);
-  f(Key{p + ".trace_tau", "traces decay by gamma^tau of the current transition (report eq. 5) or the previous"},
-    l.trace_tau);
-  f(Key{p + ".exploration", "sarsa: softmax or epsilon-greedy"}, l.exploration);
-  f(Key{p + ".epsilon", "sarsa, epsilon-greedy"}, l.epsilon);
-  f(Key{p + ".temperature", "sarsa, softmax over Q / temperature"}, l.temperature);
+  visit_learner_settings(l, [&](const auto& setting, auto& field) { f(Key{p + "." + std::string(setting.name), setting.doc}, field); });
 }
 
 // The one list of config keys: reading, --set and the dump all walk it. Units

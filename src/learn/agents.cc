@@ -4,6 +4,9 @@
 #include <cstring>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
+#include <utility>
+#include <vector>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -232,7 +235,105 @@ namespace {
 constexpr char kMagic[8] = {'K', 'O', 'C', 'K', 'P', 'T', '\r', '\n'};
 constexpr std::size_t kHeader = 8 + 4 + 8;  // magic, version, total length
 
-void put_learner_config(std::string& out, const LearnerConfig& c, bool hashing = false) {
+// --- learner settings, format 4 on: by name, from the one list ------------------
+//
+// count (u8), then per setting: name length (u8), name, type ('d' f64, 'b' u8 0/1,
+// 'e' u8 enum value), value. A setting the checkpoint does not name keeps its
+// default (what checkpoints written before it existed had); a name this keepout
+// does not know is an error.
+
+std::size_t enum_values(TraceTau) { return std::size(kTraceTauNames); }
+std::size_t enum_values(Exploration) { return std::size(kExplorationNames); }
+
+template <class T>
+void put_setting(std::string& out, const T& v) {
+  if constexpr (std::is_same_v<T, double>) {
+    bytes::put_u8(out, 'd');
+    bytes::put_f64(out, v);
+  } else if constexpr (std::is_same_v<T, bool>) {
+    bytes::put_u8(out, 'b');
+    bytes::put_u8(out, v ? 1 : 0);
+  } else {
+    static_assert(std::is_enum_v<T>, "a learner setting is a double, a bool or an enum");
+    bytes::put_u8(out, 'e');
+    bytes::put_u8(out, static_cast<std::uint8_t>(v));
+  }
+}
+
+// every setting (or, for the hash, every one that is not its default: so a new
+// setting leaves the hashes of the learners that do not use it as they were)
+void put_learner_settings(std::string& out, const LearnerConfig& c, bool hashing = false) {
+  using Fields = std::vector<std::pair<std::string_view, std::string>>;
+  const auto encoded = [](const LearnerConfig& from) {
+    Fields fields;
+    visit_learner_settings(from, [&](const auto& setting, const auto& value) {
+      std::string v;
+      put_setting(v, value);
+      fields.emplace_back(setting.name, std::move(v));
+    });
+    return fields;
+  };
+  Fields fields = encoded(c);
+  if (hashing) {
+    const Fields defaults = encoded(LearnerConfig{});
+    Fields changed;
+    for (std::size_t i = 0; i < fields.size(); ++i)
+      if (fields[i].second != defaults[i].second) changed.push_back(std::move(fields[i]));
+    fields = std::move(changed);
+  }
+  bytes::put_u8(out, static_cast<std::uint8_t>(fields.size()));
+  for (const auto& [name, value] : fields) {
+    bytes::put_u8(out, static_cast<std::uint8_t>(name.size()));
+    out.append(name);
+    out.append(value);
+  }
+}
+
+LearnerConfig get_learner_settings(std::string_view& in) {
+  LearnerConfig c;
+  std::vector<std::string> seen;
+  const auto n = bytes::get_u8(in, "learner settings");
+  for (unsigned i = 0; i < n; ++i) {
+    const auto len = bytes::get_u8(in, "learner settings");
+    if (in.size() < len) throw std::runtime_error("truncated: learner settings");
+    const std::string name(in.substr(0, len));
+    in.remove_prefix(len);
+    if (std::find(seen.begin(), seen.end(), name) != seen.end())
+      throw std::runtime_error(fmt::format("corrupted: learner setting '{}' twice", name));
+    seen.push_back(name);
+    const auto type = bytes::get_u8(in, "learner settings");
+    bool known = false;
+    visit_learner_settings(c, [&](const auto& setting, auto& field) {
+      if (setting.name != name) return;
+      known = true;
+      using T = std::decay_t<decltype(field)>;
+      const char want = std::is_same_v<T, double> ? 'd' : std::is_same_v<T, bool> ? 'b' : 'e';
+      if (type != static_cast<std::uint8_t>(want))
+        throw std::runtime_error(fmt::format("corrupted: learner setting '{}' of type '{}', expected '{}'", name,
+                                             static_cast<char>(type), want));
+      if constexpr (std::is_same_v<T, double>) {
+        field = bytes::get_f64(in, "learner settings");
+      } else if constexpr (std::is_same_v<T, bool>) {
+        const auto v = bytes::get_u8(in, "learner settings");
+        if (v > 1) throw std::runtime_error(fmt::format("corrupted: learner setting '{}' is {}, not 0 or 1", name, v));
+        field = v != 0;
+      } else {
+        const auto v = bytes::get_u8(in, "learner settings");
+        if (v >= enum_values(field))
+          throw std::runtime_error(fmt::format("corrupted: learner setting '{}' is {}, past its names", name, v));
+        field = static_cast<T>(v);
+      }
+    });
+    if (!known)
+      throw std::runtime_error(fmt::format("unknown learner setting '{}' (written by a newer keepout?)", name));
+  }
+  validate(c, "checkpoint learner");
+  return c;
+}
+
+// --- learner settings of formats 1 to 3: a fixed layout, read only -------------
+
+void put_legacy_learner_config(std::string& out, const LearnerConfig& c, bool hashing) {
   for (double v : {c.gamma, c.lambda, c.alpha, c.alpha_scale, c.alpha_decay_steps, c.delta_win,
                    c.delta_lose, c.beta, c.epsilon, c.temperature})
     bytes::put_f64(out, v);
@@ -245,7 +346,7 @@ void put_learner_config(std::string& out, const LearnerConfig& c, bool hashing =
 }
 
 // version 1 checkpoints predate actor_gamma_t and trace_tau: they had the defaults
-LearnerConfig get_learner_config(std::string_view& in, std::uint32_t version) {
+LearnerConfig get_legacy_learner_config(std::string_view& in, std::uint32_t version) {
   LearnerConfig c;
   for (double* v : {&c.gamma, &c.lambda, &c.alpha, &c.alpha_scale, &c.alpha_decay_steps,
                     &c.delta_win, &c.delta_lose, &c.beta, &c.epsilon, &c.temperature})
@@ -294,18 +395,37 @@ std::uint32_t crc32_of(std::string_view s) {
 
 }  // namespace
 
+namespace {
+
+std::uint64_t fnv1a(std::string_view s) {
+  std::uint64_t h = 0xcbf29ce484222325ULL;
+  for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
+  return h;
+}
+
+// the hash of formats 1 to 3, to check what they stored
+std::uint64_t legacy_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions, Learner::Kind kind,
+                                 int mate_features) {
+  std::string s;
+  bytes::put_u8(s, static_cast<std::uint8_t>(kind));
+  bytes::put_u32(s, static_cast<std::uint32_t>(actions));
+  put_tiles(s, tiles);
+  put_legacy_learner_config(s, cfg, true);
+  if (mate_features != 0) bytes::put_u8(s, static_cast<std::uint8_t>(mate_features));
+  return fnv1a(s);
+}
+
+}  // namespace
+
 std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions,
                                   Learner::Kind kind, int mate_features) {
   std::string s;
   bytes::put_u8(s, static_cast<std::uint8_t>(kind));
   bytes::put_u32(s, static_cast<std::uint32_t>(actions));
   put_tiles(s, tiles);
-  put_learner_config(s, cfg, true);
+  put_learner_settings(s, cfg, true);
   if (mate_features != 0) bytes::put_u8(s, static_cast<std::uint8_t>(mate_features));
-  // FNV-1a, 64 bit
-  std::uint64_t h = 0xcbf29ce484222325ULL;
-  for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
-  return h;
+  return fnv1a(s);  // FNV-1a, 64 bit
 }
 
 std::string encode_checkpoint(const LearningAgent& agent) {
@@ -320,7 +440,7 @@ std::string encode_checkpoint(const LearningAgent& agent) {
   put_tiles(out, tiles);
   const int mates = agent.tiles().mate_features();
   bytes::put_u64(out, learner_config_hash(tiles, agent.learner_config(), l.actions(), l.kind(), mates));
-  put_learner_config(out, agent.learner_config());
+  put_learner_settings(out, agent.learner_config());
   bytes::put_u64(out, static_cast<std::uint64_t>(agent.trials()));
   bytes::put_u8(out, static_cast<std::uint8_t>(mates));
   l.save(out);
@@ -368,14 +488,16 @@ Checkpoint decode_checkpoint(std::string_view all) {
   const TileConfig tiles = get_tiles(in);
   Checkpoint c;
   c.config_hash = bytes::get_u64(in, "config hash");
-  c.learner = get_learner_config(in, version);
+  c.learner = version >= 4 ? get_learner_settings(in) : get_legacy_learner_config(in, version);
   const auto trials = bytes::get_u64(in, "trial count");
   const int mates = version >= 3 ? bytes::get_u8(in, "team-mate inputs") : 0;
   if (mates != 0 && mates != kMateFeatures)
     throw std::runtime_error(fmt::format("corrupted: {} team-mate inputs (0 or {})", mates, kMateFeatures));
   const auto k = static_cast<Learner::Kind>(kind);
-  if (learner_config_hash(tiles, c.learner, actions, k, mates) != c.config_hash)
+  const std::uint64_t hash = learner_config_hash(tiles, c.learner, actions, k, mates);
+  if ((version >= 4 ? hash : legacy_config_hash(tiles, c.learner, actions, k, mates)) != c.config_hash)
     throw std::runtime_error("corrupted: the config hash does not match the stored settings");
+  c.config_hash = hash;  // what a config is compared with, whatever the format
   const char* names[] = {"grawolf", "pg", "sarsa"};
   auto learner = make_learner(names[kind], c.learner, actions, tiles.tilings, tiles.memory_size, 0);
   learner->load(in);

@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 #include <limits>
 
 #include <fmt/format.h>
@@ -65,18 +66,10 @@ std::string_view to_string(EvalPolicy e) { return name_in(kEvalPolicyNames, e); 
 std::string_view to_string(TraceTau t) { return name_in(kTraceTauNames, t); }
 
 void validate(const LearnerConfig& c, std::string_view p) {
-  auto unit = [](double v) { return v >= 0.0 && v <= 1.0; };
-  require(unit(c.gamma), p, "gamma", "must be in [0, 1]");
-  require(std::isnan(c.gamma_per_s) || unit(c.gamma_per_s), p, "gamma_per_s", "must be in [0, 1] (nan: unset)");
-  require(unit(c.lambda), p, "lambda", "must be in [0, 1]");
-  require(std::isfinite(c.alpha) && c.alpha >= 0.0, p, "alpha", "must be zero or positive");
-  require(std::isfinite(c.alpha_scale) && c.alpha_scale >= 0.0, p, "alpha_scale", "must be zero or positive");
-  require(c.alpha_decay_steps > 0.0, p, "alpha_decay_steps", "must be positive (inf: no decay)");
-  require(std::isfinite(c.delta_win) && c.delta_win >= 0.0, p, "delta_win", "must be zero or positive");
-  require(std::isfinite(c.delta_lose) && c.delta_lose >= 0.0, p, "delta_lose", "must be zero or positive");
-  require(c.beta > 0.0 && c.beta <= 1.0, p, "beta", "must be in (0, 1]");
-  require(unit(c.epsilon), p, "epsilon", "must be in [0, 1]");
-  require(std::isfinite(c.temperature) && c.temperature > 0.0, p, "temperature", "must be positive");
+  visit_learner_settings(c, [&](const auto& setting, const auto& value) {
+    if constexpr (std::is_same_v<std::decay_t<decltype(value)>, double>)
+      require(setting.ok == nullptr || setting.ok(value), p, setting.name, setting.rule);
+  });
 }
 
 // --- Learner -----------------------------------------------------------------

@@ -190,36 +190,90 @@ TEST_F(Checkpoints, FrozenCheckpointPlaysTheSamePolicy) {
 
 // a checkpoint of format 1 (before actor_gamma_t, trace_tau and the team-mate inputs) still loads,
 // with the defaults those settings had
-TEST_F(Checkpoints, VersionOneStillLoads) {
+std::string data_file(const std::string& name) {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/checkpoints/" + name, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// a checkpoint's bytes with its length and CRC-32 made right again
+std::string resealed(std::string b) {
+  b.resize(b.size() - 4);
+  const std::uint64_t total = b.size() + 4;
+  for (int i = 0; i < 8; ++i) b[12 + static_cast<std::size_t>(i)] = static_cast<char>((total >> (8 * i)) & 0xff);
+  const auto crc = static_cast<std::uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(b.size())));
+  for (int i = 0; i < 4; ++i) b.push_back(static_cast<char>((crc >> (8 * i)) & 0xff));
+  return b;
+}
+
+// checkpoints written by keepout before format 4 (tests/data/checkpoints/README.md
+// says how they were made): formats 3 and 1 load with their settings, their
+// hash is the one a config of those settings has now, and written again (as
+// format 4) and read back they hold exactly the same learner
+TEST_F(Checkpoints, EarlierFormatsStillLoad) {
+  const std::string v3a = data_file("v3_grawolf_attacker.ckpt"), v3d = data_file("v3_sarsa_defender.ckpt"),
+                    v1d = data_file("v1_sarsa_defender.ckpt");
+  ASSERT_FALSE(v3a.empty() || v3d.empty() || v1d.empty()) << "tests/data/checkpoints not found";
+  ASSERT_EQ(v3a[8], 3);
+  ASSERT_EQ(v1d[8], 1);
+  const Checkpoint a = decode_checkpoint(v3a), d = decode_checkpoint(v3d), d1 = decode_checkpoint(v1d);
+  EXPECT_EQ(a.learner.delta_win, 0.3);
+  EXPECT_EQ(a.learner.trace_tau, TraceTau::kPrevious);
+  EXPECT_EQ(d.learner.exploration, Exploration::kEpsilonGreedy);
+  EXPECT_EQ(d1.learner.exploration, Exploration::kEpsilonGreedy);
+  EXPECT_TRUE(d1.learner.actor_gamma_t);  // format 1 had the defaults of what came later
+  EXPECT_EQ(d1.learner.trace_tau, TraceTau::kCurrent);
+  TileConfig tiles;
+  tiles.memory_size = 1024;
+  EXPECT_EQ(a.config_hash, learner_config_hash(tiles, a.learner, 7, Learner::Kind::kGraWolf));
+  EXPECT_EQ(d.config_hash, learner_config_hash(tiles, d.learner, 7, Learner::Kind::kSarsa));
+  for (const Checkpoint* c : {&a, &d, &d1}) {
+    const std::string v4 = encode_checkpoint(*c->agent);
+    ASSERT_EQ(v4[8], 4);
+    const Checkpoint again = decode_checkpoint(v4);
+    EXPECT_EQ(encode_checkpoint(*again.agent), v4);
+    EXPECT_EQ(again.config_hash, c->config_hash);
+  }
+  EXPECT_EQ(encode_checkpoint(*d1.agent), encode_checkpoint(*d.agent));  // the same learner, formats 1 and 3
+  EXPECT_GT(d.agent->trials(), 0);
+}
+
+// format 4 stores each setting by name: one it lacks takes its default, one it
+// does not know is refused, and a non-default setting is part of the hash
+TEST_F(Checkpoints, SettingsAreStoredByName) {
   Rng rng(3);
   RandomAgent opponent(4);
-  auto agent = trained("grawolf", 50, rng, opponent);
-  std::string v1 = encode_checkpoint(la(*agent));
-  // the settings end at byte 149: header 20, kind/role/actions 6, tiles 33, hash 8, settings 82
-  constexpr std::size_t kV2Fields = 149;
-  ASSERT_EQ(v1[kV2Fields], 1);      // actor_gamma_t
-  ASSERT_EQ(v1[kV2Fields + 1], 0);  // trace_tau current
-  // format 3's team-mate input count follows the 8-byte trial count
-  constexpr std::size_t kV3Field = kV2Fields + 2 + 8;
-  ASSERT_EQ(v1[kV3Field], 0);
-  v1.erase(kV3Field, 1);
-  v1.erase(kV2Fields, 2);
-  v1[8] = 1;
-  const std::uint64_t total = v1.size();
-  for (int i = 0; i < 8; ++i) v1[12 + static_cast<std::size_t>(i)] = static_cast<char>((total >> (8 * i)) & 0xff);
-  v1.resize(v1.size() - 4);
-  const auto crc = static_cast<std::uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(v1.data()), static_cast<uInt>(v1.size())));
-  for (int i = 0; i < 4; ++i) v1.push_back(static_cast<char>((crc >> (8 * i)) & 0xff));
-  const Checkpoint c = decode_checkpoint(v1);
-  EXPECT_TRUE(c.learner.actor_gamma_t);
-  EXPECT_EQ(c.learner.trace_tau, TraceTau::kCurrent);
-  EXPECT_EQ(c.config_hash, learner_config_hash(la(*agent).tiles().config(), la(*agent).learner_config(), 7,
-                                               Learner::Kind::kGraWolf));
-  // a non-default option is part of the hash: a checkpoint cannot resume under other settings
-  LearnerConfig other = la(*agent).learner_config();
-  other.trace_tau = TraceTau::kPrevious;
-  EXPECT_NE(c.config_hash, learner_config_hash(la(*agent).tiles().config(), other, 7, Learner::Kind::kGraWolf));
+  auto agent = trained("grawolf", 20, rng, opponent);
+  const std::string good = encode_checkpoint(la(*agent));
+  // header 20, kind, role, actions 6, tiles 33, hash 8: the settings' count at 67
+  constexpr std::size_t kSettings = 67;
+  std::size_t count = 0;
+  const LearnerConfig defaults;
+  visit_learner_settings(defaults, [&](const auto&, const auto&) { ++count; });
+  ASSERT_EQ(static_cast<std::size_t>(static_cast<unsigned char>(good[kSettings])), count);
+  ASSERT_EQ(good.substr(kSettings + 1, 6), std::string("\x05gamma"));
+  std::string unknown = good;
+  unknown[kSettings + 6] = 'x';  // gammx
+  EXPECT_THROW(
+      {
+        try {
+          decode_checkpoint(resealed(unknown));
+        } catch (const std::runtime_error& e) {
+          EXPECT_THAT(e.what(), HasSubstr("unknown learner setting 'gammx'"));
+          throw;
+        }
+      },
+      std::runtime_error);
+  // the first setting, gamma (0.8, the default), left out: read as its default
+  std::string fewer = good;
+  fewer.erase(kSettings + 1, 1 + 5 + 1 + 8);
+  fewer[kSettings] = static_cast<char>(count - 1);
+  const Checkpoint c = decode_checkpoint(resealed(fewer));
+  EXPECT_EQ(c.learner.gamma, LearnerConfig{}.gamma);
+  EXPECT_EQ(encode_checkpoint(*c.agent), good);
+  LearnerConfig other;
+  other.temperature = 0.2;
+  EXPECT_NE(learner_config_hash(TileConfig{}, other, 7, Learner::Kind::kGraWolf),
+            learner_config_hash(TileConfig{}, LearnerConfig{}, 7, Learner::Kind::kGraWolf));
 }
 
 TEST_F(Checkpoints, DamagedFilesFailClearly) {
