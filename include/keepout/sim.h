@@ -178,6 +178,16 @@ World make_world(const SimConfig& cfg, std::span<const Role> roles, std::span<co
 // world whose trial has ended no longer moves.
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands = {});
 
+// step()'s contact rules, for a world of robots that are not simulated here
+// (the robot loop's stand-in rig, where robots of both teams are bodies that
+// collide). separate: when a and b overlap they are moved apart along the line
+// between them, a by share_a of the overlap and b by the rest (0.5 each in
+// step(); 1 or 0 when the other cannot move), and each loses its speed toward
+// the other; true if they overlapped. clamp_to_arena: a robot past a wall is
+// put back against it and stops there, no bounce.
+bool separate(const SimConfig& cfg, Robot& a, Robot& b, double share_a = 0.5);
+void clamp_to_arena(const SimConfig& cfg, Robot& r);
+
 // the outcome rules alone, on the world as it stands
 Outcome judge(const SimConfig& cfg, const World& world);
 

@@ -23,6 +23,11 @@ using Clock = std::chrono::steady_clock;
 constexpr double kSimStep_s = 0.005;      // the simulated bricks' bodies move in steps this long
 constexpr double kAtStart_mm = 40.0;      // a reset is done when every robot is this close to its start
 constexpr double kSettled_mm_s = 120.0;   // ... and this slow (a still robot's estimated speed is noisy)
+constexpr double kMinReset_s = 0.2;       // ... and has lasted this long, so that the tracks have settled
+constexpr int kCalibrationFrames = 50;    // frames in which the four corner markers must all be seen
+constexpr auto kSimBrickRead = std::chrono::seconds(2);  // a simulated brick reads what was sent within this
+constexpr double kDecisionSlack_s = 1e-9;  // a frame this close before a decision's time is the decision's
+constexpr int kZoneSegments = 48;         // the zone's circle on the overlay
 
 // one robot of the session: its brick (if any) and, with a simulated brick,
 // the stand-in's state
@@ -105,11 +110,11 @@ class Rig {
     // world moves on, so a session replays bit for bit whatever the threads do
     for (Unit& u : units_) {
       if (!u.sim) continue;
-      const auto deadline = Clock::now() + std::chrono::seconds(2);
+      const auto deadline = Clock::now() + kSimBrickRead;
       while (u.sim->telegrams() < u.brick->telegrams()) {
         if (Clock::now() > deadline)
-          throw LinkError(fmt::format("{}: the simulated brick read {} of {} telegrams within 2 s", u.pty->slave_path(),
-                                      u.sim->telegrams(), u.brick->telegrams()));
+          throw LinkError(fmt::format("{}: the simulated brick read {} of {} telegrams within {} s", u.pty->slave_path(),
+                                      u.sim->telegrams(), u.brick->telegrams(), kSimBrickRead.count()));
         std::this_thread::sleep_for(std::chrono::microseconds(50));
       }
     }
@@ -117,34 +122,22 @@ class Rig {
       const double dt = std::min(kSimStep_s, t - sim_t_);
       for (Unit& u : units_)
         if (u.sim) u.sim->advance(dt);
-      // robots do not pass through each other: overlapping ones are pushed
-      // apart (half each; all of it when the other has no brick to move it),
-      // then kept inside the arena's walls
-      const double r = s.robot_radius_mm;
+      // robots of both teams are bodies: the simulator's contact rules, with
+      // a robot without a brick as an immovable one, then the walls
       for (std::size_t i = 0; i < units_.size(); ++i)
         for (std::size_t j = i + 1; j < units_.size(); ++j) {
           Unit &a = units_[i], &b = units_[j];
           if (!a.sim && !b.sim) continue;
-          Pose pa = a.sim ? a.sim->pose() : a.still, pb = b.sim ? b.sim->pose() : b.still;
-          const Vec2 d = pb.pos - pa.pos;
-          const double len = norm(d);
-          if (len >= 2 * r) continue;
-          const Vec2 u = len > 1e-9 ? d * (1.0 / len) : Vec2{1, 0};
-          const double push = 2 * r - len;
-          const double share_a = !b.sim ? 1.0 : !a.sim ? 0.0 : 0.5;
-          pa.pos = pa.pos - u * (push * share_a);
-          pb.pos = pb.pos + u * (push * (1.0 - share_a));
-          if (a.sim) a.sim->place(pa);
-          if (b.sim) b.sim->place(pb);
+          Robot ra = body(a), rb = body(b);
+          if (!separate(s, ra, rb, !b.sim ? 1.0 : !a.sim ? 0.0 : 0.5)) continue;
+          move(a, ra);
+          move(b, rb);
         }
       for (Unit& u : units_) {
         if (!u.sim) continue;
-        Pose p = u.sim->pose();
-        const Vec2 c{std::clamp(p.pos.x, r, s.arena_width_mm - r), std::clamp(p.pos.y, r, s.arena_height_mm - r)};
-        if (c.x != p.pos.x || c.y != p.pos.y) {
-          p.pos = c;
-          u.sim->place(p);
-        }
+        Robot r = body(u);
+        clamp_to_arena(s, r);
+        if (r.constrained) move(u, r);
       }
       sim_t_ += dt;
     }
@@ -153,6 +146,20 @@ class Rig {
   double frame_period() const { return 1.0 / cfg_.fps; }
 
  private:
+  // a unit as the simulator's contact rules see it (position only: a
+  // simulated brick keeps its own wheel speeds), and back
+  static Robot body(const Unit& u) {
+    Robot r;
+    r.pos = u.sim ? u.sim->pose().pos : u.still.pos;
+    return r;
+  }
+  static void move(Unit& u, const Robot& r) {
+    if (!u.sim) return;
+    Pose p = u.sim->pose();
+    p.pos = r.pos;
+    u.sim->place(p);
+  }
+
   const SessionConfig& cfg_;
   bool synthetic_;
   std::vector<Unit> units_;
@@ -164,6 +171,377 @@ class Rig {
 };
 
 nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
+
+// One session: calibration, then per trial a reset to new start points and the
+// trial itself, with the log. Every frame goes through next_frame.
+class Session {
+ public:
+  Session(const SessionConfig& cfg, const std::atomic<bool>& stop, const std::function<void(const cv::Mat&)>& on_frame);
+  SessionResult run();
+
+ private:
+  void calibrate();
+  // the robots to `start`: placed by the rig (synthetic), by hand (key), or
+  // driven there; empty when every one is there and still, else why not
+  std::string reset(const World& start, int k);
+  // one trial from where the robots stand; nullopt when stopped by a signal
+  std::optional<SessionTrial> play(int k);
+  // a simulated rig puts the robots without a brick at the start (and, unless
+  // they are to drive there, the others too)
+  void place(const World& start, bool drive_there);
+  // waits for the next frame, tracks it, shows it; false at the end of the source
+  bool next_frame();
+  void send(Unit& u, WheelPowers p);
+  void stop_all();
+  void annotate(cv::Mat& o) const;
+  void log(const nlohmann::json& j);
+  void log_trial(int k, const SessionTrial& st);
+  void save_learners() const;
+  Pose pose_of(std::size_t i) const { return Pose{tracker_.tracks()[i].pos, tracker_.tracks()[i].heading}; }
+
+  const SessionConfig& cfg_;
+  const SimConfig& sim_;
+  const std::atomic<bool>& stop_;
+  const std::function<void(const cv::Mat&)>& on_frame_;
+  Rig rig_;
+  std::size_t n_;
+  std::vector<std::unique_ptr<Agent>> agents_;
+  std::unique_ptr<Trial> trial_;
+  Rng start_rng_;
+  vision::Tracker tracker_;
+  vision::FieldCalibration cal_;
+  std::vector<double> top_speed_;   // each robot's, from its role (see the constructor)
+  std::vector<Vec2> heading_to_;    // drawn: where each robot is heading (nav point, or start in a reset)
+  std::vector<bool> heading_set_;
+  std::ofstream log_;
+  SessionResult result_;
+  long frames_ = 0;
+  cv::Mat img_;
+  double t_ = 0.0;  // session time of the last frame
+  std::vector<vision::Detection> seen_;
+};
+
+std::vector<int> markers_of(const SessionConfig& cfg) {
+  std::vector<int> m;
+  for (const auto& r : cfg.robots) m.push_back(r.marker);
+  return m;
+}
+
+Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
+                 const std::function<void(const cv::Mat&)>& on_frame)
+    : cfg_(cfg),
+      sim_(cfg.game.game.sim),
+      stop_(stop),
+      on_frame_(on_frame),
+      rig_(cfg),
+      n_(cfg.robots.size()),
+      start_rng_(derive_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed), 0)),
+      tracker_(cfg.tracker, markers_of(cfg)),
+      heading_to_(n_),
+      heading_set_(n_, false) {
+  // the agents, seeded as keepout play and train seed them (Match): the
+  // team's i-th attacker from derive_seed(seed, 1 + 2i), its i-th defender
+  // from derive_seed(seed, 2 + 2i), the start positions from derive_seed(seed, 0)
+  std::vector<Agent*> ptrs;
+  const auto seed = static_cast<std::uint64_t>(cfg.game.experiment.seed);
+  int in_team[2] = {0, 0};
+  for (std::size_t i = 0; i < n_; ++i) {
+    const Role role = cfg.robots[i].role;
+    const int member = in_team[static_cast<int>(role)]++;
+    const std::uint64_t agent_seed =
+        derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * member));
+    agents_.push_back(load_agent(cfg.robots[i].agent, role, cfg.game, agent_seed, cfg.learn));
+    // session.learn = false: every learner plays frozen, a fresh one too
+    if (!cfg.learn) agents_.back()->set_frozen(true);
+    ptrs.push_back(agents_.back().get());
+  }
+  trial_ = std::make_unique<Trial>(cfg.game.game, ptrs);
+  // each role's top speed: session.max_speed_mm_s for the faster role, the
+  // other in the game's ratio (the simulator's attacker is 1.5 times faster)
+  const double fastest = std::max(sim_.attacker.max_speed_mm_s, sim_.defender.max_speed_mm_s);
+  for (std::size_t i = 0; i < n_; ++i)
+    top_speed_.push_back(cfg.max_speed_mm_s * sim_.limits(cfg.robots[i].role).max_speed_mm_s / fastest);
+  if (!cfg.log.empty()) {
+    log_.open(cfg.log, std::ios::app);
+    if (!log_) throw std::runtime_error(fmt::format("{}: cannot open the log for appending", cfg.log));
+  }
+}
+
+void Session::log(const nlohmann::json& j) {
+  if (log_) log_ << j.dump() << "\n" << std::flush;
+}
+
+void Session::log_trial(int k, const SessionTrial& st) {
+  if (st.aborted)
+    log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
+  else
+    log({{"event", "trial"},
+         {"trial", k + 1},
+         {"outcome", std::string(to_string(st.outcome))},
+         {"duration_s", st.duration_s},
+         {"decisions", st.decisions}});
+}
+
+void Session::send(Unit& u, WheelPowers p) {
+  if (!u.brick) return;
+  if (p.left == u.sent.left && p.right == u.sent.right) return;
+  u.brick->set_power(cfg_.drive.left_port, p.left);
+  u.brick->set_power(cfg_.drive.right_port, p.right);
+  u.sent = p;
+  result_.telegrams += 2;
+}
+
+void Session::stop_all() {
+  for (Unit& u : rig_.units()) {
+    if (!u.brick) continue;
+    try {
+      u.brick->stop_motors();
+      ++result_.telegrams;
+    } catch (const std::exception&) {  // best effort; the Brick's destructor tries again
+    }
+    u.sent = {0, 0};
+  }
+}
+
+// the game over the camera's view: the zone, the ball, and where each robot
+// is heading (its navigation point in a trial, its start point in a reset)
+void Session::annotate(cv::Mat& o) const {
+  auto px = [&](Vec2 p) {
+    const Vec2 q = cal_.to_image(p);
+    return cv::Point(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
+  };
+  std::vector<cv::Point> zone;
+  for (int k = 0; k < kZoneSegments; ++k) {
+    const double a = 2 * kPi * k / kZoneSegments;
+    zone.push_back(px(sim_.target() + Vec2{std::cos(a), std::sin(a)} * sim_.zone_radius_mm));
+  }
+  cv::polylines(o, zone, true, cv::Scalar(200, 200, 0), 1, cv::LINE_AA);
+  cv::circle(o, px(sim_.target()), 4, cv::Scalar(0, 140, 255), cv::FILLED, cv::LINE_AA);
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (!heading_set_[i] || !tracker_.tracks()[i].usable()) continue;
+    const cv::Scalar colour = cfg_.robots[i].role == Role::kAttacker ? cv::Scalar(60, 180, 60) : cv::Scalar(200, 120, 40);
+    cv::line(o, px(tracker_.tracks()[i].pos), px(heading_to_[i]), colour, 1, cv::LINE_AA);
+    cv::drawMarker(o, px(heading_to_[i]), colour, cv::MARKER_CROSS, 10, 2, cv::LINE_AA);
+  }
+}
+
+bool Session::next_frame() {
+  rig_.wait_until(t_ + (frames_ == 0 ? 0.0 : rig_.frame_period()));
+  if (!rig_.frame(img_, t_)) return false;
+  ++frames_;
+  seen_ = vision::detect_markers(img_);
+  if (cal_.valid()) tracker_.update(t_, seen_, cal_);
+  if (on_frame_ && cal_.valid()) {
+    cv::Mat o = vision::overlay(img_, seen_, tracker_, cal_);
+    annotate(o);
+    on_frame_(o);
+  }
+  for (Unit& u : rig_.units())
+    if (u.brick) u.brick->keep_alive_if_due();
+  return true;
+}
+
+void Session::place(const World& start, bool drive_there) {
+  if (!rig_.synthetic()) return;
+  auto& units = rig_.units();
+  for (std::size_t i = 0; i < n_; ++i) {
+    const Vec2 p = start.robots[i].pos;
+    const Vec2 to_t = sim_.target() - p;
+    const Pose pose{p, std::atan2(to_t.y, to_t.x)};
+    // robots without a brick are put there by hand; with a brick, at the
+    // first trial or when a person resets them
+    if (!units[i].sim)
+      units[i].still = pose;
+    else if (!drive_there)
+      units[i].sim->place(pose);
+  }
+}
+
+// the configured pixels, or the corner markers
+void Session::calibrate() {
+  cal_ = pixel_calibration(cfg_);
+  if (!cal_.valid()) {
+    const std::array<Vec2, 4> at = corner_marker_positions(cfg_);
+    for (int k = 0; k < kCalibrationFrames && !cal_.valid(); ++k) {
+      if (!next_frame()) break;
+      if (auto c = vision::FieldCalibration::from_markers(seen_, cfg_.corner_markers, at)) cal_ = *c;
+    }
+    if (!cal_.valid()) {
+      std::string ids;
+      for (const auto& d : seen_) ids += (ids.empty() ? "" : ", ") + std::to_string(d.id);
+      throw std::runtime_error(fmt::format("calibration: corner markers {}, {}, {}, {} not all seen in {} frames of "
+                                           "{} (last frame showed: {})",
+                                           cfg_.corner_markers[0], cfg_.corner_markers[1], cfg_.corner_markers[2],
+                                           cfg_.corner_markers[3], frames_, cfg_.source, ids.empty() ? "none" : ids));
+    }
+  }
+  log({{"event", "calibrated"}, {"t", t_}, {"frames", frames_}});
+}
+
+std::string Session::reset(const World& start, int k) {
+  auto& units = rig_.units();
+  if (cfg_.reset == ResetMode::kKey && !rig_.synthetic()) {
+    fmt::print(stderr, "keepout robot: trial {}: place the robots at their start points, then press Enter:", k + 1);
+    for (std::size_t i = 0; i < n_; ++i)
+      fmt::print(stderr, " {}@({:.0f}, {:.0f})", cfg_.robots[i].marker, start.robots[i].pos.x, start.robots[i].pos.y);
+    fmt::print(stderr, "\n");
+    std::string line;
+    std::getline(std::cin, line);
+  }
+  // drive there (also after a manual placement: it settles the tracks)
+  const double t0 = t_;
+  bool ready = false;
+  while (!stop_ && next_frame()) {
+    bool all = true;
+    for (std::size_t i = 0; i < n_; ++i) {
+      const auto& s = tracker_.tracks()[i];
+      if (!s.usable()) {
+        all = false;
+        send(units[i], {0, 0});
+        continue;
+      }
+      const Vec2 goal = start.robots[i].pos;
+      heading_to_[i] = goal;
+      heading_set_[i] = true;
+      const bool there = distance(s.pos, goal) <= kAtStart_mm;
+      if (!units[i].brick) continue;  // nothing to drive: it is where it is
+      if (!there || norm(s.vel) > kSettled_mm_s) all = false;
+      send(units[i], there ? WheelPowers{} : drive_to(cfg_.drive, pose_of(i), goal, top_speed_[i]));
+    }
+    if (all && t_ - t0 > kMinReset_s) {
+      ready = true;
+      break;
+    }
+    if (t_ - t0 > cfg_.reset_timeout_s) break;
+  }
+  stop_all();
+  if (ready || stop_) return {};
+  std::string who;
+  for (std::size_t i = 0; i < n_; ++i) {
+    const auto& s = tracker_.tracks()[i];
+    who += fmt::format("; robot {} {} {:.0f} mm from its start at {:.0f} mm/s", cfg_.robots[i].marker,
+                       to_string(s.status), distance(s.pos, start.robots[i].pos), norm(s.vel));
+  }
+  return fmt::format("reset: not every robot reached its start point within {} s{}", cfg_.reset_timeout_s, who);
+}
+
+std::optional<SessionTrial> Session::play(int k) {
+  auto& units = rig_.units();
+  Trial& trial = *trial_;
+  SessionTrial st;
+  std::vector<Vec2> pos(n_), vel(n_);
+  for (std::size_t i = 0; i < n_; ++i) pos[i] = tracker_.tracks()[i].pos;
+  trial.begin_measured(pos);
+  const double t0 = t_;
+  double next_decision = t0;
+  double lost_since = -1;
+  bool running = true;
+  while (running && !stop_ && next_frame()) {
+    bool all = true;
+    for (std::size_t i = 0; i < n_; ++i) {
+      pos[i] = tracker_.tracks()[i].pos;
+      vel[i] = tracker_.tracks()[i].vel;
+      if (!tracker_.tracks()[i].usable() && !trial.world().robots[i].impeded) all = false;
+    }
+    if (!all) {  // someone is lost: hold still and wait
+      if (lost_since < 0) lost_since = t_;
+      for (Unit& u : units) send(u, {0, 0});
+      if (t_ - lost_since > cfg_.lost_timeout_s) {
+        st.aborted = true;
+        st.why = fmt::format("a robot was lost for {} s", cfg_.lost_timeout_s);
+        break;
+      }
+      continue;
+    }
+    lost_since = -1;
+    if (t_ + kDecisionSlack_s >= next_decision) {
+      const auto tick = static_cast<std::int64_t>(std::llround((t_ - t0) / sim_.tick_s));
+      running = trial.measure(pos, vel, tick);
+      next_decision += sim_.decision_period_s;
+      nlohmann::json robots = nlohmann::json::array();
+      for (std::size_t i = 0; i < n_; ++i)
+        robots.push_back({{"marker", cfg_.robots[i].marker},
+                          {"pos", vec(pos[i])},
+                          {"vel", vec(vel[i])},
+                          {"action", trial.actions()[i]},
+                          {"nav", vec(trial.world().robots[i].nav_point)},
+                          {"impeded", trial.world().robots[i].impeded}});
+      log({{"event", "decision"}, {"trial", k + 1}, {"t", std::round((t_ - t0) * 1000) / 1000}, {"robots", robots}});
+      if (!running) break;
+    }
+    for (std::size_t i = 0; i < n_; ++i) {
+      const Robot& r = trial.world().robots[i];
+      heading_to_[i] = r.nav_point;
+      send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg_.drive, pose_of(i), r.nav_point, top_speed_[i]));
+    }
+  }
+  stop_all();
+  if (stop_ && trial.result().outcome == Outcome::kRunning) return std::nullopt;
+  if (st.aborted || trial.result().outcome == Outcome::kRunning) {
+    if (!st.aborted) {
+      st.aborted = true;
+      st.source_ended = true;
+      st.why = "the camera's frames ended";
+    }
+    return st;
+  }
+  st.outcome = trial.result().outcome;
+  st.duration_s = trial.result().duration_s;
+  st.decisions = trial.result().decisions;
+  return st;
+}
+
+void Session::save_learners() const {
+  if (cfg_.save_dir.empty() || !cfg_.learn) return;
+  std::filesystem::create_directories(cfg_.save_dir);
+  for (std::size_t i = 0; i < n_; ++i)
+    if (const auto* la = dynamic_cast<const LearningAgent*>(agents_[i].get()))
+      save_checkpoint(*la, fmt::format("{}/robot{}_{}.ckpt", cfg_.save_dir, i + 1, to_string(cfg_.robots[i].role)));
+}
+
+SessionResult Session::run() {
+  const auto wall_start = Clock::now();
+  World start = start_world(cfg_.game.game, start_rng_);
+  place(start, false);  // before calibrating: nobody stands on a corner marker
+  try {
+    calibrate();
+    for (int k = 0; k < cfg_.trials && !stop_; ++k) {
+      if (k > 0) {
+        start = start_world(cfg_.game.game, start_rng_);
+        place(start, cfg_.reset == ResetMode::kDrive);
+      }
+      const std::string not_ready = reset(start, k);
+      if (stop_) break;
+      if (!not_ready.empty()) {
+        SessionTrial st;
+        st.aborted = true;
+        st.why = not_ready;
+        result_.trials.push_back(st);
+        ++result_.aborted;
+        log_trial(k, st);
+        continue;
+      }
+      const std::optional<SessionTrial> st = play(k);
+      if (!st) break;  // stopped by a signal
+      result_.trials.push_back(*st);
+      log_trial(k, *st);
+      if (st->aborted) {
+        ++result_.aborted;
+        if (st->source_ended) break;
+        continue;
+      }
+      (st->outcome == Outcome::kAttackerWins ? result_.attacker_wins : result_.defender_wins) += 1;
+    }
+  } catch (...) {
+    stop_all();
+    throw;
+  }
+  stop_all();
+  const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
+  result_.frame_rate = wall > 0 ? static_cast<double>(frames_) / wall : 0.0;
+  save_learners();
+  return result_;
+}
 
 }  // namespace
 
@@ -192,297 +570,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
   cfg.game.game.attackers = attackers;
   cfg.game.game.defenders = static_cast<int>(cfg.robots.size()) - attackers;
   validate(cfg.game.game);
-  const SimConfig& sim = cfg.game.game.sim;
-  Rig rig(cfg);
-  auto& units = rig.units();
-  const std::size_t n = units.size();
-
-  // the agents, seeded as keepout play and train seed them (Match): the
-  // team's i-th attacker from derive_seed(seed, 1 + 2i), its i-th defender
-  // from derive_seed(seed, 2 + 2i), the start positions from derive_seed(seed, 0)
-  std::vector<std::unique_ptr<Agent>> agents;
-  std::vector<Agent*> ptrs;
-  const auto seed = static_cast<std::uint64_t>(cfg.game.experiment.seed);
-  int in_team[2] = {0, 0};
-  for (std::size_t i = 0; i < n; ++i) {
-    const Role role = cfg.robots[i].role;
-    const int member = in_team[static_cast<int>(role)]++;
-    const std::uint64_t agent_seed =
-        derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * member));
-    agents.push_back(load_agent(cfg.robots[i].agent, role, cfg.game, agent_seed, cfg.learn));
-    // session.learn = false: every learner plays frozen, a fresh one too
-    if (!cfg.learn) agents.back()->set_frozen(true);
-    ptrs.push_back(agents.back().get());
-  }
-  Trial trial(cfg.game.game, ptrs);
-  Rng start_rng(derive_seed(seed, 0));
-
-  std::vector<int> markers;
-  for (const auto& r : cfg.robots) markers.push_back(r.marker);
-  vision::Tracker tracker(cfg.tracker, markers);
-  std::ofstream log;
-  if (!cfg.log.empty()) {
-    log.open(cfg.log, std::ios::app);
-    if (!log) throw std::runtime_error(fmt::format("{}: cannot open the log for appending", cfg.log));
-  }
-  auto write_log = [&](const nlohmann::json& j) {
-    if (log) log << j.dump() << "\n" << std::flush;
-  };
-
-  SessionResult result;
-  const auto wall_start = Clock::now();
-  long frames = 0;
-  cv::Mat img;
-  double t = 0.0;
-  std::vector<vision::Detection> seen;
-
-  auto send = [&](Unit& u, WheelPowers p) {
-    if (!u.brick) return;
-    if (p.left == u.sent.left && p.right == u.sent.right) return;
-    u.brick->set_power(cfg.drive.left_port, p.left);
-    u.brick->set_power(cfg.drive.right_port, p.right);
-    u.sent = p;
-    result.telegrams += 2;
-  };
-  auto stop_all = [&] {
-    for (Unit& u : units) {
-      if (!u.brick) continue;
-      try {
-        u.brick->stop_motors();
-        ++result.telegrams;
-      } catch (const std::exception&) {  // best effort; the Brick's destructor tries again
-      }
-      u.sent = {0, 0};
-    }
-  };
-  // the game over the camera's view: the zone, the ball, and where each robot
-  // is heading (its navigation point in a trial, its start point in a reset)
-  std::vector<Vec2> heading_to(n);
-  std::vector<bool> heading_set(n, false);
-  auto annotate = [&](cv::Mat& o, const vision::FieldCalibration& c) {
-    auto px = [&](Vec2 p) {
-      const Vec2 q = c.to_image(p);
-      return cv::Point(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
-    };
-    std::vector<cv::Point> zone;
-    for (int k = 0; k < 48; ++k) {
-      const double a = 2 * kPi * k / 48;
-      zone.push_back(px(sim.target() + Vec2{std::cos(a), std::sin(a)} * sim.zone_radius_mm));
-    }
-    cv::polylines(o, zone, true, cv::Scalar(200, 200, 0), 1, cv::LINE_AA);
-    cv::circle(o, px(sim.target()), 4, cv::Scalar(0, 140, 255), cv::FILLED, cv::LINE_AA);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!heading_set[i] || !tracker.tracks()[i].usable()) continue;
-      const cv::Scalar colour = cfg.robots[i].role == Role::kAttacker ? cv::Scalar(60, 180, 60) : cv::Scalar(200, 120, 40);
-      cv::line(o, px(tracker.tracks()[i].pos), px(heading_to[i]), colour, 1, cv::LINE_AA);
-      cv::drawMarker(o, px(heading_to[i]), colour, cv::MARKER_CROSS, 10, 2, cv::LINE_AA);
-    }
-  };
-  // one frame: detections, tracks; false at the end of the source
-  vision::FieldCalibration cal;
-  auto next_frame = [&]() {
-    rig.wait_until(t + (frames == 0 ? 0.0 : rig.frame_period()));
-    if (!rig.frame(img, t)) return false;
-    ++frames;
-    seen = vision::detect_markers(img);
-    if (cal.valid()) tracker.update(t, seen, cal);
-    if (on_frame && cal.valid()) {
-      cv::Mat o = vision::overlay(img, seen, tracker, cal);
-      annotate(o, cal);
-      on_frame(o);
-    }
-    for (Unit& u : units)
-      if (u.brick) u.brick->keep_alive_if_due();
-    return true;
-  };
-  // each role's top speed: session.max_speed_mm_s for the faster role, the
-  // other in the game's ratio (the simulator's attacker is 1.5 times faster)
-  std::vector<double> top_speed(n);
-  const double fastest = std::max(sim.attacker.max_speed_mm_s, sim.defender.max_speed_mm_s);
-  for (std::size_t i = 0; i < n; ++i)
-    top_speed[i] = cfg.max_speed_mm_s * sim.limits(cfg.robots[i].role).max_speed_mm_s / fastest;
-  auto pose_of = [&](std::size_t i) {
-    const auto& s = tracker.tracks()[i];
-    return Pose{s.pos, s.heading};
-  };
-
-  auto place = [&](const World& start, bool drive_there) {
-    if (!rig.synthetic()) return;
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec2 p = start.robots[i].pos;
-      const Vec2 to_t = sim.target() - p;
-      const Pose pose{p, std::atan2(to_t.y, to_t.x)};
-      // robots without a brick are put there by hand; with a brick, at the
-      // first trial or when a person resets them
-      if (!units[i].sim) units[i].still = pose;
-      else if (!drive_there) units[i].sim->place(pose);
-    }
-  };
-  World start = start_world(cfg.game.game, start_rng);
-  place(start, false);  // before calibrating: nobody stands on a corner marker
-  try {
-    // calibration: the configured pixels, or the corner markers
-    cal = pixel_calibration(cfg);
-    if (!cal.valid()) {
-      const std::array<Vec2, 4> at = corner_marker_positions(cfg);
-      for (int k = 0; k < 50 && !cal.valid(); ++k) {
-        if (!next_frame()) break;
-        if (auto c = vision::FieldCalibration::from_markers(seen, cfg.corner_markers, at)) cal = *c;
-      }
-      if (!cal.valid()) {
-        std::string ids;
-        for (const auto& d : seen) ids += (ids.empty() ? "" : ", ") + std::to_string(d.id);
-        throw std::runtime_error(fmt::format("calibration: corner markers {}, {}, {}, {} not all seen in {} frames of "
-                                             "{} (last frame showed: {})",
-                                             cfg.corner_markers[0], cfg.corner_markers[1], cfg.corner_markers[2],
-                                             cfg.corner_markers[3], frames, cfg.source, ids.empty() ? "none" : ids));
-      }
-    }
-    write_log({{"event", "calibrated"}, {"t", t}, {"frames", frames}});
-
-    for (int k = 0; k < cfg.trials && !stop; ++k) {
-      SessionTrial st;
-      // --- reset: to new start points ---
-      if (k > 0) {
-        start = start_world(cfg.game.game, start_rng);
-        place(start, cfg.reset == ResetMode::kDrive);
-      }
-      if (cfg.reset == ResetMode::kKey && !rig.synthetic()) {
-        fmt::print(stderr, "keepout robot: trial {}: place the robots at their start points, then press Enter:", k + 1);
-        for (std::size_t i = 0; i < n; ++i)
-          fmt::print(stderr, " {}@({:.0f}, {:.0f})", cfg.robots[i].marker, start.robots[i].pos.x, start.robots[i].pos.y);
-        fmt::print(stderr, "\n");
-        std::string line;
-        std::getline(std::cin, line);
-      }
-      // drive there (also after a manual placement: it settles the tracks)
-      const double reset_t0 = t;
-      bool ready = false;
-      while (!stop && next_frame()) {
-        bool all = true;
-        for (std::size_t i = 0; i < n; ++i) {
-          const auto& s = tracker.tracks()[i];
-          if (!s.usable()) {
-            all = false;
-            send(units[i], {0, 0});
-            continue;
-          }
-          const Vec2 goal = start.robots[i].pos;
-          heading_to[i] = goal;
-          heading_set[i] = true;
-          const bool there = distance(s.pos, goal) <= kAtStart_mm;
-          if (!units[i].brick) continue;  // nothing to drive: it is where it is
-          if (!there || norm(s.vel) > kSettled_mm_s) all = false;
-          send(units[i], there ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), goal, top_speed[i]));
-        }
-        if (all && t - reset_t0 > 0.2) {
-          ready = true;
-          break;
-        }
-        if (t - reset_t0 > cfg.reset_timeout_s) break;
-      }
-      stop_all();
-      if (stop) break;
-      if (!ready) {
-        st.aborted = true;
-        std::string who;
-        for (std::size_t i = 0; i < n; ++i) {
-          const auto& s = tracker.tracks()[i];
-          who += fmt::format("; robot {} {} {:.0f} mm from its start at {:.0f} mm/s", cfg.robots[i].marker,
-                             to_string(s.status), distance(s.pos, start.robots[i].pos), norm(s.vel));
-        }
-        st.why = fmt::format("reset: not every robot reached its start point within {} s{}", cfg.reset_timeout_s, who);
-        result.trials.push_back(st);
-        ++result.aborted;
-        write_log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
-        continue;
-      }
-      // --- the trial ---
-      std::vector<Vec2> pos(n), vel(n);
-      for (std::size_t i = 0; i < n; ++i) pos[i] = tracker.tracks()[i].pos;
-      trial.begin_measured(pos);
-      const double t0 = t;
-      double next_decision = t0;
-      double lost_since = -1;
-      bool running = true;
-      while (running && !stop && next_frame()) {
-        bool all = true;
-        for (std::size_t i = 0; i < n; ++i) {
-          pos[i] = tracker.tracks()[i].pos;
-          vel[i] = tracker.tracks()[i].vel;
-          if (!tracker.tracks()[i].usable() && !trial.world().robots[i].impeded) all = false;
-        }
-        if (!all) {  // someone is lost: hold still and wait
-          if (lost_since < 0) lost_since = t;
-          for (Unit& u : units) send(u, {0, 0});
-          if (t - lost_since > cfg.lost_timeout_s) {
-            st.aborted = true;
-            st.why = fmt::format("a robot was lost for {} s", cfg.lost_timeout_s);
-            break;
-          }
-          continue;
-        }
-        lost_since = -1;
-        if (t + 1e-9 >= next_decision) {
-          const auto tick = static_cast<std::int64_t>(std::llround((t - t0) / sim.tick_s));
-          running = trial.measure(pos, vel, tick);
-          next_decision += sim.decision_period_s;
-          nlohmann::json robots = nlohmann::json::array();
-          for (std::size_t i = 0; i < n; ++i)
-            robots.push_back({{"marker", cfg.robots[i].marker},
-                              {"pos", vec(pos[i])},
-                              {"vel", vec(vel[i])},
-                              {"action", trial.actions()[i]},
-                              {"nav", vec(trial.world().robots[i].nav_point)},
-                              {"impeded", trial.world().robots[i].impeded}});
-          write_log({{"event", "decision"}, {"trial", k + 1}, {"t", std::round((t - t0) * 1000) / 1000}, {"robots", robots}});
-          if (!running) break;
-        }
-        for (std::size_t i = 0; i < n; ++i) {
-          const Robot& r = trial.world().robots[i];
-          heading_to[i] = r.nav_point;
-          send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg.drive, pose_of(i), r.nav_point, top_speed[i]));
-        }
-      }
-      stop_all();
-      if (stop && trial.result().outcome == Outcome::kRunning) break;
-      if (st.aborted || trial.result().outcome == Outcome::kRunning) {
-        if (!st.aborted) {
-          st.aborted = true;
-          st.source_ended = true;
-          st.why = "the camera's frames ended";
-        }
-        ++result.aborted;
-        write_log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
-        result.trials.push_back(st);
-        if (st.source_ended) break;
-        continue;
-      }
-      st.outcome = trial.result().outcome;
-      st.duration_s = trial.result().duration_s;
-      st.decisions = trial.result().decisions;
-      (st.outcome == Outcome::kAttackerWins ? result.attacker_wins : result.defender_wins) += 1;
-      result.trials.push_back(st);
-      write_log({{"event", "trial"},
-                 {"trial", k + 1},
-                 {"outcome", std::string(to_string(st.outcome))},
-                 {"duration_s", st.duration_s},
-                 {"decisions", st.decisions}});
-    }
-  } catch (...) {
-    stop_all();
-    throw;
-  }
-  stop_all();
-  const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
-  result.frame_rate = wall > 0 ? static_cast<double>(frames) / wall : 0.0;
-  if (!cfg.save_dir.empty() && cfg.learn) {
-    std::filesystem::create_directories(cfg.save_dir);
-    for (std::size_t i = 0; i < n; ++i)
-      if (const auto* la = dynamic_cast<const LearningAgent*>(agents[i].get()))
-        save_checkpoint(*la, fmt::format("{}/robot{}_{}.ckpt", cfg.save_dir, i + 1, to_string(cfg.robots[i].role)));
-  }
-  return result;
+  return Session(cfg, stop, on_frame).run();
 }
 
 }  // namespace keepout::robot

@@ -96,29 +96,35 @@ void push_out_of_obstacles(const SimConfig& cfg, Robot& r) {
 // team-mates do not pass through each other: overlapping pairs are moved apart
 // equally along the line between them and lose their speed toward each other; true if any overlapped
 bool separate_team_mates(const SimConfig& cfg, World& w) {
-  const double gap = 2.0 * cfg.robot_radius_mm;
   bool any = false;
   for (std::size_t i = 0; i < w.robots.size(); ++i)
     for (std::size_t j = i + 1; j < w.robots.size(); ++j) {
       Robot& a = w.robots[i];
       Robot& b = w.robots[j];
       if (a.role != b.role || a.impeded || b.impeded) continue;
-      const Vec2 ab = b.pos - a.pos;
-      const double d2 = norm2(ab);
-      if (d2 >= gap * gap) continue;
-      const double d = std::sqrt(d2);
-      const Vec2 n = d > 0.0 ? ab * (1.0 / d) : Vec2{i < j ? 1.0 : -1.0, 0.0};
-      const double push = 0.5 * (gap - d) + kContactTolerance_mm;  // a hair more, so that rounds settle
-      a.pos -= n * push;
-      b.pos += n * push;
-      // each loses its own speed toward the other, as against a wall (so no robot speeds up)
-      const double a_in = dot(a.vel, n), b_in = dot(b.vel, n);
-      if (a_in > 0.0) a.vel -= n * a_in;
-      if (b_in < 0.0) b.vel -= n * b_in;
-      a.constrained = b.constrained = true;
-      any = true;
+      any |= separate(cfg, a, b);
     }
   return any;
+}
+
+}  // namespace
+
+bool separate(const SimConfig& cfg, Robot& a, Robot& b, double share_a) {
+  const double gap = 2.0 * cfg.robot_radius_mm;
+  const Vec2 ab = b.pos - a.pos;
+  const double d2 = norm2(ab);
+  if (d2 >= gap * gap) return false;
+  const double d = std::sqrt(d2);
+  const Vec2 n = d > 0.0 ? ab * (1.0 / d) : Vec2{1.0, 0.0};
+  const double push = (gap - d) + 2.0 * kContactTolerance_mm;  // a hair more, so that rounds settle
+  a.pos -= n * (push * share_a);
+  b.pos += n * (push * (1.0 - share_a));
+  // each loses its own speed toward the other, as against a wall (so no robot speeds up)
+  const double a_in = dot(a.vel, n), b_in = dot(b.vel, n);
+  if (a_in > 0.0) a.vel -= n * a_in;
+  if (b_in < 0.0) b.vel -= n * b_in;
+  a.constrained = b.constrained = true;
+  return true;
 }
 
 // walls clamp: the robot stops against the wall, no bounce
@@ -130,6 +136,8 @@ void clamp_to_arena(const SimConfig& cfg, Robot& r) {
   if (r.pos.y < rr) { r.pos.y = rr; r.vel.y = std::max(r.vel.y, 0.0); r.constrained = true; }
   if (r.pos.y > hi_y) { r.pos.y = hi_y; r.vel.y = std::min(r.vel.y, 0.0); r.constrained = true; }
 }
+
+namespace {
 
 // a defender may not enter the zone: it is held on the boundary and loses the
 // inward part of its velocity, sliding along the circle
