@@ -28,6 +28,16 @@ struct RobotSpec {
   std::string agent = "heuristic";  // random, heuristic, grawolf, pg, sarsa, ckpt:PATH
 };
 
+// how a robot's brick is reached, from RobotSpec::brick: "sim", "none",
+// "bt:ADDRESS" or a serial device's path
+enum class BrickLinkKind : std::uint8_t { kSimulated, kNone, kBluetooth, kSerial };
+struct BrickLink {
+  BrickLinkKind kind = BrickLinkKind::kSimulated;
+  std::string address;  // the RFCOMM address (bt:), or the device's path
+};
+// throws std::invalid_argument for "bt:" without an address and for ""
+BrickLink brick_link(std::string_view brick);
+
 // how the robots get to a trial's start: driven there, or placed by a person
 // who then presses Enter (session.reset)
 enum class ResetMode : std::uint8_t { kDrive, kKey };

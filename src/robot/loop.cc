@@ -46,25 +46,29 @@ class Rig {
     for (const RobotSpec& s : cfg.robots) {
       Unit u;
       u.spec = s;
-      const bool sim = s.brick == "sim";
-      if (sim != synthetic_ && s.brick != "none")
+      const BrickLink link = brick_link(s.brick);
+      const bool sim = link.kind == BrickLinkKind::kSimulated;
+      if (sim != synthetic_ && link.kind != BrickLinkKind::kNone)
         throw std::invalid_argument(
             fmt::format("{}: robot with marker {} has brick \"{}\" but the camera is \"{}\": simulated bricks "
                         "go with the synthetic camera, real bricks with a real one",
                         cfg.source_name, s.marker, s.brick, cfg.source));
-      if (sim) {
-        u.sim = std::make_unique<SimBrick>(cfg.drive, Pose{});
-        u.pty = std::make_unique<PtyBrick>(*u.sim);
-        const std::string path = u.pty->slave_path();
-        u.brick = std::make_unique<Brick>([path] { return open_serial(path); }, cfg.bricks);
-      } else if (s.brick != "none") {
-        const std::string b = s.brick;
-        if (b.rfind("bt:", 0) == 0) {
-          const std::string addr = b.substr(3);
-          u.brick = std::make_unique<Brick>([addr] { return open_rfcomm(addr); }, cfg.bricks);
-        } else {
-          u.brick = std::make_unique<Brick>([b] { return open_serial(b); }, cfg.bricks);
+      switch (link.kind) {
+        case BrickLinkKind::kSimulated: {
+          u.sim = std::make_unique<SimBrick>(cfg.drive, Pose{});
+          u.pty = std::make_unique<PtyBrick>(*u.sim);
+          const std::string path = u.pty->slave_path();
+          u.brick = std::make_unique<Brick>([path] { return open_serial(path); }, cfg.bricks);
+          break;
         }
+        case BrickLinkKind::kBluetooth:
+          u.brick = std::make_unique<Brick>([addr = link.address] { return open_rfcomm(addr); }, cfg.bricks);
+          break;
+        case BrickLinkKind::kSerial:
+          u.brick = std::make_unique<Brick>([path = link.address] { return open_serial(path); }, cfg.bricks);
+          break;
+        case BrickLinkKind::kNone:
+          break;
       }
       units_.push_back(std::move(u));
     }

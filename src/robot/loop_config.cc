@@ -210,6 +210,18 @@ const auto& key_list() { return keys::list_of<SessionConfig, SessionKeys>(); }
 
 }  // namespace
 
+BrickLink brick_link(std::string_view brick) {
+  if (brick == "sim") return {BrickLinkKind::kSimulated, {}};
+  if (brick == "none") return {BrickLinkKind::kNone, {}};
+  if (brick.starts_with("bt:")) {
+    if (brick.size() == 3) throw std::invalid_argument("bt: needs the brick's Bluetooth address, bt:00:16:53:01:02:03");
+    return {BrickLinkKind::kBluetooth, std::string(brick.substr(3))};
+  }
+  if (brick.empty())
+    throw std::invalid_argument("expected sim, none, bt:ADDRESS or a serial device (/dev/rfcomm0)");
+  return {BrickLinkKind::kSerial, std::string(brick)};
+}
+
 // (no [[robot]] is allowed here: keepout track reads robots.toml for its
 // calibration alone; run_session refuses a session without robots)
 void validate_session(const SessionConfig& s) {
@@ -224,6 +236,11 @@ void validate_session(const SessionConfig& s) {
     for (std::size_t j = 0; j < i; ++j)
       if (s.robots[j].marker == r.marker)
         fail(fmt::format("robot[{}].marker", i), fmt::format("robot[{}] has the same marker {}", j, r.marker));
+    try {
+      (void)brick_link(r.brick);
+    } catch (const std::invalid_argument& e) {
+      fail(fmt::format("robot[{}].brick", i), e.what());
+    }
     for (int c : s.corner_markers)
       if (c == r.marker && s.pixel_corners.empty())
         fail(fmt::format("robot[{}].marker", i), fmt::format("{} is a corner marker (calibration.corner_markers)", c));

@@ -200,6 +200,14 @@ TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
   EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\n").find("robots.toml:1:1: robot[0]: needs role and marker"),
             std::string::npos);
   EXPECT_NE(error(two, {"session.speed=1"}).find("unknown key 'session.speed'; keys in [session]"), std::string::npos);
+  EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"bt:\"\n")
+                .find("robots.toml:4:9: robot[0].brick: bt: needs the brick's Bluetooth address"),
+            std::string::npos);
+  EXPECT_EQ(brick_link("bt:00:16:53:01:02:03").kind, BrickLinkKind::kBluetooth);
+  EXPECT_EQ(brick_link("bt:00:16:53:01:02:03").address, "00:16:53:01:02:03");
+  EXPECT_EQ(brick_link("/dev/rfcomm0").kind, BrickLinkKind::kSerial);
+  EXPECT_EQ(brick_link("sim").kind, BrickLinkKind::kSimulated);
+  EXPECT_EQ(brick_link("none").kind, BrickLinkKind::kNone);
   std::ofstream(f) << "[session]\ntrials = 2\n";  // keepout track reads a calibration alone
   const SessionConfig none = read_session(f.string());
   std::atomic<bool> stop{false};
