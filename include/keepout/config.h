@@ -9,11 +9,19 @@
 #include <vector>
 
 #include "keepout/game.h"
+#include "keepout/names.h"
 #include "keepout/learn.h"
 
 namespace keepout {
 
 // --- configuration -----------------------------------------------------------
+
+// how the runs of an experiment's cell are played and counted: "online",
+// `trials` trials from scratch, all counted (the report's protocol);
+// "train-eval", `train_trials` learning, then `eval_trials` frozen, the latter counted
+enum class Protocol : std::uint8_t { kOnline, kTrainEval };
+inline constexpr Name<Protocol> kProtocolNames[] = {{"online", Protocol::kOnline}, {"train-eval", Protocol::kTrainEval}};
+std::string_view to_string(Protocol p);
 
 // what `keepout experiment` runs: every pairing under every protocol at every
 // point of the sweep grid, `seeds` independent runs each
@@ -21,9 +29,7 @@ struct ExperimentConfig {
   std::string name = "experiment";
   std::int64_t seed = 1;
   int seeds = 10;
-  // "online": `trials` trials from scratch, all counted (the report's protocol);
-  // "train-eval": `train_trials` learning, then `eval_trials` frozen, the latter counted
-  std::vector<std::string> protocols = {"online"};
+  std::vector<Protocol> protocols = {Protocol::kOnline};
   std::vector<std::string> pairings = {"random:random"};  // "attacker:defender" (split_pairing)
   int trials = 150;
   int train_trials = 20000;

@@ -43,7 +43,7 @@ struct Cell {
   int index = 0;
   std::string attacker;
   std::string defender;
-  std::string protocol;           // "online" or "train-eval"
+  Protocol protocol = Protocol::kOnline;
   std::vector<std::string> grid;  // "key=value" for each sweep axis
   Config config;                  // with the grid point applied
 };

@@ -97,7 +97,7 @@ int experiment(const ExperimentArgs& a) {
           R"({}{{"attacker":"{}","defender":"{}","protocol":"{}","grid":[{}],"runs":{},"trials":{},)"
           R"("attacker_win_mean":{},"attacker_win_ci95":[{},{}],"pooled_ci95":[{},{}],)"
           R"("defender_win_mean":{},"impeded":{},"timeouts":{},"mean_trial_seconds":{})",
-          cells.empty() ? "" : ",", s.cell->attacker, s.cell->defender, s.cell->protocol, grid,
+          cells.empty() ? "" : ",", s.cell->attacker, s.cell->defender, to_string(s.cell->protocol), grid,
           s.attacker.n, s.total.trials, s.attacker.mean, lo, hi, s.pooled.lo, s.pooled.hi,
           1.0 - s.attacker.mean, s.total.impeded, s.total.timeouts, s.total.mean_trial_seconds());
       if (!std::isnan(s.report)) cells += fmt::format(R"(,"report":{},"z":{})", s.report, s.z);
@@ -129,7 +129,7 @@ int experiment(const ExperimentArgs& a) {
         : o.n > 0  ? fmt::format("{:<24}  ", fmt::format("{:.3f} [{:.3f}, {:.3f}]", o.mean, bounds(o).lo,
                                                           bounds(o).hi))
                    : fmt::format("{:<24}  ", "");
-    fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}{}\n", s.cell->protocol, s.cell->attacker,
+    fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}{}\n", to_string(s.cell->protocol), s.cell->attacker,
                s.cell->defender, s.attacker.mean,
                fmt::format("[{:.3f}, {:.3f}]", bounds(s.attacker).lo, bounds(s.attacker).hi),
                std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), other, verdict(s));
@@ -138,7 +138,7 @@ int experiment(const ExperimentArgs& a) {
   std::string note = fmt::format("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval",
                                  plan.seeds);
   for (const auto& p : e.protocols)
-    note += p == "online" ? fmt::format("; online: {} trials a run from scratch", plan.trials)
+    note += p == Protocol::kOnline ? fmt::format("; online: {} trials a run from scratch", plan.trials)
                           : fmt::format("; train-eval: {} learning trials, then {} frozen (learners: {}; "
                                         "then {} more, {})", plan.train_trials, plan.eval_trials, to_string(counted),
                                         plan.eval_trials, to_string(other_evaluation(counted)));

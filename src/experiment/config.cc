@@ -23,6 +23,9 @@ static std::span<const Name<Cooperation>> choices(Cooperation) { return kCoopera
 static std::span<const Name<RewardKind>> choices(RewardKind) { return kRewardKindNames; }
 static std::span<const Name<Exploration>> choices(Exploration) { return kExplorationNames; }
 static std::span<const Name<TileMode>> choices(TileMode) { return kTileModeNames; }
+static std::span<const Name<Protocol>> choices(Protocol) { return kProtocolNames; }
+
+std::string_view to_string(Protocol p) { return name_in(kProtocolNames, p); }
 
 // the static obstacles of arena.obstacles, in TOML and from it
 static std::string format_value(const std::vector<Obstacle>& v);
@@ -177,9 +180,6 @@ void validate_experiment(const ExperimentConfig& e) {
                         {e.quick_eval_trials, "experiment.quick_eval_trials"}})
     if (v < 1) fail(key, "must be at least 1");
   if (e.protocols.empty()) fail("experiment.protocols", "must name at least one protocol");
-  for (const auto& p : e.protocols)
-    if (p != "online" && p != "train-eval")
-      fail("experiment.protocols", fmt::format("unknown protocol \"{}\"; known: \"online\", \"train-eval\"", p));
   if (e.pairings.empty()) fail("experiment.pairings", "must name at least one pairing");
   for (const auto& p : e.pairings) {
     try {

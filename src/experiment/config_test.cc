@@ -154,6 +154,13 @@ TEST(Config, EnumNamesComeFromTheirOneTable) {
   EXPECT_EQ(value_in(kEvalPolicyNames, "greedyish"), std::nullopt);
   EXPECT_THAT(error_of([] { ConfigBuilder().set("evaluation.policy=greedyish").build(); }),
               AllOf(HasSubstr("sample"), HasSubstr("greedy")));
+  // an array of an enum: the experiment's protocols, each element checked where it stands
+  const Config both = ConfigBuilder().set("experiment.protocols=[\"train-eval\", \"online\"]").build();
+  EXPECT_EQ(both.experiment.protocols, (std::vector<Protocol>{Protocol::kTrainEval, Protocol::kOnline}));
+  EXPECT_THAT(dump_config(both), HasSubstr("protocols = ['train-eval', 'online']"));
+  for (const auto& [name, value] : kProtocolNames) EXPECT_EQ(to_string(value), name);
+  EXPECT_THAT(error_of([] { ConfigBuilder().text("[experiment]\nprotocols = [\"online\", \"batch\"]\n", "e.toml"); }),
+              HasSubstr("e.toml:2:24: experiment.protocols: expected one of \"online\", \"train-eval\", got a string \"batch\""));
 }
 
 // validate() throws the key and the message as data, for callers that build configs in code

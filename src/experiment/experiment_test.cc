@@ -43,8 +43,8 @@ TEST(Plan, ExpandsPairingsProtocolsGridAndSeeds) {
   EXPECT_EQ(p.runs.size(), p.cells.size() * 3);
   EXPECT_EQ(p.cells[0].grid, (std::vector<std::string>{"reward.kind='terminal'", "rules.time_limit_s=5"}));
   EXPECT_EQ(p.cells[4].grid, (std::vector<std::string>{"reward.kind='terminal'", "rules.time_limit_s=10"}));
-  EXPECT_EQ(p.cells[0].protocol, "online");
-  EXPECT_EQ(p.cells[2].protocol, "train-eval");
+  EXPECT_EQ(p.cells[0].protocol, Protocol::kOnline);
+  EXPECT_EQ(p.cells[2].protocol, Protocol::kTrainEval);
   EXPECT_EQ(p.cells[1].attacker, "random");
   EXPECT_EQ(p.cells[4].config.game.sim.time_limit_s, 10.0);
   EXPECT_EQ(p.cells[8].config.game.reward.kind, RewardKind::kShaped);
@@ -165,7 +165,7 @@ block = 100
     int with_other = 0;
     for (const CellSummary& s : summary) {
       const bool learner = s.cell->attacker == "grawolf";
-      if (s.cell->protocol == "train-eval" && learner) {
+      if (s.cell->protocol == Protocol::kTrainEval && learner) {
         EXPECT_EQ(s.other_evaluation.n, 3) << s.cell->index;
         ++with_other;
       } else {
@@ -176,7 +176,7 @@ block = 100
     for (const RunResult& r : results) {
       const Cell& c = p.cells[static_cast<std::size_t>(p.runs[static_cast<std::size_t>(r.run)].cell)];
       const bool has = std::any_of(r.blocks.begin(), r.blocks.end(), [&](const Block& k) { return k.phase == other; });
-      EXPECT_EQ(has, c.protocol == "train-eval" && c.attacker == "grawolf") << r.run;
+      EXPECT_EQ(has, c.protocol == Protocol::kTrainEval && c.attacker == "grawolf") << r.run;
     }
     // greedy play of a GraWoLF attacker trained 3000 trials beats its sampled play
     for (const CellSummary& s : summary)

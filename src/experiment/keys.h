@@ -88,6 +88,16 @@ std::string format_value(E v) {
   return "\"?\"";
 }
 
+template <class E>
+  requires std::is_enum_v<E>
+std::string format_value(const std::vector<E>& v) {
+  std::string out = "[";
+  for (E x : v)
+    for (auto [name, value] : choices(x))
+      if (value == x) out += (out.size() > 1 ? ", " : "") + quote_toml(name);
+  return out + "]";
+}
+
 inline std::string_view type_name(const toml::node& n) {
   switch (n.type()) {
     case toml::node_type::table: return "a table";
@@ -204,6 +214,32 @@ struct Assign {
     for (auto [name, value] : choices(field))
       allowed += fmt::format("{}\"{}\"", allowed.empty() ? "" : " or ", name);
     fail(allowed);
+  }
+  // an array of an enum's names
+  template <class E>
+    requires std::is_enum_v<E>
+  void operator()(std::vector<E>& field) const {
+    auto a = node.as_array();
+    std::string allowed;
+    for (auto [name, value] : choices(E{}))
+      allowed += fmt::format("{}\"{}\"", allowed.empty() ? "" : ", ", name);
+    if (a == nullptr) fail(fmt::format("an array of {}", allowed));
+    std::vector<E> out;
+    for (const auto& x : *a) {
+      const auto s = x.as_string();
+      bool found = false;
+      if (s != nullptr)
+        for (auto [name, value] : choices(E{}))
+          if (name == s->get()) {
+            out.push_back(value);
+            found = true;
+          }
+      if (!found) {
+        const Assign element{x, key, location(source, x.source()), source};
+        element.fail(fmt::format("one of {}", allowed));
+      }
+    }
+    field = std::move(out);
   }
   // a type of a key list's own: assign(*this, field) in its namespace
   template <class T>

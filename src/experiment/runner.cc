@@ -158,7 +158,7 @@ RunResult execute_run(const Plan& plan, const RunSpec& run) {
   Match m(cfg, cell.attacker, cell.defender, run.seed);
   RunResult out;
   out.run = run.index;
-  if (cell.protocol == "online") {
+  if (cell.protocol == Protocol::kOnline) {
     play_blocks(m, plan.trials, plan.block, "online", out, true);
   } else {
     play_blocks(m, plan.train_trials, plan.block, "train", out, false);

@@ -293,7 +293,7 @@ std::int64_t ResultStore::open_experiment(const Plan& plan, bool resume) {
   Stmt c(db_, "INSERT INTO cells VALUES(?,?,?,?,?,?)", path_);
   for (const Cell& cell : plan.cells) {
     c.bind(1, id).bind(2, std::int64_t{cell.index}).bind(3, cell.attacker).bind(4, cell.defender)
-        .bind(5, cell.protocol).bind(6, join(cell.grid));
+        .bind(5, std::string(to_string(cell.protocol))).bind(6, join(cell.grid));
     c.run();
   }
   exec(db_, "COMMIT", path_);
