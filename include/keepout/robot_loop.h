@@ -79,8 +79,7 @@ struct SessionConfig {
 std::array<Vec2, 4> corner_marker_positions(const SessionConfig& s);
 vision::FieldCalibration pixel_calibration(const SessionConfig& s);
 
-// reads robots.toml: errors name the file, the line and the key
-// robots.toml, then --set overrides: a key of robots.toml (docs/ROBOTS.md) or
+// reads robots.toml, then --set overrides: a key of robots.toml (docs/ROBOTS.md) or
 // else of the game config. Errors are ConfigErrors naming file:line:col (or
 // the --set) and the key, as the game config's are
 SessionConfig read_session(const std::string& path, const std::vector<std::string>& sets = {});
