@@ -167,8 +167,9 @@ std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> 
 
 // --- agents and checkpoints on disk -----------------------------------------
 
-// writes the agent's checkpoint atomically (temporary, fsync, rename)
-void save_checkpoint(const LearningAgent& agent, const std::string& path);
+// writes the agent's checkpoint atomically (temporary, fsync, rename); false,
+// writing nothing, for an agent with nothing learned to save
+bool save_checkpoint(const Agent& agent, const std::string& path);
 // reads one; errors name the file and what is wrong with it
 Checkpoint read_checkpoint(const std::string& path);
 

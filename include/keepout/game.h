@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -174,6 +175,15 @@ class Agent {
   // the action probabilities of its last decision, for a viewer (out holds K);
   // false when the agent has none to show
   virtual bool last_policy(std::span<double> /*out*/) const { return false; }
+  // its learned state as checkpoint bytes (docs/ALGORITHMS.md), to be saved;
+  // empty for an agent with nothing learned to save
+  virtual std::string checkpoint() const { return {}; }
+  // the learning steps WoLF judged winning, of all it judged (eq. 8), since
+  // construction or load: {0, 0} for an agent without WoLF's judgement
+  struct WolfSteps {
+    std::int64_t winning = 0, judged = 0;
+  };
+  virtual WolfSteps wolf_steps() const { return {}; }
 };
 
 // --- trials ------------------------------------------------------------------

@@ -504,6 +504,8 @@ class LearningAgent final : public Agent {
     learner_->policy(phi_, out);
     return true;
   }
+  std::string checkpoint() const override;  // encode_checkpoint(*this)
+  WolfSteps wolf_steps() const override;
 
  private:
   template <class F>

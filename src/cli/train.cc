@@ -27,16 +27,10 @@ struct TrainArgs {
   bool json = false;
 };
 
-// a GraWoLF/PG learner's count of the learning steps WoLF judged winning (zero
-// for any other agent); share() is the fraction between two counts, NaN when
-// no step was judged
-struct WinningSteps {
-  std::int64_t winning = 0, judged = 0;
-};
-WinningSteps winning_steps(const LearningAgent* l) {
-  const auto* g = l ? dynamic_cast<const GraWolf*>(&l->learner()) : nullptr;
-  return g ? WinningSteps{g->winning_steps(), g->judged_steps()} : WinningSteps{};
-}
+// the share of learning steps WoLF judged winning between two counts, NaN when
+// no step was judged (an agent without WoLF's judgement judges none)
+using WinningSteps = Agent::WolfSteps;
+WinningSteps winning_steps(const Agent* l) { return l ? l->wolf_steps() : WinningSteps{}; }
 double share(const WinningSteps& now, const WinningSteps& then) {
   const std::int64_t n = now.judged - then.judged;
   return n > 0 ? static_cast<double>(now.winning - then.winning) / static_cast<double>(n)
@@ -44,19 +38,19 @@ double share(const WinningSteps& now, const WinningSteps& then) {
 }
 
 // the learners frozen for `trials` trials under `policy`, then learning again
-WinTable evaluate(Match& match, const std::array<LearningAgent*, 2>& learners, EvalPolicy policy, std::int64_t trials,
+WinTable evaluate(Match& match, const std::array<Agent*, 2>& learners, EvalPolicy policy, std::int64_t trials,
                   EvalPolicy restore) {
-  for (LearningAgent* l : learners)
+  for (Agent* l : learners)
     if (l) {
-      l->learner().set_frozen(true);
-      l->learner().set_evaluation(policy);
+      l->set_frozen(true);
+      l->set_evaluation(policy);
     }
   WinTable t;
   for (std::int64_t i = 0; i < trials; ++i) t.add(match.run());
-  for (LearningAgent* l : learners)
+  for (Agent* l : learners)
     if (l) {
-      l->learner().set_frozen(false);
-      l->learner().set_evaluation(restore);
+      l->set_frozen(false);
+      l->set_evaluation(restore);
     }
   return t;
 }
@@ -64,8 +58,10 @@ WinTable evaluate(Match& match, const std::array<LearningAgent*, 2>& learners, E
 int train(const TrainArgs& a) {
   const Config cfg = a.config.build();
   Match match(cfg, a.attacker, a.defender, a.seed, true);
-  const std::array<LearningAgent*, 2> learners = {dynamic_cast<LearningAgent*>(&match.attacker()),
-                                                 dynamic_cast<LearningAgent*>(&match.defender())};
+  // the agents that learn (set_frozen(false) says whether an agent learns at all)
+  std::array<Agent*, 2> learners = {&match.attacker(), &match.defender()};
+  for (Agent*& l : learners)
+    if (!l->set_frozen(false)) l = nullptr;
   if (learners[0] == nullptr && learners[1] == nullptr)
     throw std::invalid_argument("keepout train: neither agent learns (use grawolf, pg, sarsa or ckpt:PATH)");
   // a --save that cannot be written fails now, not after the training
@@ -73,8 +69,9 @@ int train(const TrainArgs& a) {
     std::error_code ec;
     std::filesystem::create_directories(a.save, ec);
     if (ec) throw std::runtime_error(fmt::format("--save {}: cannot create the folder: {}", a.save, ec.message()));
-    for (const LearningAgent* l : learners)
-      if (l) AtomicFile((std::filesystem::path(a.save) / (std::string(to_string(l->role())) + ".ckpt")).string());
+    for (int r = 0; r < 2; ++r)
+      if (learners[static_cast<std::size_t>(r)])
+        AtomicFile((std::filesystem::path(a.save) / (std::string(to_string(static_cast<Role>(r))) + ".ckpt")).string());
   }
 
   if (!a.json)
@@ -128,9 +125,10 @@ int train(const TrainArgs& a) {
   nlohmann::ordered_json saved = nlohmann::ordered_json::array();
   if (!a.save.empty()) {
     std::filesystem::create_directories(a.save);
-    for (LearningAgent* l : {learners[0], learners[1]}) {
+    for (int r = 0; r < 2; ++r) {
+      const Agent* l = learners[static_cast<std::size_t>(r)];
       if (l == nullptr) continue;
-      const std::string path = (std::filesystem::path(a.save) / (std::string(to_string(l->role())) + ".ckpt")).string();
+      const std::string path = (std::filesystem::path(a.save) / (std::string(to_string(static_cast<Role>(r))) + ".ckpt")).string();
       save_checkpoint(*l, path);
       saved.push_back(path);
       if (!a.json) fmt::print("saved {}\n", path);

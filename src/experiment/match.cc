@@ -8,10 +8,13 @@
 
 namespace keepout {
 
-void save_checkpoint(const LearningAgent& agent, const std::string& path) {
+bool save_checkpoint(const Agent& agent, const std::string& path) {
+  const std::string bytes = agent.checkpoint();
+  if (bytes.empty()) return false;
   AtomicFile f(path);
-  f.stream() << encode_checkpoint(agent);
+  f.stream() << bytes;
   f.commit();
+  return true;
 }
 
 Checkpoint read_checkpoint(const std::string& path) {

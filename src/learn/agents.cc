@@ -428,6 +428,13 @@ std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& 
   return fnv1a(s);  // FNV-1a, 64 bit
 }
 
+std::string LearningAgent::checkpoint() const { return encode_checkpoint(*this); }
+
+Agent::WolfSteps LearningAgent::wolf_steps() const {
+  const auto* g = dynamic_cast<const GraWolf*>(learner_.get());  // GraWoLF and PG judge; SARSA does not
+  return g ? WolfSteps{g->winning_steps(), g->judged_steps()} : WolfSteps{};
+}
+
 std::string encode_checkpoint(const LearningAgent& agent) {
   const Learner& l = agent.learner();
   const TileConfig& tiles = agent.tiles().config();

@@ -276,6 +276,30 @@ TEST_F(Checkpoints, SettingsAreStoredByName) {
             learner_config_hash(TileConfig{}, LearnerConfig{}, 7, Learner::Kind::kGraWolf));
 }
 
+// what callers need of a learner comes through Agent, without a downcast: its
+// checkpoint, its WoLF judgements, learning on and off
+TEST_F(Checkpoints, AgentsSayWhatTheyLearnedWithoutADowncast) {
+  Rng rng(3);
+  RandomAgent opponent(4);
+  auto grawolf = trained("grawolf", 20, rng, opponent);
+  auto sarsa = trained("sarsa", 20, rng, opponent);
+  const Agent& g = *grawolf;
+  EXPECT_EQ(g.checkpoint(), encode_checkpoint(la(*grawolf)));
+  EXPECT_GT(g.wolf_steps().judged, 0);
+  EXPECT_LE(g.wolf_steps().winning, g.wolf_steps().judged);
+  EXPECT_EQ(sarsa->wolf_steps().judged, 0);  // SARSA has no WoLF
+  EXPECT_TRUE(opponent.checkpoint().empty());
+  EXPECT_EQ(opponent.wolf_steps().judged, 0);
+  EXPECT_FALSE(opponent.set_frozen(true));
+  EXPECT_TRUE(sarsa->set_frozen(true));
+  const std::string file = path("keepout_capability.ckpt");
+  EXPECT_FALSE(save_checkpoint(opponent, file));
+  EXPECT_FALSE(std::filesystem::exists(file));
+  EXPECT_TRUE(save_checkpoint(g, file));
+  EXPECT_EQ(read_checkpoint(file).agent->checkpoint(), g.checkpoint());
+  std::filesystem::remove(file);
+}
+
 TEST_F(Checkpoints, DamagedFilesFailClearly) {
   Rng rng(3);
   RandomAgent opponent(4);

@@ -498,9 +498,8 @@ std::optional<SessionTrial> Session::play(int k) {
 void Session::save_learners() const {
   if (cfg_.save_dir.empty() || !cfg_.learn) return;
   std::filesystem::create_directories(cfg_.save_dir);
-  for (std::size_t i = 0; i < n_; ++i)
-    if (const auto* la = dynamic_cast<const LearningAgent*>(agents_[i].get()))
-      save_checkpoint(*la, fmt::format("{}/robot{}_{}.ckpt", cfg_.save_dir, i + 1, to_string(cfg_.robots[i].role)));
+  for (std::size_t i = 0; i < n_; ++i)  // the agents that learn; the others have nothing to save
+    save_checkpoint(*agents_[i], fmt::format("{}/robot{}_{}.ckpt", cfg_.save_dir, i + 1, to_string(cfg_.robots[i].role)));
 }
 
 SessionResult Session::run() {
