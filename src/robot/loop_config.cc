@@ -45,7 +45,9 @@ static std::string format_value(const Duration<D>& d) {
 static void assign(const keys::Assign& to, Duration<Millis>& d) {
   auto i = to.node.as_integer();
   if (i == nullptr) to.fail("an integer");
-  if (i->get() < 0 || i->get() > 1'000'000'000 / d.ms_per_unit) to.fail_at(to.key, "must be in [0, 1e9] ms");
+  const std::int64_t most = 1'000'000'000 / d.ms_per_unit;  // 1e9 ms, in the key's unit
+  if (i->get() < 0 || i->get() > most)
+    to.fail_at(to.key, fmt::format("must be in [0, {}] (got {})", most, i->get()));
   d.value = Millis{i->get() * d.ms_per_unit};
 }
 

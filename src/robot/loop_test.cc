@@ -195,7 +195,10 @@ TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
   EXPECT_NE(error(two + "[calibration]\npixel_corners = [[1, 2]]\n")
                 .find("robots.toml:8:17: calibration.pixel_corners: must be 4 points"),
             std::string::npos);
-  EXPECT_NE(error(two + "[bricks]\npace_ms = -1\n").find("robots.toml:8:11: bricks.pace_ms: must be in [0, 1e9] ms"),
+  EXPECT_NE(error(two + "[bricks]\npace_ms = -1\n").find("robots.toml:8:11: bricks.pace_ms: must be in [0, 1000000000] (got -1)"),
+            std::string::npos);
+  EXPECT_NE(error(two + "[bricks]\nkeep_alive_s = -1\n")
+                .find("robots.toml:8:16: bricks.keep_alive_s: must be in [0, 1000000] (got -1)"),
             std::string::npos);
   EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\n").find("robots.toml:1:1: robot[0]: needs role and marker"),
             std::string::npos);
