@@ -219,11 +219,13 @@ struct Assign {
   template <class E>
     requires std::is_enum_v<E>
   void operator()(std::vector<E>& field) const {
+    const auto allowed = [] {  // built only for an error
+      std::string names;
+      for (auto [name, value] : choices(E{})) names += fmt::format("{}\"{}\"", names.empty() ? "" : ", ", name);
+      return names;
+    };
     auto a = node.as_array();
-    std::string allowed;
-    for (auto [name, value] : choices(E{}))
-      allowed += fmt::format("{}\"{}\"", allowed.empty() ? "" : ", ", name);
-    if (a == nullptr) fail(fmt::format("an array of {}", allowed));
+    if (a == nullptr) fail(fmt::format("an array of {}", allowed()));
     std::vector<E> out;
     for (const auto& x : *a) {
       const auto s = x.as_string();
@@ -236,7 +238,7 @@ struct Assign {
           }
       if (!found) {
         const Assign element{x, key, location(source, x.source()), source};
-        element.fail(fmt::format("one of {}", allowed));
+        element.fail(fmt::format("one of {}", allowed()));
       }
     }
     field = std::move(out);

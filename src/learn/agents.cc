@@ -393,11 +393,16 @@ std::uint32_t crc32_of(std::string_view s) {
       crc32(0L, reinterpret_cast<const Bytef*>(s.data()), static_cast<uInt>(s.size())));
 }
 
-}  // namespace
-
-namespace {
-
-std::uint64_t fnv1a(std::string_view s) {
+// FNV-1a, 64 bit, of the kind, K, the layout, the settings as `put_settings`
+// writes them for hashing, and the team-mate inputs when not 0
+std::uint64_t config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions, Learner::Kind kind,
+                          int mate_features, void (*put_settings)(std::string&, const LearnerConfig&, bool)) {
+  std::string s;
+  bytes::put_u8(s, static_cast<std::uint8_t>(kind));
+  bytes::put_u32(s, static_cast<std::uint32_t>(actions));
+  put_tiles(s, tiles);
+  put_settings(s, cfg, true);
+  if (mate_features != 0) bytes::put_u8(s, static_cast<std::uint8_t>(mate_features));
   std::uint64_t h = 0xcbf29ce484222325ULL;
   for (char c : s) h = (h ^ static_cast<unsigned char>(c)) * 0x100000001b3ULL;
   return h;
@@ -406,26 +411,14 @@ std::uint64_t fnv1a(std::string_view s) {
 // the hash of formats 1 to 3, to check what they stored
 std::uint64_t legacy_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions, Learner::Kind kind,
                                  int mate_features) {
-  std::string s;
-  bytes::put_u8(s, static_cast<std::uint8_t>(kind));
-  bytes::put_u32(s, static_cast<std::uint32_t>(actions));
-  put_tiles(s, tiles);
-  put_legacy_learner_config(s, cfg, true);
-  if (mate_features != 0) bytes::put_u8(s, static_cast<std::uint8_t>(mate_features));
-  return fnv1a(s);
+  return config_hash(tiles, cfg, actions, kind, mate_features, put_legacy_learner_config);
 }
 
 }  // namespace
 
 std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& cfg, int actions,
                                   Learner::Kind kind, int mate_features) {
-  std::string s;
-  bytes::put_u8(s, static_cast<std::uint8_t>(kind));
-  bytes::put_u32(s, static_cast<std::uint32_t>(actions));
-  put_tiles(s, tiles);
-  put_learner_settings(s, cfg, true);
-  if (mate_features != 0) bytes::put_u8(s, static_cast<std::uint8_t>(mate_features));
-  return fnv1a(s);  // FNV-1a, 64 bit
+  return config_hash(tiles, cfg, actions, kind, mate_features, put_learner_settings);
 }
 
 std::string LearningAgent::checkpoint() const { return encode_checkpoint(*this); }

@@ -431,7 +431,7 @@ void with_tilings(int n, F&& f) {
 }
 
 bool fast_path(int num_tilings) {
-  return num_tilings <= kMaxFastTilings && (num_tilings & (num_tilings - 1)) == 0;
+  return num_tilings >= 1 && num_tilings <= kMaxFastTilings && (num_tilings & (num_tilings - 1)) == 0;
 }
 
 // --- the reference path: any number of tilings, one tuple at a time ------------
@@ -599,8 +599,8 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
 
 void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
            std::span<const std::int64_t> ints, std::span<std::uint32_t> out) {
+  if (!fast_path(num_tilings)) return tiles_reference::tiles(iht, num_tilings, floats, ints, out);  // checks too
   check_sizes(num_tilings, floats.size(), ints.size(), out);
-  if (!fast_path(num_tilings)) return tiles_reference::tiles(iht, num_tilings, floats, ints, out);
   code_fast(num_tilings, floats, nullptr, ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
     constexpr int N = decltype(n)::value;
     const TupleCheck<true, std::countr_zero(unsigned{N})> check(in);
@@ -611,8 +611,8 @@ void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
 void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
                 std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
                 std::span<std::uint32_t> out) {
-  check_sizes(num_tilings, floats.size(), ints.size(), out);
   if (!fast_path(num_tilings)) return tiles_reference::tiles_wrap(iht, num_tilings, floats, wrap_widths, ints, out);
+  check_sizes(num_tilings, floats.size(), ints.size(), out);
   const auto w = zip_widths(floats, wrap_widths);
   code_fast(num_tilings, floats, w.data(), ints, [&](const std::uint64_t* h, const FastInput& in, auto n) {
     constexpr int N = decltype(n)::value;
@@ -624,10 +624,10 @@ void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> fl
 void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> floats,
                   std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
                   std::span<std::uint32_t> out) {
+  if (!fast_path(num_tilings))
+    return tiles_reference::tiles_hashed(size, num_tilings, floats, wrap_widths, ints, out);  // checks too
   if (size == 0) throw std::invalid_argument("tiles_hashed: size must be positive");
   check_sizes(num_tilings, floats.size(), ints.size(), out);
-  if (!fast_path(num_tilings))
-    return tiles_reference::tiles_hashed(size, num_tilings, floats, wrap_widths, ints, out);
   std::array<int, kMaxTileCoords> w;
   if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
   code_fast(num_tilings, floats, wrap_widths.empty() ? nullptr : w.data(), ints,
