@@ -17,6 +17,8 @@
 
 namespace keepout {
 
+class TeamLog;  // the transitions team-mates share (Cooperation::kShareEpisodes)
+
 // --- the Keepout feature map: the seven features, tile coded -----------------
 
 enum class TileMode : std::uint8_t { kHash, kIht };
@@ -190,178 +192,63 @@ class Divergence : public std::runtime_error {
 
 // A learner sees, each decision, the active feature indices of every action:
 // phi[a * n + i], n indices per action (tile coding: n = tilings; a matrix
-// game: n = 1, one-hot). start -> step* -> end, once per episode.
+// game: n = 1, one-hot). start -> step* -> end, once per episode. The learners
+// (GraWoLF, plain PG, SARSA) are made by make_learner; their storage and update
+// rules are the learn module's own (docs/ALGORITHMS.md gives the equations).
 class Learner {
  public:
   enum class Kind : std::uint8_t { kGraWolf, kPolicyGradient, kSarsa };
 
   virtual ~Learner() = default;
 
-  Kind kind() const { return kind_; }
+  virtual Kind kind() const = 0;
   std::string_view kind_name() const;
-  int actions() const { return actions_; }
-  int features_per_action() const { return n_; }
-  std::uint32_t params() const { return params_; }
+  virtual int actions() const = 0;
+  virtual int features_per_action() const = 0;
+  virtual std::uint32_t params() const = 0;
 
   // episode: which of the trajectories through these parameters (a team that
   // shares one policy runs one episode per member at once; see add_episode)
-  int start(std::span<const std::uint32_t> phi, int episode = 0);
-  int step(double reward, double tau, std::span<const std::uint32_t> phi, int episode = 0);
-  void end(double reward, double tau, int episode = 0);
+  virtual int start(std::span<const std::uint32_t> phi, int episode = 0) = 0;
+  virtual int step(double reward, double tau, std::span<const std::uint32_t> phi, int episode = 0) = 0;
+  virtual void end(double reward, double tau, int episode = 0) = 0;
   // another trajectory through the same parameters, with its own traces; its id
-  int add_episode();
-  int episodes() const { return static_cast<int>(episodes_.size()); }
+  virtual int add_episode() = 0;
+  virtual int episodes() const = 0;
   // the action chosen at the last decision of an episode, and its decision count t
-  int action(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].action; }
-  int decisions(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].t; }
+  virtual int action(int episode = 0) const = 0;
+  virtual int decisions(int episode = 0) const = 0;
 
   // learn from somebody else's transition (s, a at decision t, r, tau, s', a'),
   // as a one-step update with no traces of its own (Tan's shared episodes);
   // does not count toward updates()
-  void learn_transition(std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
-                        std::span<const std::uint32_t> next, int next_action, bool terminal);
+  virtual void learn_transition(std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
+                                std::span<const std::uint32_t> next, int next_action, bool terminal) = 0;
 
   // the probability of each action in the state phi, as the learner acts now
   virtual void policy(std::span<const std::uint32_t> phi, std::span<double> out) const = 0;
   // Q_w(s, a) for every action
-  void q_values(std::span<const std::uint32_t> phi, std::span<double> out) const;
+  virtual void q_values(std::span<const std::uint32_t> phi, std::span<double> out) const = 0;
 
   // a frozen learner acts but never changes
-  bool frozen() const { return frozen_; }
-  void set_frozen(bool f) { frozen_ = f; }
+  virtual bool frozen() const = 0;
+  virtual void set_frozen(bool f) = 0;
   // how it acts while frozen (learning, it always samples its policy)
-  EvalPolicy evaluation() const { return evaluation_; }
-  void set_evaluation(EvalPolicy e) { evaluation_ = e; }
-  std::int64_t updates() const { return updates_; }  // k: learning steps so far
-  double w(std::uint32_t i) const { return p_[i].w; }
-  void set_w(std::uint32_t i, double v) { p_[i].w = v; }  // for tests and tools
-  double trace(std::uint32_t i, int episode = 0) const {
-    const Episode& e = episodes_[static_cast<std::size_t>(episode)];
-    const std::int32_t k = episode == 0 ? p_[i].slot : e.slot[i];
-    return k < 0 ? 0.0 : e.traces[static_cast<std::size_t>(k)].value;
-  }
-  std::size_t active_traces(int episode = 0) const { return episodes_[static_cast<std::size_t>(episode)].traces.size(); }
+  virtual EvalPolicy evaluation() const = 0;
+  virtual void set_evaluation(EvalPolicy e) = 0;
+  virtual std::int64_t updates() const = 0;  // k: learning steps so far
+  // learning steps WoLF judged winning (eq. 8), of all learning steps since
+  // construction or load; none judged for a learner without WoLF's test (SARSA)
+  virtual Agent::WolfSteps wolf_steps() const { return {}; }
+  // the critic's weight w_i, and the eligibility trace e_i of an episode
+  virtual double w(std::uint32_t i) const = 0;
+  virtual void set_w(std::uint32_t i, double v) = 0;  // for tests and tools
+  virtual double trace(std::uint32_t i, int episode = 0) const = 0;
+  virtual std::size_t active_traces(int episode = 0) const = 0;
 
   // the whole learnable state (parameters, schedules, generator) as bytes and back
-  void save(std::string& out) const;
-  void load(std::string_view& in);  // throws std::runtime_error on malformed input
-
- protected:
-  Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint64_t seed);
-  // draw an action in phi
-  virtual int choose(std::span<const std::uint32_t> phi) = 0;
-  // one learning step for the stored (s, a), reward r, and (s', a') unless terminal
-  virtual void learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
-                     bool terminal) = 0;
-  virtual void save_extra(std::string&) const {}
-  virtual void load_extra(std::string_view&) {}
-
-  std::span<const std::uint32_t> phi_of(std::span<const std::uint32_t> phi, int a) const {
-    return phi.subspan(static_cast<std::size_t>(a * n_), static_cast<std::size_t>(n_));
-  }
-  double q(std::span<const std::uint32_t> phi_a) const;
-  // e <- lambda gamma^tau e + phi_sa; w <- w + alpha_k e td
-  void critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa, double td,
-                     double tau);
-  double alpha_scale(const LearnerConfig& cfg) const { return cfg.alpha_per_feature ? 1.0 / n_ : 1.0; }
-  [[noreturn]] void diverged(std::string_view what, std::uint32_t index, double value) const;
-  int sample(std::span<const double> p);
-  // frozen and greedy: p becomes uniform over its largest entries
-  void greedy_if_evaluating(std::span<double> p) const;
-
-  Kind kind_;
-  int actions_;
-  int n_;
-  std::uint32_t params_;
-  Rng rng_;
-  bool frozen_ = false;
-  EvalPolicy evaluation_ = EvalPolicy::kSample;
-  std::int64_t updates_ = 0;
-  // everything a step touches for one feature index sits in one place: with
-  // the actions of a tiling hashed to neighbouring indices, a decision reads a
-  // few cache lines per tiling instead of one per array per action
-  struct Param {
-    double w = 0.0;      // critic
-    double theta = 0.0;  // actor (GraWolf)
-    double g = 0.0;      // theta_bar = theta + scale * g (GraWolf)
-    std::int32_t slot = -1;  // episode 0's trace of it (beside w: one cache line), -1 for none
-  };
-  std::vector<Param> p_;
-  struct Trace {
-    std::uint32_t index;   // into p_
-    std::int32_t pending;  // times it is active in the step being learned
-    double value;
-  };
-  // one trajectory: its state, its action, its traces
-  struct Episode {
-    std::vector<std::uint32_t> phi;  // the current state's features
-    int action = -1;
-    int t = 0;                        // decisions since the episode started
-    double last_tau = 1.0;            // the previous transition's duration (TraceTau::kPrevious)
-    std::vector<Trace> traces;        // the active traces
-    std::vector<std::int32_t> slot;   // other episodes: per parameter, its place in traces, -1 for none
-  };
-  // where episode e keeps the trace slot of parameter i
-  std::int32_t& slot(Episode& e, std::uint32_t i) { return &e == &episodes_[0] ? p_[i].slot : e.slot[i]; }
-  Episode& new_episode();
-  void clear_traces(Episode& e);
-  std::vector<Episode> episodes_;
-  Episode* ep_ = nullptr;  // the one being stepped
-  Episode shadow_;         // for learn_transition
-  mutable std::vector<double> scratch_;  // 4 K values
-};
-
-// the policy-gradient actor (Gibbs over theta . phi) with the SARSA(lambda)
-// critic: GraWoLF (report 4.4) with wolf = true, plain PG with wolf = false
-class GraWolf final : public Learner {
- public:
-  GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::uint32_t params,
-          std::uint64_t seed);
-  void policy(std::span<const std::uint32_t> phi, std::span<double> out) const override;
-  double theta(std::uint32_t i) const { return p_[i].theta; }
-  double theta_bar(std::uint32_t i) const { return p_[i].theta + scale_ * p_[i].g; }
-  // for tests and tools: set theta_i, keeping theta_bar_i
-  void set_theta(std::uint32_t i, double v) {
-    p_[i].g -= (v - p_[i].theta) / scale_;
-    p_[i].theta = v;
-  }
-  bool last_was_winning() const { return winning_; }
-  // learning steps WoLF judged winning (eq. 8), of all learning steps since
-  // construction or load (not saved); PG counts them too, though it ignores them
-  std::int64_t winning_steps() const { return winning_steps_; }
-  std::int64_t judged_steps() const { return judged_steps_; }
-  const LearnerConfig& config() const { return cfg_; }
-
- private:
-  int choose(std::span<const std::uint32_t> phi) override;
-  void learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
-             bool terminal) override;
-  void save_extra(std::string& out) const override;
-  void load_extra(std::string_view& in) override;
-  void gibbs(std::span<const std::uint32_t> phi, bool average, std::span<double> out) const;
-
-  LearnerConfig cfg_;
-  bool wolf_;
-  // theta_bar = theta + scale_ * g: the average decays toward theta for every
-  // entry at once through scale_, so a step touches only the active entries
-  double scale_ = 1.0;
-  bool winning_ = false;
-  std::int64_t winning_steps_ = 0, judged_steps_ = 0;
-  std::vector<double> gamma_pow_;  // gamma^t, std::pow's values, grown as trials get longer
-};
-
-// SARSA(lambda) acting softmax or epsilon-greedy on its own Q; frozen, as its
-// evaluation() says (sampling that policy, or greedy on Q)
-class Sarsa final : public Learner {
- public:
-  Sarsa(const LearnerConfig& cfg, int actions, int n, std::uint32_t params, std::uint64_t seed);
-  void policy(std::span<const std::uint32_t> phi, std::span<double> out) const override;
-
- private:
-  int choose(std::span<const std::uint32_t> phi) override;
-  void learn(double reward, double tau, std::span<const std::uint32_t> next, int next_action,
-             bool terminal) override;
-  LearnerConfig cfg_;
+  virtual void save(std::string& out) const = 0;
+  virtual void load(std::string_view& in) = 0;  // throws std::runtime_error on malformed input
 };
 
 // --- agents ------------------------------------------------------------------
@@ -445,32 +332,6 @@ class HeuristicAgent final : public Agent {
 
   static int choose(const Observation& obs);
 };
-
-// the transitions the learners of a team share (Cooperation::kShareEpisodes):
-// each member posts what it learned from, and reads what the others posted
-// since it last looked. Entries are reused: no allocation once warm.
-class TeamLog {
- public:
-  explicit TeamLog(int members) : cursor_(static_cast<std::size_t>(members), 0) {}
-  void post(int member, std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
-            std::span<const std::uint32_t> next, int next_action, bool terminal);
-  // learner.learn_transition for every transition of the others not yet read by `member`
-  void read(int member, Learner& learner);
-  std::size_t pending() const { return used_; }
-
- private:
-  struct Entry {
-    int member;
-    std::vector<std::uint32_t> s, next;
-    int a, t, next_action;
-    double reward, tau;
-    bool terminal;
-  };
-  std::vector<Entry> entries_;
-  std::size_t used_ = 0;
-  std::vector<std::size_t> cursor_;
-};
-
 // a learner behind the Keepout tile coding; team-mates may share its tile
 // coder and learner (one policy, an episode each) or a TeamLog
 class LearningAgent final : public Agent {
@@ -508,8 +369,6 @@ class LearningAgent final : public Agent {
   WolfSteps wolf_steps() const override;
 
  private:
-  template <class F>
-  auto guarded(F&& f) -> decltype(f());
   void encode(const Observation& obs);
 
   Role role_;

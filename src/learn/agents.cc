@@ -14,10 +14,22 @@
 
 #include "bytes.h"
 #include "keepout/learn.h"
+#include "learners.h"
 
 namespace keepout {
 
 namespace {
+
+// runs a learner's step, naming the agent in a divergence it reports
+template <class F>
+auto guarded(const LearningAgent& agent, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const Divergence& e) {
+    throw Divergence(fmt::format("agent {} ({}), trial {}: {}", agent.learner().kind_name(),
+                                 to_string(agent.role()), agent.trials(), e.what()));
+  }
+}
 
 double distance_to_segment(Vec2 p, Vec2 a, Vec2 b) {
   const Vec2 ab = b - a;
@@ -103,15 +115,6 @@ LearningAgent::LearningAgent(Role role, const LearnerConfig& cfg, std::shared_pt
   phi_prev_.resize(phi_.size());
 }
 
-template <class F>
-auto LearningAgent::guarded(F&& f) -> decltype(f()) {
-  try {
-    return f();
-  } catch (const Divergence& e) {
-    throw Divergence(fmt::format("agent {} ({}), trial {}: {}", learner_->kind_name(),
-                                 to_string(role_), trials_, e.what()));
-  }
-}
 
 void LearningAgent::encode(const Observation& obs) {
   if (tiles_->mate_features() == 0)
@@ -121,17 +124,17 @@ void LearningAgent::encode(const Observation& obs) {
 }
 
 int LearningAgent::start(const Observation& obs) {
-  if (log_) guarded([&] { log_->read(member_, *learner_); });
+  if (log_) guarded(*this, [&] { log_->read(member_, *learner_); });
   encode(obs);
-  return guarded([&] { return learner_->start(phi_, episode_); });
+  return guarded(*this, [&] { return learner_->start(phi_, episode_); });
 }
 
 int LearningAgent::step(double reward, const Observation& obs) {
-  if (log_) guarded([&] { log_->read(member_, *learner_); });
+  if (log_) guarded(*this, [&] { log_->read(member_, *learner_); });
   const int a = learner_->action(episode_), t = learner_->decisions(episode_);
   if (log_) std::swap(phi_, phi_prev_);
   encode(obs);
-  const int next = guarded([&] { return learner_->step(reward, obs.elapsed, phi_, episode_); });
+  const int next = guarded(*this, [&] { return learner_->step(reward, obs.elapsed, phi_, episode_); });
   if (log_ && !learner_->frozen()) log_->post(member_, phi_prev_, a, t, reward, obs.elapsed, phi_, next, false);
   return next;
 }
@@ -140,7 +143,7 @@ void LearningAgent::end(double reward, const Observation& obs) {
   if (log_ && !learner_->frozen())
     log_->post(member_, phi_, learner_->action(episode_), learner_->decisions(episode_), reward, obs.elapsed, {}, -1,
                true);
-  guarded([&] { learner_->end(reward, obs.elapsed, episode_); });
+  guarded(*this, [&] { learner_->end(reward, obs.elapsed, episode_); });
   ++trials_;
 }
 
@@ -424,8 +427,7 @@ std::uint64_t learner_config_hash(const TileConfig& tiles, const LearnerConfig& 
 std::string LearningAgent::checkpoint() const { return encode_checkpoint(*this); }
 
 Agent::WolfSteps LearningAgent::wolf_steps() const {
-  const auto* g = dynamic_cast<const GraWolf*>(learner_.get());  // GraWoLF and PG judge; SARSA does not
-  return g ? WolfSteps{g->winning_steps(), g->judged_steps()} : WolfSteps{};
+  return learner_->wolf_steps();
 }
 
 std::string encode_checkpoint(const LearningAgent& agent) {

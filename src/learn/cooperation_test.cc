@@ -4,6 +4,7 @@
 #include "keepout/experiment.h"
 #include "keepout/env.h"
 #include "keepout/learn.h"
+#include "learners.h"
 
 namespace keepout {
 namespace {

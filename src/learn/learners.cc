@@ -6,7 +6,7 @@
 #include <fmt/format.h>
 
 #include "bytes.h"
-#include "keepout/learn.h"
+#include "learners.h"
 
 namespace keepout {
 
@@ -72,9 +72,9 @@ void validate(const LearnerConfig& c, std::string_view p) {
   });
 }
 
-// --- Learner -----------------------------------------------------------------
+// --- FeatureLearner ----------------------------------------------------------
 
-Learner::Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint64_t seed)
+FeatureLearner::FeatureLearner(Kind kind, int actions, int n, std::uint32_t params, std::uint64_t seed)
     : kind_(kind), actions_(actions), n_(n), params_(params), rng_(seed) {
   if (actions < 1 || n < 1 || params < 1)
     throw std::invalid_argument("Learner: actions, features per action and params must be positive");
@@ -85,7 +85,7 @@ Learner::Learner(Kind kind, int actions, int n, std::uint32_t params, std::uint6
   scratch_.resize(static_cast<std::size_t>(4 * actions));
 }
 
-Learner::Episode& Learner::new_episode() {
+FeatureLearner::Episode& FeatureLearner::new_episode() {
   if (episodes_.size() == episodes_.capacity()) throw std::logic_error("Learner: at most 16 episodes at once");
   Episode& e = episodes_.emplace_back();
   e.phi.resize(static_cast<std::size_t>(actions_ * n_));
@@ -94,19 +94,19 @@ Learner::Episode& Learner::new_episode() {
   return e;
 }
 
-int Learner::add_episode() {
+int FeatureLearner::add_episode() {
   new_episode();
   ep_ = &episodes_[0];
   return static_cast<int>(episodes_.size()) - 1;
 }
 
-void Learner::clear_traces(Episode& e) {
+void FeatureLearner::clear_traces(Episode& e) {
   for (const Trace& tr : e.traces) slot(e, tr.index) = -1;
   e.traces.clear();
 }
 
 std::string_view Learner::kind_name() const {
-  switch (kind_) {
+  switch (kind()) {
     case Kind::kGraWolf: return "grawolf";
     case Kind::kPolicyGradient: return "pg";
     case Kind::kSarsa: return "sarsa";
@@ -114,7 +114,7 @@ std::string_view Learner::kind_name() const {
   return "unknown";
 }
 
-int Learner::start(std::span<const std::uint32_t> phi, int episode) {
+int FeatureLearner::start(std::span<const std::uint32_t> phi, int episode) {
   ep_ = &episodes_.at(static_cast<std::size_t>(episode));
   ep_->t = 0;
   ep_->last_tau = 1.0;
@@ -123,7 +123,7 @@ int Learner::start(std::span<const std::uint32_t> phi, int episode) {
   return ep_->action;
 }
 
-int Learner::step(double reward, double tau, std::span<const std::uint32_t> phi, int episode) {
+int FeatureLearner::step(double reward, double tau, std::span<const std::uint32_t> phi, int episode) {
   ep_ = &episodes_.at(static_cast<std::size_t>(episode));
   const int next = choose(phi);  // a' from the policy before this step's updates
   if (!frozen_) {
@@ -136,7 +136,7 @@ int Learner::step(double reward, double tau, std::span<const std::uint32_t> phi,
   return next;
 }
 
-void Learner::end(double reward, double tau, int episode) {
+void FeatureLearner::end(double reward, double tau, int episode) {
   ep_ = &episodes_.at(static_cast<std::size_t>(episode));
   if (!frozen_) {
     learn(reward, tau, {}, -1, true);
@@ -147,7 +147,7 @@ void Learner::end(double reward, double tau, int episode) {
   ep_->action = -1;
 }
 
-void Learner::learn_transition(std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
+void FeatureLearner::learn_transition(std::span<const std::uint32_t> s, int a, int t, double reward, double tau,
                                std::span<const std::uint32_t> next, int next_action, bool terminal) {
   if (frozen_) return;
   if (shadow_.slot.empty()) {
@@ -164,28 +164,28 @@ void Learner::learn_transition(std::span<const std::uint32_t> s, int a, int t, d
   ep_ = was;
 }
 
-double Learner::q(std::span<const std::uint32_t> phi_a) const {
+double FeatureLearner::q(std::span<const std::uint32_t> phi_a) const {
   double s = 0.0;
   for (std::uint32_t i : phi_a) s += p_[i].w;
   return s;
 }
 
-void Learner::q_values(std::span<const std::uint32_t> phi, std::span<double> out) const {
+void FeatureLearner::q_values(std::span<const std::uint32_t> phi, std::span<double> out) const {
   for (int a = 0; a < actions_; ++a) out[static_cast<std::size_t>(a)] = q(phi_of(phi, a));
 }
 
-void Learner::diverged(std::string_view what, std::uint32_t index, double value) const {
+void FeatureLearner::diverged(std::string_view what, std::uint32_t index, double value) const {
   throw Divergence(fmt::format("{}[{}] became {} at learning step {}", what, index, value, updates_));
 }
 
-void Learner::greedy_if_evaluating(std::span<double> p) const {
+void FeatureLearner::greedy_if_evaluating(std::span<double> p) const {
   if (!frozen_ || evaluation_ != EvalPolicy::kGreedy) return;
   const double best = *std::max_element(p.begin(), p.end());
   const double ties = static_cast<double>(std::count(p.begin(), p.end(), best));
   for (double& v : p) v = v == best ? 1.0 / ties : 0.0;
 }
 
-int Learner::sample(std::span<const double> p) {
+int FeatureLearner::sample(std::span<const double> p) {
   const double u = rng_.uniform();
   double c = 0.0;
   for (std::size_t a = 0; a + 1 < p.size(); ++a)
@@ -193,7 +193,7 @@ int Learner::sample(std::span<const double> p) {
   return static_cast<int>(p.size()) - 1;
 }
 
-void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
+void FeatureLearner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
                             double td, double tau) {
   Episode& ep = *ep_;
   // the traces were laid down one transition ago: by default (the report's
@@ -249,7 +249,7 @@ void Learner::critic_update(const LearnerConfig& cfg, std::span<const std::uint3
       if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
 }
 
-void Learner::save(std::string& out) const {
+void FeatureLearner::save(std::string& out) const {
   for (const Episode& e : episodes_)
     if (!e.traces.empty() || e.action != -1) throw std::logic_error("a learner can be saved between episodes only");
   bytes::put_u8(out, static_cast<std::uint8_t>(kind_));
@@ -262,7 +262,7 @@ void Learner::save(std::string& out) const {
   save_extra(out);
 }
 
-void Learner::load(std::string_view& in) {
+void FeatureLearner::load(std::string_view& in) {
   const auto kind = bytes::get_u8(in, "learner kind");
   if (kind != static_cast<std::uint8_t>(kind_))
     throw std::runtime_error(fmt::format("learner kind {} where {} was expected", kind, kind_name()));
@@ -284,7 +284,7 @@ void Learner::load(std::string_view& in) {
 
 GraWolf::GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::uint32_t params,
                  std::uint64_t seed)
-    : Learner(wolf ? Kind::kGraWolf : Kind::kPolicyGradient, actions, n, params, seed),
+    : FeatureLearner(wolf ? Kind::kGraWolf : Kind::kPolicyGradient, actions, n, params, seed),
       cfg_(cfg),
       wolf_(wolf) {
   gamma_pow_.reserve(1024);
@@ -405,7 +405,7 @@ void GraWolf::load_extra(std::string_view& in) {
 // --- Sarsa -------------------------------------------------------------------
 
 Sarsa::Sarsa(const LearnerConfig& cfg, int actions, int n, std::uint32_t params, std::uint64_t seed)
-    : Learner(Kind::kSarsa, actions, n, params, seed), cfg_(cfg) {}
+    : FeatureLearner(Kind::kSarsa, actions, n, params, seed), cfg_(cfg) {}
 
 void Sarsa::policy(std::span<const std::uint32_t> phi, std::span<double> out) const {
   const auto k = static_cast<std::size_t>(actions_);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "keepout/learn.h"
+#include "learners.h"
 
 namespace keepout {
 namespace {

@@ -10,7 +10,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
-#include "keepout/learn.h"  // the matrix GraWoLF is the game's GraWolf on one state
+#include "keepout/learn.h"  // the matrix GraWoLF is the game's learner on one state
 
 namespace keepout {
 
@@ -79,18 +79,19 @@ std::vector<double> random_strategy(int actions, std::uint64_t seed) {
 class GraWolfMatrix final : public MatrixLearner {
  public:
   GraWolfMatrix(bool wolf, int actions, const MatrixLearnerConfig& c, std::uint64_t seed)
-      : learner_(to_learner(c), wolf, actions, 1, static_cast<std::uint32_t>(actions), seed),
+      : learner_(make_learner(wolf ? "grawolf" : "pg", to_learner(c), actions, 1,
+                              static_cast<std::uint32_t>(actions), seed)),
         phi_(static_cast<std::size_t>(actions)),
         pi_(static_cast<std::size_t>(actions)) {
     std::iota(phi_.begin(), phi_.end(), 0u);
-    learner_.policy(phi_, pi_);
+    learner_->policy(phi_, pi_);
   }
-  std::string_view name() const override { return learner_.kind_name(); }
+  std::string_view name() const override { return learner_->kind_name(); }
   std::span<const double> policy() const override { return pi_; }
-  int choose(Rng&) override { return learner_.start(phi_); }
+  int choose(Rng&) override { return learner_->start(phi_); }
   void learn(int, double reward, std::span<const double>) override {
-    learner_.end(reward, 1.0);  // every round is a one-step episode
-    learner_.policy(phi_, pi_);
+    learner_->end(reward, 1.0);  // every round is a one-step episode
+    learner_->policy(phi_, pi_);
   }
 
  private:
@@ -105,7 +106,7 @@ class GraWolfMatrix final : public MatrixLearner {
     l.alpha_per_feature = false;
     return l;
   }
-  GraWolf learner_;
+  std::unique_ptr<Learner> learner_;
   std::vector<std::uint32_t> phi_;
   std::vector<double> pi_;
 };
