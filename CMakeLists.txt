@@ -219,6 +219,39 @@ if(NOT KEEPOUT_SANITIZE)  # the sanitizers bring their own allocator
   gtest_discover_tests(keepout_alloc_test DISCOVERY_TIMEOUT 60)
 endif()
 
+# the Python module (docs/PYTHON.md): pybind11 against the system's Python
+# (/usr/bin/python3), built into build/<preset>/python/keepout/ beside the
+# package's Python files; pytest runs tests/python/ on it. Not under the
+# sanitizers, whose runtimes the interpreter does not load.
+option(KEEPOUT_PYTHON "build the Python module (Debian: pybind11-dev python3-dev python3-numpy)" ON)
+if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE)
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(Python COMPONENTS Interpreter Development.Module QUIET)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
+  set_target_properties(keepout PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc)
+  target_link_libraries(keepout_python PRIVATE keepout)
+  set_target_properties(keepout_python PROPERTIES OUTPUT_NAME _keepout
+                        LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/keepout)
+  file(GLOB KEEPOUT_PY_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/python/keepout/*.py)
+  foreach(f ${KEEPOUT_PY_FILES})
+    get_filename_component(name ${f} NAME)
+    configure_file(${f} ${CMAKE_BINARY_DIR}/python/keepout/${name} COPYONLY)
+  endforeach()
+  add_test(NAME Python.pytest
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
+  set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 ENVIRONMENT
+    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;KEEPOUT_CLI=$<TARGET_FILE:keepout_cli>")
+  add_dependencies(keepout_tests keepout_python)
+else()
+  message(STATUS "the Python module is not built (apt-get install pybind11-dev python3-dev python3-numpy)")
+endif()
+
 # micro-benchmarks (Google Benchmark); not part of the tests
 find_package(benchmark QUIET)
 if(benchmark_FOUND)

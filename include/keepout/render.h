@@ -99,6 +99,8 @@ Scene replay_scene(const struct Replay& replay, std::size_t trial, std::size_t f
 
 // the scene of a live trial; `agents` give names and, for learners, the action probabilities
 Scene trial_scene(const Trial& trial, std::span<Agent* const> agents);
+// the scene of an environment; agent i, when given and not null, names robot i
+Scene env_scene(const Env& env, std::span<Agent* const> agents = {});
 
 // writes the canvas as a PNG file (libpng), atomically
 void write_png(const Canvas& canvas, const std::string& path);

@@ -51,7 +51,9 @@ Scene replay_scene(const Replay& replay, std::size_t trial, std::size_t frame, i
   return s;
 }
 
-Scene trial_scene(const Trial& trial, std::span<Agent* const> agents) {
+Scene trial_scene(const Trial& trial, std::span<Agent* const> agents) { return env_scene(trial.env(), agents); }
+
+Scene env_scene(const Env& trial, std::span<Agent* const> agents) {
   const World& w = trial.world();
   Scene s;
   s.sim = trial.config().sim;

@@ -1,0 +1,38 @@
+"""keepout: the adversarial robot game Keepout as a PettingZoo-style
+environment, and GraWoLF, PG and SARSA(lambda) as learners for any
+environment (docs/PYTHON.md).
+
+    import keepout
+    env = keepout.parallel_env(render_mode="rgb_array")
+    observations, infos = env.reset(seed=1)
+    while env.agents:
+        actions = {a: env.action_space(a).sample() for a in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+"""
+
+from . import _keepout
+from ._keepout import (  # noqa: F401
+    Config,
+    ConfigError,
+    IndexHashTable,
+    MatrixLearner,
+    config_keys,
+    derive_seed,
+    matrix_game_names,
+    matrix_learner_names,
+    matrix_payoffs,
+    tiles,
+    tiles_hashed,
+    tiles_wrap,
+)
+from ._config import load_config  # noqa: F401
+from ._env import KeepoutParallelEnv, KeepoutVectorEnv, parallel_env, vector_env  # noqa: F401
+from ._learn import Agent, Learner, TiledLearner, match_agents  # noqa: F401
+from ._spaces import GYMNASIUM, Box, Discrete  # noqa: F401
+
+__all__ = [
+    "Agent", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutParallelEnv",
+    "KeepoutVectorEnv", "Learner", "MatrixLearner", "TiledLearner", "config_keys", "derive_seed",
+    "load_config", "match_agents", "matrix_game_names", "matrix_learner_names", "matrix_payoffs",
+    "parallel_env", "tiles", "tiles_hashed", "tiles_wrap", "vector_env",
+]

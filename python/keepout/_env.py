@@ -1,0 +1,216 @@
+"""Keepout as a PettingZoo Parallel environment, and many games stepped at
+once on numpy arrays (docs/PYTHON.md)."""
+
+import math
+
+import numpy as np
+
+from . import _keepout
+from ._config import load_config
+from ._spaces import Box, Discrete
+
+# the bounds of the report's seven features (and a team-mate's four)
+_FEATURE_KINDS = ("distance", "distance", "angle", "speed", "angle", "speed", "angle")
+_MATE_KINDS = ("distance", "angle", "speed", "angle")
+
+
+def _feature_bounds(kinds, diagonal):
+    low = [0.0 if k != "angle" else -math.pi for k in kinds]
+    high = [diagonal if k == "distance" else math.pi if k == "angle" else math.inf for k in kinds]
+    return low, high
+
+
+class KeepoutParallelEnv:
+    """One game of Keepout, every agent acting at once each decision period.
+
+    Follows PettingZoo's ParallelEnv: agents, possible_agents, reset, step,
+    observation_space, action_space, render, close, state. Agents are
+    "attacker_0".. then "defender_0".. (robot i is agent i). An attacker a
+    defender touches leaves play but stays in `agents` until the trial ends,
+    its actions ignored (infos[a]["in_play"] is False): in the report's game
+    its reward, its team's outcome, comes at the end. Once the trial ends
+    (terminations: the ball reached, every attacker impeded, or the time
+    limit T0; truncations: max_cycles decisions) every agent leaves `agents`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "name": "keepout_v0", "is_parallelizable": True}
+
+    def __init__(self, config=None, render_mode=None, obs_type="features", action_type="discrete",
+                 max_cycles=0, **overrides):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f'render_mode {render_mode!r}: expected None or "rgb_array"')
+        if action_type not in ("discrete", "continuous"):
+            raise ValueError(f'action_type {action_type!r}: expected "discrete" or "continuous"')
+        self.config = load_config(config, **overrides)
+        self.render_mode = render_mode
+        self.obs_type = obs_type
+        self.action_type = action_type
+        self.max_cycles = int(max_cycles)
+        self._env = _keepout.Env(self.config, obs_type, self.max_cycles)
+        cfg = self.config
+        self.possible_agents = [f"attacker_{i}" for i in range(cfg.attackers)] + \
+                               [f"defender_{i}" for i in range(cfg.defenders)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents = []
+        self.metadata = dict(self.metadata, render_fps=1.0 / cfg.decision_period_s)
+        w, h = cfg.arena_mm
+        diagonal = math.hypot(w, h)
+        self._observation_spaces = {}
+        self._action_spaces = {}
+        for i, a in enumerate(self.possible_agents):
+            n = self._env.obs_size(i)
+            if obs_type == "features":
+                low, high = _feature_bounds(_FEATURE_KINDS + (_MATE_KINDS if n > 7 else ()), diagonal)
+                space = Box(np.array(low), np.array(high), dtype=np.float64)
+            else:
+                space = Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
+            self._observation_spaces[a] = space
+            if action_type == "discrete":
+                self._action_spaces[a] = Discrete(cfg.actions)
+            else:
+                self._action_spaces[a] = Box(np.zeros(2), np.array([w, h]), dtype=np.float64)
+        robots = cfg.attackers + cfg.defenders
+        self.state_space = Box(-np.inf, np.inf, shape=(5 * robots + 1,), dtype=np.float64)
+        self._index_buffer = [0] * robots
+        self._point_buffer = [(0.0, 0.0)] * robots
+
+    @property
+    def num_agents(self):
+        return len(self.agents)
+
+    @property
+    def max_num_agents(self):
+        return len(self.possible_agents)
+
+    def observation_space(self, agent):
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent):
+        return self._action_spaces[agent]
+
+    def _observations(self):
+        rows = self._env.observations()
+        return {a: rows[i, :self._observation_spaces[a].shape[0]] for i, a in enumerate(self.possible_agents)}
+
+    def _infos(self):
+        in_play = self._env.in_play()
+        return {a: {"in_play": in_play[i], "role": a.split("_")[0]} for i, a in enumerate(self.possible_agents)}
+
+    def reset(self, seed=None, options=None):
+        """A new trial. seed: its start positions are those of `keepout play
+        --seed SEED`'s first trial (and reset() without a seed then goes on as
+        play's next trials do); None: the generator goes on (a fresh one at
+        the first reset). options: unused."""
+        if seed is not None:
+            seed = int(seed)
+            for i, a in enumerate(self.possible_agents):
+                self._action_spaces[a].seed(_keepout.derive_seed(seed, 1000 + i))
+        self._env.reset(seed)
+        self.agents = list(self.possible_agents)
+        return self._observations(), self._infos()
+
+    def step(self, actions):
+        """actions: {agent: action} for the agents in play (an action index,
+        or with action_type="continuous" a navigation point (x, y) in mm); a
+        missing agent keeps the navigation point it has."""
+        if not self.agents:
+            raise RuntimeError("step: no agents in play; call reset() first")
+        index, points = self._index_buffer, self._point_buffer
+        continuous = self.action_type == "continuous"
+        for i, a in enumerate(self.possible_agents):
+            act = actions.get(a) if actions else None
+            if act is None:
+                index[i] = -1
+            elif continuous:
+                x, y = act
+                index[i] = -2
+                points[i] = (float(x), float(y))
+            else:
+                index[i] = int(act)
+        self._env.step(index, points if continuous else [])
+        rewards_list = self._env.rewards()
+        over = self._env.over
+        terminated = self._env.terminated
+        truncated = self._env.truncated
+        observations = self._observations()
+        infos = self._infos()
+        rewards = {a: rewards_list[self._index[a]] for a in self.agents}
+        terminations = {a: terminated for a in self.agents}
+        truncations = {a: truncated for a in self.agents}
+        if over:
+            outcome = self._env.outcome
+            for a in self.agents:
+                infos[a]["outcome"] = outcome
+        observations = {a: observations[a] for a in self.agents}
+        infos = {a: infos[a] for a in self.agents}
+        if over:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def render(self):
+        """the scene as an RGB array (height, width, 3) with render_mode
+        "rgb_array"; None (and nothing drawn) without a render mode"""
+        if self.render_mode is None:
+            return None
+        return self._env.render()
+
+    def state(self):
+        """per robot x, y (mm), vx, vy (mm/s), in play (1 or 0); then the time (s)"""
+        return self._env.state()
+
+    def close(self):
+        pass
+
+    # what keepout itself knows of the trial
+    @property
+    def core(self):
+        """the C++ environment (keepout._keepout.Env) behind this one"""
+        return self._env
+
+
+def parallel_env(config=None, render_mode=None, **kwargs):
+    """KeepoutParallelEnv(config, render_mode, obs_type="features",
+    action_type="discrete", max_cycles=0, **config overrides)"""
+    return KeepoutParallelEnv(config=config, render_mode=render_mode, **kwargs)
+
+
+class KeepoutVectorEnv:
+    """num_envs games stepped in one call (the GIL released), on arrays:
+    observations (num_envs, agents, obs_width), rewards (num_envs, agents),
+    terminated and truncated (num_envs). A game that ended is reset at the
+    next step, which then reports its start (rewards 0), as gymnasium's vector
+    environments do. The arrays returned are the env's own buffers, refilled
+    at every step: copy them to keep them."""
+
+    def __init__(self, num_envs, config=None, obs_type="features", max_cycles=0, **overrides):
+        self.config = load_config(config, **overrides)
+        self._env = _keepout.VectorEnv(self.config, int(num_envs), obs_type, int(max_cycles))
+        self.num_envs = self._env.num_envs
+        self.num_agents = self._env.num_agents
+        self.possible_agents = [f"attacker_{i}" for i in range(self.config.attackers)] + \
+                               [f"defender_{i}" for i in range(self.config.defenders)]
+        self.actions = self.config.actions
+        shape = (self.num_envs, self.num_agents)
+        self._obs = np.zeros(shape + (self._env.obs_width,))
+        self._rewards = np.zeros(shape)
+        self._terminated = np.zeros(self.num_envs, dtype=bool)
+        self._truncated = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self, seed=0):
+        """every game anew: game e starts as parallel_env().reset(seed=derive_seed(seed, e))"""
+        self._env.reset(int(seed), self._obs)
+        return self._obs
+
+    def step(self, actions):
+        """actions (num_envs, agents): action indices, or -1 to stay"""
+        actions = np.ascontiguousarray(actions, dtype=np.int32)
+        self._env.step(actions, self._obs, self._rewards, self._terminated, self._truncated)
+        return self._obs, self._rewards, self._terminated, self._truncated
+
+    def close(self):
+        pass
+
+
+def vector_env(num_envs, config=None, **kwargs):
+    """KeepoutVectorEnv(num_envs, config, obs_type="features", max_cycles=0, **config overrides)"""
+    return KeepoutVectorEnv(num_envs, config=config, **kwargs)

@@ -1,0 +1,163 @@
+"""keepout's agents on a Python environment, and its learners on anyone's
+feature vectors (docs/PYTHON.md)."""
+
+import os
+
+import numpy as np
+
+from . import _keepout
+from ._config import load_config, override_strings
+
+# what the learners take: the keys of a [learner.attacker] table (keepout config --dump)
+Learner = _keepout.Learner
+
+
+class Agent:
+    """One of keepout's own agents playing one agent of a KeepoutParallelEnv:
+    random, still, fixed:K, heuristic, grawolf, pg, sarsa, or ckpt:PATH (a
+    checkpoint that the command line wrote, or that save() writes). A learner
+    learns as it plays unless learning=False.
+
+        action = agent.act(env)  # its decision in env's current observation
+        agent.end(env)           # once the trial is over: its final reward
+    """
+
+    def __init__(self, env, name, agent="attacker_0", seed=1, learning=True):
+        self.env_agent = agent
+        self._index = env.possible_agents.index(agent)
+        role = agent.split("_")[0]
+        self._actions = env.config.actions
+        self._agent = _keepout.Agent(env.config, name, role, int(seed), bool(learning))
+
+    @property
+    def name(self):
+        return self._agent.name
+
+    def act(self, env):
+        """its action in env's current state (None when it is out of play);
+        with action_type="continuous", the navigation point it heads for"""
+        a = self._agent.act(env.core, self._index)
+        if env.action_type == "continuous":
+            if a == -2:
+                return tuple(self._agent.free_point())
+            if a >= 0:
+                return tuple(env.core.action_line(self._index)[a])
+            return None
+        return None if a < 0 else a
+
+    def end(self, env):
+        self._agent.end(env.core, self._index)
+
+    def save(self, path):
+        """a checkpoint `keepout play --attacker ckpt:PATH` reads; False for an
+        agent with nothing learned to save"""
+        return self._agent.save(os.fspath(path))
+
+    def set_frozen(self, frozen):
+        self._agent.set_frozen(bool(frozen))
+
+    def last_policy(self):
+        """a learner's action probabilities at its last decision, else None"""
+        return self._agent.last_policy(self._actions)
+
+
+def match_agents(env, attacker="random", defender="random", seed=1, learning=True):
+    """{agent: Agent} seeded as `keepout play --seed SEED` seeds them
+    (attacker i from stream 1 + 2i of the seed, defender i from 2 + 2i)"""
+    out = {}
+    for i, a in enumerate(env.possible_agents):
+        role, k = a.split("_")
+        k = int(k)
+        stream = (1 if role == "attacker" else 2) + 2 * k
+        out[a] = Agent(env, attacker if role == "attacker" else defender, a,
+                       _keepout.derive_seed(int(seed), stream), learning)
+    return out
+
+
+def _learner(kind, actions, features_per_action, params, seed, settings):
+    strings = override_strings(settings)
+    return _keepout.Learner(kind, actions, features_per_action, params, seed, strings)
+
+
+class TiledLearner:
+    """GraWoLF, PG or SARSA(lambda) on any environment's feature vectors: the
+    features, divided by `widths` (a tile's width in each), are tile coded
+    with num_tilings tilings into memory_size parameters, each action its own
+    tiles (keepout's fast mode, hashed: nothing to store but the learner).
+
+        learner = keepout.TiledLearner("grawolf", actions=3, widths=[0.5, 0.5])
+        a = learner.start(x)
+        a = learner.step(reward, x)  # ... each decision
+        learner.end(reward)
+
+    settings: the keys of [learner.attacker] (alpha, gamma, lambda_, ...; see
+    `keepout config --dump`), as keywords; "lambda" is written lambda_."""
+
+    def __init__(self, kind, actions, widths, num_tilings=8, memory_size=1 << 16, seed=1, wrap_widths=None,
+                 **settings):
+        self.actions = int(actions)
+        self.widths = np.asarray(widths, dtype=np.float64)
+        if self.widths.ndim != 1 or self.widths.size == 0 or np.any(~(self.widths > 0)):
+            raise ValueError("widths: expected one positive width per feature")
+        self.num_tilings = int(num_tilings)
+        self.memory_size = int(memory_size)
+        self.wrap_widths = [] if wrap_widths is None else [int(w) for w in wrap_widths]
+        settings = {("lambda" if k == "lambda_" else k): v for k, v in settings.items()}
+        self.learner = _learner(kind, self.actions, self.num_tilings, self.memory_size, int(seed), settings)
+
+    def phi(self, x):
+        """the active indices of every action in state x (actions x num_tilings)"""
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != self.widths.shape:
+            raise ValueError(f"x: shape {x.shape}; expected {self.widths.shape}")
+        scaled = list(x / self.widths)
+        out = np.empty(self.actions * self.num_tilings, dtype=np.uint32)
+        for a in range(self.actions):
+            out[a * self.num_tilings:(a + 1) * self.num_tilings] = _keepout.tiles_hashed(
+                self.memory_size, self.num_tilings, scaled, self.wrap_widths, [a])
+        return out
+
+    def start(self, x):
+        return self.learner.start(self.phi(x))
+
+    def step(self, reward, x, tau=1.0):
+        return self.learner.step(float(reward), self.phi(x), float(tau))
+
+    def end(self, reward, tau=1.0):
+        self.learner.end(float(reward), float(tau))
+
+    def policy(self, x):
+        return np.asarray(self.learner.policy(self.phi(x)))
+
+    def q_values(self, x):
+        return np.asarray(self.learner.q_values(self.phi(x)))
+
+    @property
+    def frozen(self):
+        return self.learner.frozen
+
+    @frozen.setter
+    def frozen(self, value):
+        self.learner.frozen = bool(value)
+
+    def save(self, path):
+        """the learner's state (not a keepout game checkpoint: that is Agent.save)"""
+        tmp = os.fspath(path) + ".partial"
+        with open(tmp, "wb") as f:
+            f.write(b"keepout-tiled-learner\n")
+            f.write(self.learner.save())
+        os.replace(tmp, path)
+
+    def load(self, path):
+        with open(path, "rb") as f:
+            data = f.read()
+        head = b"keepout-tiled-learner\n"
+        if not data.startswith(head):
+            raise ValueError(f"{os.fspath(path)}: not a keepout TiledLearner file")
+        try:
+            self.learner.load(data[len(head):])
+        except RuntimeError as e:
+            raise ValueError(f"{os.fspath(path)}: {e}") from None
+
+
+__all__ = ["Agent", "Learner", "TiledLearner", "match_agents", "load_config"]

@@ -1,0 +1,587 @@
+// _keepout: the C++ side of the Python module (docs/PYTHON.md). Thin: the
+// environment is keepout's Env, the learners are make_learner's and
+// LearningAgent, the config is the command line's ConfigBuilder. The Python
+// package (python/keepout/) builds the PettingZoo-style API on top of it.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <optional>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "keepout/experiment.h"
+#include "keepout/matrix.h"
+#include "keepout/render.h"
+#include "keepout/tiles.h"
+
+namespace py = pybind11;
+using namespace keepout;
+
+namespace {
+
+// the observation of one agent as numbers: "features" (the report's seven,
+// and the nearest team-mate's four in a team) or "raw" (positions, velocities,
+// the ball, the time)
+enum class ObsKind { kFeatures, kRaw };
+
+ObsKind obs_kind(const std::string& s) {
+  if (s == "features") return ObsKind::kFeatures;
+  if (s == "raw") return ObsKind::kRaw;
+  throw std::invalid_argument(fmt::format("obs_type \"{}\": expected \"features\" or \"raw\"", s));
+}
+
+int team_size(const GameConfig& g, Role r) { return r == Role::kAttacker ? g.attackers : g.defenders; }
+
+// the length of one agent's observation vector
+int obs_size(const GameConfig& g, ObsKind kind, Role role) {
+  if (kind == ObsKind::kRaw) return 4 * (g.attackers + g.defenders) + 3;
+  return kNumFeatures + (team_size(g, role) > 1 ? kMateFeatures : 0);
+}
+
+void write_obs(const Env& env, ObsKind kind, int agent, double* out) {
+  const Observation& o = env.observation(agent);
+  if (kind == ObsKind::kFeatures) {
+    std::memcpy(out, o.features.data(), sizeof(double) * kNumFeatures);
+    if (team_size(env.config(), o.role) > 1) std::memcpy(out + kNumFeatures, o.mate.data(), sizeof(double) * kMateFeatures);
+    return;
+  }
+  // raw: this agent's robot first, then the others in index order; the ball; the time
+  const auto& robots = env.world().robots;
+  const auto put = [&](const Robot& r) {
+    *out++ = r.pos.x;
+    *out++ = r.pos.y;
+    *out++ = r.vel.x;
+    *out++ = r.vel.y;
+  };
+  put(robots[static_cast<std::size_t>(agent)]);
+  for (std::size_t i = 0; i < robots.size(); ++i)
+    if (static_cast<int>(i) != agent) put(robots[i]);
+  const Vec2 t = env.config().sim.target();
+  *out++ = t.x;
+  *out++ = t.y;
+  *out = env.world().time_s(env.config().sim);
+}
+
+Config build_config(const std::optional<std::string>& path, const std::vector<std::string>& sets) {
+  ConfigBuilder b;
+  if (path) b.file(*path);
+  for (const auto& s : sets) b.set(s);
+  return b.build();
+}
+
+std::uint64_t entropy_seed() {
+  std::random_device rd;
+  return (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
+}
+
+// An Env with its start generator and its observation layout: what a Python
+// environment object holds
+class PyEnv {
+ public:
+  PyEnv(const Config& cfg, const std::string& obs_type, int max_cycles)
+      : cfg_(cfg), env_(cfg.game), kind_(obs_kind(obs_type)), start_rng_(derive_seed(entropy_seed(), 0)) {
+    if (max_cycles < 0) throw std::invalid_argument(fmt::format("max_cycles {}: expected 0 (none) or more", max_cycles));
+    env_.set_max_decisions(max_cycles);
+    for (int i = 0; i < env_.agents(); ++i) width_ = std::max(width_, obs_size(cfg.game, kind_, env_.role(i)));
+    actions_.resize(static_cast<std::size_t>(env_.agents()));
+  }
+
+  int agents() const { return env_.agents(); }
+  Role role(int i) const { return env_.role(i); }
+  int obs_size_of(int i) const { return obs_size(cfg_.game, kind_, env_.role(i)); }
+
+  // seed: start positions from stream 0 of it, as `keepout play --seed` draws them;
+  // none: the stream goes on (a fresh one at the first reset)
+  void reset(std::optional<std::uint64_t> seed) {
+    if (seed) start_rng_ = Rng(derive_seed(*seed, 0));
+    env_.reset(start_rng_);
+  }
+
+  // one decision period; index -1 stays, -2 heads for points[i]
+  void step(const std::vector<int>& index, const std::vector<std::array<double, 2>>& points) {
+    if (static_cast<int>(index.size()) != env_.agents())
+      throw std::invalid_argument(fmt::format("step: {} actions for {} agents", index.size(), env_.agents()));
+    if (!points.empty() && points.size() != index.size())
+      throw std::invalid_argument(fmt::format("step: {} points for {} agents", points.size(), env_.agents()));
+    if (env_.over()) throw std::logic_error("step: the trial is over; call reset() first");
+    for (std::size_t i = 0; i < index.size(); ++i) {
+      actions_[i].index = index[i];
+      actions_[i].point = points.empty() ? Vec2{} : Vec2{points[i][0], points[i][1]};
+      if (index[i] == Agent::kFree && points.empty())
+        throw std::invalid_argument(fmt::format("step: agent {} heads for a point of its own, but no points were given", i));
+    }
+    env_.step(actions_);
+  }
+
+  // every agent's observation, one row each (shorter rows padded with 0)
+  py::array_t<double> observations() const {
+    py::array_t<double> out({env_.agents(), width_});
+    double* p = out.mutable_data();
+    std::fill(p, p + static_cast<std::ptrdiff_t>(env_.agents()) * width_, 0.0);
+    for (int i = 0; i < env_.agents(); ++i) write_obs(env_, kind_, i, p + static_cast<std::ptrdiff_t>(i) * width_);
+    return out;
+  }
+
+  std::vector<double> rewards() const {
+    std::vector<double> r(static_cast<std::size_t>(env_.agents()));
+    for (int i = 0; i < env_.agents(); ++i) r[static_cast<std::size_t>(i)] = env_.reward(i);
+    return r;
+  }
+  std::vector<bool> in_play() const {
+    std::vector<bool> r(static_cast<std::size_t>(env_.agents()));
+    for (int i = 0; i < env_.agents(); ++i) r[static_cast<std::size_t>(i)] = env_.in_play(i);
+    return r;
+  }
+
+  // the global state: per robot x, y, vx, vy, in play; then the time
+  py::array_t<double> state() const {
+    const auto& robots = env_.world().robots;
+    py::array_t<double> out(static_cast<py::ssize_t>(5 * robots.size() + 1));
+    double* p = out.mutable_data();
+    for (const Robot& r : robots) {
+      *p++ = r.pos.x;
+      *p++ = r.pos.y;
+      *p++ = r.vel.x;
+      *p++ = r.vel.y;
+      *p++ = r.impeded ? 0.0 : 1.0;
+    }
+    *p = env_.world().time_s(cfg_.game.sim);
+    return out;
+  }
+
+  py::array_t<std::uint8_t> render(double px_per_mm) const {
+    RenderOptions o;
+    o.px_per_mm = px_per_mm;
+    o.trails = false;
+    Scene s = env_scene(env_);
+    const TrialResult& r = env_.result();
+    if (env_.over())
+      s.status = env_.truncated() ? "truncated" : std::string(to_string(r.outcome));
+    Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
+    draw(s, o, c);
+    py::array_t<std::uint8_t> out({c.height(), c.width(), 3});
+    std::uint8_t* dst = out.mutable_data();
+    const auto px = c.pixels();
+    for (std::size_t i = 0, n = static_cast<std::size_t>(c.width()) * static_cast<std::size_t>(c.height()); i < n; ++i) {
+      dst[3 * i] = px[4 * i];
+      dst[3 * i + 1] = px[4 * i + 1];
+      dst[3 * i + 2] = px[4 * i + 2];
+    }
+    return out;
+  }
+
+  const Env& env() const { return env_; }
+  Env& env() { return env_; }
+  const Config& config() const { return cfg_; }
+
+ private:
+  Config cfg_;
+  Env env_;
+  ObsKind kind_;
+  int width_ = 0;
+  Rng start_rng_;
+  std::vector<Action> actions_;
+};
+
+// N environments stepped in one call, on numpy arrays: a finished game is
+// reset at the next step (its start positions from its own stream), as
+// gymnasium's vector environments do
+class VectorEnv {
+ public:
+  VectorEnv(const Config& cfg, int n, const std::string& obs_type, int max_cycles)
+      : kind_(obs_kind(obs_type)), agents_(cfg.game.attackers + cfg.game.defenders) {
+    if (n < 1) throw std::invalid_argument(fmt::format("num_envs {}: expected at least 1", n));
+    if (max_cycles < 0) throw std::invalid_argument(fmt::format("max_cycles {}: expected 0 (none) or more", max_cycles));
+    Env proto(cfg.game);
+    proto.set_max_decisions(max_cycles);
+    for (int i = 0; i < agents_; ++i) width_ = std::max(width_, obs_size(cfg.game, kind_, proto.role(i)));
+    envs_.assign(static_cast<std::size_t>(n), proto);
+    rngs_.assign(static_cast<std::size_t>(n), Rng(1));
+    needs_reset_.assign(static_cast<std::size_t>(n), true);
+    actions_.resize(static_cast<std::size_t>(agents_));
+  }
+
+  int num_envs() const { return static_cast<int>(envs_.size()); }
+  int agents() const { return agents_; }
+  int width() const { return width_; }
+
+  // game e starts as a single Env reset with seed derive_seed(seed, e) does
+  void reset(std::uint64_t seed, py::array_t<double> obs) {
+    check(obs, {num_envs(), agents_, width_}, "obs");
+    auto o = obs.mutable_unchecked<3>();
+    py::gil_scoped_release unlocked;
+    for (std::size_t e = 0; e < envs_.size(); ++e) {
+      rngs_[e] = Rng(derive_seed(derive_seed(seed, e), 0));
+      envs_[e].reset(rngs_[e]);
+      needs_reset_[e] = false;
+      write(e, &o(static_cast<py::ssize_t>(e), 0, 0));
+    }
+  }
+
+  // actions (N, agents) int32; writes obs (N, agents, width), rewards (N,
+  // agents), terminated and truncated (N); an env that ended at the previous
+  // step is reset first (its rewards are then 0 and it reports its start)
+  void step(py::array_t<std::int32_t, py::array::c_style | py::array::forcecast> actions, py::array_t<double> obs,
+            py::array_t<double> rewards, py::array_t<bool> terminated, py::array_t<bool> truncated) {
+    check(actions, {num_envs(), agents_}, "actions");
+    check(obs, {num_envs(), agents_, width_}, "obs");
+    check(rewards, {num_envs(), agents_}, "rewards");
+    check(terminated, {num_envs()}, "terminated");
+    check(truncated, {num_envs()}, "truncated");
+    auto a = actions.unchecked<2>();
+    auto o = obs.mutable_unchecked<3>();
+    auto r = rewards.mutable_unchecked<2>();
+    auto te = terminated.mutable_unchecked<1>();
+    auto tr = truncated.mutable_unchecked<1>();
+    const int k = envs_[0].config().actions.count;
+    for (py::ssize_t e = 0; e < num_envs(); ++e)
+      for (int i = 0; i < agents_; ++i)
+        if (a(e, i) < Agent::kStay || a(e, i) >= k)
+          throw std::invalid_argument(fmt::format("actions[{}, {}] = {}: expected an action in [0, {}) or -1 (stay)", e, i, a(e, i), k));
+    py::gil_scoped_release unlocked;
+    for (std::size_t e = 0; e < envs_.size(); ++e) {
+      Env& env = envs_[e];
+      const auto ei = static_cast<py::ssize_t>(e);
+      if (needs_reset_[e]) {
+        env.reset(rngs_[e]);
+        needs_reset_[e] = false;
+        for (int i = 0; i < agents_; ++i) r(ei, i) = 0.0;
+        te(ei) = tr(ei) = false;
+      } else {
+        for (int i = 0; i < agents_; ++i) actions_[static_cast<std::size_t>(i)] = Action::discrete(a(ei, i));
+        env.step(actions_);
+        for (int i = 0; i < agents_; ++i) r(ei, i) = env.reward(i);
+        te(ei) = env.terminated();
+        tr(ei) = env.truncated() && !env.terminated();
+        needs_reset_[e] = env.over();
+      }
+      write(e, &o(ei, 0, 0));
+    }
+  }
+
+ private:
+  static void check(const py::array& a, std::initializer_list<py::ssize_t> shape, const char* name) {
+    bool ok = a.ndim() == static_cast<py::ssize_t>(shape.size());
+    std::size_t d = 0;
+    for (const py::ssize_t s : shape) ok = ok && a.shape(static_cast<py::ssize_t>(d++)) == s;
+    if (!ok) throw std::invalid_argument(fmt::format("{}: wrong shape", name));
+    if (!(a.flags() & py::array::c_style)) throw std::invalid_argument(fmt::format("{}: expected a C-contiguous array", name));
+  }
+  void write(std::size_t e, double* out) const {
+    std::fill(out, out + static_cast<std::ptrdiff_t>(agents_) * width_, 0.0);
+    for (int i = 0; i < agents_; ++i) write_obs(envs_[e], kind_, i, out + static_cast<std::ptrdiff_t>(i) * width_);
+  }
+
+  ObsKind kind_;
+  int agents_;
+  int width_ = 0;
+  std::vector<Env> envs_;
+  std::vector<Rng> rngs_;
+  std::vector<bool> needs_reset_;
+  std::vector<Action> actions_;
+};
+
+// one of keepout's own agents (random, heuristic, a learner, ckpt:PATH)
+// playing agent `index` of a PyEnv: act() is its decision in the env's
+// current observation (start at a trial's first decision, step after), and
+// at a trial's end it hears of it once
+class PyAgent {
+ public:
+  PyAgent(const Config& cfg, const std::string& name, Role role, std::uint64_t seed, bool learning)
+      : agent_(load_agent(name, role, cfg, seed, learning)), role_(role) {}
+
+  int act(const PyEnv& penv, int index) {
+    const Env& env = penv.env();
+    check(env, index);
+    const Observation& o = env.observation(index);
+    if (env.over()) throw std::logic_error("act: the trial is over; call end() (or reset the env)");
+    if (!env.in_play(index)) return Agent::kStay;
+    // as Trial decides: start at the trial's first decision, step after it
+    const bool first = env.result().decisions == 0;
+    const int a = first ? agent_->start(o) : agent_->step(env.reward(index), o);
+    started_ = true;
+    return a;
+  }
+  // where an agent that returned -2 (a point of its own) heads
+  std::array<double, 2> free_point() const {
+    const Vec2 p = agent_->free_point();
+    return {p.x, p.y};
+  }
+  // the trial's end, with its final reward
+  void end(const PyEnv& penv, int index) {
+    const Env& env = penv.env();
+    check(env, index);
+    if (!started_) return;
+    agent_->end(env.reward(index), env.observation(index));
+    started_ = false;
+  }
+  std::string name() const { return std::string(agent_->name()); }
+  bool save(const std::string& path) const { return save_checkpoint(*agent_, path); }
+  void set_frozen(bool f) {
+    if (!agent_->set_frozen(f)) throw std::invalid_argument(fmt::format("agent {} does not learn", agent_->name()));
+  }
+  std::optional<std::vector<double>> last_policy(int actions) const {
+    std::vector<double> p(static_cast<std::size_t>(actions));
+    if (!agent_->last_policy(p)) return std::nullopt;
+    return p;
+  }
+
+ private:
+  void check(const Env& env, int index) const {
+    if (index < 0 || index >= env.agents())
+      throw std::invalid_argument(fmt::format("agent index {}: the env has {} agents", index, env.agents()));
+    if (env.role(index) != role_)
+      throw std::invalid_argument(fmt::format("agent index {} is a {}; this agent plays {}", index,
+                                              to_string(env.role(index)), to_string(role_)));
+  }
+  std::unique_ptr<Agent> agent_;
+  Role role_;
+  bool started_ = false;
+};
+
+Role role_of(const std::string& s) {
+  if (s == "attacker") return Role::kAttacker;
+  if (s == "defender") return Role::kDefender;
+  throw std::invalid_argument(fmt::format("role \"{}\": expected \"attacker\" or \"defender\"", s));
+}
+
+std::span<const std::uint32_t> phi_span(const py::array_t<std::uint32_t, py::array::c_style | py::array::forcecast>& a,
+                                        const Learner& l) {
+  const auto want = static_cast<py::ssize_t>(l.actions() * l.features_per_action());
+  if (a.ndim() != 1 || a.shape(0) != want)
+    throw std::invalid_argument(fmt::format("phi: expected {} indices ({} actions x {} per action), got shape ({})",
+                                            want, l.actions(), l.features_per_action(),
+                                            a.ndim() == 1 ? std::to_string(a.shape(0)) : "not one axis"));
+  const std::uint32_t* p = a.data();
+  for (py::ssize_t i = 0; i < want; ++i)
+    if (p[i] >= l.params())
+      throw std::invalid_argument(fmt::format("phi[{}] = {}: expected an index below params = {}", i, p[i], l.params()));
+  return {p, static_cast<std::size_t>(want)};
+}
+
+struct PyMatrixLearner {
+  std::unique_ptr<MatrixLearner> learner;
+  Rng rng;
+};
+
+using Phi = py::array_t<std::uint32_t, py::array::c_style | py::array::forcecast>;
+
+}  // namespace
+
+PYBIND11_MODULE(_keepout, m) {
+  m.doc() = "keepout's C++ core: the Keepout game as an environment, GraWoLF, PG and SARSA(lambda), tiles3";
+
+  static py::exception<ConfigError> config_error(m, "ConfigError", PyExc_ValueError);
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const ConfigError& e) {
+      PyErr_SetString(config_error.ptr(), e.what());
+    } catch (const Divergence& e) {
+      PyErr_SetString(PyExc_FloatingPointError, e.what());
+    }
+  });
+
+  m.def("derive_seed", &derive_seed, py::arg("seed"), py::arg("stream"),
+        "the seed of stream `stream` of a run seeded `seed` (what every keepout command uses)");
+  m.def("config_keys", &config_keys, "every dotted key the config files know, in dump order");
+
+  py::class_<Config>(m, "Config", "a whole keepout config (game, learners, experiment), validated")
+      .def_property_readonly("attackers", [](const Config& c) { return c.game.attackers; })
+      .def_property_readonly("defenders", [](const Config& c) { return c.game.defenders; })
+      .def_property_readonly("actions", [](const Config& c) { return c.game.actions.count; })
+      .def_property_readonly("arena_mm", [](const Config& c) {
+        return std::array<double, 2>{c.game.sim.arena_width_mm, c.game.sim.arena_height_mm};
+      })
+      .def_property_readonly("target_mm", [](const Config& c) {
+        const Vec2 t = c.game.sim.target();
+        return std::array<double, 2>{t.x, t.y};
+      })
+      .def_property_readonly("tick_s", [](const Config& c) { return c.game.sim.tick_s; })
+      .def_property_readonly("decision_period_s", [](const Config& c) { return c.game.sim.decision_period_s; })
+      .def_property_readonly("time_limit_s", [](const Config& c) { return c.game.sim.time_limit_s; })
+      .def("dump", &dump_config, "the full effective config as TOML");
+  m.def("load_config", &build_config, py::arg("path") = std::nullopt, py::arg("sets") = std::vector<std::string>{},
+        "a config from the defaults, an optional TOML file, then \"key=value\" overrides (TOML values)");
+
+  py::class_<PyEnv>(m, "Env", "one game of Keepout, a decision at a time")
+      .def(py::init<const Config&, const std::string&, int>(), py::arg("config"), py::arg("obs_type") = "features",
+           py::arg("max_cycles") = 0)
+      .def_property_readonly("num_agents", &PyEnv::agents)
+      .def("role", [](const PyEnv& e, int i) {
+        if (i < 0 || i >= e.agents()) throw py::index_error(fmt::format("agent {}: the env has {}", i, e.agents()));
+        return std::string(to_string(e.role(i)));
+      })
+      .def("obs_size", &PyEnv::obs_size_of)
+      .def("reset", &PyEnv::reset, py::arg("seed") = std::nullopt)
+      .def("step", &PyEnv::step, py::arg("index"), py::arg("points") = std::vector<std::array<double, 2>>{},
+           py::call_guard<py::gil_scoped_release>())
+      .def("observations", &PyEnv::observations)
+      .def("rewards", &PyEnv::rewards)
+      .def("in_play", &PyEnv::in_play)
+      .def("state", &PyEnv::state)
+      .def_property_readonly("terminated", [](const PyEnv& e) { return e.env().terminated(); })
+      .def_property_readonly("truncated", [](const PyEnv& e) { return e.env().truncated() && !e.env().terminated(); })
+      .def_property_readonly("over", [](const PyEnv& e) { return e.env().over(); })
+      .def_property_readonly("decisions", [](const PyEnv& e) { return e.env().result().decisions; })
+      .def_property_readonly("ticks", [](const PyEnv& e) { return e.env().world().tick; })
+      .def_property_readonly("time_s", [](const PyEnv& e) { return e.env().world().time_s(e.config().game.sim); })
+      .def_property_readonly("outcome", [](const PyEnv& e) {
+        return e.env().terminated() ? std::optional<std::string>(std::string(to_string(e.env().world().outcome)))
+                                    : std::nullopt;
+      })
+      .def("positions", [](const PyEnv& e) {
+        std::vector<std::array<double, 2>> p;
+        for (const Robot& r : e.env().world().robots) p.push_back({r.pos.x, r.pos.y});
+        return p;
+      })
+      .def("action_line", [](const PyEnv& e, int i) {
+        if (i < 0 || i >= e.agents()) throw py::index_error(fmt::format("agent {}: the env has {}", i, e.agents()));
+        std::vector<std::array<double, 2>> p;
+        for (const Vec2 v : e.env().observation(i).nav_points) p.push_back({v.x, v.y});
+        return p;
+      }, "where each of the K actions sends agent i now")
+      .def("render", &PyEnv::render, py::arg("px_per_mm") = 0.25, "the scene as an RGB array (height, width, 3)")
+      .def_property_readonly("config", &PyEnv::config);
+
+  py::class_<VectorEnv>(m, "VectorEnv", "N games stepped in one call")
+      .def(py::init<const Config&, int, const std::string&, int>(), py::arg("config"), py::arg("num_envs"),
+           py::arg("obs_type") = "features", py::arg("max_cycles") = 0)
+      .def_property_readonly("num_envs", &VectorEnv::num_envs)
+      .def_property_readonly("num_agents", &VectorEnv::agents)
+      .def_property_readonly("obs_width", &VectorEnv::width)
+      .def("reset", &VectorEnv::reset, py::arg("seed"), py::arg("obs"))
+      .def("step", &VectorEnv::step, py::arg("actions"), py::arg("obs"), py::arg("rewards"), py::arg("terminated"),
+           py::arg("truncated"));
+
+  py::class_<PyAgent>(m, "Agent", "one of keepout's agents (random, still, fixed:K, heuristic, grawolf, pg, sarsa, ckpt:PATH)")
+      .def(py::init([](const Config& c, const std::string& name, const std::string& role, std::uint64_t seed,
+                       bool learning) { return PyAgent(c, name, role_of(role), seed, learning); }),
+           py::arg("config"), py::arg("name"), py::arg("role"), py::arg("seed"), py::arg("learning") = true)
+      .def("act", &PyAgent::act, py::arg("env"), py::arg("index"))
+      .def("end", &PyAgent::end, py::arg("env"), py::arg("index"))
+      .def("free_point", &PyAgent::free_point)
+      .def_property_readonly("name", &PyAgent::name)
+      .def("save", &PyAgent::save, py::arg("path"), "write a checkpoint that `keepout play --attacker ckpt:PATH` reads")
+      .def("set_frozen", &PyAgent::set_frozen)
+      .def("last_policy", &PyAgent::last_policy, py::arg("actions"));
+
+  py::class_<Learner>(m, "Learner", "GraWoLF, PG or SARSA(lambda) over binary features: phi holds each action's indices")
+      .def(py::init([](const std::string& kind, int actions, int n, std::uint32_t params, std::uint64_t seed,
+                       const std::vector<std::string>& settings) {
+             ConfigBuilder b;
+             for (const auto& s : settings) b.set("learner.attacker." + s);
+             const Config c = b.build();
+             return make_learner(kind, c.learn.attacker, actions, n, params, seed);
+           }),
+           py::arg("kind"), py::arg("actions"), py::arg("features_per_action"), py::arg("params"), py::arg("seed"),
+           py::arg("settings") = std::vector<std::string>{})
+      .def_property_readonly("kind", [](const Learner& l) { return std::string(l.kind_name()); })
+      .def_property_readonly("actions", &Learner::actions)
+      .def_property_readonly("features_per_action", &Learner::features_per_action)
+      .def_property_readonly("params", &Learner::params)
+      .def_property_readonly("updates", &Learner::updates)
+      .def_property("frozen", &Learner::frozen, &Learner::set_frozen)
+      .def("start", [](Learner& l, const Phi& phi) { return l.start(phi_span(phi, l)); }, py::arg("phi"))
+      .def("step", [](Learner& l, double reward, const Phi& phi, double tau) {
+             return l.step(reward, tau, phi_span(phi, l));
+           }, py::arg("reward"), py::arg("phi"), py::arg("tau") = 1.0)
+      .def("end", [](Learner& l, double reward, double tau) { l.end(reward, tau); }, py::arg("reward"),
+           py::arg("tau") = 1.0)
+      .def("policy", [](const Learner& l, const Phi& phi) {
+        std::vector<double> p(static_cast<std::size_t>(l.actions()));
+        l.policy(phi_span(phi, l), p);
+        return p;
+      }, py::arg("phi"))
+      .def("q_values", [](const Learner& l, const Phi& phi) {
+        std::vector<double> q(static_cast<std::size_t>(l.actions()));
+        l.q_values(phi_span(phi, l), q);
+        return q;
+      }, py::arg("phi"))
+      .def("wolf_steps", [](const Learner& l) {
+        const auto w = l.wolf_steps();
+        return std::pair<std::int64_t, std::int64_t>(w.winning, w.judged);
+      }, "(winning, judged): the learning steps WoLF judged winning, of all it judged")
+      .def("save", [](const Learner& l) {
+        std::string s;
+        l.save(s);
+        return py::bytes(s);
+      }, "the learnable state as bytes")
+      .def("load", [](Learner& l, const py::bytes& b) {
+        const std::string s = b;
+        std::string_view v = s;
+        l.load(v);
+        if (!v.empty()) throw std::runtime_error(fmt::format("load: {} bytes left over after the learner's state", v.size()));
+      }, py::arg("data"));
+
+  py::class_<IndexHashTable>(m, "IndexHashTable", "tiles3's IHT: coordinate tuples to indices in [0, size)")
+      .def(py::init<std::uint32_t>(), py::arg("size"))
+      .def_property_readonly("size", &IndexHashTable::size)
+      .def("count", &IndexHashTable::count)
+      .def("full", &IndexHashTable::full)
+      .def_property_readonly("overfull_count", &IndexHashTable::overfull_count);
+  m.def("tiles", [](IndexHashTable& iht, int n, const std::vector<double>& floats, const std::vector<std::int64_t>& ints) {
+          std::vector<std::uint32_t> out(static_cast<std::size_t>(std::max(n, 0)));
+          tiles(iht, n, floats, ints, out);
+          return out;
+        }, py::arg("iht"), py::arg("num_tilings"), py::arg("floats"), py::arg("ints") = std::vector<std::int64_t>{},
+        "tiles3's tiles(iht, numtilings, floats, ints)");
+  m.def("tiles_wrap", [](IndexHashTable& iht, int n, const std::vector<double>& floats, const std::vector<int>& wrap,
+                         const std::vector<std::int64_t>& ints) {
+          std::vector<std::uint32_t> out(static_cast<std::size_t>(std::max(n, 0)));
+          tiles_wrap(iht, n, floats, wrap, ints, out);
+          return out;
+        }, py::arg("iht"), py::arg("num_tilings"), py::arg("floats"), py::arg("wrap_widths"),
+        py::arg("ints") = std::vector<std::int64_t>{}, "tiles3's tileswrap(iht, numtilings, floats, wrapwidths, ints)");
+  m.def("tiles_hashed", [](std::uint32_t size, int n, const std::vector<double>& floats, const std::vector<int>& wrap,
+                           const std::vector<std::int64_t>& ints) {
+          std::vector<std::uint32_t> out(static_cast<std::size_t>(std::max(n, 0)));
+          tiles_hashed(size, n, floats, wrap, ints, out);
+          return out;
+        }, py::arg("size"), py::arg("num_tilings"), py::arg("floats"), py::arg("wrap_widths") = std::vector<int>{},
+        py::arg("ints") = std::vector<std::int64_t>{}, "keepout's fast mode: the coordinates hashed into [0, size)");
+
+  py::class_<PyMatrixLearner>(m, "MatrixLearner", "a learner of a repeated two-player matrix game, with its own generator")
+      .def(py::init([](const std::string& kind, const std::string& game, bool row, std::uint64_t seed) {
+             const MatrixGame& g = matrix_game(game);
+             return PyMatrixLearner{make_matrix_learner(kind, g, row, default_matrix_config(kind), seed),
+                                    Rng(derive_seed(seed, 1))};
+           }),
+           py::arg("kind"), py::arg("game"), py::arg("row_player"), py::arg("seed"))
+      .def_property_readonly("name", [](const PyMatrixLearner& l) { return std::string(l.learner->name()); })
+      .def("policy", [](const PyMatrixLearner& l) {
+        const auto p = l.learner->policy();
+        return std::vector<double>(p.begin(), p.end());
+      })
+      .def("choose", [](PyMatrixLearner& l) { return l.learner->choose(l.rng); }, "this round's action")
+      .def("learn", [](PyMatrixLearner& l, int a, double reward, const std::vector<double>& expected) {
+        const std::size_t k = l.learner->policy().size();
+        if (a < 0 || a >= static_cast<int>(k)) throw std::invalid_argument(fmt::format("action {}: expected [0, {})", a, k));
+        if (expected.size() != k)
+          throw std::invalid_argument(fmt::format("expected: {} values for {} actions", expected.size(), k));
+        l.learner->learn(a, reward, expected);
+      }, py::arg("action"), py::arg("reward"), py::arg("expected"),
+         "after a round: its action, its reward, and what each action would have earned in expectation");
+  m.def("matrix_game_names", [] {
+    std::vector<std::string> v;
+    for (auto n : matrix_game_names()) v.emplace_back(n);
+    return v;
+  });
+  m.def("matrix_payoffs", [](const std::string& name) {
+    const MatrixGame& g = matrix_game(name);
+    return py::make_tuple(g.rows, g.cols, g.row_payoff, g.col_payoff, g.row_nash, g.col_nash);
+  }, py::arg("game"), "(rows, cols, row payoffs, column payoffs, row equilibrium, column equilibrium), row-major");
+  m.def("matrix_learner_names", [] {
+    std::vector<std::string> v;
+    for (auto n : matrix_learner_names()) v.emplace_back(n);
+    return v;
+  });
+}

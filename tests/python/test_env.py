@@ -1,0 +1,194 @@
+"""The PettingZoo Parallel contract, seeding against `keepout play --record`,
+configs and their errors, rendering, and the vector environment."""
+
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import keepout
+
+CLI = os.environ.get("KEEPOUT_CLI", "keepout")
+
+
+def random_actions(env):
+    return {a: env.action_space(a).sample() for a in env.agents}
+
+
+def test_parallel_api_contract():
+    env = keepout.parallel_env()
+    assert env.possible_agents == ["attacker_0", "defender_0"]
+    assert env.agents == []
+    for a in env.possible_agents:  # the same object at every call
+        assert env.observation_space(a) is env.observation_space(a)
+        assert env.action_space(a) is env.action_space(a)
+        assert env.action_space(a).n == 7
+        assert env.observation_space(a).shape == (7,)
+    obs, infos = env.reset(seed=4)
+    assert set(obs) == set(infos) == set(env.agents) == set(env.possible_agents)
+    steps = 0
+    while env.agents:
+        live = list(env.agents)
+        for a in live:
+            assert env.observation_space(a).contains(obs[a]), (a, obs[a])
+        obs, rewards, terms, truncs, infos = env.step(random_actions(env))
+        for d in (obs, rewards, terms, truncs, infos):
+            assert set(d) == set(live)
+        steps += 1
+        assert steps <= env.config.time_limit_s / env.config.decision_period_s + 1
+    # the trial ended by the game's rules: every agent terminated, zero-sum final rewards
+    assert all(terms.values()) and not any(truncs.values())
+    assert rewards["attacker_0"] == -rewards["defender_0"] != 0
+    assert infos["attacker_0"]["outcome"] in ("attacker_wins", "impeded", "timeout")
+    with pytest.raises(RuntimeError):
+        env.step({})
+
+
+def test_max_cycles_truncates():
+    env = keepout.parallel_env(max_cycles=3)
+    env.reset(seed=1)
+    for _ in range(3):
+        obs, rewards, terms, truncs, infos = env.step({a: 3 for a in env.agents})  # straight on
+    assert env.agents == [] and all(truncs.values()) and not any(terms.values())
+    assert rewards == {"attacker_0": 0.0, "defender_0": 0.0}
+
+
+def test_same_seed_same_trajectory_and_different_seeds_differ():
+    def run(seed):
+        env = keepout.parallel_env()
+        env.reset(seed=seed)
+        trace = []
+        while env.agents:
+            obs, *_ = env.step(random_actions(env))
+            trace.append(np.concatenate([obs[a] for a in obs]))
+        return np.array(trace)
+
+    a, b, c = run(11), run(11), run(12)
+    assert a.shape == b.shape and np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_matches_keepout_play_record(tmp_path):
+    """the same seed and agents give the trajectory `keepout play --record` writes"""
+    seed, trials = 3, 3
+    record = tmp_path / "play.jsonl"
+    subprocess.run([CLI, "play", "--attacker", "random", "--defender", "heuristic", "--seed", str(seed),
+                    "--trials", str(trials), "--record", str(record)], check=True, capture_output=True)
+    frames, outcomes = {}, {}
+    with open(record) as f:
+        next(f)
+        for line in f:
+            row = json.loads(line)
+            if "outcome" in row:
+                outcomes[row["trial"]] = row
+            else:
+                frames[(row["trial"], row["tick"])] = row["robots"]
+
+    env = keepout.parallel_env()
+    agents = keepout.match_agents(env, "random", "heuristic", seed=seed)
+    compared = 0
+    for trial in range(trials):
+        env.reset(seed=seed if trial == 0 else None)
+        while env.agents:
+            actions = {a: agents[a].act(env) for a in env.agents}
+            env.step(actions)
+            robots = frames[(trial, env.core.ticks)]
+            for i, (x, y) in enumerate(env.core.positions()):
+                assert (x, y) == (robots[i]["x"], robots[i]["y"]), (trial, env.core.ticks, i)
+            compared += 1
+        for a in agents.values():
+            a.end(env)
+        assert env.core.outcome == outcomes[trial]["outcome"]
+        assert env.core.ticks == outcomes[trial]["ticks"]
+    assert compared > 10
+
+
+def test_config_overrides_and_errors(tmp_path):
+    env = keepout.parallel_env(rules__time_limit_s=2.0, **{"actions.count": 5})
+    assert env.config.time_limit_s == 2.0 and env.action_space("attacker_0").n == 5
+    with pytest.raises(keepout.ConfigError, match=r"rules\.time_limit_s: must be a positive number"):
+        keepout.parallel_env(rules__time_limit_s=-1.0)
+    with pytest.raises(ValueError, match="unknown key 'nope.key'"):
+        keepout.load_config(**{"nope.key": 1})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rules]\ntime_limit_s = \"long\"\n")
+    with pytest.raises(keepout.ConfigError, match=r"bad\.toml:2:\d+.*rules\.time_limit_s"):
+        keepout.load_config(bad)
+    good = tmp_path / "good.toml"
+    good.write_text("[teams]\nattackers = 2\n")
+    env = keepout.parallel_env(good)
+    assert env.possible_agents == ["attacker_0", "attacker_1", "defender_0"]
+    assert env.observation_space("attacker_0").shape == (11,)  # the team-mate's four features too
+    assert env.observation_space("defender_0").shape == (7,)
+    obs, _ = env.reset(seed=2)
+    assert obs["attacker_0"].shape == (11,) and obs["defender_0"].shape == (7,)
+    with pytest.raises(keepout.ConfigError, match="line break"):
+        keepout.load_config(**{"experiment.name": "a\nb"})
+
+
+def test_render_and_raw_observations():
+    env = keepout.parallel_env(render_mode="rgb_array", obs_type="raw")
+    obs, _ = env.reset(seed=5)
+    img = env.render()
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 5  # something is drawn
+    # raw: own x, y, vx, vy; the other robot's; the ball; the time
+    assert obs["attacker_0"].shape == (11,)
+    pos = env.core.positions()
+    assert tuple(obs["attacker_0"][:2]) == tuple(pos[0]) and tuple(obs["defender_0"][:2]) == tuple(pos[1])
+    assert tuple(obs["attacker_0"][8:10]) == tuple(env.config.target_mm)
+    assert keepout.parallel_env().render() is None
+    state = env.state()
+    assert state.shape == env.state_space.shape == (11,)
+
+
+def test_continuous_actions_head_for_the_point():
+    env = keepout.parallel_env(action_type="continuous")
+    env.reset(seed=1)
+    target = env.config.target_mm
+    before = np.linalg.norm(np.array(env.core.positions()[0]) - target)
+    for _ in range(5):
+        env.step({"attacker_0": target, "defender_0": None})
+    after = np.linalg.norm(np.array(env.core.positions()[0]) - target)
+    assert after < before - 100.0
+
+
+def test_bad_actions_are_errors():
+    env = keepout.parallel_env()
+    env.reset(seed=1)
+    with pytest.raises(ValueError):
+        env.step({"attacker_0": 7, "defender_0": 0})
+    with pytest.raises(ValueError):
+        keepout.parallel_env(render_mode="human")
+
+
+def test_vector_env_matches_single_envs():
+    n, seed = 3, 9
+    venv = keepout.vector_env(n)
+    obs = venv.reset(seed=seed)
+    assert obs.shape == (n, 2, 7)
+    singles = [keepout.parallel_env() for _ in range(n)]
+    single_obs = [env.reset(seed=keepout.derive_seed(seed, e))[0] for e, env in enumerate(singles)]
+    for e in range(n):
+        assert np.array_equal(obs[e], np.stack([single_obs[e][a] for a in singles[e].possible_agents]))
+    rng = np.random.default_rng(0)
+    ended = 0
+    for _ in range(200):
+        actions = rng.integers(0, 7, size=(n, 2))
+        obs, rewards, term, trunc = venv.step(actions)
+        assert np.all(rewards[term].sum(axis=1) == 0)  # zero-sum at the end
+        assert np.all(rewards[~term] == 0)              # the report's reward: only at the end
+        ended += int(term.sum())
+        for e, env in enumerate(singles):  # until its first game ends, game e is single env e
+            if env.agents:
+                o, r, te, *_ = env.step({a: int(actions[e, i]) for i, a in enumerate(env.possible_agents)})
+                if o:
+                    assert np.array_equal(obs[e], np.stack([o[a] for a in env.possible_agents]))
+                    assert te["attacker_0"] == term[e]
+    assert ended > 0 and all(not env.agents for env in singles)
+    with pytest.raises(ValueError):
+        venv.step(np.zeros((n, 3)))
+    with pytest.raises(ValueError):
+        venv.step(np.full((n, 2), 9))
