@@ -243,6 +243,7 @@ if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
     get_filename_component(name ${f} NAME)
     configure_file(${f} ${CMAKE_BINARY_DIR}/python/keepout/${name} COPYONLY)
   endforeach()
+  configure_file(${CMAKE_SOURCE_DIR}/python/setup.py ${CMAKE_BINARY_DIR}/python/setup.py COPYONLY)
   add_test(NAME Python.pytest
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
   set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 ENVIRONMENT

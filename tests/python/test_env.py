@@ -192,3 +192,15 @@ def test_vector_env_matches_single_envs():
         venv.step(np.zeros((n, 3)))
     with pytest.raises(ValueError):
         venv.step(np.full((n, 2), 9))
+
+
+def test_obstacles_and_teams_through_the_same_api():
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = keepout.parallel_env(os.path.join(root, "configs", "obstacles.toml"), teams__defenders=2)
+    assert env.possible_agents == ["attacker_0", "defender_0", "defender_1"]
+    for trial in range(5):
+        env.reset(seed=trial)
+        while env.agents:
+            _, rewards, terms, truncs, infos = env.step(random_actions(env))
+        assert all(terms.values())
+        assert rewards["defender_0"] == rewards["defender_1"] == -rewards["attacker_0"]
