@@ -7,6 +7,20 @@ import os
 from . import _keepout
 
 
+def toml_string(s):
+    """a TOML basic string holding exactly s (any character, control characters escaped)"""
+    out = ['"']
+    for c in s:
+        if c == '"' or c == "\\":
+            out.append("\\" + c)
+        elif ord(c) < 0x20 or ord(c) == 0x7F:
+            out.append(f"\\u{ord(c):04X}")
+        else:
+            out.append(c)
+    out.append('"')
+    return "".join(out)
+
+
 def toml_value(key, value):
     """a Python value as the TOML text `--set key=value` takes"""
     if isinstance(value, bool):
@@ -20,9 +34,11 @@ def toml_value(key, value):
             return "inf" if value > 0 else "-inf"
         return repr(value)
     if isinstance(value, str):
-        if any(c in value for c in "\n\r"):
-            raise _keepout.ConfigError(f"{key}: a string value may not hold a line break")
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError as e:
+            raise _keepout.ConfigError(f"{key}: not text: {e.reason} at character {e.start}") from None
+        return toml_string(value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_value(key, v) for v in value) + "]"
     try:  # numpy scalars

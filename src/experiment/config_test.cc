@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "keepout/experiment.h"
+#include "experiment/keys.h"
 
 namespace keepout {
 namespace {
@@ -232,6 +233,19 @@ TEST(Config, DumpListsEveryKeyAndReadsBackToTheSameConfig) {
   EXPECT_EQ(back.game.sim.arena_width_mm, 3001.25);
   EXPECT_EQ(back.game.start.attacker_distance_mm[1], 1200.0);
   EXPECT_THAT(dump_config(ConfigBuilder().build()), HasSubstr("defender_distance_mm = [0.0, inf]"));
+}
+
+// a string with a line break was dumped as a multi-line literal, whose first
+// line break a reader drops ("\n" read back as "")
+TEST(Config, DumpedStringsReadBackExactly) {
+  for (const std::string s : {"\n", "a\nb", "\r\n'''x", "'\"\\\t\x01\x7f", "", "plain", "it's"}) {
+    const Config c = ConfigBuilder().set("experiment.report_grid=" + keys::basic_toml_string(s)).build();
+    EXPECT_EQ(c.experiment.report_grid, s);
+    const std::string dump = dump_config(c);
+    EXPECT_EQ(ConfigBuilder().text(dump, "dump.toml").build().experiment.report_grid, s) << dump;
+  }
+  // what has no line break is written as before (experiments compare the dump's text on --resume)
+  EXPECT_THAT(dump_config(ConfigBuilder().build()), HasSubstr("pairings = ['random:random']"));
 }
 
 TEST(Config, EvaluationPolicyAndLearnerOptions) {

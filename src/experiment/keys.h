@@ -54,7 +54,29 @@ inline std::string format_double(double v) {
   if (s.find_first_of(".e") == std::string::npos) s += ".0";
   return s;
 }
+// a TOML basic string holding exactly v: quotes, backslashes and control
+// characters escaped
+inline std::string basic_toml_string(std::string_view v) {
+  std::string out = "\"";
+  for (const char c : v) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += c;
+    } else if (u < 0x20 || u == 0x7f) {
+      out += fmt::format("\\u{:04X}", u);
+    } else {
+      out += c;
+    }
+  }
+  return out + '"';
+}
+// v as TOML, as toml++ writes it; but toml++ writes a string with a line break
+// as a multi-line literal string, whose first line break a reader drops, so
+// those are written as basic strings (every other dump's text, which an
+// experiment's --resume compares, stays as it was)
 inline std::string quote_toml(std::string_view v) {
+  if (v.find_first_of("\n\r") != std::string_view::npos) return basic_toml_string(v);
   std::ostringstream os;
   os << toml::value<std::string>(std::string(v));
   return os.str();

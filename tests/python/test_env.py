@@ -124,8 +124,6 @@ def test_config_overrides_and_errors(tmp_path):
     assert env.observation_space("defender_0").shape == (7,)
     obs, _ = env.reset(seed=2)
     assert obs["attacker_0"].shape == (11,) and obs["defender_0"].shape == (7,)
-    with pytest.raises(keepout.ConfigError, match="line break"):
-        keepout.load_config(**{"experiment.name": "a\nb"})
 
 
 def test_render_and_raw_observations():
@@ -204,3 +202,21 @@ def test_obstacles_and_teams_through_the_same_api():
             _, rewards, terms, truncs, infos = env.step(random_actions(env))
         assert all(terms.values())
         assert rewards["defender_0"] == rewards["defender_1"] == -rewards["attacker_0"]
+
+
+def test_any_string_override_round_trips_through_the_config():
+    """the Python config path: a string override reaches the config exactly,
+    whatever it holds (quotes, backslashes, control characters, newlines that
+    once set other keys on the command line, any Unicode)"""
+    import tomllib
+
+    rng = np.random.default_rng(7)
+    alphabet = list("ab \"'\\=[]#.\t\n\r\x00\x01\x1f\x7f") + ["é", "\u2028", "\U0001F600", "]\nrules.time_limit_s = 1"]
+    for _ in range(300):
+        s = "".join(rng.choice(alphabet, size=rng.integers(0, 12)))
+        cfg = keepout.load_config(**{"experiment.report_grid": s})
+        dumped = tomllib.loads(cfg.dump())
+        assert dumped["experiment"]["report_grid"] == s, repr(s)
+        assert dumped["rules"]["time_limit_s"] == 10.0
+    with pytest.raises(keepout.ConfigError, match="experiment.report_grid: not text"):  # a lone surrogate
+        keepout.load_config(**{"experiment.report_grid": "\ud800"})
