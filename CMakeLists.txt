@@ -233,7 +233,10 @@ if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE)
   find_package(pybind11 CONFIG QUIET)
 endif()
 if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
+  # the module links the library into a shared object; without semantic
+  # interposition the calls inside it stay direct and inlinable, as in the executables
   set_target_properties(keepout PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_compile_options(keepout PRIVATE -fno-semantic-interposition)
   pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc)
   target_link_libraries(keepout_python PRIVATE keepout)
   set_target_properties(keepout_python PROPERTIES OUTPUT_NAME _keepout
