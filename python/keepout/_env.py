@@ -82,6 +82,18 @@ class KeepoutParallelEnv:
     def max_num_agents(self):
         return len(self.possible_agents)
 
+    @property
+    def observation_spaces(self):
+        return dict(self._observation_spaces)
+
+    @property
+    def action_spaces(self):
+        return dict(self._action_spaces)
+
+    @property
+    def unwrapped(self):
+        return self
+
     def observation_space(self, agent):
         return self._observation_spaces[agent]
 

@@ -160,4 +160,42 @@ class TiledLearner:
             raise ValueError(f"{os.fspath(path)}: {e}") from None
 
 
-__all__ = ["Agent", "Learner", "TiledLearner", "match_agents", "load_config"]
+
+
+class TileCoder:
+    """tiles3 as an object: num_tilings tilings into an index hash table of
+    `size` entries (tiles3's IHT: the same indices as Sutton's tiles3 for the
+    same calls in the same order), or hashed=True for keepout's fast mode (the
+    coordinates hashed straight into [0, size): no table, nothing to keep).
+
+        coder = keepout.TileCoder(8, 4096)
+        coder.tiles([x / 0.5, y / 0.5], [action])   # 8 indices
+    """
+
+    def __init__(self, num_tilings, size, hashed=False):
+        self.num_tilings = int(num_tilings)
+        self.size = int(size)
+        self.hashed = bool(hashed)
+        if self.num_tilings < 1:
+            raise ValueError(f"num_tilings {num_tilings}: expected at least 1")
+        self.iht = None if self.hashed else _keepout.IndexHashTable(self.size)
+
+    def tiles(self, floats, ints=()):
+        return self.tiles_wrap(floats, [], ints) if self.hashed else \
+            _keepout.tiles(self.iht, self.num_tilings, [float(f) for f in floats], [int(i) for i in ints])
+
+    def tiles_wrap(self, floats, wrap_widths, ints=()):
+        floats = [float(f) for f in floats]
+        wrap_widths = [int(w) for w in wrap_widths]
+        ints = [int(i) for i in ints]
+        if self.hashed:
+            return _keepout.tiles_hashed(self.size, self.num_tilings, floats, wrap_widths, ints)
+        return _keepout.tiles_wrap(self.iht, self.num_tilings, floats, wrap_widths, ints)
+
+    @property
+    def count(self):
+        """the tuples the table holds (hashed: None)"""
+        return None if self.hashed else self.iht.count()
+
+
+__all__ = ["Agent", "Learner", "TileCoder", "TiledLearner", "match_agents", "load_config"]

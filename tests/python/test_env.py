@@ -26,6 +26,7 @@ def test_parallel_api_contract():
         assert env.action_space(a) is env.action_space(a)
         assert env.action_space(a).n == 7
         assert env.observation_space(a).shape == (7,)
+    assert env.unwrapped is env and set(env.observation_spaces) == set(env.action_spaces) == set(env.possible_agents)
     obs, infos = env.reset(seed=4)
     assert set(obs) == set(infos) == set(env.agents) == set(env.possible_agents)
     steps = 0

@@ -122,6 +122,15 @@ def test_tiles_are_tiles3s():
             assert got == v["tiles"], name
             checked += 1
     assert checked > 100
+    # the object: the same indices, call for call
+    s = sets["random_8til_2f_1i"]
+    coder = keepout.TileCoder(s["numtilings"], s["iht_size"])
+    for v in s["vectors"]:
+        assert coder.tiles(v["floats"], v["ints"]) == v["tiles"]
+    assert coder.count == len({t for v in s["vectors"] for t in v["tiles"]})
+    hashed = keepout.TileCoder(8, 1024, hashed=True)
+    assert hashed.tiles([0.3, 1.7], [2]) == hashed.tiles([0.3, 1.7], [2]) and hashed.count is None
+    assert all(0 <= t < 1024 for t in hashed.tiles([0.3, 1.7], [2]))
 
 
 def test_matrix_learners_reach_the_equilibrium_of_the_prisoners_dilemma():
