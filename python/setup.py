@@ -1,11 +1,15 @@
-"""pip install from a build, without the network (docs/PYTHON.md):
+"""pip install keepout without the network (docs/PYTHON.md), from the checkout
+or from a build:
 
     /usr/bin/python3 -m venv --system-site-packages ENV
+    ENV/bin/pip install --no-build-isolation --no-index ./python          # builds (cmake) if need be
     ENV/bin/pip install --no-build-isolation --no-index build/release/python
 
-CMake copies this file beside the built package (build/release/python/keepout/)."""
+CMake copies this file beside the built package (build/release/python/)."""
 
+import os
 import pathlib
+import subprocess
 
 from setuptools import setup
 from setuptools.dist import Distribution
@@ -17,15 +21,23 @@ class BinaryDistribution(Distribution):
 
 
 here = pathlib.Path(__file__).resolve().parent
-if not any((here / "keepout").glob("_keepout*.so")):
-    raise SystemExit(f"{here}/keepout has no _keepout module: build first (cmake --build --preset release), "
-                     "then install from build/release/python")
+package = here / "keepout"
+if not any(package.glob("_keepout*.so")):
+    # the checkout's python/: build the module with the release preset, and take the built package
+    root = here.parent
+    if not (root / "CMakePresets.json").exists():
+        raise SystemExit(f"{package} has no _keepout module and {root} is not a keepout checkout")
+    subprocess.run(["cmake", "--preset", "release"], cwd=root, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(["cmake", "--build", "--preset", "release", "--target", "keepout_python"], cwd=root, check=True,
+                   stdout=subprocess.DEVNULL)
+    package = root / "build" / "release" / "python" / "keepout"
 
 setup(
     name="keepout",
     version="0.1.0",
     description="The adversarial robot game Keepout as a PettingZoo-style environment, and GraWoLF",
     packages=["keepout"],
+    package_dir={"keepout": os.path.relpath(package, here)},
     package_data={"keepout": ["_keepout*.so"]},
     distclass=BinaryDistribution,
     python_requires=">=3.9",
