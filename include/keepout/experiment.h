@@ -63,7 +63,15 @@ struct Plan {
   std::vector<Cell> cells;
   std::vector<RunSpec> runs;  // cell-major, seed-minor
   std::string config_toml;    // the full effective config, for the record
+  // --shard i/N: this plan runs and stores only shard i of N, the runs whose
+  // index is i mod N (interleaved, so that every shard gets a share of every
+  // cell's cost); the shards' databases are merged with merge_stores
+  int shard = 0, shards = 1;
+  bool in_shard(const RunSpec& r) const { return r.index % shards == shard; }
 };
+
+// "i/N" with 0 <= i < N as the shard (i, N); throws std::invalid_argument saying what is wrong
+std::pair<int, int> parse_shard(std::string_view text);
 
 // expands the experiment of `builder` (pairings x protocols x grid x seeds);
 // every grid point's config is built, so a bad point fails before anything runs
@@ -127,6 +135,22 @@ class ResultStore {
   void export_csv(ExportTable table, std::ostream& out) const;
   // the first experiment's id and config (the TOML that made it), if any
   std::optional<std::pair<std::int64_t, std::string>> first_experiment() const;
+
+  // Combines the databases of an experiment's shards (experiment --shard i/N)
+  // into `out`, a new database that export, plot and the summary read as they
+  // read the experiment run on one machine. Refuses inputs of another
+  // experiment, config, commit or shard count, a run recorded twice with
+  // different results, and (naming them) missing runs; the same run twice
+  // with the same results is taken once. Nothing is written unless it
+  // succeeds (the database is built beside `out` and renamed into place).
+  struct MergeReport {
+    int runs = 0;        // in the merged database: every run of the plan
+    int duplicates = 0;  // runs found in more than one input, with the same results
+    int shards = 0;
+  };
+  static MergeReport merge(const std::string& out, std::span<const std::string> inputs);
+  // (shard, shards) of an experiment: (0, 1) for one run whole
+  std::pair<int, int> shard_of(std::int64_t experiment) const;
 
  private:
   std::string path_;

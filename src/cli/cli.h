@@ -32,6 +32,7 @@ Action add_train(CLI::App& app);
 Action add_tiles(CLI::App& app);
 Action add_matrix(CLI::App& app);
 Action add_experiment(CLI::App& app);
+Action add_merge(CLI::App& app);
 Action add_export(CLI::App& app);
 Action add_plot(CLI::App& app);
 Action add_challenge(CLI::App& app);

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <tuple>
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -24,6 +25,7 @@ struct ExperimentArgs {
   bool json = false;
   bool resume = false;
   std::string db;
+  std::string shard;  // "i/N", or empty for the whole experiment
   int threads = 0;
 };
 
@@ -59,19 +61,27 @@ int experiment(const ExperimentArgs& a) {
     stems += "." + std::filesystem::path(c).stem().string();
   }
   for (const auto& s : a.sets) builder.set(s);
-  const Plan plan = plan_experiment(builder, a.quick);
+  Plan plan = plan_experiment(builder, a.quick);
+  if (!a.shard.empty()) std::tie(plan.shard, plan.shards) = parse_shard(a.shard);
+  const std::string shard_stem = plan.shards > 1 ? fmt::format(".shard-{}-of-{}", plan.shard, plan.shards) : "";
   const std::string db = !a.db.empty() ? a.db
-                                       : fmt::format("results/{}{}{}.db", plan.name, stems, a.quick ? ".quick" : "");
+                                       : fmt::format("results/{}{}{}{}.db", plan.name, stems, a.quick ? ".quick" : "",
+                                                     shard_stem);
   if (const auto dir = std::filesystem::path(db).parent_path(); !dir.empty())
     std::filesystem::create_directories(dir);
   ResultStore store(db);
   const std::int64_t id = store.open_experiment(plan, a.resume);
 
   const bool tty = isatty(STDERR_FILENO) != 0;
+  const auto in_shard = std::count_if(plan.runs.begin(), plan.runs.end(), [&](const RunSpec& r) { return plan.in_shard(r); });
   if (!a.json)
-    fmt::print("keepout experiment {} ({}{}){}: {} cells x {} seeds = {} runs\nresults: {}\n\n", plan.name,
+    fmt::print("keepout experiment {} ({}{}){}: {} cells x {} seeds = {} runs{}\nresults: {}\n\n", plan.name,
                a.file, a.configs.empty() ? "" : fmt::format(" in the game of {}", fmt::join(a.configs, ", ")),
-               a.quick ? ", --quick" : "", plan.cells.size(), plan.seeds, plan.runs.size(), db);
+               a.quick ? ", --quick" : "", plan.cells.size(), plan.seeds, plan.runs.size(),
+               plan.shards > 1 ? fmt::format("; shard {}/{}: {} of them (merge the shards with keepout merge)",
+                                             plan.shard, plan.shards, in_shard)
+                               : "",
+               db);
   std::fflush(stdout);
   int last_report = -1;
   auto started = std::chrono::steady_clock::now();
@@ -165,7 +175,37 @@ Action add_experiment(CLI::App& app) {
   sub->add_flag("--resume", args->resume, "go on with the experiment already in the database, skipping finished runs");
   sub->add_option("--db", args->db, "results database (default results/<name>[.quick].db)");
   sub->add_option("--threads", args->threads, "worker threads (0: every core)")->check(at_least(0))->capture_default_str();
+  sub->add_option("--shard", args->shard,
+                  "run only shard i of N (the runs whose index is i mod N), into its own database (default "
+                  "results/<name>[.quick].shard-i-of-N.db); keepout merge combines the shards")
+      ->type_name("i/N")
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            try {
+              parse_shard(v);
+              return std::string();
+            } catch (const std::invalid_argument& e) {
+              return std::string(e.what());
+            }
+          },
+          "i/N"));
   return [sub, args]() { return sub->parsed() ? experiment(*args) : -1; };
+}
+
+Action add_merge(CLI::App& app) {
+  auto* sub = app.add_subcommand("merge", "combine the databases of an experiment's shards (experiment --shard i/N) into one");
+  auto out = std::make_shared<std::string>();
+  auto ins = std::make_shared<std::vector<std::string>>();
+  sub->add_option("out", *out, "the merged database to write (must not exist)")->required();
+  sub->add_option("shards", *ins, "the shards' databases")->required();
+  return [sub, out, ins]() {
+    if (!sub->parsed()) return -1;
+    const ResultStore::MergeReport r = ResultStore::merge(*out, *ins);
+    fmt::print("keepout merge: {} runs of {} shards into {}{}\n", r.runs, r.shards, *out,
+               r.duplicates > 0 ? fmt::format(" ({} runs found twice, with the same results, taken once)", r.duplicates)
+                                : "");
+    return 0;
+  };
 }
 
 }  // namespace keepout::cli

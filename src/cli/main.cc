@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   CLI::App app{"keepout: simultaneous multi-agent learning in the robot game Keepout"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "keepout 0.1.0");
-  const Action actions[] = {add_experiment(app), add_export(app), add_plot(app),
+  const Action actions[] = {add_experiment(app), add_export(app), add_merge(app), add_plot(app),
                             add_play(app),       add_train(app),  add_challenge(app), add_oracle(app),
                             add_matrix(app),     add_tiles(app),  add_config(app),
                             add_render(app),     add_view(app),   add_bench(app),

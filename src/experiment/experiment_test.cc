@@ -1,5 +1,9 @@
+#include <sqlite3.h>
+
 #include <algorithm>
 #include <filesystem>
+#include <functional>
+#include <sstream>
 
 #include <fmt/format.h>
 #include <gmock/gmock.h>
@@ -10,6 +14,7 @@
 namespace keepout {
 namespace {
 
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 const char* kSmall = R"(
@@ -253,6 +258,144 @@ TEST(Summary, MeansIntervalsAndTheReportComparison) {
   EXPECT_TRUE(std::isnan(s[1].report));
   const double se = std::sqrt(std::pow(s[0].attacker.half_width / 4.303, 2) + 0.25 / 150);
   EXPECT_NEAR(s[0].z, (s[0].attacker.mean - 0.5) / se, 1e-12);
+}
+
+
+std::string export_of(const std::string& db, ExportTable t) {
+  std::ostringstream out;
+  ResultStore(db, StoreAccess::kRead).export_csv(t, out);
+  return out.str();
+}
+// a CSV without its last column (a timestamp)
+std::string without_last_column(const std::string& csv) {
+  std::istringstream in(csv);
+  std::string line, out;
+  while (std::getline(in, line)) out += line.substr(0, line.rfind(',')) + "\n";
+  return out;
+}
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Plan, ShardsSplitTheRunsByTheirIndex) {
+  EXPECT_EQ(parse_shard("0/1"), (std::pair{0, 1}));
+  EXPECT_EQ(parse_shard("2/3"), (std::pair{2, 3}));
+  for (const char* bad : {"3/3", "a/b", "1/0", "-1/2", "1", "1/2/3", " 1/2", ""})
+    EXPECT_THROW(parse_shard(bad), std::invalid_argument) << bad;
+}
+
+TEST_F(Store, ShardsMergeIntoTheWholeExperiment) {
+  const Plan whole = plan_experiment(small(), false);
+  {
+    ResultStore s(path);
+    run_experiment(whole, 2, &s, s.open_experiment(whole, false));
+  }
+  std::vector<std::string> shards;
+  for (int i = 0; i < 3; ++i) {
+    Plan p = whole;
+    std::tie(p.shard, p.shards) = std::pair{i, 3};
+    shards.push_back(path + fmt::format(".shard{}", i));
+    for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(shards.back() + s);
+    ResultStore s(shards.back());
+    const auto id = s.open_experiment(p, false);
+    run_experiment(p, 1, &s, id);
+    const auto done = s.finished(id);
+    EXPECT_EQ(done.size(), (whole.runs.size() + 2 - static_cast<std::size_t>(i)) / 3);
+    for (const RunResult& r : done) EXPECT_EQ(r.run % 3, i);
+    // a shard resumes as itself only
+    Plan other = p;
+    other.shard = (i + 1) % 3;
+    EXPECT_THAT(error_of([&] { s.open_experiment(other, true); }),
+                HasSubstr(fmt::format("holds shard {}/3 of this experiment, not shard {}/3", i, other.shard)));
+    EXPECT_THAT(error_of([&] { s.open_experiment(whole, true); }), HasSubstr("not the whole"));
+  }
+  const std::string out = path + ".merged";
+  for (const char* s : {"", ".2", ".3"}) std::filesystem::remove(out + s);
+  const auto report = ResultStore::merge(out, shards);
+  EXPECT_EQ(report.runs, static_cast<int>(whole.runs.size()));
+  EXPECT_EQ(report.duplicates, 0);
+  // export reads it as it reads the experiment run whole: all but the timestamps are equal
+  for (ExportTable t : {ExportTable::kCells, ExportTable::kBlocks, ExportTable::kSummary})
+    EXPECT_EQ(export_of(out, t), export_of(path, t));
+  EXPECT_EQ(without_last_column(export_of(out, ExportTable::kRuns)), without_last_column(export_of(path, ExportTable::kRuns)));
+  EXPECT_NE(export_of(out, ExportTable::kRuns).find("finished_at"), std::string::npos);
+
+  // the same shard twice is taken once
+  std::vector<std::string> twice = shards;
+  twice.push_back(shards[1]);
+  EXPECT_EQ(ResultStore::merge(out + ".2", twice).duplicates, static_cast<int>((whole.runs.size() + 1) / 3));
+  // a shard missing, or unfinished: which runs, which shards, and nothing written
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], shards[1]}); }),
+              AllOf(HasSubstr(fmt::format("{} of the experiment's {} runs are missing (2, 5, 8", whole.runs.size() / 3,
+                                          whole.runs.size())),
+                    HasSubstr("the shards of 3 not among the inputs: 2")));
+  EXPECT_FALSE(std::filesystem::exists(out + ".3"));
+  const std::string partial = path + ".partial";
+  for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(partial + s);
+  const auto results = run_experiment(whole, 2, nullptr, 0);
+  {
+    Plan p = whole;
+    std::tie(p.shard, p.shards) = std::pair{2, 3};
+    ResultStore s(partial);
+    const auto id = s.open_experiment(p, false);
+    s.save(id, p, results[2]);
+  }
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], shards[1], partial}); }),
+              AllOf(HasSubstr("(5, 8, 11"), HasSubstr("the shards not finished: 2 (")));
+  // a run recorded twice with other results
+  const std::string forged = path + ".forged";
+  for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(forged + s);
+  {
+    Plan p = whole;
+    std::tie(p.shard, p.shards) = std::pair{2, 3};
+    ResultStore s(forged);
+    const auto id = s.open_experiment(p, false);
+    RunResult r = results[5];
+    ++r.counted.attacker_wins;
+    s.save(id, p, r);
+  }
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], shards[1], shards[2], forged}); }),
+              HasSubstr("run 5 is recorded twice with different results"));
+  // another experiment, shard count, a whole experiment, an existing output
+  const std::string other = path + ".other";
+  for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(other + s);
+  {
+    ConfigBuilder b = small();
+    b.set("experiment.seeds=4");
+    Plan p = plan_experiment(b, false);
+    std::tie(p.shard, p.shards) = std::pair{0, 3};
+    ResultStore(other).open_experiment(p, false);
+  }
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], other}); }),
+              HasSubstr("holds another experiment than"));
+  const std::string halves = path + ".halves";
+  for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(halves + s);
+  {
+    Plan p = whole;
+    std::tie(p.shard, p.shards) = std::pair{0, 2};
+    ResultStore(halves).open_experiment(p, false);
+  }
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], halves}); }),
+              HasSubstr("is shard 0/2"));
+  const std::string rebuilt = path + ".rebuilt";  // shard 1, run by another build
+  std::filesystem::copy_file(shards[1], rebuilt, std::filesystem::copy_options::overwrite_existing);
+  {
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(rebuilt.c_str(), &db), SQLITE_OK);
+    EXPECT_EQ(sqlite3_exec(db, "UPDATE experiments SET git_commit = 'abc123'", nullptr, nullptr, nullptr), SQLITE_OK);
+    sqlite3_close(db);
+  }
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], rebuilt, shards[2]}); }),
+              HasSubstr("was run by keepout abc123"));
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], path}); }),
+              HasSubstr("holds a whole experiment, not a shard"));
+  EXPECT_THAT(error_of([&] { ResultStore::merge(out, shards); }), HasSubstr("already exists"));
+  EXPECT_FALSE(std::filesystem::exists(out + ".3"));
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 // experiments: the plan, one run, the thread pool, and the summary
 #include <algorithm>
+#include <charconv>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -53,6 +54,20 @@ std::pair<std::string, std::string> split_pairing(std::string_view p) {
     if (name.empty() || name == "ckpt:" || name == "ckpt")
       throw std::invalid_argument(fmt::format("\"{}\" is not \"attacker:defender\"", p));
   return out;
+}
+
+std::pair<int, int> parse_shard(std::string_view text) {
+  const auto slash = text.find('/');
+  int i = -1, n = -1;
+  const auto whole = [](std::string_view t, int& v) {
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    return ec == std::errc{} && end == t.data() + t.size() && !t.empty();
+  };
+  if (slash == std::string_view::npos || !whole(text.substr(0, slash), i) || !whole(text.substr(slash + 1), n))
+    throw std::invalid_argument(fmt::format("{}: expected i/N, e.g. 0/4 (shard i of N, counted from 0)", text));
+  if (n < 1 || i < 0 || i >= n)
+    throw std::invalid_argument(fmt::format("{}: expected 0 <= i < N and N >= 1", text));
+  return {i, n};
 }
 
 Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
@@ -186,8 +201,12 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
       const auto i = static_cast<std::size_t>(r.run);
       results.at(i) = std::move(r);
     }
-  for (const RunSpec& r : plan.runs)
+  int in_shard = 0;
+  for (const RunSpec& r : plan.runs) {
+    if (!plan.in_shard(r)) continue;
+    ++in_shard;
     if (results[static_cast<std::size_t>(r.index)].run < 0) todo.push_back(r.index);
+  }
 
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min<int>(threads, std::max<std::size_t>(1, todo.size()));
@@ -214,7 +233,7 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
   for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
 
   Progress p;
-  p.total = static_cast<int>(plan.runs.size());
+  p.total = in_shard;
   p.done = p.total - static_cast<int>(todo.size());
   const auto t0 = std::chrono::steady_clock::now();
   const int already = p.done;

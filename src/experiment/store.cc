@@ -12,7 +12,10 @@
 #include <ctime>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <ostream>
+#include <span>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -44,6 +47,8 @@ CREATE TABLE IF NOT EXISTS blocks(
   first_trial INTEGER NOT NULL, trials INTEGER NOT NULL, attacker_wins INTEGER NOT NULL,
   impeded INTEGER NOT NULL, timeouts INTEGER NOT NULL, total_seconds REAL NOT NULL,
   attacker_return REAL NOT NULL, defender_return REAL NOT NULL, PRIMARY KEY(experiment, run, phase, block));
+CREATE TABLE IF NOT EXISTS shards(
+  experiment INTEGER PRIMARY KEY, shard INTEGER NOT NULL, shards INTEGER NOT NULL);
 )sql";
 
 // a prepared statement, finalized on scope exit
@@ -141,6 +146,9 @@ constexpr std::pair<const char*, const char*> kTables[] = {
     {"blocks", "experiment, run, phase, block, first_trial, trials, attacker_wins, impeded, timeouts, "
                "total_seconds, attacker_return, defender_return"},
 };
+// a table of ours that databases written before it lack: an experiment run
+// with --shard i/N has its row (none: the whole experiment)
+constexpr std::pair<const char*, const char*> kShardsTable = {"shards", "experiment, shard, shards"};
 
 // file:PATH?mode=ro, the path percent-encoded as RFC 3986 asks
 std::string sqlite_uri(const std::string& path, bool immutable) {
@@ -166,14 +174,27 @@ std::vector<std::string> table_names(sqlite3* db, const std::string& path) {
 // that holds some of keepout's tables and nothing else (a store cut short while
 // an older keepout created it): it adds the missing ones. Another program's
 // database gets nothing added.
+bool has_table(sqlite3* db, const char* table, const std::string& path) {
+  Stmt q(db, "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", path);
+  q.bind(1, std::string(table));
+  return q.row();
+}
+
+std::string shard_name(int shard, int shards) {
+  return shards > 1 ? fmt::format("shard {}/{}", shard, shards) : "the whole";
+}
+
 std::string not_keepout(sqlite3* db, const std::string& path, bool writing) {
   const std::vector<std::string> names = table_names(db, path);
   if (names.empty()) return writing ? "" : "it holds no tables (no experiment was ever stored in it)";
   const auto ours = [](const std::string& n) {
-    return std::any_of(std::begin(kTables), std::end(kTables), [&](const auto& t) { return n == t.first; });
+    return n == kShardsTable.first ||
+           std::any_of(std::begin(kTables), std::end(kTables), [&](const auto& t) { return n == t.first; });
   };
   const bool only_ours = std::all_of(names.begin(), names.end(), ours);
-  for (const auto& [table, columns] : kTables) {
+  std::vector<std::pair<const char*, const char*>> tables(std::begin(kTables), std::end(kTables));
+  if (std::find(names.begin(), names.end(), kShardsTable.first) != names.end()) tables.push_back(kShardsTable);
+  for (const auto& [table, columns] : tables) {
     const bool present = std::find(names.begin(), names.end(), table) != names.end();
     if (!present && writing && only_ours) continue;
     const std::string sql = fmt::format("SELECT {} FROM {} LIMIT 0", columns, table);
@@ -275,6 +296,11 @@ std::int64_t ResultStore::open_experiment(const Plan& plan, bool resume) {
         throw std::runtime_error(fmt::format(
             "{}: holds another experiment (a different config{}); choose another --db", path_,
             (q.i64(2) != 0) != plan.quick ? " or --quick" : ""));
+      const auto [shard, shards] = shard_of(q.i64(0));
+      if (shard != plan.shard || shards != plan.shards)
+        throw std::runtime_error(fmt::format(
+            "{}: holds {} of this experiment, not {}; choose another --db", path_, shard_name(shard, shards),
+            shard_name(plan.shard, plan.shards)));
       if (!resume)
         throw std::runtime_error(fmt::format(
             "{}: already holds this experiment; --resume goes on with it, --db writes elsewhere", path_));
@@ -296,8 +322,21 @@ std::int64_t ResultStore::open_experiment(const Plan& plan, bool resume) {
         .bind(5, std::string(to_string(cell.protocol))).bind(6, join(cell.grid));
     c.run();
   }
+  if (plan.shards > 1) {
+    Stmt sh(db_, "INSERT INTO shards VALUES(?,?,?)", path_);
+    sh.bind(1, id).bind(2, std::int64_t{plan.shard}).bind(3, std::int64_t{plan.shards});
+    sh.run();
+  }
   exec(db_, "COMMIT", path_);
   return id;
+}
+
+std::pair<int, int> ResultStore::shard_of(std::int64_t experiment) const {
+  if (!has_table(db_, kShardsTable.first, path_)) return {0, 1};
+  Stmt q(db_, "SELECT shard, shards FROM shards WHERE experiment = ?", path_);
+  q.bind(1, experiment);
+  if (!q.row()) return {0, 1};
+  return {static_cast<int>(q.i64(0)), static_cast<int>(q.i64(1))};
 }
 
 void ResultStore::save(std::int64_t experiment, const Plan& plan, const RunResult& r) {
@@ -441,6 +480,222 @@ std::optional<std::pair<std::int64_t, std::string>> ResultStore::first_experimen
   Stmt q(db_, "SELECT id, config FROM experiments ORDER BY id LIMIT 1", path_);
   if (!q.row()) return std::nullopt;
   return std::pair{q.i64(0), q.text(1)};
+}
+
+namespace {
+
+// one column's value, as SQLite holds it (so that nothing is rounded on the way)
+struct Value {
+  int type = SQLITE_NULL;
+  std::int64_t i = 0;
+  double d = 0.0;
+  std::string t;
+  bool operator==(const Value&) const = default;
+};
+using Row = std::vector<Value>;
+
+Row read_row(sqlite3_stmt* st) {
+  Row r(static_cast<std::size_t>(sqlite3_column_count(st)));
+  for (int c = 0; c < static_cast<int>(r.size()); ++c) {
+    Value& v = r[static_cast<std::size_t>(c)];
+    v.type = sqlite3_column_type(st, c);
+    if (v.type == SQLITE_INTEGER) v.i = sqlite3_column_int64(st, c);
+    if (v.type == SQLITE_FLOAT) v.d = sqlite3_column_double(st, c);
+    if (v.type == SQLITE_TEXT || v.type == SQLITE_BLOB) {
+      const auto* p = static_cast<const char*>(sqlite3_column_blob(st, c));
+      v.t.assign(p ? p : "", static_cast<std::size_t>(sqlite3_column_bytes(st, c)));
+    }
+  }
+  return r;
+}
+
+// every row of a query
+std::vector<Row> rows_of(sqlite3* db, const std::string& sql, std::int64_t experiment, const std::string& path) {
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) != SQLITE_OK)
+    throw std::runtime_error(fmt::format("{}: SQLite: {}", path, sqlite3_errmsg(db)));
+  sqlite3_bind_int64(st, 1, experiment);
+  std::vector<Row> out;
+  int rc;
+  while ((rc = sqlite3_step(st)) == SQLITE_ROW) out.push_back(read_row(st));
+  const std::string err = sqlite3_errmsg(db);
+  sqlite3_finalize(st);
+  if (rc != SQLITE_DONE) throw std::runtime_error(fmt::format("{}: SQLite: {}", path, err));
+  return out;
+}
+
+// inserts `r` into `table` with its first column (the experiment) set to `experiment`
+void insert_row(sqlite3* db, const char* table, const Row& r, std::int64_t experiment, const std::string& path) {
+  std::string marks;
+  for (std::size_t c = 0; c < r.size(); ++c) marks += c ? ",?" : "?";
+  const std::string sql = fmt::format("INSERT INTO {} VALUES({})", table, marks);
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) != SQLITE_OK)
+    throw std::runtime_error(fmt::format("{}: SQLite: {}", path, sqlite3_errmsg(db)));
+  for (int c = 0; c < static_cast<int>(r.size()); ++c) {
+    const Value& v = r[static_cast<std::size_t>(c)];
+    if (c == 0)
+      sqlite3_bind_int64(st, 1, experiment);
+    else if (v.type == SQLITE_INTEGER)
+      sqlite3_bind_int64(st, c + 1, v.i);
+    else if (v.type == SQLITE_FLOAT)
+      sqlite3_bind_double(st, c + 1, v.d);
+    else if (v.type == SQLITE_TEXT)
+      sqlite3_bind_text(st, c + 1, v.t.data(), static_cast<int>(v.t.size()), SQLITE_TRANSIENT);
+    else if (v.type == SQLITE_BLOB)
+      sqlite3_bind_blob(st, c + 1, v.t.data(), static_cast<int>(v.t.size()), SQLITE_TRANSIENT);
+    else
+      sqlite3_bind_null(st, c + 1);
+  }
+  const int rc = sqlite3_step(st);
+  const std::string err = sqlite3_errmsg(db);
+  sqlite3_finalize(st);
+  if (rc != SQLITE_DONE) throw std::runtime_error(fmt::format("{}: SQLite: {}", path, err));
+}
+
+// a short list of numbers for a message: "3, 7, 11 and 9 more"
+std::string some_of(const std::vector<int>& v) {
+  std::string s;
+  for (std::size_t i = 0; i < v.size() && i < 12; ++i) s += (i ? ", " : "") + std::to_string(v[i]);
+  if (v.size() > 12) s += fmt::format(" and {} more", v.size() - 12);
+  return s;
+}
+
+}  // namespace
+
+ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<const std::string> inputs) {
+  namespace fs = std::filesystem;
+  if (inputs.empty()) throw std::runtime_error("merge: no shard databases given");
+  std::error_code ec;
+  if (fs::exists(fs::symlink_status(out, ec)))
+    throw std::runtime_error(fmt::format("{}: already exists; merge writes a new database (name another, or remove it)",
+                                         out));
+  struct Input {
+    std::unique_ptr<ResultStore> store;
+    std::int64_t id = 0;
+    std::string config, commit;
+    bool quick = false;
+    int shard = 0, shards = 1;
+  };
+  std::vector<Input> in;
+  for (const std::string& path : inputs) {
+    Input x;
+    x.store = std::make_unique<ResultStore>(path, StoreAccess::kRead);
+    Stmt q(x.store->db_, "SELECT id, config, git_commit, quick FROM experiments ORDER BY id", path);
+    if (!q.row()) throw std::runtime_error(fmt::format("{}: holds no experiment", path));
+    x.id = q.i64(0);
+    x.config = q.text(1);
+    x.commit = q.text(2);
+    x.quick = q.i64(3) != 0;
+    if (q.row())
+      throw std::runtime_error(fmt::format("{}: holds more than one experiment; merge takes the databases of one "
+                                           "experiment's shards", path));
+    std::tie(x.shard, x.shards) = x.store->shard_of(x.id);
+    if (x.shards == 1)
+      throw std::runtime_error(fmt::format("{}: holds a whole experiment, not a shard of one (experiment --shard "
+                                           "i/N writes shards)", path));
+    const Input& first = in.empty() ? x : in.front();
+    const std::string& first_path = inputs.front();
+    if (x.config != first.config || x.quick != first.quick)
+      throw std::runtime_error(fmt::format("{}: holds another experiment than {} (a different config{})", path,
+                                           first_path, x.quick != first.quick ? " or --quick" : ""));
+    if (x.commit != first.commit)
+      throw std::runtime_error(fmt::format("{}: was run by keepout {}, {} by keepout {}; the shards of one "
+                                           "experiment must come from one build", path, x.commit, first_path,
+                                           first.commit));
+    if (x.shards != first.shards)
+      throw std::runtime_error(fmt::format("{}: is shard {}/{}, {} is shard {}/{}; the shards of one experiment "
+                                           "share their count", path, x.shard, x.shards, first_path, first.shard,
+                                           first.shards));
+    in.push_back(std::move(x));
+  }
+  const Input& first = in.front();
+  const Plan plan = plan_experiment(ConfigBuilder().text(first.config, inputs.front() + " (its config)"), first.quick);
+
+  // every run once; the same run in two inputs must have the same results
+  // (all but finished_at, the last column of runs)
+  MergeReport report;
+  report.shards = first.shards;
+  const std::string tmp = fmt::format("{}.merging-{}", out, ::getpid());
+  const auto remove_tmp = [&] {
+    for (const char* suffix : {"", "-wal", "-shm"}) fs::remove(tmp + suffix, ec);
+  };
+  remove_tmp();
+  try {
+    {
+      ResultStore o(tmp, StoreAccess::kWrite);
+      exec(o.db_, "BEGIN IMMEDIATE", tmp);
+      for (const Row& r : rows_of(first.store->db_, "SELECT id, name, config, git_commit, started_at, quick, seeds, "
+                                  "trials, train_trials, eval_trials, block FROM experiments WHERE id = ?",
+                                  first.id, inputs.front()))
+        insert_row(o.db_, "experiments", r, 1, tmp);
+      for (const Row& r : rows_of(first.store->db_, "SELECT experiment, cell, attacker, defender, protocol, grid "
+                                  "FROM cells WHERE experiment = ? ORDER BY cell", first.id, inputs.front()))
+        insert_row(o.db_, "cells", r, 1, tmp);
+      std::map<std::int64_t, std::pair<Row, std::vector<Row>>> runs;  // run -> its row and blocks
+      std::map<std::int64_t, std::size_t> from;                       // run -> the input it came from
+      for (std::size_t k = 0; k < in.size(); ++k) {
+        const std::string& path = inputs[k];
+        std::map<std::int64_t, std::vector<Row>> blocks;
+        for (Row& b : rows_of(in[k].store->db_, "SELECT experiment, run, phase, block, first_trial, trials, "
+                              "attacker_wins, impeded, timeouts, total_seconds, attacker_return, defender_return "
+                              "FROM blocks WHERE experiment = ? ORDER BY run, rowid", in[k].id, path))
+          blocks[b[1].i].push_back(std::move(b));
+        for (Row& r : rows_of(in[k].store->db_, "SELECT experiment, run, cell, seed_index, seed, trials, "
+                              "attacker_wins, impeded, timeouts, total_seconds, attacker_return, defender_return, "
+                              "finished_at FROM runs WHERE experiment = ? ORDER BY run", in[k].id, path)) {
+          const std::int64_t run = r[1].i;
+          if (run < 0 || run >= static_cast<std::int64_t>(plan.runs.size()))
+            throw std::runtime_error(fmt::format("{}: run {} is not in the experiment's plan of {} runs", path, run,
+                                                 plan.runs.size()));
+          std::vector<Row>& b = blocks[run];
+          for (Row& x : b) x[0] = Value{};
+          const auto same = [](const Row& a, const Row& c) { return std::equal(a.begin() + 1, a.end() - 1, c.begin() + 1); };
+          if (const auto it = runs.find(run); it != runs.end()) {
+            if (!same(it->second.first, r) || it->second.second != b)
+              throw std::runtime_error(fmt::format("run {} is recorded twice with different results: in {} and in "
+                                                   "{}; the shards were not run by the same experiment", run,
+                                                   inputs[from[run]], path));
+            ++report.duplicates;
+            continue;
+          }
+          from[run] = k;
+          runs.emplace(run, std::pair{std::move(r), std::move(b)});
+        }
+      }
+      std::vector<int> missing;
+      for (const RunSpec& r : plan.runs)
+        if (!runs.contains(r.index)) missing.push_back(r.index);
+      if (!missing.empty()) {
+        std::vector<int> absent, unfinished;
+        for (int s = 0; s < first.shards; ++s) {
+          const bool given = std::any_of(in.begin(), in.end(), [&](const Input& x) { return x.shard == s; });
+          const bool short_of = std::any_of(missing.begin(), missing.end(), [&](int r) { return r % first.shards == s; });
+          if (short_of) (given ? unfinished : absent).push_back(s);
+        }
+        std::string why;
+        if (!absent.empty())
+          why += fmt::format("the shards of {} not among the inputs: {}", first.shards, some_of(absent));
+        if (!unfinished.empty())
+          why += fmt::format("{}the shards not finished: {} (experiment --shard i/N --resume goes on with them)",
+                             why.empty() ? "" : "; ", some_of(unfinished));
+        throw std::runtime_error(fmt::format("{}: {} of the experiment's {} runs are missing ({}): {}", out,
+                                             missing.size(), plan.runs.size(), some_of(missing), why));
+      }
+      for (const auto& [run, row] : runs) {
+        insert_row(o.db_, "runs", row.first, 1, tmp);
+        for (const Row& b : row.second) insert_row(o.db_, "blocks", b, 1, tmp);
+      }
+      exec(o.db_, "COMMIT", tmp);
+      exec(o.db_, "PRAGMA journal_mode=DELETE", tmp);  // one self-contained file
+      report.runs = static_cast<int>(runs.size());
+    }
+    fs::rename(tmp, out);
+  } catch (...) {
+    remove_tmp();
+    throw;
+  }
+  return report;
 }
 
 }  // namespace keepout
