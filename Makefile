@@ -2,15 +2,16 @@
 JOBS ?= $(shell nproc)
 KEEPOUT := build/release/keepout
 
-.PHONY: demo test bench setup release asan tsan fuzz test-release test-asan test-tsan test-fuzz soak clean
+.PHONY: demo test bench setup release asan tsan fuzz test-release test-asan test-tsan test-fuzz test-slurm soak clean
 
 # the main job, at demo scale (about a minute on 2 cores)
 demo: release
 	./scripts/demo.sh $(KEEPOUT)
 
-# the whole test suite: release build, the ASan/UBSan build, the threads under
-# ThreadSanitizer, and every fuzzer briefly (docs/RELIABILITY.md)
-test: test-release test-asan test-tsan test-fuzz
+# the whole test suite: release build (C++ and Python), the ASan/UBSan build,
+# the threads under ThreadSanitizer, an experiment through a one-node Slurm
+# cluster, and every fuzzer briefly (docs/RELIABILITY.md, docs/CLUSTER.md)
+test: test-release test-asan test-tsan test-slurm test-fuzz
 
 # speed on this machine, kept under bench/results/ (docs/PERFORMANCE.md)
 bench: release
@@ -39,6 +40,11 @@ tsan: setup
 
 test-tsan: tsan
 	ctest --preset tsan -j $(JOBS)
+
+# an experiment as a Slurm job array and its merge, on a local one-node
+# cluster (root: it starts slurmctld, slurmd and munged, and stops them)
+test-slurm: release
+	./scripts/slurm-test.sh
 
 # each libFuzzer target for 20 s, after its kept regression inputs (scripts/fuzz.sh)
 test-fuzz: setup

@@ -23,6 +23,19 @@ struct ConfigArgs {
   Config build() const;
 };
 
+// experiment --slurm: the job array of shards and the merge job (slurm.cc)
+struct SlurmArgs {
+  bool enabled = false;
+  int shards = 10;
+  std::string partition, time;
+  int cpus_per_task = 2;
+  int max_parallel = 0;  // 0: as many tasks at once as Slurm gives
+  bool submit = false;
+};
+// writes the two scripts beside `db` (the merged database) and, with submit,
+// submits them; the exit code
+int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, bool quick);
+
 // each returns the action to run when its subcommand was chosen; it returns
 // the process exit code
 using Action = std::function<int()>;

@@ -27,6 +27,7 @@ struct ExperimentArgs {
   std::string db;
   std::string shard;  // "i/N", or empty for the whole experiment
   int threads = 0;
+  SlurmArgs slurm;
 };
 
 std::string grid_text(const Cell& c) {
@@ -67,6 +68,7 @@ int experiment(const ExperimentArgs& a) {
   const std::string db = !a.db.empty() ? a.db
                                        : fmt::format("results/{}{}{}{}.db", plan.name, stems, a.quick ? ".quick" : "",
                                                      shard_stem);
+  if (a.slurm.enabled) return write_slurm(a.slurm, plan, db, a.quick);
   if (const auto dir = std::filesystem::path(db).parent_path(); !dir.empty())
     std::filesystem::create_directories(dir);
   ResultStore store(db);
@@ -189,6 +191,20 @@ Action add_experiment(CLI::App& app) {
             }
           },
           "i/N"));
+  auto* slurm = sub->add_flag("--slurm", args->slurm.enabled,
+                               "write a Slurm job array (a task a shard) and a merge job after it, beside the "
+                               "--db database (the merged one), instead of running (docs/CLUSTER.md)");
+  slurm->excludes("--shard")->excludes("--resume");
+  sub->add_option("--shards", args->slurm.shards, "--slurm: the number of shards (array tasks)")
+      ->check(at_least(1))->capture_default_str()->needs(slurm);
+  sub->add_option("--partition", args->slurm.partition, "--slurm: the partition to run on")->needs(slurm);
+  sub->add_option("--time", args->slurm.time, "--slurm: each task's time limit, as sbatch takes it (e.g. 2:00:00)")
+      ->needs(slurm);
+  sub->add_option("--cpus-per-task", args->slurm.cpus_per_task, "--slurm: cores a task (its --threads)")
+      ->check(at_least(1))->capture_default_str()->needs(slurm);
+  sub->add_option("--max-parallel", args->slurm.max_parallel, "--slurm: at most this many tasks at once (0: no limit)")
+      ->check(at_least(0))->capture_default_str()->needs(slurm);
+  sub->add_flag("--submit", args->slurm.submit, "--slurm: submit both jobs with sbatch and print their ids")->needs(slurm);
   return [sub, args]() { return sub->parsed() ? experiment(*args) : -1; };
 }
 
