@@ -169,11 +169,6 @@ std::vector<std::string> table_names(sqlite3* db, const std::string& path) {
   return names;
 }
 
-// why the open database is not keepout's, or "" when it is. A writer
-// (`writing`) also takes an SQLite file without tables (a new store) and one
-// that holds some of keepout's tables and nothing else (a store cut short while
-// an older keepout created it): it adds the missing ones. Another program's
-// database gets nothing added.
 bool has_table(sqlite3* db, const char* table, const std::string& path) {
   Stmt q(db, "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?", path);
   q.bind(1, std::string(table));
@@ -184,6 +179,11 @@ std::string shard_name(int shard, int shards) {
   return shards > 1 ? fmt::format("shard {}/{}", shard, shards) : "the whole";
 }
 
+// why the open database is not keepout's, or "" when it is. A writer
+// (`writing`) also takes an SQLite file without tables (a new store) and one
+// that holds some of keepout's tables and nothing else (a store cut short while
+// an older keepout created it): it adds the missing ones. Another program's
+// database gets nothing added.
 std::string not_keepout(sqlite3* db, const std::string& path, bool writing) {
   const std::vector<std::string> names = table_names(db, path);
   if (names.empty()) return writing ? "" : "it holds no tables (no experiment was ever stored in it)";
@@ -524,33 +524,61 @@ std::vector<Row> rows_of(sqlite3* db, const std::string& sql, std::int64_t exper
   return out;
 }
 
-// inserts `r` into `table` with its first column (the experiment) set to `experiment`
-void insert_row(sqlite3* db, const char* table, const Row& r, std::int64_t experiment, const std::string& path) {
-  std::string marks;
-  for (std::size_t c = 0; c < r.size(); ++c) marks += c ? ",?" : "?";
-  const std::string sql = fmt::format("INSERT INTO {} VALUES({})", table, marks);
-  sqlite3_stmt* st = nullptr;
-  if (sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) != SQLITE_OK)
-    throw std::runtime_error(fmt::format("{}: SQLite: {}", path, sqlite3_errmsg(db)));
-  for (int c = 0; c < static_cast<int>(r.size()); ++c) {
-    const Value& v = r[static_cast<std::size_t>(c)];
-    if (c == 0)
-      sqlite3_bind_int64(st, 1, experiment);
-    else if (v.type == SQLITE_INTEGER)
-      sqlite3_bind_int64(st, c + 1, v.i);
-    else if (v.type == SQLITE_FLOAT)
-      sqlite3_bind_double(st, c + 1, v.d);
-    else if (v.type == SQLITE_TEXT)
-      sqlite3_bind_text(st, c + 1, v.t.data(), static_cast<int>(v.t.size()), SQLITE_TRANSIENT);
-    else if (v.type == SQLITE_BLOB)
-      sqlite3_bind_blob(st, c + 1, v.t.data(), static_cast<int>(v.t.size()), SQLITE_TRANSIENT);
-    else
-      sqlite3_bind_null(st, c + 1);
+// INSERT INTO a table, prepared once; a row's first column (the experiment) is
+// set to `experiment`
+class Inserter {
+ public:
+  Inserter(sqlite3* db, const char* table, int columns, std::int64_t experiment, const std::string& path)
+      : db_(db), experiment_(experiment), path_(path) {
+    std::string marks;
+    for (int c = 0; c < columns; ++c) marks += c ? ",?" : "?";
+    const std::string sql = fmt::format("INSERT INTO {} VALUES({})", table, marks);
+    if (sqlite3_prepare_v2(db, sql.c_str(), -1, &st_, nullptr) != SQLITE_OK)
+      throw std::runtime_error(fmt::format("{}: SQLite: {}", path, sqlite3_errmsg(db)));
   }
-  const int rc = sqlite3_step(st);
-  const std::string err = sqlite3_errmsg(db);
-  sqlite3_finalize(st);
-  if (rc != SQLITE_DONE) throw std::runtime_error(fmt::format("{}: SQLite: {}", path, err));
+  ~Inserter() { sqlite3_finalize(st_); }
+  Inserter(const Inserter&) = delete;
+  Inserter& operator=(const Inserter&) = delete;
+  void insert(const Row& r) {
+    sqlite3_reset(st_);
+    for (int c = 0; c < static_cast<int>(r.size()); ++c) {
+      const Value& v = r[static_cast<std::size_t>(c)];
+      if (c == 0)
+        sqlite3_bind_int64(st_, 1, experiment_);
+      else if (v.type == SQLITE_INTEGER)
+        sqlite3_bind_int64(st_, c + 1, v.i);
+      else if (v.type == SQLITE_FLOAT)
+        sqlite3_bind_double(st_, c + 1, v.d);
+      else if (v.type == SQLITE_TEXT)
+        sqlite3_bind_text(st_, c + 1, v.t.data(), static_cast<int>(v.t.size()), SQLITE_TRANSIENT);
+      else if (v.type == SQLITE_BLOB)
+        sqlite3_bind_blob(st_, c + 1, v.t.data(), static_cast<int>(v.t.size()), SQLITE_TRANSIENT);
+      else
+        sqlite3_bind_null(st_, c + 1);
+    }
+    if (sqlite3_step(st_) != SQLITE_DONE) throw std::runtime_error(fmt::format("{}: SQLite: {}", path_, sqlite3_errmsg(db_)));
+  }
+
+ private:
+  sqlite3* db_;
+  sqlite3_stmt* st_ = nullptr;
+  std::int64_t experiment_;
+  const std::string& path_;
+};
+
+constexpr const char* kRunColumns =
+    "experiment, run, cell, seed_index, seed, trials, attacker_wins, impeded, timeouts, total_seconds, "
+    "attacker_return, defender_return, finished_at";
+constexpr const char* kBlockColumns =
+    "experiment, run, phase, block, first_trial, trials, attacker_wins, impeded, timeouts, total_seconds, "
+    "attacker_return, defender_return";
+
+// one run's blocks, in the order it played them, without their experiment id
+std::vector<Row> blocks_of(sqlite3* db, std::int64_t experiment, std::int64_t run, const std::string& path) {
+  std::vector<Row> b = rows_of(db, fmt::format("SELECT {} FROM blocks WHERE experiment = ?1 AND run = {} ORDER BY "
+                                               "rowid", kBlockColumns, run), experiment, path);
+  for (Row& x : b) x[0] = Value{};
+  return b;
 }
 
 // a short list of numbers for a message: "3, 7, 11 and 9 more"
@@ -612,8 +640,8 @@ ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<co
   const Input& first = in.front();
   const Plan plan = plan_experiment(ConfigBuilder().text(first.config, inputs.front() + " (its config)"), first.quick);
 
-  // every run once; the same run in two inputs must have the same results
-  // (all but finished_at, the last column of runs)
+  // every run once, streamed run by run; the same run in two inputs must have
+  // the same results (all but finished_at, the last column of runs)
   MergeReport report;
   report.shards = first.shards;
   const std::string tmp = fmt::format("{}.merging-{}", out, ::getpid());
@@ -624,48 +652,54 @@ ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<co
   try {
     {
       ResultStore o(tmp, StoreAccess::kWrite);
+      // one transaction, with a rollback journal (small: the file starts empty);
+      // a merge cut short leaves only the temporary, which the next one removes
+      exec(o.db_, "PRAGMA journal_mode=DELETE", tmp);
       exec(o.db_, "BEGIN IMMEDIATE", tmp);
-      for (const Row& r : rows_of(first.store->db_, "SELECT id, name, config, git_commit, started_at, quick, seeds, "
-                                  "trials, train_trials, eval_trials, block FROM experiments WHERE id = ?",
-                                  first.id, inputs.front()))
-        insert_row(o.db_, "experiments", r, 1, tmp);
-      for (const Row& r : rows_of(first.store->db_, "SELECT experiment, cell, attacker, defender, protocol, grid "
-                                  "FROM cells WHERE experiment = ? ORDER BY cell", first.id, inputs.front()))
-        insert_row(o.db_, "cells", r, 1, tmp);
-      std::map<std::int64_t, std::pair<Row, std::vector<Row>>> runs;  // run -> its row and blocks
-      std::map<std::int64_t, std::size_t> from;                       // run -> the input it came from
+      {
+        Inserter experiments(o.db_, "experiments", 11, 1, tmp), cells(o.db_, "cells", 6, 1, tmp);
+        for (const Row& r : rows_of(first.store->db_, "SELECT id, name, config, git_commit, started_at, quick, "
+                                    "seeds, trials, train_trials, eval_trials, block FROM experiments WHERE id = ?",
+                                    first.id, inputs.front()))
+          experiments.insert(r);
+        for (const Row& r : rows_of(first.store->db_, "SELECT experiment, cell, attacker, defender, protocol, grid "
+                                    "FROM cells WHERE experiment = ? ORDER BY cell", first.id, inputs.front()))
+          cells.insert(r);
+      }
+      Inserter runs(o.db_, "runs", 13, 1, tmp), blocks(o.db_, "blocks", 12, 1, tmp);
+      std::map<std::int64_t, std::size_t> from;  // run -> the input it was taken from
       for (std::size_t k = 0; k < in.size(); ++k) {
         const std::string& path = inputs[k];
-        std::map<std::int64_t, std::vector<Row>> blocks;
-        for (Row& b : rows_of(in[k].store->db_, "SELECT experiment, run, phase, block, first_trial, trials, "
-                              "attacker_wins, impeded, timeouts, total_seconds, attacker_return, defender_return "
-                              "FROM blocks WHERE experiment = ? ORDER BY run, rowid", in[k].id, path))
-          blocks[b[1].i].push_back(std::move(b));
-        for (Row& r : rows_of(in[k].store->db_, "SELECT experiment, run, cell, seed_index, seed, trials, "
-                              "attacker_wins, impeded, timeouts, total_seconds, attacker_return, defender_return, "
-                              "finished_at FROM runs WHERE experiment = ? ORDER BY run", in[k].id, path)) {
+        for (Row& r : rows_of(in[k].store->db_, fmt::format("SELECT {} FROM runs WHERE experiment = ? ORDER BY run",
+                                                            kRunColumns), in[k].id, path)) {
           const std::int64_t run = r[1].i;
           if (run < 0 || run >= static_cast<std::int64_t>(plan.runs.size()))
             throw std::runtime_error(fmt::format("{}: run {} is not in the experiment's plan of {} runs", path, run,
                                                  plan.runs.size()));
-          std::vector<Row>& b = blocks[run];
-          for (Row& x : b) x[0] = Value{};
-          const auto same = [](const Row& a, const Row& c) { return std::equal(a.begin() + 1, a.end() - 1, c.begin() + 1); };
-          if (const auto it = runs.find(run); it != runs.end()) {
-            if (!same(it->second.first, r) || it->second.second != b)
+          const std::vector<Row> b = blocks_of(in[k].store->db_, in[k].id, run, path);
+          if (const auto it = from.find(run); it != from.end()) {
+            // the same run again: its results (all but the experiment id and finished_at) must be the same
+            const Input& was = in[it->second];
+            const std::vector<Row> before = rows_of(was.store->db_, fmt::format("SELECT {} FROM runs WHERE "
+                                                    "experiment = ?1 AND run = {}", kRunColumns, run), was.id,
+                                                    inputs[it->second]);
+            const bool same = before.size() == 1 && std::equal(r.begin() + 1, r.end() - 1, before[0].begin() + 1) &&
+                              blocks_of(was.store->db_, was.id, run, inputs[it->second]) == b;
+            if (!same)
               throw std::runtime_error(fmt::format("run {} is recorded twice with different results: in {} and in "
                                                    "{}; the shards were not run by the same experiment", run,
-                                                   inputs[from[run]], path));
+                                                   inputs[it->second], path));
             ++report.duplicates;
             continue;
           }
-          from[run] = k;
-          runs.emplace(run, std::pair{std::move(r), std::move(b)});
+          from.emplace(run, k);
+          runs.insert(r);
+          for (const Row& x : b) blocks.insert(x);
         }
       }
       std::vector<int> missing;
       for (const RunSpec& r : plan.runs)
-        if (!runs.contains(r.index)) missing.push_back(r.index);
+        if (!from.contains(r.index)) missing.push_back(r.index);
       if (!missing.empty()) {
         std::vector<int> absent, unfinished;
         for (int s = 0; s < first.shards; ++s) {
@@ -682,15 +716,10 @@ ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<co
         throw std::runtime_error(fmt::format("{}: {} of the experiment's {} runs are missing ({}): {}", out,
                                              missing.size(), plan.runs.size(), some_of(missing), why));
       }
-      for (const auto& [run, row] : runs) {
-        insert_row(o.db_, "runs", row.first, 1, tmp);
-        for (const Row& b : row.second) insert_row(o.db_, "blocks", b, 1, tmp);
-      }
       exec(o.db_, "COMMIT", tmp);
-      exec(o.db_, "PRAGMA journal_mode=DELETE", tmp);  // one self-contained file
-      report.runs = static_cast<int>(runs.size());
+      report.runs = static_cast<int>(from.size());
     }
-    fs::rename(tmp, out);
+    publish(tmp, out);
   } catch (...) {
     remove_tmp();
     throw;
