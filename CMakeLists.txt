@@ -95,15 +95,31 @@ else()
 endif()
 target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
+# SSL-Vision in, grSim out (src/ssl, docs/ROBOTS.md): the protobuf messages
+# generated from proto/ (written from the public .proto files), UDP, and a
+# simulated SSL world for tests
+find_package(Protobuf REQUIRED)
+add_library(keepout_ssl src/ssl/messages.cc src/ssl/ssl_json.cc src/ssl/udp.cc src/ssl/sim_world.cc)
+file(GLOB KEEPOUT_PROTOS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/proto/*.proto)
+# APPEND_PATH: protoc runs with -I proto/, so the files are named as their
+# imports name them (grSim_Commands.proto), as in SSL-Vision and grSim
+protobuf_generate(TARGET keepout_ssl LANGUAGE cpp PROTOS ${KEEPOUT_PROTOS} APPEND_PATH
+                  PROTOC_OUT_DIR ${CMAKE_BINARY_DIR}/proto)
+target_include_directories(keepout_ssl PUBLIC include PRIVATE src)
+target_include_directories(keepout_ssl SYSTEM PRIVATE ${CMAKE_BINARY_DIR}/proto)
+target_link_libraries(keepout_ssl PUBLIC keepout PRIVATE protobuf::libprotobuf fmt::fmt nlohmann_json::nlohmann_json)
+
 # ThreadSanitizer: the code that runs threads (the experiment runner's worker
 # pool and its store, the simulated bricks' serving threads) under its tests, and nothing else
 if(KEEPOUT_TSAN)
   enable_testing()
   include(GoogleTest)
-  add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc src/game/env_test.cc)
+  add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc src/game/env_test.cc
+                                   src/ssl/ssl_test.cc)
   target_include_directories(keepout_tsan_tests PRIVATE src)
-  target_link_libraries(keepout_tsan_tests PRIVATE keepout fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
+  target_link_libraries(keepout_tsan_tests PRIVATE keepout keepout_ssl fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
                         GTest::gmock GTest::gtest_main)
+  target_compile_definitions(keepout_tsan_tests PRIVATE KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   gtest_discover_tests(keepout_tsan_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   return()
 endif()
@@ -118,17 +134,20 @@ if(KEEPOUT_FUZZ)
   set(lines_nxt_encode 1)
   set(lines_nxt_decode 2)
   foreach(target tiles nxt_encode nxt_decode)
-    add_executable(fuzz_${target} fuzz/fuzz_lines.cc src/cli/tiles.cc src/cli/nxt.cc src/cli/run_app.cc)
+    add_executable(fuzz_${target} fuzz/fuzz_lines.cc src/cli/tiles.cc src/cli/nxt.cc src/cli/json_lines.cc src/cli/run_app.cc)
     target_compile_definitions(fuzz_${target} PRIVATE KEEPOUT_FUZZ_LINES=${lines_${target}})
     target_include_directories(fuzz_${target} PRIVATE src/cli src)
     target_link_libraries(fuzz_${target} PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json -fsanitize=fuzzer)
   endforeach()
+  add_executable(fuzz_ssl fuzz/fuzz_ssl.cc)
+  target_include_directories(fuzz_ssl PRIVATE src)
+  target_link_libraries(fuzz_ssl PRIVATE keepout_ssl nlohmann_json::nlohmann_json -fsanitize=fuzzer)
   return()
 endif()
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/slurm.cc src/cli/results.cc src/cli/challenge.cc src/cli/oracle.cc src/cli/render.cc
-  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/robot_tool.cc src/cli/run_app.cc
+  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/ssl.cc src/cli/json_lines.cc src/cli/robot_tool.cc src/cli/run_app.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
@@ -145,7 +164,7 @@ if(SDL2_FOUND)
 else()
   message(STATUS "SDL2 not found: keepout view is not built (apt-get install libsdl2-dev)")
 endif()
-target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
+target_link_libraries(keepout_cli PRIVATE keepout keepout_ssl CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
 
 # the Image Processing Module (overhead camera tracking) is optional: OpenCV
 # with its contrib ArUco module (Debian: libopencv-dev libopencv-contrib-dev)
@@ -155,7 +174,7 @@ if(OpenCV_FOUND)
               src/robot/loop.cc src/robot/loop_config.cc)
   target_include_directories(keepout_vision PUBLIC include)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
-  target_link_libraries(keepout_vision PUBLIC keepout ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+  target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   # a second binary, so that keepout does not load OpenCV's libraries at every
   # start; keepout runs it for track and robot (src/cli/robot_tool.cc)
   add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc src/cli/run_app.cc)
@@ -193,9 +212,10 @@ add_executable(keepout_tests
   src/cli/hostile_test.cc
   src/robot/nxt_test.cc
   src/robot/robot_test.cc
+  src/ssl/ssl_test.cc
 )
 target_include_directories(keepout_tests PRIVATE src)
-target_link_libraries(keepout_tests PRIVATE keepout nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
+target_link_libraries(keepout_tests PRIVATE keepout keepout_ssl nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")

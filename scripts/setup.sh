@@ -10,6 +10,7 @@ packages=(
   python3 python3-matplotlib python3-dev python3-numpy python3-pytest python3-pil python3-venv python3-setuptools pybind11-dev
   libpng-dev libfreetype-dev fonts-dejavu-core libsdl2-dev ffmpeg
   libopencv-dev libopencv-contrib-dev libbluetooth-dev
+  libprotobuf-dev protobuf-compiler
   clang libclang-rt-14-dev sqlite3
 )
 

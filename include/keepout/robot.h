@@ -132,6 +132,17 @@ struct WheelPowers {
 // mm/s: turn on the spot when the point is well behind, otherwise drive an arc
 // whose turn rate is proportional to the heading error
 WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double max_speed_mm_s);
+// the same idea for a holonomic robot (an SSL robot drives in any direction):
+// its velocity in the field's frame towards `point`, at up to `max_speed`,
+// slowing within slow_radius_mm and stopping within arrive_mm
+Vec2 velocity_to(const DriveConfig& c, Vec2 pos, Vec2 point, double max_speed_mm_s);
+// that velocity in the robot's own frame (tangent forward, normal to its
+// left, mm/s) and a turn towards `face` at turn_gain (rad/s, at most max_turn)
+struct HolonomicCommand {
+  double tangent = 0.0, normal = 0.0, angular = 0.0;
+};
+HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,
+                              double max_turn_rad_s);
 // wheel speeds (mm/s) from powers, and the body's motion in dt seconds
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity = nullptr);
 

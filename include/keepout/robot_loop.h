@@ -8,24 +8,29 @@
 
 #include <atomic>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "keepout/experiment.h"
 #include "keepout/robot.h"
+#include "keepout/ssl.h"
 #include "keepout/vision.h"
 
 namespace keepout::robot {
 
 struct RobotSpec {
   Role role = Role::kAttacker;
-  int marker = 10;
+  int marker = 10;  // the nxt back end: its ArUco marker (-1: none given)
   // "/dev/rfcomm0" (a serial device), "bt:00:16:53:01:02:03" (RFCOMM), "sim"
   // (a simulated brick on a pseudo-terminal) or "none" (nothing drives it: a
   // still robot, a box with a marker)
   std::string brick = "sim";
   std::string agent = "heuristic";  // random, heuristic, grawolf, pg, sarsa, ckpt:PATH
+  // the ssl back end: its team and SSL-Vision's id for it (-1: none given)
+  ssl::Team team = ssl::Team::kYellow;
+  int id = -1;
 };
 
 // how a robot's brick is reached, from RobotSpec::brick: "sim", "none",
@@ -38,14 +43,52 @@ struct BrickLink {
 // throws std::invalid_argument for "bt:" without an address and for ""
 BrickLink brick_link(std::string_view brick);
 
-// how the robots get to a trial's start: driven there, or placed by a person
-// who then presses Enter (session.reset)
-enum class ResetMode : std::uint8_t { kDrive, kKey };
-inline constexpr Name<ResetMode> kResetModeNames[] = {{"drive", ResetMode::kDrive}, {"key", ResetMode::kKey}};
+// how the robots get to a trial's start: driven there, placed by a person
+// who then presses Enter, or (grSim and the simulated SSL world) placed by
+// replacement packets (session.reset)
+enum class ResetMode : std::uint8_t { kDrive, kKey, kReplace };
+inline constexpr Name<ResetMode> kResetModeNames[] = {
+    {"drive", ResetMode::kDrive}, {"key", ResetMode::kKey}, {"replace", ResetMode::kReplace}};
+
+// what the session sees and moves: an overhead camera and LEGO NXT bricks, or
+// SSL-Vision detections and grSim-style velocity commands (session.backend)
+enum class Backend : std::uint8_t { kNxt, kSsl };
+inline constexpr Name<Backend> kBackendNames[] = {{"nxt", Backend::kNxt}, {"ssl", Backend::kSsl}};
+
+// the SSL back end's world: grSim (commands and replacements), real robots
+// behind a radio base that reads grSim_Packets (commands only), or keepout's
+// simulated SSL world, started by the session on loopback
+enum class SslWorld : std::uint8_t { kGrSim, kReal, kSimulated };
+inline constexpr Name<SslWorld> kSslWorldNames[] = {
+    {"grsim", SslWorld::kGrSim}, {"real", SslWorld::kReal}, {"simulated", SslWorld::kSimulated}};
+
+// robots on the field that are not in the session: left alone, or moved off
+// the arena by replacement at the start (grSim, simulated)
+enum class OtherRobots : std::uint8_t { kIgnore, kRemove };
+inline constexpr Name<OtherRobots> kOtherRobotsNames[] = {{"ignore", OtherRobots::kIgnore},
+                                                          {"remove", OtherRobots::kRemove}};
+
+struct SslSessionConfig {
+  SslWorld world = SslWorld::kGrSim;
+  std::string vision = "224.5.23.2:10020";   // where detections arrive: SSL-Vision's multicast group, or unicast
+  std::string interface;                     // multicast: the address of the interface to join on (empty: any)
+  std::string commands = "127.0.0.1:20011";  // where grSim_Packets go: grSim's command port
+  // the field point (mm, SSL-Vision's frame: origin at the centre) of the
+  // arena's corner (0, 0); empty: the arena centred on the field
+  std::vector<Vec2> arena_origin_mm;
+  OtherRobots others = OtherRobots::kIgnore;
+  double command_rate_hz = 60.0;   // command packets a second of session time
+  double max_turn_rad_s = 4.0;     // the turn towards the ball
+  double quiet_timeout_s = 3.0;    // wall-clock seconds without a datagram: the source has ended
+  double geometry_timeout_s = 5.0; // wall-clock seconds to wait for the first geometry packet
+  ssl::SimWorldConfig sim;         // world = "simulated"
+};
 
 struct SessionConfig {
   Config game;                       // the game, its learners and its seed
   std::vector<RobotSpec> robots;     // attackers first, as in the game
+  Backend backend = Backend::kNxt;
+  SslSessionConfig ssl;              // backend = "ssl"
   // camera
   std::string source = "synthetic";  // a camera index, a video file, a folder of images, or "synthetic"
   double fps = 25.0;
@@ -102,10 +145,17 @@ struct SessionTrial {
 struct SessionResult {
   std::vector<SessionTrial> trials;
   int attacker_wins = 0, defender_wins = 0, aborted = 0;
-  // frames processed per wall-clock second: whether the loop keeps up with the
-  // camera (a rehearsal on a synthetic camera runs as fast as it can)
+  // frames (nxt) or detection packets (ssl) processed per wall-clock second:
+  // whether the loop keeps up with the camera (a rehearsal on a synthetic
+  // camera runs as fast as it can)
   double frame_rate = 0.0;
-  long telegrams = 0;       // sent to the bricks
+  long telegrams = 0;       // sent to the bricks (nxt), or command and replacement packets (ssl)
+  // on the simulated SSL world, where the truth is known: the tracks'
+  // position error (RMSE over every session robot at every detection packet)
+  // and how old a detection is when the loop reads it (mean, wall-clock ms);
+  // NaN elsewhere
+  double tracking_rmse_mm = std::numeric_limits<double>::quiet_NaN();
+  double latency_ms = std::numeric_limits<double>::quiet_NaN();
 };
 
 // runs the session; `stop` set (by a signal) ends it at the next frame with

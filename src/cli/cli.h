@@ -54,6 +54,7 @@ Action add_render(CLI::App& app);
 Action add_bench(CLI::App& app);
 Action add_view(CLI::App& app);  // the SDL2 viewer, or a message saying it was not built
 Action add_nxt(CLI::App& app);   // keepout nxt encode / decode
+Action add_ssl(CLI::App& app);   // keepout ssl encode / decode (built with protobuf)
 // keepout track and keepout robot live in a second binary, keepout-robot,
 // built when OpenCV is found, so that keepout itself does not load OpenCV's
 // ~280 shared libraries at every start; keepout runs it for these two
@@ -73,7 +74,7 @@ int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> action
 // the largest double, 309 digits, as its bound)
 CLI::Validator at_least(std::int64_t min);
 
-// the line readers behind keepout tiles and keepout nxt, on any streams (the
+// the line readers behind keepout tiles, keepout nxt and keepout ssl, on any streams (the
 // fuzzers call them): JSON lines in, one output line per input line
 struct TilesArgs {
   int tilings = 16;
@@ -83,6 +84,7 @@ struct TilesArgs {
 };
 int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE* err);
 int nxt_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err);
+int ssl_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err);
 
 // the agent names for help texts
 std::string agent_list();

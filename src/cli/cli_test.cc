@@ -719,6 +719,55 @@ TEST(Cli, NxtEncodeAndDecodeTheVectors) {
 
 }  // namespace
 
+namespace {
+
+// keepout ssl encode/decode on the vectors file's own lines (extra keys such
+// as id and note are ignored): the same bytes, the same fields, and a bad
+// line is that line's error, the stream going on
+TEST(Cli, SslEncodeAndDecodeTheVectors) {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/robot_protocol_vectors.json");
+  ASSERT_TRUE(in) << "tests/data/robot_protocol_vectors.json not found in the checkout";
+  const auto all = nlohmann::ordered_json::parse(in);
+  const fs::path lines = temp("keepout_ssl_vectors.jsonl");
+  std::vector<nlohmann::ordered_json> vs;
+  {
+    std::ofstream out(lines);
+    for (const char* group : {"ssl_vision", "grsim"})
+      for (const auto& v : all[group]["vectors"]) {
+        out << v.dump() << "\n";
+        vs.push_back(v);
+      }
+    out << R"({"message": "grSim_Packet", "hex": "0a00"})" "\n"
+        << R"({"message": "SSL_WrapperPacket", "fields": {"detection": {"frame_number": -1}}})" "\n";
+  }
+  ASSERT_EQ(vs.size(), 26u);
+  const Result re = keepout("ssl encode < " + lines.string(), false);
+  EXPECT_EQ(re.code, 2);  // the two bad lines
+  std::istringstream el(re.out);
+  std::string line;
+  for (const auto& v : vs) {
+    ASSERT_TRUE(std::getline(el, line));
+    EXPECT_EQ(line, v["hex"].get<std::string>()) << v["id"];
+  }
+  EXPECT_THAT(re.out, HasSubstr(R"({"error":"bad input","line":27,"field":"fields","message":"missing; expected the message's fields as an object"})"));
+  EXPECT_THAT(re.out, HasSubstr(R"("line":28,"field":"fields.detection.frame_number","message":"-1 is out of the field's range [0, 4294967295]")"));
+  const Result rd = keepout("ssl decode < " + lines.string(), false);
+  EXPECT_EQ(rd.code, 2);
+  std::istringstream dl(rd.out);
+  for (const auto& v : vs) {
+    ASSERT_TRUE(std::getline(dl, line));
+    EXPECT_EQ(line, nlohmann::ordered_json({{"fields", v["fields"]}}).dump()) << v["id"];
+  }
+  EXPECT_THAT(rd.out, HasSubstr(R"("line":27,"field":"hex","message":"grSim_Packet: required fields missing: commands.timestamp, commands.isteamyellow")"));
+  EXPECT_THAT(rd.out, HasSubstr(R"("line":28,"field":"hex","message":"missing; expected the datagram's bytes as hex")"));
+  // and on standard error, where a person reads them
+  EXPECT_THAT(keepout("ssl decode < " + lines.string()).out,
+              HasSubstr("keepout ssl decode: stdin:28: hex: missing; expected the datagram's bytes as hex"));
+  fs::remove(lines);
+}
+
+}  // namespace
+
 #ifdef KEEPOUT_HAVE_OPENCV
 namespace {
 

@@ -7,24 +7,13 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
+#include "json_lines.h"
 #include "keepout/nxt.h"
 #include "robot/nxt_json.h"
 
 namespace keepout::cli {
 
 namespace {
-
-// one output line; bytes of the input that are not UTF-8 (in a message that
-// quotes it, or in a decoded file name) become U+FFFD instead of an exception
-template <class Json>
-std::string line_of_json(const Json& j) {
-  return j.dump(-1, ' ', false, Json::error_handler_t::replace);
-}
-
-// a line that cannot be used: where and what
-struct LineError {
-  std::string field, message;
-};
 
 const nxt::CommandSpec& command_of(const nlohmann::json& j) {
   if (!j.is_object()) throw LineError{"", "expected a JSON object"};
@@ -82,37 +71,10 @@ std::string decode_line(const nlohmann::json& j) {
   }
 }
 
-int run(const char* verb, std::string (*line_of)(const nlohmann::json&), std::istream& in, std::FILE* out,
-        std::FILE* err) {
-  std::string line;
-  int bad = 0;
-  for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("stdin:{}", n)); ++n) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    try {
-      nlohmann::json j;
-      try {
-        j = nlohmann::json::parse(line);
-      } catch (const nlohmann::json::exception& e) {  // a syntax error, or a number out of range (1e400)
-        throw LineError{"", fmt::format("not JSON: {}", e.what())};
-      }
-      fmt::print(out, "{}\n", line_of(j));
-    } catch (const LineError& e) {
-      ++bad;
-      const std::string where = e.field.empty() ? "" : e.field + ": ";
-      fmt::print(err, "keepout nxt {}: stdin:{}: {}{}\n", verb, n, where, e.message);
-      // keep one output line per input line, so outputs line up with inputs
-      nlohmann::ordered_json row = {{"error", "bad input"}, {"line", n}, {"field", e.field}, {"message", e.message}};
-      fmt::print(out, "{}\n", line_of_json(row));
-    }
-  }
-  std::fflush(out);
-  return bad == 0 ? 0 : 2;
-}
-
 }  // namespace
 
 int nxt_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err) {
-  return decode ? run("decode", decode_line, in, out, err) : run("encode", encode_line, in, out, err);
+  return decode ? json_lines("nxt decode", decode_line, in, out, err) : json_lines("nxt encode", encode_line, in, out, err);
 }
 
 Action add_nxt(CLI::App& app) {

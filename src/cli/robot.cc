@@ -1,6 +1,7 @@
 // keepout track (the overhead camera's tracker on its own) and keepout robot
 // (the closed loop on robots); both need OpenCV, docs/ROBOTS.md
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -191,8 +192,13 @@ int run_robot(const RobotArgs& a) {
     else
       fmt::print("{:>6} {:>16} {:>11.2f} {:>10}\n", i + 1, to_string(t.outcome), t.duration_s, t.decisions);
   }
-  fmt::print("attacker wins {} of {} finished trials ({} aborted); {} telegrams to the bricks; {:.0f} frames/s\n",
-             r.attacker_wins, r.attacker_wins + r.defender_wins, r.aborted, r.telegrams, r.frame_rate);
+  const bool ssl = s.backend == robot::Backend::kSsl;
+  fmt::print("attacker wins {} of {} finished trials ({} aborted); {} {}; {:.0f} {}/s\n", r.attacker_wins,
+             r.attacker_wins + r.defender_wins, r.aborted, r.telegrams,
+             ssl ? "grSim packets sent" : "telegrams to the bricks", r.frame_rate, ssl ? "detection packets" : "frames");
+  if (std::isfinite(r.tracking_rmse_mm))
+    fmt::print("on the simulated world: tracking error {:.1f} mm (RMSE), a detection {:.2f} ms old when read\n",
+               r.tracking_rmse_mm, r.latency_ms);
   if (g_stop) fmt::print("stopped by a signal: every motor was stopped\n");
   return 0;
 }

@@ -57,6 +57,23 @@ WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double 
   return {power(vl), power(vr)};
 }
 
+Vec2 velocity_to(const DriveConfig& c, Vec2 pos, Vec2 point, double max_speed_mm_s) {
+  const Vec2 d = point - pos;
+  const double dist = norm(d);
+  if (dist <= c.arrive_mm) return {};
+  return d * (max_speed_mm_s * std::min(1.0, dist / c.slow_radius_mm) / dist);
+}
+
+HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,
+                              double max_turn_rad_s) {
+  const Vec2 v = velocity_to(c, pose.pos, point, max_speed_mm_s);
+  const Vec2 fwd{std::cos(pose.heading), std::sin(pose.heading)};
+  const Vec2 left{-fwd.y, fwd.x};
+  const Vec2 to_face = face - pose.pos;
+  const double err = norm(to_face) > 1e-9 ? wrap_angle(std::atan2(to_face.y, to_face.x) - pose.heading) : 0.0;
+  return {dot(v, fwd), dot(v, left), std::clamp(c.turn_gain * err, -max_turn_rad_s, max_turn_rad_s)};
+}
+
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity) {
   const double vmax = c.max_wheel_speed_mm_s();
   const double sign = c.reverse ? -1.0 : 1.0;

@@ -28,9 +28,46 @@ constexpr int kCalibrationFrames = 50;    // frames in which the four corner mar
 constexpr auto kSimBrickRead = std::chrono::seconds(2);  // a simulated brick reads what was sent within this
 constexpr double kDecisionSlack_s = 1e-9;  // a frame this close before a decision's time is the decision's
 constexpr int kZoneSegments = 48;         // the zone's circle on the overlay
+constexpr double kPlacedNear_mm = 60.0;   // SSL: a detection this close to where a replacement put a robot is it there
+constexpr double kReplaced_s = 1.0;       // ... and after this long any detection is
 
-// one robot of the session: its brick (if any) and, with a simulated brick,
-// the stand-in's state
+// What a session sees and moves. The session decides where each robot is to
+// go; the rig tracks the robots and gets them there: an overhead camera and
+// NXT bricks (CameraRig), or SSL-Vision detections and grSim commands (SslRig).
+class Rig {
+ public:
+  virtual ~Rig() = default;
+  // before the first trial: where the field is (the camera's calibration, or
+  // the field's geometry packet), from session time t on; throws saying
+  // what was missing
+  virtual void calibrate(double& t) = 0;
+  // waits for the next frame (or detection packet) and tracks it; t is its
+  // session time. False at the end of the source
+  virtual bool next(double& t) = 0;
+  virtual const std::vector<vision::TrackState>& tracks() const = 0;
+  // robot i towards `point` at up to `speed` (mm/s), or held still
+  virtual void drive(std::size_t i, Vec2 point, double speed) = 0;
+  virtual void hold(std::size_t i) = 0;
+  virtual void stop_all() = 0;
+  // whether robot i can be driven at all (a box with a marker cannot)
+  virtual bool drives(std::size_t i) const = 0;
+  // the robots at a trial's start: a simulated rig puts them there (those
+  // that cannot drive, and with drive_there false the others too); a real
+  // one does nothing
+  virtual void place(const World& start, bool drive_there) = 0;
+  // the overlay of the last frame, for a window (empty: no image)
+  virtual cv::Mat overlay(const std::function<void(cv::Mat&, const vision::FieldCalibration&)>& annotate) const = 0;
+  // telegrams or packets sent so far
+  virtual long sent() const = 0;
+  virtual std::string what_calibrated() const = 0;
+  // frames (or detection packets) tracked so far
+  virtual long frames() const = 0;
+  // what a simulated world measured (tracking error, latency)
+  virtual void measured(SessionResult&) const {}
+};
+
+// one robot of the camera rig: its brick (if any) and, with a simulated
+// brick, the stand-in's state
 struct Unit {
   RobotSpec spec;
   std::unique_ptr<SimBrick> sim;
@@ -40,9 +77,19 @@ struct Unit {
   WheelPowers sent{-1000, -1000};
 };
 
-class Rig {
+std::vector<int> markers_of(const SessionConfig& cfg) {
+  std::vector<int> m;
+  for (const auto& r : cfg.robots) m.push_back(r.marker);
+  return m;
+}
+
+// the report's rig: an overhead camera (or the synthetic one), ArUco markers
+// tracked by Kalman filters, and NXT bricks (or simulated ones on
+// pseudo-terminals, moving in simulated time)
+class CameraRig final : public Rig {
  public:
-  Rig(const SessionConfig& cfg) : cfg_(cfg), synthetic_(cfg.source == "synthetic") {
+  CameraRig(const SessionConfig& cfg)
+      : cfg_(cfg), synthetic_(cfg.source == "synthetic"), tracker_(cfg.tracker, markers_of(cfg)) {
     for (const RobotSpec& s : cfg.robots) {
       Unit u;
       u.spec = s;
@@ -80,9 +127,94 @@ class Rig {
     }
   }
 
-  bool synthetic() const { return synthetic_; }
-  std::vector<Unit>& units() { return units_; }
-  const vision::SyntheticCamera* camera() const { return camera_.get(); }
+  // the configured pixels, or the corner markers
+  void calibrate(double& t) override {
+    cal_ = pixel_calibration(cfg_);
+    if (cal_.valid()) return;
+    const std::array<Vec2, 4> at = corner_marker_positions(cfg_);
+    for (int k = 0; k < kCalibrationFrames && !cal_.valid(); ++k) {
+      if (!next(t)) break;
+      if (auto c = vision::FieldCalibration::from_markers(seen_, cfg_.corner_markers, at)) cal_ = *c;
+    }
+    if (!cal_.valid()) {
+      std::string ids;
+      for (const auto& d : seen_) ids += (ids.empty() ? "" : ", ") + std::to_string(d.id);
+      throw std::runtime_error(fmt::format("calibration: corner markers {}, {}, {}, {} not all seen in {} frames of "
+                                           "{} (last frame showed: {})",
+                                           cfg_.corner_markers[0], cfg_.corner_markers[1], cfg_.corner_markers[2],
+                                           cfg_.corner_markers[3], frames_, cfg_.source, ids.empty() ? "none" : ids));
+    }
+  }
+
+  bool next(double& t) override {
+    wait_until(t + (frames_ == 0 ? 0.0 : 1.0 / cfg_.fps));
+    if (!frame(img_, t)) return false;
+    ++frames_;
+    seen_ = vision::detect_markers(img_);
+    if (cal_.valid()) tracker_.update(t, seen_, cal_);
+    for (Unit& u : units_)
+      if (u.brick) u.brick->keep_alive_if_due();
+    return true;
+  }
+
+  const std::vector<vision::TrackState>& tracks() const override { return tracker_.tracks(); }
+
+  void drive(std::size_t i, Vec2 point, double speed) override {
+    const auto& s = tracker_.tracks()[i];
+    send(units_[i], drive_to(cfg_.drive, Pose{s.pos, s.heading}, point, speed));
+  }
+  void hold(std::size_t i) override { send(units_[i], {0, 0}); }
+
+  void stop_all() override {
+    for (Unit& u : units_) {
+      if (!u.brick) continue;
+      try {
+        u.brick->stop_motors();
+        ++telegrams_;
+      } catch (const std::exception&) {  // best effort; the Brick's destructor tries again
+      }
+      u.sent = {0, 0};
+    }
+  }
+
+  bool drives(std::size_t i) const override { return units_[i].brick != nullptr; }
+
+  void place(const World& start, bool drive_there) override {
+    if (!synthetic_) return;
+    const SimConfig& sim = cfg_.game.game.sim;
+    for (std::size_t i = 0; i < units_.size(); ++i) {
+      const Vec2 p = start.robots[i].pos;
+      const Vec2 to_t = sim.target() - p;
+      const Pose pose{p, std::atan2(to_t.y, to_t.x)};
+      // robots without a brick are put there by hand; with a brick, at the
+      // first trial or when a person resets them
+      if (!units_[i].sim)
+        units_[i].still = pose;
+      else if (!drive_there)
+        units_[i].sim->place(pose);
+    }
+  }
+
+  cv::Mat overlay(const std::function<void(cv::Mat&, const vision::FieldCalibration&)>& annotate) const override {
+    if (!cal_.valid()) return {};
+    cv::Mat o = vision::overlay(img_, seen_, tracker_, cal_);
+    annotate(o, cal_);
+    return o;
+  }
+
+  long sent() const override { return telegrams_; }
+  long frames() const override { return frames_; }
+  std::string what_calibrated() const override { return "camera"; }
+
+ private:
+  void send(Unit& u, WheelPowers p) {
+    if (!u.brick) return;
+    if (p.left == u.sent.left && p.right == u.sent.right) return;
+    u.brick->set_power(cfg_.drive.left_port, p.left);
+    u.brick->set_power(cfg_.drive.right_port, p.right);
+    u.sent = p;
+    telegrams_ += 2;
+  }
 
   // the next frame and its time (session seconds)
   bool frame(cv::Mat& img, double& t) {
@@ -147,9 +279,6 @@ class Rig {
     }
   }
 
-  double frame_period() const { return 1.0 / cfg_.fps; }
-
- private:
   // a unit as the simulator's contact rules see it (position only: a
   // simulated brick keeps its own wheel speeds), and back
   static Robot body(const Unit& u) {
@@ -169,11 +298,255 @@ class Rig {
   std::vector<Unit> units_;
   std::unique_ptr<vision::SyntheticCamera> camera_;
   std::unique_ptr<vision::FrameSource> source_;
+  vision::Tracker tracker_;
+  vision::FieldCalibration cal_;
+  std::vector<vision::Detection> seen_;
+  cv::Mat img_;
+  long frames_ = 0;
+  long telegrams_ = 0;
   double sim_t_ = 0.0;
   std::optional<double> t0_;
   std::optional<Clock::time_point> wall0_;
 };
 
+// a robot's name in messages and the log: its marker, or its team and id
+std::string robot_name(const SessionConfig& cfg, std::size_t i) {
+  const RobotSpec& r = cfg.robots[i];
+  if (cfg.backend == Backend::kSsl) return fmt::format("{} {}", ssl::to_string(r.team), r.id);
+  return std::to_string(r.marker);
+}
+
+// a RoboCup SSL rig: SSL-Vision's detections (every camera's, merged by one
+// Kalman filter a robot) in, grSim_Packet velocity commands out, and on grSim
+// or the simulated world, replacement packets to place robots and the ball.
+// The field's frame (mm, origin at its centre) is the arena's shifted by
+// ssl.arena_origin_mm.
+class SslRig final : public Rig {
+ public:
+  SslRig(const SessionConfig& cfg) : cfg_(cfg), goals_(cfg.robots.size()), placed_(cfg.robots.size()) {
+    const SslSessionConfig& c = cfg.ssl;
+    const SimConfig& sim = cfg.game.game.sim;
+    origin_ = c.arena_origin_mm.empty() ? Vec2{-sim.arena_width_mm / 2, -sim.arena_height_mm / 2}
+                                        : c.arena_origin_mm.front();
+    if (c.world == SslWorld::kSimulated) {
+      // on loopback, at ports of its own: several sessions (and tests) at once
+      vision_ = ssl::UdpSocket(ssl::Endpoint{"127.0.0.1", 0});
+      ssl::SimWorldConfig w = c.sim;
+      world_ = std::make_unique<ssl::SimWorld>(w, ssl::Endpoint{"127.0.0.1", vision_.port()});
+      commands_ = world_->commands_endpoint();
+    } else {
+      vision_ = ssl::UdpSocket(ssl::parse_endpoint(c.vision), c.interface);
+      commands_ = ssl::parse_endpoint(c.commands);
+    }
+    for (std::size_t i = 0; i < cfg.robots.size(); ++i) {
+      filters_.emplace_back(cfg.tracker);
+      states_.push_back(filters_.back().state());
+    }
+  }
+
+  // the first geometry packet: the field's size, which must hold the arena
+  void calibrate(double& t) override {
+    const auto wall0 = Clock::now();
+    const std::chrono::duration<double> wait(cfg_.ssl.geometry_timeout_s);
+    while (!field_ && Clock::now() - wall0 < wait)
+      if (!next(t)) break;
+    if (!field_)
+      throw std::runtime_error(fmt::format(
+          "calibration: no geometry packet from {} within {} s ({} detection packets came; "
+          "ssl.geometry_timeout_s)", cfg_.ssl.world == SslWorld::kSimulated ? "the simulated world" : cfg_.ssl.vision,
+          cfg_.ssl.geometry_timeout_s, frames_));
+    const SimConfig& sim = cfg_.game.game.sim;
+    const double hl = field_->length / 2 + field_->boundary, hw = field_->width / 2 + field_->boundary;
+    const Vec2 far = origin_ + Vec2{sim.arena_width_mm, sim.arena_height_mm};
+    if (origin_.x < -hl || origin_.y < -hw || far.x > hl || far.y > hw)
+      throw std::runtime_error(fmt::format(
+          "calibration: the arena ({} x {} mm from field point ({}, {}), ssl.arena_origin_mm) does not fit the "
+          "field of the geometry packet ({} x {} mm inside a {} mm boundary)",
+          sim.arena_width_mm, sim.arena_height_mm, origin_.x, origin_.y, field_->length, field_->width,
+          field_->boundary));
+  }
+
+  bool next(double& t) override {
+    const auto quiet = std::chrono::milliseconds(static_cast<std::int64_t>(cfg_.ssl.quiet_timeout_s * 1000));
+    while (true) {
+      const auto d = vision_.receive(quiet);
+      if (!d) return false;
+      ssl::VisionPacket p;
+      try {
+        p = ssl::parse_vision(*d);
+      } catch (const ssl::ProtocolError&) {
+        continue;  // another program's datagram on the port: not ours to read
+      }
+      if (p.field) field_ = p.field;
+      if (!p.detection) continue;
+      if (!t0_) t0_ = p.detection->t_capture;
+      t = std::max(t_, p.detection->t_capture - *t0_);  // cameras' frames may come a little out of order
+      t_ = t;
+      track(*p.detection);
+      ++frames_;
+      if (world_) measure(*p.detection);
+      if (t_ + 1e-9 >= next_command_) {
+        send_commands();
+        next_command_ = t_ + 1.0 / cfg_.ssl.command_rate_hz;
+      }
+      return true;
+    }
+  }
+
+  const std::vector<vision::TrackState>& tracks() const override { return states_; }
+
+  void drive(std::size_t i, Vec2 point, double speed) override { goals_[i] = Goal{point, speed}; }
+  void hold(std::size_t i) override { goals_[i].reset(); }
+
+  void stop_all() override {
+    for (auto& g : goals_) g.reset();
+    // twice: a datagram may be lost
+    send_commands();
+    send_commands();
+  }
+
+  bool drives(std::size_t) const override { return true; }
+
+  void place(const World& start, bool drive_there) override {
+    if (cfg_.ssl.world == SslWorld::kReal || drive_there) return;
+    const SimConfig& sim = cfg_.game.game.sim;
+    ssl::GrSimPacket p;
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      const Vec2 to_t = sim.target() - start.robots[i].pos;
+      p.placements.push_back({cfg_.robots[i].team, cfg_.robots[i].id, start.robots[i].pos + origin_,
+                              std::atan2(to_t.y, to_t.x)});
+    }
+    p.ball = sim.target() + origin_;
+    if (cfg_.ssl.others == OtherRobots::kRemove && !removed_) {
+      // grSim's robots (ids 0..7 of each team) that are not the session's: in
+      // a row below the arena
+      int k = 0;
+      for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue})
+        for (int id = 0; id < 8; ++id) {
+          bool ours = false;
+          for (const RobotSpec& r : cfg_.robots) ours |= r.team == team && r.id == id;
+          if (ours) continue;
+          const double x = sim.arena_width_mm / 2 + (k - 7) * 2.5 * sim.robot_radius_mm;
+          p.placements.push_back({team, id, origin_ + Vec2{x, -4.0 * sim.robot_radius_mm}, kPi / 2});
+          ++k;
+        }
+      removed_ = true;
+    }
+    send(ssl::serialize(p));
+    // the robots jump: their filters start again from the first detection at
+    // the new place (packets already on their way show the old one)
+    for (std::size_t i = 0; i < filters_.size(); ++i) {
+      filters_[i] = vision::KalmanTrack(cfg_.tracker);
+      states_[i] = filters_[i].state();
+      placed_[i] = start.robots[i].pos;
+    }
+    placed_at_ = t_;
+  }
+
+  cv::Mat overlay(const std::function<void(cv::Mat&, const vision::FieldCalibration&)>&) const override { return {}; }
+  long sent() const override { return sent_; }
+  long frames() const override { return frames_; }
+  void measured(SessionResult& r) const override {
+    if (error_n_ > 0) r.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
+    if (frames_ > 0) r.latency_ms = 1000.0 * age_s_ / static_cast<double>(frames_) / cfg_.ssl.sim.time_scale;
+  }
+  std::string what_calibrated() const override {
+    return fmt::format("geometry packet: field {} x {} mm", field_->length, field_->width);
+  }
+
+ private:
+  struct Goal {
+    Vec2 point;
+    double speed = 0;
+  };
+
+  // every session robot: this camera's detection of it (the most confident),
+  // or a prediction; in the arena's frame
+  void track(const ssl::DetectionFrame& f) {
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      const RobotSpec& r = cfg_.robots[i];
+      const ssl::RobotSeen* best = nullptr;
+      for (const ssl::RobotSeen& s : f.robots)
+        if (s.team == r.team && s.id == r.id && (!best || s.confidence > best->confidence)) best = &s;
+      if (placed_[i]) {
+        // after a replacement: only a detection at the new place (or, after
+        // kReplaced_s, any) starts the robot's filter
+        if (t_ - placed_at_ < kReplaced_s && (!best || distance(best->pos - origin_, *placed_[i]) > kPlacedNear_mm))
+          continue;
+        placed_[i].reset();
+      }
+      if (best)
+        filters_[i].update(t_, best->pos - origin_, best->orientation);
+      else
+        filters_[i].update(t_, std::nullopt);
+      states_[i] = filters_[i].state();
+    }
+  }
+
+  // against the simulated world's truth: each usable track's position error,
+  // and the detection's age (simulated seconds) as it is read
+  void measure(const ssl::DetectionFrame& f) {
+    age_s_ += world_->time() - f.t_capture;
+    const std::vector<ssl::SimWorld::Body> truth = world_->bodies();
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      if (!states_[i].usable()) continue;
+      for (const auto& b : truth)
+        if (b.team == cfg_.robots[i].team && b.id == cfg_.robots[i].id) {
+          error2_ += norm2(states_[i].pos - (b.pos - origin_));
+          ++error_n_;
+        }
+    }
+  }
+
+  // one grSim_Packet a team: each of its session robots towards its goal
+  // (holonomic, facing the ball), or still
+  void send_commands() {
+    const SimConfig& sim = cfg_.game.game.sim;
+    for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue}) {
+      ssl::GrSimPacket p;
+      p.team = team;
+      p.timestamp = t_;
+      for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+        if (cfg_.robots[i].team != team) continue;
+        ssl::RobotCommand c;
+        c.id = cfg_.robots[i].id;
+        if (goals_[i] && states_[i].usable()) {
+          const HolonomicCommand h = holonomic_to(cfg_.drive, Pose{states_[i].pos, states_[i].heading},
+                                                  goals_[i]->point, sim.target(), goals_[i]->speed,
+                                                  cfg_.ssl.max_turn_rad_s);
+          c.tangent = h.tangent;
+          c.normal = h.normal;
+          c.angular = h.angular;
+        }
+        p.commands.push_back(c);
+      }
+      if (!p.commands.empty()) send(ssl::serialize(p));
+    }
+  }
+
+  void send(const std::string& bytes) {
+    out_.send(commands_, bytes);
+    ++sent_;
+  }
+
+  const SessionConfig& cfg_;
+  Vec2 origin_;
+  ssl::UdpSocket vision_, out_;
+  ssl::Endpoint commands_;
+  std::unique_ptr<ssl::SimWorld> world_;
+  std::vector<vision::KalmanTrack> filters_;
+  std::vector<vision::TrackState> states_;
+  std::vector<std::optional<Goal>> goals_;
+  std::vector<std::optional<Vec2>> placed_;  // where a replacement put each robot, until it is seen there
+  double placed_at_ = 0.0;
+  std::optional<ssl::FieldSize> field_;
+  std::optional<double> t0_;
+  double t_ = 0.0, next_command_ = 0.0;
+  long frames_ = 0, sent_ = 0;
+  bool removed_ = false;
+  double error2_ = 0.0, age_s_ = 0.0;  // measure()
+  long error_n_ = 0;
+};
 nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
 
 // One session: calibration, then per trial a reset to new start points and the
@@ -185,50 +558,40 @@ class Session {
 
  private:
   void calibrate();
-  // the robots to `start`: placed by the rig (synthetic), by hand (key), or
-  // driven there; empty when every one is there and still, else why not
+  // the robots to `start`: placed by the rig (synthetic, replacement), by
+  // hand (key), or driven there; empty when every one is there and still,
+  // else why not
   std::string reset(const World& start, int k);
   // one trial from where the robots stand; nullopt when stopped by a signal
   std::optional<SessionTrial> play(int k);
-  // a simulated rig puts the robots without a brick at the start (and, unless
-  // they are to drive there, the others too)
-  void place(const World& start, bool drive_there);
   // waits for the next frame, tracks it, shows it; false at the end of the source
   bool next_frame();
-  void send(Unit& u, WheelPowers p);
-  void stop_all();
-  void annotate(cv::Mat& o) const;
+  void annotate(cv::Mat& o, const vision::FieldCalibration& cal) const;
   void log(const nlohmann::json& j);
   void log_trial(int k, const SessionTrial& st);
   void save_learners() const;
-  Pose pose_of(std::size_t i) const { return Pose{tracker_.tracks()[i].pos, tracker_.tracks()[i].heading}; }
+  const std::vector<vision::TrackState>& tracks() const { return rig_->tracks(); }
 
   const SessionConfig& cfg_;
   const SimConfig& sim_;
   const std::atomic<bool>& stop_;
   const std::function<void(const cv::Mat&)>& on_frame_;
-  Rig rig_;
+  std::unique_ptr<Rig> rig_;
   std::size_t n_;
   std::vector<std::unique_ptr<Agent>> agents_;
   std::unique_ptr<Trial> trial_;
   Rng start_rng_;
-  vision::Tracker tracker_;
-  vision::FieldCalibration cal_;
   std::vector<double> top_speed_;   // each robot's, from its role (see the constructor)
   std::vector<Vec2> heading_to_;    // drawn: where each robot is heading (nav point, or start in a reset)
   std::vector<bool> heading_set_;
   std::ofstream log_;
   SessionResult result_;
-  long frames_ = 0;
-  cv::Mat img_;
   double t_ = 0.0;  // session time of the last frame
-  std::vector<vision::Detection> seen_;
 };
 
-std::vector<int> markers_of(const SessionConfig& cfg) {
-  std::vector<int> m;
-  for (const auto& r : cfg.robots) m.push_back(r.marker);
-  return m;
+std::unique_ptr<Rig> make_rig(const SessionConfig& cfg) {
+  if (cfg.backend == Backend::kSsl) return std::make_unique<SslRig>(cfg);
+  return std::make_unique<CameraRig>(cfg);
 }
 
 Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
@@ -237,10 +600,9 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
       sim_(cfg.game.game.sim),
       stop_(stop),
       on_frame_(on_frame),
-      rig_(cfg),
+      rig_(make_rig(cfg)),
       n_(cfg.robots.size()),
       start_rng_(derive_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed), 0)),
-      tracker_(cfg.tracker, markers_of(cfg)),
       heading_to_(n_),
       heading_set_(n_, false) {
   // the agents, seeded as keepout play and train seed them (Match): the
@@ -286,32 +648,11 @@ void Session::log_trial(int k, const SessionTrial& st) {
          {"decisions", st.decisions}});
 }
 
-void Session::send(Unit& u, WheelPowers p) {
-  if (!u.brick) return;
-  if (p.left == u.sent.left && p.right == u.sent.right) return;
-  u.brick->set_power(cfg_.drive.left_port, p.left);
-  u.brick->set_power(cfg_.drive.right_port, p.right);
-  u.sent = p;
-  result_.telegrams += 2;
-}
-
-void Session::stop_all() {
-  for (Unit& u : rig_.units()) {
-    if (!u.brick) continue;
-    try {
-      u.brick->stop_motors();
-      ++result_.telegrams;
-    } catch (const std::exception&) {  // best effort; the Brick's destructor tries again
-    }
-    u.sent = {0, 0};
-  }
-}
-
 // the game over the camera's view: the zone, the ball, and where each robot
 // is heading (its navigation point in a trial, its start point in a reset)
-void Session::annotate(cv::Mat& o) const {
+void Session::annotate(cv::Mat& o, const vision::FieldCalibration& cal) const {
   auto px = [&](Vec2 p) {
-    const Vec2 q = cal_.to_image(p);
+    const Vec2 q = cal.to_image(p);
     return cv::Point(static_cast<int>(std::lround(q.x)), static_cast<int>(std::lround(q.y)));
   };
   std::vector<cv::Point> zone;
@@ -322,72 +663,33 @@ void Session::annotate(cv::Mat& o) const {
   cv::polylines(o, zone, true, cv::Scalar(200, 200, 0), 1, cv::LINE_AA);
   cv::circle(o, px(sim_.target()), 4, cv::Scalar(0, 140, 255), cv::FILLED, cv::LINE_AA);
   for (std::size_t i = 0; i < n_; ++i) {
-    if (!heading_set_[i] || !tracker_.tracks()[i].usable()) continue;
+    if (!heading_set_[i] || !tracks()[i].usable()) continue;
     const cv::Scalar colour = cfg_.robots[i].role == Role::kAttacker ? cv::Scalar(60, 180, 60) : cv::Scalar(200, 120, 40);
-    cv::line(o, px(tracker_.tracks()[i].pos), px(heading_to_[i]), colour, 1, cv::LINE_AA);
+    cv::line(o, px(tracks()[i].pos), px(heading_to_[i]), colour, 1, cv::LINE_AA);
     cv::drawMarker(o, px(heading_to_[i]), colour, cv::MARKER_CROSS, 10, 2, cv::LINE_AA);
   }
 }
 
 bool Session::next_frame() {
-  rig_.wait_until(t_ + (frames_ == 0 ? 0.0 : rig_.frame_period()));
-  if (!rig_.frame(img_, t_)) return false;
-  ++frames_;
-  seen_ = vision::detect_markers(img_);
-  if (cal_.valid()) tracker_.update(t_, seen_, cal_);
-  if (on_frame_ && cal_.valid()) {
-    cv::Mat o = vision::overlay(img_, seen_, tracker_, cal_);
-    annotate(o);
-    on_frame_(o);
+  if (!rig_->next(t_)) return false;
+  if (on_frame_) {
+    const cv::Mat o = rig_->overlay([this](cv::Mat& img, const vision::FieldCalibration& cal) { annotate(img, cal); });
+    if (!o.empty()) on_frame_(o);
   }
-  for (Unit& u : rig_.units())
-    if (u.brick) u.brick->keep_alive_if_due();
   return true;
 }
 
-void Session::place(const World& start, bool drive_there) {
-  if (!rig_.synthetic()) return;
-  auto& units = rig_.units();
-  for (std::size_t i = 0; i < n_; ++i) {
-    const Vec2 p = start.robots[i].pos;
-    const Vec2 to_t = sim_.target() - p;
-    const Pose pose{p, std::atan2(to_t.y, to_t.x)};
-    // robots without a brick are put there by hand; with a brick, at the
-    // first trial or when a person resets them
-    if (!units[i].sim)
-      units[i].still = pose;
-    else if (!drive_there)
-      units[i].sim->place(pose);
-  }
-}
-
-// the configured pixels, or the corner markers
 void Session::calibrate() {
-  cal_ = pixel_calibration(cfg_);
-  if (!cal_.valid()) {
-    const std::array<Vec2, 4> at = corner_marker_positions(cfg_);
-    for (int k = 0; k < kCalibrationFrames && !cal_.valid(); ++k) {
-      if (!next_frame()) break;
-      if (auto c = vision::FieldCalibration::from_markers(seen_, cfg_.corner_markers, at)) cal_ = *c;
-    }
-    if (!cal_.valid()) {
-      std::string ids;
-      for (const auto& d : seen_) ids += (ids.empty() ? "" : ", ") + std::to_string(d.id);
-      throw std::runtime_error(fmt::format("calibration: corner markers {}, {}, {}, {} not all seen in {} frames of "
-                                           "{} (last frame showed: {})",
-                                           cfg_.corner_markers[0], cfg_.corner_markers[1], cfg_.corner_markers[2],
-                                           cfg_.corner_markers[3], frames_, cfg_.source, ids.empty() ? "none" : ids));
-    }
-  }
-  log({{"event", "calibrated"}, {"t", t_}, {"frames", frames_}});
+  rig_->calibrate(t_);
+  log({{"event", "calibrated"}, {"t", t_}, {"frames", rig_->frames()}, {"by", rig_->what_calibrated()}});
 }
 
 std::string Session::reset(const World& start, int k) {
-  auto& units = rig_.units();
-  if (cfg_.reset == ResetMode::kKey && !rig_.synthetic()) {
+  if (cfg_.reset == ResetMode::kKey && !(cfg_.backend == Backend::kNxt && cfg_.source == "synthetic") &&
+      !(cfg_.backend == Backend::kSsl && cfg_.ssl.world == SslWorld::kSimulated)) {
     fmt::print(stderr, "keepout robot: trial {}: place the robots at their start points, then press Enter:", k + 1);
     for (std::size_t i = 0; i < n_; ++i)
-      fmt::print(stderr, " {}@({:.0f}, {:.0f})", cfg_.robots[i].marker, start.robots[i].pos.x, start.robots[i].pos.y);
+      fmt::print(stderr, " {}@({:.0f}, {:.0f})", robot_name(cfg_, i), start.robots[i].pos.x, start.robots[i].pos.y);
     fmt::print(stderr, "\n");
     std::string line;
     std::getline(std::cin, line);
@@ -398,19 +700,22 @@ std::string Session::reset(const World& start, int k) {
   while (!stop_ && next_frame()) {
     bool all = true;
     for (std::size_t i = 0; i < n_; ++i) {
-      const auto& s = tracker_.tracks()[i];
+      const auto& s = tracks()[i];
       if (!s.usable()) {
         all = false;
-        send(units[i], {0, 0});
+        rig_->hold(i);
         continue;
       }
       const Vec2 goal = start.robots[i].pos;
       heading_to_[i] = goal;
       heading_set_[i] = true;
       const bool there = distance(s.pos, goal) <= kAtStart_mm;
-      if (!units[i].brick) continue;  // nothing to drive: it is where it is
+      if (!rig_->drives(i)) continue;  // nothing to drive: it is where it is
       if (!there || norm(s.vel) > kSettled_mm_s) all = false;
-      send(units[i], there ? WheelPowers{} : drive_to(cfg_.drive, pose_of(i), goal, top_speed_[i]));
+      if (there)
+        rig_->hold(i);
+      else
+        rig_->drive(i, goal, top_speed_[i]);
     }
     if (all && t_ - t0 > kMinReset_s) {
       ready = true;
@@ -418,23 +723,22 @@ std::string Session::reset(const World& start, int k) {
     }
     if (t_ - t0 > cfg_.reset_timeout_s) break;
   }
-  stop_all();
+  rig_->stop_all();
   if (ready || stop_) return {};
   std::string who;
   for (std::size_t i = 0; i < n_; ++i) {
-    const auto& s = tracker_.tracks()[i];
-    who += fmt::format("; robot {} {} {:.0f} mm from its start at {:.0f} mm/s", cfg_.robots[i].marker,
+    const auto& s = tracks()[i];
+    who += fmt::format("; robot {} {} {:.0f} mm from its start at {:.0f} mm/s", robot_name(cfg_, i),
                        to_string(s.status), distance(s.pos, start.robots[i].pos), norm(s.vel));
   }
   return fmt::format("reset: not every robot reached its start point within {} s{}", cfg_.reset_timeout_s, who);
 }
 
 std::optional<SessionTrial> Session::play(int k) {
-  auto& units = rig_.units();
   Trial& trial = *trial_;
   SessionTrial st;
   std::vector<Vec2> pos(n_), vel(n_);
-  for (std::size_t i = 0; i < n_; ++i) pos[i] = tracker_.tracks()[i].pos;
+  for (std::size_t i = 0; i < n_; ++i) pos[i] = tracks()[i].pos;
   trial.begin_measured(pos);
   const double t0 = t_;
   double next_decision = t0;
@@ -443,13 +747,13 @@ std::optional<SessionTrial> Session::play(int k) {
   while (running && !stop_ && next_frame()) {
     bool all = true;
     for (std::size_t i = 0; i < n_; ++i) {
-      pos[i] = tracker_.tracks()[i].pos;
-      vel[i] = tracker_.tracks()[i].vel;
-      if (!tracker_.tracks()[i].usable() && !trial.world().robots[i].impeded) all = false;
+      pos[i] = tracks()[i].pos;
+      vel[i] = tracks()[i].vel;
+      if (!tracks()[i].usable() && !trial.world().robots[i].impeded) all = false;
     }
     if (!all) {  // someone is lost: hold still and wait
       if (lost_since < 0) lost_since = t_;
-      for (Unit& u : units) send(u, {0, 0});
+      for (std::size_t i = 0; i < n_; ++i) rig_->hold(i);
       if (t_ - lost_since > cfg_.lost_timeout_s) {
         st.aborted = true;
         st.why = fmt::format("a robot was lost for {} s", cfg_.lost_timeout_s);
@@ -463,29 +767,40 @@ std::optional<SessionTrial> Session::play(int k) {
       running = trial.measure(pos, vel, tick);
       next_decision += sim_.decision_period_s;
       nlohmann::json robots = nlohmann::json::array();
-      for (std::size_t i = 0; i < n_; ++i)
-        robots.push_back({{"marker", cfg_.robots[i].marker},
-                          {"pos", vec(pos[i])},
-                          {"vel", vec(vel[i])},
-                          {"action", trial.actions()[i]},
-                          {"nav", vec(trial.world().robots[i].nav_point)},
-                          {"impeded", trial.world().robots[i].impeded}});
+      for (std::size_t i = 0; i < n_; ++i) {
+        nlohmann::json robot;
+        if (cfg_.backend == Backend::kSsl) {
+          robot["team"] = ssl::to_string(cfg_.robots[i].team);
+          robot["id"] = cfg_.robots[i].id;
+        } else {
+          robot["marker"] = cfg_.robots[i].marker;
+        }
+        robot["pos"] = vec(pos[i]);
+        robot["vel"] = vec(vel[i]);
+        robot["action"] = trial.actions()[i];
+        robot["nav"] = vec(trial.world().robots[i].nav_point);
+        robot["impeded"] = trial.world().robots[i].impeded;
+        robots.push_back(std::move(robot));
+      }
       log({{"event", "decision"}, {"trial", k + 1}, {"t", std::round((t_ - t0) * 1000) / 1000}, {"robots", robots}});
       if (!running) break;
     }
     for (std::size_t i = 0; i < n_; ++i) {
       const Robot& r = trial.world().robots[i];
       heading_to_[i] = r.nav_point;
-      send(units[i], r.impeded ? WheelPowers{} : drive_to(cfg_.drive, pose_of(i), r.nav_point, top_speed_[i]));
+      if (r.impeded)
+        rig_->hold(i);
+      else
+        rig_->drive(i, r.nav_point, top_speed_[i]);
     }
   }
-  stop_all();
+  rig_->stop_all();
   if (stop_ && trial.result().outcome == Outcome::kRunning) return std::nullopt;
   if (st.aborted || trial.result().outcome == Outcome::kRunning) {
     if (!st.aborted) {
       st.aborted = true;
       st.source_ended = true;
-      st.why = "the camera's frames ended";
+      st.why = cfg_.backend == Backend::kSsl ? "the vision source went quiet" : "the camera's frames ended";
     }
     return st;
   }
@@ -505,13 +820,13 @@ void Session::save_learners() const {
 SessionResult Session::run() {
   const auto wall_start = Clock::now();
   World start = start_world(cfg_.game.game, start_rng_);
-  place(start, false);  // before calibrating: nobody stands on a corner marker
+  rig_->place(start, false);  // before calibrating: nobody stands on a corner marker
   try {
     calibrate();
     for (int k = 0; k < cfg_.trials && !stop_; ++k) {
       if (k > 0) {
         start = start_world(cfg_.game.game, start_rng_);
-        place(start, cfg_.reset == ResetMode::kDrive);
+        rig_->place(start, cfg_.reset == ResetMode::kDrive);
       }
       const std::string not_ready = reset(start, k);
       if (stop_) break;
@@ -536,12 +851,14 @@ SessionResult Session::run() {
       (st->outcome == Outcome::kAttackerWins ? result_.attacker_wins : result_.defender_wins) += 1;
     }
   } catch (...) {
-    stop_all();
+    rig_->stop_all();
     throw;
   }
-  stop_all();
+  rig_->stop_all();
+  result_.telegrams = rig_->sent();
+  rig_->measured(result_);
   const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
-  result_.frame_rate = wall > 0 ? static_cast<double>(frames_) / wall : 0.0;
+  result_.frame_rate = wall > 0 ? static_cast<double>(rig_->frames()) / wall : 0.0;
   save_learners();
   return result_;
 }

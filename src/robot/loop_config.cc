@@ -12,6 +12,8 @@
 
 namespace keepout::robot {
 
+constexpr int kMaxSslId = 15;  // SSL-Vision's pattern ids
+
 // the key machinery's hooks for the session's own types (found through this
 // namespace): a duration in whole units, a list of points, four marker ids,
 // the reset mode and the [[robot]] tables
@@ -37,6 +39,9 @@ template <class A>
 MarkerIds<A> marker_ids(A& value) { return {value}; }
 
 static std::span<const Name<ResetMode>> choices(ResetMode) { return kResetModeNames; }
+static std::span<const Name<Backend>> choices(Backend) { return kBackendNames; }
+static std::span<const Name<SslWorld>> choices(SslWorld) { return kSslWorldNames; }
+static std::span<const Name<OtherRobots>> choices(OtherRobots) { return kOtherRobotsNames; }
 
 template <class D>
 static std::string format_value(const Duration<D>& d) {
@@ -91,8 +96,9 @@ static void assign(const keys::Assign& to, MarkerIds<std::array<int, 4>>& m) {
 static std::string format_value(const std::vector<RobotSpec>& robots) {
   std::string out = "[";
   for (const RobotSpec& r : robots)
-    out += fmt::format("{}{{role = \"{}\", marker = {}, brick = {}, agent = {}}}", out.size() > 1 ? ", " : "",
-                       name_in(kRoleNames, r.role), r.marker, keys::quote_toml(r.brick), keys::quote_toml(r.agent));
+    out += fmt::format("{}{{role = \"{}\", marker = {}, brick = {}, agent = {}, team = \"{}\", id = {}}}",
+                       out.size() > 1 ? ", " : "", name_in(kRoleNames, r.role), r.marker, keys::quote_toml(r.brick),
+                       keys::quote_toml(r.agent), ssl::to_string(r.team), r.id);
   return out + "]";
 }
 static void assign(const keys::Assign& to, std::vector<RobotSpec>& robots) {
@@ -104,7 +110,8 @@ static void assign(const keys::Assign& to, std::vector<RobotSpec>& robots) {
     const toml::table* t = a->get(i)->as_table();
     if (t == nullptr) to.fail_at(at, "expected a [[robot]] table");
     RobotSpec r;
-    bool has_role = false, has_marker = false;
+    r.marker = -1;  // the back end says which of marker and id it needs (validate_session)
+    bool has_role = false, has_team = false;
     for (auto&& entry : *t) {
       const std::string_view k = entry.first.str();
       const toml::node& v = entry.second;
@@ -118,20 +125,29 @@ static void assign(const keys::Assign& to, std::vector<RobotSpec>& robots) {
         has_role = true;
       } else if (k == "marker") {
         value(r.marker);
-        if (r.marker < 0 || r.marker > vision::kMaxMarkerId)
-          value.fail(fmt::format("a marker id of the 4x4 dictionary, 0..{}", vision::kMaxMarkerId));
-        has_marker = true;
+        if (r.marker < -1 || r.marker > vision::kMaxMarkerId)
+          value.fail(fmt::format("a marker id of the 4x4 dictionary, 0..{} (or -1: none)", vision::kMaxMarkerId));
       } else if (k == "brick") {
         value(r.brick);
       } else if (k == "agent") {
         value(r.agent);
+      } else if (k == "team") {
+        const auto s = v.as_string();
+        const auto team = s ? value_in(ssl::kTeamNames, s->get()) : std::nullopt;
+        if (!team) value.fail("\"yellow\" or \"blue\"");
+        r.team = *team;
+        has_team = true;
+      } else if (k == "id") {
+        value(r.id);
+        if (r.id < -1 || r.id > kMaxSslId) value.fail(fmt::format("an SSL robot id, 0..{} (or -1: none)", kMaxSslId));
       } else {
-        throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [[robot]]: role, marker, brick, agent",
+        throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [[robot]]: role, marker, brick, agent, team, id",
                                       keys::location(to.source, entry.first.source()), key));
       }
     }
-    if (!has_role || !has_marker)
-      throw ConfigError(fmt::format("{}: {}: needs role and marker", keys::location(to.source, t->source()), at));
+    if (!has_role) throw ConfigError(fmt::format("{}: {}: needs a role", keys::location(to.source, t->source()), at));
+    // SSL teams by role unless given: attackers yellow, defenders blue
+    if (!has_team) r.team = r.role == Role::kAttacker ? ssl::Team::kYellow : ssl::Team::kBlue;
     out.push_back(r);
   }
   robots = std::move(out);
@@ -145,8 +161,9 @@ using keys::Key;
 template <class S, class F>
 void visit_session(S& s, F&& f) {
   f(Key{"game", "the game config file, relative to this file (empty: the defaults)"}, s.game_file);
-  f(Key{"robot", "[[robot]] tables, attackers first: role, marker (ArUco 4x4 id), brick (/dev/rfcomm0, "
-        "bt:ADDRESS, sim or none), agent (random, heuristic, grawolf, pg, sarsa, ckpt:PATH)"}, s.robots);
+  f(Key{"robot", "[[robot]] tables, attackers first: role, agent (random, heuristic, grawolf, pg, sarsa, "
+        "ckpt:PATH); nxt: marker (ArUco 4x4 id), brick (/dev/rfcomm0, bt:ADDRESS, sim or none); ssl: team "
+        "(yellow, blue; by default attackers yellow) and id (SSL-Vision's, 0..15)"}, s.robots);
   f(Key{"camera.source", "a camera index, a video file, a folder of images, or synthetic"}, s.source);
   f(Key{"camera.fps", "frames a second of the video or image folder (a live camera sets its own)"}, s.fps);
   auto& cam = s.camera;
@@ -195,13 +212,52 @@ void visit_session(S& s, F&& f) {
   auto keep_alive = duration(s.bricks.keep_alive, 1000);
   f(Key{"bricks.keep_alive_s", "send KEEPALIVE after this long without a word"}, keep_alive);
   f(Key{"session.trials", "trials this session"}, s.trials);
-  f(Key{"session.reset", "drive (the robots drive to the next start) or key (placed by hand, then Enter)"}, s.reset);
+  f(Key{"session.reset", "drive (the robots drive to the next start), key (placed by hand, then Enter) or "
+        "replace (ssl on grSim or simulated: placed by replacement packets)"}, s.reset);
   f(Key{"session.learn", "learners learn online"}, s.learn);
   f(Key{"session.max_speed_mm_s", "the faster role's top speed; the other's in the game's ratio"}, s.max_speed_mm_s);
   f(Key{"session.lost_timeout_s", "a robot lost this long aborts the trial (not counted)"}, s.lost_timeout_s);
   f(Key{"session.reset_timeout_s", "driving to a start takes at most this long"}, s.reset_timeout_s);
   f(Key{"session.log", "JSON lines, one a decision and one a trial (empty: none)"}, s.log);
   f(Key{"session.save", "a folder for the learners' checkpoints at the end (empty: none)"}, s.save_dir);
+  f(Key{"session.backend", "nxt (an overhead camera and NXT bricks) or ssl (SSL-Vision and grSim)"}, s.backend);
+  auto& ssl = s.ssl;
+  f(Key{"ssl.world", "grsim, real (robots behind a radio base that reads grSim packets: no replacement) or "
+        "simulated (keepout's stand-in for grSim, on loopback)"}, ssl.world);
+  f(Key{"ssl.vision", "where detections arrive: SSL-Vision's multicast group 224.5.23.2:10020, or a unicast "
+        "HOST:PORT to listen on"}, ssl.vision);
+  f(Key{"ssl.interface", "multicast: the address of the interface to join the group on (empty: any)"}, ssl.interface);
+  f(Key{"ssl.commands", "where grSim_Packets go: grSim's command port"}, ssl.commands);
+  auto origin = points(ssl.arena_origin_mm);
+  f(Key{"ssl.arena_origin_mm", "the field point (mm, SSL-Vision's frame) of the arena's corner (0, 0): 1 point, "
+        "or none (the arena centred on the field)"}, origin);
+  f(Key{"ssl.others", "robots on the field not in the session: ignore, or remove (moved off the arena by "
+        "replacement)"}, ssl.others);
+  f(Key{"ssl.command_rate_hz", "command packets a second of session time"}, ssl.command_rate_hz);
+  f(Key{"ssl.max_turn_rad_s", "the robots turn to face the ball at up to this"}, ssl.max_turn_rad_s);
+  f(Key{"ssl.quiet_timeout_s", "wall-clock seconds without a datagram: the source has ended"}, ssl.quiet_timeout_s);
+  f(Key{"ssl.geometry_timeout_s", "wall-clock seconds to wait for the field's geometry packet"},
+    ssl.geometry_timeout_s);
+  auto& w = ssl.sim;
+  f(Key{"ssl_sim.time_scale", "simulated seconds per wall-clock second"}, w.time_scale);
+  f(Key{"ssl_sim.field_length_mm", "the field inside its boundary"}, w.field_length_mm);
+  f(Key{"ssl_sim.field_width_mm", ""}, w.field_width_mm);
+  f(Key{"ssl_sim.boundary_mm", ""}, w.boundary_mm);
+  f(Key{"ssl_sim.robots_per_team", "robots of each team on the field, ids 0.. (grSim starts with 8)"},
+    w.robots_per_team);
+  f(Key{"ssl_sim.robot_radius_mm", ""}, w.robot_radius_mm);
+  f(Key{"ssl_sim.max_speed_mm_s", "a robot's top speed"}, w.max_speed_mm_s);
+  f(Key{"ssl_sim.max_accel_mm_s2", "and acceleration"}, w.max_accel_mm_s2);
+  f(Key{"ssl_sim.max_angular_rad_s", ""}, w.max_angular_rad_s);
+  f(Key{"ssl_sim.command_timeout_s", "a robot without a command this long stops"}, w.command_timeout_s);
+  f(Key{"ssl_sim.cameras", "1, 2 or 4, each seeing its part of the field"}, w.cameras);
+  f(Key{"ssl_sim.camera_overlap_mm", "how far a camera sees past its part"}, w.camera_overlap_mm);
+  f(Key{"ssl_sim.frame_rate_hz", "each camera's"}, w.frame_rate_hz);
+  f(Key{"ssl_sim.noise_mm", "sigma of a detection's position"}, w.noise_mm);
+  f(Key{"ssl_sim.noise_rad", "sigma of its orientation"}, w.noise_rad);
+  f(Key{"ssl_sim.miss_rate", "chance that a robot in view is missed in a frame"}, w.miss_rate);
+  f(Key{"ssl_sim.geometry_period_s", "a geometry packet this often"}, w.geometry_period_s);
+  f(Key{"ssl_sim.seed", "its noise and misses"}, w.seed);
 }
 
 struct SessionKeys {
@@ -235,6 +291,15 @@ void validate_session(const SessionConfig& s) {
       defenders = true;
     else if (defenders)
       fail(fmt::format("robot[{}].role", i), "attackers come first, then defenders");
+    if (s.backend == Backend::kSsl) {
+      if (r.id < 0) fail(fmt::format("robot[{}].id", i), "the ssl back end needs each robot's SSL-Vision id, 0..15");
+      for (std::size_t j = 0; j < i; ++j)
+        if (s.robots[j].team == r.team && s.robots[j].id == r.id)
+          fail(fmt::format("robot[{}].id", i),
+               fmt::format("robot[{}] is also {} {}", j, ssl::to_string(r.team), r.id));
+      continue;
+    }
+    if (r.marker < 0) fail(fmt::format("robot[{}].marker", i), "the nxt back end needs each robot's marker id");
     for (std::size_t j = 0; j < i; ++j)
       if (s.robots[j].marker == r.marker)
         fail(fmt::format("robot[{}].marker", i), fmt::format("robot[{}] has the same marker {}", j, r.marker));
@@ -247,6 +312,38 @@ void validate_session(const SessionConfig& s) {
       if (c == r.marker && s.pixel_corners.empty())
         fail(fmt::format("robot[{}].marker", i), fmt::format("{} is a corner marker (calibration.corner_markers)", c));
   }
+  const SslSessionConfig& ssl = s.ssl;
+  for (const auto& [text, key] : {std::pair{&ssl.vision, "ssl.vision"}, {&ssl.commands, "ssl.commands"}}) {
+    try {
+      (void)ssl::parse_endpoint(*text);
+    } catch (const std::invalid_argument& e) {
+      fail(key, e.what());
+    }
+  }
+  if (!ssl.interface.empty()) {
+    try {
+      (void)ssl::parse_endpoint(ssl.interface + ":0");
+    } catch (const std::invalid_argument&) {
+      fail("ssl.interface", fmt::format("\"{}\" is not an IPv4 address", ssl.interface));
+    }
+  }
+  if (ssl.arena_origin_mm.size() > 1) fail("ssl.arena_origin_mm", "must be 1 point [x, y], or none");
+  for (const auto& [v, key] : {std::pair{ssl.command_rate_hz, "ssl.command_rate_hz"},
+                               {ssl.max_turn_rad_s, "ssl.max_turn_rad_s"},
+                               {ssl.quiet_timeout_s, "ssl.quiet_timeout_s"},
+                               {ssl.geometry_timeout_s, "ssl.geometry_timeout_s"}})
+    if (!(v > 0) || !std::isfinite(v) || v > 1e6) fail(key, "must be a positive number (at most 1e6)");
+  try {
+    ssl::validate(ssl.sim);
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    const auto colon = what.find(':');
+    fail("ssl_sim." + what.substr(0, colon), what.substr(colon + 2));
+  }
+  if (s.reset == ResetMode::kReplace && (s.backend != Backend::kSsl || ssl.world == SslWorld::kReal))
+    fail("session.reset", "replace needs backend = \"ssl\" with ssl.world = \"grsim\" or \"simulated\"");
+  if (ssl.others == OtherRobots::kRemove && ssl.world == SslWorld::kReal)
+    fail("ssl.others", "remove needs replacement packets: ssl.world = \"grsim\" or \"simulated\"");
   for (const auto& [points, key] : {std::pair{&s.camera.field_corners_px, "camera.field_corners_px"},
                                     {&s.corner_positions_mm, "calibration.corner_positions_mm"},
                                     {&s.pixel_corners, "calibration.pixel_corners"}})

@@ -200,8 +200,10 @@ TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
   EXPECT_NE(error(two + "[bricks]\nkeep_alive_s = -1\n")
                 .find("robots.toml:8:16: bricks.keep_alive_s: must be in [0, 1000000] (got -1)"),
             std::string::npos);
-  EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\n").find("robots.toml:1:1: robot[0]: needs role and marker"),
-            std::string::npos);
+  EXPECT_NE(error("[[robot]]\nmarker = 10\n").find("robots.toml:1:1: robot[0]: needs a role"), std::string::npos);
+  EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\n").find("robot[0].marker: the nxt back end needs each robot's marker id"),
+            std::string::npos)
+      << error("[[robot]]\nrole = \"attacker\"\n");
   EXPECT_NE(error(two, {"session.speed=1"}).find("unknown key 'session.speed'; keys in [session]"), std::string::npos);
   EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"bt:\"\n")
                 .find("robots.toml:4:9: robot[0].brick: bt: needs the brick's Bluetooth address"),
@@ -222,6 +224,87 @@ TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
               std::string::npos);
   }
   std::filesystem::remove_all(dir);
+}
+
+// the SSL back end end to end over loopback UDP: keepout's simulated SSL
+// world (four cameras, noise, missed detections, grSim's other robots) in
+// place of grSim, both sides learning, robots placed by replacement packets
+TEST(RobotLoop, SslSessionOnTheSimulatedWorldBothLearning) {
+  SessionConfig cfg = read_session(std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml",
+                                   {"ssl_sim.time_scale=8", "session.trials=3"});
+  ASSERT_EQ(cfg.backend, Backend::kSsl);
+  const auto log = fresh_temp_path("ssl_log.jsonl");
+  const auto dir = fresh_temp_path("ssl_ckpt");
+  cfg.log = log.string();
+  cfg.save_dir = dir.string();
+  std::atomic<bool> stop{false};
+  const SessionResult r = run_session(cfg, stop);
+  ASSERT_EQ(r.trials.size(), 3u);
+  int finished = 0;
+  for (const auto& t : r.trials) finished += !t.aborted;
+  EXPECT_GE(finished, 2) << r.trials[0].why;
+  EXPECT_EQ(r.attacker_wins + r.defender_wins, finished);
+  EXPECT_GT(r.telegrams, 50);  // command packets, and the replacements
+  // the merged tracks against the simulated world's truth (noise 3 mm, 3% missed)
+  EXPECT_LT(r.tracking_rmse_mm, 30.0);
+  EXPECT_LT(r.latency_ms, 50.0);
+  EXPECT_TRUE(std::filesystem::exists(dir / "robot1_attacker.ckpt"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "robot2_defender.ckpt"));
+  std::ifstream in(log);
+  std::string line;
+  int decisions = 0, moved = 0;
+  while (std::getline(in, line)) {
+    if (line.find("\"event\":\"calibrated\"") != std::string::npos) {
+      EXPECT_NE(line.find("geometry packet: field 9000 x 6000 mm"), std::string::npos) << line;
+    }
+    if (line.find("\"event\":\"decision\"") == std::string::npos) continue;
+    ++decisions;
+    EXPECT_NE(line.find("\"team\":\"yellow\""), std::string::npos) << line;
+    EXPECT_NE(line.find("\"team\":\"blue\""), std::string::npos) << line;
+    moved += line.find("\"vel\":[0.0,0.0]") == std::string::npos;
+  }
+  EXPECT_GT(decisions, 10);
+  EXPECT_GT(moved, decisions / 2);  // the robots were driven
+  std::printf("ssl loop, 3 trials on the simulated world: %d attacker wins, %d defender wins, %d decisions, "
+              "%ld packets sent, %.0f detection packets/s, tracking RMSE %.1f mm, detections %.2f ms old\n",
+              r.attacker_wins, r.defender_wins, decisions, r.telegrams, r.frame_rate, r.tracking_rmse_mm, r.latency_ms);
+  std::filesystem::remove(log);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
+  const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  auto error_of = [&](std::vector<std::string> sets) {
+    try {
+      (void)read_session(file, sets);
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(error_of({"ssl.world=\"real\""}).find("session.reset: replace needs backend"), std::string::npos);
+  EXPECT_NE(error_of({"ssl.vision=\"localhost:10020\""}).find("ssl.vision: \"localhost\" is not an IPv4 address"),
+            std::string::npos);
+  EXPECT_NE(error_of({"ssl_sim.cameras=3"}).find("ssl_sim.cameras: must be 1, 2 or 4"), std::string::npos);
+  SessionConfig twice = read_session(file);
+  twice.robots[1].team = ssl::Team::kYellow;
+  try {
+    validate_session(twice);
+    ADD_FAILURE() << "two robots yellow 0 were not refused";
+  } catch (const InvalidConfig& e) {
+    EXPECT_EQ(e.key(), "robot[1].id");
+    EXPECT_NE(std::string(e.what()).find("robot[0] is also yellow 0"), std::string::npos) << e.what();
+  }
+  // an arena that does not fit the field of the geometry packet
+  SessionConfig cfg = read_session(file, {"ssl.arena_origin_mm=[[4000, 0]]", "ssl_sim.time_scale=8"});
+  std::atomic<bool> stop{false};
+  try {
+    (void)run_session(cfg, stop);
+    ADD_FAILURE() << "the arena past the field's edge was not refused";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("does not fit the field of the geometry packet (9000 x 6000 mm"),
+              std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

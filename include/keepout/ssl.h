@@ -1,0 +1,208 @@
+// The second robot back end: RoboCup Small Size League rigs. SSL-Vision (or
+// grSim) publishes SSL_WrapperPacket detections over UDP; grSim (or a team's
+// radio base) takes grSim_Packet velocity commands and, on grSim,
+// replacements that place robots and the ball. This header has the packets as
+// plain structs in keepout's units (mm, mm/s, rad; the wire's m and degrees
+// are converted inside), UDP sockets (unicast and multicast), and a simulated
+// SSL world that stands in for grSim in tests. The robot loop's SSL rig is in
+// src/robot/loop.cc; docs/ROBOTS.md.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include "keepout/geom.h"
+#include "keepout/names.h"
+
+namespace keepout::ssl {
+
+enum class Team : std::uint8_t { kYellow, kBlue };
+inline constexpr Name<Team> kTeamNames[] = {{"yellow", Team::kYellow}, {"blue", Team::kBlue}};
+std::string_view to_string(Team t);
+
+// bytes that are not the message they should be
+class ProtocolError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// --- SSL-Vision: SSL_WrapperPacket ---------------------------------------------
+
+// in the field's frame: origin at the centre, x along the field's length, mm
+struct RobotSeen {
+  Team team = Team::kYellow;
+  int id = 0;
+  Vec2 pos;
+  std::optional<double> orientation;  // rad
+  double confidence = 1.0;
+};
+
+struct DetectionFrame {
+  std::uint32_t frame_number = 0;
+  std::uint32_t camera_id = 0;
+  double t_capture = 0.0, t_sent = 0.0;  // s (the sender's clock)
+  std::vector<RobotSeen> robots;
+  std::vector<Vec2> balls;
+};
+
+// the playing field's size and the boundary around it (mm)
+struct FieldSize {
+  double length = 0.0, width = 0.0, boundary = 0.0;
+};
+
+struct VisionPacket {
+  std::optional<DetectionFrame> detection;
+  std::optional<FieldSize> field;
+};
+
+VisionPacket parse_vision(std::string_view datagram);
+std::string serialize(const VisionPacket& p);
+
+// --- grSim: grSim_Packet ---------------------------------------------------------
+
+// a holonomic robot's velocity in its own frame: tangent is forward (along
+// its orientation), normal to its left; mm/s and rad/s
+struct RobotCommand {
+  int id = 0;
+  double tangent = 0.0, normal = 0.0, angular = 0.0;
+};
+
+// a robot put somewhere by grSim (field frame, mm, rad)
+struct Placement {
+  Team team = Team::kYellow;
+  int id = 0;
+  Vec2 pos;
+  double orientation = 0.0;
+};
+
+struct GrSimPacket {
+  std::optional<Team> team;  // set: `commands` are for this team's robots
+  double timestamp = 0.0;
+  std::vector<RobotCommand> commands;
+  std::vector<Placement> placements;
+  std::optional<Vec2> ball;  // placed at rest
+};
+
+GrSimPacket parse_grsim(std::string_view datagram);
+std::string serialize(const GrSimPacket& p);
+
+// --- UDP ------------------------------------------------------------------------
+
+// "HOST:PORT": an IPv4 address (a multicast group such as 224.5.23.2, or a
+// unicast one) and a port (0: any free one, for a socket that listens)
+struct Endpoint {
+  std::string host;
+  int port = 0;
+  std::string str() const;
+  bool multicast() const;
+};
+// throws std::invalid_argument saying what is wrong
+Endpoint parse_endpoint(std::string_view text);
+
+class UdpSocket {
+ public:
+  // a socket for sending only
+  UdpSocket();
+  // listening at `at`; a multicast group is joined on the interface with
+  // address `interface` (empty: the system's choice). Throws
+  // std::runtime_error naming the endpoint and the system's reason
+  explicit UdpSocket(const Endpoint& at, const std::string& interface = "");
+  ~UdpSocket();
+  UdpSocket(UdpSocket&& o) noexcept;
+  UdpSocket& operator=(UdpSocket&& o) noexcept;
+  UdpSocket(const UdpSocket&) = delete;
+  UdpSocket& operator=(const UdpSocket&) = delete;
+
+  void send(const Endpoint& to, std::string_view bytes);
+  // the next datagram, or nullopt when none came within `timeout`
+  std::optional<std::string> receive(std::chrono::milliseconds timeout);
+  // the port it listens on (the one chosen, for port 0)
+  int port() const;
+
+ private:
+  int fd_ = -1;
+  std::string name_;
+};
+
+// --- a simulated SSL world, standing in for grSim --------------------------------
+
+struct SimWorldConfig {
+  // the field (division B): 9 x 6 m inside a 300 mm boundary
+  double field_length_mm = 9000.0, field_width_mm = 6000.0, boundary_mm = 300.0;
+  int robots_per_team = 8;              // as grSim starts: ids 0..7 of each team on the field
+  double robot_radius_mm = 90.0;
+  double max_speed_mm_s = 2000.0;       // a robot's top speed
+  double max_accel_mm_s2 = 4000.0;      // and acceleration
+  double max_angular_rad_s = 8.0;
+  double command_timeout_s = 0.25;      // a robot with no command this long stops
+  int cameras = 4;                      // each sees a quarter of the field (and a margin beyond)
+  double camera_overlap_mm = 300.0;
+  double frame_rate_hz = 60.0;          // each camera's
+  double noise_mm = 3.0;                // σ of a detection's position
+  double noise_rad = 0.02;              // σ of its orientation
+  double miss_rate = 0.03;              // chance that a robot in view is missed in a frame
+  double geometry_period_s = 1.0;       // a geometry packet this often (and in the first frame)
+  double time_scale = 1.0;              // simulated seconds per wall-clock second (tests run faster)
+  std::uint64_t seed = 1;
+};
+void validate(const SimWorldConfig& c);
+
+// A thread that moves holonomic robots by the grSim_Packet commands it
+// receives (speed, acceleration and turn limits; robots push each other apart
+// and stay inside the boundary), places robots and the ball by replacement,
+// and sends SSL_WrapperPacket detections from each camera at its frame rate,
+// with noise and missed detections, to `vision_to`. Times in the packets are
+// simulated seconds from the start.
+class SimWorld {
+ public:
+  struct Body {
+    Team team = Team::kYellow;
+    int id = 0;
+    Vec2 pos, vel;          // mm, mm/s
+    double orientation = 0.0, angular = 0.0;
+    RobotCommand command;
+    double command_t = -1e9;  // when the command came (simulated s)
+  };
+
+  // commands_at: where to listen for grSim_Packets (port 0: any free one)
+  SimWorld(const SimWorldConfig& c, const Endpoint& vision_to, const Endpoint& commands_at = {"127.0.0.1", 0});
+  ~SimWorld();
+  SimWorld(const SimWorld&) = delete;
+  SimWorld& operator=(const SimWorld&) = delete;
+
+  Endpoint commands_endpoint() const;
+  // the true state, for tests and measurements
+  std::vector<Body> bodies() const;
+  double time() const;
+  long packets_received() const { return received_.load(); }
+  long frames_sent() const { return frames_.load(); }
+
+ private:
+  void serve();
+  void apply(const GrSimPacket& p);
+  void advance(double dt);
+  std::string frame_for(int camera, std::uint32_t number);
+
+  SimWorldConfig c_;
+  Endpoint vision_to_;
+  UdpSocket in_, out_;
+  mutable std::mutex mu_;
+  std::vector<Body> bodies_;
+  std::optional<Vec2> ball_;
+  double t_ = 0.0;
+  std::mt19937_64 rng_;
+  std::atomic<long> received_{0}, frames_{0};
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+}  // namespace keepout::ssl

@@ -1,0 +1,77 @@
+// keepout ssl encode / decode: SSL-Vision and grSim packets on JSON lines, in
+// the test vectors' shape, for people debugging a rig with captured datagrams
+// (docs/ROBOTS.md)
+#include <iostream>
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+
+#include "cli.h"
+#include "json_lines.h"
+#include "keepout/nxt.h"
+#include "ssl/ssl_json.h"
+
+namespace keepout::cli {
+
+namespace {
+
+std::string message_of(const nlohmann::json& j) {
+  if (!j.is_object()) throw LineError{"", "expected a JSON object"};
+  if (!j.contains("message") || !j["message"].is_string())
+    throw LineError{"message", "missing; expected \"SSL_WrapperPacket\" or \"grSim_Packet\""};
+  auto name = j["message"].get<std::string>();
+  if (!ssl::is_message_name(name))
+    throw LineError{"message", fmt::format("unknown message \"{}\"; expected \"SSL_WrapperPacket\" or \"grSim_Packet\"", name)};
+  return name;
+}
+
+std::string encode_line(const nlohmann::json& j) {
+  const std::string message = message_of(j);
+  if (!j.contains("fields")) throw LineError{"fields", "missing; expected the message's fields as an object"};
+  try {
+    return nxt::to_hex(ssl::encode_fields(message, j["fields"]));
+  } catch (const ssl::FieldError& e) {
+    throw LineError{e.field().empty() ? "fields" : "fields." + e.field(), e.what()};
+  }
+}
+
+std::string decode_line(const nlohmann::json& j) {
+  const std::string message = message_of(j);
+  if (!j.contains("hex") || !j["hex"].is_string())
+    throw LineError{"hex", "missing; expected the datagram's bytes as hex"};
+  nxt::Bytes bytes;
+  try {
+    bytes = nxt::from_hex(j["hex"].get<std::string>());
+  } catch (const std::invalid_argument& e) {
+    throw LineError{"hex", e.what()};
+  }
+  try {
+    const nlohmann::ordered_json out = {
+        {"fields", ssl::decode_fields(message, {reinterpret_cast<const char*>(bytes.data()), bytes.size()})}};
+    return line_of_json(out);
+  } catch (const ssl::FieldError& e) {
+    throw LineError{"hex", e.what()};
+  }
+}
+
+}  // namespace
+
+int ssl_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err) {
+  return decode ? json_lines("ssl decode", decode_line, in, out, err) : json_lines("ssl encode", encode_line, in, out, err);
+}
+
+Action add_ssl(CLI::App& app) {
+  auto* sub = app.add_subcommand("ssl", "SSL-Vision and grSim packets (protobuf) on JSON lines (stdin to stdout)");
+  sub->require_subcommand(1);
+  auto* enc = sub->add_subcommand(
+      "encode", R"(lines {"message": "SSL_WrapperPacket" or "grSim_Packet", "fields": {...}} -> the datagram as hex)");
+  auto* dec = sub->add_subcommand("decode", R"(lines {"message": "grSim_Packet", "hex": "..."} -> {"fields": {...}})");
+  return [sub, enc, dec]() {
+    if (!sub->parsed()) return -1;
+    if (enc->parsed()) return ssl_lines(false, std::cin, stdout, stderr);
+    if (dec->parsed()) return ssl_lines(true, std::cin, stdout, stderr);
+    return 2;
+  };
+}
+
+}  // namespace keepout::cli

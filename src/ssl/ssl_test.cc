@@ -1,0 +1,243 @@
+#include <fstream>
+#include <set>
+#include <string>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "keepout/nxt.h"
+#include "keepout/ssl.h"
+#include "ssl/ssl_json.h"
+
+namespace keepout::ssl {
+namespace {
+
+using ::testing::HasSubstr;
+
+nlohmann::ordered_json vectors(const char* group) {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/robot_protocol_vectors.json");
+  EXPECT_TRUE(in) << "tests/data/robot_protocol_vectors.json not found in the checkout";
+  return nlohmann::ordered_json::parse(in)[group]["vectors"];
+}
+
+std::string bytes(const nlohmann::ordered_json& v) {
+  const nxt::Bytes b = nxt::from_hex(v["hex"].get<std::string>());
+  return {b.begin(), b.end()};
+}
+
+// every vector: its fields encode to its bytes, and its bytes decode to its
+// fields, in the same order and with the same float32 values
+TEST(SslVectors, EveryPacketEncodesAndDecodesByteExact) {
+  int n = 0;
+  for (const char* group : {"ssl_vision", "grsim"}) {
+    const auto all = vectors(group);
+    ASSERT_FALSE(all.empty()) << group;
+    for (const auto& v : all) {
+      const std::string message = v["message"].get<std::string>();
+      EXPECT_EQ(nxt::to_hex(encode_fields(message, v["fields"])), v["hex"].get<std::string>()) << v["id"];
+      EXPECT_EQ(decode_fields(message, bytes(v)).dump(), v["fields"].dump()) << v["id"];
+      ++n;
+    }
+  }
+  EXPECT_EQ(n, 26);
+}
+
+TEST(SslVectors, TypedPacketsReadTheVectors) {
+  // sslv-006: a detection from camera 0 with three yellow and three blue robots and a ball
+  for (const auto& v : vectors("ssl_vision")) {
+    const VisionPacket p = parse_vision(bytes(v));
+    const auto& f = v["fields"];
+    ASSERT_EQ(p.detection.has_value(), f.contains("detection")) << v["id"];
+    ASSERT_EQ(p.field.has_value(), f.contains("geometry")) << v["id"];
+    if (p.field) {
+      EXPECT_EQ(p.field->length, f["geometry"]["field"]["field_length"].get<double>());
+      EXPECT_EQ(p.field->width, f["geometry"]["field"]["field_width"].get<double>());
+    }
+    if (!p.detection) continue;
+    const auto& d = f["detection"];
+    EXPECT_EQ(p.detection->camera_id, d["camera_id"].get<std::uint32_t>());
+    EXPECT_EQ(p.detection->t_capture, d["t_capture"].get<double>());
+    std::size_t k = 0;
+    for (const char* team : {"robots_yellow", "robots_blue"}) {
+      if (!d.contains(team)) continue;
+      for (const auto& r : d[team]) {
+        if (!r.contains("robot_id")) continue;  // unidentified: not a robot of anyone's
+        ASSERT_LT(k, p.detection->robots.size()) << v["id"];
+        const RobotSeen& s = p.detection->robots[k++];
+        EXPECT_EQ(s.team, std::string(team) == "robots_yellow" ? Team::kYellow : Team::kBlue);
+        EXPECT_EQ(s.id, r["robot_id"].get<int>());
+        EXPECT_EQ(s.pos.x, r["x"].get<double>());
+        EXPECT_EQ(s.pos.y, r["y"].get<double>());
+        EXPECT_EQ(s.orientation.has_value(), r.contains("orientation"));
+      }
+    }
+    EXPECT_EQ(k, p.detection->robots.size()) << v["id"];
+  }
+  // grsim-003: yellow robot 1 at veltangent -1.5 m/s, velnormal 0.5 m/s, velangular -2 rad/s
+  for (const auto& v : vectors("grsim")) {
+    if (v["id"] != "grsim-003") continue;
+    const GrSimPacket p = parse_grsim(bytes(v));
+    ASSERT_TRUE(p.team.has_value());
+    EXPECT_EQ(*p.team, Team::kYellow);
+    ASSERT_EQ(p.commands.size(), 1u);
+    EXPECT_EQ(p.commands[0].id, 1);
+    EXPECT_DOUBLE_EQ(p.commands[0].tangent, -1500.0);
+    EXPECT_DOUBLE_EQ(p.commands[0].normal, 500.0);
+    EXPECT_DOUBLE_EQ(p.commands[0].angular, -2.0);
+  }
+}
+
+TEST(SslPackets, RoundTripInKeepoutsUnits) {
+  GrSimPacket g;
+  g.team = Team::kBlue;
+  g.timestamp = 2.5;
+  g.commands = {{3, 250.0, -125.0, 1.5}};
+  g.placements = {{Team::kYellow, 7, Vec2{-1500.0, 250.0}, kPi / 2}};
+  g.ball = Vec2{100.0, -200.0};
+  const GrSimPacket back = parse_grsim(serialize(g));
+  ASSERT_TRUE(back.team.has_value());
+  EXPECT_EQ(*back.team, Team::kBlue);
+  ASSERT_EQ(back.commands.size(), 1u);
+  EXPECT_NEAR(back.commands[0].tangent, 250.0, 1e-3);  // a float on the wire, in m/s
+  EXPECT_NEAR(back.commands[0].normal, -125.0, 1e-3);
+  ASSERT_EQ(back.placements.size(), 1u);
+  EXPECT_DOUBLE_EQ(back.placements[0].pos.x, -1500.0);
+  EXPECT_NEAR(back.placements[0].orientation, kPi / 2, 1e-12);  // degrees on the wire
+  ASSERT_TRUE(back.ball.has_value());
+  EXPECT_DOUBLE_EQ(back.ball->y, -200.0);
+  // what grSim reads: m/s and degrees
+  const auto fields = decode_fields("grSim_Packet", serialize(g));
+  EXPECT_DOUBLE_EQ(fields["commands"]["robot_commands"][0]["veltangent"].get<double>(), 0.25);
+  EXPECT_DOUBLE_EQ(fields["replacement"]["robots"][0]["dir"].get<double>(), 90.0);
+  EXPECT_DOUBLE_EQ(fields["replacement"]["robots"][0]["x"].get<double>(), -1.5);
+
+  VisionPacket v;
+  v.detection = DetectionFrame{};
+  v.detection->camera_id = 2;
+  v.detection->t_capture = 12.25;
+  v.detection->robots = {{Team::kBlue, 4, Vec2{10.0, 20.0}, 0.5, 0.9}};
+  v.field = FieldSize{9000, 6000, 300};
+  const VisionPacket vb = parse_vision(serialize(v));
+  ASSERT_TRUE(vb.detection && vb.field);
+  EXPECT_EQ(vb.detection->camera_id, 2u);
+  ASSERT_EQ(vb.detection->robots.size(), 1u);
+  EXPECT_EQ(vb.detection->robots[0].id, 4);
+  EXPECT_EQ(vb.detection->robots[0].team, Team::kBlue);
+  EXPECT_EQ(vb.field->width, 6000.0);
+}
+
+TEST(SslPackets, BadFieldsAndBytesAreNamed) {
+  auto error_of = [](auto f) {
+    try {
+      f();
+    } catch (const FieldError& e) {
+      return e.field() + ": " + e.what();
+    }
+    return std::string("no error");
+  };
+  EXPECT_THAT(error_of([] { (void)encode_fields("grSim_Packet", nlohmann::json::parse(R"({"commands": {"timestamp": 1}})")); }),
+              HasSubstr("commands.isteamyellow: grSim_Packet: required field missing: commands.isteamyellow"));
+  EXPECT_THAT(error_of([] {
+                (void)encode_fields("SSL_WrapperPacket",
+                                    nlohmann::json::parse(R"({"detection": {"frame_number": 1, "t_capture": 0, "t_sent": 0,
+                                      "camera_id": 0, "robots_blue": [{"confidence": 1, "x": 0, "y": 0, "pixel_x": 0,
+                                      "pixel_y": 0, "robot_id": -1}]}})"));
+              }),
+              HasSubstr("detection.robots_blue[0].robot_id: -1 is out of the field's range [0, 4294967295]"));
+  EXPECT_THAT(error_of([] { (void)encode_fields("SSL_WrapperPacket", nlohmann::json::parse(R"({"detektion": {}})")); }),
+              HasSubstr("detektion: SSL_WrapperPacket has no field \"detektion\"; its fields: detection, geometry, source"));
+  EXPECT_THAT(error_of([] { (void)encode_fields("SSL_WrapperPacket", nlohmann::json::parse(R"({"source": "SSL_SOURCE_X"})")); }),
+              HasSubstr("is not a value of SSL_Source"));
+  EXPECT_THAT(error_of([] { (void)encode_fields("grSim_Packet", nlohmann::json::parse(R"({"replacement": {"ball": {"x": 1e300}}})")); }),
+              HasSubstr("no error"));  // a double field takes any double
+  EXPECT_THAT(error_of([] {
+                (void)encode_fields("grSim_Packet", nlohmann::json::parse(R"({"commands": {"timestamp": 0, "isteamyellow": true,
+                  "robot_commands": [{"id": 0, "kickspeedx": 1e39, "kickspeedz": 0, "veltangent": 0, "velnormal": 0,
+                  "velangular": 0, "spinner": false, "wheelsspeed": false}]}})"));
+              }),
+              HasSubstr("commands.robot_commands[0].kickspeedx: 1e+39 is out of a float's range"));
+  EXPECT_THAT(error_of([] { (void)decode_fields("grSim_Packet", std::string("\x0a\x05\x09\x00", 4)); }), HasSubstr("not a grSim_Packet"));
+  EXPECT_THAT(error_of([] { (void)decode_fields("grSim_Packet", std::string("\x0a\x00", 2)); }),
+              HasSubstr("required fields missing: commands.timestamp, commands.isteamyellow"));
+  EXPECT_THROW((void)parse_vision("\xff\xff\xff"), ProtocolError);
+  EXPECT_THROW((void)parse_grsim(std::string("\x0a\x00", 2)), ProtocolError);
+}
+
+TEST(SslUdp, EndpointsAndLoopbackDatagrams) {
+  EXPECT_EQ(parse_endpoint("224.5.23.2:10020").port, 10020);
+  EXPECT_TRUE(parse_endpoint("224.5.23.2:10020").multicast());
+  EXPECT_FALSE(parse_endpoint("127.0.0.1:20011").multicast());
+  EXPECT_THROW((void)parse_endpoint("localhost:10020"), std::invalid_argument);
+  EXPECT_THROW((void)parse_endpoint("127.0.0.1:70000"), std::invalid_argument);
+  EXPECT_THROW((void)parse_endpoint("127.0.0.1"), std::invalid_argument);
+  UdpSocket listener(Endpoint{"127.0.0.1", 0});
+  ASSERT_GT(listener.port(), 0);
+  UdpSocket sender;
+  sender.send({"127.0.0.1", listener.port()}, std::string("\x00hello", 6));
+  const auto got = listener.receive(std::chrono::milliseconds(2000));
+  ASSERT_TRUE(got.has_value());
+  EXPECT_EQ(*got, std::string("\x00hello", 6));
+  EXPECT_FALSE(listener.receive(std::chrono::milliseconds(10)).has_value());
+  try {
+    UdpSocket taken(Endpoint{"127.0.0.1", listener.port()});
+    // SO_REUSEADDR lets a second unicast listener bind on Linux; that is fine
+  } catch (const std::runtime_error& e) {
+    EXPECT_THAT(e.what(), HasSubstr("cannot listen"));
+  }
+}
+
+// the simulated world: commands move a robot in its own frame within the
+// limits, a replacement places it, and each camera reports what it sees
+TEST(SslSimWorld, MovesRobotsByCommandsAndReportsThemFromEveryCamera) {
+  UdpSocket vision(Endpoint{"127.0.0.1", 0});
+  SimWorldConfig c;
+  c.time_scale = 4.0;
+  c.noise_mm = 0.0;
+  c.noise_rad = 0.0;
+  c.miss_rate = 0.0;
+  SimWorld world(c, {"127.0.0.1", vision.port()});
+  UdpSocket out;
+  GrSimPacket place;
+  place.placements = {{Team::kBlue, 2, Vec2{-1000.0, -1000.0}, kPi / 2}};  // facing +y
+  place.ball = Vec2{0, 0};
+  out.send(world.commands_endpoint(), serialize(place));
+  std::set<std::uint32_t> cameras;
+  bool geometry = false, ball = false;
+  double t_end = -1;
+  Vec2 last{};
+  // 0.6 simulated seconds of forward (+y) and sideways (normal: to its left, -x) commands
+  while (t_end < 0.6) {
+    GrSimPacket cmd;
+    cmd.team = Team::kBlue;
+    cmd.commands = {{2, 5000.0, 400.0, 0.0}};  // past the top speed: clamped to 2000 mm/s
+    out.send(world.commands_endpoint(), serialize(cmd));
+    const auto d = vision.receive(std::chrono::milliseconds(2000));
+    ASSERT_TRUE(d.has_value()) << "the simulated world sent nothing";
+    const VisionPacket p = parse_vision(*d);
+    geometry |= p.field.has_value();
+    if (!p.detection) continue;
+    cameras.insert(p.detection->camera_id);
+    ball |= !p.detection->balls.empty();
+    for (const RobotSeen& r : p.detection->robots)
+      if (r.team == Team::kBlue && r.id == 2) {
+        last = r.pos;
+        t_end = p.detection->t_capture;
+      }
+  }
+  EXPECT_TRUE(geometry);
+  EXPECT_TRUE(ball);
+  EXPECT_EQ(cameras.size(), 4u);
+  EXPECT_GT(world.packets_received(), 10);
+  for (const auto& b : world.bodies()) {
+    if (b.team != Team::kBlue || b.id != 2) continue;
+    EXPECT_LE(norm(b.vel), c.max_speed_mm_s + 1e-6);
+    EXPECT_GT(b.vel.y, 1500.0);  // forward is +y after the placement
+    EXPECT_LT(b.vel.x, -100.0);  // its left is -x
+  }
+  EXPECT_GT(last.y, -1000.0 + 500.0);
+  EXPECT_LT(last.x, -1000.0);
+}
+
+}  // namespace
+}  // namespace keepout::ssl
