@@ -852,5 +852,18 @@ TEST(Cli, RobotStopsEveryMotorOnASignal) {
   EXPECT_THAT(r.out, HasSubstr("stopped by a signal: every motor was stopped"));
 }
 
+// the SSL back end: the simulated world, SIGINT, zero velocity to every robot
+TEST(Cli, SslRobotSessionRunsAndStopsOnASignal) {
+  const std::string ssl = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  const Result r = keepout("robot --config " + ssl + " --set ssl_sim.time_scale=8");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("of 3 finished trials"));
+  EXPECT_THAT(r.out, HasSubstr("grSim packets sent"));
+  EXPECT_THAT(r.out, HasSubstr("on the simulated world: tracking error"));
+  const Result s = keepout("robot --config " + ssl + " --trials 100000 & p=$!; sleep 3; kill -INT $p; wait $p");
+  EXPECT_EQ(s.code, 0) << s.out;
+  EXPECT_THAT(s.out, HasSubstr("stopped by a signal: every motor was stopped"));
+}
+
 }  // namespace
 #endif

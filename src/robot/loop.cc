@@ -366,11 +366,17 @@ class SslRig final : public Rig {
           field_->boundary));
   }
 
+  // every datagram waiting (the first waited for): the detections go into
+  // the filters in order, and the session acts once on the freshest state.
+  // A loop that fell behind (a slow machine, a long learning update) so
+  // catches up at once instead of acting on a backlog of old packets
   bool next(double& t) override {
     const auto quiet = std::chrono::milliseconds(static_cast<std::int64_t>(cfg_.ssl.quiet_timeout_s * 1000));
+    bool detected = false;
+    double last_capture = 0.0;
     while (true) {
-      const auto d = vision_.receive(quiet);
-      if (!d) return false;
+      const auto d = vision_.receive(detected ? std::chrono::milliseconds(0) : quiet);
+      if (!d) break;
       ssl::VisionPacket p;
       try {
         p = ssl::parse_vision(*d);
@@ -380,17 +386,20 @@ class SslRig final : public Rig {
       if (p.field) field_ = p.field;
       if (!p.detection) continue;
       if (!t0_) t0_ = p.detection->t_capture;
-      t = std::max(t_, p.detection->t_capture - *t0_);  // cameras' frames may come a little out of order
-      t_ = t;
+      t_ = std::max(t_, p.detection->t_capture - *t0_);  // cameras' frames may come a little out of order
       track(*p.detection);
       ++frames_;
-      if (world_) measure(*p.detection);
-      if (t_ + 1e-9 >= next_command_) {
-        send_commands();
-        next_command_ = t_ + 1.0 / cfg_.ssl.command_rate_hz;
-      }
-      return true;
+      last_capture = p.detection->t_capture;
+      detected = true;
     }
+    if (!detected) return false;
+    if (world_) measure(last_capture);  // the state the session acts on
+    t = t_;
+    if (t_ + 1e-9 >= next_command_) {
+      send_commands();
+      next_command_ = t_ + 1.0 / cfg_.ssl.command_rate_hz;
+    }
+    return true;
   }
 
   const std::vector<vision::TrackState>& tracks() const override { return states_; }
@@ -448,7 +457,7 @@ class SslRig final : public Rig {
   long frames() const override { return frames_; }
   void measured(SessionResult& r) const override {
     if (error_n_ > 0) r.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
-    if (frames_ > 0) r.latency_ms = 1000.0 * age_s_ / static_cast<double>(frames_) / cfg_.ssl.sim.time_scale;
+    if (measured_ > 0) r.latency_ms = 1000.0 * age_s_ / static_cast<double>(measured_) / cfg_.ssl.sim.time_scale;
   }
   std::string what_calibrated() const override {
     return fmt::format("geometry packet: field {} x {} mm", field_->length, field_->width);
@@ -484,9 +493,10 @@ class SslRig final : public Rig {
   }
 
   // against the simulated world's truth: each usable track's position error,
-  // and the detection's age (simulated seconds) as it is read
-  void measure(const ssl::DetectionFrame& f) {
-    age_s_ += world_->time() - f.t_capture;
+  // and the age (simulated seconds) of the newest detection behind it
+  void measure(double t_capture) {
+    age_s_ += world_->time() - t_capture;
+    ++measured_;
     const std::vector<ssl::SimWorld::Body> truth = world_->bodies();
     for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
       if (!states_[i].usable()) continue;
@@ -545,7 +555,7 @@ class SslRig final : public Rig {
   long frames_ = 0, sent_ = 0;
   bool removed_ = false;
   double error2_ = 0.0, age_s_ = 0.0;  // measure()
-  long error_n_ = 0;
+  long error_n_ = 0, measured_ = 0;
 };
 nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
 
