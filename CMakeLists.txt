@@ -110,7 +110,8 @@ target_include_directories(keepout_ssl SYSTEM PRIVATE ${CMAKE_BINARY_DIR}/proto)
 target_link_libraries(keepout_ssl PUBLIC keepout PRIVATE protobuf::libprotobuf fmt::fmt nlohmann_json::nlohmann_json)
 
 # ThreadSanitizer: the code that runs threads (the experiment runner's worker
-# pool and its store, the simulated bricks' serving threads) under its tests, and nothing else
+# pool and its store, the simulated bricks' serving threads, the environment's
+# copies, the simulated SSL world) under its tests, and nothing else
 if(KEEPOUT_TSAN)
   enable_testing()
   include(GoogleTest)
