@@ -148,13 +148,14 @@ endif()
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/slurm.cc src/cli/results.cc src/cli/challenge.cc src/cli/oracle.cc src/cli/render.cc
-  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/ssl.cc src/cli/json_lines.cc src/cli/robot_tool.cc src/cli/run_app.cc
+  src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/ssl.cc src/cli/json_lines.cc src/cli/robot_tool.cc src/cli/run_app.cc src/cli/completion.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
 file(READ ${CMAKE_SOURCE_DIR}/scripts/plot.py KEEPOUT_PLOT_PY)
 configure_file(src/cli/plot_script.cc.in ${CMAKE_BINARY_DIR}/plot_script.cc @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS scripts/plot.py)
 set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
+target_compile_definitions(keepout_cli PRIVATE KEEPOUT_VERSION="${PROJECT_VERSION}")
 target_include_directories(keepout_cli PRIVATE src/cli src)
 # the viewer is optional: without SDL2, keepout view says how to get it and everything else works
 find_package(SDL2 QUIET)
@@ -178,7 +179,7 @@ if(OpenCV_FOUND)
   target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   # a second binary, so that keepout does not load OpenCV's libraries at every
   # start; keepout runs it for track and robot (src/cli/robot_tool.cc)
-  add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc src/cli/run_app.cc)
+  add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc src/cli/run_app.cc src/cli/completion.cc)
   set_target_properties(keepout_robot_cli PROPERTIES OUTPUT_NAME keepout-robot)
   target_include_directories(keepout_robot_cli PRIVATE src/cli src)
   target_link_libraries(keepout_robot_cli PRIVATE keepout_vision CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)

@@ -48,6 +48,11 @@ def wilson(k, n, z=1.959963984540054):
     return c - h, c + h
 
 
+def got(d, key, old):
+    """d[key]; results kept by an earlier keepout use the old name"""
+    return d[key] if key in d else d[old]
+
+
 def fmt_ci(m, h):
     return f"{m:.3f} ± {h:.3f}"
 
@@ -158,7 +163,7 @@ def curve_points(r, study, game, role, learner, seeds):
         d = r.load(study, f"{game}_{role}_{learner}_s{s}")
         if d is None:
             continue
-        runs.append([(c["trials"], role_win(c["fraction"], role), role_win(c["frozen_sample"], role),
+        runs.append([(c["trials"], role_win(got(c, "attacker_wins_fraction", "fraction"), role), role_win(c["frozen_sample"], role),
                       role_win(c["frozen_greedy"], role), c["winning_steps"][0 if role == "attacker" else 1])
                      for c in d["curve"]])
     return runs
@@ -308,7 +313,7 @@ def summarize_vs_heuristic(r, seeds):
                 gr = mean_ci([run[-1][3] for run in runs])
                 fl = r.load("vs_heuristic_floor", f"{g}_{role}")
                 floor = role_win(fl["attacker_wins"] / fl["trials"], role) if fl else float("nan")
-                best = o["oracle_win_fraction"]
+                best = got(o, "oracle_wins_fraction", "oracle_win_fraction")
                 share = lambda x: (x - floor) / (best - floor)
                 lines.append(f"| {g} | {role} | {l} ({len(runs)} seeds, {runs[0][-1][0]:,} trials) | {fmt_ci(*sa)} | "
                              f"{fmt_ci(*gr)} | {floor:.3f} (random) | {best:.3f} | {share(sa[0]):.2f} / "
@@ -332,9 +337,12 @@ def summarize_oracle(r):
                 d = r.load("oracle", f"{g}_{role}_{opponent}")
                 if d is None:
                     continue
-                lines.append(f"| {g} | {role} | {opponent} | {d['direct_win_fraction']:.3f} "
-                             f"[{d['direct_ci95'][0]:.3f}, {d['direct_ci95'][1]:.3f}] | {d['oracle_win_fraction']:.3f} "
-                             f"[{d['oracle_ci95'][0]:.3f}, {d['oracle_ci95'][1]:.3f}] |")
+                cells = []
+                for who in ("direct", "oracle"):
+                    f = got(d, f"{who}_wins_fraction", f"{who}_win_fraction")
+                    lo, hi = got(d, f"{who}_wins_ci95", f"{who}_ci95")
+                    cells.append(f"{f:.3f} [{lo:.3f}, {hi:.3f}]")
+                lines.append(f"| {g} | {role} | {opponent} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines)
 
 
@@ -436,7 +444,7 @@ def summarize_selfplay(r, seeds):
             ch = {}
             for role, challenger in (("defender", "attacker"), ("attacker", "defender")):
                 xs = [r.load("challenge", f"{g}_{i}_s{s}_{role}") for s in range(1, seeds + 1)]
-                ch[challenger] = mean_ci([x["challenger_win_fraction"] for x in xs if x])
+                ch[challenger] = mean_ci([got(x, "challenger_wins_fraction", "challenger_win_fraction") for x in xs if x])
             wa = [c["winning_steps"][0] for d in sp for c in d["curve"]]
             wd = [c["winning_steps"][1] for d in sp for c in d["curve"]]
             w = f"{sum(wa) / len(wa):.2f} / {sum(wd) / len(wd):.2f}" if wa[0] is not None else "—"

@@ -106,6 +106,11 @@ RunResult execute_run(const Plan& plan, const RunSpec& run);
 // database that SQLite finds sound.
 enum class StoreAccess { kWrite, kRead };
 
+// the commit this build is of (git rev-parse --short=12, "-dirty" when the
+// tracked files differed, "unknown" outside a checkout): stored with every
+// experiment, printed by keepout --version
+const char* git_commit();
+
 // the CSV files of `keepout export` (and what `keepout plot` reads): the
 // experiments, their cells, their runs and blocks (each with its cell), and a
 // summary per cell (the mean of the runs' attacker win fractions, its t interval)

@@ -49,7 +49,7 @@ int challenge(const ChallengeArgs& a) {
   const double f = eval.fraction(wins);
   if (a.json) {
     fmt::print(R"({{"policy":"{}","policy_role":"{}","challenger":"{}","trials":{},"eval_trials":{},)"
-               R"("challenger_wins":{},"challenger_win_fraction":{},"ci95":[{},{}],"policy_evaluation":"{}",)"
+               R"("challenger_wins":{},"challenger_wins_fraction":{},"challenger_wins_ci95":[{},{}],"policy_evaluation":"{}",)"
                R"("challenger_evaluation":"{}"}})" "\n",
                a.policy, to_string(policy_role), a.challenger, a.trials, a.eval, wins, f, ci.lo, ci.hi,
                to_string(cfg.learn.evaluation),
@@ -70,7 +70,7 @@ Action add_challenge(CLI::App& app) {
   auto args = std::make_shared<ChallengeArgs>();
   args->config.add_to(*sub);
   sub->add_option("--policy", args->policy, "the frozen policy: ckpt:PATH")->required();
-  sub->add_option("--challenger", args->challenger, "the learner that challenges it")->capture_default_str();
+  complete_with(sub->add_option("--challenger", args->challenger, "the learner that challenges it"), agent_words())->capture_default_str();
   sub->add_option("--trials", args->trials, "challenger's training trials")->check(at_least(1))->capture_default_str();
   sub->add_option("--eval", args->eval, "frozen evaluation trials")->check(at_least(1))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();

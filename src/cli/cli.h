@@ -67,7 +67,12 @@ void run_robot_tool_if_asked(int argc, char** argv);
 void add_robot_tool_help(CLI::App& app);
 
 // parses, runs the chosen subcommand's action and returns the exit code: 2
-// for a config error, 1 for another error, each with a message on stderr
+// for a usage or config error, 1 for another error, each with a message on
+// stderr (kExitStatusHelp, the end of every --help, lists them)
+inline constexpr const char* kExitStatusHelp =
+    "Exit status: 0 done; 2 a usage or config error (for tiles, nxt and ssl also a bad input\n"
+    "line, after the other lines are answered); 1 any other error (a file that cannot be read\n"
+    "or written, a run that failed). Every error message starts with 'keepout:'.";
 int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> actions);
 
 // an integer option's check: at least `min` (CLI11's PositiveNumber prints
@@ -86,7 +91,16 @@ int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE*
 int nxt_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err);
 int ssl_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err);
 
-// the agent names for help texts
+// keepout completion (completion.cc): the bash script, from the command tree
+Action add_completion(CLI::App& app);
+// the table of the script for `app` and its subcommands, whose command line
+// so far is `path` ("keepout", "keepout nxt")
+std::string completion_table(const CLI::App& app, const std::string& path);
+// the words the script offers after this option (besides those of an IsMember check)
+CLI::Option* complete_with(CLI::Option* opt, std::vector<std::string> words);
+
+// the agent names for help texts, and for completion (those without a parameter)
 std::string agent_list();
+std::vector<std::string> agent_words();
 
 }  // namespace keepout::cli

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <set>
 #include <sstream>
 
@@ -97,7 +98,88 @@ TEST(Cli, HelpOnEverySubcommand) {
     EXPECT_THAT(r.out, HasSubstr("--")) << sub;
   }
   EXPECT_THAT(keepout("play --help").out, HasSubstr("--record"));
-  EXPECT_NE(keepout("").code, 0);  // a subcommand is required
+}
+
+TEST(Cli, HelpVersionAndUsageErrors) {
+  // bare keepout and keepout help print the help; keepout help CMD is CMD --help
+  const Result bare = keepout("", false);
+  EXPECT_EQ(bare.code, 0);
+  EXPECT_THAT(bare.out, HasSubstr("Subcommands:"));
+  EXPECT_THAT(bare.out, HasSubstr("Exit status: 0 done; 2 a usage or config error"));
+  const Result help = keepout("help", false);
+  EXPECT_EQ(help.code, 0);
+  EXPECT_EQ(help.out, bare.out);
+  const Result help_play = keepout("help play", false);
+  EXPECT_EQ(help_play.code, 0);
+  EXPECT_EQ(help_play.out, keepout("play --help", false).out);
+  EXPECT_THAT(help_play.out, HasSubstr("--record"));
+  EXPECT_THAT(help_play.out, HasSubstr("Exit status:"));  // every command's help ends with it
+  EXPECT_THAT(keepout("nxt encode --help").out, HasSubstr("Exit status:"));
+  // the version and the commit it was built from
+  const Result v = keepout("--version", false);
+  EXPECT_EQ(v.code, 0);
+  EXPECT_THAT(v.out, ::testing::MatchesRegex("keepout [0-9]+\\.[0-9]+\\.[0-9]+ \\(commit ([0-9a-f]+(-dirty)?|unknown)\\)\n"));
+  EXPECT_EQ(keepout("version", false).out, v.out);
+  // a parser error is a usage error: exit 2, keepout: first, where to look
+  for (const std::string args : {"play --bogus", "play --trials", "nxt", "play --trials many", "config --dump x"}) {
+    const Result r = keepout(args);
+    EXPECT_EQ(r.code, 2) << args << "\n" << r.out;
+    EXPECT_THAT(r.out, ::testing::StartsWith("keepout: ")) << args;
+    EXPECT_THAT(r.out, HasSubstr(args.substr(0, args.find(' ') == std::string::npos ? args.size() : args.find(' ')) +
+                                 " --help lists what it takes")) << args;
+    EXPECT_THAT(r.out, ::testing::Not(HasSubstr("Run with --help"))) << args;
+  }
+  // an error while running is 1
+  EXPECT_EQ(keepout("render /nonexistent/replay.jsonl -o x.png").code, 1);
+}
+
+TEST(Cli, BashCompletionFollowsTheCommandTree) {
+  const fs::path script = temp("keepout_completion.bash"), cases = temp("keepout_completion_cases.bash");
+  const Result r = keepout("completion > " + script.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ofstream(cases) << "source " << script.string() << "\n"
+                       << "c() { COMP_WORDS=(\"$@\"); COMP_CWORD=$((${#COMP_WORDS[@]} - 1)); _keepout; "
+                          "echo \"${COMPREPLY[*]}\"; }\n"
+                          "c keepout pl\n"
+                          "c keepout nxt ''\n"
+                          "c keepout play --att\n"
+                          "c keepout play --attacker ''\n"
+                          "c keepout play --trials 5 --attacker gr\n"
+                          "c keepout oracle --role ''\n"
+                          "c keepout matrix --game r\n"
+                          "c keepout play --json --se\n"
+                          "c keepout ssl decode --h\n"
+                          "c keepout ''\n";
+  const Result c = keepout_cli_test::run("bash " + cases.string() + " 2>&1");
+  ASSERT_EQ(c.code, 0) << c.out;
+  std::istringstream lines(c.out);
+  std::vector<std::string> got;
+  for (std::string line; std::getline(lines, line);) got.push_back(line);
+  ASSERT_EQ(got.size(), 10u) << c.out;
+  EXPECT_EQ(got[0], "plot play");
+  EXPECT_EQ(got[1], "encode decode");
+  EXPECT_EQ(got[2], "--attacker");
+  EXPECT_EQ(got[3], "random still heuristic grawolf pg sarsa");
+  EXPECT_EQ(got[4], "grawolf");
+  EXPECT_EQ(got[5], "attacker defender");
+  EXPECT_EQ(got[6], "rps");
+  EXPECT_EQ(got[7], "--set --seed");
+  EXPECT_EQ(got[8], "--help");
+  // every command of keepout --help, and no other
+  std::istringstream help(keepout("--help", false).out);
+  std::set<std::string> listed;
+  bool in_list = false;
+  for (std::string line; std::getline(help, line);) {
+    if (line == "Subcommands:") in_list = true;
+    else if (in_list && line.starts_with("  ")) listed.insert(line.substr(2, line.find(' ', 2) - 2));
+    else if (in_list) break;
+  }
+  std::istringstream words(got[9]);
+  const std::set<std::string> offered{std::istream_iterator<std::string>(words), {}};
+  EXPECT_EQ(offered, listed);
+  EXPECT_GT(listed.size(), 15u);
+  fs::remove(script);
+  fs::remove(cases);
 }
 
 // The golden replay: any change of behaviour shows here. Regenerate it only on
@@ -483,12 +565,12 @@ TEST(Cli, ChallengeExploitsAFrozenPolicy) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["policy_role"], "defender");
   EXPECT_EQ(j["eval_trials"], 4000);
-  EXPECT_DOUBLE_EQ(j["challenger_win_fraction"].get<double>(), j["challenger_wins"].get<double>() / 4000.0);
+  EXPECT_DOUBLE_EQ(j["challenger_wins_fraction"].get<double>(), j["challenger_wins"].get<double>() / 4000.0);
   const Result base = keepout("play --attacker random --defender ckpt:" + (dir / "defender.ckpt").string() +
                               " --trials 4000 --seed 5 --json");
   ASSERT_EQ(base.code, 0) << base.out;
   const double random_hi = nlohmann::json::parse(base.out)["attacker_wins_ci95"][1].get<double>();
-  EXPECT_GT(j["ci95"][0].get<double>(), random_hi) << r.out << base.out;
+  EXPECT_GT(j["challenger_wins_ci95"][0].get<double>(), random_hi) << r.out << base.out;
   EXPECT_EQ(j["policy_evaluation"], "sample");
   EXPECT_EQ(j["challenger_evaluation"], "sample");
   const Result g = keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() +
@@ -615,6 +697,16 @@ TEST(Cli, RenderPngFramesAndErrors) {
 }
 
 #ifdef KEEPOUT_HAVE_SDL2
+// with no display and no driver asked for, the viewer says so instead of
+// running on a driver that shows nothing
+TEST(Cli, ViewerWithNoDisplaySaysSo) {
+  const Result r = keepout_cli_test::run("env -u DISPLAY -u WAYLAND_DISPLAY -u SDL_VIDEODRIVER " +
+                                         std::string(KEEPOUT_CLI) + " view --exit-after 5 2>&1");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("keepout: error: view: no display to show it on"));
+  EXPECT_THAT(r.out, HasSubstr("SDL_VIDEODRIVER=offscreen"));
+}
+
 // the SDL viewer on SDL's offscreen driver: it plays the replay to its end and
 // saves a screenshot showing the robots where the replay's last tick has them
 TEST(Cli, ViewerShowsTheReplayedRobots) {

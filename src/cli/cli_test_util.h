@@ -22,9 +22,8 @@ struct Result {
   std::string out;  // stdout and stderr together
 };
 
-// runs the command; out holds stdout and stderr, or stdout alone
-inline Result keepout(const std::string& args, bool with_stderr = true) {
-  const std::string cmd = std::string(KEEPOUT_CLI) + " " + args + (with_stderr ? " 2>&1" : " 2>/dev/null");
+// runs a shell command line; out holds its stdout
+inline Result run(const std::string& cmd) {
   Result r;
   FILE* p = popen(cmd.c_str(), "r");
   if (p == nullptr) return r;
@@ -33,6 +32,11 @@ inline Result keepout(const std::string& args, bool with_stderr = true) {
   const int status = pclose(p);
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+// runs keepout; out holds stdout and stderr, or stdout alone
+inline Result keepout(const std::string& args, bool with_stderr = true) {
+  return run(std::string(KEEPOUT_CLI) + " " + args + (with_stderr ? " 2>&1" : " 2>/dev/null"));
 }
 
 inline std::string slurp(const fs::path& path) {

@@ -20,6 +20,7 @@ using keepout_cli_test::slurp;
 using keepout_cli_test::temp;
 using ::testing::HasSubstr;
 using ::testing::Not;
+using ::testing::StartsWith;
 namespace fs = std::filesystem;
 
 std::set<std::string> names_in(const fs::path& dir) {
@@ -185,11 +186,15 @@ TEST(Hostile, DirectoriesAreNotInputFiles) {
 TEST(Hostile, NumbersAreReadStrictly) {
   for (const char* seed : {"-1", "0x10", "1.5", "99999999999999999999", "1e3", "''"}) {
     const Result r = keepout(std::string("play --trials 1 --seed ") + seed);
-    EXPECT_EQ(r.code, 105) << seed << "\n" << r.out;  // CLI11's validation error
+    EXPECT_EQ(r.code, 2) << seed << "\n" << r.out;  // a usage error
     EXPECT_THAT(r.out, HasSubstr("--seed")) << seed;
+    EXPECT_THAT(r.out, StartsWith("keepout: ")) << seed;
   }
-  // 010 is ten, not octal eight; the largest seed is accepted and printed as given
+  // 010 is ten, not octal eight, also where the option has a bound (--trials
+  // was read as 8); the largest seed is accepted and printed as given
   EXPECT_THAT(keepout("play --trials 1 --json --seed 010").out, HasSubstr("\"seed\":10,"));
+  EXPECT_THAT(keepout("play --trials 010 --json").out, HasSubstr("\"trials\":10,"));
+  EXPECT_THAT(keepout("play --trials 09 --json").out, HasSubstr("\"trials\":9,"));
   EXPECT_THAT(keepout("play --trials 1 --json --seed 18446744073709551615").out,
               HasSubstr("\"seed\":18446744073709551615,"));
   // bounds print as integers, not as the largest double

@@ -68,15 +68,16 @@ int run_matrix(const MatrixArgs& a) {
 }
 
 std::string names(std::span<const std::string_view> n) { return fmt::format("{}", fmt::join(n, ", ")); }
+std::vector<std::string> words(std::span<const std::string_view> n) { return {n.begin(), n.end()}; }
 
 }  // namespace
 
 Action add_matrix(CLI::App& app) {
   auto* sub = app.add_subcommand("matrix", "repeated matrix games: do the learners reach the equilibrium?");
   auto args = std::make_shared<MatrixArgs>();
-  sub->add_option("--game", args->game, "game: " + names(matrix_game_names()))->capture_default_str();
-  sub->add_option("--row", args->row, "row learner: " + names(matrix_learner_names()))->capture_default_str();
-  sub->add_option("--col", args->col, "column learner")->capture_default_str();
+  complete_with(sub->add_option("--game", args->game, "game: " + names(matrix_game_names())), words(matrix_game_names()))->capture_default_str();
+  complete_with(sub->add_option("--row", args->row, "row learner: " + names(matrix_learner_names())), words(matrix_learner_names()))->capture_default_str();
+  complete_with(sub->add_option("--col", args->col, "column learner"), words(matrix_learner_names()))->capture_default_str();
   sub->add_option("--steps", args->steps, "rounds to play")->check(at_least(1))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();
   sub->add_option("--every", args->every, "print (and write to the CSV) every this many steps");

@@ -27,8 +27,8 @@ int oracle(const OracleArgs& a) {
   const double of = static_cast<double>(r.oracle_wins) / r.trials, df = static_cast<double>(r.direct_wins) / r.trials;
   if (a.json) {
     fmt::print(R"({{"role":"{}","opponent":"{}","trials":{},"grid":{},"routes":{},"seed":{},"oracle_wins":{},)"
-               R"("oracle_win_fraction":{},"oracle_ci95":[{},{}],"direct_wins":{},"direct_win_fraction":{},)"
-               R"("direct_ci95":[{},{}],"routes_played":{}}})" "\n",
+               R"("oracle_wins_fraction":{},"oracle_wins_ci95":[{},{}],"direct_wins":{},"direct_wins_fraction":{},)"
+               R"("direct_wins_ci95":[{},{}],"routes_played":{}}})" "\n",
                a.role, a.opponent, r.trials, a.grid, r.routes, a.seed, r.oracle_wins, of, oi.lo, oi.hi, r.direct_wins,
                df, di.lo, di.hi, r.routes_played);
     return 0;
@@ -56,7 +56,7 @@ Action add_oracle(CLI::App& app) {
   args->config.add_to(*sub);
   sub->add_option("--role", args->role, "the oracle's role")->check(CLI::IsMember({"attacker", "defender"}))
       ->capture_default_str();
-  sub->add_option("--opponent", args->opponent, "the fixed opponent: random, still, heuristic or fixed:K")
+  complete_with(sub->add_option("--opponent", args->opponent, "the fixed opponent: random, still, heuristic or fixed:K"), {"random", "still", "heuristic"})
       ->capture_default_str();
   sub->add_option("--trials", args->trials, "starts")->check(at_least(1))->capture_default_str();
   sub->add_option("--grid", args->grid, "via points a side of the lattice over the arena")

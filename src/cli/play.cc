@@ -93,13 +93,20 @@ std::string agent_list() {
   return s + " (learners learn online; a checkpoint plays frozen)";
 }
 
+std::vector<std::string> agent_words() {
+  std::vector<std::string> words;
+  for (auto n : agent_names())
+    if (n.find(':') == std::string_view::npos) words.emplace_back(n);  // not fixed:K, ckpt:PATH
+  return words;
+}
+
 Action add_play(CLI::App& app) {
   auto* sub = app.add_subcommand("play", "run trials between two agents and print the win table");
   auto args = std::make_shared<PlayArgs>();
   args->config.add_to(*sub);
-  sub->add_option("--attacker", args->attacker, "attacker agent: " + agent_list())
+  complete_with(sub->add_option("--attacker", args->attacker, "attacker agent: " + agent_list()), agent_words())
       ->capture_default_str();
-  sub->add_option("--defender", args->defender, "defender agent: " + agent_list())
+  complete_with(sub->add_option("--defender", args->defender, "defender agent: " + agent_list()), agent_words())
       ->capture_default_str();
   sub->add_option("--trials", args->trials, "number of trials")
       ->check(at_least(1))

@@ -1,5 +1,9 @@
 // keepout-robot: keepout track and keepout robot, the commands that need
 // OpenCV; keepout runs this binary for them (cli.h)
+#include <string_view>
+
+#include <fmt/format.h>
+
 #include "cli.h"
 
 int main(int argc, char** argv) {
@@ -8,5 +12,10 @@ int main(int argc, char** argv) {
   app.name("keepout");
   app.require_subcommand(1);
   const Action actions[] = {add_track(app), add_robot(app)};
+  // keepout completion asks for the part of its script that is this binary's
+  if (argc == 2 && std::string_view(argv[1]) == "completion-table") {
+    for (const CLI::App* sub : app.get_subcommands({})) fmt::print("{}", completion_table(*sub, "keepout " + sub->get_name()));
+    return 0;
+  }
   return run_app(app, argc, argv, actions);
 }

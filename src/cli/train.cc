@@ -99,8 +99,8 @@ int train(const TrainArgs& a) {
       nlohmann::ordered_json point = {{"trials", i},
                                       {"block_trials", block.trials},
                                       {"attacker_wins", block.attacker_wins},
-                                      {"fraction", f},
-                                      {"ci95", {ci.lo, ci.hi}},
+                                      {"attacker_wins_fraction", f},
+                                      {"attacker_wins_ci95", {ci.lo, ci.hi}},
                                       {"mean_trial_seconds", block.mean_trial_seconds()},
                                       {"winning_steps", {wa, wd}}};
       if (a.eval > 0) {
@@ -152,8 +152,8 @@ Action add_train(CLI::App& app) {
   auto* sub = app.add_subcommand("train", "train learners, print the learning curve, save checkpoints");
   auto args = std::make_shared<TrainArgs>();
   args->config.add_to(*sub);
-  sub->add_option("--attacker", args->attacker, "attacker agent: " + agent_list())->capture_default_str();
-  sub->add_option("--defender", args->defender, "defender agent: " + agent_list())->capture_default_str();
+  complete_with(sub->add_option("--attacker", args->attacker, "attacker agent: " + agent_list()), agent_words())->capture_default_str();
+  complete_with(sub->add_option("--defender", args->defender, "defender agent: " + agent_list()), agent_words())->capture_default_str();
   sub->add_option("--trials", args->trials, "training trials")->check(at_least(1))->capture_default_str();
   sub->add_option("--block", args->block, "trials per point of the learning curve")
       ->check(at_least(1))->capture_default_str();

@@ -1,5 +1,6 @@
 // keepout view: the live SDL2 viewer, over the same canvas as keepout render
 #include <chrono>
+#include <cstdlib>
 #include <deque>
 #include <memory>
 
@@ -144,8 +145,23 @@ int view(const ViewArgs& a) {
   RenderOptions o;
   o.px_per_mm = a.scale;
   Canvas canvas(canvas_width(source->sim(), o), canvas_height(source->sim(), o));
+  // with no display SDL falls back to a driver that shows nothing, and the
+  // viewer would run on invisibly: that is wanted only when asked for by name
+  const auto no_display = [](const std::string& why) {
+    return std::runtime_error(fmt::format(
+        "view: no display to show it on ({}); run it where there is a screen (or name SDL's driver, "
+        "SDL_VIDEODRIVER=kmsdrm on a console), or draw to files: keepout render REPLAY -o out.gif, or "
+        "SDL_VIDEODRIVER=offscreen keepout view ... --exit-after SECONDS --screenshot FILE.png",
+        why));
+  };
+  const char* asked = std::getenv("SDL_VIDEODRIVER");
+  if (asked == nullptr && std::getenv("DISPLAY") == nullptr && std::getenv("WAYLAND_DISPLAY") == nullptr)
+    throw no_display("DISPLAY, WAYLAND_DISPLAY and SDL_VIDEODRIVER are unset");
   if (SDL_Init(SDL_INIT_VIDEO) != 0) throw std::runtime_error(fmt::format("SDL: {}", SDL_GetError()));
   struct Quit { ~Quit() { SDL_Quit(); } } quit;
+  const std::string driver = SDL_GetCurrentVideoDriver() ? SDL_GetCurrentVideoDriver() : "";
+  if ((driver == "offscreen" || driver == "dummy" || driver == "evdev") && (asked == nullptr || driver != asked))
+    throw no_display(fmt::format("SDL found only its '{}' driver", driver));
   SDL_Window* win = SDL_CreateWindow("keepout", SDL_WINDOWPOS_CENTERED, SDL_WINDOWPOS_CENTERED, canvas.width(),
                                      canvas.height(), 0);
   if (win == nullptr) throw std::runtime_error(fmt::format("SDL: cannot open a window: {}", SDL_GetError()));
@@ -230,8 +246,8 @@ Action add_view(CLI::App& app) {
   auto args = std::make_shared<ViewArgs>();
   args->config.add_to(*sub);
   sub->add_option("replay", args->replay, "a replay to show (from keepout play --record); live play without one");
-  sub->add_option("--attacker", args->attacker, "live: attacker agent: " + agent_list())->capture_default_str();
-  sub->add_option("--defender", args->defender, "live: defender agent")->capture_default_str();
+  complete_with(sub->add_option("--attacker", args->attacker, "live: attacker agent: " + agent_list()), agent_words())->capture_default_str();
+  complete_with(sub->add_option("--defender", args->defender, "live: defender agent"), agent_words())->capture_default_str();
   sub->add_option("--seed", args->seed, "live: seed")->capture_default_str();
   sub->add_option("--speed", args->speed, "0.1 .. 64 times real time, or max")->capture_default_str();
   sub->add_option("--scale", args->scale, "pixels per millimetre")->check(CLI::Range(0.05, 2.0))->capture_default_str();

@@ -12,7 +12,8 @@ Interval wilson(std::int64_t successes, std::int64_t n, double z) {
   const double denom = 1.0 + z2 / nn;
   const double centre = (p + z2 / (2.0 * nn)) / denom;
   const double half = z / denom * std::sqrt(p * (1.0 - p) / nn + z2 / (4.0 * nn * nn));
-  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+  // at p = 0 (p = 1) the bound is exactly 0 (1); rounding would leave 2e-19
+  return {successes <= 0 ? 0.0 : std::max(0.0, centre - half), successes >= n ? 1.0 : std::min(1.0, centre + half)};
 }
 
 void WinTable::add(const TrialResult& r) {

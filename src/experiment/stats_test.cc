@@ -24,6 +24,16 @@ TEST(Wilson, KnownValues) {
   EXPECT_EQ(empty.hi, 1.0);
 }
 
+TEST(Wilson, NoneAndAllGiveExactBounds) {
+  // the bounds at 0 and n are exactly 0 and 1 (rounding gave 2e-19, printed as such)
+  for (std::int64_t n = 1; n <= 5000; ++n) {
+    ASSERT_EQ(wilson(0, n).lo, 0.0) << n;
+    ASSERT_EQ(wilson(n, n).hi, 1.0) << n;
+    ASSERT_GT(wilson(0, n).hi, 0.0) << n;
+    ASSERT_LT(wilson(n, n).lo, 1.0) << n;
+  }
+}
+
 TEST(WinTable, CountsOutcomes) {
   WinTable t;
   TrialResult r;

@@ -212,6 +212,8 @@ std::string not_keepout(sqlite3* db, const std::string& path, bool writing) {
 
 }  // namespace
 
+const char* git_commit() { return KEEPOUT_GIT_COMMIT; }
+
 ResultStore::ResultStore(const std::string& path, StoreAccess access) : path_(path) {
   namespace fs = std::filesystem;
   std::error_code ec;
@@ -310,7 +312,7 @@ std::int64_t ResultStore::open_experiment(const Plan& plan, bool resume) {
   exec(db_, "BEGIN IMMEDIATE", path_);
   Stmt e(db_, "INSERT INTO experiments(name, config, git_commit, started_at, quick, seeds, trials, "
               "train_trials, eval_trials, block) VALUES(?,?,?,?,?,?,?,?,?,?)", path_);
-  e.bind(1, plan.name).bind(2, plan.config_toml).bind(3, std::string(KEEPOUT_GIT_COMMIT))
+  e.bind(1, plan.name).bind(2, plan.config_toml).bind(3, std::string(git_commit()))
       .bind(4, now_utc()).bind(5, std::int64_t{plan.quick}).bind(6, std::int64_t{plan.seeds})
       .bind(7, std::int64_t{plan.trials}).bind(8, std::int64_t{plan.train_trials})
       .bind(9, std::int64_t{plan.eval_trials}).bind(10, std::int64_t{plan.block});
