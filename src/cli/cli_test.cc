@@ -88,6 +88,14 @@ TEST(Cli, ConfigDumpReadsBack) {
   std::ofstream(dumped) << d.out;
   const Result back = keepout("config --dump --config " + dumped.string());
   EXPECT_EQ(back.out, d.out);
+  // every section a file may hold: [experiment], and [sweep] (as a note when there is none)
+  EXPECT_THAT(d.out, HasSubstr("\n[experiment]\n"));
+  EXPECT_THAT(d.out, HasSubstr("\n# [sweep]\n"));
+  // the grid's axes in alphabetical order, as configs/README.md says
+  std::ofstream(dumped) << "[sweep]\n\"rules.time_limit_s\" = [5, 10]\n\"reward.kind\" = [\"terminal\", \"shaped\"]\n";
+  const Result swept = keepout("config --dump --config " + dumped.string());
+  EXPECT_THAT(swept.out, HasSubstr("\n[sweep]\n\"reward.kind\" = ['terminal', 'shaped']\n\"rules.time_limit_s\" = [5, 10]\n"));
+  EXPECT_THAT(swept.out, ::testing::Not(HasSubstr("# [sweep]")));
   fs::remove(dumped);
 }
 

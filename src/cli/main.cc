@@ -30,8 +30,15 @@ Action add_config(CLI::App& app) {
   return [sub, args, dump]() {
     if (!sub->parsed()) return -1;
     const Config cfg = args->build();
+    // an experiment's config text is dump_config's: the [sweep] note is only printed,
+    // so that --dump names every section a file may hold
     if (*dump)
-      fmt::print("{}", dump_config(cfg));
+      fmt::print("{}{}", dump_config(cfg),
+                 cfg.sweep.empty()
+                     ? "\n# [sweep]: an experiment's grid, \"dotted.key\" = [values] an axis (configs/README.md); the\n"
+                       "# axes in alphabetical order of their keys, the last fastest. For example:\n"
+                       "# [sweep]\n# \"reward.kind\" = [\"terminal\", \"shaped\"]\n# \"rules.time_limit_s\" = [5, 10]\n"
+                     : "");
     else
       fmt::print("config ok{}\n", args->file.empty() ? "" : ": " + args->file);
     return 0;

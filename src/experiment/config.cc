@@ -136,8 +136,9 @@ std::string syntax_error(std::string_view source, const toml::parse_error& e) {
   return fmt::format("{}:{}:{}: TOML syntax error: {}", source, b.line, b.column, e.description());
 }
 
-// [sweep]: "dotted.key" = [value, ...] (axes in the order of their keys); each
-// value is checked as --set would
+// [sweep]: "dotted.key" = [value, ...]; the axes come in the keys' alphabetical
+// order (toml++ keeps a table sorted; configs/README.md says so); each value is
+// checked as --set would
 void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder& builder,
                 std::vector<SweepAxis>& sweep) {
   for (auto&& [k, node] : table) {
