@@ -83,15 +83,30 @@ def main():
                 axes.append((k, []))
             if v not in axes[i][1]:
                 axes[i][1].append(v)
+    # an unfinished experiment (or one shard of it) says so, and so does each cell short of its runs
+    planned = int(experiments[0]["seeds"])
+    done, total = sum(len(c["fractions"]) for c in cells.values()), planned * len(cells)
     title = f"{name}{' (--quick)' if quick else ''}: attacker win fraction"
+    if done < total:
+        title += f" (NOT COMPLETE: {done} of {total} runs)"
+    short = lambda c: f" ({len(c['fractions'])} of {planned} runs)" if len(c["fractions"]) < planned else ""  # noqa: E731
     dpi = 100
     fig = plt.figure(figsize=(width / dpi, height / dpi), dpi=dpi, layout="constrained")
-    label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}"  # noqa: E731
+    base = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}"  # noqa: E731
+    label = lambda c: base(c) + short(c)  # noqa: E731
+    x = experiments[0]
+    protocols = {c["protocol"] for c in cells.values()}
+    scale = []
+    if "online" in protocols:
+        scale.append(f"online: {x['trials']} trials a run from scratch")
+    if "train-eval" in protocols:
+        scale.append(f"train-eval: {x['train_trials']} learning trials, then {x['eval_trials']} frozen")
+    caption = f"{planned} seeds a cell; {'; '.join(scale)}; intervals: 95% Student t over the seeds"
 
     if not axes or (len(axes) == 1 and len(axes[0][1]) <= 3):
         # a short single axis reads better as bars and curves than as a line
         if axes:
-            label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}, {c['grid_text']}"  # noqa: E731
+            label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}, {c['grid_text']}{short(c)}"  # noqa: E731
         ax = fig.add_subplot(1, 2, 1)
         order = sorted(cells.values(), key=lambda c: (c["grid_text"], c["protocol"], c["attacker"], c["defender"]))
         ms = [mean_ci(c["fractions"]) for c in order]
@@ -132,12 +147,17 @@ def main():
         key, values = axes[0]
         groups = {}
         for c in cells.values():
-            groups.setdefault(label(c), {})[c["grid"][0][1]] = mean_ci(c["fractions"])
+            groups.setdefault(base(c), {})[c["grid"][0][1]] = mean_ci(c["fractions"]) + (short(c),)
         for g, pts in groups.items():
-            xs = [v for v in values if v in pts]
+            xs = [v for v in values if v in pts and not math.isnan(pts[v][0])]
+            at = [values.index(v) for v in xs]  # each point over its own value, when a group lacks some
             m = [pts[v][0] for v in xs]
             h = [pts[v][1] for v in xs]
-            ax.errorbar(range(len(xs)), m, yerr=h, capsize=3, marker="o", label=g)
+            ax.errorbar(at, m, yerr=h, capsize=3, marker="o", label=g)
+            for a, v in zip(at, xs):
+                if pts[v][2]:
+                    ax.annotate(pts[v][2].strip(" ()"), (a, pts[v][0]), fontsize=6, xytext=(4, 4),
+                                textcoords="offset points")
         ax.set_xticks(range(len(values)), values, fontsize=8)
         ax.set_xlabel(key)
         ax.set_ylim(0, 1)
@@ -149,28 +169,31 @@ def main():
         yi, xi = order[-2], order[-1]
         panels = {}
         for c in cells.values():
-            pkey = (label(c),) + tuple(c["grid"][i][1] for i in panel_axes)
-            panels.setdefault(pkey, {})[(c["grid"][yi][1], c["grid"][xi][1])] = mean_ci(c["fractions"])[0]
+            pkey = (base(c),) + tuple(c["grid"][i][1] for i in panel_axes)
+            panels.setdefault(pkey, {})[(c["grid"][yi][1], c["grid"][xi][1])] = (mean_ci(c["fractions"])[0], short(c))
         n = len(panels)
         cols = min(n, 3)
         rows = math.ceil(n / cols)
         for p, (pkey, vals) in enumerate(sorted(panels.items())):
             ax = fig.add_subplot(rows, cols, p + 1)
             ys, xs = axes[yi][1], axes[xi][1]
-            grid = [[vals.get((y, x), float("nan")) for x in xs] for y in ys]
+            grid = [[vals.get((y, x), (float("nan"), ""))[0] for x in xs] for y in ys]
             im = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
             for r, y in enumerate(ys):
                 for q, x in enumerate(xs):
+                    # a cell short of its runs is starred; one with none is left blank
                     if not math.isnan(grid[r][q]):
-                        ax.text(q, r, f"{grid[r][q]:.2f}", ha="center", va="center", fontsize=6)
+                        star = "*" if vals[(y, x)][1] else ""
+                        ax.text(q, r, f"{grid[r][q]:.2f}{star}", ha="center", va="center", fontsize=6)
             ax.set_xticks(range(len(xs)), xs, fontsize=6, rotation=30)
             ax.set_yticks(range(len(ys)), ys, fontsize=6)
             ax.set_xlabel(axes[xi][0], fontsize=7)
             ax.set_ylabel(axes[yi][0], fontsize=7)
             extra = ", ".join(f"{axes[i][0]}={v}" for i, v in zip(panel_axes, pkey[1:]))
             ax.set_title(pkey[0] + (f"\n{extra}" if extra else ""), fontsize=7)
-        fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction")
-    fig.suptitle(title, fontsize=10)
+        fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction" + (
+            f" (* fewer than {planned} runs)" if done < total else ""))
+    fig.suptitle(f"{title}\n{caption}", fontsize=9)
     fig.savefig(out, dpi=dpi, format="png")
 
 

@@ -132,6 +132,7 @@ class ResultStore {
   // hold the same experiment and then only `resume` may go on with it
   std::int64_t open_experiment(const Plan& plan, bool resume);
   std::vector<RunResult> finished(std::int64_t experiment) const;
+  int finished_count(std::int64_t experiment) const;  // without reading them
   void save(std::int64_t experiment, const Plan& plan, const RunResult& result);  // one transaction
   const std::string& path() const { return path_; }
 
@@ -164,11 +165,21 @@ class ResultStore {
 };
 
 struct Progress {
-  int done = 0;
-  int total = 0;
-  std::int64_t trials = 0;
-  double seconds = 0.0;
+  int done = 0;   // runs finished, those kept from before included
+  int total = 0;  // runs of the plan (of its shard)
+  int kept = 0;   // runs found finished in the database when it started
+  std::int64_t trials = 0;  // trials played since it started
+  double seconds = 0.0;     // since it started
+  // the work, in the trials each run plays by the plan: runs cost what their
+  // protocol makes them play (train-eval runs a hundred times an online one's)
+  std::int64_t work_done = 0, work_total = 0, work_kept = 0;
+  // seconds to go: the time so far per trial of work done since the start,
+  // times the trials of work left; 0 before the first run ends
+  double eta_seconds() const;
 };
+// the trials a run plays: online, trials; train-eval, the learning trials and
+// the frozen ones twice (the counted policy and the other)
+std::int64_t planned_trials(const Plan& plan, const RunSpec& run);
 
 // runs the plan's unfinished runs on `threads` threads (0: all cores), saving
 // each as it finishes; returns every run's result, in plan order

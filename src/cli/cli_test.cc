@@ -439,8 +439,15 @@ TEST(Cli, ExperimentKilledAndResumedEqualsUninterrupted) {
   const Result again = keepout("experiment " + file + " --db " + db);
   EXPECT_EQ(again.code, 1);
   EXPECT_THAT(again.out, HasSubstr("--resume"));
+  // the unfinished database says so wherever it is read: its summary's cells are not complete
+  const fs::path csv_part = temp("keepout_kill_part_csv");
+  ASSERT_EQ(keepout("export " + db + " --csv " + csv_part.string()).code, 0);
+  EXPECT_THAT(slurp(csv_part / "summary.csv"), HasSubstr(",false,"));
+  fs::remove_all(csv_part);
   const Result r = keepout("experiment " + file + " --threads 2 --resume --db " + db);
   ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_THAT(r.out, HasSubstr(fmt::format("--resume: {} of the 60 runs are finished and kept; {} to run", at_kill,
+                                           60 - at_kill)));
   EXPECT_EQ(count_runs(db), 60);
   EXPECT_EQ(dump_runs(db), dump_runs(whole.string()));
   // the summary is aggregated in run order: the same bytes however the runs were stored
@@ -476,6 +483,28 @@ TEST(Cli, ExperimentJsonExportAndPlot) {
   ASSERT_EQ(text.code, 0) << text.out;
   EXPECT_THAT(text.out, HasSubstr("heuristic"));
   EXPECT_THAT(text.out, HasSubstr("0.80"));
+  EXPECT_THAT(text.out, HasSubstr("--resume: 6 of the 6 runs are finished and kept; 0 to run"));
+  EXPECT_THAT(text.out, ::testing::Not(HasSubstr("NOT COMPLETE")));
+  // --resume of a database that is not there says it starts from the beginning
+  const fs::path fresh = temp("keepout_e2e_fresh.db");
+  remove_db(fresh);
+  const Result f = keepout("experiment " + cfg.string() + " --resume --db " + fresh.string());
+  ASSERT_EQ(f.code, 0) << f.out;
+  EXPECT_THAT(f.out, HasSubstr("did not exist: the experiment starts from the beginning"));
+  remove_db(fresh);
+  // one shard of it: each cell has some of its runs, and the table says so
+  const Result sh = keepout("experiment " + cfg.string() + " --shard 0/2 --db " + fresh.string());
+  ASSERT_EQ(sh.code, 0) << sh.out;
+  EXPECT_THAT(sh.out, HasSubstr("NOT COMPLETE"));
+  EXPECT_THAT(sh.out, HasSubstr("2 of 3"));  // cell 0 holds runs 0 and 2 of shard 0/2
+  EXPECT_THAT(sh.out, HasSubstr("1 of 3"));  // cell 1 holds run 4
+  const fs::path csv_shard = temp("keepout_e2e_shard_csv");
+  ASSERT_EQ(keepout("export " + fresh.string() + " --csv " + csv_shard.string()).code, 0);
+  const std::string shard_summary = slurp(csv_shard / "summary.csv");
+  EXPECT_THAT(shard_summary, HasSubstr(",heuristic,random,online,,2,3,false,"));
+  EXPECT_THAT(shard_summary, HasSubstr(",random,random,online,,1,3,false,"));
+  fs::remove_all(csv_shard);
+  remove_db(fresh);
 
   fs::remove_all(csv);
   const Result e = keepout("export " + db.string() + " --csv " + csv.string());
@@ -489,6 +518,9 @@ TEST(Cli, ExperimentJsonExportAndPlot) {
   EXPECT_EQ(lines(csv / "runs.csv"), 1 + 6);
   EXPECT_EQ(lines(csv / "blocks.csv"), 1 + 6 * 3);
   EXPECT_EQ(lines(csv / "summary.csv"), 1 + 2);
+  EXPECT_THAT(slurp(csv / "summary.csv"),
+              HasSubstr("experiment,cell,attacker,defender,protocol,grid,runs,planned_runs,complete,attacker_win_mean,"));
+  EXPECT_THAT(slurp(csv / "summary.csv"), HasSubstr(",heuristic,random,online,,3,3,true,"));
   EXPECT_THAT(slurp(csv / "runs.csv"), HasSubstr("experiment,run,cell,attacker,defender"));
 
   fs::remove(png);

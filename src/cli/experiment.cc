@@ -42,11 +42,19 @@ std::string verdict(const CellSummary& s) {
                                   : fmt::format("consistent (z = {:+.1f})", s.z);
 }
 
+std::string duration(double s) {
+  if (s < 100) return fmt::format("{:.0f} s", s);
+  if (s < 6000) return fmt::format("{:.0f} min", s / 60);
+  return fmt::format("{:.1f} h", s / 3600);
+}
+
 void print_progress(const Progress& p, bool tty) {
-  const double rate = p.seconds > 0 ? p.trials / p.seconds : 0.0;
-  const int fresh = p.done;
-  const double eta = fresh > 0 && p.done < p.total ? p.seconds / fresh * (p.total - p.done) : 0.0;
-  const std::string line = fmt::format("  {}/{} runs, {:.0f} trials/s, ETA {:.0f} s", p.done, p.total, rate, eta);
+  const double rate = p.seconds > 0 ? static_cast<double>(p.trials) / p.seconds : 0.0;
+  // the ETA is of the trials left to play, not of the runs left: runs differ a hundredfold
+  const std::string line =
+      fmt::format("  {}/{} runs ({:.0f}% of the trials), {:.0f} trials/s, ETA {}", p.done, p.total,
+                  p.work_total > 0 ? 100.0 * static_cast<double>(p.work_done) / static_cast<double>(p.work_total) : 100.0,
+                  rate, p.done == p.total ? "0 s" : duration(p.eta_seconds()));
   if (tty)
     fmt::print(stderr, "\r{:<60}{}", line, p.done == p.total ? "\n" : "");
   else
@@ -71,6 +79,8 @@ int experiment(const ExperimentArgs& a) {
   if (a.slurm.enabled) return write_slurm(a.slurm, plan, db, a.quick);
   if (const auto dir = std::filesystem::path(db).parent_path(); !dir.empty())
     std::filesystem::create_directories(dir);
+  std::error_code ec;
+  const bool existed = std::filesystem::exists(db, ec);
   ResultStore store(db);
   const std::int64_t id = store.open_experiment(plan, a.resume);
 
@@ -84,6 +94,18 @@ int experiment(const ExperimentArgs& a) {
                                              plan.shard, plan.shards, in_shard)
                                : "",
                db);
+  // what --resume found (the Slurm scripts resume a shard that may not have begun, so a missing database is a note)
+  if (a.resume) {
+    const int kept = store.finished_count(id);
+    const std::string msg =
+        !existed ? fmt::format("--resume: {} did not exist: the experiment starts from the beginning\n", db)
+                 : fmt::format("--resume: {} of the {} runs are finished and kept; {} to run\n", kept, in_shard,
+                               in_shard - kept);
+    if (a.json)
+      fmt::print(stderr, "keepout experiment: {}", msg);
+    else
+      fmt::print("{}\n", msg);
+  }
   std::fflush(stdout);
   int last_report = -1;
   auto started = std::chrono::steady_clock::now();
@@ -106,11 +128,11 @@ int experiment(const ExperimentArgs& a) {
       for (const auto& g : s.cell->grid) grid += fmt::format("{}\"{}\"", grid.empty() ? "" : ",", g);
       const auto [lo, hi] = bounds(s.attacker);
       cells += fmt::format(
-          R"({}{{"attacker":"{}","defender":"{}","protocol":"{}","grid":[{}],"runs":{},"trials":{},)"
+          R"({}{{"attacker":"{}","defender":"{}","protocol":"{}","grid":[{}],"runs":{},"planned_runs":{},"complete":{},"trials":{},)"
           R"("attacker_win_mean":{},"attacker_win_ci95":[{},{}],"pooled_ci95":[{},{}],)"
           R"("defender_win_mean":{},"impeded":{},"timeouts":{},"mean_trial_seconds":{})",
           cells.empty() ? "" : ",", s.cell->attacker, s.cell->defender, to_string(s.cell->protocol), grid,
-          s.attacker.n, s.total.trials, s.attacker.mean, lo, hi, s.pooled.lo, s.pooled.hi,
+          s.attacker.n, plan.seeds, s.attacker.n >= plan.seeds, s.total.trials, s.attacker.mean, lo, hi, s.pooled.lo, s.pooled.hi,
           1.0 - s.attacker.mean, s.total.impeded, s.total.timeouts, s.total.mean_trial_seconds());
       if (!std::isnan(s.report)) cells += fmt::format(R"(,"report":{},"z":{})", s.report, s.z);
       if (s.other_evaluation.n > 0)
@@ -129,9 +151,16 @@ int experiment(const ExperimentArgs& a) {
   const EvalPolicy counted = plan.cells.front().config.learn.evaluation;
   const bool any_other = std::any_of(summary.begin(), summary.end(),
                                      [](const CellSummary& s) { return s.other_evaluation.n > 0; });
-  fmt::print("{:<11} {:<22} {:<22} {:<13} {:>17} {:>8}  {}{}\n", "protocol", "attacker", "defender",
-             "attacker wins", "95% (t, seeds)", "report", any_other ? fmt::format("{:<24}  ", fmt::format(
-                 "frozen, {}", to_string(other_evaluation(counted)))) : "", "");
+  // a cell with fewer runs than seeds (a shard's) says how many it has
+  const bool partial = std::any_of(summary.begin(), summary.end(),
+                                   [&](const CellSummary& s) { return s.attacker.n < plan.seeds; });
+  if (partial)
+    fmt::print("NOT COMPLETE: the cells below hold only the runs of this shard (the 'runs' column); merge the "
+               "shards (keepout merge) for the experiment's results\n\n");
+  fmt::print("{:<11} {:<22} {:<22} {}{:<13} {:>17} {:>8}  {}{}\n", "protocol", "attacker", "defender",
+             partial ? fmt::format("{:<11}", "runs") : "", "attacker wins", "95% (t, seeds)", "report",
+             any_other ? fmt::format("{:<24}  ", fmt::format("frozen, {}", to_string(other_evaluation(counted)))) : "",
+             "");
   for (const CellSummary& s : summary) {
     if (!s.cell->grid.empty() && (&s == &summary.front() || (&s)[-1].cell->grid != s.cell->grid))
       fmt::print("{}\n", grid_text(*s.cell));
@@ -141,14 +170,18 @@ int experiment(const ExperimentArgs& a) {
         : o.n > 0  ? fmt::format("{:<24}  ", fmt::format("{:.3f} [{:.3f}, {:.3f}]", o.mean, bounds(o).lo,
                                                           bounds(o).hi))
                    : fmt::format("{:<24}  ", "");
-    fmt::print("{:<11} {:<22} {:<22} {:>13.3f} {:>17} {:>8}  {}{}\n", to_string(s.cell->protocol), s.cell->attacker,
-               s.cell->defender, s.attacker.mean,
-               fmt::format("[{:.3f}, {:.3f}]", bounds(s.attacker).lo, bounds(s.attacker).hi),
+    const bool none = s.attacker.n == 0;
+    fmt::print("{:<11} {:<22} {:<22} {}{:>13} {:>17} {:>8}  {}{}\n", to_string(s.cell->protocol), s.cell->attacker,
+               s.cell->defender, partial ? fmt::format("{:<11}", fmt::format("{} of {}", s.attacker.n, plan.seeds)) : "",
+               none ? "-" : fmt::format("{:.3f}", s.attacker.mean),
+               none ? "-" : fmt::format("[{:.3f}, {:.3f}]", bounds(s.attacker).lo, bounds(s.attacker).hi),
                std::isnan(s.report) ? "" : fmt::format("{:.2f}", s.report), other, verdict(s));
   }
   const ExperimentConfig& e = plan.cells.front().config.experiment;
-  std::string note = fmt::format("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval",
-                                 plan.seeds);
+  std::string note = partial ? fmt::format("\nattacker win fraction: mean over the cell's runs in this database (of "
+                                           "{} seeds) with its 95% Student-t interval", plan.seeds)
+                             : fmt::format("\nattacker win fraction: mean over {} seeds with its 95% Student-t interval",
+                                           plan.seeds);
   for (const auto& p : e.protocols)
     note += p == Protocol::kOnline ? fmt::format("; online: {} trials a run from scratch", plan.trials)
                           : fmt::format("; train-eval: {} learning trials, then {} frozen (learners: {}; "

@@ -224,10 +224,43 @@ TEST_F(Store, ResumeRunsOnlyWhatIsMissingAndEndsWithTheSameResults) {
   const auto id = store.open_experiment(p, true);
   EXPECT_EQ(store.finished(id).size(), (full.size() + 2) / 3);
   int fresh = 0;
-  const auto resumed = run_experiment(p, 2, &store, id, [&](const Progress&) { ++fresh; });
-  EXPECT_EQ(fresh, static_cast<int>(full.size() - (full.size() + 2) / 3));
+  const int kept = static_cast<int>((full.size() + 2) / 3);
+  std::int64_t kept_work = 0, all_work = 0;
+  for (const RunSpec& r : p.runs) {
+    all_work += planned_trials(p, r);
+    if (r.index % 3 == 0) kept_work += planned_trials(p, r);
+  }
+  Progress last;
+  const auto resumed = run_experiment(p, 2, &store, id, [&](const Progress& g) {
+    EXPECT_EQ(g.kept, kept);
+    EXPECT_EQ(g.work_kept, kept_work);
+    EXPECT_EQ(g.work_total, all_work);
+    EXPECT_GT(g.work_done, last.work_done);
+    last = g;
+    ++fresh;
+  });
+  EXPECT_EQ(fresh, static_cast<int>(full.size()) - kept);
+  EXPECT_EQ(last.work_done, all_work);
+  EXPECT_EQ(last.eta_seconds(), 0.0);
   expect_same(full, resumed);
   expect_same(full, store.finished(id));  // and the database holds them all
+}
+
+// the ETA is of the trials of work left: one train-eval run left after many
+// online ones is most of the time to go, not a run's share of it
+TEST(Progress, EtaComesFromTheTrialsLeft) {
+  const Plan p = plan_experiment(small(), false);  // online runs of 40 trials, train-eval runs of 30 + 2 x 20
+  EXPECT_EQ(planned_trials(p, p.runs[0]), 40);
+  EXPECT_EQ(p.cells[p.runs[6].cell].protocol, Protocol::kTrainEval);
+  EXPECT_EQ(planned_trials(p, p.runs[6]), 30 + 2 * 20);
+  Progress g;
+  g.work_total = 1000;
+  g.work_kept = 200;    // kept from before: took no time of this start
+  g.work_done = 400;    // 200 done since the start ...
+  g.seconds = 10.0;     // ... in 10 s
+  EXPECT_DOUBLE_EQ(g.eta_seconds(), 10.0 / 200 * 600);
+  g.work_done = g.work_kept;
+  EXPECT_EQ(g.eta_seconds(), 0.0);  // nothing measured yet
 }
 
 TEST_F(Store, RefusesAnotherExperiment) {

@@ -191,6 +191,19 @@ RunResult execute_run(const Plan& plan, const RunSpec& run) {
   return out;
 }
 
+std::int64_t planned_trials(const Plan& plan, const RunSpec& run) {
+  const Cell& cell = plan.cells.at(static_cast<std::size_t>(run.cell));
+  return cell.protocol == Protocol::kOnline ? plan.trials
+                                            : std::int64_t{plan.train_trials} + 2 * std::int64_t{plan.eval_trials};
+}
+
+double Progress::eta_seconds() const {
+  const std::int64_t fresh = work_done - work_kept;
+  return fresh > 0 && work_done < work_total ? seconds / static_cast<double>(fresh) *
+                                                   static_cast<double>(work_total - work_done)
+                                             : 0.0;
+}
+
 std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
                                       std::int64_t experiment,
                                       const std::function<void(const Progress&)>& progress) {
@@ -201,12 +214,19 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
       const auto i = static_cast<std::size_t>(r.run);
       results.at(i) = std::move(r);
     }
-  int in_shard = 0;
+  Progress p;
   for (const RunSpec& r : plan.runs) {
     if (!plan.in_shard(r)) continue;
-    ++in_shard;
-    if (results[static_cast<std::size_t>(r.index)].run < 0) todo.push_back(r.index);
+    ++p.total;
+    p.work_total += planned_trials(plan, r);
+    if (results[static_cast<std::size_t>(r.index)].run < 0)
+      todo.push_back(r.index);
+    else
+      p.work_done += planned_trials(plan, r);
   }
+  p.kept = p.total - static_cast<int>(todo.size());
+  p.done = p.kept;
+  p.work_kept = p.work_done;
 
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min<int>(threads, std::max<std::size_t>(1, todo.size()));
@@ -232,12 +252,8 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
   std::vector<std::jthread> pool;
   for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
 
-  Progress p;
-  p.total = in_shard;
-  p.done = p.total - static_cast<int>(todo.size());
   const auto t0 = std::chrono::steady_clock::now();
-  const int already = p.done;
-  while (p.done - already < static_cast<int>(todo.size())) {
+  while (p.done - p.kept < static_cast<int>(todo.size())) {
     std::unique_lock lock(m);
     cv.wait(lock, [&] { return !ready.empty() || failure; });
     if (failure && ready.empty()) break;
@@ -246,6 +262,7 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
     lock.unlock();
     if (store != nullptr) store->save(experiment, plan, r);  // the main thread is the only writer
     for (const Block& b : r.blocks) p.trials += b.table.trials;
+    p.work_done += planned_trials(plan, plan.runs[static_cast<std::size_t>(r.run)]);
     results[static_cast<std::size_t>(r.run)] = std::move(r);
     ++p.done;
     p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

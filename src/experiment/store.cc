@@ -463,19 +463,30 @@ void ResultStore::export_csv(ExportTable table, std::ostream& out) const {
       Stmt r(db_, "SELECT experiment, cell, attacker_wins, trials FROM runs ORDER BY experiment, run", path_);
       while (r.row())
         fractions[{r.i64(0), r.i64(1)}].push_back(static_cast<double>(r.i64(2)) / static_cast<double>(r.i64(3)));
-      out << "experiment,cell,attacker,defender,protocol,grid,runs,attacker_win_mean,ci95_lo,ci95_hi\n";
-      Stmt c(db_, "SELECT experiment, cell, attacker, defender, protocol, grid FROM cells ORDER BY experiment, cell",
-             path_);
+      // planned_runs: the experiment's seeds; a cell with fewer runs (an unfinished
+      // experiment, a shard) is not complete, and one with none has no mean
+      out << "experiment,cell,attacker,defender,protocol,grid,runs,planned_runs,complete,attacker_win_mean,ci95_lo,"
+             "ci95_hi\n";
+      Stmt c(db_, "SELECT c.experiment, c.cell, c.attacker, c.defender, c.protocol, c.grid, e.seeds FROM cells c "
+                  "JOIN experiments e ON e.id = c.experiment ORDER BY c.experiment, c.cell", path_);
       while (c.row()) {
         const MeanInterval m = mean_interval(fractions[{c.i64(0), c.i64(1)}]);
         const Interval ci = bounds(m);
-        out << fmt::format("{},{},{},{},{},{},{},{},{},{}\n", c.i64(0), c.i64(1), csv_field(c.text(2)),
-                           csv_field(c.text(3)), csv_field(c.text(4)), csv_field(c.text(5)), m.n, m.mean, ci.lo,
-                           ci.hi);
+        const std::int64_t planned = c.i64(6);
+        out << fmt::format("{},{},{},{},{},{},{},{},{},", c.i64(0), c.i64(1), csv_field(c.text(2)),
+                           csv_field(c.text(3)), csv_field(c.text(4)), csv_field(c.text(5)), m.n, planned,
+                           m.n >= planned ? "true" : "false");
+        out << (m.n > 0 ? fmt::format("{},{},{}\n", m.mean, ci.lo, ci.hi) : std::string(",,\n"));
       }
       return;
     }
   }
+}
+
+int ResultStore::finished_count(std::int64_t experiment) const {
+  Stmt q(db_, "SELECT count(*) FROM runs WHERE experiment = ?", path_);
+  q.bind(1, experiment);
+  return q.row() ? static_cast<int>(q.i64(0)) : 0;
 }
 
 std::optional<std::pair<std::int64_t, std::string>> ResultStore::first_experiment() const {
