@@ -280,7 +280,7 @@ TEST(Cli, TrainSavesCheckpointsThatPlayFrozen) {
   EXPECT_THAT(mismatch.out, HasSubstr("saved with other"));
   const Result wrong = keepout("play --trials 5 --defender ckpt:" + (dir / "attacker.ckpt").string());
   EXPECT_EQ(wrong.code, 1);
-  EXPECT_THAT(wrong.out, HasSubstr("cannot play defender"));
+  EXPECT_THAT(wrong.out, HasSubstr("the checkpoint is of the attacker; it cannot play the defender"));
   fs::remove_all(dir);
 }
 

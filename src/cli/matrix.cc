@@ -43,7 +43,7 @@ int run_matrix(const MatrixArgs& a) {
     csv->stream() << "step,row_distance,col_distance,row_policy,col_policy\n";
   }
   if (!a.json)
-    fmt::print("keepout matrix: {} , row {} v col {}, {} steps, seed {}\n\n{:>10} {:>10} {:>10}  {:<24} {}\n",
+    fmt::print("keepout matrix: {}, row {} v col {}, {} steps, seed {}\n\n{:>10} {:>10} {:>10}  {:<24} {}\n",
                a.game, a.row, a.col, a.steps, a.seed, "step", "row dist", "col dist", "row policy",
                "col policy");
   const auto res = play_matrix(game, *row, *col, a.steps, a.seed, every, [&](const MatrixSample& s) {

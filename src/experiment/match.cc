@@ -69,7 +69,7 @@ std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config
   Checkpoint c = read_checkpoint(path);
   c.agent->learner().set_evaluation(cfg.learn.evaluation);
   if (c.agent->role() != role)
-    throw std::runtime_error(fmt::format("{}: a checkpoint of a {} cannot play {}", path,
+    throw std::runtime_error(fmt::format("{}: the checkpoint is of the {}; it cannot play the {}", path,
                                          to_string(c.agent->role()), to_string(role)));
   if (c.agent->learner().actions() != cfg.game.actions.count)
     throw std::runtime_error(fmt::format("{}: learned with {} actions, the config has actions.count = {}",

@@ -348,7 +348,7 @@ TEST_F(Checkpoints, FilesRoundTripAndMismatchesAreRefused) {
     return std::string("(no error)");
   };
   EXPECT_THAT(error([&] { load_agent("ckpt:" + file, Role::kDefender, cfg, 1); }),
-              HasSubstr("a checkpoint of a attacker cannot play defender"));
+              HasSubstr("the checkpoint is of the attacker; it cannot play the defender"));
   Config other = cfg;
   other.learn.attacker.gamma = 0.9;
   EXPECT_NO_THROW(load_agent("ckpt:" + file, Role::kAttacker, other, 1));  // frozen: settings do not matter

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include <fmt/format.h>
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -219,7 +220,11 @@ std::unique_ptr<FrameSource> open_source(const std::string& source, double fps) 
     // a camera index is /dev/videoN: a few digits (std::stoi would throw a bare "stoi" past int)
     if (source.size() > 4)
       throw std::runtime_error(fmt::format("camera {}: not a camera index (0 to 9999, /dev/video0 on)", source));
+    // OpenCV's back ends each log a warning when there is no such camera;
+    // the error below says it once, in keepout's words
+    const auto level = cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_ERROR);
     cv::VideoCapture cap(std::stoi(source));
+    cv::utils::logging::setLogLevel(level);
     if (!cap.isOpened()) throw std::runtime_error(fmt::format("camera {}: cannot open (is one connected? /dev/video{})", source, source));
     return std::make_unique<CaptureSource>(std::move(cap), "camera " + source, fps);
   }
