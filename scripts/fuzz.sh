@@ -56,6 +56,11 @@ for t in "${targets[@]}"; do
     execs=$(grep -m1 '^stat::number_of_executed_units' "build/fuzz/$t.log" | awk '{print $2}')
     cov=$(grep -E '^#[0-9]+' "build/fuzz/$t.log" | tail -1 | sed -E 's/.*cov: ([0-9]+).*ft: ([0-9]+).*corp: ([0-9]+).*/cov \1, features \2, corpus \3/')
     echo "fuzz $t: ${execs:-?} executions in $(( $(date +%s) - start )) s; $cov; no crash"
+  elif grep -q "libFuzzer: run interrupted" "build/fuzz/$t.log" && [ -z "$(ls -A "$crashes")" ]; then
+    # stopped with SIGINT (a long run cut short): not a finding
+    execs=$(grep -m1 '^stat::number_of_executed_units' "build/fuzz/$t.log" | awk '{print $2}')
+    echo "fuzz $t: interrupted after ${execs:-?} executions in $(( $(date +%s) - start )) s; no crash" >&2
+    status=1
   else
     echo "fuzz.sh: $t FOUND A CRASH (build/fuzz/$t.log; input in $crashes/)" >&2
     tail -40 "build/fuzz/$t.log" >&2
