@@ -76,8 +76,9 @@ while IFS= read -r cmd; do
     continue
   fi
   [ "$mode" = list ] && echo "tour: $n: $cmd"
-  # each command echoed, then run in the same shell (an export carries on)
-  script+="echo $(printf '%q' "tour: $n: $cmd")"$'\n'"$cmd"$'\n'
+  # each command echoed, run in the same shell (an export carries on), and timed
+  script+="echo $(printf '%q' "tour: $n: $cmd")"$'\n'"t0=\$SECONDS"$'\n'"$cmd"$'\n'
+  script+="echo \"tour: $n: \$((SECONDS - t0)) s\""$'\n'
 done < <(commands "$dir")
 [ "$n" -gt 0 ] || { echo "tour.sh: no commands found under '## A short tour' in $dir/README.md" >&2; exit 1; }
 [ "$mode" = list ] && exit 0
