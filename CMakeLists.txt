@@ -278,6 +278,15 @@ else()
   message(STATUS "the Python module is not built (apt-get install pybind11-dev python3-dev python3-numpy)")
 endif()
 
+# the README's tour, top to bottom as written, in a fresh clone of this
+# checkout's HEAD with this build linked in (scripts/tour.sh); it needs every
+# front end, so only where all are built
+find_program(GIT_EXECUTABLE git)
+if(NOT KEEPOUT_SANITIZE AND GIT_EXECUTABLE AND TARGET keepout_python AND TARGET keepout_robot_cli)
+  add_test(NAME Tour.ReadmeRunsTopToBottom COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/tour.sh --clone ${CMAKE_BINARY_DIR})
+  set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900)
+endif()
+
 # micro-benchmarks (Google Benchmark); not part of the tests
 find_package(benchmark QUIET)
 if(benchmark_FOUND)
