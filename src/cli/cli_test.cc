@@ -692,7 +692,8 @@ TEST(Cli, RenderGifHasOneFramePerFourTicks) {
   const fs::path replay = record_replay("keepout_render.jsonl", 2), gif = temp("keepout_render.gif");
   const keepout::Replay r = keepout::read_replay(replay.string());
   int expected = 0;
-  for (const auto& t : r.trials) expected += static_cast<int>((t.frames.size() + 3) / 4);  // 25 fps of 10 ms ticks
+  // 25 fps of 10 ms ticks: every fourth tick, and the last of each trial (its outcome)
+  for (const auto& t : r.trials) expected += static_cast<int>((t.frames.size() + 3) / 4 + ((t.frames.size() - 1) % 4 != 0));
   const Result out = keepout("render " + replay.string() + " -o " + gif.string());
   ASSERT_EQ(out.code, 0) << out.out;
   FILE* p = popen(("ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames "
@@ -706,15 +707,20 @@ TEST(Cli, RenderGifHasOneFramePerFourTicks) {
 }
 
 TEST(Cli, RenderPngFramesAndErrors) {
-  const fs::path replay = record_replay("keepout_render2.jsonl", 1), dir = temp("keepout_frames"), png = temp("keepout_one.png");
+  const fs::path replay = record_replay("keepout_render2.jsonl", 2), dir = temp("keepout_frames"), png = temp("keepout_one.png");
   fs::remove_all(dir);
   const keepout::Replay r = keepout::read_replay(replay.string());
   ASSERT_EQ(keepout("render " + replay.string() + " -o " + dir.string() + " --fps 10").code, 0);
   int n = 0;
   for (const auto& e : fs::directory_iterator(dir)) n += e.path().extension() == ".png";
-  EXPECT_EQ(n, static_cast<int>((r.trials[0].frames.size() + 9) / 10));
+  // every tenth tick and the last tick of each trial, where its outcome shows
+  int expected = 0;
+  for (const auto& t : r.trials) expected += static_cast<int>((t.frames.size() + 9) / 10 + ((t.frames.size() - 1) % 10 != 0));
+  EXPECT_EQ(n, expected);
   ASSERT_EQ(keepout("render " + replay.string() + " -o " + png.string()).code, 0);
   EXPECT_EQ(slurp(png).substr(1, 3), "PNG");
+  // the .png is the last frame of the whole replay: the folder's last frame
+  EXPECT_TRUE(slurp(png) == slurp(dir / fmt::format("frame_{:05}.png", n - 1)));
   // a damaged replay names its line
   std::string text = slurp(replay);
   const auto second = text.find('\n') + 1;

@@ -113,6 +113,15 @@ bool is_frame_name(const std::string& name) {
          std::all_of(name.begin() + 6, name.begin() + 11, [](char c) { return c >= '0' && c <= '9'; });
 }
 
+// the frames drawn of a trial of n ticks: every step-th, and always the last,
+// which shows how the trial ended (stepping alone could skip it)
+std::vector<std::size_t> frames_of(std::size_t n, std::size_t step) {
+  std::vector<std::size_t> out;
+  for (std::size_t f = 0; f < n; f += step) out.push_back(f);
+  if (n > 0 && out.back() != n - 1) out.push_back(n - 1);
+  return out;
+}
+
 // A folder of frames, frame_00000.png on: drawn into a folder beside it and
 // moved in only when all are written, replacing the frames of an earlier
 // render (whose extra frames would otherwise outlive it); other files stay.
@@ -136,9 +145,9 @@ int write_frames(const Replay& replay, const std::vector<std::size_t>& trials, s
   fs::create_directory(tmp);
   int frames = 0;
   for (std::size_t t : trials)
-    for (std::size_t f = 0; f < replay.trials[t].frames.size(); f += step, ++frames) {
+    for (std::size_t f : frames_of(replay.trials[t].frames.size(), step)) {
       draw(replay_scene(replay, t, f, trail), o, canvas);
-      write_png(canvas, (tmp / fmt::format("frame_{:05}.png", frames)).string());
+      write_png(canvas, (tmp / fmt::format("frame_{:05}.png", frames++)).string());
     }
   fs::create_directories(folder);
   for (const auto& e : fs::directory_iterator(folder))
@@ -162,17 +171,18 @@ int render(const RenderArgs& a) {
   const std::filesystem::path out(a.out);
   const std::string ext = out.extension().string();
   int frames = 0;
-  if (ext == ".png") {  // one picture: the last frame of the (first) chosen trial
-    const std::size_t t = trials.front();
+  if (ext == ".png") {  // one picture: the last frame of the last chosen trial, where the replay ends
+    const std::size_t t = trials.back();
     draw(replay_scene(replay, t, replay.trials[t].frames.size() - 1, a.trail), o, canvas);
     write_png(canvas, a.out);
     frames = 1;
   } else if (ext == ".gif" || ext == ".mp4") {
     Ffmpeg ff(a.out, canvas.width(), canvas.height(), a.fps);
     for (std::size_t t : trials)
-      for (std::size_t f = 0; f < replay.trials[t].frames.size(); f += step, ++frames) {
+      for (std::size_t f : frames_of(replay.trials[t].frames.size(), step)) {
         draw(replay_scene(replay, t, f, a.trail), o, canvas);
         ff.frame(canvas);
+        ++frames;
       }
     ff.finish();
   } else if (ext.empty()) {  // a folder of frames
