@@ -58,10 +58,14 @@ class Canvas {
 struct RenderOptions {
   double px_per_mm = 0.25;
   int margin_px = 16;
-  int panel_px = 96;  // the text and probability panel under the arena (0: none)
+  int panel_px = 170;  // the text and probability panel under the arena (0: none)
   bool trails = true;
   bool action_lines = true;
 };
+
+// the action-probability strip in the panel: its top below the panel's two
+// lines of text, each bar's width and full height (a probability of 1)
+inline constexpr int kStripTopPx = 40, kStripBarPx = 22, kStripHeightPx = 72;
 
 // one moment of a trial, as drawn
 struct Scene {

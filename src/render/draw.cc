@@ -130,20 +130,29 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
           14, colors::kText);
   if (!scene.status.empty()) cv.text(o.margin_px, y0 + 34, scene.status, 12, {180, 180, 180});
   if (!scene.help.empty()) cv.text(o.margin_px, y0 + o.panel_px - 8, scene.help, 11, {150, 150, 150});
-  // the policy of each learner: one bar per action point
+  // the policy of each learner, below the text: a bar per action point with
+  // its probability over it (".42") and the point's number under it; the
+  // chosen action's bar in the chosen colour
   int x = cv.width() - o.margin_px;
   for (auto it = scene.robots.rbegin(); it != scene.robots.rend(); ++it) {
     if (it->probabilities.empty()) continue;
     const int k = static_cast<int>(it->probabilities.size());
-    const int bar = 9, gap = 2, height = std::max(10, o.panel_px - 60);
-    x -= std::max(k * (bar + gap), 130);
+    const int bar = kStripBarPx, gap = 5, top = y0 + kStripTopPx, height = kStripHeightPx;
+    x -= std::max(k * (bar + gap), 150);
     for (int a = 0; a < k; ++a) {
-      const int h = static_cast<int>(std::lround(it->probabilities[static_cast<std::size_t>(a)] * height));
+      const double pa = it->probabilities[static_cast<std::size_t>(a)];
+      const int h = static_cast<int>(std::lround(pa * height));
+      const int bx = x + a * (bar + gap);
       const Rgba c = a == it->action ? colors::kChosen : role_color(it->role);
-      cv.fill_rect(x + a * (bar + gap), y0 + 4 + height - h, bar, h, c);
-      cv.fill_rect(x + a * (bar + gap), y0 + 4 + height, bar, 1, {90, 90, 90});
+      cv.fill_rect(bx, top + 12 + height - h, bar, h, c);
+      cv.fill_rect(bx, top + 12 + height, bar, 1, {90, 90, 90});
+      std::string num = fmt::format("{:.2f}", pa);
+      if (num.starts_with("0.")) num.erase(0, 1);  // .42
+      cv.text(bx, top + 12 + height - h - 3, num, 10, colors::kText);
+      cv.text(bx + bar / 3, top + 12 + height + 12, std::to_string(a), 10, {150, 150, 150});
     }
-    cv.text(x, y0 + height + 20, fmt::format("{} {}", to_string(it->role), it->agent), 11, colors::kText);
+    cv.text(x, top + 12 + height + 26, fmt::format("{} {}: P(action)", to_string(it->role), it->agent), 11,
+            colors::kText);
     x -= 16;
   }
 }

@@ -81,7 +81,7 @@ TEST(Render, HandBuiltWorldLandsWhereItShould) {
   RenderOptions o;
   Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
   EXPECT_EQ(c.width(), 2800 / 4 + 32);
-  EXPECT_EQ(c.height(), 2300 / 4 + 32 + 96);
+  EXPECT_EQ(c.height(), 2300 / 4 + 32 + 170);
   draw(s, o, c);
   auto at = [&](Vec2 mm) {
     const Vec2 p = to_pixels(s.sim, o, mm);
@@ -100,6 +100,27 @@ TEST(Render, HandBuiltWorldLandsWhereItShould) {
   EXPECT_TRUE(near(at({200.0, 2100.0}), colors::kField, 2));
   // y points up: a robot near the top wall is drawn near the top of the picture
   EXPECT_LT(to_pixels(s.sim, o, {100, 2200}).y, to_pixels(s.sim, o, {100, 100}).y);
+}
+
+// a learner's policy under the arena: a bar per action, as tall as its
+// probability, the chosen one in the chosen colour
+TEST(Render, ActionProbabilityStripShowsThePolicy) {
+  Scene s = hand_scene();
+  s.robots[0].probabilities = {0.1, 0.1, 0.1, 0.1, 0.1, 0.5, 0.0};  // action 5 chosen
+  RenderOptions o;
+  Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
+  draw(s, o, c);
+  const int k = 7, bar = kStripBarPx, gap = 5;
+  const int x0 = c.width() - o.margin_px - std::max(k * (bar + gap), 150);
+  const int y0 = static_cast<int>(std::lround(s.sim.arena_height_mm * o.px_per_mm)) + 2 * o.margin_px;
+  const int base = y0 + kStripTopPx + 12 + kStripHeightPx;  // the bars' foot
+  auto column = [&](int a, int dy) { return c.at(x0 + a * (bar + gap) + bar / 2, base - dy); };
+  EXPECT_TRUE(near(column(5, 2), colors::kChosen));
+  EXPECT_TRUE(near(column(5, kStripHeightPx / 2 - 3), colors::kChosen));  // 0.5 of the height
+  EXPECT_FALSE(near(column(5, kStripHeightPx / 2 + 8), colors::kChosen));
+  EXPECT_TRUE(near(column(0, 2), colors::kAttacker));
+  EXPECT_FALSE(near(column(0, kStripHeightPx / 10 + 14), colors::kAttacker));  // 0.1: short, its number over it
+  EXPECT_FALSE(near(column(6, 2), colors::kAttacker));  // 0: no bar
 }
 
 TEST(Render, PngRoundTripsThroughLibpng) {
