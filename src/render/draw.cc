@@ -130,6 +130,26 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
           14, colors::kText);
   if (!scene.status.empty()) cv.text(o.margin_px, y0 + 34, scene.status, 12, {180, 180, 180});
   if (!scene.help.empty()) cv.text(o.margin_px, y0 + o.panel_px - 8, scene.help, 11, {150, 150, 150});
+  // what the marks are, each beside a small copy of it
+  {
+    const Rgba grey{170, 170, 170}, c = colors::kAttacker;
+    int lx = o.margin_px;
+    const int ly = y0 + 64;
+    cv.line(lx, ly - 4, lx + 24, ly - 4, 1, with_alpha(c, 110));
+    for (int i = 0; i < 3; ++i) cv.fill_circle(lx + 2 + 10 * i, ly - 4, 3, with_alpha(c, 170));
+    lx += 30 + cv.text(lx + 30, ly, "action line", 10, grey) + 14;
+    cv.fill_circle(lx + 5, ly - 4, 5, colors::kChosen);
+    lx += 14 + cv.text(lx + 14, ly, "chosen point", 10, grey);
+    const int ly2 = ly + 18;
+    lx = o.margin_px;
+    cv.ring(lx + 6, ly2 - 4, 7, 2, c);
+    lx += 18 + cv.text(lx + 18, ly2, "where it heads", 10, grey);
+    const int ly3 = ly2 + 18;
+    lx = o.margin_px;
+    cv.line(lx, ly3 - 4, lx + 10, ly3 - 4, 2, {255, 255, 255});
+    cv.line(lx + 10, ly3 - 4, lx + 24, ly3 - 4, 1, {255, 255, 255, 150});
+    cv.text(lx + 30, ly3, "heading, and where it will be in 0.25 s", 10, grey);
+  }
   // the policy of each learner, below the text: a bar per action point with
   // its probability over it (".42") and the point's number under it; the
   // chosen action's bar in the chosen colour
