@@ -179,8 +179,15 @@ TEST(ReadReplay, ReadsWhatTheWriterWrote) {
   EXPECT_EQ(r.trials[0].frames.front().robots.size(), 2u);
   EXPECT_FALSE(r.trials[0].outcome.empty());
   EXPECT_EQ(r.actions.line_length_factor, 3.0);
+  // the score: the trials before it, and on its last tick its own outcome too (as the viewer counts)
+  EXPECT_EQ(replay_scene(r, 1, 0).attacker_wins + replay_scene(r, 1, 0).defender_wins, 1);
+  EXPECT_EQ(replay_scene(r, 0, r.trials[0].frames.size() - 2).attacker_wins +
+                replay_scene(r, 0, r.trials[0].frames.size() - 2).defender_wins, 0);
+  const Scene end0 = replay_scene(r, 0, r.trials[0].frames.size() - 1);
+  EXPECT_EQ(end0.attacker_wins, r.trials[0].outcome == "attacker_wins" ? 1 : 0);
+  EXPECT_EQ(end0.attacker_wins + end0.defender_wins, 1);
   const Scene s = replay_scene(r, 1, r.trials[1].frames.size() - 1);
-  EXPECT_EQ(s.attacker_wins + s.defender_wins, 1);
+  EXPECT_EQ(s.attacker_wins + s.defender_wins, 2);
   EXPECT_EQ(s.robots[0].line.size(), 7u);
   EXPECT_THAT(s.status, HasSubstr("outcome"));
 }

@@ -12,7 +12,9 @@ Scene replay_scene(const Replay& replay, std::size_t trial, std::size_t frame, i
   s.sim = replay.sim;
   s.trial = t.index;
   s.time_s = f.time_s;
-  for (std::size_t i = 0; i < trial; ++i) {
+  // the score so far: on a trial's last tick its own outcome counts, as in the live viewer
+  const bool last = frame + 1 == t.frames.size();
+  for (std::size_t i = 0; i < trial + (last ? 1 : 0); ++i) {
     if (replay.trials[i].outcome == "attacker_wins") ++s.attacker_wins;
     else if (!replay.trials[i].outcome.empty()) ++s.defender_wins;
   }
