@@ -36,6 +36,8 @@ std::vector<Detection> detect_markers(const cv::Mat& image);
 // a marker's picture, `side` pixels square with a one-cell black border and,
 // around it, `quiet` pixels of white
 cv::Mat marker_image(int id, int side, int quiet = 0);
+// marker_image with its id printed small in the foot of the margin, for keepout track --write-markers
+cv::Mat printable_marker(int id, int side, int quiet);
 constexpr int kMaxMarkerId = 49;
 
 // pixels to field millimetres, a plane-to-plane homography

@@ -76,10 +76,10 @@ int write_markers(const std::string& dir) {
   for (int i = 10; i < 18; ++i) ids.push_back(i);
   for (int id : ids) {
     const std::string path = (std::filesystem::path(dir) / fmt::format("marker_{:02d}.png", id)).string();
-    if (!cv::imwrite(path, vision::marker_image(id, 600, 100)))
+    if (!cv::imwrite(path, vision::printable_marker(id, 600, 100)))
       throw std::runtime_error(fmt::format("{}: cannot write", path));
   }
-  fmt::print("wrote {} markers (4x4 dictionary, 600 px and a 100 px white margin) to {}: print the black square "
+  fmt::print("wrote {} markers (4x4 dictionary, 600 px and a 100 px white margin, the id in small print) to {}: print the black square "
              "at the side configured (camera.marker_mm, 120 mm by default; corner markers 160 mm)\n",
              ids.size(), dir);
   return 0;

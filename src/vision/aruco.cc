@@ -1,6 +1,7 @@
 // The one file that calls OpenCV's ArUco API: in OpenCV 4.7 it moved from the
 // contrib module (cv::aruco::detectMarkers, drawMarker) into objdetect
 // (cv::aruco::ArucoDetector, generateImageMarker). Debian 12 ships 4.6.
+#include <fmt/format.h>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -48,6 +49,17 @@ cv::Mat marker_image(int id, int side, int quiet) {
   cv::Mat m;
   cv::aruco::drawMarker(dictionary(), id, side, m, 1);
   if (quiet > 0) cv::copyMakeBorder(m, m, quiet, quiet, quiet, quiet, cv::BORDER_CONSTANT, cv::Scalar(255));
+  return m;
+}
+
+cv::Mat printable_marker(int id, int side, int quiet) {
+  cv::Mat m = marker_image(id, side, quiet);
+  // its id in small grey print at the foot of the white margin, clear of the
+  // square (the margin the detector needs stays white around it)
+  const std::string label = fmt::format("keepout marker {} (ArUco 4x4_50)", id);
+  const double scale = std::max(0.3, quiet / 220.0);
+  cv::putText(m, label, cv::Point(quiet / 4, m.rows - quiet / 4), cv::FONT_HERSHEY_SIMPLEX, scale,
+              cv::Scalar(150), 1, cv::LINE_AA);
   return m;
 }
 

@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 
 #include <fmt/format.h>
 #include <opencv2/core/utils/logger.hpp>
@@ -246,17 +247,33 @@ std::unique_ptr<FrameSource> open_source(const std::string& source, double fps) 
   return std::make_unique<CaptureSource>(std::move(cap), source, fps);
 }
 
+namespace {
+
+// text with its baseline at `at`, moved inside the image so that none of it is cut off
+void put_label(cv::Mat& out, const std::string& text, cv::Point at, double scale, const cv::Scalar& colour) {
+  int base = 0;
+  const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &base);
+  at.x = std::clamp(at.x, 2, std::max(2, out.cols - size.width - 2));
+  at.y = std::clamp(at.y, size.height + 2, std::max(size.height + 2, out.rows - base - 2));
+  cv::putText(out, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv::LINE_AA);
+}
+
+}  // namespace
+
 cv::Mat overlay(const cv::Mat& frame, const std::vector<Detection>& seen, const Tracker& tracker,
                 const FieldCalibration& cal) {
   cv::Mat out;
   if (frame.channels() == 1) cv::cvtColor(frame, out, cv::COLOR_GRAY2BGR);
   else out = frame.clone();
+  // each marker's outline and id above it; a track's label goes under its marker, so neither covers the other
+  std::map<int, cv::Rect> boxes;
   for (const Detection& d : seen) {
     std::vector<cv::Point> poly;
     for (Vec2 p : d.corners) poly.push_back(to_point(p));
+    const cv::Rect box = cv::boundingRect(poly);
+    boxes[d.id] = box;
     cv::polylines(out, poly, true, cv::Scalar(0, 200, 0), 2, cv::LINE_AA);
-    cv::putText(out, std::to_string(d.id), poly[0] + cv::Point(0, -4), cv::FONT_HERSHEY_SIMPLEX, 0.5,
-                cv::Scalar(0, 200, 0), 1, cv::LINE_AA);
+    put_label(out, std::to_string(d.id), {box.x, box.y - 5}, 0.5, cv::Scalar(0, 200, 0));
   }
   if (!cal.valid()) return out;
   for (std::size_t i = 0; i < tracker.tracks().size(); ++i) {
@@ -268,8 +285,9 @@ cv::Mat overlay(const cv::Mat& frame, const std::vector<Detection>& seen, const 
     const cv::Point p = to_point(cal.to_image(s.pos));
     cv::circle(out, p, 6, colour, 2, cv::LINE_AA);
     cv::arrowedLine(out, p, to_point(cal.to_image(s.pos + s.vel * 0.5)), colour, 2, cv::LINE_AA);
-    cv::putText(out, fmt::format("#{} {}", tracker.markers()[i], to_string(s.status)), p + cv::Point(8, 16),
-                cv::FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv::LINE_AA);
+    const auto box = boxes.find(tracker.markers()[i]);
+    const cv::Point at = box != boxes.end() ? cv::Point(box->second.x, box->second.br().y + 16) : p + cv::Point(8, 20);
+    put_label(out, fmt::format("#{} {}", tracker.markers()[i], to_string(s.status)), at, 0.45, colour);
   }
   return out;
 }

@@ -34,6 +34,39 @@ TEST(Vision, MarkersAreDetectedWithTheirIds) {
   EXPECT_NEAR(d[0].corners[0].y, 60, 1.0);
 }
 
+// a printed marker carries its id in small print in its margin, and is still read as that id
+TEST(Vision, PrintableMarkersCarryTheirIdAndAreStillRead) {
+  const cv::Mat m = printable_marker(13, 600, 100);
+  ASSERT_EQ(m.rows, 800);
+  const auto d = detect_markers(m);
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d[0].id, 13);
+  // grey print in the foot of the margin, white above it up to the square
+  EXPECT_GT(cv::countNonZero(m(cv::Rect(0, 740, 800, 60)) < 200), 50);
+  EXPECT_EQ(cv::countNonZero(m(cv::Rect(0, 700, 800, 30)) < 200), 0);
+  EXPECT_EQ(cv::countNonZero(marker_image(13, 600, 100)(cv::Rect(0, 740, 800, 60)) < 200), 0);
+}
+
+// the overlay's id of a marker at the image's top edge is drawn inside the
+// image, over the marker's top (above it, where it goes, there is no room:
+// it was drawn off the image)
+TEST(Vision, OverlayLabelsStayInsideTheImage) {
+  cv::Mat img(300, 300, CV_8UC1, cv::Scalar(255));
+  marker_image(3, 100, 6).copyTo(img(cv::Rect(184, 0, 112, 112)));  // the square's top at y = 6
+  const auto seen = detect_markers(img);
+  ASSERT_EQ(seen.size(), 1u);
+  const Tracker tracker(TrackerConfig{}, {10});
+  const cv::Mat out = overlay(img, seen, tracker, FieldCalibration{});
+  // green pixels inside the square, clear of its green outline: the label
+  int green = 0;
+  for (int y = 9; y < 40; ++y)
+    for (int x = 193; x < 285; ++x) {
+      const cv::Vec3b p = out.at<cv::Vec3b>(y, x);
+      green += p[1] > 100 && p[1] > p[0] + 60 && p[1] > p[2] + 60;
+    }
+  EXPECT_GT(green, 5);  // 14 here; 0 when it was drawn above the image
+}
+
 TEST(Vision, CalibrationFromTheFourCornerMarkers) {
   SyntheticCamera cam(tilted(), kW, kH);
   const cv::Mat frame = cam.render({}, 0.0);
