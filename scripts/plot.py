@@ -1,6 +1,6 @@
 """keepout plot: draws a results database (run by `keepout plot`, Debian's python3-matplotlib).
 
-argv: DIR DB OUT.png WIDTH_PX HEIGHT_PX. DIR holds what `keepout export` writes
+argv: DIR DB OUT WIDTH_PX HEIGHT_PX [FORMAT: png, svg or pdf]. DIR holds what `keepout export` writes
 (experiments.csv, cells.csv, runs.csv, blocks.csv) and config.toml, the first
 experiment's config; DB is named in messages only, the database is read by
 keepout alone. keepout plot passes a temporary for OUT and renames it when this
@@ -49,6 +49,46 @@ def parse_grid(text):
     return out
 
 
+# a config key in words, with its unit (docs/MODEL.md)
+KEY_WORDS = {
+    "reward.kind": "reward",
+    "attacker.max_speed_mm_s": "attacker's top speed (mm/s)",
+    "defender.max_speed_mm_s": "defender's top speed (mm/s)",
+    "start.angular_separation_deg": "angle between the starts (degrees)",
+    "rules.time_limit_s": "time limit (s)",
+}
+UNITS = (("_mm_s", "mm/s"), ("_deg", "degrees"), ("_mm", "mm"), ("_s", "s"))
+
+
+def key_words(key):
+    if key in KEY_WORDS:
+        return KEY_WORDS[key]
+    name = key.rsplit(".", 1)[-1]
+    for suffix, unit in UNITS:
+        if name.endswith(suffix):
+            return f"{key[: -len(suffix)].replace('_', ' ')} ({unit})"
+    return key.replace("_", " ")
+
+
+def value_words(value):
+    """a grid value as a label: no TOML quotes, a [min, max] range of one value as that value"""
+    v = value.strip().strip("'\"")
+    if v.startswith("[") and v.endswith("]"):
+        parts = [p.strip() for p in v[1:-1].split(",")]
+        if len(parts) == 2 and parts[0] == parts[1]:
+            return parts[0]
+    return v
+
+
+def fitted_ylim(ax, lows, highs):
+    """a y range fitted to the data (and the 0.5 line), within [0, 1]"""
+    lo = min([0.5] + [x for x in lows if not math.isnan(x)])
+    hi = max([0.5] + [x for x in highs if not math.isnan(x)])
+    pad = max(0.03, 0.08 * (hi - lo))
+    ax.set_ylim(max(0.0, lo - pad), min(1.0, hi + pad))
+    ax.axhline(0.5, color="grey", lw=0.5, ls="--")
+
+
 def read_table(folder, name):
     with open(os.path.join(folder, f"{name}.csv"), newline="", encoding="utf-8") as f:
         return list(csv.DictReader(f))
@@ -56,6 +96,7 @@ def read_table(folder, name):
 
 def main():
     folder, db, out, width, height = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
+    fmt = sys.argv[6] if len(sys.argv) > 6 else "png"
     experiments = read_table(folder, "experiments")
     if not experiments:
         sys.exit(f"{db}: no experiment in this database")
@@ -130,14 +171,17 @@ def main():
             trials = int(b["trials"])
             curves.setdefault(int(b["cell"]), {}).setdefault(int(b["first_trial"]) + trials, []).append(
                 int(b["attacker_wins"]) / trials)
+        lows, highs = [], []
         for cell, points in sorted(curves.items()):
             xs = sorted(points)
             mh = [mean_ci(points[x]) for x in xs]
             m = [a for a, _ in mh]
             ax2.plot(xs, m, label=label(cells[cell]))
             ax2.fill_between(xs, [a - h for a, h in mh], [a + h for a, h in mh], alpha=0.2)
+            lows += [a - h for a, h in mh]
+            highs += [a + h for a, h in mh]
         ax2.set_xscale("log")
-        ax2.set_ylim(0, 1)
+        fitted_ylim(ax2, lows, highs)
         ax2.set_xlabel("trials (learning)")
         ax2.set_ylabel("attacker win fraction per block")
         ax2.set_title("learning curves, 95% bands", fontsize=9)
@@ -145,7 +189,7 @@ def main():
     elif len(axes) == 1:
         ax = fig.add_subplot(1, 1, 1)
         key, values = axes[0]
-        groups = {}
+        groups, lows, highs = {}, [], []
         for c in cells.values():
             groups.setdefault(base(c), {})[c["grid"][0][1]] = mean_ci(c["fractions"]) + (short(c),)
         for g, pts in groups.items():
@@ -154,14 +198,16 @@ def main():
             m = [pts[v][0] for v in xs]
             h = [pts[v][1] for v in xs]
             ax.errorbar(at, m, yerr=h, capsize=3, marker="o", label=g)
+            lows += [a - b for a, b in zip(m, h)]
+            highs += [a + b for a, b in zip(m, h)]
             for a, v in zip(at, xs):
                 if pts[v][2]:
                     ax.annotate(pts[v][2].strip(" ()"), (a, pts[v][0]), fontsize=6, xytext=(4, 4),
                                 textcoords="offset points")
-        ax.set_xticks(range(len(values)), values, fontsize=8)
-        ax.set_xlabel(key)
-        ax.set_ylim(0, 1)
-        ax.set_ylabel("attacker win fraction")
+        ax.set_xticks(range(len(values)), [value_words(v) for v in values], fontsize=8)
+        ax.set_xlabel(key_words(key))
+        fitted_ylim(ax, lows, highs)
+        ax.set_ylabel("attacker win fraction (mean of seeds, 95% t)")
         ax.legend(fontsize=7)
     else:
         order = sorted(range(len(axes)), key=lambda i: len(axes[i][1]))
@@ -174,7 +220,9 @@ def main():
         n = len(panels)
         cols = min(n, 3)
         rows = math.ceil(n / cols)
-        for p, (pkey, vals) in enumerate(sorted(panels.items())):
+        # panels in the order of the config's values ((a) terminal before (b) shaped), not alphabetical
+        rank = lambda pkey: (pkey[0],) + tuple(axes[i][1].index(v) for i, v in zip(panel_axes, pkey[1:]))  # noqa: E731
+        for p, (pkey, vals) in enumerate(sorted(panels.items(), key=lambda kv: rank(kv[0]))):
             ax = fig.add_subplot(rows, cols, p + 1)
             ys, xs = axes[yi][1], axes[xi][1]
             grid = [[vals.get((y, x), (float("nan"), ""))[0] for x in xs] for y in ys]
@@ -185,16 +233,17 @@ def main():
                     if not math.isnan(grid[r][q]):
                         star = "*" if vals[(y, x)][1] else ""
                         ax.text(q, r, f"{grid[r][q]:.2f}{star}", ha="center", va="center", fontsize=6)
-            ax.set_xticks(range(len(xs)), xs, fontsize=6, rotation=30)
-            ax.set_yticks(range(len(ys)), ys, fontsize=6)
-            ax.set_xlabel(axes[xi][0], fontsize=7)
-            ax.set_ylabel(axes[yi][0], fontsize=7)
-            extra = ", ".join(f"{axes[i][0]}={v}" for i, v in zip(panel_axes, pkey[1:]))
+            ax.set_xticks(range(len(xs)), [value_words(v) for v in xs], fontsize=6, rotation=30)
+            ax.set_yticks(range(len(ys)), [value_words(v) for v in ys], fontsize=6)
+            ax.set_xlabel(key_words(axes[xi][0]), fontsize=7)
+            ax.set_ylabel(key_words(axes[yi][0]), fontsize=7)
+            extra = ", ".join(f"({'abcdefgh'[axes[i][1].index(v)]}) {key_words(axes[i][0])}: {value_words(v)}"
+                              for i, v in zip(panel_axes, pkey[1:]))
             ax.set_title(pkey[0] + (f"\n{extra}" if extra else ""), fontsize=7)
         fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction" + (
             f" (* fewer than {planned} runs)" if done < total else ""))
     fig.suptitle(f"{title}\n{caption}", fontsize=9)
-    fig.savefig(out, dpi=dpi, format="png")
+    fig.savefig(out, dpi=dpi, format=fmt)
 
 
 if __name__ == "__main__":

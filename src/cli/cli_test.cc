@@ -536,6 +536,15 @@ TEST(Cli, ExperimentJsonExportAndPlot) {
   EXPECT_EQ(be32(16), 900u);  // IHDR width
   EXPECT_EQ(be32(20), 400u);  // IHDR height
   EXPECT_NE(keepout("plot /nonexistent.db -o x.png").code, 0);
+  // figures for a paper: the format is the extension
+  const fs::path svg = temp("keepout_e2e.svg"), pdf = temp("keepout_e2e.pdf");
+  ASSERT_EQ(keepout("plot " + db.string() + " -o " + svg.string()).code, 0);
+  EXPECT_THAT(slurp(svg).substr(0, 200), HasSubstr("<svg"));
+  ASSERT_EQ(keepout("plot " + db.string() + " -o " + pdf.string()).code, 0);
+  EXPECT_EQ(slurp(pdf).substr(0, 5), "%PDF-");
+  EXPECT_THAT(keepout("plot " + db.string() + " -o x.jpg").out, HasSubstr("write .png, .svg or .pdf"));
+  fs::remove(svg);
+  fs::remove(pdf);
   remove_db(db);
   fs::remove_all(csv);
   fs::remove(png);

@@ -4,6 +4,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -85,6 +87,11 @@ int plot(const std::string& db, const std::string& out, int width, int height) {
   const auto first = store.first_experiment();
   if (!first) throw std::runtime_error(fmt::format("{}: no experiment in this database", db));
   const OutputTarget target = output_target(out);
+  // the format is the output's extension: a picture (.png) or a figure for a paper (.svg, .pdf)
+  std::string ext = std::filesystem::path(out).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext != ".png" && ext != ".svg" && ext != ".pdf")
+    throw std::invalid_argument(fmt::format("plot: {}: write .png, .svg or .pdf (the extension is the format)", out));
   if (access(kPython, X_OK) != 0 ||
       run_python({kPython, "-c", "import matplotlib, tomllib"}) != 0)
     throw std::runtime_error(
@@ -100,8 +107,9 @@ int plot(const std::string& db, const std::string& out, int width, int height) {
     if (!f.flush()) throw std::runtime_error(fmt::format("{}: cannot write the plot's inputs", path));
   }
   // the script draws into a temporary beside the output, renamed only when it succeeds
-  const std::string png = target.through ? target.path : temporary_beside(target.path, ".png");
-  const int rc = run_python({kPython, script, tmp.path, db, png, std::to_string(width), std::to_string(height)});
+  const std::string png = target.through ? target.path : temporary_beside(target.path, ext);
+  const int rc = run_python({kPython, script, tmp.path, db, png, std::to_string(width), std::to_string(height),
+                             ext.substr(1)});
   if (rc != 0) {
     if (!target.through) std::filesystem::remove(png);
     throw std::runtime_error(fmt::format("the plot script failed for {} (exit {})", db, rc));
@@ -123,12 +131,12 @@ Action add_export(CLI::App& app) {
 }
 
 Action add_plot(CLI::App& app) {
-  auto* sub = app.add_subcommand("plot", "plot a results database to PNG (matplotlib)");
+  auto* sub = app.add_subcommand("plot", "plot a results database to PNG, SVG or PDF (matplotlib)");
   auto db = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto size = std::make_shared<std::pair<int, int>>(1200, 500);
   sub->add_option("db", *db, "results database")->required();
-  sub->add_option("-o,--output", *out, "PNG file to write")->required();
+  sub->add_option("-o,--output", *out, "the figure to write: .png, .svg or .pdf")->required();
   sub->add_option("--width", size->first, "pixels")->check(CLI::Range(200, 8000))->capture_default_str();
   sub->add_option("--height", size->second, "pixels")->check(CLI::Range(200, 8000))->capture_default_str();
   return [sub, db, out, size]() { return sub->parsed() ? plot(*db, *out, size->first, size->second) : -1; };
