@@ -284,7 +284,8 @@ endif()
 find_program(GIT_EXECUTABLE git)
 if(NOT KEEPOUT_SANITIZE AND GIT_EXECUTABLE AND TARGET keepout_python AND TARGET keepout_robot_cli)
   add_test(NAME Tour.ReadmeRunsTopToBottom COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/tour.sh --clone ${CMAKE_BINARY_DIR})
-  set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900)
+  # the longest test: started first, so that the others run beside it
+  set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900 COST 10000)
 endif()
 
 # micro-benchmarks (Google Benchmark); not part of the tests

@@ -55,7 +55,7 @@ CLI::Option* complete_with(CLI::Option* opt, std::vector<std::string> words) {
 }
 
 std::string completion_table(const CLI::App& app, const std::string& path) {
-  std::vector<std::string> subs, opts, valued, files;
+  std::vector<std::string> subs, opts, valued;
   std::string out;
   for (const CLI::App* sub : app.get_subcommands({})) {
     if (sub->get_name().empty()) continue;
