@@ -148,7 +148,9 @@ def main():
         # a short single axis reads better as bars and curves than as a line
         if axes:
             label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}, {c['grid_text']}{short(c)}"  # noqa: E731
-        ax = fig.add_subplot(1, 2, 1)
+        rows = max(1, len({c["protocol"] for c in cells.values()}))
+        grid = fig.add_gridspec(rows, 2)
+        ax = fig.add_subplot(grid[:, 0])
         order = sorted(cells.values(), key=lambda c: (c["grid_text"], c["protocol"], c["attacker"], c["defender"]))
         ms = [mean_ci(c["fractions"]) for c in order]
         ys = range(len(order))
@@ -163,29 +165,35 @@ def main():
         ax.axvline(0.5, color="grey", lw=0.5)
         ax.set_xlabel("attacker win fraction (mean of seeds, 95% t)")
         ax.set_title("per cell (◆ report)", fontsize=9)
-        ax2 = fig.add_subplot(1, 2, 2)
+        # learning curves in small multiples: a panel per protocol, each with its own legend
         curves = {}
         for b in mine("blocks"):
-            if b["phase"] == "eval":
+            if b["phase"] not in ("online", "train"):  # the frozen evaluations are not learning
                 continue
             trials = int(b["trials"])
             curves.setdefault(int(b["cell"]), {}).setdefault(int(b["first_trial"]) + trials, []).append(
                 int(b["attacker_wins"]) / trials)
-        lows, highs = [], []
-        for cell, points in sorted(curves.items()):
-            xs = sorted(points)
-            mh = [mean_ci(points[x]) for x in xs]
-            m = [a for a, _ in mh]
-            ax2.plot(xs, m, label=label(cells[cell]))
-            ax2.fill_between(xs, [a - h for a, h in mh], [a + h for a, h in mh], alpha=0.2)
-            lows += [a - h for a, h in mh]
-            highs += [a + h for a, h in mh]
-        ax2.set_xscale("log")
-        fitted_ylim(ax2, lows, highs)
-        ax2.set_xlabel("trials (learning)")
-        ax2.set_ylabel("attacker win fraction per block")
-        ax2.set_title("learning curves, 95% bands", fontsize=9)
-        ax2.legend(fontsize=5)
+        protocols = [p for p in ("online", "train-eval") if any(cells[c]["protocol"] == p for c in curves)]
+        for row, protocol in enumerate(protocols):
+            ax2 = fig.add_subplot(grid[row, 1])
+            lows, highs = [], []
+            for cell, points in sorted(curves.items()):
+                if cells[cell]["protocol"] != protocol:
+                    continue
+                xs = sorted(points)
+                mh = [mean_ci(points[x]) for x in xs]
+                m = [a for a, _ in mh]
+                ax2.plot(xs, m, label=label(cells[cell]).removeprefix(protocol + " "))
+                ax2.fill_between(xs, [a - h for a, h in mh], [a + h for a, h in mh], alpha=0.2)
+                lows += [a - h for a, h in mh]
+                highs += [a + h for a, h in mh]
+            ax2.set_xscale("log")
+            fitted_ylim(ax2, lows, highs)
+            ax2.set_xlabel("trials (learning)" if protocol == "train-eval" else "trials")
+            ax2.set_ylabel("attacker win fraction per block", fontsize=7)
+            ax2.set_title(f"learning curves, {protocol}, 95% bands", fontsize=9)
+            n = sum(1 for c in curves if cells[c]["protocol"] == protocol)
+            ax2.legend(fontsize=6, ncol=2 if n > 6 else 1, loc="best")
     elif len(axes) == 1:
         ax = fig.add_subplot(1, 1, 1)
         key, values = axes[0]
