@@ -158,7 +158,11 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
     if (it->probabilities.empty()) continue;
     const int k = static_cast<int>(it->probabilities.size());
     const int bar = kStripBarPx, gap = 5, top = y0 + kStripTopPx, height = kStripHeightPx;
-    x -= std::max(k * (bar + gap), 150);
+    // in teams, the robot's number too: two strips may both be "attacker grawolf"
+    const std::string who = teams ? fmt::format("{} {}", to_string(it->role), it->number) : std::string(to_string(it->role));
+    const std::string label = fmt::format("{} {}: P(action)", who, it->agent);
+    // wide enough for its label too (the font is monospaced: about 0.6 px per pixel of size)
+    x -= std::max(k * (bar + gap), static_cast<int>(label.size()) * 7);
     for (int a = 0; a < k; ++a) {
       const double pa = it->probabilities[static_cast<std::size_t>(a)];
       const int h = static_cast<int>(std::lround(pa * height));
@@ -171,8 +175,7 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
       cv.text(bx, top + 12 + height - h - 3, num, 10, colors::kText);
       cv.text(bx + bar / 3, top + 12 + height + 12, std::to_string(a), 10, {150, 150, 150});
     }
-    cv.text(x, top + 12 + height + 26, fmt::format("{} {}: P(action)", to_string(it->role), it->agent), 11,
-            colors::kText);
+    cv.text(x, top + 12 + height + 26, label, 11, colors::kText);
     x -= 16;
   }
 }

@@ -123,6 +123,47 @@ TEST(Render, ActionProbabilityStripShowsThePolicy) {
   EXPECT_FALSE(near(column(6, 2), colors::kAttacker));  // 0: no bar
 }
 
+// in teams each strip names its robot ("attacker 2 grawolf: P(action)"), and
+// the strips are as wide as their labels: the labels neither touch nor run
+// off the picture (they did, with two learners on a side)
+TEST(Render, TeamStripsNameTheirRobotsAndKeepApart) {
+  Scene s = hand_scene();
+  s.robots.pop_back();  // only the attackers learn
+  s.robots[0].agent = "grawolf";
+  s.robots[0].probabilities = {0.1, 0.1, 0.1, 0.1, 0.1, 0.5, 0.0};
+  Scene::Robot a2 = s.robots[0];
+  a2.number = 2;
+  a2.pos = {2400, 500};
+  s.robots.push_back(a2);
+  RenderOptions o;
+  Canvas c(canvas_width(s.sim, o), canvas_height(s.sim, o));
+  draw(s, o, c);
+  const int y0 = static_cast<int>(std::lround(s.sim.arena_height_mm * o.px_per_mm)) + 2 * o.margin_px;
+  const int baseline = y0 + kStripTopPx + 12 + kStripHeightPx + 26;
+  auto ink = [&](int x) {  // label text in this column
+    for (int y = baseline - 9; y <= baseline + 2; ++y)
+      if (near(c.at(x, y), colors::kText, 60)) return true;
+    return false;
+  };
+  // where each strip starts: its first bar, at the bars' foot (bars are 5 px apart)
+  const int foot = y0 + kStripTopPx + 12 + kStripHeightPx - 2;
+  std::vector<int> starts;
+  for (int x = 0, since = 100; x < c.width(); ++x, ++since) {
+    const Rgba p = c.at(x, foot);
+    if (!near(p, colors::kAttacker) && !near(p, colors::kChosen)) continue;
+    if (since > 10) starts.push_back(x);
+    since = 0;
+  }
+  ASSERT_EQ(starts.size(), 2u);
+  for (int x = starts[1] - 10; x < starts[1]; ++x) EXPECT_FALSE(ink(x)) << "the left label runs up to the right strip, x " << x;
+  int last = -1;
+  for (int x = 0; x < c.width(); ++x)
+    if (ink(x)) last = x;
+  EXPECT_LE(last, c.width() - o.margin_px) << "a label runs into the margin";
+  // two labels of 29 characters, about 7 px each: "attacker 1 grawolf: P(action)"
+  EXPECT_GE(last - starts[0], 29 * 7 + 16 + 29 * 7 - 14);
+}
+
 TEST(Render, PngRoundTripsThroughLibpng) {
   const Scene s = hand_scene();
   RenderOptions o;
