@@ -5,8 +5,10 @@ argv: DIR DB OUT WIDTH_PX HEIGHT_PX [FORMAT: png, svg or pdf]. DIR holds what `k
 experiment's config; DB is named in messages only, the database is read by
 keepout alone. keepout plot passes a temporary for OUT and renames it when this
 script succeeds.
-No sweep: attacker win fractions per cell with 95% intervals (and the report's
-figures), beside the learning curves. One sweep axis: a line per cell. Two:
+No sweep, or one axis of up to three values: attacker win fractions per cell
+with 95% intervals (and the report's figures), beside the learning curves in
+small multiples (a row of panels per protocol, a column per value of the axis,
+a colour per pairing, one legend). One longer sweep axis: a line per pairing. Two:
 a heat map per pairing and protocol. Three: heat maps over the two longest
 axes, one panel per value of the shortest.
 """
@@ -56,6 +58,8 @@ KEY_WORDS = {
     "defender.max_speed_mm_s": "defender's top speed (mm/s)",
     "start.angular_separation_deg": "angle between the starts (degrees)",
     "rules.time_limit_s": "time limit (s)",
+    "learner.attacker.alpha": "attacker's α",
+    "learner.defender.alpha": "defender's α",
 }
 UNITS = (("_mm_s", "mm/s"), ("_deg", "degrees"), ("_mm", "mm"), ("_s", "s"))
 
@@ -104,6 +108,10 @@ def main():
     with open(os.path.join(folder, "config.toml"), "rb") as f:
         config = tomllib.load(f)
     e = config.get("experiment", {})
+    for role in ("attacker", "defender"):  # a swept α may be a multiple of its learner's alpha_scale
+        scale = config.get("learner", {}).get(role, {}).get("alpha_scale")
+        if scale is not None and scale != 1:
+            KEY_WORDS[f"learner.{role}.alpha"] = f"{role}'s α (× {scale:g})"
     report = dict(zip(e.get("pairings", []), e.get("report_attacker_wins", [])))
     report_grid = e.get("report_grid", "")
 
@@ -147,12 +155,19 @@ def main():
     if not axes or (len(axes) == 1 and len(axes[0][1]) <= 3):
         # a short single axis reads better as bars and curves than as a line
         if axes:
-            label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}, {c['grid_text']}{short(c)}"  # noqa: E731
+            label = lambda c: f"{c['protocol']} {c['attacker']} v {c['defender']}, " + ", ".join(  # noqa: E731
+                f"{key_words(k)} = {value_words(v)}" for k, v in c["grid"]) + short(c)
         rows = max(1, len({c["protocol"] for c in cells.values()}))
-        grid = fig.add_gridspec(rows, 2)
+        # the sweep's values (in the config's order): a column of curve panels each
+        values = [""] if not axes else [f"{axes[0][0]}={v}" for v in axes[0][1]]
+        # the bars, the curves and, beside them, one legend for every curve panel
+        grid = fig.add_gridspec(rows, 2 + len(values), width_ratios=[1.25] + [1.6 / len(values)] * len(values) + [0.45])
         ax = fig.add_subplot(grid[:, 0])
-        order = sorted(cells.values(), key=lambda c: (c["grid_text"], c["protocol"], c["attacker"], c["defender"]))
+        # top to bottom: the sweep's values in the config's order, then protocol and pairing
+        rank = lambda c: tuple(axes[i][1].index(v) for i, (_, v) in enumerate(c["grid"]))  # noqa: E731
+        order = sorted(cells.values(), key=lambda c: (rank(c), c["protocol"], c["attacker"], c["defender"]))
         ms = [mean_ci(c["fractions"]) for c in order]
+        shown_report = False
         ys = range(len(order))
         ax.barh(list(ys), [m for m, _ in ms], xerr=[h for _, h in ms], color="#3a7", capsize=3)
         for y, c in zip(ys, order):
@@ -160,12 +175,15 @@ def main():
             at_point = not report_grid or report_grid in [f"{k}={v}" for k, v in c["grid"]]
             if r is not None and not math.isnan(r) and at_point:
                 ax.plot([r], [y], "kD")
+                shown_report = True
         ax.set_yticks(list(ys), [label(c) for c in order], fontsize=8)
+        ax.invert_yaxis()
         ax.set_xlim(0, 1)
         ax.axvline(0.5, color="grey", lw=0.5)
         ax.set_xlabel("attacker win fraction (mean of seeds, 95% t)")
-        ax.set_title("per cell (◆ report)", fontsize=9)
-        # learning curves in small multiples: a panel per protocol, each with its own legend
+        ax.set_title("per cell" + (" (◆ the report's figure)" if shown_report else ""), fontsize=9)
+        # learning curves in small multiples: a row per protocol, a column per
+        # value of the sweep axis, a colour per pairing (one legend for all)
         curves = {}
         for b in mine("blocks"):
             if b["phase"] not in ("online", "train"):  # the frozen evaluations are not learning
@@ -173,27 +191,47 @@ def main():
             trials = int(b["trials"])
             curves.setdefault(int(b["cell"]), {}).setdefault(int(b["first_trial"]) + trials, []).append(
                 int(b["attacker_wins"]) / trials)
+        pairing = lambda c: f"{c['attacker']} v {c['defender']}"  # noqa: E731
+        pairings = sorted({pairing(cells[c]) for c in curves})
+        colour = {p: plt.get_cmap("tab10" if len(pairings) <= 10 else "tab20")(i) for i, p in enumerate(pairings)}
         protocols = [p for p in ("online", "train-eval") if any(cells[c]["protocol"] == p for c in curves)]
         for row, protocol in enumerate(protocols):
-            ax2 = fig.add_subplot(grid[row, 1])
-            lows, highs = [], []
-            for cell, points in sorted(curves.items()):
-                if cells[cell]["protocol"] != protocol:
-                    continue
-                xs = sorted(points)
-                mh = [mean_ci(points[x]) for x in xs]
-                m = [a for a, _ in mh]
-                ax2.plot(xs, m, label=label(cells[cell]).removeprefix(protocol + " "))
-                ax2.fill_between(xs, [a - h for a, h in mh], [a + h for a, h in mh], alpha=0.2)
-                lows += [a - h for a, h in mh]
-                highs += [a + h for a, h in mh]
-            ax2.set_xscale("log")
-            fitted_ylim(ax2, lows, highs)
-            ax2.set_xlabel("trials (learning)" if protocol == "train-eval" else "trials")
-            ax2.set_ylabel("attacker win fraction per block", fontsize=7)
-            ax2.set_title(f"learning curves, {protocol}, 95% bands", fontsize=9)
-            n = sum(1 for c in curves if cells[c]["protocol"] == protocol)
-            ax2.legend(fontsize=6, ncol=2 if n > 6 else 1, loc="best")
+            spans = [x for cell, points in curves.items() if cells[cell]["protocol"] == protocol for x in points]
+            lows, highs, panels = [], [], []
+            for col, value in enumerate(values):
+                ax2 = fig.add_subplot(grid[row, 1 + col], sharey=panels[0] if panels else None)
+                panels.append(ax2)
+                for cell, points in sorted(curves.items()):
+                    c = cells[cell]
+                    if c["protocol"] != protocol or c["grid_text"] != value:
+                        continue
+                    xs = sorted(points)
+                    mh = [mean_ci(points[x]) for x in xs]
+                    ax2.plot(xs, [a for a, _ in mh], color=colour[pairing(c)], lw=1.1)
+                    ax2.fill_between(xs, [a - h for a, h in mh], [a + h for a, h in mh], color=colour[pairing(c)],
+                                     alpha=0.15, lw=0)
+                    lows += [a - h for a, h in mh]
+                    highs += [a + h for a, h in mh]
+                if spans and max(spans) >= 10 * min(spans):  # a log axis only over decades
+                    ax2.set_xscale("log")
+                ax2.set_xlabel("trials (learning)" if protocol == "train-eval" else "trials", fontsize=8)
+                ax2.tick_params(labelsize=7)
+                if col == 0:
+                    ax2.set_ylabel("attacker win fraction per block", fontsize=7)
+                else:
+                    ax2.tick_params(labelleft=False)
+                where = ", ".join(f"{key_words(k)} = {value_words(v)}" for k, v in parse_grid(value))
+                ax2.set_title(f"{protocol}{', ' + where if where else ''}", fontsize=8)
+            fitted_ylim(panels[0], lows, highs)  # shared by the row
+            for ax2 in panels[1:]:
+                ax2.axhline(0.5, color="grey", lw=0.5, ls="--")
+        if protocols:
+            from matplotlib.lines import Line2D
+            lax = fig.add_subplot(grid[:, -1])
+            lax.axis("off")
+            lax.legend(handles=[Line2D([], [], color=colour[p], lw=2, label=p) for p in pairings], loc="center left",
+                       fontsize=7, frameon=False, title="learning curves, 95% bands:\nattacker v defender",
+                       title_fontsize=7)
     elif len(axes) == 1:
         ax = fig.add_subplot(1, 1, 1)
         key, values = axes[0]
@@ -228,6 +266,7 @@ def main():
         n = len(panels)
         cols = min(n, 3)
         rows = math.ceil(n / cols)
+        fs = 9 if n <= 2 else 7  # a few large panels take larger text
         # panels in the order of the config's values ((a) terminal before (b) shaped), not alphabetical
         rank = lambda pkey: (pkey[0],) + tuple(axes[i][1].index(v) for i, v in zip(panel_axes, pkey[1:]))  # noqa: E731
         for p, (pkey, vals) in enumerate(sorted(panels.items(), key=lambda kv: rank(kv[0]))):
@@ -240,14 +279,14 @@ def main():
                     # a cell short of its runs is starred; one with none is left blank
                     if not math.isnan(grid[r][q]):
                         star = "*" if vals[(y, x)][1] else ""
-                        ax.text(q, r, f"{grid[r][q]:.2f}{star}", ha="center", va="center", fontsize=6)
-            ax.set_xticks(range(len(xs)), [value_words(v) for v in xs], fontsize=6, rotation=30)
-            ax.set_yticks(range(len(ys)), [value_words(v) for v in ys], fontsize=6)
-            ax.set_xlabel(key_words(axes[xi][0]), fontsize=7)
-            ax.set_ylabel(key_words(axes[yi][0]), fontsize=7)
+                        ax.text(q, r, f"{grid[r][q]:.2f}{star}", ha="center", va="center", fontsize=fs if len(xs) <= 8 else fs - 1)
+            ax.set_xticks(range(len(xs)), [value_words(v) for v in xs], fontsize=fs, rotation=30 if len(xs) > 8 else 0)
+            ax.set_yticks(range(len(ys)), [value_words(v) for v in ys], fontsize=fs)
+            ax.set_xlabel(key_words(axes[xi][0]), fontsize=fs + 1)
+            ax.set_ylabel(key_words(axes[yi][0]), fontsize=fs + 1)
             extra = ", ".join(f"({'abcdefgh'[axes[i][1].index(v)]}) {key_words(axes[i][0])}: {value_words(v)}"
                               for i, v in zip(panel_axes, pkey[1:]))
-            ax.set_title(pkey[0] + (f"\n{extra}" if extra else ""), fontsize=7)
+            ax.set_title(pkey[0] + (f"\n{extra}" if extra else ""), fontsize=8)
         fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction" + (
             f" (* fewer than {planned} runs)" if done < total else ""))
     fig.suptitle(f"{title}\n{caption}", fontsize=9)
