@@ -279,7 +279,8 @@ def main():
                     # a cell short of its runs is starred; one with none is left blank
                     if not math.isnan(grid[r][q]):
                         star = "*" if vals[(y, x)][1] else ""
-                        ax.text(q, r, f"{grid[r][q]:.2f}{star}", ha="center", va="center", fontsize=fs if len(xs) <= 8 else fs - 1)
+                        ax.text(q, r, f"{grid[r][q]:.2f}{star}", ha="center", va="center",
+                                fontsize=fs if len(xs) <= 8 else fs - 1)
             ax.set_xticks(range(len(xs)), [value_words(v) for v in xs], fontsize=fs, rotation=30 if len(xs) > 8 else 0)
             ax.set_yticks(range(len(ys)), [value_words(v) for v in ys], fontsize=fs)
             ax.set_xlabel(key_words(axes[xi][0]), fontsize=fs + 1)

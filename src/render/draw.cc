@@ -159,9 +159,10 @@ void draw(const Scene& scene, const RenderOptions& o, Canvas& cv) {
     const int k = static_cast<int>(it->probabilities.size());
     const int bar = kStripBarPx, gap = 5, top = y0 + kStripTopPx, height = kStripHeightPx;
     // in teams, the robot's number too: two strips may both be "attacker grawolf"
-    const std::string who = teams ? fmt::format("{} {}", to_string(it->role), it->number) : std::string(to_string(it->role));
+    const std::string who =
+        teams ? fmt::format("{} {}", to_string(it->role), it->number) : std::string(to_string(it->role));
     const std::string label = fmt::format("{} {}: P(action)", who, it->agent);
-    // wide enough for its label too (the font is monospaced: about 0.6 px per pixel of size)
+    // wide enough for its label too: the font is monospaced, 7 px a character at 11 px
     x -= std::max(k * (bar + gap), static_cast<int>(label.size()) * 7);
     for (int a = 0; a < k; ++a) {
       const double pa = it->probabilities[static_cast<std::size_t>(a)];
