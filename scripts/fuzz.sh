@@ -44,7 +44,8 @@ for t in "${targets[@]}"; do
   seeds=("fuzz/corpus/$t")
   [ "$t" = config ] && seeds+=(configs)
   max_len=65536
-  case "$t" in store) max_len=262144 ;; checkpoint) max_len=131072 ;; esac
+  # store: room for its 13 KiB seed database (at 256 KiB it ran five times slower)
+  case "$t" in store) max_len=16384 ;; checkpoint) max_len=131072 ;; esac
   # every kept regression input, once: each must pass
   if compgen -G "fuzz/regressions/$t/*" >/dev/null; then
     "$bin" -runs=0 fuzz/regressions/"$t"/* >"build/fuzz/$t.regressions.log" 2>&1 ||
