@@ -22,6 +22,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
 T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
         2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
@@ -226,7 +227,6 @@ def main():
             for ax2 in panels[1:]:
                 ax2.axhline(0.5, color="grey", lw=0.5, ls="--")
         if protocols:
-            from matplotlib.lines import Line2D
             lax = fig.add_subplot(grid[:, -1])
             lax.axis("off")
             lax.legend(handles=[Line2D([], [], color=colour[p], lw=2, label=p) for p in pairings], loc="center left",
