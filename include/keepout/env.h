@@ -104,6 +104,11 @@ class Env {
   // the ball, T0); true while the trial goes on, the agents in play having
   // observed. act() then sets their navigation points at once.
   bool measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick);
+  // measure() between decisions: the robots where they are now and the rules
+  // judged on them, as the simulator judges every tick, but no agent observes
+  // (the robot loop calls it at every frame, so that a touch or the ball
+  // between two decisions is not missed). False once the trial is over.
+  bool judge_measured(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick);
 
  private:
   void start_trial();   // the per-trial state of a new world_
@@ -177,6 +182,8 @@ class Trial {
   // the trial is over (the agents have heard of its end).
   void begin_measured(std::span<const Vec2> positions);
   bool measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick);
+  // Env::judge_measured between decisions; the agents hear of an end
+  bool judge_measured(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick);
 
   const Env& env() const { return env_; }
   const GameConfig& config() const { return env_.config(); }

@@ -220,6 +220,15 @@ Checkpoint read_checkpoint(const std::string& path);
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning = false);
 
+// The agents of a match, attackers first, as Match builds them: every member
+// of a team from one name (make_team, so cooperation.* applies; ckpt:PATH
+// loads one checkpoint for each), attacker i seeded derive_seed(seed, 1 + 2i)
+// and defender i derive_seed(seed, 2 + 2i). Every command that plays builds
+// its agents so, the robot loop included.
+std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
+                                                      std::string_view defender_spec, std::uint64_t seed,
+                                                      bool learning = false);
+
 // An attacker and a defender by name, their Trial and the generator of start
 // positions, all from one seed: stream 0 of it for the start positions, 1 for
 // the attacker, 2 for the defender. Every command that plays uses this, so a

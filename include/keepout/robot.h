@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "keepout/geom.h"
+#include "keepout/sim.h"
 #include "keepout/nxt.h"
 
 namespace keepout::robot {
@@ -119,6 +120,15 @@ struct DriveConfig {
   double slow_radius_mm = 150.0;   // closer than this the speed falls off linearly
   double arrive_mm = 20.0;         // this close counts as there: stop
   int min_power = 8;               // below this an NXT motor does not turn a loaded wheel
+  // following a reference robot (the robot loop in a trial): the velocity
+  // commanded is the reference's plus follow_gain times the position error,
+  // and the reference is taken lead_s ahead of the measured time, for the
+  // rig's delay from command to motion
+  double follow_gain = 4.0;        // 1/s
+  double lead_s = 0.03;
+  // a reference robot further than this from its robot at a decision starts
+  // again from the robot's measured state (it was pushed, held or lost)
+  double leash_mm = 150.0;
 
   double max_wheel_speed_mm_s() const;
 };
@@ -143,6 +153,28 @@ struct HolonomicCommand {
 };
 HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,
                               double max_turn_rad_s);
+// where the simulator's robot is now and how fast it moves: what a rig's robot
+// follows in a trial, so that it drives as the game's robots do
+// (docs/ROBOTS.md, "From the simulator to the robots")
+struct Reference {
+  Vec2 pos, vel;
+};
+// the velocity (field frame) that follows a reference from `pos`: its velocity
+// plus drive.follow_gain times the position error, at most max_speed
+Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, double max_speed_mm_s);
+// a velocity (field frame) on a differential drive: turn towards it (on the
+// spot when it is well behind), forward at its speed times the cosine of the
+// heading error; standing still when it is slower than stop_below_mm_s
+WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity, double stop_below_mm_s);
+// a velocity (field frame) on a holonomic robot, in its own frame, turning to face `face`
+HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2 velocity, Vec2 face,
+                                    double max_turn_rad_s);
+// the game's walls, and for a defender the zone (unless the game lets it in),
+// kept as the simulator keeps them, on a robot that cannot stop at once: the
+// part of `velocity` towards each of them is cut to what lets a robot at `pos`
+// stop there braking at `brake_mm_s2` after `delay_s` (the rig's delay). The
+// simulator's robots stop dead at a wall or the zone; a rig's cannot.
+Vec2 brake_for_rules(const SimConfig& game, Role role, Vec2 pos, Vec2 velocity, double brake_mm_s2, double delay_s);
 // wheel speeds (mm/s) from powers, and the body's motion in dt seconds
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity = nullptr);
 

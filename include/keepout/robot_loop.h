@@ -105,8 +105,9 @@ struct SessionConfig {
   int trials = 5;
   ResetMode reset = ResetMode::kDrive;
   bool learn = true;                 // learners learn online (checkpoints: only with learn)
-  // the controller's top speed for the faster role; the other role's in the
-  // game's ratio of role speeds (attacker 1500, defender 1000 mm/s: 2/3 of it)
+  // the fastest the rig's robots may be driven; each role drives at the game's
+  // top speed (attacker.max_speed_mm_s, defender.max_speed_mm_s), and a game
+  // faster than this is refused
   double max_speed_mm_s = 300.0;
   double lost_timeout_s = 3.0;       // a robot lost this long aborts the trial (not counted)
   double reset_timeout_s = 30.0;
@@ -133,6 +134,11 @@ std::string dump_session(const SessionConfig& s);
 // every dotted key robots.toml knows, in dump order
 std::vector<std::string> session_keys();
 
+// the agent a role's robots play: every robot of a team plays the same agent
+// (a team is built as keepout play builds it, cooperation.* included); throws
+// ConfigError naming the robot that differs
+std::string team_agent(const SessionConfig& cfg, Role role);
+
 struct SessionTrial {
   Outcome outcome = Outcome::kRunning;
   double duration_s = 0.0;
@@ -150,6 +156,10 @@ struct SessionResult {
   // camera runs as fast as it can)
   double frame_rate = 0.0;
   long telegrams = 0;       // sent to the bricks (nxt), or command and replacement packets (ssl)
+  // decisions at which a reference robot was further than drive.leash_mm
+  // from its robot and started again from it (a rig that cannot follow the
+  // game's robots shows here)
+  long guide_resets = 0;
   // on the simulated SSL world, where the truth is known: the tracks'
   // position error (RMSE over every session robot at every detection packet)
   // and how old a detection is when the loop reads it (mean, wall-clock ms);

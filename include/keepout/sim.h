@@ -178,6 +178,13 @@ World make_world(const SimConfig& cfg, std::span<const Role> roles, std::span<co
 // world whose trial has ended no longer moves.
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands = {});
 
+// step() without the outcome rules: the robots move for one tick (commands
+// scheduled, the drive controller, walls, obstacles, team-mates, the zone
+// rule) and the tick advances, whatever the outcome. The robot loop's
+// reference robots move by it, so that a rig's robots are driven as the
+// simulator's would be (docs/ROBOTS.md, "From the simulator to the robots").
+void move_robots(const SimConfig& cfg, World& world, std::span<const Command> commands = {});
+
 // step()'s contact rules, for a world of robots that are not simulated here
 // (the robot loop's stand-in rig, where robots of both teams are bodies that
 // collide). separate: when a and b overlap they are moved apart along the line

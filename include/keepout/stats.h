@@ -33,6 +33,11 @@ struct Interval {
 // the Wilson score interval for `successes` out of `n`, 95% by default
 Interval wilson(std::int64_t successes, std::int64_t n, double z = 1.959963984540054);
 
+// Newcombe's hybrid score interval (his method 10) for the difference of two
+// proportions, a/n - b/m, from their Wilson intervals; 95% by default
+Interval difference_interval(std::int64_t a, std::int64_t n, std::int64_t b, std::int64_t m,
+                             double z = 1.959963984540054);
+
 // outcome counts of a series of trials
 struct WinTable {
   std::int64_t trials = 0;

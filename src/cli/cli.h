@@ -60,6 +60,7 @@ Action add_ssl(CLI::App& app);   // keepout ssl encode / decode (built with prot
 // ~280 shared libraries at every start; keepout runs it for these two
 Action add_track(CLI::App& app);  // the tracker alone
 Action add_robot(CLI::App& app);  // the closed loop on robots
+Action add_transfer(CLI::App& app);  // the same pairing on the robots and in the simulator
 // in keepout: if argv[1] is track or robot, replaces the process with
 // keepout-robot (beside keepout) and does not return; else returns
 void run_robot_tool_if_asked(int argc, char** argv);

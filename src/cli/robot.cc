@@ -16,6 +16,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "keepout/robot_loop.h"
+#include "keepout/stats.h"
 #include "keepout/vision.h"
 
 namespace keepout::cli {
@@ -196,6 +197,8 @@ int run_robot(const RobotArgs& a) {
   fmt::print("attacker wins {} of {} finished trials ({} aborted); {} {}; {:.0f} {}/s\n", r.attacker_wins,
              r.attacker_wins + r.defender_wins, r.aborted, r.telegrams,
              ssl ? "grSim packets sent" : "telegrams to the bricks", r.frame_rate, ssl ? "detection packets" : "frames");
+  fmt::print("a reference robot restarted from its robot {} times (further than drive.leash_mm = {} mm at a decision)\n",
+             r.guide_resets, s.drive.leash_mm);
   if (std::isfinite(r.tracking_rmse_mm))
     fmt::print("on the simulated world: tracking error {:.1f} mm (RMSE), a detection {:.2f} ms old when read\n",
                r.tracking_rmse_mm, r.latency_ms);
@@ -203,7 +206,150 @@ int run_robot(const RobotArgs& a) {
   return 0;
 }
 
+struct TransferArgs {
+  std::string config, attacker, defender, log;
+  std::vector<std::string> sets;
+  int trials = 100;
+  std::int64_t sim_trials = 0;  // 0: ten times the robot's
+  std::uint64_t seed = 1;
+  bool json = false;
+};
+
+nlohmann::ordered_json world_json(std::int64_t wins, std::int64_t trials) {
+  const Interval ci = wilson(wins, trials);
+  return {{"trials", trials},
+          {"attacker_wins", wins},
+          {"attacker_wins_fraction", trials > 0 ? static_cast<double>(wins) / static_cast<double>(trials) : 0.0},
+          {"attacker_wins_ci95", {ci.lo, ci.hi}}};
+}
+
+// the same pairing on the rig and in the simulator, in the rig's game: the
+// rig's N trials, and the simulator's in sessions of N trials each (seeds S,
+// S + 1, ...), so that learners that learn online learn as long in both
+int run_transfer(const TransferArgs& a) {
+  robot::SessionConfig s = robot::read_session(a.config, a.sets);
+  s.trials = a.trials;
+  s.game.experiment.seed = static_cast<std::int64_t>(a.seed);
+  if (!a.log.empty()) s.log = a.log;
+  for (robot::RobotSpec& r : s.robots) {
+    const std::string& agent = r.role == Role::kAttacker ? a.attacker : a.defender;
+    if (!agent.empty()) r.agent = agent;
+  }
+  const std::string attacker = robot::team_agent(s, Role::kAttacker), defender = robot::team_agent(s, Role::kDefender);
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  const robot::SessionResult rig = robot::run_session(s, g_stop);
+  if (g_stop) throw std::runtime_error("stopped by a signal before the rig's trials were played: nothing compared");
+  const std::int64_t robot_trials = rig.attacker_wins + rig.defender_wins;
+  if (robot_trials == 0) throw std::runtime_error(fmt::format("{}: the rig finished no trial ({} aborted)", a.config, rig.aborted));
+
+  // the simulator: the rig's game and agents, the same session length
+  Config game = s.game;
+  int attackers = 0;
+  for (const auto& r : s.robots) attackers += r.role == Role::kAttacker;
+  game.game.attackers = attackers;
+  game.game.defenders = static_cast<int>(s.robots.size()) - attackers;
+  const std::int64_t sim_trials = a.sim_trials > 0 ? a.sim_trials : 10 * static_cast<std::int64_t>(a.trials);
+  WinTable sim;
+  std::vector<bool> sim_first;  // the first session's outcomes (attacker won), trial by trial
+  for (std::uint64_t session = 0; sim.trials < sim_trials; ++session) {
+    Match m(game, attacker, defender, a.seed + session, s.learn);
+    if (!s.learn)
+      for (auto& agent : m.members) agent->set_frozen(true);
+    for (int i = 0; i < a.trials && sim.trials < sim_trials; ++i) {
+      const TrialResult& t = m.run();
+      sim.add(t);
+      if (session == 0) sim_first.push_back(t.outcome == Outcome::kAttackerWins);
+    }
+  }
+  // paired: the simulator's first session starts its trials where the rig's
+  // started theirs (the same seed), so trial k of each can be compared
+  struct Paired {
+    std::int64_t n = 0, agree = 0, robot_only = 0, sim_only = 0;
+  } pair;
+  for (std::size_t k = 0; k < rig.trials.size() && k < sim_first.size(); ++k) {
+    if (rig.trials[k].aborted) continue;
+    const bool rw = rig.trials[k].outcome == Outcome::kAttackerWins, sw = sim_first[k];
+    ++pair.n;
+    pair.agree += rw == sw;
+    pair.robot_only += rw && !sw;
+    pair.sim_only += sw && !rw;
+  }
+  const double paired_gap = pair.n > 0 ? static_cast<double>(pair.robot_only - pair.sim_only) / static_cast<double>(pair.n) : 0.0;
+  // its 95% interval: the normal one of a paired difference of proportions
+  const double nn = static_cast<double>(std::max<std::int64_t>(pair.n, 1));
+  const double paired_half = 1.959963984540054 *
+      std::sqrt(std::max(0.0, static_cast<double>(pair.robot_only + pair.sim_only) / nn - paired_gap * paired_gap) / nn);
+
+  const double p_robot = static_cast<double>(rig.attacker_wins) / static_cast<double>(robot_trials);
+  const double p_sim = sim.fraction(sim.attacker_wins);
+  const Interval gap = difference_interval(rig.attacker_wins, robot_trials, sim.attacker_wins, sim.trials);
+  const bool ssl = s.backend == robot::Backend::kSsl;
+  const std::string rig_name =
+      ssl ? fmt::format("ssl, {}", name_in(robot::kSslWorldNames, s.ssl.world)) : fmt::format("nxt, camera {}", s.source);
+  if (a.json) {
+    nlohmann::ordered_json out = {{"config", a.config},
+                                  {"rig", rig_name},
+                                  {"game", s.game_file.empty() ? "(the defaults)" : s.game_file},
+                                  {"attacker", attacker},
+                                  {"defender", defender},
+                                  {"seed", a.seed},
+                                  {"learn", s.learn}};
+    out["sim"] = world_json(sim.attacker_wins, sim.trials);
+    out["robot"] = world_json(rig.attacker_wins, robot_trials);
+    out["robot"]["aborted"] = rig.aborted;
+    out["robot"]["guide_resets"] = rig.guide_resets;
+    out["gap"] = p_robot - p_sim;
+    out["gap_ci95"] = {gap.lo, gap.hi};
+    out["paired"] = {{"trials", pair.n},
+                     {"agree", pair.agree},
+                     {"robot_won_sim_lost", pair.robot_only},
+                     {"sim_won_robot_lost", pair.sim_only},
+                     {"gap", paired_gap},
+                     {"gap_ci95", {paired_gap - paired_half, paired_gap + paired_half}}};
+    fmt::print("{}\n", out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
+  } else {
+    fmt::print("keepout transfer: attacker {} v defender {} on {} ({}), game {}, seed {}{}\n\n", attacker, defender,
+               a.config, rig_name, s.game_file.empty() ? "(the defaults)" : s.game_file, a.seed,
+               s.learn ? ", learning online" : ", frozen");
+    fmt::print("{:<24} {:>8} {:>14} {:>9}  {}\n", "world", "trials", "attacker wins", "fraction", "95% interval");
+    const Interval ri = wilson(rig.attacker_wins, robot_trials), si = wilson(sim.attacker_wins, sim.trials);
+    fmt::print("{:<24} {:>8} {:>14} {:>9.3f}  [{:.3f}, {:.3f}] (Wilson){}\n", "robot", robot_trials, rig.attacker_wins,
+               p_robot, ri.lo, ri.hi, rig.aborted ? fmt::format("; {} aborted, not counted", rig.aborted) : "");
+    fmt::print("{:<24} {:>8} {:>14} {:>9.3f}  [{:.3f}, {:.3f}] (Wilson)\n", "simulator", sim.trials, sim.attacker_wins,
+               p_sim, si.lo, si.hi);
+    fmt::print("{:<24} {:>8} {:>14} {:>+9.3f}  [{:+.3f}, {:+.3f}] (Newcombe)\n", "gap (robot - simulator)", "", "",
+               p_robot - p_sim, gap.lo, gap.hi);
+    fmt::print("\nthe same {} starts (the simulator's first session, seed {}): outcomes agree in {}; the robots' "
+               "attacker won {} the simulator's lost, lost {} it won: paired gap {:+.3f} [{:+.3f}, {:+.3f}]\n",
+               pair.n, a.seed, pair.agree, pair.robot_only, pair.sim_only, paired_gap, paired_gap - paired_half,
+               paired_gap + paired_half);
+  }
+  return rig.trials.empty() || !rig.trials.back().source_ended ? 0 : 1;
+}
+
 }  // namespace
+
+Action add_transfer(CLI::App& app) {
+  auto* sub = app.add_subcommand(
+      "transfer", "play a pairing on the robots and in the simulator in the rig's game, and print the gap");
+  auto a = std::make_shared<TransferArgs>();
+  sub->add_option("--config", a->config, "robots.toml: the rig, its robots and the game it plays")->required();
+  sub->add_option("--attacker", a->attacker, "the attackers' agent (default: robots.toml's)");
+  sub->add_option("--defender", a->defender, "the defenders' agent (default: robots.toml's)");
+  sub->add_option("--trials", a->trials, "trials on the rig")->check(CLI::Range(1, 1000000))->capture_default_str();
+  sub->add_option("--sim-trials", a->sim_trials, "trials in the simulator (default: ten times --trials)")
+      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1000000000}));
+  sub->add_option("--seed", a->seed, "the rig's session seed; the simulator plays sessions seeded S, S + 1, ...")
+      ->capture_default_str();
+  sub->add_option("--set", a->sets, "override one key of robots.toml or else of the game config");
+  sub->add_option("--log", a->log, "append the rig's JSON lines (every decision, every trial) to this file");
+  sub->add_flag("--json", a->json, "print one JSON object: sim, robot, gap");
+  return [sub, a]() {
+    if (!sub->parsed()) return -1;
+    return run_transfer(*a);
+  };
+}
 
 Action add_track(CLI::App& app) {
   auto* sub = app.add_subcommand("track", "track the robots' markers in a camera, video or folder of images");

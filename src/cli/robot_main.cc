@@ -11,7 +11,7 @@ int main(int argc, char** argv) {
   CLI::App app{"keepout track / keepout robot: the overhead camera's tracker and the real-robot loop (docs/ROBOTS.md)"};
   app.name("keepout");
   app.require_subcommand(1);
-  const Action actions[] = {add_track(app), add_robot(app)};
+  const Action actions[] = {add_track(app), add_robot(app), add_transfer(app)};
   // keepout completion asks for the part of its script that is this binary's
   if (argc == 2 && std::string_view(argv[1]) == "completion-table") {
     for (const CLI::App* sub : app.get_subcommands({})) fmt::print("{}", completion_table(*sub, "keepout " + sub->get_name()));

@@ -15,7 +15,7 @@
 namespace keepout::cli {
 
 namespace {
-bool is_robot_tool(std::string_view cmd) { return cmd == "track" || cmd == "robot"; }
+bool is_robot_tool(std::string_view cmd) { return cmd == "track" || cmd == "robot" || cmd == "transfer"; }
 }  // namespace
 
 void run_robot_tool_if_asked(int argc, char** argv) {
@@ -39,6 +39,9 @@ void add_robot_tool_help(CLI::App& app) {
   app.add_subcommand("track", "track the robots' markers in a camera, video or folder of images (keepout-robot)")
       ->allow_extras();
   app.add_subcommand("robot", "the closed loop on robots: camera, tracker, agents, NXT bricks (keepout-robot)")
+      ->allow_extras();
+  app.add_subcommand("transfer", "play a pairing on the robots and in the simulator in the rig's game, and print "
+                     "the gap (keepout-robot)")
       ->allow_extras();
 }
 

@@ -26,10 +26,9 @@ Checkpoint read_checkpoint(const std::string& path) {
   }
 }
 
-namespace {
-
-std::vector<std::unique_ptr<Agent>> match_members(const Config& cfg, std::string_view attacker_spec,
-                                                  std::string_view defender_spec, std::uint64_t seed, bool learning) {
+std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
+                                                      std::string_view defender_spec, std::uint64_t seed,
+                                                      bool learning) {
   std::vector<std::unique_ptr<Agent>> all;
   for (Role role : {Role::kAttacker, Role::kDefender}) {
     const int n = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
@@ -46,6 +45,8 @@ std::vector<std::unique_ptr<Agent>> match_members(const Config& cfg, std::string
   return all;
 }
 
+namespace {
+
 std::vector<Agent*> pointers(const std::vector<std::unique_ptr<Agent>>& v) {
   std::vector<Agent*> out;
   for (const auto& a : v) out.push_back(a.get());
@@ -57,7 +58,7 @@ std::vector<Agent*> pointers(const std::vector<std::unique_ptr<Agent>>& v) {
 Match::Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec,
              std::uint64_t seed, bool learning)
     : attackers(cfg.game.attackers),
-      members(match_members(cfg, attacker_spec, defender_spec, seed, learning)),
+      members(make_match_agents(cfg, attacker_spec, defender_spec, seed, learning)),
       agents(pointers(members)),
       trial(cfg.game, agents),
       rng(derive_seed(seed, 0)) {}

@@ -16,6 +16,14 @@ Interval wilson(std::int64_t successes, std::int64_t n, double z) {
   return {successes <= 0 ? 0.0 : std::max(0.0, centre - half), successes >= n ? 1.0 : std::min(1.0, centre + half)};
 }
 
+Interval difference_interval(std::int64_t a, std::int64_t n, std::int64_t b, std::int64_t m, double z) {
+  if (n <= 0 || m <= 0) return {-1.0, 1.0};
+  const double p = static_cast<double>(a) / static_cast<double>(n), q = static_cast<double>(b) / static_cast<double>(m);
+  const Interval wp = wilson(a, n, z), wq = wilson(b, m, z);
+  const double d = p - q;
+  return {std::max(-1.0, d - std::hypot(p - wp.lo, wq.hi - q)), std::min(1.0, d + std::hypot(wp.hi - p, q - wq.lo))};
+}
+
 void WinTable::add(const TrialResult& r) {
   ++trials;
   total_seconds += r.duration_s;

@@ -34,6 +34,25 @@ TEST(Wilson, NoneAndAllGiveExactBounds) {
   }
 }
 
+TEST(Newcombe, DifferenceIntervalOfHisPaper) {
+  // Newcombe (1998), Statistics in Medicine 17:873, table II, method 10:
+  // 56/70 - 48/80 = 0.1750, 95% interval 0.0524 .. 0.3339 (the Wald
+  // interval would be 0.0575 .. 0.3425)
+  const Interval d = difference_interval(56, 70, 48, 80);
+  EXPECT_NEAR(d.lo, 0.0524, 1e-4);
+  EXPECT_NEAR(d.hi, 0.3339, 1e-4);
+  // the interval of b - a is that of a - b mirrored
+  const Interval m = difference_interval(48, 80, 56, 70);
+  EXPECT_NEAR(m.lo, -d.hi, 1e-12);
+  EXPECT_NEAR(m.hi, -d.lo, 1e-12);
+  // equal proportions: an interval about 0 that narrows with the counts
+  const Interval small = difference_interval(50, 100, 500, 1000), large = difference_interval(500, 1000, 5000, 10000);
+  EXPECT_LT(small.lo, 0.0);
+  EXPECT_GT(small.hi, 0.0);
+  EXPECT_LT(large.hi - large.lo, small.hi - small.lo);
+  EXPECT_EQ(difference_interval(1, 0, 1, 1).lo, -1.0);
+}
+
 TEST(WinTable, CountsOutcomes) {
   WinTable t;
   TrialResult r;

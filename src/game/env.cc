@@ -218,7 +218,7 @@ bool Env::step(std::span<const Action> actions) {
   return !over();
 }
 
-bool Env::measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {
+bool Env::judge_measured(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {
   if (over()) return false;
   if (positions.size() != world_.robots.size() || velocities.size() != world_.robots.size())
     throw std::invalid_argument("Env::measure: one position and one velocity per robot");
@@ -231,12 +231,17 @@ bool Env::measure(std::span<const Vec2> positions, std::span<const Vec2> velocit
     r.vel = velocities[i];
   }
   world_.tick = tick;
-  next_decision_tick_ = tick;
   world_.outcome = judge_and_mark(cfg_.sim, world_);
   if (terminated()) {
     finish();
     return false;
   }
+  return true;
+}
+
+bool Env::measure(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {
+  if (!judge_measured(positions, velocities, tick)) return false;
+  next_decision_tick_ = tick;
   observe_in_play();
   return true;
 }

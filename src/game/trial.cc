@@ -69,6 +69,15 @@ bool Trial::measure(std::span<const Vec2> positions, std::span<const Vec2> veloc
   return true;
 }
 
+bool Trial::judge_measured(std::span<const Vec2> positions, std::span<const Vec2> velocities, std::int64_t tick) {
+  if (env_.over()) return false;
+  if (!env_.judge_measured(positions, velocities, tick)) {
+    finish();
+    return false;
+  }
+  return true;
+}
+
 const TrialResult& Trial::run(Rng& start_rng, TrialObserver* observer) {
   begin(start_rng);
   observer_ = observer;

@@ -25,7 +25,34 @@ void validate(const DriveConfig& c) {
     if (port < 0 || port > 2) throw InvalidConfig(key, "must be 0 (A), 1 (B) or 2 (C)");
   if (c.left_port == c.right_port) throw InvalidConfig("drive.right_port", "must differ from drive.left_port");
   if (c.min_power < 0 || c.min_power > 100) throw InvalidConfig("drive.min_power", "must be in [0, 100]");
+  if (!(c.follow_gain >= 0.0) || !std::isfinite(c.follow_gain) || c.follow_gain > 1000.0)
+    throw InvalidConfig("drive.follow_gain", "must be in [0, 1000] (1/s)");
+  if (!(c.lead_s >= 0.0) || !(c.lead_s <= 1.0)) throw InvalidConfig("drive.lead_s", "must be in [0, 1] s");
+  if (!(c.leash_mm > 0.0) || !std::isfinite(c.leash_mm)) throw InvalidConfig("drive.leash_mm", "must be a positive number");
 }
+
+namespace {
+
+// wheel powers for a forward speed v (mm/s) and a turn rate w (rad/s),
+// slowed together when a wheel would exceed its top speed
+WheelPowers powers(const DriveConfig& c, double v, double w) {
+  const double vmax = c.max_wheel_speed_mm_s();
+  double vl = v - 0.5 * w * c.wheel_base_mm, vr = v + 0.5 * w * c.wheel_base_mm;
+  const double top = std::max(std::abs(vl), std::abs(vr));
+  if (top > vmax) {  // keep the arc, slow down
+    vl *= vmax / top;
+    vr *= vmax / top;
+  }
+  auto power = [&](double s) {
+    int p = static_cast<int>(std::lround(100.0 * s / vmax));
+    if (p != 0 && std::abs(p) < c.min_power) p = p > 0 ? c.min_power : -c.min_power;
+    p = std::clamp(p, -100, 100);
+    return c.reverse ? -p : p;
+  };
+  return {power(vl), power(vr)};
+}
+
+}  // namespace
 
 WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double max_speed_mm_s) {
   const Vec2 d = point - pose.pos;
@@ -42,19 +69,7 @@ WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double 
     v = speed * std::cos(err);
     w = c.turn_gain * err;
   }
-  double vl = v - 0.5 * w * c.wheel_base_mm, vr = v + 0.5 * w * c.wheel_base_mm;
-  const double top = std::max(std::abs(vl), std::abs(vr));
-  if (top > vmax) {  // keep the arc, slow down
-    vl *= vmax / top;
-    vr *= vmax / top;
-  }
-  auto power = [&](double s) {
-    int p = static_cast<int>(std::lround(100.0 * s / vmax));
-    if (p != 0 && std::abs(p) < c.min_power) p = p > 0 ? c.min_power : -c.min_power;
-    p = std::clamp(p, -100, 100);
-    return c.reverse ? -p : p;
-  };
-  return {power(vl), power(vr)};
+  return powers(c, v, w);
 }
 
 Vec2 velocity_to(const DriveConfig& c, Vec2 pos, Vec2 point, double max_speed_mm_s) {
@@ -62,6 +77,59 @@ Vec2 velocity_to(const DriveConfig& c, Vec2 pos, Vec2 point, double max_speed_mm
   const double dist = norm(d);
   if (dist <= c.arrive_mm) return {};
   return d * (max_speed_mm_s * std::min(1.0, dist / c.slow_radius_mm) / dist);
+}
+
+Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, double max_speed_mm_s) {
+  Vec2 v = ref.vel + (ref.pos - pos) * c.follow_gain;
+  const double speed = norm(v);
+  if (speed > max_speed_mm_s) v *= max_speed_mm_s / speed;
+  return v;
+}
+
+
+WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity, double stop_below_mm_s) {
+  const double speed = std::min(norm(velocity), c.max_wheel_speed_mm_s());
+  if (speed < stop_below_mm_s || speed <= 0.0) return powers(c, 0.0, 0.0);
+  const double err = wrap_angle(std::atan2(velocity.y, velocity.x) - pose.heading);
+  const double forward = std::abs(err) > 0.5 * kPi ? 0.0 : speed * std::cos(err);
+  return powers(c, forward, c.turn_gain * err);
+}
+
+HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2 velocity, Vec2 face,
+                                    double max_turn_rad_s) {
+  const Vec2 fwd{std::cos(pose.heading), std::sin(pose.heading)};
+  const Vec2 left{-fwd.y, fwd.x};
+  const Vec2 to_face = face - pose.pos;
+  const double err = norm(to_face) > 1e-9 ? wrap_angle(std::atan2(to_face.y, to_face.x) - pose.heading) : 0.0;
+  return {dot(velocity, fwd), dot(velocity, left), std::clamp(c.turn_gain * err, -max_turn_rad_s, max_turn_rad_s)};
+}
+
+namespace {
+
+// the part of v along the unit normal -n (towards a boundary at distance d
+// ahead) cut to sqrt(2 a (d - v delay)): what lets a robot stop there
+Vec2 brake_towards(Vec2 v, Vec2 n, double d, double brake, double delay) {
+  const double in = -dot(v, n);
+  if (in <= 0.0) return v;
+  const double room = std::max(0.0, d - in * delay);
+  const double allowed = std::sqrt(2.0 * brake * room);
+  return in > allowed ? v + n * (in - allowed) : v;
+}
+
+}  // namespace
+
+Vec2 brake_for_rules(const SimConfig& game, Role role, Vec2 pos, Vec2 v, double brake, double delay) {
+  const double r = game.robot_radius_mm;
+  v = brake_towards(v, {1, 0}, pos.x - r, brake, delay);
+  v = brake_towards(v, {-1, 0}, game.arena_width_mm - r - pos.x, brake, delay);
+  v = brake_towards(v, {0, 1}, pos.y - r, brake, delay);
+  v = brake_towards(v, {0, -1}, game.arena_height_mm - r - pos.y, brake, delay);
+  if (role == Role::kDefender && !game.defender_may_enter_zone) {
+    const Vec2 out = pos - game.target();
+    const double d = norm(out);
+    if (d > 0.0) v = brake_towards(v, out * (1.0 / d), d - game.zone_radius_mm - r, brake, delay);
+  }
+  return v;
 }
 
 HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,

@@ -45,8 +45,11 @@ class Rig {
   // session time. False at the end of the source
   virtual bool next(double& t) = 0;
   virtual const std::vector<vision::TrackState>& tracks() const = 0;
-  // robot i towards `point` at up to `speed` (mm/s), or held still
+  // robot i towards `point` at up to `speed` (mm/s) (a reset), or held still
   virtual void drive(std::size_t i, Vec2 point, double speed) = 0;
+  // robot i at this velocity (field frame, mm/s; a trial: following its
+  // reference robot) until the next command
+  virtual void command(std::size_t i, Vec2 velocity) = 0;
   virtual void hold(std::size_t i) = 0;
   virtual void stop_all() = 0;
   // whether robot i can be driven at all (a box with a marker cannot)
@@ -162,6 +165,13 @@ class CameraRig final : public Rig {
   void drive(std::size_t i, Vec2 point, double speed) override {
     const auto& s = tracker_.tracks()[i];
     send(units_[i], drive_to(cfg_.drive, Pose{s.pos, s.heading}, point, speed));
+  }
+  void command(std::size_t i, Vec2 velocity) override {
+    const auto& s = tracker_.tracks()[i];
+    // slower than a twentieth of the top wheel speed: stand, rather than
+    // turn on the spot for every few mm/s of the tracker's noise
+    send(units_[i], velocity_powers(cfg_.drive, Pose{s.pos, s.heading}, velocity,
+                                    0.05 * cfg_.drive.max_wheel_speed_mm_s()));
   }
   void hold(std::size_t i) override { send(units_[i], {0, 0}); }
 
@@ -404,7 +414,8 @@ class SslRig final : public Rig {
 
   const std::vector<vision::TrackState>& tracks() const override { return states_; }
 
-  void drive(std::size_t i, Vec2 point, double speed) override { goals_[i] = Goal{point, speed}; }
+  void drive(std::size_t i, Vec2 point, double speed) override { goals_[i] = Goal{point, {}, speed, false}; }
+  void command(std::size_t i, Vec2 velocity) override { goals_[i] = Goal{{}, velocity, 0.0, true}; }
   void hold(std::size_t i) override { goals_[i].reset(); }
 
   void stop_all() override {
@@ -465,8 +476,10 @@ class SslRig final : public Rig {
 
  private:
   struct Goal {
-    Vec2 point;
+    Vec2 point;     // a reset: drive there at up to speed
+    Vec2 velocity;  // a trial: this velocity (field frame)
     double speed = 0;
+    bool follow = false;
   };
 
   // every session robot: this camera's detection of it (the most confident),
@@ -521,9 +534,12 @@ class SslRig final : public Rig {
         ssl::RobotCommand c;
         c.id = cfg_.robots[i].id;
         if (goals_[i] && states_[i].usable()) {
-          const HolonomicCommand h = holonomic_to(cfg_.drive, Pose{states_[i].pos, states_[i].heading},
-                                                  goals_[i]->point, sim.target(), goals_[i]->speed,
-                                                  cfg_.ssl.max_turn_rad_s);
+          const Pose pose{states_[i].pos, states_[i].heading};
+          const HolonomicCommand h =
+              goals_[i]->follow ? holonomic_velocity(cfg_.drive, pose, goals_[i]->velocity, sim.target(),
+                                                     cfg_.ssl.max_turn_rad_s)
+                                : holonomic_to(cfg_.drive, pose, goals_[i]->point, sim.target(), goals_[i]->speed,
+                                               cfg_.ssl.max_turn_rad_s);
           c.tangent = h.tangent;
           c.normal = h.normal;
           c.angular = h.angular;
@@ -591,13 +607,35 @@ class Session {
   std::vector<std::unique_ptr<Agent>> agents_;
   std::unique_ptr<Trial> trial_;
   Rng start_rng_;
+  // advances the reference robots to session time t (the trial started at t0)
+  void advance_guide(double t, double t0);
+  // the velocity that takes robot i after its reference robot, braking for
+  // the walls and (a defender) the zone as a rig's robot must
+  Vec2 follow(std::size_t i) const;
   std::vector<double> top_speed_;   // each robot's, from its role (see the constructor)
+  // the reference robots: the simulator's, moved by its own physics (with no
+  // latency of its own: the rig has its own) from the measured state at each
+  // decision; the rig's robots follow them, so that they drive as the game's
+  // robots do, zone rule, walls and obstacles included
+  SimConfig guide_sim_;
+  World guide_;
+  std::vector<Command> guide_commands_;  // the last decision's, for the reference's first tick
   std::vector<Vec2> heading_to_;    // drawn: where each robot is heading (nav point, or start in a reset)
   std::vector<bool> heading_set_;
   std::ofstream log_;
   SessionResult result_;
   double t_ = 0.0;  // session time of the last frame
 };
+
+}  // namespace
+
+std::string team_agent(const SessionConfig& cfg, Role role) {
+  for (const RobotSpec& r : cfg.robots)
+    if (r.role == role) return r.agent;  // validate_session: the same for every robot of the role
+  return "still";
+}
+
+namespace {
 
 std::unique_ptr<Rig> make_rig(const SessionConfig& cfg) {
   if (cfg.backend == Backend::kSsl) return std::make_unique<SslRig>(cfg);
@@ -615,28 +653,30 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
       start_rng_(derive_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed), 0)),
       heading_to_(n_),
       heading_set_(n_, false) {
-  // the agents, seeded as keepout play and train seed them (Match): the
-  // team's i-th attacker from derive_seed(seed, 1 + 2i), its i-th defender
-  // from derive_seed(seed, 2 + 2i), the start positions from derive_seed(seed, 0)
-  std::vector<Agent*> ptrs;
+  // the agents, built as keepout play and experiments build them
+  // (make_match_agents: a team from one name, with cooperation.*; the team's
+  // i-th attacker seeded derive_seed(seed, 1 + 2i), its i-th defender
+  // derive_seed(seed, 2 + 2i); the start positions from derive_seed(seed, 0))
   const auto seed = static_cast<std::uint64_t>(cfg.game.experiment.seed);
-  int in_team[2] = {0, 0};
-  for (std::size_t i = 0; i < n_; ++i) {
-    const Role role = cfg.robots[i].role;
-    const int member = in_team[static_cast<int>(role)]++;
-    const std::uint64_t agent_seed =
-        derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * member));
-    agents_.push_back(load_agent(cfg.robots[i].agent, role, cfg.game, agent_seed, cfg.learn));
+  agents_ = make_match_agents(cfg.game, team_agent(cfg, Role::kAttacker), team_agent(cfg, Role::kDefender), seed,
+                              cfg.learn);
+  std::vector<Agent*> ptrs;
+  for (auto& a : agents_) {
     // session.learn = false: every learner plays frozen, a fresh one too
-    if (!cfg.learn) agents_.back()->set_frozen(true);
-    ptrs.push_back(agents_.back().get());
+    if (!cfg.learn) a->set_frozen(true);
+    ptrs.push_back(a.get());
   }
   trial_ = std::make_unique<Trial>(cfg.game.game, ptrs);
-  // each role's top speed: session.max_speed_mm_s for the faster role, the
-  // other in the game's ratio (the simulator's attacker is 1.5 times faster)
-  const double fastest = std::max(sim_.attacker.max_speed_mm_s, sim_.defender.max_speed_mm_s);
-  for (std::size_t i = 0; i < n_; ++i)
-    top_speed_.push_back(cfg.max_speed_mm_s * sim_.limits(cfg.robots[i].role).max_speed_mm_s / fastest);
+  // each role's top speed is the game's (run_session checked that the rig's
+  // limit, session.max_speed_mm_s, allows it)
+  std::vector<Role> roles;
+  for (std::size_t i = 0; i < n_; ++i) {
+    top_speed_.push_back(sim_.limits(cfg.robots[i].role).max_speed_mm_s);
+    roles.push_back(cfg.robots[i].role);
+  }
+  guide_sim_ = sim_;
+  guide_sim_.latency_s = 0.0;
+  guide_ = make_world(guide_sim_, roles, std::vector<Vec2>(n_));
   if (!cfg.log.empty()) {
     log_.open(cfg.log, std::ios::app);
     if (!log_) throw std::runtime_error(fmt::format("{}: cannot open the log for appending", cfg.log));
@@ -744,6 +784,21 @@ std::string Session::reset(const World& start, int k) {
   return fmt::format("reset: not every robot reached its start point within {} s{}", cfg_.reset_timeout_s, who);
 }
 
+Vec2 Session::follow(std::size_t i) const {
+  const Robot& g = guide_.robots[i];
+  const Role role = cfg_.robots[i].role;
+  const Vec2 v = follow_velocity(cfg_.drive, tracks()[i].pos, Reference{g.pos, g.vel}, top_speed_[i]);
+  return brake_for_rules(sim_, role, tracks()[i].pos, v, sim_.limits(role).max_accel_mm_s2, cfg_.drive.lead_s);
+}
+
+void Session::advance_guide(double t, double t0) {
+  const auto tick = static_cast<std::int64_t>(std::llround((t + cfg_.drive.lead_s - t0) / sim_.tick_s));
+  while (guide_.tick < tick) {
+    move_robots(guide_sim_, guide_, guide_commands_);
+    guide_commands_.clear();
+  }
+}
+
 std::optional<SessionTrial> Session::play(int k) {
   Trial& trial = *trial_;
   SessionTrial st;
@@ -754,6 +809,14 @@ std::optional<SessionTrial> Session::play(int k) {
   double next_decision = t0;
   double lost_since = -1;
   bool running = true;
+  for (std::size_t i = 0; i < n_; ++i) {
+    Robot& g = guide_.robots[i];
+    g = Robot{};
+    g.role = cfg_.robots[i].role;
+    g.pos = g.nav_point = pos[i];
+  }
+  guide_.tick = 0;
+  guide_commands_.clear();
   while (running && !stop_ && next_frame()) {
     bool all = true;
     for (std::size_t i = 0; i < n_; ++i) {
@@ -772,10 +835,36 @@ std::optional<SessionTrial> Session::play(int k) {
       continue;
     }
     lost_since = -1;
-    if (t_ + kDecisionSlack_s >= next_decision) {
-      const auto tick = static_cast<std::int64_t>(std::llround((t_ - t0) / sim_.tick_s));
+    const auto tick = static_cast<std::int64_t>(std::llround((t_ - t0) / sim_.tick_s));
+    if (t_ + kDecisionSlack_s < next_decision) {
+      // between decisions the rules are judged at every frame, as the
+      // simulator judges them at every tick
+      running = trial.judge_measured(pos, vel, tick);
+    } else {
       running = trial.measure(pos, vel, tick);
       next_decision += sim_.decision_period_s;
+      if (running) {
+        // the reference robots head for the new navigation points; one that
+        // its robot has fallen behind (pushed, held, lost a while) starts
+        // again from the robot's measured state
+        guide_commands_.clear();
+        for (std::size_t i = 0; i < n_; ++i) {
+          Robot& g = guide_.robots[i];
+          const Robot& r = trial.world().robots[i];
+          g.impeded = r.impeded;
+          if (r.impeded) {
+            g.vel = {};
+            continue;
+          }
+          if (distance(g.pos, pos[i]) > cfg_.drive.leash_mm) {
+            g.pos = g.nav_point = pos[i];
+            g.vel = vel[i];
+            g.path.clear();
+            ++result_.guide_resets;
+          }
+          guide_commands_.push_back({static_cast<int>(i), r.nav_point});
+        }
+      }
       nlohmann::json robots = nlohmann::json::array();
       for (std::size_t i = 0; i < n_; ++i) {
         nlohmann::json robot;
@@ -785,6 +874,7 @@ std::optional<SessionTrial> Session::play(int k) {
         } else {
           robot["marker"] = cfg_.robots[i].marker;
         }
+        robot["role"] = std::string(to_string(cfg_.robots[i].role));
         robot["pos"] = vec(pos[i]);
         robot["vel"] = vec(vel[i]);
         robot["action"] = trial.actions()[i];
@@ -793,15 +883,16 @@ std::optional<SessionTrial> Session::play(int k) {
         robots.push_back(std::move(robot));
       }
       log({{"event", "decision"}, {"trial", k + 1}, {"t", std::round((t_ - t0) * 1000) / 1000}, {"robots", robots}});
-      if (!running) break;
     }
+    if (!running) break;
+    advance_guide(t_, t0);
     for (std::size_t i = 0; i < n_; ++i) {
       const Robot& r = trial.world().robots[i];
       heading_to_[i] = r.nav_point;
       if (r.impeded)
         rig_->hold(i);
       else
-        rig_->drive(i, r.nav_point, top_speed_[i]);
+        rig_->command(i, follow(i));
     }
   }
   rig_->stop_all();
@@ -900,6 +991,17 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
   cfg.game.game.attackers = attackers;
   cfg.game.game.defenders = static_cast<int>(cfg.robots.size()) - attackers;
   validate(cfg.game.game);
+  // the robots drive at the game's speeds: a game faster than the rig may go
+  // is refused, not silently slowed (a different game from the one learned)
+  for (const RobotSpec& r : cfg.robots) {
+    const double v = cfg.game.game.sim.limits(r.role).max_speed_mm_s;
+    if (v > cfg.max_speed_mm_s * (1 + 1e-12))
+      throw ConfigError(fmt::format(
+          "{}: session.max_speed_mm_s: the game's {}.max_speed_mm_s is {} mm/s, faster than this rig's robots may "
+          "drive ({} mm/s): play the rig's game (the key game, e.g. game = \"nxt.toml\" or \"ssl.toml\"; "
+          "docs/ROBOTS.md) or raise session.max_speed_mm_s to what the robots can do",
+          cfg.source_name, to_string(r.role), v, cfg.max_speed_mm_s));
+  }
   return Session(cfg, stop, on_frame).run();
 }
 

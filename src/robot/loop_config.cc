@@ -204,6 +204,11 @@ void visit_session(S& s, F&& f) {
   f(Key{"drive.slow_radius_mm", "closer than this the speed falls off linearly"}, drv.slow_radius_mm);
   f(Key{"drive.arrive_mm", "this close counts as there"}, drv.arrive_mm);
   f(Key{"drive.min_power", "below this a motor does not turn a loaded wheel"}, drv.min_power);
+  f(Key{"drive.follow_gain", "in a trial: 1/s of speed per mm of distance from the reference robot"},
+    drv.follow_gain);
+  f(Key{"drive.lead_s", "in a trial: follow the reference robot this far ahead (the rig's delay)"}, drv.lead_s);
+  f(Key{"drive.leash_mm", "in a trial: a reference robot this far from its robot at a decision starts again "
+        "from it"}, drv.leash_mm);
   auto pace = duration(s.bricks.pace, 1);
   f(Key{"bricks.pace_ms", "wait this long after each reply (a real brick needs ~30)"}, pace);
   auto reply = duration(s.bricks.reply_timeout, 1);
@@ -215,7 +220,7 @@ void visit_session(S& s, F&& f) {
   f(Key{"session.reset", "drive (the robots drive to the next start), key (placed by hand, then Enter) or "
         "replace (ssl on grSim or simulated: placed by replacement packets)"}, s.reset);
   f(Key{"session.learn", "learners learn online"}, s.learn);
-  f(Key{"session.max_speed_mm_s", "the faster role's top speed; the other's in the game's ratio"}, s.max_speed_mm_s);
+  f(Key{"session.max_speed_mm_s", "the fastest the rig's robots may drive: a game whose roles are faster is refused"}, s.max_speed_mm_s);
   f(Key{"session.lost_timeout_s", "a robot lost this long aborts the trial (not counted)"}, s.lost_timeout_s);
   f(Key{"session.reset_timeout_s", "driving to a start takes at most this long"}, s.reset_timeout_s);
   f(Key{"session.log", "JSON lines, one a decision and one a trial (empty: none)"}, s.log);
@@ -291,6 +296,12 @@ void validate_session(const SessionConfig& s) {
       defenders = true;
     else if (defenders)
       fail(fmt::format("robot[{}].role", i), "attackers come first, then defenders");
+    for (std::size_t j = 0; j < i; ++j)
+      if (s.robots[j].role == r.role && s.robots[j].agent != r.agent)
+        fail(fmt::format("robot[{}].agent", i),
+             fmt::format("\"{}\", but robot[{}], also {}, plays \"{}\": a team plays one agent, built as keepout "
+                         "play builds it (cooperation.{} applies)", r.agent, j, to_string(r.role), s.robots[j].agent,
+                         to_string(r.role)));
     if (s.backend == Backend::kSsl) {
       if (r.id < 0) fail(fmt::format("robot[{}].id", i), "the ssl back end needs each robot's SSL-Vision id, 0..15");
       for (std::size_t j = 0; j < i; ++j)

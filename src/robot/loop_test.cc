@@ -19,7 +19,8 @@ std::filesystem::path fresh_temp_path(const std::string& name) {
 // brick), through the synthetic camera, for `trials` trials
 SessionConfig rehearsal(const std::string& agent, int trials) {
   SessionConfig cfg;
-  cfg.game = ConfigBuilder().build();
+  // the game as NXT cars play it
+  cfg.game = ConfigBuilder().file(std::string(KEEPOUT_SOURCE_DIR) + "/configs/nxt.toml").build();
   cfg.robots = {{Role::kAttacker, 10, "sim", agent}, {Role::kDefender, 11, "none", "random"}};
   cfg.camera.width_px = 800;
   cfg.camera.height_px = 660;
@@ -94,6 +95,7 @@ TEST(RobotLoop, LearnersLearnOnlineAndAreSaved) {
 TEST(RobotLoop, BadSessionsAreRefused) {
   SessionConfig cfg;
   cfg.game = ConfigBuilder().build();
+  cfg.max_speed_mm_s = 1500;  // the open game's attacker
   std::atomic<bool> stop{false};
   cfg.robots = {{Role::kDefender, 10, "sim", "random"}, {Role::kAttacker, 11, "sim", "random"}};
   EXPECT_THROW(run_session(cfg, stop), std::invalid_argument);  // attackers first

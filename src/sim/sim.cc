@@ -310,6 +310,12 @@ Outcome judge_and_mark(const SimConfig& cfg, World& world) { return rules(cfg, w
 
 Outcome step(const SimConfig& cfg, World& world, std::span<const Command> commands) {
   if (world.outcome != Outcome::kRunning) return world.outcome;
+  move_robots(cfg, world, commands);
+  world.outcome = rules(cfg, world, &world);
+  return world.outcome;
+}
+
+void move_robots(const SimConfig& cfg, World& world, std::span<const Command> commands) {
   const std::int64_t latency = commands.empty() ? 0 : cfg.latency_ticks();
   for (const Command& c : commands) {
     Robot& r = world.robots.at(static_cast<std::size_t>(c.robot));
@@ -348,8 +354,6 @@ Outcome step(const SimConfig& cfg, World& world, std::span<const Command> comman
       }
   }
   ++world.tick;
-  world.outcome = rules(cfg, world, &world);
-  return world.outcome;
 }
 
 }  // namespace keepout
