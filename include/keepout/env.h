@@ -115,11 +115,17 @@ class Env {
   void observe(int agent);
   void observe_in_play();
   void finish();        // the final rewards and terminal observations
+  // the world as the features read it: exact, or (observation.*) its robots'
+  // positions and velocities with errors, drawn once for every agent's reading
+  bool exact_view() const { return measured_ || cfg_.observation.exact(); }
+  void read_tracks();
 
   GameConfig cfg_;
   std::shared_ptr<const Planner> planner_;  // with obstacles, built once
   std::int64_t decision_ticks_;
   World world_;
+  World view_;      // read_tracks(): the robots with their tracks' errors (no paths: no allocation)
+  Rng noise_rng_;   // those errors, reseeded at every reset from a start generator
   TrialResult result_;
   bool measured_ = false;
   bool truncated_ = false;

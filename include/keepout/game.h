@@ -47,11 +47,24 @@ struct RewardConfig {
   double r0 = 1.0;
 };
 
+// what the agents' features are read from: the world exactly (the default),
+// or as a rig's tracker reports it, with errors (observation.*; a model of a
+// rig's tracks, docs/ROBOTS.md "From the simulator to the robots"). The rules
+// always judge the true world; the errors are drawn anew at each decision,
+// once a robot (every agent reads the same tracks), from the trial's own
+// generator, seeded from the start positions' (only when they are not 0).
+struct ObservationConfig {
+  double position_noise_mm = 0.0;    // sigma of each coordinate of a position
+  double velocity_noise_mm_s = 0.0;  // RMS length of a velocity's error (sigma / sqrt 2 a coordinate)
+  bool exact() const { return position_noise_mm == 0.0 && velocity_noise_mm_s == 0.0; }
+};
+
 struct GameConfig {
   SimConfig sim;
   ActionConfig actions;
   StartConfig start;
   RewardConfig reward;
+  ObservationConfig observation;
   int attackers = 1;  // team sizes: robots 0..attackers-1 attack, the rest defend
   int defenders = 1;
 };

@@ -70,6 +70,8 @@ class Rng {
   double uniform();
   // uniform in [lo, hi)
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
+  // standard normal (Box-Muller, one of the pair; two uniforms a draw)
+  double normal();
   // uniform integer in [0, n), unbiased; n > 0
   std::uint32_t below(std::uint32_t n);
 

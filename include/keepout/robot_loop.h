@@ -161,10 +161,11 @@ struct SessionResult {
   // game's robots shows here)
   long guide_resets = 0;
   // on the simulated SSL world, where the truth is known: the tracks'
-  // position error (RMSE over every session robot at every detection packet)
+  // position and velocity errors (RMSE over every session robot at every detection packet)
   // and how old a detection is when the loop reads it (mean, wall-clock ms);
   // NaN elsewhere
   double tracking_rmse_mm = std::numeric_limits<double>::quiet_NaN();
+  double velocity_rmse_mm_s = std::numeric_limits<double>::quiet_NaN();  // the tracks' velocity error, likewise
   double latency_ms = std::numeric_limits<double>::quiet_NaN();
 };
 

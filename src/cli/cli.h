@@ -55,6 +55,7 @@ Action add_bench(CLI::App& app);
 Action add_view(CLI::App& app);  // the SDL2 viewer, or a message saying it was not built
 Action add_nxt(CLI::App& app);   // keepout nxt encode / decode
 Action add_ssl(CLI::App& app);   // keepout ssl encode / decode (built with protobuf)
+Action add_fit(CLI::App& app);   // keepout fit: a rig's game from robot session logs
 // keepout track and keepout robot live in a second binary, keepout-robot,
 // built when OpenCV is found, so that keepout itself does not load OpenCV's
 // ~280 shared libraries at every start; keepout runs it for these two

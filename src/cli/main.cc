@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
                             add_play(app),       add_train(app),  add_challenge(app), add_oracle(app),
                             add_matrix(app),     add_tiles(app),  add_config(app),
                             add_render(app),     add_view(app),   add_bench(app),
-                            add_nxt(app),        add_ssl(app),    add_completion(app)};
+                            add_nxt(app),        add_ssl(app),    add_fit(app),      add_completion(app)};
   add_robot_tool_help(app);
   return run_app(app, argc, argv, actions);
 }

@@ -200,9 +200,16 @@ int run_robot(const RobotArgs& a) {
   fmt::print("a reference robot restarted from its robot {} times (further than drive.leash_mm = {} mm at a decision)\n",
              r.guide_resets, s.drive.leash_mm);
   if (std::isfinite(r.tracking_rmse_mm))
-    fmt::print("on the simulated world: tracking error {:.1f} mm (RMSE), a detection {:.2f} ms old when read\n",
-               r.tracking_rmse_mm, r.latency_ms);
+    fmt::print("on the simulated world: tracking error {:.1f} mm and {:.0f} mm/s (RMSE), a detection {:.2f} ms old "
+               "when read\n", r.tracking_rmse_mm, r.velocity_rmse_mm_s, r.latency_ms);
   if (g_stop) fmt::print("stopped by a signal: every motor was stopped\n");
+  if (!g_stop && !r.trials.empty() && r.trials.back().source_ended) {
+    // the source ended before the session did: what was finished is kept
+    // (the log, the learners' checkpoints), but the session is not complete
+    fmt::print(stderr, "keepout robot: {} after {} of {} trials: the session ended early{}\n", r.trials.back().why,
+               r.trials.size() - 1, s.trials, s.save_dir.empty() ? "" : fmt::format(" (checkpoints saved in {})", s.save_dir));
+    return 1;
+  }
   return 0;
 }
 
@@ -299,6 +306,10 @@ int run_transfer(const TransferArgs& a) {
     out["robot"] = world_json(rig.attacker_wins, robot_trials);
     out["robot"]["aborted"] = rig.aborted;
     out["robot"]["guide_resets"] = rig.guide_resets;
+    if (std::isfinite(rig.tracking_rmse_mm)) {
+      out["robot"]["tracking_rmse_mm"] = rig.tracking_rmse_mm;
+      out["robot"]["velocity_rmse_mm_s"] = rig.velocity_rmse_mm_s;
+    }
     out["gap"] = p_robot - p_sim;
     out["gap_ci95"] = {gap.lo, gap.hi};
     out["paired"] = {{"trials", pair.n},
@@ -320,6 +331,9 @@ int run_transfer(const TransferArgs& a) {
                p_sim, si.lo, si.hi);
     fmt::print("{:<24} {:>8} {:>14} {:>+9.3f}  [{:+.3f}, {:+.3f}] (Newcombe)\n", "gap (robot - simulator)", "", "",
                p_robot - p_sim, gap.lo, gap.hi);
+    if (std::isfinite(rig.tracking_rmse_mm))
+      fmt::print("\nthe rig's tracks against the simulated world's truth: {:.1f} mm, {:.0f} mm/s (RMSE)",
+                 rig.tracking_rmse_mm, rig.velocity_rmse_mm_s);
     fmt::print("\nthe same {} starts (the simulator's first session, seed {}): outcomes agree in {}; the robots' "
                "attacker won {} the simulator's lost, lost {} it won: paired gap {:+.3f} [{:+.3f}, {:+.3f}]\n",
                pair.n, a.seed, pair.agree, pair.robot_only, pair.sim_only, paired_gap, paired_gap - paired_half,

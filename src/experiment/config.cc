@@ -87,6 +87,10 @@ void visit_keys(C& c, F&& f) {
   f(Key{"reward.kind", "terminal (+-r0) or shaped (+-r0 + f(r) - g(t), report section 5.2)"},
     g.reward.kind);
   f(Key{"reward.r0", "size of the win/loss reward"}, g.reward.r0);
+  f(Key{"observation.position_noise_mm", "sigma of the error of each position the agents' features read (a "
+        "rig's tracks; ours, 0: exact)"}, g.observation.position_noise_mm);
+  f(Key{"observation.velocity_noise_mm_s", "RMS error of each velocity the features read (a rig's tracks: 150 on "
+        "the SSL world; ours, 0: exact)"}, g.observation.velocity_noise_mm_s);
   f(Key{"teams.attackers", "number of attackers; any of them touching the ball wins"}, g.attackers);
   f(Key{"teams.defenders", "number of defenders; they win when every attacker is impeded"}, g.defenders);
   f(Key{"cooperation.attacker", "how the attackers' learners cooperate: independent, share-sensation, "

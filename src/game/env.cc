@@ -1,6 +1,7 @@
 #include "keepout/env.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -23,7 +24,7 @@ std::size_t seen(const World& w, std::size_t self, Role role) {
 
 }  // namespace
 
-Env::Env(const GameConfig& cfg) : cfg_(cfg), decision_ticks_(0) {
+Env::Env(const GameConfig& cfg) : cfg_(cfg), decision_ticks_(0), noise_rng_(0) {
   validate(cfg_);
   decision_ticks_ = cfg_.sim.decision_ticks();
   if (!cfg_.sim.obstacles.empty()) planner_ = std::make_shared<const Planner>(cfg_.sim);
@@ -45,6 +46,7 @@ Env::Env(const GameConfig& cfg) : cfg_(cfg), decision_ticks_(0) {
   result_.returns.resize(n);
   // a world to read before the first reset: everyone at the target, at rest
   world_ = make_world(roles_, std::vector<Vec2>(n, cfg_.sim.target()));
+  view_ = world_;
 }
 
 Env::Observations& Env::Observations::operator=(const Observations& o) {
@@ -68,6 +70,9 @@ std::span<const Vec2> Env::action_line(int agent) const {
 
 void Env::reset(Rng& start_rng) {
   world_ = start_world(cfg_, start_rng, planner_);
+  // the tracks' errors: a generator of the trial's own, drawn from the start
+  // positions' only when there are errors (so an exact game's starts are as before)
+  if (!cfg_.observation.exact()) noise_rng_ = Rng(start_rng.next_u64());
   measured_ = false;
   start_trial();
 }
@@ -108,12 +113,30 @@ void Env::start_trial() {
   decision_lines_ = lines_;
 }
 
+void Env::read_tracks() {
+  if (exact_view()) return;
+  const double sp = cfg_.observation.position_noise_mm;
+  const double sv = cfg_.observation.velocity_noise_mm_s / std::sqrt(2.0);
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) {
+    const Robot& r = world_.robots[i];
+    Robot& v = view_.robots[i];
+    v.role = r.role;
+    v.impeded = r.impeded;
+    v.pos = r.pos;
+    v.vel = r.vel;
+    if (sp > 0.0) v.pos += Vec2{noise_rng_.normal(), noise_rng_.normal()} * sp;
+    if (sv > 0.0) v.vel += Vec2{noise_rng_.normal(), noise_rng_.normal()} * sv;
+  }
+}
+
 void Env::observe(int agent) {
   const auto i = static_cast<std::size_t>(agent);
   const auto k = static_cast<std::size_t>(cfg_.actions.count);
-  const Robot& self = world_.robots[i];
-  const Robot& a = world_.robots[seen(world_, i, Role::kAttacker)];
-  const Robot& d = world_.robots[seen(world_, i, Role::kDefender)];
+  // what the features read: the world, or its tracks with their errors
+  const World& w = exact_view() ? world_ : view_;
+  const Robot& self = w.robots[i];
+  const Robot& a = w.robots[seen(w, i, Role::kAttacker)];
+  const Robot& d = w.robots[seen(w, i, Role::kDefender)];
   const Vec2 t = cfg_.sim.target();
   const std::span<Vec2> line(lines_.data() + i * k, k);
   const std::span<Vec2> nav(obs_.nav_points.data() + i * k, k);
@@ -126,8 +149,8 @@ void Env::observe(int agent) {
   o.role = self.role;
   o.features = features(t, a, d);
   if ((self.role == Role::kAttacker ? cfg_.attackers : cfg_.defenders) > 1) {
-    const std::ptrdiff_t m = nearest_robot(world_.robots, self.pos, self.role, i, true);
-    o.mate = mate_features(t, self, m < 0 ? nullptr : &world_.robots[static_cast<std::size_t>(m)]);
+    const std::ptrdiff_t m = nearest_robot(w.robots, self.pos, self.role, i, true);
+    o.mate = mate_features(t, self, m < 0 ? nullptr : &w.robots[static_cast<std::size_t>(m)]);
   }
   o.nav_points = nav;
   o.self = self.pos;
@@ -139,6 +162,7 @@ void Env::observe(int agent) {
 }
 
 void Env::observe_in_play() {
+  read_tracks();
   for (std::size_t i = 0; i < roles_.size(); ++i)
     if (!world_.robots[i].impeded) observe(static_cast<int>(i));
 }
@@ -180,6 +204,7 @@ void Env::finish() {
   result_.ticks = world_.tick;
   result_.duration_s = world_.time_s(cfg_.sim);
   const Vec2 t = cfg_.sim.target();
+  read_tracks();
   for (std::size_t i = 0; i < roles_.size(); ++i) {
     observe(static_cast<int>(i));
     if (truncated_) {

@@ -57,6 +57,12 @@ void validate(const GameConfig& c) {
   require_range(c.start.defender_distance_fraction, "start.defender_distance_fraction", 0.0, 1.0);
   require(std::isfinite(c.reward.r0) && c.reward.r0 >= 0.0, "reward.r0",
           "must be zero or positive");
+  require(std::isfinite(c.observation.position_noise_mm) && c.observation.position_noise_mm >= 0.0 &&
+              c.observation.position_noise_mm <= 1000.0,
+          "observation.position_noise_mm", "must be in [0, 1000] mm");
+  require(std::isfinite(c.observation.velocity_noise_mm_s) && c.observation.velocity_noise_mm_s >= 0.0 &&
+              c.observation.velocity_noise_mm_s <= 10000.0,
+          "observation.velocity_noise_mm_s", "must be in [0, 10000] mm/s");
   require(c.attackers >= 1 && c.attackers <= 8, "teams.attackers", "must be in [1, 8]");
   require(c.defenders >= 1 && c.defenders <= 8, "teams.defenders", "must be in [1, 8]");
 }

@@ -1,5 +1,7 @@
 #include "keepout/geom.h"
 
+#include <cmath>
+
 namespace keepout {
 
 double wrap_angle(double a) {
@@ -42,6 +44,12 @@ std::uint64_t Rng::next_u64() {
 }
 
 double Rng::uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+
+double Rng::normal() {
+  const double u = 1.0 - uniform();  // (0, 1]: the logarithm is finite
+  const double v = uniform();
+  return std::sqrt(-2.0 * std::log(u)) * std::cos(2.0 * kPi * v);
+}
 
 std::uint32_t Rng::below(std::uint32_t n) {
   // Lemire's multiply-and-reject

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iostream>
 #include <optional>
+#include <set>
 #include <thread>
 
 #include <fmt/format.h>
@@ -30,6 +31,7 @@ constexpr double kDecisionSlack_s = 1e-9;  // a frame this close before a decisi
 constexpr int kZoneSegments = 48;         // the zone's circle on the overlay
 constexpr double kPlacedNear_mm = 60.0;   // SSL: a detection this close to where a replacement put a robot is it there
 constexpr double kReplaced_s = 1.0;       // ... and after this long any detection is
+constexpr int kGrSimRobots = 11;          // robots of each team a current grSim starts with (ids 0..10)
 
 // What a session sees and moves. The session decides where each robot is to
 // go; the rig tracks the robots and gets them there: an overhead camera and
@@ -358,13 +360,21 @@ class SslRig final : public Rig {
   void calibrate(double& t) override {
     const auto wall0 = Clock::now();
     const std::chrono::duration<double> wait(cfg_.ssl.geometry_timeout_s);
+    bool quiet = false;
     while (!field_ && Clock::now() - wall0 < wait)
-      if (!next(t)) break;
+      if (!next(t)) {
+        quiet = true;
+        break;
+      }
+    const std::string from = cfg_.ssl.world == SslWorld::kSimulated ? "the simulated world" : cfg_.ssl.vision;
+    if (!field_ && quiet)
+      throw std::runtime_error(fmt::format(
+          "calibration: no geometry packet from {}: no datagram came for {} s (ssl.quiet_timeout_s) after {} "
+          "detection packets", from, cfg_.ssl.quiet_timeout_s, frames_));
     if (!field_)
       throw std::runtime_error(fmt::format(
           "calibration: no geometry packet from {} within {} s ({} detection packets came; "
-          "ssl.geometry_timeout_s)", cfg_.ssl.world == SslWorld::kSimulated ? "the simulated world" : cfg_.ssl.vision,
-          cfg_.ssl.geometry_timeout_s, frames_));
+          "ssl.geometry_timeout_s)", from, cfg_.ssl.geometry_timeout_s, frames_));
     const SimConfig& sim = cfg_.game.game.sim;
     const double hl = field_->length / 2 + field_->boundary, hw = field_->width / 2 + field_->boundary;
     const Vec2 far = origin_ + Vec2{sim.arena_width_mm, sim.arena_height_mm};
@@ -437,19 +447,20 @@ class SslRig final : public Rig {
                               std::atan2(to_t.y, to_t.x)});
     }
     p.ball = sim.target() + origin_;
-    if (cfg_.ssl.others == OtherRobots::kRemove && !removed_) {
-      // grSim's robots (ids 0..7 of each team) that are not the session's: in
-      // a row below the arena
-      int k = 0;
-      for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue})
-        for (int id = 0; id < 8; ++id) {
-          bool ours = false;
-          for (const RobotSpec& r : cfg_.robots) ours |= r.team == team && r.id == id;
-          if (ours) continue;
-          const double x = sim.arena_width_mm / 2 + (k - 7) * 2.5 * sim.robot_radius_mm;
-          p.placements.push_back({team, id, origin_ + Vec2{x, -4.0 * sim.robot_radius_mm}, kPi / 2});
-          ++k;
-        }
+    if (cfg_.ssl.others == OtherRobots::kRemove) {
+      // the robots that are not the session's, in two rows below the arena:
+      // at the start every id grSim may start with (0..10 of each team: 11 a
+      // team in current grSim, 8 in older ones), and at every reset each
+      // other robot seen since (any id 0..15)
+      if (!removed_)
+        for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue})
+          for (int id = 0; id < kGrSimRobots; ++id) others_.insert({static_cast<int>(team), id});
+      for (const auto& [team, id] : others_) {
+        const int k = team * 16 + id;  // a place of its own, the same each time
+        const double x = sim.arena_width_mm / 2 + (k % 16 - 7.5) * 2.5 * sim.robot_radius_mm;
+        const double y = -(4.0 + 2.5 * (k / 16)) * sim.robot_radius_mm;
+        p.placements.push_back({static_cast<ssl::Team>(team), id, origin_ + Vec2{x, y}, kPi / 2});
+      }
       removed_ = true;
     }
     send(ssl::serialize(p));
@@ -467,7 +478,10 @@ class SslRig final : public Rig {
   long sent() const override { return sent_; }
   long frames() const override { return frames_; }
   void measured(SessionResult& r) const override {
-    if (error_n_ > 0) r.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
+    if (error_n_ > 0) {
+      r.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
+      r.velocity_rmse_mm_s = std::sqrt(verror2_ / static_cast<double>(error_n_));
+    }
     if (measured_ > 0) r.latency_ms = 1000.0 * age_s_ / static_cast<double>(measured_) / cfg_.ssl.sim.time_scale;
   }
   std::string what_calibrated() const override {
@@ -485,6 +499,12 @@ class SslRig final : public Rig {
   // every session robot: this camera's detection of it (the most confident),
   // or a prediction; in the arena's frame
   void track(const ssl::DetectionFrame& f) {
+    if (cfg_.ssl.others == OtherRobots::kRemove)
+      for (const ssl::RobotSeen& seen : f.robots) {
+        bool ours = false;
+        for (const RobotSpec& r : cfg_.robots) ours |= r.team == seen.team && r.id == seen.id;
+        if (!ours && seen.id >= 0 && seen.id < 16) others_.insert({static_cast<int>(seen.team), seen.id});
+      }
     for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
       const RobotSpec& r = cfg_.robots[i];
       const ssl::RobotSeen* best = nullptr;
@@ -516,6 +536,7 @@ class SslRig final : public Rig {
       for (const auto& b : truth)
         if (b.team == cfg_.robots[i].team && b.id == cfg_.robots[i].id) {
           error2_ += norm2(states_[i].pos - (b.pos - origin_));
+          verror2_ += norm2(states_[i].vel - b.vel);
           ++error_n_;
         }
     }
@@ -570,7 +591,8 @@ class SslRig final : public Rig {
   double t_ = 0.0, next_command_ = 0.0;
   long frames_ = 0, sent_ = 0;
   bool removed_ = false;
-  double error2_ = 0.0, age_s_ = 0.0;  // measure()
+  std::set<std::pair<int, int>> others_;  // (team, id) of the robots not the session's, to be removed
+  double error2_ = 0.0, verror2_ = 0.0, age_s_ = 0.0;  // measure()
   long error_n_ = 0, measured_ = 0;
 };
 nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
@@ -879,6 +901,7 @@ std::optional<SessionTrial> Session::play(int k) {
         robot["vel"] = vec(vel[i]);
         robot["action"] = trial.actions()[i];
         robot["nav"] = vec(trial.world().robots[i].nav_point);
+        robot["ref"] = vec(guide_.robots[i].pos);  // its reference robot, as last followed
         robot["impeded"] = trial.world().robots[i].impeded;
         robots.push_back(std::move(robot));
       }
