@@ -90,6 +90,14 @@ class ConfigBuilder {
 // the full effective config as TOML, every key with its value and meaning
 std::string dump_config(const Config& cfg);
 
+// the game's keys (arena, robots, attacker, defender, timing, rules, actions,
+// start, reward, observation, teams) with their values, as TOML: what a
+// checkpoint records of the game it was trained in
+std::string game_text(const Config& cfg);
+// the game keys whose values differ between a game_text and cfg, each as
+// "key = value here, value in training"; empty when the games are the same
+std::vector<std::string> game_differences(std::string_view trained, const Config& cfg);
+
 // every dotted key the config files know, in dump order
 std::vector<std::string> config_keys();
 

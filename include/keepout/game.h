@@ -197,6 +197,10 @@ class Agent {
     std::int64_t winning = 0, judged = 0;
   };
   virtual WolfSteps wolf_steps() const { return {}; }
+  // the game it learns in (game_text of the config: the game's keys as TOML),
+  // kept in its checkpoint so that a player can say where it was trained;
+  // ignored by an agent that saves nothing
+  virtual void set_game(std::string /*toml*/) {}
 };
 
 // --- trials ------------------------------------------------------------------

@@ -355,6 +355,9 @@ class LearningAgent final : public Agent {
   int episode() const { return episode_; }
   std::int64_t trials() const { return trials_; }
   void set_trials(std::int64_t n) { trials_ = n; }
+  void set_game(std::string toml) override { game_ = std::move(toml); }
+  // the game it was trained in, as TOML (empty: a checkpoint older than format 5)
+  const std::string& game() const { return game_; }
   bool set_frozen(bool frozen) override {
     learner_->set_frozen(frozen);
     return true;
@@ -380,6 +383,7 @@ class LearningAgent final : public Agent {
   int member_ = 0;
   std::vector<std::uint32_t> phi_, phi_prev_;
   std::int64_t trials_ = 0;
+  std::string game_;
 };
 
 // a team of n agents named `name` for `role`, member i seeded seeds[i]; learners
@@ -409,8 +413,9 @@ std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Rol
 // Decoding checks each in turn and says which failed.
 // 2 added actor_gamma_t, trace_tau; 3 the team-mate inputs (share-sensation)
 // after the trial count; 4 stores the settings by name, from the one list
-// (visit_learner_settings). 1 to 3 are read too
-constexpr std::uint32_t kCheckpointVersion = 4;
+// (visit_learner_settings); 5 the game it was trained in, as TOML, at the end.
+// 1 to 4 are read too
+constexpr std::uint32_t kCheckpointVersion = 5;
 std::string encode_checkpoint(const LearningAgent& agent);
 
 struct Checkpoint {

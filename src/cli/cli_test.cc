@@ -992,6 +992,73 @@ TEST(Cli, RobotConfigDumpsAndSetsLikeTheGameConfig) {
   EXPECT_THAT(g.out, HasSubstr("rules.time_limit_s"));
 }
 
+// keepout transfer: the pairing on the rig and in the simulator, one JSON
+// object; keepout fit reads the rig's log it wrote; a checkpoint of another
+// game is a warning, and with --strict an error
+TEST(Cli, TransferComparesTheRigWithTheSimulatorAndFitReadsItsLog) {
+  const std::string ssl = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  const fs::path log = temp("keepout_transfer_log.jsonl");
+  fs::remove(log);
+  const Result r = keepout("transfer --config " + ssl + " --attacker heuristic --defender heuristic --trials 4 "
+                           "--set ssl_sim.time_scale=8 --set session.learn=false --json --log " + log.string(), false);
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sim"]["trials"], 40);  // ten times the rig's
+  const int robot_trials = j["robot"]["trials"];
+  EXPECT_GE(robot_trials, 3);
+  EXPECT_LE(robot_trials, 4);
+  EXPECT_NEAR(j["gap"].get<double>(),
+              j["robot"]["attacker_wins_fraction"].get<double>() - j["sim"]["attacker_wins_fraction"].get<double>(),
+              1e-12);
+  EXPECT_EQ(j["paired"]["trials"], robot_trials);
+  EXPECT_LT(j["robot"]["tracking_rmse_mm"].get<double>(), 30.0);
+  std::ifstream in(log);
+  std::string line;
+  std::getline(in, line);
+  while (line.find("\"event\":\"decision\"") == std::string::npos && std::getline(in, line)) {
+  }
+  EXPECT_THAT(line, HasSubstr("\"role\":\"attacker\""));
+  EXPECT_THAT(line, HasSubstr("\"ref\":["));
+
+  const Result f = keepout("fit " + log.string());
+  ASSERT_EQ(f.code, 0) << f.out;
+  EXPECT_THAT(f.out, HasSubstr("[attacker]"));
+  EXPECT_THAT(f.out, HasSubstr("[defender]"));
+  EXPECT_THAT(f.out, HasSubstr("velocity_noise_mm_s = "));
+  const auto fj = nlohmann::json::parse(keepout("fit --json " + log.string(), false).out);
+  // the heuristic attacker drives at the game's 1,500 mm/s, give or take the tracks' noise
+  EXPECT_GT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1300.0);
+  EXPECT_LT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1800.0);
+  const fs::path bad = temp("keepout_bad_log.jsonl");
+  std::ofstream(bad) << "{\"event\": \"decision\", \"trial\": 1, \"t\": 0, \"robots\": [{\"pos\": [1, 2]}]}\n"
+                     << std::string(5000, '[') << "\n";
+  const Result b = keepout("fit " + bad.string());
+  EXPECT_EQ(b.code, 2) << b.out;
+  EXPECT_THAT(b.out, HasSubstr(bad.string() + ":1: robots[0].role: expected"));
+  std::ofstream(bad) << std::string(100000, '[') << "\n";
+  const Result deep = keepout("fit " + bad.string());
+  EXPECT_EQ(deep.code, 2) << deep.out;
+  EXPECT_THAT(deep.out, HasSubstr(":1: nested deeper than 16 levels"));
+  fs::remove(bad);
+  fs::remove(log);
+
+  // a checkpoint trained in the open game, played on the SSL rig's
+  const fs::path dir = temp("keepout_transfer_ckpt");
+  fs::remove_all(dir);
+  ASSERT_EQ(keepout("train --attacker grawolf --defender heuristic --trials 200 --save " + dir.string()).code, 0);
+  const std::string play = "robot --config " + ssl + " --trials 1 --set ssl_sim.time_scale=8 --set "
+                           "'robot=[{role=\"attacker\",agent=\"ckpt:" + (dir / "attacker.ckpt").string() +
+                           "\",team=\"yellow\",id=0},{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=0}]'";
+  const Result warn = keepout(play + " --set session.learn=false");
+  EXPECT_EQ(warn.code, 0) << warn.out;
+  EXPECT_THAT(warn.out, HasSubstr("warning: " + (dir / "attacker.ckpt").string() + ": trained in another game"));
+  EXPECT_THAT(warn.out, HasSubstr("observation.velocity_noise_mm_s = 150.0 here, 0.0 in training"));
+  const Result strict = keepout(play + " --set session.learn=false --strict");
+  EXPECT_EQ(strict.code, 2) << strict.out;
+  EXPECT_THAT(strict.out, HasSubstr("(--strict)"));
+  fs::remove_all(dir);
+}
+
 TEST(Cli, RobotStopsEveryMotorOnASignal) {
   const Result r = keepout("robot --config " + std::string(KEEPOUT_SOURCE_DIR) +
                            "/configs/robots_sim.toml --trials 1000 & p=$!; sleep 3; kill -INT $p; wait $p");

@@ -1,5 +1,6 @@
 // keepout track (the overhead camera's tracker on its own) and keepout robot
 // (the closed loop on robots); both need OpenCV, docs/ROBOTS.md
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <csignal>
@@ -8,6 +9,7 @@
 #include <memory>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
@@ -152,12 +154,44 @@ int run_track(const TrackArgs& a) {
   return 0;
 }
 
+// every checkpoint the session's robots play, against the game they play it
+// in: the keys that differ, as a warning, or with strict an error (exit 2)
+void check_games(std::string_view command, const robot::SessionConfig& s, bool strict) {
+  Config here = s.game;
+  int attackers = 0;
+  for (const auto& r : s.robots) attackers += r.role == Role::kAttacker;
+  here.game.attackers = attackers;
+  here.game.defenders = static_cast<int>(s.robots.size()) - attackers;
+  std::vector<std::string> done;
+  for (const robot::RobotSpec& r : s.robots) {
+    if (!r.agent.starts_with("ckpt:")) continue;
+    const std::string path = r.agent.substr(5);
+    if (std::find(done.begin(), done.end(), path) != done.end()) continue;
+    done.push_back(path);
+    const Checkpoint c = read_checkpoint(path);
+    const std::string game = s.game_file.empty() ? "the default game" : s.game_file;
+    std::string why;
+    if (c.agent->game().empty()) {
+      why = fmt::format("{}: saved without the game it was trained in (a checkpoint older than format 5): it "
+                        "cannot be checked against {}", path, game);
+    } else {
+      const std::vector<std::string> diff = game_differences(c.agent->game(), here);
+      if (diff.empty()) continue;
+      why = fmt::format("{}: trained in another game than {} plays ({}): {}", path, s.source_name, game,
+                        fmt::join(diff, "; "));
+    }
+    if (strict) throw ConfigError(why + " (--strict)");
+    fmt::print(stderr, "keepout {}: warning: {}\n", command, why);
+  }
+}
+
 struct RobotArgs {
   std::string config, log, overlay_dir;
   std::vector<std::string> sets;
   int trials = 0;
   bool show = false;
   bool dump = false;
+  bool strict = false;
 };
 
 int run_robot(const RobotArgs& a) {
@@ -168,6 +202,7 @@ int run_robot(const RobotArgs& a) {
     fmt::print("{}", robot::dump_session(s));
     return 0;
   }
+  check_games("robot", s, a.strict);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::function<void(const cv::Mat&)> show;
@@ -219,7 +254,7 @@ struct TransferArgs {
   int trials = 100;
   std::int64_t sim_trials = 0;  // 0: ten times the robot's
   std::uint64_t seed = 1;
-  bool json = false;
+  bool json = false, strict = false;
 };
 
 nlohmann::ordered_json world_json(std::int64_t wins, std::int64_t trials) {
@@ -242,7 +277,9 @@ int run_transfer(const TransferArgs& a) {
     const std::string& agent = r.role == Role::kAttacker ? a.attacker : a.defender;
     if (!agent.empty()) r.agent = agent;
   }
+  robot::validate_session(s);
   const std::string attacker = robot::team_agent(s, Role::kAttacker), defender = robot::team_agent(s, Role::kDefender);
+  check_games("transfer", s, a.strict);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   const robot::SessionResult rig = robot::run_session(s, g_stop);
@@ -359,6 +396,7 @@ Action add_transfer(CLI::App& app) {
   sub->add_option("--set", a->sets, "override one key of robots.toml or else of the game config");
   sub->add_option("--log", a->log, "append the rig's JSON lines (every decision, every trial) to this file");
   sub->add_flag("--json", a->json, "print one JSON object: sim, robot, gap");
+  sub->add_flag("--strict", a->strict, "refuse (exit 2) a checkpoint trained in another game than the rig's");
   return [sub, a]() {
     if (!sub->parsed()) return -1;
     return run_transfer(*a);
@@ -398,6 +436,7 @@ Action add_robot(CLI::App& app) {
   sub->add_option("--log", a->log, "append JSON lines (every decision, every trial) to this file");
   sub->add_flag("--show", a->show, "a window with the camera's view, detections and estimates (q stops)");
   sub->add_option("--overlay", a->overlay_dir, "write every frame with its overlay as PNG into this folder");
+  sub->add_flag("--strict", a->strict, "refuse (exit 2) a checkpoint trained in another game than the rig's");
   return [sub, a]() {
     if (!sub->parsed()) return -1;
     return run_robot(*a);

@@ -3,6 +3,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <map>
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <limits>
@@ -282,6 +284,70 @@ std::string dump_config(const Config& cfg) {
 }
 
 std::vector<std::string> config_keys() { return key_paths(); }
+
+namespace {
+
+// the sections of the config that are the game (not its learners or experiment)
+constexpr std::string_view kGameSections[] = {"arena",  "robots", "attacker", "defender",    "timing", "rules",
+                                              "actions", "start", "reward",   "observation", "teams"};
+
+// "section.key" -> value text, of a game text or a dump (comments dropped)
+std::map<std::string, std::string, std::less<>> game_keys(std::string_view text) {
+  std::map<std::string, std::string, std::less<>> keys;
+  std::string section;
+  bool in_game = false;
+  while (!text.empty()) {
+    const auto nl = text.find('\n');
+    std::string_view line = text.substr(0, nl);
+    text = nl == std::string_view::npos ? std::string_view{} : text.substr(nl + 1);
+    if (line.starts_with("[")) {
+      section = std::string(line.substr(1, line.find(']') - 1));
+      in_game = std::find(std::begin(kGameSections), std::end(kGameSections), section) != std::end(kGameSections);
+      continue;
+    }
+    const auto eq = line.find(" = ");
+    if (!in_game || line.starts_with("#") || eq == std::string_view::npos) continue;
+    std::string_view value = line.substr(eq + 3);
+    // the comment: the dump writes it after two spaces or more, outside any string
+    bool quoted = false;
+    for (std::size_t i = 0; i < value.size(); ++i) {
+      if (value[i] == '"') quoted = !quoted;
+      if (!quoted && value[i] == '#') {
+        value = value.substr(0, i);
+        break;
+      }
+    }
+    while (!value.empty() && value.back() == ' ') value.remove_suffix(1);
+    keys[section + "." + std::string(line.substr(0, eq))] = std::string(value);
+  }
+  return keys;
+}
+
+}  // namespace
+
+std::string game_text(const Config& cfg) {
+  std::string out;
+  std::string section;
+  for (const auto& [key, value] : game_keys(key_list().dump(cfg))) {
+    const std::string s = key.substr(0, key.find('.'));
+    if (s != section) out += fmt::format("{}[{}]\n", out.empty() ? "" : "\n", section = s);
+    out += fmt::format("{} = {}\n", key.substr(key.find('.') + 1), value);
+  }
+  return out;
+}
+
+std::vector<std::string> game_differences(std::string_view trained, const Config& cfg) {
+  std::vector<std::string> out;
+  const auto then = game_keys(trained), now = game_keys(key_list().dump(cfg));
+  for (const auto& [key, value] : now) {
+    const auto it = then.find(key);
+    if (it == then.end())
+      out.push_back(fmt::format("{} = {} here; not in the game it was trained in (an older keepout's)", key, value));
+    else if (it->second != value)
+      out.push_back(fmt::format("{} = {} here, {} in training", key, value, it->second));
+  }
+  return out;
+}
 
 
 static std::string format_value(const std::vector<Obstacle>& v) {

@@ -42,6 +42,12 @@ std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::st
     }
     for (auto& a : make_team(spec, role, n, cfg.learn, cfg.game.actions.count, seeds)) all.push_back(std::move(a));
   }
+  // learners remember the game they learn in (a frozen checkpoint keeps the one it was trained in)
+  const std::string game = game_text(cfg);
+  const std::string_view specs[] = {attacker_spec, defender_spec};
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (learning || !specs[i < static_cast<std::size_t>(cfg.game.attackers) ? 0 : 1].starts_with("ckpt:"))
+      all[i]->set_game(game);
   return all;
 }
 

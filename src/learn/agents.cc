@@ -454,6 +454,8 @@ std::string encode_checkpoint(const LearningAgent& agent) {
       for (std::int64_t v : key) bytes::put_u64(out, static_cast<std::uint64_t>(v));
     }
   }
+  bytes::put_u32(out, static_cast<std::uint32_t>(agent.game().size()));
+  out += agent.game();
   const std::uint64_t total = out.size() + 4;
   for (int i = 0; i < 8; ++i) out[12 + static_cast<std::size_t>(i)] = static_cast<char>((total >> (8 * i)) & 0xff);
   bytes::put_u32(out, crc32_of(out));
@@ -516,6 +518,12 @@ Checkpoint decode_checkpoint(std::string_view all) {
       if (iht->index(std::span(key.data(), len)) != i)
         throw std::runtime_error("corrupted: duplicate tile-table key");
     }
+  }
+  if (version >= 5) {
+    const auto n = bytes::get_u32(in, "game");
+    if (n > in.size()) throw std::runtime_error(fmt::format("truncated: a game of {} bytes, {} left", n, in.size()));
+    c.agent->set_game(std::string(in.substr(0, n)));
+    in.remove_prefix(n);
   }
   if (!in.empty()) throw std::runtime_error(fmt::format("corrupted: {} unread bytes", in.size()));
   c.agent->set_trials(static_cast<std::int64_t>(trials));

@@ -15,6 +15,7 @@ namespace keepout {
 namespace {
 
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 WinTable run(const Config& cfg, Agent& attacker, Agent& defender, int trials, Rng& rng) {
   Agent* agents[] = {&attacker, &defender};
@@ -226,13 +227,20 @@ TEST_F(Checkpoints, EarlierFormatsStillLoad) {
   tiles.memory_size = 1024;
   EXPECT_EQ(a.config_hash, learner_config_hash(tiles, a.learner, 7, Learner::Kind::kGraWolf));
   EXPECT_EQ(d.config_hash, learner_config_hash(tiles, d.learner, 7, Learner::Kind::kSarsa));
-  for (const Checkpoint* c : {&a, &d, &d1}) {
-    const std::string v4 = encode_checkpoint(*c->agent);
-    ASSERT_EQ(v4[8], 4);
-    const Checkpoint again = decode_checkpoint(v4);
-    EXPECT_EQ(encode_checkpoint(*again.agent), v4);
+  // format 4: the same learner as format 3's, without the game it was trained in
+  const std::string v4a = data_file("v4_grawolf_attacker.ckpt");
+  ASSERT_EQ(v4a[8], 4);
+  const Checkpoint a4 = decode_checkpoint(v4a);
+  EXPECT_EQ(a4.agent->game(), "");
+  EXPECT_EQ(a4.config_hash, a.config_hash);
+  for (const Checkpoint* c : {&a, &d, &d1, &a4}) {
+    const std::string v5 = encode_checkpoint(*c->agent);
+    ASSERT_EQ(v5[8], 5);
+    const Checkpoint again = decode_checkpoint(v5);
+    EXPECT_EQ(encode_checkpoint(*again.agent), v5);
     EXPECT_EQ(again.config_hash, c->config_hash);
   }
+  EXPECT_EQ(encode_checkpoint(*a4.agent), encode_checkpoint(*a.agent));  // formats 3 and 4 hold the same learner
   EXPECT_EQ(encode_checkpoint(*d1.agent), encode_checkpoint(*d.agent));  // the same learner, formats 1 and 3
   EXPECT_GT(d.agent->trials(), 0);
 }
@@ -328,6 +336,34 @@ TEST_F(Checkpoints, DamagedFilesFailClearly) {
   EXPECT_THAT(error(good + "x"), HasSubstr("1 bytes after the end"));
   EXPECT_THAT(error(""), HasSubstr("truncated"));
   EXPECT_NO_THROW(decode_checkpoint(good));
+}
+
+// a checkpoint records the game it was trained in (format 5), and a player
+// can say which of its keys differ from the game it is played in
+TEST_F(Checkpoints, KnowTheGameTheyWereTrainedIn) {
+  const Config game = ConfigBuilder().set("attacker.max_speed_mm_s=400").set("observation.velocity_noise_mm_s=150").build();
+  Match train(game, "grawolf", "heuristic", 1, true);
+  for (int i = 0; i < 20; ++i) train.run();
+  const Checkpoint c = decode_checkpoint(train.attacker().checkpoint());
+  EXPECT_EQ(c.agent->game(), game_text(game));
+  EXPECT_THAT(c.agent->game(), HasSubstr("[attacker]\nmax_accel_mm_s2 = 3000.0\nmax_speed_mm_s = 400.0\n"));
+  EXPECT_THAT(c.agent->game(), Not(HasSubstr("learner")));  // the game, not how it learned
+  EXPECT_TRUE(game_differences(c.agent->game(), game).empty());
+  const Config here = ConfigBuilder().set("attacker.max_speed_mm_s=400").set("rules.time_limit_s=20").build();
+  const std::vector<std::string> diff = game_differences(c.agent->game(), here);
+  ASSERT_EQ(diff.size(), 2u);
+  EXPECT_EQ(diff[0], "observation.velocity_noise_mm_s = 0.0 here, 150.0 in training");
+  EXPECT_EQ(diff[1], "rules.time_limit_s = 20.0 here, 10.0 in training");
+  // learner settings are not the game
+  Config other = game;
+  other.learn.attacker.gamma = 0.5;
+  EXPECT_TRUE(game_differences(c.agent->game(), other).empty());
+  // a frozen checkpoint keeps the game it was trained in wherever it plays
+  const std::string file = path("keepout_game_test.ckpt");
+  ASSERT_TRUE(save_checkpoint(train.attacker(), file));
+  Match play(here, "ckpt:" + file, "heuristic", 2);
+  EXPECT_EQ(decode_checkpoint(play.attacker().checkpoint()).agent->game(), game_text(game));
+  std::filesystem::remove(file);
 }
 
 TEST_F(Checkpoints, FilesRoundTripAndMismatchesAreRefused) {

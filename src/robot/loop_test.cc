@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "keepout/stats.h"
+
 namespace keepout::robot {
 namespace {
 
@@ -271,6 +273,51 @@ TEST(RobotLoop, SslSessionOnTheSimulatedWorldBothLearning) {
               "%ld packets sent, %.0f detection packets/s, tracking RMSE %.1f mm, detections %.2f ms old\n",
               r.attacker_wins, r.defender_wins, decisions, r.telegrams, r.frame_rate, r.tracking_rmse_mm, r.latency_ms);
   std::filesystem::remove(log);
+  std::filesystem::remove_all(dir);
+}
+
+// What is learned in the simulator keeps working on the robots: a GraWoLF
+// attacker trained briefly in the SSL rig's game (configs/ssl.toml) against
+// the heuristic defender, then frozen and greedy, wins on the simulated SSL
+// world as often as in the simulator, on the same starts. Before the robot
+// loop played the game's rules (reference robots, the rules at every frame)
+// and the game modelled the tracks' errors, the rig's attacker won about a
+// fifth of what it won in the simulator
+TEST(RobotLoop, WhatIsLearnedInTheSimulatorWinsAsOftenOnTheSslWorld) {
+  SessionConfig cfg = read_session(std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml",
+                                   {"ssl_sim.time_scale=8", "session.learn=false", "evaluation.policy=\"greedy\""});
+  const auto dir = fresh_temp_path("transfer_ckpt");
+  {
+    Match train(cfg.game, "grawolf", "heuristic", 1, true);
+    for (int i = 0; i < 4000; ++i) train.run();
+    std::filesystem::create_directories(dir);
+    ASSERT_TRUE(save_checkpoint(train.attacker(), (dir / "attacker.ckpt").string()));
+  }
+  const std::string attacker = "ckpt:" + (dir / "attacker.ckpt").string();
+  cfg.robots[0].agent = attacker;
+  cfg.robots[1].agent = "heuristic";
+  constexpr int kTrials = 80;
+  cfg.trials = kTrials;
+  std::atomic<bool> stop{false};
+  const SessionResult rig = run_session(cfg, stop);
+  const int robot_trials = rig.attacker_wins + rig.defender_wins;
+  ASSERT_GE(robot_trials, kTrials - 2);
+  // the simulator: the same game, agents and seed, so the same starts first
+  WinTable sim;
+  for (std::uint64_t session = 0; session < 10; ++session) {
+    Match m(cfg.game, attacker, "heuristic", 1 + session);
+    for (int i = 0; i < kTrials; ++i) sim.add(m.run());
+  }
+  const double robot = static_cast<double>(rig.attacker_wins) / robot_trials, in_sim = sim.fraction(sim.attacker_wins);
+  // the target gap, 0.05, plus what chance allows with these counts: the 99%
+  // interval of the difference (Newcombe)
+  const Interval ci = difference_interval(rig.attacker_wins, robot_trials, sim.attacker_wins, sim.trials, 2.576);
+  const double chance = 0.5 * (ci.hi - ci.lo);
+  std::printf("transfer on the simulated SSL world: robot %d of %d (%.3f), simulator %lld of %lld (%.3f), gap %+.3f, "
+              "allowed %.3f\n", rig.attacker_wins, robot_trials, robot, static_cast<long long>(sim.attacker_wins),
+              static_cast<long long>(sim.trials), in_sim, robot - in_sim, 0.05 + chance);
+  EXPECT_GT(in_sim, 0.6);  // it learned something to transfer
+  EXPECT_LE(std::abs(robot - in_sim), 0.05 + chance);
   std::filesystem::remove_all(dir);
 }
 
