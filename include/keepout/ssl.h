@@ -138,7 +138,7 @@ class UdpSocket {
 struct SimWorldConfig {
   // the field (division B): 9 x 6 m inside a 300 mm boundary
   double field_length_mm = 9000.0, field_width_mm = 6000.0, boundary_mm = 300.0;
-  int robots_per_team = 8;              // as grSim starts: ids 0..7 of each team on the field
+  int robots_per_team = 11;             // as current grSim starts: ids 0..10 of each team on the field
   double robot_radius_mm = 90.0;
   double max_speed_mm_s = 2000.0;       // a robot's top speed
   double max_accel_mm_s2 = 4000.0;      // and acceleration

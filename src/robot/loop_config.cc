@@ -248,7 +248,7 @@ void visit_session(S& s, F&& f) {
   f(Key{"ssl_sim.field_length_mm", "the field inside its boundary"}, w.field_length_mm);
   f(Key{"ssl_sim.field_width_mm", ""}, w.field_width_mm);
   f(Key{"ssl_sim.boundary_mm", ""}, w.boundary_mm);
-  f(Key{"ssl_sim.robots_per_team", "robots of each team on the field, ids 0.. (grSim starts with 8)"},
+  f(Key{"ssl_sim.robots_per_team", "robots of each team on the field, ids 0.. (current grSim starts with 11)"},
     w.robots_per_team);
   f(Key{"ssl_sim.robot_radius_mm", ""}, w.robot_radius_mm);
   f(Key{"ssl_sim.max_speed_mm_s", "a robot's top speed"}, w.max_speed_mm_s);

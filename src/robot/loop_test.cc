@@ -321,6 +321,47 @@ TEST(RobotLoop, WhatIsLearnedInTheSimulatorWinsAsOftenOnTheSslWorld) {
   std::filesystem::remove_all(dir);
 }
 
+// teams on the robots, built as keepout play builds them: two attackers
+// sharing one policy (cooperation.attacker = "share-policy", Tan) learn
+// online on the SSL world, and their checkpoints hold the one policy; a team
+// whose robots name two agents is refused at its line
+TEST(RobotLoop, TeamsOnTheSslWorldCooperateAsInPlay) {
+  const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  const std::string team = "robot=[{role=\"attacker\",agent=\"grawolf\",team=\"yellow\",id=0},"
+                           "{role=\"attacker\",agent=\"grawolf\",team=\"yellow\",id=1},"
+                           "{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=0},"
+                           "{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=1}]";
+  SessionConfig cfg = read_session(file, {"ssl_sim.time_scale=8", "session.trials=2", team,
+                                          "cooperation.attacker=\"share-policy\""});
+  const auto dir = fresh_temp_path("team_ckpt");
+  cfg.save_dir = dir.string();
+  std::atomic<bool> stop{false};
+  const SessionResult r = run_session(cfg, stop);
+  ASSERT_EQ(r.trials.size(), 2u);
+  EXPECT_EQ(r.attacker_wins + r.defender_wins + r.aborted, 2);
+  const Checkpoint a = read_checkpoint((dir / "robot1_attacker.ckpt").string());
+  const Checkpoint b = read_checkpoint((dir / "robot2_attacker.ckpt").string());
+  EXPECT_GT(a.agent->learner().updates(), 0);
+  ASSERT_EQ(a.agent->learner().params(), b.agent->learner().params());
+  std::size_t same = 0, learned = 0;
+  for (std::uint32_t i = 0; i < a.agent->learner().params(); ++i) {
+    same += a.agent->learner().w(i) == b.agent->learner().w(i);
+    learned += a.agent->learner().w(i) != 0.0;
+  }
+  EXPECT_EQ(same, a.agent->learner().params());  // one shared policy
+  EXPECT_GT(learned, 0u);
+  std::filesystem::remove_all(dir);
+  try {
+    (void)read_session(file, {"robot=[{role=\"attacker\",agent=\"grawolf\",team=\"yellow\",id=0},"
+                              "{role=\"attacker\",agent=\"pg\",team=\"yellow\",id=1},"
+                              "{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=0}]"});
+    ADD_FAILURE() << "a team of two agents was not refused";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("robot[1].agent: \"pg\", but robot[0], also attacker, plays \"grawolf\""),
+              std::string::npos) << e.what();
+  }
+}
+
 TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
   const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
   auto error_of = [&](std::vector<std::string> sets) {
