@@ -151,7 +151,7 @@ double quantile(std::vector<double> v, double q) {
 // what one role's tracks show; each a list of per-decision measurements
 struct Measures {
   std::vector<double> speed;      // |p(k+1) - p(k)| / dt, in play
-  std::vector<double> accel;      // |p(k+1) - 2 p(k) + p(k-1)| / dt^2, in play
+  std::vector<double> accel;      // |p(k+2) - 2 p(k) + p(k-2)| / (2 dt)^2, in play
   std::vector<double> vel_error2; // |v(k) - (p(k+1) - p(k-1)) / 2dt|^2
   std::vector<double> behind;     // the reference's lead along the motion, mm
   std::vector<double> moving;     // the speed at those decisions
@@ -167,9 +167,15 @@ Measures measure(const std::vector<const Track*>& tracks) {
       if (s[k].impeded || s[k + 1].impeded) continue;
       m.speed.push_back(distance(s[k + 1].pos, s[k].pos) / dt);
       if (k == 0) continue;
+      // over two decision periods each side: the positions' noise weighs a
+      // quarter of what it would over one
+      if (k >= 2 && k + 2 < s.size() && !s[k - 2].impeded && !s[k - 1].impeded && !s[k + 2].impeded) {
+        const double before = s[k].t - s[k - 2].t, after = s[k + 2].t - s[k].t;
+        if (std::abs(after - before) <= 0.25 * after)
+          m.accel.push_back(norm(s[k + 2].pos - s[k].pos * 2.0 + s[k - 2].pos) / (before * after));
+      }
       const double dt0 = s[k].t - s[k - 1].t;
-      if (s[k - 1].impeded || std::abs(dt - dt0) > 0.25 * dt) continue;
-      m.accel.push_back(norm(s[k + 1].pos - s[k].pos * 2.0 + s[k - 1].pos) / (dt * dt0));
+      if (s[k - 1].impeded || std::abs(dt - dt0) > 0.5 * dt) continue;
       const Vec2 fd = (s[k + 1].pos - s[k - 1].pos) * (1.0 / (dt + dt0));
       m.vel_error2.push_back(norm2(s[k].vel - fd));
       const double v = norm(fd);
@@ -304,7 +310,7 @@ int run_fit(const FitArgs& a) {
     if (r.decisions == 0) continue;
     fmt::print("\n[{}]  # {} decision periods in play\n", to_string(role), r.decisions);
     line("max_speed_mm_s", r.speed, 0, "the 99th percentile of the speed over a decision period");
-    line("max_accel_mm_s2", r.accel, 0, "... of the acceleration over two (noisy: an upper bound)");
+    line("max_accel_mm_s2", r.accel, 0, "... of the acceleration over two periods each side (an upper bound)");
     if (std::isfinite(r.lag.value))
       fmt::print("# its robots were {:.3f} s [{:.3f}, {:.3f}] behind their reference robots (the lag the game's "
                  "timing.latency_s would model)\n", r.lag.value, r.lag.lo, r.lag.hi);

@@ -901,7 +901,8 @@ std::optional<SessionTrial> Session::play(int k) {
         robot["vel"] = vec(vel[i]);
         robot["action"] = trial.actions()[i];
         robot["nav"] = vec(trial.world().robots[i].nav_point);
-        robot["ref"] = vec(guide_.robots[i].pos);  // its reference robot, as last followed
+        // where its reference robot was at this time (it is followed drive.lead_s ahead)
+        robot["ref"] = vec(guide_.robots[i].pos - guide_.robots[i].vel * cfg_.drive.lead_s);
         robot["impeded"] = trial.world().robots[i].impeded;
         robots.push_back(std::move(robot));
       }
