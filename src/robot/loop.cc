@@ -636,9 +636,11 @@ class Session {
   Vec2 follow(std::size_t i) const;
   std::vector<double> top_speed_;   // each robot's, from its role (see the constructor)
   // the reference robots: the simulator's, moved by its own physics (with no
-  // latency of its own: the rig has its own) from the measured state at each
-  // decision; the rig's robots follow them, so that they drive as the game's
-  // robots do, zone rule, walls and obstacles included
+  // latency of its own: the rig has its own) from where the robots stand at a
+  // trial's start, towards each decision's navigation points (one further
+  // than drive.leash_mm from its robot at a decision starts again from it);
+  // the rig's robots follow them, so that they drive as the game's robots do,
+  // zone rule, walls and obstacles included
   SimConfig guide_sim_;
   World guide_;
   std::vector<Command> guide_commands_;  // the last decision's, for the reference's first tick
@@ -647,6 +649,10 @@ class Session {
   std::ofstream log_;
   SessionResult result_;
   double t_ = 0.0;  // session time of the last frame
+  bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
+  std::string source_end() const {
+    return cfg_.backend == Backend::kSsl ? "the vision source went quiet" : "the camera's frames ended";
+  }
 };
 
 }  // namespace
@@ -743,7 +749,10 @@ void Session::annotate(cv::Mat& o, const vision::FieldCalibration& cal) const {
 }
 
 bool Session::next_frame() {
-  if (!rig_->next(t_)) return false;
+  if (!rig_->next(t_)) {
+    source_ended_ = true;
+    return false;
+  }
   if (on_frame_) {
     const cv::Mat o = rig_->overlay([this](cv::Mat& img, const vision::FieldCalibration& cal) { annotate(img, cal); });
     if (!o.empty()) on_frame_(o);
@@ -925,7 +934,7 @@ std::optional<SessionTrial> Session::play(int k) {
     if (!st.aborted) {
       st.aborted = true;
       st.source_ended = true;
-      st.why = cfg_.backend == Backend::kSsl ? "the vision source went quiet" : "the camera's frames ended";
+      st.why = source_end();
     }
     return st;
   }
@@ -955,13 +964,17 @@ SessionResult Session::run() {
       }
       const std::string not_ready = reset(start, k);
       if (stop_) break;
-      if (!not_ready.empty()) {
+      if (!not_ready.empty() || source_ended_) {
         SessionTrial st;
         st.aborted = true;
-        st.why = not_ready;
+        // the source ended during the reset: so does the session (a reset
+        // for each trial left would find it ended, one quiet time-out each)
+        st.source_ended = source_ended_;
+        st.why = source_ended_ ? fmt::format("{} during the reset", source_end()) : not_ready;
         result_.trials.push_back(st);
         ++result_.aborted;
         log_trial(k, st);
+        if (source_ended_) break;
         continue;
       }
       const std::optional<SessionTrial> st = play(k);

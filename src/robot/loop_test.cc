@@ -1,8 +1,11 @@
 #include "keepout/robot_loop.h"
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "keepout/stats.h"
@@ -360,6 +363,79 @@ TEST(RobotLoop, TeamsOnTheSslWorldCooperateAsInPlay) {
     EXPECT_NE(std::string(e.what()).find("robot[1].agent: \"pg\", but robot[0], also attacker, plays \"grawolf\""),
               std::string::npos) << e.what();
   }
+}
+
+// a stand-in for SSL-Vision on loopback: the field's geometry and every
+// session robot standing still at `at` (arena mm), 60 packets a second of
+// wall-clock for `seconds`, then nothing
+void feed_vision(int port, const SessionConfig& cfg, std::vector<Vec2> at, double seconds) {
+  ssl::UdpSocket out;
+  const ssl::Endpoint to{"127.0.0.1", port};
+  const Vec2 origin{-cfg.game.game.sim.arena_width_mm / 2, -cfg.game.game.sim.arena_height_mm / 2};
+  const int packets = static_cast<int>(seconds * 60);
+  for (int k = 0; k < packets; ++k) {
+    ssl::VisionPacket p;
+    if (k % 30 == 0) p.field = ssl::FieldSize{9000, 6000, 300};
+    ssl::DetectionFrame f;
+    f.frame_number = static_cast<std::uint32_t>(k);
+    f.t_capture = f.t_sent = k / 60.0;
+    for (std::size_t i = 0; i < cfg.robots.size(); ++i)
+      f.robots.push_back({cfg.robots[i].team, cfg.robots[i].id, at[i] + origin, 0.0, 1.0});
+    p.detection = f;
+    out.send(to, ssl::serialize(p));
+    std::this_thread::sleep_for(std::chrono::microseconds(16667));
+  }
+}
+
+// a vision source that goes quiet ends the session, mid-trial or in a reset,
+// as an aborted trial marked source_ended (keepout robot then exits 1); a reset
+// that found the source ended used to abort every trial left, one quiet
+// time-out each
+TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
+  int port = 0;
+  {
+    ssl::UdpSocket probe(ssl::Endpoint{"127.0.0.1", 0});
+    port = probe.port();
+  }
+  ssl::UdpSocket sink(ssl::Endpoint{"127.0.0.1", 0});  // the commands go here, unread
+  const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  SessionConfig cfg = read_session(
+      file, {"ssl.world=\"grsim\"", fmt::format("ssl.vision=\"127.0.0.1:{}\"", port),
+             fmt::format("ssl.commands=\"127.0.0.1:{}\"", sink.port()), "session.reset=\"drive\"",
+             "ssl.others=\"ignore\"", "ssl.quiet_timeout_s=0.5", "session.reset_timeout_s=0.4", "session.trials=50",
+             "session.learn=false", "robot=[{role=\"attacker\",agent=\"still\",team=\"yellow\",id=0},"
+             "{role=\"defender\",agent=\"still\",team=\"blue\",id=0}]"});
+  // the robots where the first trial starts (start positions from stream 0 of the seed)
+  Rng starts(derive_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed), 0));
+  const World first = start_world(cfg.game.game, starts);
+  std::vector<Vec2> at;
+  for (const Robot& r : first.robots) at.push_back(r.pos);
+  std::atomic<bool> stop{false};
+  const auto t0 = std::chrono::steady_clock::now();
+  {
+    std::thread feeder(feed_vision, port, cfg, at, 2.0);
+    const SessionResult r = run_session(cfg, stop);
+    feeder.join();
+    ASSERT_EQ(r.trials.size(), 1u);  // reset at once, then the trial, then quiet
+    EXPECT_TRUE(r.trials[0].aborted);
+    EXPECT_TRUE(r.trials[0].source_ended);
+    EXPECT_EQ(r.trials[0].why, "the vision source went quiet");
+  }
+  {
+    // the robots away from their starts: each reset fails (0.4 s), until the source goes quiet
+    for (Vec2& p : at) p += Vec2{300, 0};
+    std::thread feeder(feed_vision, port, cfg, at, 1.5);
+    const SessionResult r = run_session(cfg, stop);
+    feeder.join();
+    ASSERT_GE(r.trials.size(), 2u);
+    EXPECT_LT(r.trials.size(), 10u);
+    EXPECT_FALSE(r.trials.front().source_ended);
+    EXPECT_NE(r.trials.front().why.find("reset: not every robot reached its start point"), std::string::npos)
+        << r.trials.front().why;
+    EXPECT_TRUE(r.trials.back().source_ended);
+    EXPECT_EQ(r.trials.back().why, "the vision source went quiet during the reset");
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0);
 }
 
 TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
