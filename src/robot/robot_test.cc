@@ -219,3 +219,58 @@ TEST(Drive, TurnsTowardsThePointAndArrives) {
 
 }  // namespace
 }  // namespace keepout::robot
+
+namespace keepout::robot {
+namespace {
+
+// following a reference robot: its velocity plus the gain times the distance
+// to it, at most the top speed
+TEST(Drive, FollowsAReferenceRobot) {
+  DriveConfig c;
+  c.follow_gain = 4.0;
+  const Vec2 v = follow_velocity(c, {0, 0}, Reference{{100, 0}, {0, 500}}, 1500);
+  EXPECT_NEAR(v.x, 400, 1e-9);
+  EXPECT_NEAR(v.y, 500, 1e-9);
+  const Vec2 capped = follow_velocity(c, {0, 0}, Reference{{0, 0}, {3000, 0}}, 1500);
+  EXPECT_NEAR(capped.x, 1500, 1e-9);
+  // on a differential drive: ahead, both wheels forward alike; behind, a turn on the spot
+  const WheelPowers ahead = velocity_powers(c, Pose{{0, 0}, 0.0}, {300, 0}, 10);
+  EXPECT_GT(ahead.left, 0);
+  EXPECT_EQ(ahead.left, ahead.right);
+  const WheelPowers behind = velocity_powers(c, Pose{{0, 0}, 0.0}, {-300, 0.1}, 10);
+  EXPECT_EQ(behind.left, -behind.right);
+  EXPECT_NE(behind.left, 0);
+  const WheelPowers still = velocity_powers(c, Pose{{0, 0}, 0.0}, {5, 0}, 10);  // slower than the dead band
+  EXPECT_EQ(still.left, 0);
+  EXPECT_EQ(still.right, 0);
+}
+
+// the walls and the zone kept as a robot that cannot stop at once must keep
+// them: the part of the velocity towards them cut to what lets it stop there
+TEST(Drive, BrakesForTheWallsAndTheZone) {
+  const SimConfig game;  // zone 300 mm at (1400, 1150), robots 90 mm
+  const Vec2 t = game.target();
+  const double keep = game.zone_radius_mm + game.robot_radius_mm;
+  // a defender 100 mm from the zone's edge, heading straight in at 1,000 mm/s
+  const Vec2 d = t + Vec2{0, -(keep + 100)};
+  const Vec2 v = brake_for_rules(game, Role::kDefender, d, {0, 1000}, 3000, 0.0);
+  EXPECT_NEAR(v.y, std::sqrt(2 * 3000 * 100.0), 1e-9);
+  // with a delay the room shrinks by what it covers meanwhile
+  EXPECT_LT(brake_for_rules(game, Role::kDefender, d, {0, 1000}, 3000, 0.03).y, v.y);
+  // on the edge it may not go in at all, and sliding along it is free
+  const Vec2 edge = t + Vec2{0, -keep};
+  EXPECT_NEAR(brake_for_rules(game, Role::kDefender, edge, {0, 500}, 3000, 0.0).y, 0.0, 1e-9);
+  EXPECT_NEAR(brake_for_rules(game, Role::kDefender, edge, {700, 0}, 3000, 0.0).x, 700.0, 1e-9);
+  // an attacker, and a defender in a game that lets it in, are not held back
+  EXPECT_NEAR(brake_for_rules(game, Role::kAttacker, d, {0, 1000}, 3000, 0.0).y, 1000.0, 1e-9);
+  SimConfig open = game;
+  open.defender_may_enter_zone = true;
+  EXPECT_NEAR(brake_for_rules(open, Role::kDefender, d, {0, 1000}, 3000, 0.0).y, 1000.0, 1e-9);
+  // a wall: 50 mm of room towards the left wall, at 1,500 mm/s
+  const Vec2 w = brake_for_rules(game, Role::kAttacker, {game.robot_radius_mm + 50, 600}, {-1500, 200}, 3000, 0.0);
+  EXPECT_NEAR(w.x, -std::sqrt(2 * 3000 * 50.0), 1e-9);
+  EXPECT_NEAR(w.y, 200.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace keepout::robot
