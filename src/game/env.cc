@@ -71,7 +71,8 @@ std::span<const Vec2> Env::action_line(int agent) const {
 void Env::reset(Rng& start_rng) {
   world_ = start_world(cfg_, start_rng, planner_);
   // the tracks' errors: a generator of the trial's own, drawn from the start
-  // positions' only when there are errors (so an exact game's starts are as before)
+  // positions' only when there are errors (so an exact game's starts are as
+  // before; the robot loop draws its starts the same way, Session::next_start)
   if (!cfg_.observation.exact()) noise_rng_ = Rng(start_rng.next_u64());
   measured_ = false;
   start_trial();

@@ -650,6 +650,15 @@ class Session {
   SessionResult result_;
   double t_ = 0.0;  // session time of the last frame
   bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
+  // the next trial's start positions, drawn from the start stream exactly as
+  // Env::reset draws them (with observation errors it also draws its
+  // errors' generator), so that trial k starts where keepout play's trial k
+  // of the same seed does
+  World next_start() {
+    World w = start_world(cfg_.game.game, start_rng_);
+    if (!cfg_.game.game.observation.exact()) (void)start_rng_.next_u64();
+    return w;
+  }
   std::string source_end() const {
     return cfg_.backend == Backend::kSsl ? "the vision source went quiet" : "the camera's frames ended";
   }
@@ -953,13 +962,13 @@ void Session::save_learners() const {
 
 SessionResult Session::run() {
   const auto wall_start = Clock::now();
-  World start = start_world(cfg_.game.game, start_rng_);
+  World start = next_start();
   rig_->place(start, false);  // before calibrating: nobody stands on a corner marker
   try {
     calibrate();
     for (int k = 0; k < cfg_.trials && !stop_; ++k) {
       if (k > 0) {
-        start = start_world(cfg_.game.game, start_rng_);
+        start = next_start();
         rig_->place(start, cfg_.reset == ResetMode::kDrive);
       }
       const std::string not_ready = reset(start, k);
