@@ -134,6 +134,10 @@ std::string dump_session(const SessionConfig& s);
 // every dotted key robots.toml knows, in dump order
 std::vector<std::string> session_keys();
 
+// the session's game with its team sizes, the [[robot]]s' (attackers and
+// defenders counted): the game the session plays, and the simulator beside it
+Config session_game(const SessionConfig& cfg);
+
 // the agent a role's robots play: every robot of a team plays the same agent
 // (a team is built as keepout play builds it, cooperation.* included); throws
 // ConfigError naming the robot that differs

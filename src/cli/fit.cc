@@ -203,14 +203,13 @@ struct Fit {
   std::size_t trials = 0, robots_tracks = 0;
 };
 
-double velocity_noise(const Measures& m, double period) {
+// the central difference's own error, from the positions' (a few mm over two
+// decision periods: small beside a tracker's velocity error) is not taken
+// off: the estimate is an upper bound by a few mm/s
+double velocity_noise(const Measures& m) {
   if (m.vel_error2.empty()) return std::numeric_limits<double>::quiet_NaN();
   double sum = 0;
   for (double e : m.vel_error2) sum += e;
-  // the central difference's own error, from the positions' (a few mm over
-  // two decision periods: small beside a tracker's velocity error) is not
-  // taken off: the estimate is an upper bound by a few mm/s
-  (void)period;
   return std::sqrt(sum / static_cast<double>(m.vel_error2.size()));
 }
 
@@ -244,7 +243,7 @@ Fit fit(const std::vector<Track>& tracks, double period) {
     Measures m = estimate(by_role[r], r, f);
     all.vel_error2.insert(all.vel_error2.end(), m.vel_error2.begin(), m.vel_error2.end());
   }
-  f.velocity_noise.value = velocity_noise(all, period);
+  f.velocity_noise.value = velocity_noise(all);
   Rng rng(1);
   std::vector<double> boot[2][3], noise;
   for (int b = 0; b < kBootstrap; ++b) {
@@ -261,7 +260,7 @@ Fit fit(const std::vector<Track>& tracks, double period) {
       boot[r][1].push_back(g.role[r].accel.value);
       boot[r][2].push_back(g.role[r].lag.value);
     }
-    noise.push_back(velocity_noise(pooled, period));
+    noise.push_back(velocity_noise(pooled));
   }
   auto interval = [](Estimate& e, std::vector<double> v) {
     std::erase_if(v, [](double x) { return !std::isfinite(x); });

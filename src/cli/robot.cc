@@ -157,11 +157,7 @@ int run_track(const TrackArgs& a) {
 // every checkpoint the session's robots play, against the game they play it
 // in: the keys that differ, as a warning, or with strict an error (exit 2)
 void check_games(std::string_view command, const robot::SessionConfig& s, bool strict) {
-  Config here = s.game;
-  int attackers = 0;
-  for (const auto& r : s.robots) attackers += r.role == Role::kAttacker;
-  here.game.attackers = attackers;
-  here.game.defenders = static_cast<int>(s.robots.size()) - attackers;
+  const Config here = robot::session_game(s);
   std::vector<std::string> done;
   for (const robot::RobotSpec& r : s.robots) {
     if (!r.agent.starts_with("ckpt:")) continue;
@@ -288,11 +284,7 @@ int run_transfer(const TransferArgs& a) {
   if (robot_trials == 0) throw std::runtime_error(fmt::format("{}: the rig finished no trial ({} aborted)", a.config, rig.aborted));
 
   // the simulator: the rig's game and agents, the same session length
-  Config game = s.game;
-  int attackers = 0;
-  for (const auto& r : s.robots) attackers += r.role == Role::kAttacker;
-  game.game.attackers = attackers;
-  game.game.defenders = static_cast<int>(s.robots.size()) - attackers;
+  const Config game = robot::session_game(s);
   const std::int64_t sim_trials = a.sim_trials > 0 ? a.sim_trials : 10 * static_cast<std::int64_t>(a.trials);
   WinTable sim;
   std::vector<bool> sim_first;  // the first session's outcomes (attacker won), trial by trial

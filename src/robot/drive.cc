@@ -86,7 +86,6 @@ Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, doubl
   return v;
 }
 
-
 WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity, double stop_below_mm_s) {
   const double speed = std::min(norm(velocity), c.max_wheel_speed_mm_s());
   if (speed < stop_below_mm_s || speed <= 0.0) return powers(c, 0.0, 0.0);
@@ -134,12 +133,7 @@ Vec2 brake_for_rules(const SimConfig& game, Role role, Vec2 pos, Vec2 v, double 
 
 HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,
                               double max_turn_rad_s) {
-  const Vec2 v = velocity_to(c, pose.pos, point, max_speed_mm_s);
-  const Vec2 fwd{std::cos(pose.heading), std::sin(pose.heading)};
-  const Vec2 left{-fwd.y, fwd.x};
-  const Vec2 to_face = face - pose.pos;
-  const double err = norm(to_face) > 1e-9 ? wrap_angle(std::atan2(to_face.y, to_face.x) - pose.heading) : 0.0;
-  return {dot(v, fwd), dot(v, left), std::clamp(c.turn_gain * err, -max_turn_rad_s, max_turn_rad_s)};
+  return holonomic_velocity(c, pose, velocity_to(c, pose.pos, point, max_speed_mm_s), face, max_turn_rad_s);
 }
 
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity) {

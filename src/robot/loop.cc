@@ -634,7 +634,9 @@ class Session {
   // the velocity that takes robot i after its reference robot, braking for
   // the walls and (a defender) the zone as a rig's robot must
   Vec2 follow(std::size_t i) const;
-  std::vector<double> top_speed_;   // each robot's, from its role (see the constructor)
+  // each robot's top speed: its role's in the game (run_session checked that
+  // the rig's limit, session.max_speed_mm_s, allows it)
+  double top_speed(std::size_t i) const { return sim_.limits(cfg_.robots[i].role).max_speed_mm_s; }
   // the reference robots: the simulator's, moved by its own physics (with no
   // latency of its own: the rig has its own) from where the robots stand at a
   // trial's start, towards each decision's navigation points (one further
@@ -665,6 +667,15 @@ class Session {
 };
 
 }  // namespace
+
+Config session_game(const SessionConfig& cfg) {
+  Config game = cfg.game;
+  int attackers = 0;
+  for (const auto& r : cfg.robots) attackers += r.role == Role::kAttacker;
+  game.game.attackers = attackers;
+  game.game.defenders = static_cast<int>(cfg.robots.size()) - attackers;
+  return game;
+}
 
 std::string team_agent(const SessionConfig& cfg, Role role) {
   for (const RobotSpec& r : cfg.robots)
@@ -704,13 +715,8 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
     ptrs.push_back(a.get());
   }
   trial_ = std::make_unique<Trial>(cfg.game.game, ptrs);
-  // each role's top speed is the game's (run_session checked that the rig's
-  // limit, session.max_speed_mm_s, allows it)
   std::vector<Role> roles;
-  for (std::size_t i = 0; i < n_; ++i) {
-    top_speed_.push_back(sim_.limits(cfg.robots[i].role).max_speed_mm_s);
-    roles.push_back(cfg.robots[i].role);
-  }
+  for (const RobotSpec& r : cfg.robots) roles.push_back(r.role);
   guide_sim_ = sim_;
   guide_sim_.latency_s = 0.0;
   guide_ = make_world(guide_sim_, roles, std::vector<Vec2>(n_));
@@ -805,7 +811,7 @@ std::string Session::reset(const World& start, int k) {
       if (there)
         rig_->hold(i);
       else
-        rig_->drive(i, goal, top_speed_[i]);
+        rig_->drive(i, goal, top_speed(i));
     }
     if (all && t_ - t0 > kMinReset_s) {
       ready = true;
@@ -827,7 +833,7 @@ std::string Session::reset(const World& start, int k) {
 Vec2 Session::follow(std::size_t i) const {
   const Robot& g = guide_.robots[i];
   const Role role = cfg_.robots[i].role;
-  const Vec2 v = follow_velocity(cfg_.drive, tracks()[i].pos, Reference{g.pos, g.vel}, top_speed_[i]);
+  const Vec2 v = follow_velocity(cfg_.drive, tracks()[i].pos, Reference{g.pos, g.vel}, top_speed(i));
   return brake_for_rules(sim_, role, tracks()[i].pos, v, sim_.limits(role).max_accel_mm_s2, cfg_.drive.lead_s);
 }
 
@@ -1032,10 +1038,7 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
   SessionConfig cfg = cfg_in;
   if (cfg.robots.empty()) throw ConfigError(fmt::format("{}: robot: a session needs at least one [[robot]]", cfg.source_name));
   validate_session(cfg);
-  int attackers = 0;
-  for (const auto& r : cfg.robots) attackers += r.role == Role::kAttacker;
-  cfg.game.game.attackers = attackers;
-  cfg.game.game.defenders = static_cast<int>(cfg.robots.size()) - attackers;
+  cfg.game = session_game(cfg);
   validate(cfg.game.game);
   // the robots drive at the game's speeds: a game faster than the rig may go
   // is refused, not silently slowed (a different game from the one learned)
