@@ -59,18 +59,46 @@ struct ObservationConfig {
   bool exact() const { return position_noise_mm == 0.0 && velocity_noise_mm_s == 0.0; }
 };
 
+// training with randomised dynamics (ours; docs/ROBOTS.md, "From the simulator
+// to the robots"): each range [lo, hi] replaces its key's value, drawn anew
+// for every trial a start generator draws (Env::reset(Rng&)), uniformly
+// (timing.latency_s in whole ticks). [0, 0] leaves the key as the game sets
+// it. What a policy is to survive on a rig whose fitted values are uncertain
+// is trained across their intervals. A rig plays its own dynamics: the robot
+// loop refuses a game with ranges.
+struct RandomizeConfig {
+  using Range = std::array<double, 2>;
+  Range attacker_max_accel_mm_s2{0.0, 0.0};
+  Range defender_max_accel_mm_s2{0.0, 0.0};
+  Range latency_s{0.0, 0.0};
+  Range turn_gain_per_s{0.0, 0.0};
+  Range position_noise_mm{0.0, 0.0};
+  Range velocity_noise_mm_s{0.0, 0.0};
+  static bool on(const Range& r) { return !(r[0] == 0.0 && r[1] == 0.0); }
+  bool any() const {
+    return on(attacker_max_accel_mm_s2) || on(defender_max_accel_mm_s2) || on(latency_s) || on(turn_gain_per_s) ||
+           on(position_noise_mm) || on(velocity_noise_mm_s);
+  }
+};
+
 struct GameConfig {
   SimConfig sim;
   ActionConfig actions;
   StartConfig start;
   RewardConfig reward;
   ObservationConfig observation;
+  RandomizeConfig randomize;
   int attackers = 1;  // team sizes: robots 0..attackers-1 attack, the rest defend
   int defenders = 1;
 };
 
 // throws std::invalid_argument naming the offending key and what is allowed
 void validate(const GameConfig& cfg);
+
+// one trial's dynamics: every range of cfg.randomize drawn from rng into the
+// keys it replaces (the ranges in order: attacker, defender accelerations,
+// latency, turn gain, position, velocity noise; a range that is off draws nothing)
+void draw_dynamics(GameConfig& cfg, Rng& rng);
 
 // --- action line -------------------------------------------------------------
 

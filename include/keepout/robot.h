@@ -129,6 +129,10 @@ struct DriveConfig {
   // a reference robot further than this from its robot at a decision starts
   // again from the robot's measured state (it was pushed, held or lost)
   double leash_mm = 150.0;
+  // a robot behind its reference, which drives at the role's top speed, must
+  // be a little faster to catch it up: the velocity commanded may reach this
+  // many times the role's top speed (never more than session.max_speed_mm_s)
+  double catch_up = 1.25;
 
   double max_wheel_speed_mm_s() const;
 };
@@ -166,6 +170,8 @@ Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, doubl
 // spot when it is well behind), forward at its speed times the cosine of the
 // heading error; standing still when it is slower than stop_below_mm_s
 WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity, double stop_below_mm_s);
+// turning on the spot to face `point`, at turn_gain times the heading error
+WheelPowers turn_powers(const DriveConfig& c, const Pose& pose, Vec2 point);
 // a velocity (field frame) on a holonomic robot, in its own frame, turning to face `face`
 HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2 velocity, Vec2 face,
                                     double max_turn_rad_s);

@@ -59,6 +59,23 @@ class InvalidConfig : public std::invalid_argument {
 // trial (at about 10 million ticks a second, a second or so of simulation)
 inline constexpr std::int64_t kMaxTrialTicks = 10'000'000;
 
+// how a robot moves (docs/MODEL.md, "Robots"): the report's disc, which accelerates in
+// any direction, or a differential-drive car (ours: a rig's LEGO NXT cars), which
+// drives along its heading and turns as its two wheels allow
+enum class DriveModel : std::uint8_t { kHolonomic, kDifferential };
+inline constexpr Name<DriveModel> kDriveModelNames[] = {{"holonomic", DriveModel::kHolonomic},
+                                                        {"differential", DriveModel::kDifferential}};
+std::string_view to_string(DriveModel model);
+
+// a differential-drive car's wheels and heading controller (used when
+// SimConfig::drive is kDifferential): the robot loop's drive controller for
+// NXT cars, the same numbers as its drive.* keys
+struct CarConfig {
+  double wheel_speed_mm_s = 469.0;  // a wheel's top speed: the NXT kit's 56 mm wheel at 160 rpm
+  double wheel_base_mm = 120.0;     // between the wheels: spinning on the spot turns at 2 wheel speed / base
+  double turn_gain_per_s = 2.5;     // rad/s of turn per rad of heading error
+};
+
 // static description of the game's physics; the defaults and where each comes from are in docs/MODEL.md
 struct SimConfig {
   double arena_width_mm = 2800.0;
@@ -75,6 +92,8 @@ struct SimConfig {
   bool defender_may_enter_zone = false;
   std::vector<Obstacle> obstacles;  // none in the report's arena
   double plan_cell_mm = 25.0;       // the path planner's grid, used when there are obstacles
+  DriveModel drive = DriveModel::kHolonomic;
+  CarConfig car;                    // with DriveModel::kDifferential
 
   // the target point T, the ball centre, at the arena centre
   Vec2 target() const { return {0.5 * arena_width_mm, 0.5 * arena_height_mm}; }
@@ -107,6 +126,9 @@ struct Robot {
   Role role = Role::kAttacker;
   Vec2 pos;
   Vec2 vel;
+  // radians from +x; a differential-drive car drives along it (a disc ignores it).
+  // A trial starts with every robot facing the ball (Env::reset).
+  double heading = 0.0;
   Vec2 nav_point;  // where the drive controller is heading now
   // a command in flight: it becomes nav_point at tick pending_tick (-1: none)
   Vec2 pending_point;

@@ -24,7 +24,8 @@ constexpr double kTopQuantile = 0.99;
 struct Sample {
   double t = 0;
   Vec2 pos, vel, ref;
-  bool has_ref = false, impeded = false;
+  double heading = 0;
+  bool has_ref = false, has_heading = false, impeded = false;
 };
 
 // one robot through one trial: its decision records in order
@@ -123,6 +124,12 @@ std::vector<Track> read_logs(const std::vector<std::string>& logs, double& perio
             s.ref = point_of(r, "ref");
             s.has_ref = true;
           }
+          if (const auto h = r.find("heading"); h != r.end()) {
+            if (!h->is_number() || !std::isfinite(h->get<double>()))
+              throw std::invalid_argument(fmt::format("robots[{}].heading: expected a number (rad)", i));
+            s.heading = h->get<double>();
+            s.has_heading = true;
+          }
           s.impeded = r.value("impeded", false);
           auto [it, fresh] = of.try_emplace({trial, i}, tracks.size());
           if (fresh) tracks.push_back({*role, {}});
@@ -156,6 +163,7 @@ struct Measures {
   std::vector<double> behind;     // the reference's lead along the motion, mm
   std::vector<double> moving;     // the speed at those decisions
   std::vector<double> still_pos;  // an impeded robot's position's spread about its mean, squared
+  std::vector<double> turn;       // |h(k+1) - h(k)| / dt, wrapped, in play
 };
 
 Measures measure(const std::vector<const Track*>& tracks) {
@@ -166,6 +174,8 @@ Measures measure(const std::vector<const Track*>& tracks) {
       const double dt = s[k + 1].t - s[k].t;
       if (s[k].impeded || s[k + 1].impeded) continue;
       m.speed.push_back(distance(s[k + 1].pos, s[k].pos) / dt);
+      if (s[k].has_heading && s[k + 1].has_heading)
+        m.turn.push_back(std::abs(wrap_angle(s[k + 1].heading - s[k].heading)) / dt);
       if (k == 0) continue;
       // over two decision periods each side: the positions' noise weighs a
       // quarter of what it would over one
@@ -193,7 +203,7 @@ struct Estimate {
 };
 
 struct RoleFit {
-  Estimate speed, accel, lag;
+  Estimate speed, accel, lag, turn;
   std::size_t decisions = 0;
 };
 struct Fit {
@@ -233,6 +243,7 @@ Fit fit(const std::vector<Track>& tracks, double period) {
     out.role[r].speed.value = quantile(m.speed, kTopQuantile);
     out.role[r].accel.value = quantile(m.accel, kTopQuantile);
     out.role[r].lag.value = lag_s(m);
+    out.role[r].turn.value = quantile(m.turn, kTopQuantile);
     out.role[r].decisions = m.speed.size();
     return m;
   };
@@ -245,7 +256,7 @@ Fit fit(const std::vector<Track>& tracks, double period) {
   }
   f.velocity_noise.value = velocity_noise(all);
   Rng rng(1);
-  std::vector<double> boot[2][3], noise;
+  std::vector<double> boot[2][4], noise;
   for (int b = 0; b < kBootstrap; ++b) {
     Fit g;
     Measures pooled;
@@ -259,6 +270,7 @@ Fit fit(const std::vector<Track>& tracks, double period) {
       boot[r][0].push_back(g.role[r].speed.value);
       boot[r][1].push_back(g.role[r].accel.value);
       boot[r][2].push_back(g.role[r].lag.value);
+      boot[r][3].push_back(g.role[r].turn.value);
     }
     noise.push_back(velocity_noise(pooled));
   }
@@ -272,6 +284,7 @@ Fit fit(const std::vector<Track>& tracks, double period) {
     interval(f.role[r].speed, boot[r][0]);
     interval(f.role[r].accel, boot[r][1]);
     interval(f.role[r].lag, boot[r][2]);
+    interval(f.role[r].turn, boot[r][3]);
   }
   interval(f.velocity_noise, noise);
   return f;
@@ -291,6 +304,7 @@ int run_fit(const FitArgs& a) {
                                            {"max_speed_mm_s", est(r.speed)},
                                            {"max_accel_mm_s2", est(r.accel)},
                                            {"lag_s", est(r.lag)}};
+      if (std::isfinite(r.turn.value)) out[std::string(to_string(role))]["max_turn_rate_rad_s"] = est(r.turn);
     }
     out["observation"] = {{"velocity_noise_mm_s", est(f.velocity_noise)}};
     fmt::print("{}\n", out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
@@ -313,6 +327,10 @@ int run_fit(const FitArgs& a) {
     if (std::isfinite(r.lag.value))
       fmt::print("# its robots were {:.3f} s [{:.3f}, {:.3f}] behind their reference robots (the lag the game's "
                  "timing.latency_s would model)\n", r.lag.value, r.lag.lo, r.lag.hi);
+    if (std::isfinite(r.turn.value))
+      fmt::print("# they turned at up to {:.2f} rad/s [{:.2f}, {:.2f}] over a decision period (the 99th "
+                 "percentile; a differential-drive car spins at 2 robots.wheel_speed_mm_s / robots.wheel_base_mm)\n",
+                 r.turn.value, r.turn.lo, r.turn.hi);
   }
   fmt::print("\n[observation]\n");
   line("velocity_noise_mm_s", f.velocity_noise, 0,
@@ -324,7 +342,7 @@ int run_fit(const FitArgs& a) {
 
 Action add_fit(CLI::App& app) {
   auto* sub = app.add_subcommand("fit", "measure a rig's game from robot session logs (keepout robot --log): each "
-                                        "role's top speed and acceleration, its lag, the tracks' velocity error");
+                                        "role's top speed and acceleration, its lag and turn rate, the tracks' velocity error");
   auto a = std::make_shared<FitArgs>();
   sub->add_option("logs", a->logs, "JSON-lines logs of keepout robot or keepout transfer (--log)")
       ->required()

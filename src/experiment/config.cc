@@ -26,6 +26,7 @@ static std::span<const Name<RewardKind>> choices(RewardKind) { return kRewardKin
 static std::span<const Name<Exploration>> choices(Exploration) { return kExplorationNames; }
 static std::span<const Name<TileMode>> choices(TileMode) { return kTileModeNames; }
 static std::span<const Name<Protocol>> choices(Protocol) { return kProtocolNames; }
+static std::span<const Name<DriveModel>> choices(DriveModel) { return kDriveModelNames; }
 
 std::string_view to_string(Protocol p) { return name_in(kProtocolNames, p); }
 
@@ -61,6 +62,13 @@ void visit_keys(C& c, F&& f) {
         "min_mm, max_mm}, {kind = \"wall\", from_mm, to_mm, thickness_mm} (ours)"}, s.obstacles);
   f(Key{"arena.plan_cell_mm", "grid of the path planner round obstacles (ours)"}, s.plan_cell_mm);
   f(Key{"robots.radius_mm", "every robot is a disc of this radius"}, s.robot_radius_mm);
+  f(Key{"robots.drive", "holonomic (the report's: a disc accelerates any way) or differential (a car drives "
+        "along its heading and turns; ours, for NXT cars)"}, s.drive);
+  f(Key{"robots.wheel_speed_mm_s", "differential: a wheel's top speed (ours: NXT, 56 mm wheel at 160 rpm)"},
+    s.car.wheel_speed_mm_s);
+  f(Key{"robots.wheel_base_mm", "differential: between the wheels (ours: NXT)"}, s.car.wheel_base_mm);
+  f(Key{"robots.turn_gain_per_s", "differential: rad/s of turn per rad of heading error (ours: the rig's "
+        "drive.turn_gain)"}, s.car.turn_gain_per_s);
   f(Key{"attacker.max_speed_mm_s", "report: attacker 15 vs defender 10 units"},
     s.attacker.max_speed_mm_s);
   f(Key{"attacker.max_accel_mm_s2", ""}, s.attacker.max_accel_mm_s2);
@@ -93,6 +101,18 @@ void visit_keys(C& c, F&& f) {
         "rig's tracks; ours, 0: exact)"}, g.observation.position_noise_mm);
   f(Key{"observation.velocity_noise_mm_s", "RMS error of each velocity the features read (a rig's tracks: 150 on "
         "the SSL world; ours, 0: exact)"}, g.observation.velocity_noise_mm_s);
+  auto& z = g.randomize;
+  f(Key{"randomize.attacker_max_accel_mm_s2", "[lo, hi]: attacker.max_accel_mm_s2 drawn per trial (ours; [0, 0]: "
+        "not randomised)"}, z.attacker_max_accel_mm_s2);
+  f(Key{"randomize.defender_max_accel_mm_s2", "[lo, hi]: defender.max_accel_mm_s2 drawn per trial"},
+    z.defender_max_accel_mm_s2);
+  f(Key{"randomize.latency_s", "[lo, hi]: timing.latency_s drawn per trial, in whole ticks"}, z.latency_s);
+  f(Key{"randomize.turn_gain_per_s", "[lo, hi]: robots.turn_gain_per_s drawn per trial (differential)"},
+    z.turn_gain_per_s);
+  f(Key{"randomize.position_noise_mm", "[lo, hi]: observation.position_noise_mm drawn per trial"},
+    z.position_noise_mm);
+  f(Key{"randomize.velocity_noise_mm_s", "[lo, hi]: observation.velocity_noise_mm_s drawn per trial"},
+    z.velocity_noise_mm_s);
   f(Key{"teams.attackers", "number of attackers; any of them touching the ball wins"}, g.attackers);
   f(Key{"teams.defenders", "number of defenders; they win when every attacker is impeded"}, g.defenders);
   f(Key{"cooperation.attacker", "how the attackers' learners cooperate: independent, share-sensation, "
@@ -339,11 +359,17 @@ std::string game_text(const Config& cfg) {
 std::vector<std::string> game_differences(std::string_view trained, const Config& cfg) {
   std::vector<std::string> out;
   const auto then = game_keys(trained), now = game_keys(key_list().dump(cfg));
+  const auto defaults = game_keys(key_list().dump(Config{}));
   for (const auto& [key, value] : now) {
     const auto it = then.find(key);
-    if (it == then.end())
-      out.push_back(fmt::format("{} = {} here; not in the game it was trained in (an older keepout's)", key, value));
-    else if (it->second != value)
+    if (it == then.end()) {
+      // a key newer than the checkpoint: its keepout played the key's default
+      // (a new key's default is the behaviour from before it)
+      const auto d = defaults.find(key);
+      if (d == defaults.end() || d->second != value)
+        out.push_back(fmt::format("{} = {} here; the game it was trained in is older than the key, and played {}",
+                                  key, value, d == defaults.end() ? "without it" : d->second));
+    } else if (it->second != value)
       out.push_back(fmt::format("{} = {} here, {} in training", key, value, it->second));
   }
   return out;

@@ -70,6 +70,13 @@ std::span<const Vec2> Env::action_line(int agent) const {
 
 void Env::reset(Rng& start_rng) {
   world_ = start_world(cfg_, start_rng, planner_);
+  // randomised dynamics: the trial's own, from a generator drawn from the
+  // start positions' (only when there are ranges, so that a game without
+  // them starts as before)
+  if (cfg_.randomize.any()) {
+    Rng dynamics(start_rng.next_u64());
+    draw_dynamics(cfg_, dynamics);
+  }
   // the tracks' errors: a generator of the trial's own, drawn from the start
   // positions' only when there are errors (so an exact game's starts are as
   // before; the robot loop draws its starts the same way, Session::next_start)
@@ -96,7 +103,9 @@ void Env::reset(std::span<const Vec2> positions) {
 void Env::start_trial() {
   const Vec2 t = cfg_.sim.target();
   for (std::size_t i = 0; i < world_.robots.size(); ++i) {
-    start_distance_mm_[i] = distance(world_.robots[i].pos, t);
+    Robot& r = world_.robots[i];
+    start_distance_mm_[i] = distance(r.pos, t);
+    r.heading = std::atan2(t.y - r.pos.y, t.x - r.pos.x);  // every robot starts facing the ball
     action_targets_[i] = world_.robots[i].pos;
   }
   std::fill(actions_.begin(), actions_.end(), -1);

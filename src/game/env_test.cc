@@ -1,5 +1,7 @@
 // Env: the game as an environment (reset, step, observations, rewards), the
 // seam that Trial, the robot loop and the Python module share
+#include <cmath>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -203,6 +205,73 @@ TEST(Env, MeasuredWorldsSetNavigationPointsAtOnce) {
   EXPECT_FALSE(env.measure(pos, vel, 30));
   EXPECT_EQ(env.result().outcome, Outcome::kAttackerWins);
   EXPECT_GT(env.reward(0), 0.0);
+}
+
+// randomised dynamics (randomize.*): each trial a start generator draws has
+// its own accelerations, latency and errors, within the ranges, the same for
+// the same seed; a range of [0, 0] leaves the game as it is and its starts
+// as they were
+TEST(Env, RandomisedDynamicsAreDrawnPerTrialWithinTheirRanges) {
+  GameConfig fixed_game;
+  fixed_game.sim.latency_s = 0.02;
+  GameConfig cfg = fixed_game;
+  cfg.randomize.attacker_max_accel_mm_s2 = {1000.0, 2000.0};
+  cfg.randomize.latency_s = {0.0, 0.05};
+  cfg.randomize.velocity_noise_mm_s = {10.0, 30.0};
+  validate(cfg);
+  Env env(cfg), again(cfg), plain(fixed_game);
+  Rng rng(3), rng_again(3), rng_plain(3), rng_ref(3);
+  std::vector<double> accels;
+  std::vector<int> latency_ticks(6, 0);
+  for (int n = 0; n < 300; ++n) {
+    env.reset(rng);
+    again.reset(rng_again);
+    const GameConfig& c = env.config();
+    ASSERT_GE(c.sim.attacker.max_accel_mm_s2, 1000.0);
+    ASSERT_LE(c.sim.attacker.max_accel_mm_s2, 2000.0);
+    ASSERT_EQ(c.sim.defender.max_accel_mm_s2, fixed_game.sim.defender.max_accel_mm_s2) << "not randomised";
+    ASSERT_GE(c.observation.velocity_noise_mm_s, 10.0);
+    ASSERT_LE(c.observation.velocity_noise_mm_s, 30.0);
+    const double ticks = c.sim.latency_s / c.sim.tick_s;
+    ASSERT_NEAR(ticks, std::round(ticks), 1e-9) << "whole ticks";
+    ++latency_ticks.at(static_cast<std::size_t>(std::lround(ticks)));
+    accels.push_back(c.sim.attacker.max_accel_mm_s2);
+    ASSERT_EQ(again.config().sim.attacker.max_accel_mm_s2, c.sim.attacker.max_accel_mm_s2) << "same seed, same draw";
+    ASSERT_EQ(again.world().robots[0].pos, env.world().robots[0].pos);
+  }
+  for (int t = 0; t <= 5; ++t) EXPECT_GT(latency_ticks[static_cast<std::size_t>(t)], 25) << "each of 0..5 ticks drawn";
+  double lo = 3000.0, hi = 0.0;
+  for (double a : accels) lo = std::min(lo, a), hi = std::max(hi, a);
+  EXPECT_LT(lo, 1050.0);
+  EXPECT_GT(hi, 1950.0);
+  // without ranges: the game's own values and the starts they always had
+  for (int n = 0; n < 20; ++n) {
+    plain.reset(rng_plain);
+    const World w = start_world(fixed_game, rng_ref, nullptr);
+    ASSERT_EQ(plain.world().robots[0].pos, w.robots[0].pos);
+    ASSERT_EQ(plain.config().sim.latency_s, 0.02);
+  }
+}
+
+TEST(Env, RandomisedRangesAreValidatedAtBothEnds) {
+  auto error = [](GameConfig c) {
+    try {
+      validate(c);
+    } catch (const InvalidConfig& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  GameConfig c;
+  c.randomize.latency_s = {0.0, 0.1};  // 0.1 s is a whole decision period
+  EXPECT_EQ(error(c), "randomize.latency_s: at 0.1: timing.latency_s: must be shorter than timing.decision_period_s "
+                      "(one command in flight per robot)");
+  c = {};
+  c.randomize.defender_max_accel_mm_s2 = {2000.0, 1000.0};
+  EXPECT_EQ(error(c).rfind("randomize.defender_max_accel_mm_s2: must be [lo, hi]", 0), 0u) << error(c);
+  c = {};
+  c.randomize.turn_gain_per_s = {2.0, 3.0};
+  EXPECT_EQ(error(c).rfind("randomize.turn_gain_per_s: only a differential-drive game", 0), 0u) << error(c);
 }
 
 }  // namespace

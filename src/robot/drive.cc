@@ -28,6 +28,7 @@ void validate(const DriveConfig& c) {
   if (!(c.follow_gain >= 0.0) || !std::isfinite(c.follow_gain) || c.follow_gain > 1000.0)
     throw InvalidConfig("drive.follow_gain", "must be in [0, 1000] (1/s)");
   if (!(c.lead_s >= 0.0) || !(c.lead_s <= 1.0)) throw InvalidConfig("drive.lead_s", "must be in [0, 1] s");
+  if (!(c.catch_up >= 1.0) || !(c.catch_up <= 4.0)) throw InvalidConfig("drive.catch_up", "must be in [1, 4]");
   if (!(c.leash_mm > 0.0) || !std::isfinite(c.leash_mm)) throw InvalidConfig("drive.leash_mm", "must be a positive number");
 }
 
@@ -70,6 +71,11 @@ WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double 
     w = c.turn_gain * err;
   }
   return powers(c, v, w);
+}
+
+WheelPowers turn_powers(const DriveConfig& c, const Pose& pose, Vec2 point) {
+  const Vec2 d = point - pose.pos;
+  return powers(c, 0.0, c.turn_gain * wrap_angle(std::atan2(d.y, d.x) - pose.heading));
 }
 
 Vec2 velocity_to(const DriveConfig& c, Vec2 pos, Vec2 point, double max_speed_mm_s) {

@@ -24,6 +24,7 @@ using Clock = std::chrono::steady_clock;
 constexpr double kSimStep_s = 0.005;      // the simulated bricks' bodies move in steps this long
 constexpr double kAtStart_mm = 40.0;      // a reset is done when every robot is this close to its start
 constexpr double kSettled_mm_s = 120.0;   // ... and this slow (a still robot's estimated speed is noisy)
+constexpr double kFacing_rad = 0.15;      // ... and, a car, facing the ball within this (8.6 degrees)
 constexpr double kMinReset_s = 0.2;       // ... and has lasted this long, so that the tracks have settled
 constexpr int kCalibrationFrames = 50;    // frames in which the four corner markers must all be seen
 constexpr auto kSimBrickRead = std::chrono::seconds(2);  // a simulated brick reads what was sent within this
@@ -53,6 +54,10 @@ class Rig {
   // reference robot) until the next command
   virtual void command(std::size_t i, Vec2 velocity) = 0;
   virtual void hold(std::size_t i) = 0;
+  // robot i turned on the spot to face `point` (a reset in a differential-drive
+  // game, whose trials start with every robot facing the ball); a rig whose
+  // robots need no turning holds it
+  virtual void face(std::size_t i, Vec2 /*point*/) { hold(i); }
   virtual void stop_all() = 0;
   // whether robot i can be driven at all (a box with a marker cannot)
   virtual bool drives(std::size_t i) const = 0;
@@ -176,6 +181,10 @@ class CameraRig final : public Rig {
                                     0.05 * cfg_.drive.max_wheel_speed_mm_s()));
   }
   void hold(std::size_t i) override { send(units_[i], {0, 0}); }
+  void face(std::size_t i, Vec2 point) override {
+    const auto& s = tracker_.tracks()[i];
+    send(units_[i], turn_powers(cfg_.drive, Pose{s.pos, s.heading}, point));
+  }
 
   void stop_all() override {
     for (Unit& u : units_) {
@@ -793,6 +802,7 @@ std::string Session::reset(const World& start, int k) {
   // drive there (also after a manual placement: it settles the tracks)
   const double t0 = t_;
   bool ready = false;
+  std::vector<bool> turning(n_, false);  // a car that arrived, turning to face the ball
   while (!stop_ && next_frame()) {
     bool all = true;
     for (std::size_t i = 0; i < n_; ++i) {
@@ -805,13 +815,25 @@ std::string Session::reset(const World& start, int k) {
       const Vec2 goal = start.robots[i].pos;
       heading_to_[i] = goal;
       heading_set_[i] = true;
-      const bool there = distance(s.pos, goal) <= kAtStart_mm;
+      const double off = distance(s.pos, goal);
+      const bool there = off <= kAtStart_mm;
       if (!rig_->drives(i)) continue;  // nothing to drive: it is where it is
-      if (!there || norm(s.vel) > kSettled_mm_s) all = false;
-      if (there)
+      // a car starts its trial facing the ball, as the simulator's do
+      const Vec2 to_ball = sim_.target() - s.pos;
+      const bool facing = sim_.drive != DriveModel::kDifferential ||
+                          std::abs(wrap_angle(std::atan2(to_ball.y, to_ball.x) - s.heading)) <= kFacing_rad;
+      if (!there || !facing || norm(s.vel) > kSettled_mm_s) all = false;
+      if (there && facing)
         rig_->hold(i);
-      else
+      else if (there && (turning[i] || off <= cfg_.drive.arrive_mm)) {
+        // it turns on the spot once it has arrived, and goes on turning while
+        // it is there (turning moves the marker a little)
+        turning[i] = true;
+        rig_->face(i, sim_.target());
+      } else {
+        turning[i] = false;
         rig_->drive(i, goal, top_speed(i));
+      }
     }
     if (all && t_ - t0 > kMinReset_s) {
       ready = true;
@@ -833,7 +855,11 @@ std::string Session::reset(const World& start, int k) {
 Vec2 Session::follow(std::size_t i) const {
   const Robot& g = guide_.robots[i];
   const Role role = cfg_.robots[i].role;
-  const Vec2 v = follow_velocity(cfg_.drive, tracks()[i].pos, Reference{g.pos, g.vel}, top_speed(i));
+  // up to drive.catch_up times the role's speed, within the rig's limit: a
+  // robot behind a reference driving at the role's top speed must be a little
+  // faster to catch it up (at the role's speed a defender's car stayed 0.13 s behind)
+  const Vec2 v = follow_velocity(cfg_.drive, tracks()[i].pos, Reference{g.pos, g.vel},
+                                 std::min(cfg_.max_speed_mm_s, cfg_.drive.catch_up * top_speed(i)));
   return brake_for_rules(sim_, role, tracks()[i].pos, v, sim_.limits(role).max_accel_mm_s2, cfg_.drive.lead_s);
 }
 
@@ -860,6 +886,7 @@ std::optional<SessionTrial> Session::play(int k) {
     g = Robot{};
     g.role = cfg_.robots[i].role;
     g.pos = g.nav_point = pos[i];
+    g.heading = tracks()[i].heading;  // a car's reference starts as the car stands
   }
   guide_.tick = 0;
   guide_commands_.clear();
@@ -905,6 +932,7 @@ std::optional<SessionTrial> Session::play(int k) {
           if (distance(g.pos, pos[i]) > cfg_.drive.leash_mm) {
             g.pos = g.nav_point = pos[i];
             g.vel = vel[i];
+            g.heading = tracks()[i].heading;
             g.path.clear();
             ++result_.guide_resets;
           }
@@ -923,6 +951,7 @@ std::optional<SessionTrial> Session::play(int k) {
         robot["role"] = std::string(to_string(cfg_.robots[i].role));
         robot["pos"] = vec(pos[i]);
         robot["vel"] = vec(vel[i]);
+        robot["heading"] = std::round(tracks()[i].heading * 1000) / 1000;  // rad, as tracked
         robot["action"] = trial.actions()[i];
         robot["nav"] = vec(trial.world().robots[i].nav_point);
         // where its reference robot was at this time (it is followed drive.lead_s ahead)
@@ -1051,6 +1080,10 @@ SessionResult run_session(const SessionConfig& cfg_in, const std::atomic<bool>& 
           "docs/ROBOTS.md) or raise session.max_speed_mm_s to what the robots can do",
           cfg.source_name, to_string(r.role), v, cfg.max_speed_mm_s));
   }
+  if (cfg.game.game.randomize.any())
+    throw ConfigError(fmt::format("{}: randomize: the game draws its dynamics per trial (randomize.* ranges), but a "
+                                  "rig plays its own: train with the ranges, play the rig's game without them",
+                                  cfg.source_name));
   return Session(cfg, stop, on_frame).run();
 }
 

@@ -207,6 +207,8 @@ void visit_session(S& s, F&& f) {
   f(Key{"drive.follow_gain", "in a trial: 1/s of speed per mm of distance from the reference robot"},
     drv.follow_gain);
   f(Key{"drive.lead_s", "in a trial: follow the reference robot this far ahead (the rig's delay)"}, drv.lead_s);
+  f(Key{"drive.catch_up", "in a trial: a robot may drive up to this many times its role's top speed (within "
+        "session.max_speed_mm_s) to catch up with its reference robot"}, drv.catch_up);
   f(Key{"drive.leash_mm", "in a trial: a reference robot this far from its robot at a decision starts again "
         "from it"}, drv.leash_mm);
   auto pace = duration(s.bricks.pace, 1);

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "keepout/stats.h"
 
@@ -50,12 +51,23 @@ TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
   EXPECT_GT(r.telegrams, 20);
   std::ifstream in(log);
   std::string line;
-  int decisions = 0, trials = 0;
+  int decisions = 0, trials = 0, last_trial = 0;
+  const Vec2 ball = cfg.game.game.sim.target();
   while (std::getline(in, line)) {
     decisions += line.find("\"event\":\"decision\"") != std::string::npos;
     trials += line.find("\"event\":\"trial\"") != std::string::npos;
+    const auto j = nlohmann::json::parse(line);
+    if (j["event"] != "decision" || j["trial"] == last_trial) continue;
+    // each trial (the second and third after the car drove back to its start)
+    // begins with the car facing the ball, as the simulator's cars do
+    last_trial = j["trial"].get<int>();
+    const auto& car = j["robots"][0];
+    const Vec2 pos{car["pos"][0].get<double>(), car["pos"][1].get<double>()};
+    const double err = wrap_angle(std::atan2(ball.y - pos.y, ball.x - pos.x) - car["heading"].get<double>());
+    EXPECT_LT(std::abs(err), 0.2) << "trial " << last_trial << " starts with the car " << err << " rad off the ball";
   }
   EXPECT_EQ(trials, 3);
+  EXPECT_EQ(last_trial, 3);
   EXPECT_GT(decisions, 3);
   // the same seed and config: the same session, whatever the threads did
   cfg.log.clear();

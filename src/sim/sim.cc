@@ -43,7 +43,10 @@ void require_whole_ticks(double seconds, double tick_s, std::string_view field, 
 // can still stop at the point (sqrt(2 a d)), no faster than the limit and no
 // further than the point in one tick; move the velocity toward that aim by at
 // most a_max * dt. Semi-implicit Euler: position moves with the new velocity.
-void drive(const RobotLimits& lim, double dt, Robot& r) {
+void drive_car(const SimConfig& cfg, const RobotLimits& lim, Vec2 wanted, Robot& r);
+
+void drive(const SimConfig& cfg, const RobotLimits& lim, Robot& r) {
+  const double dt = cfg.tick_s;
   // with a planned path: aim at the next waypoint, taken once within a tick of
   // it, at a speed from which the robot can slow to what the turn there allows
   // (the cosine of the turn times the top speed; 0 at the last one)
@@ -70,11 +73,48 @@ void drive(const RobotLimits& lim, double dt, Robot& r) {
                        std::max(speed, std::sqrt(corner_speed * corner_speed + 2.0 * lim.max_accel_mm_s2 * dist)));
     wanted = to_point * (speed / dist);
   }
+  if (cfg.drive == DriveModel::kDifferential) {
+    drive_car(cfg, lim, wanted, r);
+    return;
+  }
   Vec2 dv = wanted - r.vel;
   const double dv_len = norm(dv);
   const double dv_max = lim.max_accel_mm_s2 * dt;
   if (dv_len > dv_max) dv *= dv_max / dv_len;
   r.vel += dv;
+  r.pos += r.vel * dt;
+}
+
+// a differential-drive car after the velocity the disc controller wants, as
+// the robot loop drives an NXT car after a velocity (robot::velocity_powers):
+// a wanted direction more than 90 degrees off the heading turns the car on the
+// spot, otherwise it drives at the wanted speed times the cosine of the error;
+// the turn rate is turn_gain times the error. The forward speed changes by at
+// most a_max dt a tick; when a wheel would exceed its top speed, speed and turn
+// are slowed together (the arc is kept). Slower than a twentieth of the wheel
+// speed it stands, as the rig's cars do. It moves along its new heading, and
+// its velocity is along it (walls and contacts may cut it; the next tick drives
+// on with what is left along the heading).
+void drive_car(const SimConfig& cfg, const RobotLimits& lim, Vec2 wanted, Robot& r) {
+  const double dt = cfg.tick_s;
+  const CarConfig& car = cfg.car;
+  double forward = 0.0, turn = 0.0;
+  const double speed = norm(wanted);
+  if (speed >= 0.05 * car.wheel_speed_mm_s) {
+    const double err = wrap_angle(std::atan2(wanted.y, wanted.x) - r.heading);
+    turn = car.turn_gain_per_s * err;
+    if (std::abs(err) <= 0.5 * kPi) forward = speed * std::cos(err);
+  }
+  const double v0 = dot(r.vel, Vec2{std::cos(r.heading), std::sin(r.heading)});
+  const double dv_max = lim.max_accel_mm_s2 * dt;
+  double v = v0 + std::clamp(forward - v0, -dv_max, dv_max);
+  const double top = std::abs(v) + 0.5 * std::abs(turn) * car.wheel_base_mm;
+  if (top > car.wheel_speed_mm_s) {
+    v *= car.wheel_speed_mm_s / top;
+    turn *= car.wheel_speed_mm_s / top;
+  }
+  r.heading = wrap_angle(r.heading + turn * dt);
+  r.vel = Vec2{std::cos(r.heading), std::sin(r.heading)} * v;
   r.pos += r.vel * dt;
 }
 
@@ -162,6 +202,8 @@ std::string_view to_string(Role role) { return name_in(kRoleNames, role); }
 
 std::string_view to_string(Outcome o) { return name_in(kOutcomeNames, o); }
 
+std::string_view to_string(DriveModel m) { return name_in(kDriveModelNames, m); }
+
 std::int64_t SimConfig::latency_ticks() const { return whole_ticks(latency_s, tick_s); }
 std::int64_t SimConfig::decision_ticks() const { return whole_ticks(decision_period_s, tick_s); }
 std::int64_t SimConfig::time_limit_ticks() const { return whole_ticks(time_limit_s, tick_s); }
@@ -202,6 +244,18 @@ void validate(const SimConfig& c) {
             fmt::format("{}.max_speed_mm_s", name),
             "with obstacles, a robot must move less than its radius (robots.radius_mm) in a tick "
             "(timing.tick_s), or it could pass through a wall");
+  if (c.drive == DriveModel::kDifferential) {
+    const CarConfig& k = c.car;
+    require(positive(k.wheel_speed_mm_s), "robots.wheel_speed_mm_s", "must be a positive number");
+    require(positive(k.wheel_base_mm), "robots.wheel_base_mm", "must be a positive number");
+    require(positive(k.turn_gain_per_s) && k.turn_gain_per_s * c.tick_s <= 1.0, "robots.turn_gain_per_s",
+            fmt::format("must be positive and at most 1 / timing.tick_s = {} (a larger gain turns past the "
+                        "heading it aims at within a tick)", 1.0 / c.tick_s));
+    for (auto [lim, name] : {std::pair{&c.attacker, "attacker"}, std::pair{&c.defender, "defender"}})
+      require(lim->max_speed_mm_s <= k.wheel_speed_mm_s, fmt::format("{}.max_speed_mm_s", name),
+              fmt::format("must be at most robots.wheel_speed_mm_s = {} mm/s (a car drives no faster than its "
+                          "wheels)", k.wheel_speed_mm_s));
+  }
   for (std::size_t i = 0; i < c.obstacles.size(); ++i) {
     const Obstacle& o = c.obstacles[i];
     const std::string key = fmt::format("arena.obstacles[{}]", i);
@@ -337,7 +391,7 @@ void move_robots(const SimConfig& cfg, World& world, std::span<const Command> co
                !world.planner->line_clear(r.pos, r.path[r.next_waypoint])) {
       head_for(world, r, r.nav_point);  // pushed off the path: plan again
     }
-    drive(cfg.limits(r.role), cfg.tick_s, r);
+    drive(cfg, cfg.limits(r.role), r);
     clamp_to_arena(cfg, r);
     if (obstacles) push_out_of_obstacles(cfg, r);
     if (r.role == Role::kDefender && !cfg.defender_may_enter_zone) keep_out_of_zone(cfg, r);

@@ -216,5 +216,68 @@ TEST_F(SimTest, ValidateRefusesWhatCannotBeSimulated) {
   EXPECT_NO_THROW(validate(c));
 }
 
+// a differential-drive car (robots.drive = "differential"): it turns on the
+// spot towards a point behind it, then drives along its heading, never
+// sideways, and no wheel exceeds its top speed
+TEST_F(SimTest, ADifferentialDriveCarTurnsBeforeItDrivesAndDrivesAlongItsHeading) {
+  cfg.drive = DriveModel::kDifferential;
+  cfg.attacker = {400.0, 1500.0};
+  cfg.defender = {267.0, 1500.0};
+  validate(cfg);
+  const Vec2 start{600.0, 600.0};
+  World w = scene(start, far_away());
+  w.robots[0].heading = 0.0;  // facing +x; the point is straight behind it
+  const std::array<Command, 1> go = {Command{0, start + Vec2{-400.0, 0.0}}};
+  step(cfg, w, go);
+  const double max_spin = 2.0 * cfg.car.wheel_speed_mm_s / cfg.car.wheel_base_mm;
+  double last_heading = w.robots[0].heading;
+  int turning_ticks = 0;
+  for (int k = 0; k < 300; ++k) {
+    step(cfg, w);
+    const Robot& r = w.robots[0];
+    const double speed = norm(r.vel);
+    const Vec2 along{std::cos(r.heading), std::sin(r.heading)};
+    EXPECT_NEAR(cross(along, r.vel), 0.0, 1e-9) << "tick " << k << ": a car does not drive sideways";
+    const double turn = std::abs(wrap_angle(r.heading - last_heading)) / cfg.tick_s;
+    EXPECT_LE(std::abs(dot(along, r.vel)) + 0.5 * turn * cfg.car.wheel_base_mm, cfg.car.wheel_speed_mm_s + 1e-6)
+        << "tick " << k << ": a wheel is faster than its top speed";
+    EXPECT_LE(turn, max_spin + 1e-9);
+    if (speed < 1e-9 && turn > 0.0) ++turning_ticks;
+    last_heading = r.heading;
+  }
+  // more than 90 degrees off, it spins on the spot: from 180 degrees at
+  // 2.5 /s (capped at the wheels' 7.8 rad/s) that takes about 0.28 s
+  EXPECT_GE(turning_ticks, 20);
+  EXPECT_LE(turning_ticks, 40);
+  EXPECT_LT(distance(w.robots[0].pos, start + Vec2{-400.0, 0.0}), 30.0) << "it gets there in 3 s";
+  // the same start as a disc: it sets off at once
+  cfg.drive = DriveModel::kHolonomic;
+  World d = scene(start, far_away());
+  step(cfg, d, go);
+  for (int k = 0; k < 5; ++k) step(cfg, d);
+  EXPECT_GT(norm(d.robots[0].vel), 50.0);
+}
+
+TEST_F(SimTest, ADifferentialDriveGameIsRefusedWhereACarCannotPlayIt) {
+  cfg.drive = DriveModel::kDifferential;
+  EXPECT_THROW(
+      {
+        try {
+          validate(cfg);  // the open game's 1,500 mm/s attacker on 469 mm/s wheels
+        } catch (const InvalidConfig& e) {
+          EXPECT_EQ(e.key(), "attacker.max_speed_mm_s");
+          throw;
+        }
+      },
+      InvalidConfig);
+  cfg.attacker.max_speed_mm_s = cfg.defender.max_speed_mm_s = 400.0;
+  validate(cfg);
+  cfg.car.turn_gain_per_s = 500.0;  // past 1 / tick
+  EXPECT_THROW(validate(cfg), InvalidConfig);
+  cfg.car.turn_gain_per_s = 2.5;
+  cfg.car.wheel_base_mm = 0.0;
+  EXPECT_THROW(validate(cfg), InvalidConfig);
+}
+
 }  // namespace
 }  // namespace keepout
