@@ -1019,6 +1019,7 @@ TEST(Cli, TransferComparesTheRigWithTheSimulatorAndFitReadsItsLog) {
   }
   EXPECT_THAT(line, HasSubstr("\"role\":\"attacker\""));
   EXPECT_THAT(line, HasSubstr("\"ref\":["));
+  EXPECT_THAT(line, HasSubstr("\"heading\":"));
 
   const Result f = keepout("fit " + log.string());
   ASSERT_EQ(f.code, 0) << f.out;
@@ -1029,6 +1030,9 @@ TEST(Cli, TransferComparesTheRigWithTheSimulatorAndFitReadsItsLog) {
   // the heuristic attacker drives at the game's 1,500 mm/s, give or take the tracks' noise
   EXPECT_GT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1300.0);
   EXPECT_LT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1800.0);
+  // the SSL robots turn to face the ball: their turn rate, from the logged headings
+  ASSERT_TRUE(fj["attacker"].contains("max_turn_rate_rad_s")) << fj.dump();
+  EXPECT_GT(fj["attacker"]["max_turn_rate_rad_s"]["value"].get<double>(), 0.0);
   const fs::path bad = temp("keepout_bad_log.jsonl");
   std::ofstream(bad) << "{\"event\": \"decision\", \"trial\": 1, \"t\": 0, \"robots\": [{\"pos\": [1, 2]}]}\n"
                      << std::string(5000, '[') << "\n";

@@ -354,6 +354,19 @@ TEST_F(Checkpoints, KnowTheGameTheyWereTrainedIn) {
   ASSERT_EQ(diff.size(), 2u);
   EXPECT_EQ(diff[0], "observation.velocity_noise_mm_s = 0.0 here, 150.0 in training");
   EXPECT_EQ(diff[1], "rules.time_limit_s = 20.0 here, 10.0 in training");
+  // a checkpoint from before a key was added played its default: no
+  // difference where the key has it, one where it has not
+  std::string older = c.agent->game();
+  const auto drop = older.find("drive = \"holonomic\"\n");
+  ASSERT_NE(drop, std::string::npos) << older;
+  older.erase(drop, std::string("drive = \"holonomic\"\n").size());
+  EXPECT_TRUE(game_differences(older, game).empty());
+  const Config cars = ConfigBuilder().set("attacker.max_speed_mm_s=400").set("observation.velocity_noise_mm_s=150")
+                          .set("robots.drive=\"differential\"").set("defender.max_speed_mm_s=400").build();
+  const std::vector<std::string> car_diff = game_differences(older, cars);
+  ASSERT_EQ(car_diff.size(), 2u);
+  EXPECT_EQ(car_diff[1], "robots.drive = \"differential\" here; the game it was trained in is older than the key, "
+                         "and played \"holonomic\"");
   // learner settings are not the game
   Config other = game;
   other.learn.attacker.gamma = 0.5;

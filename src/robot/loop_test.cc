@@ -120,6 +120,16 @@ TEST(RobotLoop, BadSessionsAreRefused) {
   EXPECT_THROW(run_session(cfg, stop), std::invalid_argument);  // one marker twice
   cfg.robots = {{Role::kAttacker, 10, "/dev/rfcomm0", "random"}, {Role::kDefender, 11, "sim", "random"}};
   EXPECT_THROW(run_session(cfg, stop), std::invalid_argument);  // a real brick and a synthetic camera
+  // a game that draws its dynamics per trial is for training: a rig plays its own
+  SessionConfig drawn = rehearsal("random", 1);
+  drawn.game.game.randomize.latency_s = {0.0, 0.04};
+  try {
+    run_session(drawn, stop);
+    ADD_FAILURE() << "a game with randomize.* ranges was played on a rig";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("randomize: the game draws its dynamics per trial"), std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(RobotLoop, SessionFileErrorsNameFileLineAndKey) {
