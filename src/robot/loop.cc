@@ -27,7 +27,9 @@ constexpr double kSettled_mm_s = 120.0;   // ... and this slow (a still robot's 
 constexpr double kFacing_rad = 0.15;      // ... and, a car, facing the ball within this (8.6 degrees)
 constexpr double kMinReset_s = 0.2;       // ... and has lasted this long, so that the tracks have settled
 constexpr int kCalibrationFrames = 50;    // frames in which the four corner markers must all be seen
-constexpr auto kSimBrickRead = std::chrono::seconds(2);  // a simulated brick reads what was sent within this
+// a simulated brick reads what was sent within this (wall-clock: its thread may wait for a core when the
+// machine is busy; 2 s was once too short beside a parallel test run)
+constexpr auto kSimBrickRead = std::chrono::seconds(10);
 constexpr double kDecisionSlack_s = 1e-9;  // a frame this close before a decision's time is the decision's
 constexpr int kZoneSegments = 48;         // the zone's circle on the overlay
 constexpr double kPlacedNear_mm = 60.0;   // SSL: a detection this close to where a replacement put a robot is it there
