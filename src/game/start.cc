@@ -12,6 +12,19 @@ namespace keepout {
 
 namespace {
 
+// the randomised keys, in the order they are drawn: f(range of `ranges`, its
+// name under randomize., the key it replaces in `game`)
+template <class F>
+void visit_randomized(const GameConfig& ranges, GameConfig& game, F&& f) {
+  const RandomizeConfig& z = ranges.randomize;
+  f(z.attacker_max_accel_mm_s2, "attacker_max_accel_mm_s2", game.sim.attacker.max_accel_mm_s2);
+  f(z.defender_max_accel_mm_s2, "defender_max_accel_mm_s2", game.sim.defender.max_accel_mm_s2);
+  f(z.latency_s, "latency_s", game.sim.latency_s);
+  f(z.turn_gain_per_s, "turn_gain_per_s", game.sim.car.turn_gain_per_s);
+  f(z.position_noise_mm, "position_noise_mm", game.observation.position_noise_mm);
+  f(z.velocity_noise_mm_s, "velocity_noise_mm_s", game.observation.velocity_noise_mm_s);
+}
+
 void require(bool ok, std::string_view key, std::string_view allowed) {
   if (!ok) throw InvalidConfig(std::string(key), std::string(allowed));
 }
@@ -63,30 +76,26 @@ void validate(const GameConfig& c) {
   require(std::isfinite(c.observation.velocity_noise_mm_s) && c.observation.velocity_noise_mm_s >= 0.0 &&
               c.observation.velocity_noise_mm_s <= 10000.0,
           "observation.velocity_noise_mm_s", "must be in [0, 10000] mm/s");
-  // each range: lo <= hi, and the game valid with the key at either end
-  auto range = [&](const RandomizeConfig::Range& r, std::string_view key, auto&& set) {
+  // each range: lo <= hi, and the game valid with its key at either end (the other ranges off)
+  GameConfig at = c;
+  at.randomize = {};
+  visit_randomized(c, at, [&](const RandomizeConfig::Range& r, std::string_view key, double& field) {
     if (!RandomizeConfig::on(r)) return;
     const std::string k = fmt::format("randomize.{}", key);
     require(std::isfinite(r[0]) && std::isfinite(r[1]) && r[0] <= r[1], k,
             "must be [lo, hi], finite numbers with lo <= hi ([0, 0]: not randomised)");
+    const double keep = field;
     for (double v : r) {
-      GameConfig e = c;
-      e.randomize = {};
-      set(e, v);
+      field = v;
       try {
-        validate(e);
+        validate(at);
       } catch (const InvalidConfig& err) {
         throw InvalidConfig(k, fmt::format("at {}: {}: {}", v, err.key(), err.message()));
       }
     }
-  };
+    field = keep;
+  });
   const RandomizeConfig& z = c.randomize;
-  range(z.attacker_max_accel_mm_s2, "attacker_max_accel_mm_s2", [](GameConfig& e, double v) { e.sim.attacker.max_accel_mm_s2 = v; });
-  range(z.defender_max_accel_mm_s2, "defender_max_accel_mm_s2", [](GameConfig& e, double v) { e.sim.defender.max_accel_mm_s2 = v; });
-  range(z.latency_s, "latency_s", [](GameConfig& e, double v) { e.sim.latency_s = v; });
-  range(z.turn_gain_per_s, "turn_gain_per_s", [](GameConfig& e, double v) { e.sim.car.turn_gain_per_s = v; });
-  range(z.position_noise_mm, "position_noise_mm", [](GameConfig& e, double v) { e.observation.position_noise_mm = v; });
-  range(z.velocity_noise_mm_s, "velocity_noise_mm_s", [](GameConfig& e, double v) { e.observation.velocity_noise_mm_s = v; });
   require(!RandomizeConfig::on(z.turn_gain_per_s) || c.sim.drive == DriveModel::kDifferential,
           "randomize.turn_gain_per_s", "only a differential-drive game (robots.drive = \"differential\") turns by a gain");
   require(c.attackers >= 1 && c.attackers <= 8, "teams.attackers", "must be in [1, 8]");
@@ -94,20 +103,17 @@ void validate(const GameConfig& c) {
 }
 
 void draw_dynamics(GameConfig& c, Rng& rng) {
-  const RandomizeConfig& z = c.randomize;
-  auto draw = [&](const RandomizeConfig::Range& r, double& key) {
-    if (RandomizeConfig::on(r)) key = rng.uniform(r[0], r[1]);
-  };
-  draw(z.attacker_max_accel_mm_s2, c.sim.attacker.max_accel_mm_s2);
-  draw(z.defender_max_accel_mm_s2, c.sim.defender.max_accel_mm_s2);
-  if (RandomizeConfig::on(z.latency_s)) {  // whole ticks, each equally likely
-    const auto lo = static_cast<std::uint32_t>(std::ceil(z.latency_s[0] / c.sim.tick_s - 1e-6));
-    const auto hi = static_cast<std::uint32_t>(std::floor(z.latency_s[1] / c.sim.tick_s + 1e-6));
-    c.sim.latency_s = static_cast<double>(hi >= lo ? lo + rng.below(hi - lo + 1) : lo) * c.sim.tick_s;
-  }
-  draw(z.turn_gain_per_s, c.sim.car.turn_gain_per_s);
-  draw(z.position_noise_mm, c.observation.position_noise_mm);
-  draw(z.velocity_noise_mm_s, c.observation.velocity_noise_mm_s);
+  visit_randomized(c, c, [&](const RandomizeConfig::Range& r, std::string_view, double& field) {
+    if (!RandomizeConfig::on(r)) return;
+    if (&field != &c.sim.latency_s) {
+      field = rng.uniform(r[0], r[1]);
+      return;
+    }
+    // the latency in whole ticks, each equally likely
+    const auto lo = static_cast<std::uint32_t>(std::ceil(r[0] / c.sim.tick_s - 1e-6));
+    const auto hi = static_cast<std::uint32_t>(std::floor(r[1] / c.sim.tick_s + 1e-6));
+    field = static_cast<double>(hi >= lo ? lo + rng.below(hi - lo + 1) : lo) * c.sim.tick_s;
+  });
 }
 
 double final_reward(const GameConfig& cfg, Role role, Outcome outcome, double attacker_start_mm,
