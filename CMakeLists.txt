@@ -127,7 +127,7 @@ endif()
 
 # the fuzzers: one executable a parser (fuzz/README.md), and nothing else
 if(KEEPOUT_FUZZ)
-  foreach(target config replay checkpoint store)
+  foreach(target config replay checkpoint store merge)
     add_executable(fuzz_${target} fuzz/fuzz_${target}.cc)
     target_link_libraries(fuzz_${target} PRIVATE keepout ZLIB::ZLIB SQLite::SQLite3 -fsanitize=fuzzer)
   endforeach()

@@ -35,8 +35,14 @@ void publish(const std::string& tmp, const std::string& path);
 std::string read_input_file(const std::string& path, std::string_view what, std::size_t max_bytes);
 // one line of a stream of lines (a replay, JSON lines on stdin), without its
 // newline; false at the end. A line longer than max_bytes is refused, naming
-// `where`, before it is all held in memory.
-bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where);
+// `where`, before it is all held in memory; or, given too_long, skipped to its
+// end (line then empty, *too_long true) so that a stream can go on.
+bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where,
+                       bool* too_long = nullptr);
+// Refuses, before anything is allocated, a size that cannot fit: throws
+// std::invalid_argument "WHAT would need N GiB; this machine has M GiB" when
+// `bytes` is more than the machine's physical memory
+void check_memory(double bytes, std::string_view what);
 inline constexpr std::size_t kMaxLineBytes = std::size_t{16} << 20;        // 16 MiB
 inline constexpr std::size_t kMaxConfigBytes = std::size_t{16} << 20;      // 16 MiB
 inline constexpr std::size_t kMaxCheckpointBytes = std::size_t{4} << 30;  // 4 GiB

@@ -31,6 +31,7 @@ struct SlurmArgs {
   int cpus_per_task = 2;
   int max_parallel = 0;  // 0: as many tasks at once as Slurm gives
   bool submit = false;
+  bool force = false;  // replace scripts that exist
 };
 // writes the two scripts beside `db` (the merged database) and, with submit,
 // submits them; the exit code

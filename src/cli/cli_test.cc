@@ -75,7 +75,7 @@ TEST(Cli, BadConfigFailsNamingFileLineAndKey) {
   EXPECT_THAT(s.out, HasSubstr("--set rules.time_limit_s=soon: rules.time_limit_s: expected a number"));
 
   const Result agent = keepout("play --attacker nobody");
-  EXPECT_EQ(agent.code, 1);
+  EXPECT_EQ(agent.code, 2);  // a bad value given, as a bad config value
   EXPECT_THAT(agent.out, HasSubstr("unknown agent 'nobody'; known agents: random, still, fixed:K, heuristic"));
 }
 
@@ -598,7 +598,7 @@ TEST(Cli, OracleReportsTheBestRouteOfEachStart) {
   EXPECT_EQ(j["routes"], 65);
   EXPECT_GE(j["oracle_wins"].get<int>(), j["direct_wins"].get<int>());
   const Result bad = keepout("oracle --opponent sarsa --trials 10");
-  EXPECT_EQ(bad.code, 1);
+  EXPECT_EQ(bad.code, 2);
   EXPECT_THAT(bad.out, HasSubstr("the opponent must not learn"));
 }
 
@@ -626,8 +626,8 @@ TEST(Cli, ChallengeExploitsAFrozenPolicy) {
                            " --challenger sarsa --trials 500 --eval 300 --json --challenger-evaluation greedy");
   ASSERT_EQ(g.code, 0) << g.out;
   EXPECT_EQ(nlohmann::json::parse(g.out)["challenger_evaluation"], "greedy");
-  EXPECT_EQ(keepout("challenge --policy random").code, 1);
-  EXPECT_EQ(keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() + " --challenger still").code, 1);
+  EXPECT_EQ(keepout("challenge --policy random").code, 2);
+  EXPECT_EQ(keepout("challenge --policy ckpt:" + (dir / "defender.ckpt").string() + " --challenger still").code, 2);
   fs::remove_all(dir);
 }
 
@@ -906,10 +906,10 @@ TEST(Cli, SslEncodeAndDecodeTheVectors) {
     EXPECT_EQ(line, nlohmann::ordered_json({{"fields", v["fields"]}}).dump()) << v["id"];
   }
   EXPECT_THAT(rd.out, HasSubstr(R"("line":27,"field":"hex","message":"grSim_Packet: required fields missing: commands.timestamp, commands.isteamyellow")"));
-  EXPECT_THAT(rd.out, HasSubstr(R"("line":28,"field":"hex","message":"missing; expected the datagram's bytes as hex")"));
+  EXPECT_THAT(rd.out, HasSubstr(R"("line":28,"field":"hex","message":"missing; expected the datagram's bytes as a hex string")"));
   // and on standard error, where a person reads them
   EXPECT_THAT(keepout("ssl decode < " + lines.string()).out,
-              HasSubstr("keepout ssl decode: stdin:28: hex: missing; expected the datagram's bytes as hex"));
+              HasSubstr("keepout: ssl decode: stdin:28: hex: missing; expected the datagram's bytes as a hex string"));
   fs::remove(lines);
 }
 

@@ -8,6 +8,8 @@
 #include <memory>
 #include <tuple>
 
+#include <thread>
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -209,7 +211,10 @@ Action add_experiment(CLI::App& app) {
   sub->add_flag("--json", args->json, "print the results as one JSON object");
   sub->add_flag("--resume", args->resume, "go on with the experiment already in the database, skipping finished runs");
   sub->add_option("--db", args->db, "results database (default results/<name>[.quick].db)");
-  sub->add_option("--threads", args->threads, "worker threads (0: every core)")->check(at_least(0))->capture_default_str();
+  // more threads than cores only hold more runs in memory at once (the results do not depend on the number)
+  const int most = 4 * static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  sub->add_option("--threads", args->threads, fmt::format("worker threads (0: every core; at most {}, 4 a core)", most))
+      ->check(CLI::Range(0, most))->capture_default_str();
   sub->add_option("--shard", args->shard,
                   "run only shard i of N (the runs whose index is i mod N), into its own database (default "
                   "results/<name>[.quick].shard-i-of-N.db); keepout merge combines the shards")
@@ -237,6 +242,7 @@ Action add_experiment(CLI::App& app) {
       ->check(at_least(1))->capture_default_str()->needs(slurm);
   sub->add_option("--max-parallel", args->slurm.max_parallel, "--slurm: at most this many tasks at once (0: no limit)")
       ->check(at_least(0))->capture_default_str()->needs(slurm);
+  sub->add_flag("--force", args->slurm.force, "--slurm: replace the scripts if they exist")->needs(slurm);
   sub->add_flag("--submit", args->slurm.submit, "--slurm: submit both jobs with sbatch and print their ids")->needs(slurm);
   return [sub, args]() { return sub->parsed() ? experiment(*args) : -1; };
 }

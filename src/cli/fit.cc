@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
+#include "json_lines.h"
 #include "keepout/files.h"
 #include "keepout/geom.h"
 #include "keepout/sim.h"
@@ -41,25 +42,6 @@ struct FitArgs {
 
 // the nesting depth of a JSON text, counted before it is parsed (a line nested
 // thousands deep is refused, not recursed into)
-int depth_of(const std::string& line) {
-  int depth = 0, most = 0;
-  bool in_string = false;
-  for (std::size_t i = 0; i < line.size(); ++i) {
-    const char c = line[i];
-    if (in_string) {
-      if (c == '\\') ++i;
-      else if (c == '"') in_string = false;
-    } else if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      most = std::max(most, ++depth);
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-  return most;
-}
-
 Vec2 point_of(const nlohmann::json& j, const char* key) {
   const auto it = j.find(key);
   if (it == j.end() || !it->is_array() || it->size() != 2 || !(*it)[0].is_number() || !(*it)[1].is_number())
@@ -83,7 +65,7 @@ std::vector<Track> read_logs(const std::vector<std::string>& logs, double& perio
     for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("{}:{}", path, n)); ++n) {
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       const std::string where = fmt::format("{}:{}", path, n);
-      if (depth_of(line) > kMaxDepth)
+      if (json_depth(line) > kMaxDepth)
         throw ConfigError(fmt::format("{}: nested deeper than {} levels: not a line of a keepout robot log", where,
                                       kMaxDepth));
       nlohmann::json j;

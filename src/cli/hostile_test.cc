@@ -18,6 +18,7 @@ using keepout_cli_test::keepout;
 using keepout_cli_test::Result;
 using keepout_cli_test::slurp;
 using keepout_cli_test::temp;
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 using ::testing::Not;
 using ::testing::StartsWith;
@@ -208,7 +209,7 @@ TEST(Hostile, NumbersAreReadStrictly) {
   EXPECT_EQ(keepout("tiles < " + input("{\"floats\": [0.5], \"ints\": [3]}")).code, 0);
   // bench measures a speed-up on at most the machine's cores
   const Result b = keepout("bench --threads 1000 --seconds 0.05 --repeats 1");
-  EXPECT_EQ(b.code, 1);
+  EXPECT_EQ(b.code, 2);
   EXPECT_THAT(b.out, HasSubstr("--threads 1000: this machine has"));
 }
 
@@ -269,3 +270,104 @@ TEST(Hostile, MessagesNameTheProblem) {
 }
 
 }  // namespace
+
+// --- the surfaces of issue 30 ------------------------------------------------
+
+TEST(Hostile, JsonLinesNestedDeepOrTooLongAreThatLinesError) {
+  // 100,000 brackets: refused before parsing (this crashed both commands)
+  const std::string deep = input(std::string(100000, '[') + std::string(100000, ']'));
+  const Result t = keepout("tiles < " + deep);
+  EXPECT_EQ(t.code, 2) << t.out;
+  EXPECT_THAT(t.out, HasSubstr("nested 100000 levels deep; expected at most 64"));
+  const Result s = keepout("ssl encode < " + deep);
+  EXPECT_EQ(s.code, 2) << s.out;
+  EXPECT_THAT(s.out, HasSubstr("keepout: ssl encode: stdin:1: nested 100000 levels deep"));
+  // a line past 16 MiB is answered with its error and the stream goes on
+  const fs::path big = temp("keepout_hostile_long_line");
+  {
+    std::ofstream f(big);
+    f << "{\"message\": \"" << std::string((16u << 20) + 10, 'x') << "\"}\n";
+    f << R"({"message": "grSim_Packet", "fields": {"replacement": {"ball": {"x": 0, "y": 0}}}})" << "\n";
+  }
+  const Result l = keepout("ssl encode < " + big.string());
+  EXPECT_EQ(l.code, 2);
+  EXPECT_THAT(l.out, HasSubstr("stdin:1: longer than 16777216 bytes; skipped"));
+  EXPECT_THAT(l.out, HasSubstr(R"({"error":"bad input","line":1)"));
+  EXPECT_THAT(l.out, Not(HasSubstr(R"({"error":"bad input","line":2)")));  // line 2 was encoded
+  fs::remove(big);
+  // a bad value is quoted cut short, not whole
+  const Result q = keepout("ssl decode < " + input("{\"message\": \"grSim_Packet\", \"hex\": [\"" +
+                                                  std::string(100000, 'y') + "\"]}"));
+  EXPECT_THAT(q.out, HasSubstr("hex: [\"yyyy"));
+  EXPECT_THAT(q.out, HasSubstr("... is not a string; expected the datagram's bytes as a hex string"));
+  EXPECT_LT(q.out.size(), 1000u);
+}
+
+TEST(Hostile, SpecialFilesAreNotReadAsConfigsOrCheckpoints) {
+  const Result zero = keepout("play --trials 1 --attacker ckpt:/dev/zero");
+  EXPECT_NE(zero.code, 0);
+  EXPECT_THAT(zero.out, HasSubstr("/dev/zero: is a character device; a checkpoint is read from a regular file"));
+  const fs::path fifo = temp("keepout_hostile_fifo");
+  fs::remove(fifo);
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  // with no writer, reading it would block forever: timeout says if it does
+  const Result f = keepout_cli_test::run("timeout 10 " + std::string(KEEPOUT_CLI) + " config --dump --config " +
+                                         fifo.string() + " 2>&1");
+  EXPECT_EQ(f.code, 2) << f.out;
+  EXPECT_THAT(f.out, HasSubstr("is a FIFO; a config file is read from a regular file"));
+  fs::remove(fifo);
+  // a pipe the shell hands over, as <(...) does, is still read
+  const Result p = keepout_cli_test::run("bash -c '" + std::string(KEEPOUT_CLI) +
+                                         " config --dump --config <(echo \"[rules]\"; echo \"time_limit_s = 7\")'");
+  EXPECT_EQ(p.code, 0) << p.out;
+  EXPECT_THAT(p.out, HasSubstr("time_limit_s = 7"));
+}
+
+TEST(Hostile, SizesThatCannotFitAreRefusedUpFront) {
+  const Result iht = keepout("tiles --iht 2000000000 < " + input(R"({"floats": [0.5]})"));
+  EXPECT_EQ(iht.code, 2) << iht.out;
+  EXPECT_THAT(iht.out, AllOf(HasSubstr("--iht 2000000000 would need "), HasSubstr(" GiB of memory; this machine has ")));
+  const Result threads = keepout("experiment " KEEPOUT_SOURCE_DIR "/configs/table1.toml --quick --threads 10000 --db /nonexistent/x.db");
+  EXPECT_EQ(threads.code, 2) << threads.out;
+  EXPECT_THAT(threads.out, HasSubstr("--threads: Value 10000 not in range"));
+}
+
+TEST(Hostile, SlurmScriptsHoldNoCommandsOfTheirValues) {
+  const fs::path dir = temp("keepout_hostile_slurm");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string db = (dir / "t.db").string();
+  const std::string base = "experiment " KEEPOUT_SOURCE_DIR "/configs/table1.toml --quick --slurm --shards 2 --db ";
+  const fs::path marker = dir / "ran";
+  // a newline would make a line of the script; a space or quote breaks an #SBATCH line
+  for (const std::string& bad : {"--time $'1:00:00\\ntouch " + marker.string() + "'", std::string("--time '1:00 :00'"),
+                                 "--partition $'gpu\\ntouch " + marker.string() + "'", std::string("--partition 'a b'")}) {
+    const Result r = keepout(base + db + " " + bad);
+    EXPECT_EQ(r.code, 2) << bad << "\n" << r.out;
+    EXPECT_THAT(r.out, HasSubstr(bad.starts_with("--time") ? "expected a Slurm time limit" : "expected a partition name"));
+    EXPECT_FALSE(fs::exists(dir / "t.sbatch")) << bad;
+  }
+  const Result spaced = keepout(base + "'" + (dir / "a b.db").string() + "'");
+  EXPECT_EQ(spaced.code, 2);
+  EXPECT_THAT(spaced.out, HasSubstr("a path for Slurm's scripts takes letters, digits"));
+  // written once; not replaced without --force; a link is written through, not replaced
+  ASSERT_EQ(keepout(base + db + " --time 2-00:30:00 --partition batch").code, 0);
+  const std::string script = slurp(dir / "t.sbatch");
+  EXPECT_THAT(script, HasSubstr("#SBATCH --time=2-00:30:00\n"));
+  const Result again = keepout(base + db);
+  EXPECT_EQ(again.code, 2);
+  EXPECT_THAT(again.out, HasSubstr("t.sbatch: exists; --force replaces it"));
+  fs::rename(dir / "t.sbatch", dir / "real.sbatch");
+  fs::create_symlink("real.sbatch", dir / "t.sbatch");
+  ASSERT_EQ(keepout(base + db + " --force").code, 0);
+  EXPECT_TRUE(fs::is_symlink(dir / "t.sbatch"));
+  EXPECT_THAT(slurp(dir / "real.sbatch"), Not(HasSubstr("--time=")));  // the new script, through the link
+  fs::remove_all(dir);
+}
+
+TEST(Hostile, MergeNamesTheMissingFolder) {
+  const Result r = keepout("merge /nonexistent-folder/x.db " + small_db().string());
+  EXPECT_EQ(r.code, 1);
+  EXPECT_THAT(r.out, HasSubstr("/nonexistent-folder/x.db: the folder /nonexistent-folder does not exist"));
+  EXPECT_THAT(r.out, Not(HasSubstr("merging")));
+}

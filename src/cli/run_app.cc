@@ -118,6 +118,9 @@ int run_app(CLI::App& app, int argc, char** argv, std::span<const Action> action
   } catch (const keepout::ConfigError& e) {
     fmt::print(stderr, "keepout: config error: {}\n", e.what());
     return 2;
+  } catch (const std::invalid_argument& e) {  // a bad value given: an unknown agent, a bad --time
+    fmt::print(stderr, "keepout: error: {}\n", e.what());
+    return 2;
   } catch (const std::bad_alloc&) {
     fmt::print(stderr, "keepout: error: out of memory: the run needs more memory than this machine gives it "
                        "(a large tiles.memory_size, a long run kept in memory, or a huge input file)\n");

@@ -2,6 +2,10 @@
 // a merge job that waits for it (docs/CLUSTER.md)
 #include <sys/stat.h>
 
+#include <algorithm>
+#include <cctype>
+#include <regex>
+#include <string_view>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -24,8 +28,64 @@ std::string sh(const std::string& s) {
   return out + "'";
 }
 
-void write_script(const std::string& path, const std::string& text) {
-  const std::string tmp = temporary_beside(path);
+// A value written into a script is either validated to a plain set of
+// characters (what #SBATCH lines and comments hold: sbatch reads a directive
+// up to white space, and a newline in a comment would start a command) or
+// single-quoted (every word the shell runs).
+bool plain(std::string_view v, std::string_view extra) {
+  return !v.empty() && std::all_of(v.begin(), v.end(), [&](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) != 0 || extra.find(c) != std::string_view::npos;
+  });
+}
+
+// a value as the error quotes it: at most 60 bytes, control characters escaped
+std::string shown(std::string_view v) {
+  std::string out;
+  for (const char c : v.substr(0, 60)) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) out += fmt::format("\\x{:02x}", static_cast<unsigned char>(c));
+    else out += c;
+  }
+  return "\"" + out + (v.size() > 60 ? "...\"" : "\"");
+}
+
+void check_values(const SlurmArgs& s, const Plan& plan, const std::string& merged) {
+  // sbatch's time formats: M, M:S, H:M:S, D-H, D-H:M, D-H:M:S, or UNLIMITED/INFINITE
+  static const std::regex kTime(R"(([0-9]+(:[0-9]+){0,2})|([0-9]+-[0-9]+(:[0-9]+){0,2})|UNLIMITED|INFINITE)");
+  if (!s.time.empty() && !std::regex_match(s.time, kTime))
+    throw std::invalid_argument(fmt::format("--time {}: expected a Slurm time limit (MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, "
+                                  "D-HH:MM:SS or UNLIMITED)", shown(s.time)));
+  if (!s.partition.empty() && !plain(s.partition, "_.-,"))
+    throw std::invalid_argument(fmt::format("--partition {}: expected a partition name (or a comma-separated list) of letters, "
+                                  "digits, '_', '.', '-'", shown(s.partition)));
+  if (!plain(plan.name, "_.-+="))
+    throw std::invalid_argument(fmt::format("experiment.name {}: a Slurm job's name here takes letters, digits and _ . - + = "
+                                  "only (it is written into #SBATCH lines)", shown(plan.name)));
+  if (!plain(merged, "_.-+=/,@"))
+    throw std::invalid_argument(fmt::format("--db {}: a path for Slurm's scripts takes letters, digits and _ . - + = / , @ only "
+                                  "(it is written into #SBATCH --output, which cannot quote white space, quotes or %)",
+                                  shown(merged)));
+}
+
+// a heredoc's end marker that no line of `text` is
+std::string end_marker(const std::string& text) {
+  for (int i = 0;; ++i) {
+    const std::string m = i == 0 ? "KEEPOUT_CONFIG_END" : fmt::format("KEEPOUT_CONFIG_END_{}", i);
+    if (("\n" + text).find("\n" + m + "\n") == std::string::npos && !text.starts_with(m + "\n") &&
+        !text.ends_with("\n" + m) && text != m)
+      return m;
+  }
+}
+
+// a script written atomically to the file `path` names (a link is followed, as
+// every output of keepout's is); an existing one is replaced only with force
+void write_script(const std::string& path, const std::string& text, bool force) {
+  const OutputTarget target = output_target(path);
+  if (target.through)
+    throw std::runtime_error(fmt::format("{}: exists and is not a regular file; a Slurm script is written to a file", path));
+  if (!force && std::filesystem::exists(target.path))
+    throw std::invalid_argument(fmt::format("{}: exists; --force replaces it (the shards' databases are kept, and --resume goes "
+                                  "on from them)", path));
+  const std::string tmp = temporary_beside(target.path);
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
     if (!f) throw std::runtime_error(fmt::format("{}: cannot write the script: {}", path, std::strerror(errno)));
@@ -33,7 +93,7 @@ void write_script(const std::string& path, const std::string& text) {
     if (!f.flush()) throw std::runtime_error(fmt::format("{}: cannot write the script: {}", path, std::strerror(errno)));
   }
   ::chmod(tmp.c_str(), 0755);
-  publish(tmp, path);
+  publish(tmp, target.path);
 }
 
 // the job id sbatch --parsable printed ("ID" or "ID;CLUSTER")
@@ -64,6 +124,8 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
   if (ec) throw std::runtime_error(fmt::format("cannot find the keepout binary (/proc/self/exe): {}", ec.message()));
   const auto shard_db = [&](const std::string& i) { return fmt::format("{}.shard-{}-of-{}.db", stem, i, shards); };
+  check_values(s, plan, merged.string());
+  const std::string eof = end_marker(plan.config_toml);
 
   std::string head = "#!/bin/bash\n";
   const auto directive = [&](std::string& text, const std::string& d) { text += "#SBATCH " + d + "\n"; };
@@ -85,10 +147,10 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
       "config=$(mktemp \"${{TMPDIR:-/tmp}}/keepout-{}-XXXXXX.toml\")\n"
       "trap 'rm -f \"$config\"' EXIT\n"
       "# the experiment's whole config, as keepout config --dump writes it\n"
-      "cat > \"$config\" <<'KEEPOUT_CONFIG_END'\n{}KEEPOUT_CONFIG_END\n"
+      "cat > \"$config\" <<'{}'\n{}{}\n"
       "\"$keepout\" experiment \"$config\"{} --shard \"$SLURM_ARRAY_TASK_ID/{}\" \\\n"
       "    --db {}.shard-\"$SLURM_ARRAY_TASK_ID\"-of-{}.db --resume --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
-      plan.name, quick ? " (--quick)" : "", shards, runs, sh(array), sh(self.string()), plan.name, plan.config_toml,
+      plan.name, quick ? " (--quick)" : "", shards, runs, sh(array), sh(self.string()), plan.name, eof, plan.config_toml, eof,
       quick ? " --quick" : "", shards, sh(stem), shards);
   std::string m = head;
   directive(m, fmt::format("--job-name=keepout-{}-merge", plan.name));
@@ -101,8 +163,13 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
   m += fmt::format("# merges the {} shards of {} into {} (run after {})\nset -euo pipefail\n{} merge {}{}\n", shards,
                    plan.name, merged.string(), array, sh(self.string()), sh(merged.string()), inputs);
   fs::create_directories(merged.parent_path());
-  write_script(array, a);
-  write_script(merge, m);
+  if (!s.force)  // check both before writing either
+    for (const std::string& p : {array, merge})
+      if (fs::exists(output_target(p).path))
+        throw std::invalid_argument(fmt::format("{}: exists; --force replaces it (the shards' databases are kept, and --resume "
+                                      "goes on from them)", p));
+  write_script(array, a, s.force);
+  write_script(merge, m, s.force);
   fmt::print("keepout experiment {}: {} runs in {} shards as a Slurm job array\n  {}\n  {} (the merge, into {})\n",
              plan.name, runs, shards, array, merge, merged.string());
   if (!s.submit) {

@@ -17,11 +17,13 @@ namespace {
 
 std::string message_of(const nlohmann::json& j) {
   if (!j.is_object()) throw LineError{"", "expected a JSON object"};
-  if (!j.contains("message") || !j["message"].is_string())
-    throw LineError{"message", "missing; expected \"SSL_WrapperPacket\" or \"grSim_Packet\""};
+  if (!j.contains("message")) throw LineError{"message", "missing; expected \"SSL_WrapperPacket\" or \"grSim_Packet\""};
+  if (!j["message"].is_string())
+    throw LineError{"message", fmt::format("{} is not a string; expected \"SSL_WrapperPacket\" or \"grSim_Packet\"",
+                                           brief(j["message"]))};
   auto name = j["message"].get<std::string>();
   if (!ssl::is_message_name(name))
-    throw LineError{"message", fmt::format("unknown message \"{}\"; expected \"SSL_WrapperPacket\" or \"grSim_Packet\"", name)};
+    throw LineError{"message", fmt::format("unknown message {}; expected \"SSL_WrapperPacket\" or \"grSim_Packet\"", brief(j["message"]))};
   return name;
 }
 
@@ -37,8 +39,10 @@ std::string encode_line(const nlohmann::json& j) {
 
 std::string decode_line(const nlohmann::json& j) {
   const std::string message = message_of(j);
-  if (!j.contains("hex") || !j["hex"].is_string())
-    throw LineError{"hex", "missing; expected the datagram's bytes as hex"};
+  if (!j.contains("hex")) throw LineError{"hex", "missing; expected the datagram's bytes as a hex string"};
+  if (!j["hex"].is_string())
+    throw LineError{"hex", fmt::format("{} is not a string; expected the datagram's bytes as a hex string",
+                                       brief(j["hex"]))};
   nxt::Bytes bytes;
   try {
     bytes = nxt::from_hex(j["hex"].get<std::string>());

@@ -1,4 +1,5 @@
 // keepout tiles: code JSON lines of floats and ints with tiles3's algorithm
+#include <bit>
 #include <iostream>
 #include <memory>
 
@@ -7,28 +8,43 @@
 #include <nlohmann/json.hpp>
 
 #include "cli.h"
+#include "json_lines.h"
+#include "keepout/files.h"
 #include "keepout/tiles.h"
 
 namespace keepout::cli {
 
 int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE* err) {
   std::optional<IndexHashTable> iht;
-  if (a.hashed == 0) iht.emplace(a.iht);
+  if (a.hashed == 0) {
+    // the table's slots (16 bytes, twice its size rounded up to a power of 2) and offsets
+    check_memory(16.0 * static_cast<double>(std::bit_ceil(2 * static_cast<std::uint64_t>(a.iht))) + 8.0 * a.iht,
+                 fmt::format("--iht {}", a.iht));
+    iht.emplace(a.iht);
+  }
   std::vector<std::uint32_t> indices(static_cast<std::size_t>(a.tilings));
   std::vector<double> floats;
   std::vector<std::int64_t> ints;
   std::string line;
-  for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("stdin:{}", n)); ++n) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+  for (int n = 1;; ++n) {
+    bool too_long = false;
+    if (!read_bounded_line(in, line, kMaxLineBytes, fmt::format("stdin:{}", n), &too_long)) break;
+    if (!too_long && line.find_first_not_of(" \t\r") == std::string::npos) continue;
     try {
-      const auto j = nlohmann::json::parse(line);
+      if (too_long) throw std::invalid_argument(fmt::format("a line longer than {} bytes", kMaxLineBytes));
+      nlohmann::json j;
+      try {
+        j = parse_json_line(line);
+      } catch (const LineError& e) {
+        throw std::invalid_argument(e.message);
+      }
       if (!j.is_object() || !j.contains("floats") || !j["floats"].is_array())
         throw std::invalid_argument(R"(expected {"floats": [numbers], "ints": [integers]})");
       // read strictly: nlohmann's get<> would take 1.5 as the int 1 and a
       // number past 64 bits modulo 2^64
       floats.clear();
       for (const auto& x : j["floats"]) {
-        if (!x.is_number()) throw std::invalid_argument(fmt::format("floats: {} is not a number", x.dump()));
+        if (!x.is_number()) throw std::invalid_argument(fmt::format("floats: {} is not a number", brief(x)));
         floats.push_back(x.get<double>());
       }
       ints.clear();
@@ -37,7 +53,7 @@ int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE*
         for (const auto& x : j["ints"]) {
           if (!x.is_number_integer() ||
               (x.is_number_unsigned() && x.get<std::uint64_t>() > static_cast<std::uint64_t>(INT64_MAX)))
-            throw std::invalid_argument(fmt::format("ints: {} is not an integer of 64 bits", x.dump()));
+            throw std::invalid_argument(fmt::format("ints: {} is not an integer of 64 bits", brief(x)));
           ints.push_back(x.get<std::int64_t>());
         }
       }
@@ -48,7 +64,7 @@ int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE*
       else
         tiles_wrap(*iht, a.tilings, floats, a.wrap, ints, indices);
     } catch (const std::exception& e) {
-      fmt::print(err, "keepout tiles: stdin:{}: {}\n", n, e.what());
+      fmt::print(err, "keepout: tiles: stdin:{}: {}\n", n, e.what());
       return 2;
     }
     fmt::print(out, "[{}]\n", fmt::join(indices, ","));

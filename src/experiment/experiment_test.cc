@@ -389,7 +389,7 @@ TEST_F(Store, ShardsMergeIntoTheWholeExperiment) {
     ResultStore s(forged);
     const auto id = s.open_experiment(p, false);
     RunResult r = results[5];
-    ++r.counted.attacker_wins;
+    r.counted.total_seconds += 1.0;  // the counts still add up: only the comparison can tell
     s.save(id, p, r);
   }
   EXPECT_THAT(error_of([&] { ResultStore::merge(out + ".3", std::vector{shards[0], shards[1], shards[2], forged}); }),

@@ -22,6 +22,15 @@ std::string read_input_file(const std::string& path, std::string_view what, std:
   std::error_code ec;
   const fs::file_status st = fs::status(path, ec);
   if (fs::is_directory(st)) throw std::runtime_error(fmt::format("{}: is a directory, not a {}", path, what));
+  // a FIFO could block forever and a device (/dev/zero) never end: only a
+  // regular file is read, or a pipe this process was handed (/dev/stdin,
+  // /dev/fd/N: a shell's <(...)), which ends when its writer does
+  const bool handed = path == "/dev/stdin" || path.starts_with("/dev/fd/") || path.starts_with("/proc/self/fd/");
+  if (fs::exists(st) && !fs::is_regular_file(st) && !(handed && fs::is_fifo(st))) {
+    const char* kind = fs::is_fifo(st) ? "a FIFO" : fs::is_character_file(st) ? "a character device"
+                       : fs::is_block_file(st) ? "a block device" : fs::is_socket(st) ? "a socket" : "not a regular file";
+    throw std::runtime_error(fmt::format("{}: is {}; a {} is read from a regular file", path, kind, what));
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(fmt::format("{}: cannot read {}: {}", path, what, std::strerror(errno)));
   std::string out;
@@ -35,8 +44,18 @@ std::string read_input_file(const std::string& path, std::string_view what, std:
   return out;
 }
 
-bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where) {
+void check_memory(double bytes, std::string_view what) {
+  const double have = static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGE_SIZE));
+  constexpr double kGiB = 1024.0 * 1024.0 * 1024.0;
+  if (have > 0 && bytes > have)
+    throw std::invalid_argument(fmt::format("{} would need {:.1f} GiB of memory; this machine has {:.1f} GiB", what,
+                                            bytes / kGiB, have / kGiB));
+}
+
+bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_bytes, std::string_view where,
+                       bool* too_long) {
   line.clear();
+  if (too_long != nullptr) *too_long = false;
   std::streambuf* sb = in.rdbuf();
   for (;;) {
     const int c = sb->sbumpc();
@@ -45,6 +64,12 @@ bool read_bounded_line(std::istream& in, std::string& line, std::size_t max_byte
       return !line.empty();
     }
     if (c == '\n') return true;
+    if (line.size() == max_bytes && too_long != nullptr) {
+      line.clear();
+      *too_long = true;
+      for (int d = c; d != '\n' && d != std::char_traits<char>::eof(); d = sb->sbumpc()) {}
+      return true;
+    }
     if (line.size() == max_bytes)
       throw std::runtime_error(fmt::format("{}: a line longer than {} bytes", where, max_bytes));
     line.push_back(static_cast<char>(c));

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cctype>
 #include <cerrno>
 #include <chrono>
@@ -252,9 +253,13 @@ ResultStore::ResultStore(const std::string& path, StoreAccess access) : path_(pa
       if (!why.empty())
         throw std::runtime_error(fmt::format("{}: not a keepout results database: {}", path, why));
       if (reading) {
-        Stmt check(db_, "PRAGMA quick_check", path_);
-        if (check.row() && check.text(0) != "ok")
-          throw std::runtime_error(fmt::format("{}: the database is damaged: {}", path, check.text(0)));
+        Stmt check(db_, "PRAGMA quick_check(6)", path_);
+        std::string what;
+        while (check.row() && check.text(0) != "ok") what += (what.empty() ? "" : "; ") + check.text(0);
+        if (!what.empty())
+          throw std::runtime_error(fmt::format("{}: the database is damaged (SQLite's quick_check: {}); it cannot be "
+                                               "read back, run the experiment again (--resume keeps what is sound "
+                                               "only in a sound file)", path, what));
       }
     }
     if (!reading) {
@@ -602,12 +607,41 @@ std::string some_of(const std::vector<int>& v) {
   return s;
 }
 
+// A row of runs or blocks (both hold trials, attacker_wins, impeded, timeouts,
+// total_seconds, attacker_return, defender_return at columns 5..11) checked as
+// the runner writes it: counts are integers, none negative, the outcomes add
+// up to the trials; the seconds and returns finite, the seconds not negative,
+// each return within the trials. A shard whose numbers were edited is refused.
+void check_tallies(const Row& r, const std::string& path, const std::string& what) {
+  static constexpr const char* kNames[] = {"trials", "attacker_wins", "impeded", "timeouts", "total_seconds",
+                                           "attacker_return", "defender_return"};
+  for (int c = 5; c <= 8; ++c)
+    if (r[static_cast<std::size_t>(c)].type != SQLITE_INTEGER || r[static_cast<std::size_t>(c)].i < 0)
+      throw std::runtime_error(fmt::format("{}: {}: {} is not a count (an integer, 0 or more); the file was not "
+                                           "written by keepout experiment", path, what, kNames[c - 5]));
+  const std::int64_t trials = r[5].i, wins = r[6].i, impeded = r[7].i, timeouts = r[8].i;
+  if (trials == 0 || wins > trials || impeded > trials || timeouts > trials || wins + impeded + timeouts != trials)
+    throw std::runtime_error(fmt::format("{}: {}: {} attacker wins, {} impeded and {} time-outs do not add up to its "
+                                         "{} trials; the file was not written by keepout experiment", path, what, wins,
+                                         impeded, timeouts, trials));
+  for (int c = 9; c <= 11; ++c) {
+    const Value& v = r[static_cast<std::size_t>(c)];
+    const double x = v.type == SQLITE_FLOAT ? v.d : v.type == SQLITE_INTEGER ? static_cast<double>(v.i) : NAN;
+    const bool ok = std::isfinite(x) && (c == 9 ? x >= 0 : std::abs(x) <= 1e6 * static_cast<double>(trials));
+    if (!ok)
+      throw std::runtime_error(fmt::format("{}: {}: {} is not a finite number{}; the file was not written by keepout "
+                                           "experiment", path, what, kNames[c - 5], c == 9 ? ", 0 or more" : ""));
+  }
+}
+
 }  // namespace
 
 ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<const std::string> inputs) {
   namespace fs = std::filesystem;
   if (inputs.empty()) throw std::runtime_error("merge: no shard databases given");
   std::error_code ec;
+  if (const fs::path dir = fs::path(out).parent_path(); !dir.empty() && !fs::is_directory(dir, ec))
+    throw std::runtime_error(fmt::format("{}: the folder {} does not exist (merge makes no folders)", out, dir.string()));
   if (fs::exists(fs::symlink_status(out, ec)))
     throw std::runtime_error(fmt::format("{}: already exists; merge writes a new database (name another, or remove it)",
                                          out));
@@ -652,6 +686,21 @@ ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<co
   }
   const Input& first = in.front();
   const Plan plan = plan_experiment(ConfigBuilder().text(first.config, inputs.front() + " (its config)"), first.quick);
+  // the planned cells, in every input
+  for (std::size_t k = 0; k < in.size(); ++k) {
+    const std::vector<Row> cells = rows_of(in[k].store->db_, "SELECT cell, attacker, defender, protocol FROM cells "
+                                           "WHERE experiment = ? ORDER BY cell", in[k].id, inputs[k]);
+    bool same = cells.size() == plan.cells.size();
+    for (std::size_t c = 0; same && c < cells.size(); ++c) {
+      const Cell& want = plan.cells[c];
+      same = cells[c][0].type == SQLITE_INTEGER && cells[c][0].i == want.index && cells[c][1].t == want.attacker &&
+             cells[c][2].t == want.defender && cells[c][3].t == to_string(want.protocol);
+    }
+    if (!same)
+      throw std::runtime_error(fmt::format("{}: its cells are not the {} its config plans (attacker, defender and "
+                                           "protocol of each); the file was not written by keepout experiment",
+                                           inputs[k], plan.cells.size()));
+  }
 
   // every run once, streamed run by run; the same run in two inputs must have
   // the same results (all but finished_at, the last column of runs)
@@ -689,7 +738,16 @@ ResultStore::MergeReport ResultStore::merge(const std::string& out, std::span<co
           if (run < 0 || run >= static_cast<std::int64_t>(plan.runs.size()))
             throw std::runtime_error(fmt::format("{}: run {} is not in the experiment's plan of {} runs", path, run,
                                                  plan.runs.size()));
+          const RunSpec& spec = plan.runs[static_cast<std::size_t>(run)];
+          if (r[2].type != SQLITE_INTEGER || r[2].i != spec.cell || r[3].type != SQLITE_INTEGER ||
+              r[3].i != spec.seed_index || r[4].type != SQLITE_INTEGER ||
+              static_cast<std::uint64_t>(r[4].i) != spec.seed)
+            throw std::runtime_error(fmt::format("{}: run {} is not the plan's run {} (cell {}, seed {} of the cell, "
+                                                 "seed {}); the shard was not run by this experiment", path, run, run,
+                                                 spec.cell, spec.seed_index, spec.seed));
+          check_tallies(r, path, fmt::format("run {}", run));
           const std::vector<Row> b = blocks_of(in[k].store->db_, in[k].id, run, path);
+          for (const Row& x : b) check_tallies(x, path, fmt::format("run {}'s block {}", run, x[3].i));
           if (const auto it = from.find(run); it != from.end()) {
             // the same run again: its results (all but the experiment id and finished_at) must be the same
             const Input& was = in[it->second];

@@ -1,5 +1,7 @@
 #include "robot/nxt_json.h"
 
+#include "keepout/json_brief.h"
+
 #include <fmt/format.h>
 
 namespace keepout::nxt {
@@ -43,7 +45,7 @@ Values args_from_json(const CommandSpec& s, const nlohmann::json& args) {
     const std::string field = "args." + std::string(f.name);
     if (!args.contains(f.name)) throw JsonError(field, fmt::format("missing; expected {}", expected_of(f.type)));
     const nlohmann::json v = plain(args.at(std::string(f.name)));
-    auto bad = [&] { return JsonError(field, fmt::format("got {}; expected {}", v.dump(), expected_of(f.type))); };
+    auto bad = [&] { return JsonError(field, fmt::format("got {}; expected {}", brief(v), expected_of(f.type))); };
     if (f.type == Type::kBytes) {
       if (!v.is_string()) throw bad();
       try {

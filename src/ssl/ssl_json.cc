@@ -1,5 +1,7 @@
 #include "ssl/ssl_json.h"
 
+#include "keepout/json_brief.h"
+
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -37,7 +39,7 @@ std::string field_names(const pb::Descriptor* d) {
 
 template <class Int>
 Int integer(const json& v, const std::string& path) {
-  if (!v.is_number_integer()) throw FieldError(path, fmt::format("expected an integer, got {}", v.dump()));
+  if (!v.is_number_integer()) throw FieldError(path, fmt::format("expected an integer, got {}", brief(v)));
   if (v.is_number_unsigned()) {
     const auto u = v.get<std::uint64_t>();
     if (u > static_cast<std::uint64_t>(std::numeric_limits<Int>::max()))
@@ -54,7 +56,7 @@ Int integer(const json& v, const std::string& path) {
 }
 
 double number(const json& v, const std::string& path) {
-  if (!v.is_number()) throw FieldError(path, fmt::format("expected a number, got {}", v.dump()));
+  if (!v.is_number()) throw FieldError(path, fmt::format("expected a number, got {}", brief(v)));
   return v.get<double>();
 }
 
@@ -68,7 +70,7 @@ const pb::EnumValueDescriptor* enum_value(const pb::FieldDescriptor* f, const js
   if (!ev) {
     std::string names;
     for (int i = 0; i < e->value_count(); ++i) names += (i ? ", " : "") + e->value(i)->name();
-    throw FieldError(path, fmt::format("{} is not a value of {}; expected one of {}", v.dump(), e->name(), names));
+    throw FieldError(path, fmt::format("{} is not a value of {}; expected one of {}", brief(v), e->name(), names));
   }
   return ev;
 }
@@ -108,13 +110,13 @@ void put(pb::Message& m, const pb::FieldDescriptor* f, const json& v, const std:
     case pb::FieldDescriptor::CPPTYPE_FLOAT: {
       const double x = number(v, path);
       if (std::abs(x) > std::numeric_limits<float>::max())
-        throw FieldError(path, fmt::format("{} is out of a float's range", v.dump()));
+        throw FieldError(path, fmt::format("{} is out of a float's range", brief(v)));
       const auto y = static_cast<float>(x);
       rep ? r->AddFloat(&m, f, y) : r->SetFloat(&m, f, y);
       break;
     }
     case pb::FieldDescriptor::CPPTYPE_BOOL: {
-      if (!v.is_boolean()) throw FieldError(path, fmt::format("expected true or false, got {}", v.dump()));
+      if (!v.is_boolean()) throw FieldError(path, fmt::format("expected true or false, got {}", brief(v)));
       rep ? r->AddBool(&m, f, v.get<bool>()) : r->SetBool(&m, f, v.get<bool>());
       break;
     }
@@ -124,7 +126,7 @@ void put(pb::Message& m, const pb::FieldDescriptor* f, const json& v, const std:
       break;
     }
     case pb::FieldDescriptor::CPPTYPE_STRING: {
-      if (!v.is_string()) throw FieldError(path, fmt::format("expected a string, got {}", v.dump()));
+      if (!v.is_string()) throw FieldError(path, fmt::format("expected a string, got {}", brief(v)));
       rep ? r->AddString(&m, f, v.get<std::string>()) : r->SetString(&m, f, v.get<std::string>());
       break;
     }
@@ -136,7 +138,7 @@ void put(pb::Message& m, const pb::FieldDescriptor* f, const json& v, const std:
 
 void set_from_json(pb::Message& m, const json& j, const std::string& path) {
   const pb::Descriptor* d = m.GetDescriptor();
-  if (!j.is_object()) throw FieldError(path, fmt::format("expected an object (a {}), got {}", d->name(), j.dump()));
+  if (!j.is_object()) throw FieldError(path, fmt::format("expected an object (a {}), got {}", d->name(), brief(j)));
   for (const auto& [key, v] : j.items()) {
     const pb::FieldDescriptor* f = d->FindFieldByName(key);
     const std::string here = join(path, key);
@@ -145,7 +147,7 @@ void set_from_json(pb::Message& m, const json& j, const std::string& path) {
       put(m, f, v, here);
       continue;
     }
-    if (!v.is_array()) throw FieldError(here, fmt::format("expected a list, got {}", v.dump()));
+    if (!v.is_array()) throw FieldError(here, fmt::format("expected a list, got {}", brief(v)));
     for (std::size_t i = 0; i < v.size(); ++i) put(m, f, v[i], fmt::format("{}[{}]", here, i));
   }
 }
