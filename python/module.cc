@@ -6,6 +6,10 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <malloc.h>
+
+#include <atomic>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -18,6 +22,7 @@
 #include <fmt/format.h>
 
 #include "keepout/experiment.h"
+#include "keepout/files.h"
 #include "keepout/matrix.h"
 #include "keepout/render.h"
 #include "keepout/tiles.h"
@@ -37,6 +42,49 @@ ObsKind obs_kind(const std::string& s) {
   if (s == "raw") return ObsKind::kRaw;
   throw std::invalid_argument(fmt::format("obs_type \"{}\": expected \"features\" or \"raw\"", s));
 }
+
+// a value as a message quotes it: its repr, cut to 60 characters
+std::string shown(py::handle v) {
+  std::string r = py::repr(v).cast<std::string>();
+  return r.size() > 60 ? r.substr(0, 57) + "..." : r;
+}
+
+// An integer argument checked as the command line checks its numbers: an int
+// (or a numpy integer; not a bool, not a float) in [lo, hi], else TypeError or
+// ValueError naming the argument, the value and the range
+std::uint64_t integer(py::handle v, const char* name, std::uint64_t lo, std::uint64_t hi) {
+  if (PyBool_Check(v.ptr()) || !PyIndex_Check(v.ptr()))
+    throw py::type_error(fmt::format("{}: {} is a {}; expected an integer in [{}, {}]", name, shown(v),
+                                     Py_TYPE(v.ptr())->tp_name, lo, hi));
+  const auto i = py::reinterpret_steal<py::int_>(PyNumber_Index(v.ptr()));
+  if (!i) throw py::error_already_set();
+  if (i < py::int_(lo) || i > py::int_(hi))
+    throw py::value_error(fmt::format("{}: {} is out of range; expected an integer in [{}, {}]", name, shown(v), lo, hi));
+  return PyLong_AsUnsignedLongLong(i.ptr());
+}
+std::optional<std::uint64_t> seed_of(py::handle v, const char* name = "seed") {
+  if (v.is_none()) return std::nullopt;
+  return integer(v, name, 0, UINT64_MAX);
+}
+int max_cycles_of(py::handle v) { return static_cast<int>(integer(v, "max_cycles", 0, INT32_MAX)); }
+
+// One thread at a time: step releases the GIL, so two Python threads could
+// otherwise run one environment at once. A second use while one is under way
+// is a RuntimeError (not a wait: a wait holding the GIL could deadlock).
+class InUse {
+ public:
+  explicit InUse(std::atomic<bool>& busy, const char* what) : busy_(busy) {
+    if (busy_.exchange(true))
+      throw std::runtime_error(fmt::format("{} is in use by another thread: an environment is used by one thread at a "
+                                           "time (make one a thread, or lock around it)", what));
+  }
+  ~InUse() { busy_ = false; }
+  InUse(const InUse&) = delete;
+  InUse& operator=(const InUse&) = delete;
+
+ private:
+  std::atomic<bool>& busy_;
+};
 
 int team_size(const GameConfig& g, Role r) { return r == Role::kAttacker ? g.attackers : g.defenders; }
 
@@ -88,7 +136,6 @@ class PyEnv {
  public:
   PyEnv(const Config& cfg, const std::string& obs_type, int max_cycles)
       : cfg_(cfg), env_(cfg.game), kind_(obs_kind(obs_type)), start_rng_(derive_seed(entropy_seed(), 0)) {
-    if (max_cycles < 0) throw std::invalid_argument(fmt::format("max_cycles {}: expected 0 (none) or more", max_cycles));
     env_.set_max_decisions(max_cycles);
     for (int i = 0; i < env_.agents(); ++i) width_ = std::max(width_, obs_size(cfg.game, kind_, env_.role(i)));
     actions_.resize(static_cast<std::size_t>(env_.agents()));
@@ -101,28 +148,54 @@ class PyEnv {
   // seed: start positions from stream 0 of it, as `keepout play --seed` draws them;
   // none: the stream goes on (a fresh one at the first reset)
   void reset(std::optional<std::uint64_t> seed) {
+    InUse use(busy_, "the env");
     if (seed) start_rng_ = Rng(derive_seed(*seed, 0));
     env_.reset(start_rng_);
+    reset_ = true;
   }
 
-  // one decision period; index -1 stays, -2 heads for points[i]
+  // one decision period; index -1 stays, -2 heads for points[i] (finite, in the arena)
   void step(const std::vector<int>& index, const std::vector<std::array<double, 2>>& points) {
+    InUse use(busy_, "the env");
+    require_reset("step");
     if (static_cast<int>(index.size()) != env_.agents())
       throw std::invalid_argument(fmt::format("step: {} actions for {} agents", index.size(), env_.agents()));
     if (!points.empty() && points.size() != index.size())
       throw std::invalid_argument(fmt::format("step: {} points for {} agents", points.size(), env_.agents()));
     if (env_.over()) throw std::logic_error("step: the trial is over; call reset() first");
+    const int k = cfg_.game.actions.count;
+    const double w = cfg_.game.sim.arena_width_mm, h = cfg_.game.sim.arena_height_mm;
+    for (std::size_t i = 0; i < index.size(); ++i) {
+      if (index[i] < Agent::kFree || index[i] >= k)
+        throw std::invalid_argument(fmt::format("step: agent {}: action {}: expected an action in [0, {}), -1 (stay) "
+                                                "or -2 (a point)", i, index[i], k));
+      if (index[i] == Agent::kFree) {
+        if (points.empty())
+          throw std::invalid_argument(fmt::format("step: agent {} heads for a point of its own, but no points were given", i));
+        const double x = points[i][0], y = points[i][1];
+        if (!std::isfinite(x) || !std::isfinite(y) || x < 0 || x > w || y < 0 || y > h)
+          throw std::invalid_argument(fmt::format("step: agent {}: point ({}, {}): expected a point of the arena, "
+                                                  "[0, {}] x [0, {}] mm", i, x, y, w, h));
+      }
+    }
     for (std::size_t i = 0; i < index.size(); ++i) {
       actions_[i].index = index[i];
       actions_[i].point = points.empty() ? Vec2{} : Vec2{points[i][0], points[i][1]};
-      if (index[i] == Agent::kFree && points.empty())
-        throw std::invalid_argument(fmt::format("step: agent {} heads for a point of its own, but no points were given", i));
     }
+    py::gil_scoped_release unlocked;
     env_.step(actions_);
   }
 
+  // what reads the world refuses to read one that was never reset
+  void require_reset(const char* what) const {
+    if (!reset_) throw std::logic_error(fmt::format("{}: the env has not been reset; call reset() first", what));
+  }
+  std::atomic<bool>& busy() const { return busy_; }
+
   // every agent's observation, one row each (shorter rows padded with 0)
   py::array_t<double> observations() const {
+    InUse use(busy_, "the env");
+    require_reset("observations");
     py::array_t<double> out({env_.agents(), width_});
     double* p = out.mutable_data();
     std::fill(p, p + static_cast<std::ptrdiff_t>(env_.agents()) * width_, 0.0);
@@ -131,11 +204,15 @@ class PyEnv {
   }
 
   std::vector<double> rewards() const {
+    InUse use(busy_, "the env");
+    require_reset("rewards");
     std::vector<double> r(static_cast<std::size_t>(env_.agents()));
     for (int i = 0; i < env_.agents(); ++i) r[static_cast<std::size_t>(i)] = env_.reward(i);
     return r;
   }
   std::vector<bool> in_play() const {
+    InUse use(busy_, "the env");
+    require_reset("in_play");
     std::vector<bool> r(static_cast<std::size_t>(env_.agents()));
     for (int i = 0; i < env_.agents(); ++i) r[static_cast<std::size_t>(i)] = env_.in_play(i);
     return r;
@@ -143,6 +220,8 @@ class PyEnv {
 
   // the global state: per robot x, y, vx, vy, in play; then the time
   py::array_t<double> state() const {
+    InUse use(busy_, "the env");
+    require_reset("state");
     const auto& robots = env_.world().robots;
     py::array_t<double> out(static_cast<py::ssize_t>(5 * robots.size() + 1));
     double* p = out.mutable_data();
@@ -158,6 +237,10 @@ class PyEnv {
   }
 
   py::array_t<std::uint8_t> render(double px_per_mm) const {
+    InUse use(busy_, "the env");
+    require_reset("render");
+    if (!std::isfinite(px_per_mm) || px_per_mm <= 0 || px_per_mm > 4)
+      throw std::invalid_argument(fmt::format("render: px_per_mm {}: expected a scale in (0, 4]", px_per_mm));
     RenderOptions o;
     o.px_per_mm = px_per_mm;
     o.trails = false;
@@ -189,6 +272,8 @@ class PyEnv {
   int width_ = 0;
   Rng start_rng_;
   std::vector<Action> actions_;
+  bool reset_ = false;
+  mutable std::atomic<bool> busy_{false};
 };
 
 // N environments stepped in one call, on numpy arrays: a finished game is
@@ -198,11 +283,15 @@ class VectorEnv {
  public:
   VectorEnv(const Config& cfg, int n, const std::string& obs_type, int max_cycles)
       : kind_(obs_kind(obs_type)), agents_(cfg.game.attackers + cfg.game.defenders) {
-    if (n < 1) throw std::invalid_argument(fmt::format("num_envs {}: expected at least 1", n));
-    if (max_cycles < 0) throw std::invalid_argument(fmt::format("max_cycles {}: expected 0 (none) or more", max_cycles));
     Env proto(cfg.game);
     proto.set_max_decisions(max_cycles);
     for (int i = 0; i < agents_; ++i) width_ = std::max(width_, obs_size(cfg.game, kind_, proto.role(i)));
+    // what n of them hold, measured on one copy (its heap and itself), and the arrays of a step
+    const std::size_t before = ::mallinfo2().uordblks;
+    const auto one = std::make_unique<Env>(proto);
+    const double per_env = static_cast<double>(::mallinfo2().uordblks - before) +
+                           sizeof(Rng) + 8.0 * agents_ * (width_ + 2) + 2;
+    check_memory(per_env * n, fmt::format("num_envs {} ({:.0f} bytes a game)", n, per_env));
     envs_.assign(static_cast<std::size_t>(n), proto);
     rngs_.assign(static_cast<std::size_t>(n), Rng(1));
     needs_reset_.assign(static_cast<std::size_t>(n), true);
@@ -215,6 +304,7 @@ class VectorEnv {
 
   // game e starts as a single Env reset with seed derive_seed(seed, e) does
   void reset(std::uint64_t seed, py::array_t<double> obs) {
+    InUse use(busy_, "the vector env");
     check(obs, {num_envs(), agents_, width_}, "obs");
     auto o = obs.mutable_unchecked<3>();
     py::gil_scoped_release unlocked;
@@ -224,6 +314,7 @@ class VectorEnv {
       needs_reset_[e] = false;
       write(e, &o(static_cast<py::ssize_t>(e), 0, 0));
     }
+    reset_ = true;
   }
 
   // actions (N, agents) int32; writes obs (N, agents, width), rewards (N,
@@ -231,6 +322,8 @@ class VectorEnv {
   // step is reset first (its rewards are then 0 and it reports its start)
   void step(py::array_t<std::int32_t, py::array::c_style | py::array::forcecast> actions, py::array_t<double> obs,
             py::array_t<double> rewards, py::array_t<bool> terminated, py::array_t<bool> truncated) {
+    InUse use(busy_, "the vector env");
+    if (!reset_) throw std::logic_error("step: the vector env has not been reset; call reset() first");
     check(actions, {num_envs(), agents_}, "actions");
     check(obs, {num_envs(), agents_, width_}, "obs");
     check(rewards, {num_envs(), agents_}, "rewards");
@@ -287,6 +380,8 @@ class VectorEnv {
   std::vector<Rng> rngs_;
   std::vector<bool> needs_reset_;
   std::vector<Action> actions_;
+  bool reset_ = false;
+  mutable std::atomic<bool> busy_{false};
 };
 
 // one of keepout's own agents (random, heuristic, a learner, ckpt:PATH)
@@ -299,13 +394,16 @@ class PyAgent {
       : agent_(load_agent(name, role, cfg, seed, learning)), role_(role) {}
 
   int act(const PyEnv& penv, int index) {
+    InUse use(penv.busy(), "the env");
+    penv.require_reset("act");
     const Env& env = penv.env();
     check(env, index);
     const Observation& o = env.observation(index);
     if (env.over()) throw std::logic_error("act: the trial is over; call end() (or reset the env)");
     if (!env.in_play(index)) return Agent::kStay;
     // as Trial decides: start at the trial's first decision, step after it
-    const bool first = env.result().decisions == 0;
+    // (and start, too, where this agent joins a trial under way)
+    const bool first = env.result().decisions == 0 || !started_;
     const int a = first ? agent_->start(o) : agent_->step(env.reward(index), o);
     started_ = true;
     return a;
@@ -317,6 +415,8 @@ class PyAgent {
   }
   // the trial's end, with its final reward
   void end(const PyEnv& penv, int index) {
+    InUse use(penv.busy(), "the env");
+    penv.require_reset("end");
     const Env& env = penv.env();
     check(env, index);
     if (!started_) return;
@@ -367,6 +467,18 @@ std::span<const std::uint32_t> phi_span(const py::array_t<std::uint32_t, py::arr
   return {p, static_cast<std::size_t>(want)};
 }
 
+// A learner with its episode's order checked: start, step..., end. Out of
+// order the learner would read the state of an episode that never began.
+struct PyLearner {
+  std::unique_ptr<Learner> l;
+  bool in_episode = false;
+  void require_episode(const char* what) const {
+    if (!in_episode)
+      throw std::logic_error(fmt::format("{}: no episode under way; an episode is start(phi), then step(reward, phi) "
+                                         "each decision, then end(reward)", what));
+  }
+};
+
 struct PyMatrixLearner {
   std::unique_ptr<MatrixLearner> learner;
   Rng rng;
@@ -390,7 +502,9 @@ PYBIND11_MODULE(_keepout, m) {
     }
   });
 
-  m.def("derive_seed", &derive_seed, py::arg("seed"), py::arg("stream"),
+  m.def("derive_seed", [](py::object seed, py::object stream) {
+          return derive_seed(integer(seed, "seed", 0, UINT64_MAX), integer(stream, "stream", 0, UINT64_MAX));
+        }, py::arg("seed"), py::arg("stream"),
         "the seed of stream `stream` of a run seeded `seed` (what every keepout command uses)");
   m.def("config_keys", &config_keys, "every dotted key the config files know, in dump order");
 
@@ -413,17 +527,18 @@ PYBIND11_MODULE(_keepout, m) {
         "a config from the defaults, an optional TOML file, then \"key=value\" overrides (TOML values)");
 
   py::class_<PyEnv>(m, "Env", "one game of Keepout, a decision at a time")
-      .def(py::init<const Config&, const std::string&, int>(), py::arg("config"), py::arg("obs_type") = "features",
-           py::arg("max_cycles") = 0)
+      .def(py::init([](const Config& c, const std::string& obs, py::object max_cycles) {
+             return std::make_unique<PyEnv>(c, obs, max_cycles_of(max_cycles));
+           }), py::arg("config"), py::arg("obs_type") = "features", py::arg("max_cycles") = 0)
       .def_property_readonly("num_agents", &PyEnv::agents)
       .def("role", [](const PyEnv& e, int i) {
         if (i < 0 || i >= e.agents()) throw py::index_error(fmt::format("agent {}: the env has {}", i, e.agents()));
         return std::string(to_string(e.role(i)));
       })
       .def("obs_size", &PyEnv::obs_size_of)
-      .def("reset", &PyEnv::reset, py::arg("seed") = std::nullopt)
+      .def("reset", [](PyEnv& e, py::object seed) { e.reset(seed_of(seed)); }, py::arg("seed") = py::none())
       .def("step", &PyEnv::step, py::arg("index"), py::arg("points") = std::vector<std::array<double, 2>>{},
-           py::call_guard<py::gil_scoped_release>())
+           "one decision period (the GIL released while it runs)")
       .def("observations", &PyEnv::observations)
       .def("rewards", &PyEnv::rewards)
       .def("in_play", &PyEnv::in_play)
@@ -453,18 +568,24 @@ PYBIND11_MODULE(_keepout, m) {
       .def_property_readonly("config", &PyEnv::config);
 
   py::class_<VectorEnv>(m, "VectorEnv", "N games stepped in one call")
-      .def(py::init<const Config&, int, const std::string&, int>(), py::arg("config"), py::arg("num_envs"),
-           py::arg("obs_type") = "features", py::arg("max_cycles") = 0)
+      .def(py::init([](const Config& c, py::object n, const std::string& obs, py::object max_cycles) {
+             return std::make_unique<VectorEnv>(c, static_cast<int>(integer(n, "num_envs", 1, INT32_MAX)), obs,
+                                                max_cycles_of(max_cycles));
+           }), py::arg("config"), py::arg("num_envs"), py::arg("obs_type") = "features", py::arg("max_cycles") = 0)
       .def_property_readonly("num_envs", &VectorEnv::num_envs)
       .def_property_readonly("num_agents", &VectorEnv::agents)
       .def_property_readonly("obs_width", &VectorEnv::width)
-      .def("reset", &VectorEnv::reset, py::arg("seed"), py::arg("obs"))
+      .def("reset", [](VectorEnv& v, py::object seed, py::array_t<double> obs) {
+        v.reset(integer(seed, "seed", 0, UINT64_MAX), std::move(obs));
+      }, py::arg("seed"), py::arg("obs"))
       .def("step", &VectorEnv::step, py::arg("actions"), py::arg("obs"), py::arg("rewards"), py::arg("terminated"),
            py::arg("truncated"));
 
   py::class_<PyAgent>(m, "Agent", "one of keepout's agents (random, still, fixed:K, heuristic, grawolf, pg, sarsa, ckpt:PATH)")
-      .def(py::init([](const Config& c, const std::string& name, const std::string& role, std::uint64_t seed,
-                       bool learning) { return PyAgent(c, name, role_of(role), seed, learning); }),
+      .def(py::init([](const Config& c, const std::string& name, const std::string& role, py::object seed,
+                       bool learning) {
+             return PyAgent(c, name, role_of(role), integer(seed, "seed", 0, UINT64_MAX), learning);
+           }),
            py::arg("config"), py::arg("name"), py::arg("role"), py::arg("seed"), py::arg("learning") = true)
       .def("act", &PyAgent::act, py::arg("env"), py::arg("index"))
       .def("end", &PyAgent::end, py::arg("env"), py::arg("index"))
@@ -474,56 +595,83 @@ PYBIND11_MODULE(_keepout, m) {
       .def("set_frozen", &PyAgent::set_frozen)
       .def("last_policy", &PyAgent::last_policy, py::arg("actions"));
 
-  py::class_<Learner>(m, "Learner", "GraWoLF, PG or SARSA(lambda) over binary features: phi holds each action's indices")
-      .def(py::init([](const std::string& kind, int actions, int n, std::uint32_t params, std::uint64_t seed,
+  py::class_<PyLearner>(m, "Learner", "GraWoLF, PG or SARSA(lambda) over binary features: phi holds each action's indices")
+      .def(py::init([](const std::string& kind, py::object actions, py::object n, py::object params, py::object seed,
                        const std::vector<std::string>& settings) {
              ConfigBuilder b;
              for (const auto& s : settings) b.set("learner.attacker." + s);
              const Config c = b.build();
-             return make_learner(kind, c.learn.attacker, actions, n, params, seed);
+             const auto k = static_cast<int>(integer(actions, "actions", 1, 64));
+             const auto per = static_cast<int>(integer(n, "features_per_action", 1, 1024));
+             // as tiles.memory_size: a learner keeps several vectors of this many doubles
+             const auto size = static_cast<std::uint32_t>(integer(params, "params", 1, 1u << 26));
+             return PyLearner{make_learner(kind, c.learn.attacker, k, per, size, integer(seed, "seed", 0, UINT64_MAX))};
            }),
            py::arg("kind"), py::arg("actions"), py::arg("features_per_action"), py::arg("params"), py::arg("seed"),
            py::arg("settings") = std::vector<std::string>{})
-      .def_property_readonly("kind", [](const Learner& l) { return std::string(l.kind_name()); })
-      .def_property_readonly("actions", &Learner::actions)
-      .def_property_readonly("features_per_action", &Learner::features_per_action)
-      .def_property_readonly("params", &Learner::params)
-      .def_property_readonly("updates", &Learner::updates)
-      .def_property("frozen", &Learner::frozen, &Learner::set_frozen)
-      .def("start", [](Learner& l, const Phi& phi) { return l.start(phi_span(phi, l)); }, py::arg("phi"))
-      .def("step", [](Learner& l, double reward, const Phi& phi, double tau) {
-             return l.step(reward, tau, phi_span(phi, l));
+      .def_property_readonly("kind", [](const PyLearner& l) { return std::string(l.l->kind_name()); })
+      .def_property_readonly("actions", [](const PyLearner& l) { return l.l->actions(); })
+      .def_property_readonly("features_per_action", [](const PyLearner& l) { return l.l->features_per_action(); })
+      .def_property_readonly("params", [](const PyLearner& l) { return l.l->params(); })
+      .def_property_readonly("updates", [](const PyLearner& l) { return l.l->updates(); })
+      .def_property_readonly("in_episode", [](const PyLearner& l) { return l.in_episode; },
+                             "True between start() and end()")
+      .def_property("frozen", [](const PyLearner& l) { return l.l->frozen(); },
+                    [](PyLearner& l, bool f) { l.l->set_frozen(f); })
+      .def("start", [](PyLearner& l, const Phi& phi) {
+        const int a = l.l->start(phi_span(phi, *l.l));
+        l.in_episode = true;
+        return a;
+      }, py::arg("phi"), "an episode's first decision (a start while one is under way abandons it)")
+      .def("step", [](PyLearner& l, double reward, const Phi& phi, double tau) {
+             l.require_episode("step");
+             if (!std::isfinite(reward)) throw std::invalid_argument(fmt::format("step: reward {}: not finite", reward));
+             if (!std::isfinite(tau) || tau <= 0)
+               throw std::invalid_argument(fmt::format("step: tau {}: expected a positive duration", tau));
+             return l.l->step(reward, tau, phi_span(phi, *l.l));
            }, py::arg("reward"), py::arg("phi"), py::arg("tau") = 1.0)
-      .def("end", [](Learner& l, double reward, double tau) { l.end(reward, tau); }, py::arg("reward"),
-           py::arg("tau") = 1.0)
-      .def("policy", [](const Learner& l, const Phi& phi) {
-        std::vector<double> p(static_cast<std::size_t>(l.actions()));
-        l.policy(phi_span(phi, l), p);
+      .def("end", [](PyLearner& l, double reward, double tau) {
+        l.require_episode("end");
+        if (!std::isfinite(reward)) throw std::invalid_argument(fmt::format("end: reward {}: not finite", reward));
+        if (!std::isfinite(tau) || tau <= 0)
+          throw std::invalid_argument(fmt::format("end: tau {}: expected a positive duration", tau));
+        l.l->end(reward, tau);
+        l.in_episode = false;
+      }, py::arg("reward"), py::arg("tau") = 1.0)
+      .def("policy", [](const PyLearner& l, const Phi& phi) {
+        std::vector<double> p(static_cast<std::size_t>(l.l->actions()));
+        l.l->policy(phi_span(phi, *l.l), p);
         return p;
       }, py::arg("phi"))
-      .def("q_values", [](const Learner& l, const Phi& phi) {
-        std::vector<double> q(static_cast<std::size_t>(l.actions()));
-        l.q_values(phi_span(phi, l), q);
+      .def("q_values", [](const PyLearner& l, const Phi& phi) {
+        std::vector<double> q(static_cast<std::size_t>(l.l->actions()));
+        l.l->q_values(phi_span(phi, *l.l), q);
         return q;
       }, py::arg("phi"))
-      .def("wolf_steps", [](const Learner& l) {
-        const auto w = l.wolf_steps();
+      .def("wolf_steps", [](const PyLearner& l) {
+        const auto w = l.l->wolf_steps();
         return std::pair<std::int64_t, std::int64_t>(w.winning, w.judged);
       }, "(winning, judged): the learning steps WoLF judged winning, of all it judged")
-      .def("save", [](const Learner& l) {
+      .def("save", [](const PyLearner& l) {
         std::string s;
-        l.save(s);
+        l.l->save(s);
         return py::bytes(s);
       }, "the learnable state as bytes")
-      .def("load", [](Learner& l, const py::bytes& b) {
+      .def("load", [](PyLearner& l, const py::bytes& b) {
         const std::string s = b;
         std::string_view v = s;
-        l.load(v);
+        l.l->load(v);
         if (!v.empty()) throw std::runtime_error(fmt::format("load: {} bytes left over after the learner's state", v.size()));
-      }, py::arg("data"));
+        l.in_episode = false;
+      }, py::arg("data"), "the state save() gave; an episode under way is abandoned");
 
   py::class_<IndexHashTable>(m, "IndexHashTable", "tiles3's IHT: coordinate tuples to indices in [0, size)")
-      .def(py::init<std::uint32_t>(), py::arg("size"))
+      .def(py::init([](py::object size) {
+             const auto n = static_cast<std::uint32_t>(integer(size, "size", 1, UINT32_MAX));
+             check_memory(16.0 * static_cast<double>(std::bit_ceil(2 * static_cast<std::uint64_t>(n))) + 8.0 * n,
+                          fmt::format("IndexHashTable({})", n));
+             return std::make_unique<IndexHashTable>(n);
+           }), py::arg("size"))
       .def_property_readonly("size", &IndexHashTable::size)
       .def("count", &IndexHashTable::count)
       .def("full", &IndexHashTable::full)
@@ -550,8 +698,9 @@ PYBIND11_MODULE(_keepout, m) {
         py::arg("ints") = std::vector<std::int64_t>{}, "keepout's fast mode: the coordinates hashed into [0, size)");
 
   py::class_<PyMatrixLearner>(m, "MatrixLearner", "a learner of a repeated two-player matrix game, with its own generator")
-      .def(py::init([](const std::string& kind, const std::string& game, bool row, std::uint64_t seed) {
+      .def(py::init([](const std::string& kind, const std::string& game, bool row, py::object seed_arg) {
              const MatrixGame& g = matrix_game(game);
+             const std::uint64_t seed = integer(seed_arg, "seed", 0, UINT64_MAX);
              return PyMatrixLearner{make_matrix_learner(kind, g, row, default_matrix_config(kind), seed),
                                     Rng(derive_seed(seed, 1))};
            }),

@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ninja-build pkg-config
   libtomlplusplus-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev zlib1g-dev libsqlite3-dev
-  python3 python3-matplotlib python3-dev python3-numpy python3-pytest python3-pil python3-venv python3-setuptools pybind11-dev
+  python3 python3-matplotlib python3-dev python3-numpy python3-pytest python3-hypothesis python3-pil python3-venv python3-setuptools pybind11-dev
   libpng-dev libfreetype-dev fonts-dejavu-core libsdl2-dev ffmpeg
   libopencv-dev libopencv-contrib-dev libbluetooth-dev
   libprotobuf-dev protobuf-compiler

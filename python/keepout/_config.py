@@ -7,6 +7,28 @@ import os
 from . import _keepout
 
 
+def check_integer(value, name, lo, hi):
+    """value as an int, if it is an integer (an int or a numpy integer; not a
+    bool, not a float, not a string) in [lo, hi]; else TypeError or ValueError
+    naming the argument, the value and the range"""
+    import operator
+
+    if isinstance(value, bool) or type(value).__name__ == "bool_":
+        raise TypeError(f"{name}: {value!r} is a bool; expected an integer in [{lo}, {hi}]")
+    try:
+        v = operator.index(value)
+    except TypeError:
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise TypeError(f"{name}: {shown} is a {type(value).__name__}; expected an integer in [{lo}, {hi}]") from None
+    if not lo <= v <= hi:
+        raise ValueError(f"{name}: {v} is out of range; expected an integer in [{lo}, {hi}]")
+    return v
+
+
+SEED_MAX = 2 ** 64 - 1
+
+
 def toml_string(s):
     """a TOML basic string holding exactly s (any character, control characters escaped)"""
     out = ['"']

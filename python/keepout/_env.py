@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from . import _keepout
-from ._config import load_config
+from ._config import SEED_MAX, check_integer, load_config
 from ._spaces import Box, Discrete
 
 # the bounds of the report's seven features (and a team-mate's four)
@@ -45,7 +45,7 @@ class KeepoutParallelEnv:
         self.render_mode = render_mode
         self.obs_type = obs_type
         self.action_type = action_type
-        self.max_cycles = int(max_cycles)
+        self.max_cycles = check_integer(max_cycles, "max_cycles", 0, 2 ** 31 - 1)
         self._env = _keepout.Env(self.config, obs_type, self.max_cycles)
         cfg = self.config
         self.possible_agents = [f"attacker_{i}" for i in range(cfg.attackers)] + \
@@ -114,31 +114,68 @@ class KeepoutParallelEnv:
         play's next trials do); None: the generator goes on (a fresh one at
         the first reset). options: unused."""
         if seed is not None:
-            seed = int(seed)
+            seed = check_integer(seed, "seed", 0, SEED_MAX)
             for i, a in enumerate(self.possible_agents):
                 self._action_spaces[a].seed(_keepout.derive_seed(seed, 1000 + i))
         self._env.reset(seed)
         self.agents = list(self.possible_agents)
         return self._observations(), self._infos()
 
+    def _discrete(self, agent, act):
+        if isinstance(act, (bool, np.bool_)) or not isinstance(act, (int, np.integer)):
+            raise TypeError(f"actions[{agent!r}]: {_shown(act)} is a {type(act).__name__}; expected an action index, "
+                            f"an integer in [0, {self.config.actions})")
+        if not 0 <= act < self.config.actions:
+            raise ValueError(f"actions[{agent!r}]: {int(act)} is out of range; expected an action index in "
+                             f"[0, {self.config.actions}) (or leave the agent out to keep its point)")
+        return int(act)
+
+    def _point(self, agent, act):
+        w, h = self.config.arena_mm
+        try:
+            x, y = act
+        except (TypeError, ValueError):
+            raise TypeError(f"actions[{agent!r}]: {_shown(act)}: expected a navigation point (x, y) in mm") from None
+        for v in (x, y):
+            if isinstance(v, (bool, np.bool_, str, bytes)) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise TypeError(f"actions[{agent!r}]: {_shown(act)}: expected (x, y), two numbers (mm)")
+        x, y = float(x), float(y)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"actions[{agent!r}]: ({x}, {y}) is not finite; expected a point of the arena, "
+                             f"[0, {w:g}] x [0, {h:g}] mm")
+        if not (0 <= x <= w and 0 <= y <= h):
+            raise ValueError(f"actions[{agent!r}]: ({x:g}, {y:g}) is off the arena; expected a point in "
+                             f"[0, {w:g}] x [0, {h:g}] mm")
+        return x, y
+
     def step(self, actions):
         """actions: {agent: action} for the agents in play (an action index,
-        or with action_type="continuous" a navigation point (x, y) in mm); a
-        missing agent keeps the navigation point it has."""
+        an integer in [0, K), or with action_type="continuous" a navigation
+        point (x, y) in mm inside the arena); a missing agent (or None) keeps
+        the navigation point it has. An unknown agent, or an action of the
+        wrong type or out of range, is an error naming the agent: nothing is
+        stepped. The reward comes at the trial's last step (rewards[agent]
+        +1 or -1 with terminations True): keep that step's transition."""
         if not self.agents:
             raise RuntimeError("step: no agents in play; call reset() first")
+        if actions is None:
+            actions = {}
+        if not isinstance(actions, dict):
+            raise TypeError(f"step: actions is a {type(actions).__name__}; expected a dict {{agent: action}}")
+        unknown = [a for a in actions if a not in self._index]
+        if unknown:
+            raise ValueError(f"step: unknown agent {_shown(unknown[0])}; the agents are {', '.join(self.possible_agents)}")
         index, points = self._index_buffer, self._point_buffer
         continuous = self.action_type == "continuous"
         for i, a in enumerate(self.possible_agents):
-            act = actions.get(a) if actions else None
+            act = actions.get(a)
             if act is None:
                 index[i] = -1
             elif continuous:
-                x, y = act
+                points[i] = self._point(a, act)
                 index[i] = -2
-                points[i] = (float(x), float(y))
             else:
-                index[i] = int(act)
+                index[i] = self._discrete(a, act)
         self._env.step(index, points if continuous else [])
         rewards_list = self._env.rewards()
         over = self._env.over
@@ -180,6 +217,11 @@ class KeepoutParallelEnv:
         return self._env
 
 
+def _shown(v):
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
 def parallel_env(config=None, render_mode=None, **kwargs):
     """KeepoutParallelEnv(config, render_mode, obs_type="features",
     action_type="discrete", max_cycles=0, **config overrides)"""
@@ -196,7 +238,7 @@ class KeepoutVectorEnv:
 
     def __init__(self, num_envs, config=None, obs_type="features", max_cycles=0, **overrides):
         self.config = load_config(config, **overrides)
-        self._env = _keepout.VectorEnv(self.config, int(num_envs), obs_type, int(max_cycles))
+        self._env = _keepout.VectorEnv(self.config, num_envs, obs_type, max_cycles)
         self.num_envs = self._env.num_envs
         self.num_agents = self._env.num_agents
         self.possible_agents = [f"attacker_{i}" for i in range(self.config.attackers)] + \
@@ -210,12 +252,23 @@ class KeepoutVectorEnv:
 
     def reset(self, seed=0):
         """every game anew: game e starts as parallel_env().reset(seed=derive_seed(seed, e))"""
-        self._env.reset(int(seed), self._obs)
+        self._env.reset(check_integer(seed, "seed", 0, SEED_MAX), self._obs)
         return self._obs
 
     def step(self, actions):
-        """actions (num_envs, agents): action indices, or -1 to stay"""
-        actions = np.ascontiguousarray(actions, dtype=np.int32)
+        """actions (num_envs, agents), integers: action indices in [0, K), or
+        -1 to stay (a float or out-of-range array is an error, never cast)"""
+        a = np.asarray(actions)
+        if a.shape != (self.num_envs, self.num_agents):
+            raise ValueError(f"actions: shape {a.shape}; expected (num_envs, agents) = {(self.num_envs, self.num_agents)}")
+        if a.dtype.kind not in "iu":
+            raise TypeError(f"actions: an array of {a.dtype}; expected integers (action indices, -1 to stay)")
+        bad = (a < -1) | (a >= self.actions)
+        if bad.any():
+            e, i = (int(k) for k in np.argwhere(bad)[0])
+            raise ValueError(f"actions[{e}, {i}]: {int(a[e, i])} is out of range; expected an action index in "
+                             f"[0, {self.actions}) or -1 (stay)")
+        actions = np.ascontiguousarray(a, dtype=np.int32)
         self._env.step(actions, self._obs, self._rewards, self._terminated, self._truncated)
         return self._obs, self._rewards, self._terminated, self._truncated
 

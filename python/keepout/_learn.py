@@ -6,7 +6,7 @@ import os
 import numpy as np
 
 from . import _keepout
-from ._config import load_config, override_strings
+from ._config import SEED_MAX, check_integer, load_config, override_strings
 
 # what the learners take: the keys of a [learner.attacker] table (keepout config --dump)
 Learner = _keepout.Learner
@@ -24,10 +24,12 @@ class Agent:
 
     def __init__(self, env, name, agent="attacker_0", seed=1, learning=True):
         self.env_agent = agent
+        if agent not in env.possible_agents:
+            raise ValueError(f"agent {agent!r}: the env's agents are {', '.join(env.possible_agents)}")
         self._index = env.possible_agents.index(agent)
         role = agent.split("_")[0]
         self._actions = env.config.actions
-        self._agent = _keepout.Agent(env.config, name, role, int(seed), bool(learning))
+        self._agent = _keepout.Agent(env.config, name, role, check_integer(seed, "seed", 0, SEED_MAX), bool(learning))
 
     @property
     def name(self):
@@ -70,7 +72,7 @@ def match_agents(env, attacker="random", defender="random", seed=1, learning=Tru
         k = int(k)
         stream = (1 if role == "attacker" else 2) + 2 * k
         out[a] = Agent(env, attacker if role == "attacker" else defender, a,
-                       _keepout.derive_seed(int(seed), stream), learning)
+                       _keepout.derive_seed(check_integer(seed, "seed", 0, SEED_MAX), stream), learning)
     return out
 
 
@@ -95,21 +97,32 @@ class TiledLearner:
 
     def __init__(self, kind, actions, widths, num_tilings=8, memory_size=1 << 16, seed=1, wrap_widths=None,
                  **settings):
-        self.actions = int(actions)
+        self.actions = check_integer(actions, "actions", 1, 64)
         self.widths = np.asarray(widths, dtype=np.float64)
-        if self.widths.ndim != 1 or self.widths.size == 0 or np.any(~(self.widths > 0)):
-            raise ValueError("widths: expected one positive width per feature")
-        self.num_tilings = int(num_tilings)
-        self.memory_size = int(memory_size)
-        self.wrap_widths = [] if wrap_widths is None else [int(w) for w in wrap_widths]
+        if self.widths.ndim != 1 or self.widths.size == 0 or np.any(~(self.widths > 0)) or \
+                np.any(~np.isfinite(self.widths)):
+            raise ValueError("widths: expected one positive, finite width per feature")
+        self.num_tilings = check_integer(num_tilings, "num_tilings", 1, 64)
+        # as tiles.memory_size: the learner keeps several vectors of this many doubles
+        self.memory_size = check_integer(memory_size, "memory_size", 1, 1 << 26)
+        self.wrap_widths = [] if wrap_widths is None else \
+            [check_integer(w, "wrap_widths", 0, 2 ** 31 - 1) for w in wrap_widths]
+        if self.wrap_widths and len(self.wrap_widths) != self.widths.size:
+            raise ValueError(f"wrap_widths: {len(self.wrap_widths)} for {self.widths.size} features")
         settings = {("lambda" if k == "lambda_" else k): v for k, v in settings.items()}
-        self.learner = _learner(kind, self.actions, self.num_tilings, self.memory_size, int(seed), settings)
+        self.learner = _learner(kind, self.actions, self.num_tilings, self.memory_size,
+                                check_integer(seed, "seed", 0, SEED_MAX), settings)
 
     def phi(self, x):
         """the active indices of every action in state x (actions x num_tilings)"""
-        x = np.asarray(x, dtype=np.float64)
+        try:
+            x = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"x: expected {self.widths.size} numbers") from None
         if x.shape != self.widths.shape:
             raise ValueError(f"x: shape {x.shape}; expected {self.widths.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"x: {x.tolist()} is not finite")
         scaled = list(x / self.widths)
         out = np.empty(self.actions * self.num_tilings, dtype=np.uint32)
         for a in range(self.actions):

@@ -207,6 +207,9 @@ TEST(Hostile, NumbersAreReadStrictly) {
   EXPECT_THAT(keepout("tiles < " + input("{\"floats\": [0.5], \"ints\": [18446744073709551615]}")).out,
               HasSubstr("is not an integer of 64 bits"));
   EXPECT_EQ(keepout("tiles < " + input("{\"floats\": [0.5], \"ints\": [3]}")).code, 0);
+  // digits past 64 bits are such a number, not a word
+  EXPECT_THAT(keepout("config --dump --set experiment.seeds=18446744073709551616").out,
+              HasSubstr("experiment.seeds: 18446744073709551616 is an integer past 64 bits"));
   // bench measures a speed-up on at most the machine's cores
   const Result b = keepout("bench --threads 1000 --seconds 0.05 --repeats 1");
   EXPECT_EQ(b.code, 2);

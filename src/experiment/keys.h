@@ -433,6 +433,12 @@ class KeyList {
     try {
       table = toml::parse(fmt::format("{} = {}", key, value), source);
     } catch (const toml::parse_error&) {
+      // digits that TOML could not read are a number past its 64 bits, not a word
+      const std::string_view digits = value.starts_with('-') || value.starts_with('+') ? value.substr(1) : value;
+      if (!digits.empty() && digits.find_first_not_of("0123456789_") == std::string_view::npos)
+        throw ConfigError(fmt::format("{}: {}: {} is an integer past 64 bits (TOML's integers are in [-2^63, 2^63))",
+                                      source, key, value.size() > 40 ? std::string(value.substr(0, 37)) + "..." :
+                                      std::string(value)));
       // a bare word such as shaped: take it as a string
       table = toml::table{};
       toml::table* leaf = &table;
