@@ -99,7 +99,7 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 # generated from proto/ (written from the public .proto files), UDP, and a
 # simulated SSL world for tests
 find_package(Protobuf REQUIRED)
-add_library(keepout_ssl src/ssl/messages.cc src/ssl/ssl_json.cc src/ssl/udp.cc src/ssl/sim_world.cc)
+add_library(keepout_ssl src/ssl/messages.cc src/ssl/ssl_json.cc src/ssl/udp.cc src/ssl/sim_world.cc src/ssl/gate.cc)
 file(GLOB KEEPOUT_PROTOS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/proto/*.proto)
 # APPEND_PATH: protoc runs with -I proto/, so the files are named as their
 # imports name them (grSim_Commands.proto), as in SSL-Vision and grSim
@@ -143,6 +143,8 @@ if(KEEPOUT_FUZZ)
   add_executable(fuzz_ssl fuzz/fuzz_ssl.cc)
   target_include_directories(fuzz_ssl PRIVATE src)
   target_link_libraries(fuzz_ssl PRIVATE keepout_ssl nlohmann_json::nlohmann_json -fsanitize=fuzzer)
+  add_executable(fuzz_vision fuzz/fuzz_vision.cc)
+  target_link_libraries(fuzz_vision PRIVATE keepout_ssl -fsanitize=fuzzer)
   return()
 endif()
 

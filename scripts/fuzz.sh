@@ -16,7 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-targets=(config replay checkpoint store merge tiles nxt_encode nxt_decode ssl)
+targets=(config replay checkpoint store merge tiles nxt_encode nxt_decode ssl vision)
 which="${1:-all}"
 seconds="${2:-20}"
 shift $(( $# > 2 ? 2 : $# ))

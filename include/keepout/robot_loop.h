@@ -171,6 +171,10 @@ struct SessionResult {
   double tracking_rmse_mm = std::numeric_limits<double>::quiet_NaN();
   double velocity_rmse_mm_s = std::numeric_limits<double>::quiet_NaN();  // the tracks' velocity error, likewise
   double latency_ms = std::numeric_limits<double>::quiet_NaN();
+  // ssl: detection frames refused as implausible (ssl::VisionGate: a time not
+  // finite, out of its camera's order or far from the session clock; a robot
+  // not finite), robots left out (off the field), and clock resyncs
+  long vision_refused_frames = 0, vision_left_out_robots = 0, vision_resyncs = 0;
 };
 
 // runs the session; `stop` set (by a signal) ends it at the next frame with

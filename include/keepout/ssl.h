@@ -8,6 +8,7 @@
 // src/robot/loop.cc; docs/ROBOTS.md.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -203,6 +204,74 @@ class SimWorld {
   std::atomic<long> received_{0}, frames_{0};
   std::atomic<bool> stop_{false};
   std::thread thread_;
+};
+
+// --- untrusted detections ---------------------------------------------------------
+
+// Anything on the network can send to a vision port, so a detection is used
+// only if it is plausible. A frame is used only if its t_capture is finite,
+// after its camera's last frame, and within max_jump_s of where the session
+// clock should be (its last time plus the wall-clock time since, times
+// time_scale); a robot of a used frame only if its position, orientation and
+// confidence are finite and it is on the field or its boundary (with
+// margin_mm; before the first geometry packet, within 20 m). The rest is
+// counted, never acted on, and the session clock never goes back. A sender
+// whose clock jumped and stays jumped (a vision restart) is followed again
+// after resync_s wall-clock seconds of frames consistent with each other,
+// the session clock going on from where it was.
+struct VisionGateConfig {
+  double max_jump_s = 0.5;   // session seconds a frame may run ahead of the clock
+  double late_s = 0.25;      // or lag behind it (another camera's frame, a little late)
+  double time_scale = 1.0;   // session seconds per wall-clock second (the simulated world's time_scale)
+  double resync_s = 1.0;     // wall-clock seconds of consistently jumped frames before the clock follows them
+  double margin_mm = 500.0;  // beyond the field's boundary
+  int max_cameras = 64;
+};
+
+enum class Refusal : std::uint8_t {
+  kTimeNotFinite, kTimeBeforeCamera, kTimeJump, kTooManyCameras,
+  kRobotNotFinite, kRobotOffField,
+};
+inline constexpr Name<Refusal> kRefusalNames[] = {
+    {"t_capture not finite", Refusal::kTimeNotFinite},
+    {"t_capture not after the camera's last frame", Refusal::kTimeBeforeCamera},
+    {"t_capture far from the session clock", Refusal::kTimeJump},
+    {"more cameras than max_cameras", Refusal::kTooManyCameras},
+    {"a robot not finite", Refusal::kRobotNotFinite},
+    {"robot off the field (left out)", Refusal::kRobotOffField}};
+
+class VisionGate {
+ public:
+  explicit VisionGate(VisionGateConfig c = {}) : c_(c) {}
+  // the frame's session time (seconds since the first frame used, never
+  // less than the last) if it may be used, its unusable robots removed from
+  // f.robots; nullopt (and why in last_refusal) if not. wall_s: a monotonic
+  // wall clock, in seconds
+  std::optional<double> admit(DetectionFrame& f, double wall_s, const std::optional<FieldSize>& field);
+  // frames refused by reason, and robots left out (kRobotOffField), in
+  // kRefusalNames' order; frames used; resyncs
+  const std::array<long, 6>& refused() const { return refused_; }
+  long used() const { return used_; }
+  long resyncs() const { return resyncs_; }
+  long refused_total() const;
+  Refusal last_refusal() const { return last_; }
+  double clock() const { return t_; }  // the session time of the last frame used
+  // the next frame sets the clock's place anew (the clock going on from where
+  // it is): after a backlog was drained, whose first frame came late
+  void reanchor() { t0_.reset(); }
+
+ private:
+  std::optional<double> refuse(Refusal r);
+  VisionGateConfig c_;
+  std::optional<double> t0_;            // the sender's time of session time 0
+  double t_ = 0.0;                      // the clock: the latest session time used
+  double base_ = 0.0, nudged_ = 0.0;    // the wall time of session time 0, and when it last moved
+  std::vector<std::pair<std::uint32_t, double>> cameras_;  // each camera's last t_capture used
+  std::optional<double> jumped_offset_; // a run of jumped frames: their sender time minus the clock's expectation
+  double jumped_since_ = 0.0;           // ... since this wall time
+  std::array<long, 6> refused_{};
+  long used_ = 0, resyncs_ = 0;
+  Refusal last_ = Refusal::kTimeNotFinite;
 };
 
 }  // namespace keepout::ssl

@@ -233,6 +233,10 @@ int run_robot(const RobotArgs& a) {
   if (std::isfinite(r.tracking_rmse_mm))
     fmt::print("on the simulated world: tracking error {:.1f} mm and {:.0f} mm/s (RMSE), a detection {:.2f} ms old "
                "when read\n", r.tracking_rmse_mm, r.velocity_rmse_mm_s, r.latency_ms);
+  if (ssl && (r.vision_refused_frames > 0 || r.vision_left_out_robots > 0 || r.vision_resyncs > 0))
+    fmt::print("vision input refused as implausible: {} detection frames, {} robots off the field; the clock "
+               "followed a jumped sender {} times (the log's input_refused lines say why)\n",
+               r.vision_refused_frames, r.vision_left_out_robots, r.vision_resyncs);
   if (g_stop) fmt::print("stopped by a signal: every motor was stopped\n");
   if (!g_stop && !r.trials.empty() && r.trials.back().source_ended) {
     // the source ended before the session did: what was finished is kept
@@ -335,6 +339,7 @@ int run_transfer(const TransferArgs& a) {
     out["robot"] = world_json(rig.attacker_wins, robot_trials);
     out["robot"]["aborted"] = rig.aborted;
     out["robot"]["guide_resets"] = rig.guide_resets;
+    out["robot"]["vision_refused_frames"] = rig.vision_refused_frames;
     if (std::isfinite(rig.tracking_rmse_mm)) {
       out["robot"]["tracking_rmse_mm"] = rig.tracking_rmse_mm;
       out["robot"]["velocity_rmse_mm_s"] = rig.velocity_rmse_mm_s;

@@ -74,8 +74,12 @@ class Rig {
   virtual std::string what_calibrated() const = 0;
   // frames (or detection packets) tracked so far
   virtual long frames() const = 0;
-  // what a simulated world measured (tracking error, latency)
+  // what a simulated world measured (tracking error, latency), and what the
+  // rig refused of its input
   virtual void measured(SessionResult&) const {}
+  // input refused so far (datagrams that were not plausible), and why the last was
+  virtual long refused() const { return 0; }
+  virtual std::string last_refusal() const { return {}; }
 };
 
 // one robot of the camera rig: its brick (if any) and, with a simulated
@@ -346,7 +350,8 @@ std::string robot_name(const SessionConfig& cfg, std::size_t i) {
 // ssl.arena_origin_mm.
 class SslRig final : public Rig {
  public:
-  SslRig(const SessionConfig& cfg) : cfg_(cfg), goals_(cfg.robots.size()), placed_(cfg.robots.size()) {
+  SslRig(const SessionConfig& cfg)
+      : cfg_(cfg), goals_(cfg.robots.size()), placed_(cfg.robots.size()), gate_(gate_config(cfg)) {
     const SslSessionConfig& c = cfg.ssl;
     const SimConfig& sim = cfg.game.game.sim;
     origin_ = c.arena_origin_mm.empty() ? Vec2{-sim.arena_width_mm / 2, -sim.arena_height_mm / 2}
@@ -395,6 +400,8 @@ class SslRig final : public Rig {
           "field of the geometry packet ({} x {} mm inside a {} mm boundary)",
           sim.arena_width_mm, sim.arena_height_mm, origin_.x, origin_.y, field_->length, field_->width,
           field_->boundary));
+    // what calibration drained may have waited: the clock's place from the next frame
+    gate_.reanchor();
   }
 
   // every datagram waiting (the first waited for): the detections go into
@@ -414,10 +421,13 @@ class SslRig final : public Rig {
       } catch (const ssl::ProtocolError&) {
         continue;  // another program's datagram on the port: not ours to read
       }
-      if (p.field) field_ = p.field;
+      if (p.field && plausible(*p.field)) field_ = p.field;
       if (!p.detection) continue;
-      if (!t0_) t0_ = p.detection->t_capture;
-      t_ = std::max(t_, p.detection->t_capture - *t0_);  // cameras' frames may come a little out of order
+      // anyone can send to the port: only a plausible frame is used (VisionGate)
+      const auto t = gate_.admit(*p.detection, std::chrono::duration<double>(Clock::now().time_since_epoch()).count(),
+                                 field_);
+      if (!t) continue;
+      t_ = *t;  // never back: cameras' frames may come a little out of order
       track(*p.detection);
       ++frames_;
       last_capture = p.detection->t_capture;
@@ -488,7 +498,13 @@ class SslRig final : public Rig {
   cv::Mat overlay(const std::function<void(cv::Mat&, const vision::FieldCalibration&)>&) const override { return {}; }
   long sent() const override { return sent_; }
   long frames() const override { return frames_; }
+  long refused() const override { return gate_.refused_total(); }
+  std::string last_refusal() const override { return std::string(name_in(ssl::kRefusalNames, gate_.last_refusal())); }
   void measured(SessionResult& r) const override {
+    const auto& n = gate_.refused();
+    r.vision_refused_frames = gate_.refused_total() - n[static_cast<std::size_t>(ssl::Refusal::kRobotOffField)];
+    r.vision_left_out_robots = n[static_cast<std::size_t>(ssl::Refusal::kRobotOffField)];
+    r.vision_resyncs = gate_.resyncs();
     if (error_n_ > 0) {
       r.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
       r.velocity_rmse_mm_s = std::sqrt(verror2_ / static_cast<double>(error_n_));
@@ -506,6 +522,17 @@ class SslRig final : public Rig {
     double speed = 0;
     bool follow = false;
   };
+
+  static ssl::VisionGateConfig gate_config(const SessionConfig& cfg) {
+    ssl::VisionGateConfig g;
+    g.time_scale = cfg.ssl.world == SslWorld::kSimulated ? cfg.ssl.sim.time_scale : 1.0;
+    return g;
+  }
+  // a geometry packet's field: finite, positive, and no larger than 100 m
+  static bool plausible(const ssl::FieldSize& f) {
+    const auto ok = [](double v, double lo) { return std::isfinite(v) && v >= lo && v <= 1e5; };
+    return ok(f.length, 1.0) && ok(f.width, 1.0) && ok(f.boundary, 0.0);
+  }
 
   // every session robot: this camera's detection of it (the most confident),
   // or a prediction; in the arena's frame
@@ -598,7 +625,7 @@ class SslRig final : public Rig {
   std::vector<std::optional<Vec2>> placed_;  // where a replacement put each robot, until it is seen there
   double placed_at_ = 0.0;
   std::optional<ssl::FieldSize> field_;
-  std::optional<double> t0_;
+  ssl::VisionGate gate_;
   double t_ = 0.0, next_command_ = 0.0;
   long frames_ = 0, sent_ = 0;
   bool removed_ = false;
@@ -663,6 +690,8 @@ class Session {
   SessionResult result_;
   double t_ = 0.0;  // session time of the last frame
   bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
+  long logged_refused_ = 0;    // the rig's refused input, as far as the log has it
+  std::string logged_why_;
   // the next trial's start positions, drawn from the start stream exactly as
   // Env::reset draws them (with observation errors it also draws its
   // errors' generator), so that trial k starts where keepout play's trial k
@@ -775,7 +804,17 @@ void Session::annotate(cv::Mat& o, const vision::FieldCalibration& cal) const {
 }
 
 bool Session::next_frame() {
-  if (!rig_->next(t_)) {
+  const bool more = rig_->next(t_);
+  // input the rig refused: a line of the log while there are up to 20, then
+  // one a thousand, and one whenever the reason changes
+  if (const long r = rig_->refused(); r > logged_refused_) {
+    std::string why = rig_->last_refusal();
+    if (r <= 20 || r / 1000 > logged_refused_ / 1000 || why != logged_why_)
+      log({{"event", "input_refused"}, {"t", t_}, {"why", why}, {"refused_so_far", r}});
+    logged_refused_ = r;
+    logged_why_ = std::move(why);
+  }
+  if (!more) {
     source_ended_ = true;
     return false;
   }

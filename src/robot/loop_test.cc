@@ -495,5 +495,81 @@ TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
   }
 }
 
+
+// a hostile sender on the vision port: frames whose time is far ahead
+// (1e6 s, 30 s), not finite, or whose robots are NaN, among the real ones.
+// None is acted on: the trial is the time-out of two still robots at the
+// game's limit, not a 999,999 s one or a win at 30 s, and nothing freezes
+TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
+  int port = 0;
+  {
+    ssl::UdpSocket probe(ssl::Endpoint{"127.0.0.1", 0});
+    port = probe.port();
+  }
+  ssl::UdpSocket sink(ssl::Endpoint{"127.0.0.1", 0});
+  const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  const auto log = fresh_temp_path("hostile_vision.jsonl");
+  SessionConfig cfg = read_session(
+      file, {"ssl.world=\"grsim\"", fmt::format("ssl.vision=\"127.0.0.1:{}\"", port),
+             fmt::format("ssl.commands=\"127.0.0.1:{}\"", sink.port()), "session.reset=\"drive\"",
+             "ssl.others=\"ignore\"", "ssl.quiet_timeout_s=0.5", "session.trials=1", "session.learn=false",
+             "rules.time_limit_s=1.5", fmt::format("session.log=\"{}\"", log.string()),
+             "robot=[{role=\"attacker\",agent=\"still\",team=\"yellow\",id=0},"
+             "{role=\"defender\",agent=\"still\",team=\"blue\",id=0}]"});
+  Rng starts(derive_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed), 0));
+  const World first = start_world(cfg.game.game, starts);
+  const Vec2 origin{-cfg.game.game.sim.arena_width_mm / 2, -cfg.game.game.sim.arena_height_mm / 2};
+  std::thread feeder([&] {
+    ssl::UdpSocket out;
+    const ssl::Endpoint to{"127.0.0.1", port};
+    const auto frame = [&](double t, double x_offset) {
+      ssl::VisionPacket p;
+      ssl::DetectionFrame f;
+      f.t_capture = f.t_sent = t;
+      for (std::size_t i = 0; i < cfg.robots.size(); ++i)
+        f.robots.push_back({cfg.robots[i].team, cfg.robots[i].id, first.robots[i].pos + origin + Vec2{x_offset, 0},
+                            0.0, 1.0});
+      p.detection = f;
+      return ssl::serialize(p);
+    };
+    for (int k = 0; k < 60 * 4; ++k) {
+      const double t = 100.0 + k / 60.0;  // the sender's clock
+      ssl::VisionPacket geometry;
+      if (k % 30 == 0) {
+        geometry.field = ssl::FieldSize{9000, 6000, 300};
+        out.send(to, ssl::serialize(geometry));
+      }
+      out.send(to, frame(t, 0.0));
+      if (k == 20) out.send(to, frame(1e6, 0.0));
+      if (k == 30) out.send(to, frame(t + 30.0, 0.0));
+      if (k == 40) out.send(to, frame(std::numeric_limits<double>::infinity(), 0.0));
+      if (k == 50) out.send(to, frame(t - 50.0, 0.0));
+      if (k == 60)
+        for (int j = 0; j < 800; ++j) out.send(to, frame(t + j * 1e-5, std::numeric_limits<double>::quiet_NaN()));
+      std::this_thread::sleep_for(std::chrono::microseconds(16667));
+    }
+  });
+  std::atomic<bool> stop{false};
+  const auto wall0 = std::chrono::steady_clock::now();
+  const SessionResult r = run_session(cfg, stop);
+  feeder.join();
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  ASSERT_GE(r.trials.size(), 1u);
+  const SessionTrial& t = r.trials[0];
+  ASSERT_FALSE(t.aborted) << t.why;
+  EXPECT_EQ(t.outcome, Outcome::kTimeout);
+  EXPECT_NEAR(t.duration_s, 1.5, 0.1);
+  // four frames of hostile times, and the NaN frames that were not dropped by the socket
+  EXPECT_GE(r.vision_refused_frames, 4 + 100);
+  EXPECT_LT(wall, 8.0);  // no freeze waiting for a clock that jumped
+  std::ifstream in(log);
+  std::string line, all;
+  while (std::getline(in, line)) all += line + "\n";
+  EXPECT_NE(all.find("\"event\":\"input_refused\""), std::string::npos);
+  EXPECT_NE(all.find("t_capture far from the session clock"), std::string::npos);
+  EXPECT_NE(all.find("a robot not finite"), std::string::npos);
+  EXPECT_NE(all.find("t_capture not finite"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace keepout::robot

@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <limits>
 #include <fstream>
 #include <set>
 #include <string>
@@ -237,6 +239,96 @@ TEST(SslSimWorld, MovesRobotsByCommandsAndReportsThemFromEveryCamera) {
   }
   EXPECT_GT(last.y, -1000.0 + 500.0);
   EXPECT_LT(last.x, -1000.0);
+}
+
+
+// --- VisionGate: untrusted detections -----------------------------------------
+
+DetectionFrame at(double t, std::uint32_t camera = 0, Vec2 pos = {100, 200}) {
+  DetectionFrame f;
+  f.t_capture = t;
+  f.camera_id = camera;
+  f.robots.push_back({Team::kYellow, 0, pos, 0.5, 0.9});
+  return f;
+}
+
+long refused(const VisionGate& g, Refusal r) { return g.refused()[static_cast<std::size_t>(r)]; }
+
+TEST(VisionGate, FramesFarFromTheClockAreRefusedAndTheClockNeverGoesBack) {
+  VisionGate g;
+  const FieldSize field{9000, 6000, 300};
+  double wall = 50.0;  // the receiver's clock; the sender's starts at 1000
+  std::vector<double> clock;
+  for (int k = 0; k < 120; ++k, wall += 1.0 / 60) {
+    auto f = at(1000 + k / 60.0, static_cast<std::uint32_t>(k % 2));
+    const auto t = g.admit(f, wall, field);
+    ASSERT_TRUE(t) << k;
+    clock.push_back(*t);
+    // the hostile ones, among them
+    for (double bad : {1e6, 1000 + k / 60.0 + 30, std::numeric_limits<double>::infinity(),
+                       std::numeric_limits<double>::quiet_NaN(), 1000 + k / 60.0 - 50}) {
+      auto h = at(bad);
+      EXPECT_FALSE(g.admit(h, wall, field)) << bad;
+    }
+  }
+  EXPECT_NEAR(clock.back(), 119 / 60.0, 1e-9);
+  EXPECT_TRUE(std::is_sorted(clock.begin(), clock.end()));
+  EXPECT_EQ(refused(g, Refusal::kTimeNotFinite), 240);
+  EXPECT_EQ(g.used(), 120);
+  // a camera's frame again, or older: refused; another camera's a little late: used, the clock stays
+  auto again = at(1000 + 119 / 60.0, 1);
+  EXPECT_FALSE(g.admit(again, wall, field));
+  EXPECT_EQ(g.last_refusal(), Refusal::kTimeBeforeCamera);
+  auto late = at(1000 + 118.5 / 60.0, 7);
+  EXPECT_EQ(g.admit(late, wall, field), clock.back());
+}
+
+TEST(VisionGate, AFloodOfFramesAheadCannotRunTheClockFast) {
+  VisionGate g;
+  double sender = 0.0;
+  for (int k = 0; k < 10000; ++k) {  // 10,000 frames in 1 s of wall time, each 0.4 s ahead of the last
+    auto f = at(sender, static_cast<std::uint32_t>(k % 4));
+    const auto t = g.admit(f, k * 1e-4, std::nullopt);
+    if (t) sender = *t;  // the flood follows whatever the gate took
+    sender += 0.4;
+  }
+  EXPECT_LT(g.clock(), 1.0 + 0.5 + 0.02);  // at most the wall time, max_jump_s, and 1% a second
+}
+
+TEST(VisionGate, RobotsNotFiniteRefuseTheFrameAndRobotsOffTheFieldAreLeftOut) {
+  VisionGate g;
+  const FieldSize field{9000, 6000, 300};
+  auto nan = at(1.0, 0, {std::numeric_limits<double>::quiet_NaN(), 0});
+  EXPECT_FALSE(g.admit(nan, 0.0, field));
+  EXPECT_EQ(g.last_refusal(), Refusal::kRobotNotFinite);
+  auto f = at(1.0);
+  f.robots.push_back({Team::kBlue, 3, {1e7, 0}, std::nullopt, 1.0});
+  f.robots.push_back({Team::kBlue, 4, {4000, 3000}, std::nullopt, 1.0});  // on the boundary
+  ASSERT_TRUE(g.admit(f, 0.0, field));
+  ASSERT_EQ(f.robots.size(), 2u);
+  EXPECT_EQ(f.robots[1].id, 4);
+  EXPECT_EQ(refused(g, Refusal::kRobotOffField), 1);
+}
+
+TEST(VisionGate, ASenderWhoseClockJumpedAndStaysIsFollowedAfterResyncSeconds) {
+  VisionGate g;
+  double wall = 0.0;
+  for (int k = 0; k < 60; ++k, wall += 1.0 / 60) {
+    auto f = at(k / 60.0);
+    ASSERT_TRUE(g.admit(f, wall, std::nullopt));
+  }
+  // vision restarted: its clock is at 5000 now, and goes on from there
+  int refused_for = 0;
+  std::optional<double> t;
+  for (int k = 0; k < 120 && !t; ++k, wall += 1.0 / 60) {
+    auto f = at(5000 + k / 60.0);
+    t = g.admit(f, wall, std::nullopt);
+    if (!t) ++refused_for;
+  }
+  ASSERT_TRUE(t);
+  EXPECT_NEAR(refused_for / 60.0, 1.0, 0.05);  // resync_s
+  EXPECT_NEAR(*t, wall, 0.05);                 // the clock went on from where it should be
+  EXPECT_EQ(g.resyncs(), 1);
 }
 
 }  // namespace
