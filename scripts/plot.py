@@ -291,7 +291,10 @@ def main():
         fig.colorbar(im, ax=fig.axes, shrink=0.8, label="attacker win fraction" + (
             f" (* fewer than {planned} runs)" if done < total else ""))
     fig.suptitle(f"{title}\n{caption}", fontsize=9)
-    fig.savefig(out, dpi=dpi, format=fmt)
+    try:
+        fig.savefig(out, dpi=dpi, format=fmt)
+    except OSError as e:
+        sys.exit(f"{out}: cannot write the plot: {e.strerror or e}")
 
 
 if __name__ == "__main__":

@@ -85,7 +85,7 @@ TEST(Hostile, OutputsThatAreDevicesOrLinksAreWrittenThroughNotReplaced) {
   EXPECT_EQ(d.code, 1);
   EXPECT_THAT(d.out, HasSubstr("is a directory, not a file to write"));
   const Result missing = keepout("play --trials 2 --record " + (dir / "no/such/x.jsonl").string());
-  EXPECT_THAT(missing.out, HasSubstr("cannot open for writing: No such file or directory"));
+  EXPECT_THAT(missing.out, HasSubstr("no/such/x.jsonl: the folder " + (dir / "no/such").string() + " does not exist"));
   fs::remove_all(dir);
 }
 
@@ -373,4 +373,52 @@ TEST(Hostile, MergeNamesTheMissingFolder) {
   EXPECT_EQ(r.code, 1);
   EXPECT_THAT(r.out, HasSubstr("/nonexistent-folder/x.db: the folder /nonexistent-folder does not exist"));
   EXPECT_THAT(r.out, Not(HasSubstr("merging")));
+  // every output: the folder named, before any work (plot gave a 30-line traceback)
+  const Result plot = keepout("plot " + small_db().string() + " -o /nonexistent-folder/x.png");
+  EXPECT_EQ(plot.code, 1);
+  EXPECT_THAT(plot.out, HasSubstr("/nonexistent-folder/x.png: the folder /nonexistent-folder does not exist"));
+  EXPECT_THAT(plot.out, Not(HasSubstr("Traceback")));
+}
+
+TEST(Hostile, ReplaysWithADamagedLastLineOrAWrongTypedRoleAreErrors) {
+  const fs::path dir = temp("keepout_hostile_replays");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path good = dir / "r.jsonl";
+  ASSERT_EQ(keepout("play --trials 2 --seed 1 --record " + good.string()).code, 0);
+  const std::string text = slurp(good);
+  const auto render = [&](const std::string& body) {
+    const fs::path p = dir / "x.jsonl";
+    std::ofstream(p, std::ios::binary) << body;
+    return keepout("render " + p.string() + " -o " + (dir / "x.png").string());
+  };
+  // cut off mid-write (no newline, JSON that ends early): a truncated replay, read up to there
+  const Result cut = render(text + R"({"trial":1,"tick":5,"t":0.05,"robots":[{"role":"atta)");
+  EXPECT_EQ(cut.code, 0) << cut.out;
+  EXPECT_THAT(cut.out, HasSubstr("the last line is cut off; ignored"));
+  // a whole last line that is not JSON is damage, not a cut
+  const Result bad = render(text + "this is not JSON\n");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_THAT(bad.out, HasSubstr("not JSON"));
+  const Result bad2 = render(text + "{\"trial\": 1, ]");
+  EXPECT_NE(bad2.code, 0);
+  EXPECT_THAT(bad2.out, HasSubstr("not JSON"));
+  // a role that is not a string is named as what it is
+  std::string numbered = text;
+  numbered.replace(numbered.find("\"role\":\"attacker\""), 17, "\"role\":5");
+  const Result role = render(numbered);
+  EXPECT_NE(role.code, 0);
+  EXPECT_THAT(role.out, HasSubstr("robot role 5 is not a string; expected \"attacker\" or \"defender\""));
+  fs::remove_all(dir);
+}
+
+TEST(Hostile, ConfigErrorsQuoteABadValueCutShort) {
+  const Result r = keepout("config --dump --set 'rules.time_limit_s=\"" + std::string(100000, 'z') + "\"'");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_THAT(r.out, HasSubstr("(100000 bytes)"));
+  // an arena no robot could cross is refused where it is set, not later at the start positions
+  const Result arena = keepout("config --dump --set arena.width_mm=1e308");
+  EXPECT_EQ(arena.code, 2);
+  EXPECT_THAT(arena.out, HasSubstr("arena.width_mm: must be a positive number of mm, at most 1000000"));
+  EXPECT_LT(r.out.size(), 1000u);
 }

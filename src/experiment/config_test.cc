@@ -173,8 +173,8 @@ TEST(Config, ChecksCarryTheirKeyAndMessage) {
     FAIL() << "a negative width passed";
   } catch (const InvalidConfig& e) {
     EXPECT_EQ(e.key(), "arena.width_mm");
-    EXPECT_EQ(e.message(), "must be a positive number");
-    EXPECT_STREQ(e.what(), "arena.width_mm: must be a positive number");
+    EXPECT_EQ(e.message(), "must be a positive number of mm, at most 1000000 (a kilometre)");
+    EXPECT_STREQ(e.what(), "arena.width_mm: must be a positive number of mm, at most 1000000 (a kilometre)");
   }
   LearnerConfig l;
   l.lambda = 2;

@@ -90,7 +90,16 @@ OutputTarget output_target(const std::string& path) {
   const fs::file_status st = fs::status(p, ec);
   if (fs::is_directory(st))
     throw std::runtime_error(fmt::format("{}: is a directory, not a file to write", path));
-  return {p.string(), fs::exists(st) && !fs::is_regular_file(st)};
+  const bool through = fs::exists(st) && !fs::is_regular_file(st);
+  if (!through) {  // a temporary goes beside it: its folder must be there, and writable
+    const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+    if (!fs::is_directory(dir, ec))
+      throw std::runtime_error(fmt::format("{}: the folder {} does not exist", path, dir.string()));
+    if (::access(dir.c_str(), W_OK) != 0)
+      throw std::runtime_error(fmt::format("{}: the folder {} is not writable: {}", path, dir.string(),
+                                           std::strerror(errno)));
+  }
+  return {p.string(), through};
 }
 
 std::string temporary_beside(const std::string& path, std::string_view ext) {

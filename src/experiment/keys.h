@@ -147,7 +147,10 @@ struct Assign {
 
   [[noreturn]] void fail(std::string_view expected) const {
     std::string got(type_name(node));
-    if (auto str = node.as_string()) got += fmt::format(" \"{}\"", str->get());
+    if (auto str = node.as_string()) {  // quoted, cut short: a value may be megabytes
+      const std::string& v = str->get();
+      got += v.size() > 60 ? fmt::format(" \"{}...\" ({} bytes)", v.substr(0, 57), v.size()) : fmt::format(" \"{}\"", v);
+    }
     throw ConfigError(fmt::format("{}: {}: expected {}, got {}", where, key, expected, got));
   }
   // a message of its own about this key (or a part of it: "arena.obstacles[1].kind")
@@ -414,7 +417,10 @@ class KeyList {
   // "dotted.key=value", value in TOML syntax; a bare word is taken as a string
   void set(std::string_view assignment, Root& root, Where& where_set) const {
     const auto eq = assignment.find('=');
-    const std::string source = fmt::format("--set {}", assignment);
+    // where the value came from, as messages name it: cut short, a value may be megabytes
+    const std::string source = assignment.size() > 100
+                                   ? fmt::format("--set {}... ({} bytes)", assignment.substr(0, 80), assignment.size())
+                                   : fmt::format("--set {}", assignment);
     if (eq == std::string_view::npos) throw ConfigError(fmt::format("{}: expected key=value", source));
     const std::string_view key = trim(assignment.substr(0, eq));
     const std::string_view value = trim(assignment.substr(eq + 1));

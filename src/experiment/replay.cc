@@ -1,5 +1,6 @@
 // replay.h: trials written as JSON lines (ReplayWriter) and read back
 #include "keepout/replay.h"
+#include "keepout/json_brief.h"
 
 #include <cmath>
 #include <istream>
@@ -141,8 +142,9 @@ Replay read_replay(std::istream& in, const std::string& path) {
       } catch (const json::out_of_range& e) {
         throw std::runtime_error(fmt::format("{}: a number out of range: {}", where, e.what()));
       } catch (const json::parse_error& e) {
-        // a last line cut off mid-write is a truncated replay, anything else is damage
-        if (in.peek() == std::char_traits<char>::eof() && !r.trials.empty()) {
+        // a last line cut off mid-write (no newline, and its JSON ends early) is a
+        // truncated replay; anything else, a last line too, is damage
+        if (in.eof() && e.byte > line.size() && !r.trials.empty()) {
           r.warnings.push_back(fmt::format("{}: the last line is cut off; ignored", where));
           break;
         }
@@ -218,9 +220,14 @@ Replay read_replay(std::istream& in, const std::string& path) {
       for (const json& b : j["robots"]) {
         if (!b.is_object()) throw std::runtime_error(fmt::format("{}: expected each robot as an object", where));
         Replay::Robot rb;
-        const std::string role = b.contains("role") && b["role"].is_string() ? b["role"].get<std::string>() : "";
+        if (!b.contains("role")) throw std::runtime_error(fmt::format("{}: a robot without its role", where));
+        if (!b["role"].is_string())
+          throw std::runtime_error(fmt::format("{}: robot role {} is not a string; expected \"attacker\" or \"defender\"",
+                                               where, brief(b["role"])));
+        const std::string role = b["role"].get<std::string>();
         if (role != "attacker" && role != "defender")
-          throw std::runtime_error(fmt::format("{}: robot role \"{}\"; expected attacker or defender", where, role));
+          throw std::runtime_error(fmt::format("{}: robot role {}; expected attacker or defender", where,
+                                               brief(b["role"])));
         rb.role = role == "attacker" ? Role::kAttacker : Role::kDefender;
         rb.pos = {number(b, "x", where), number(b, "y", where)};
         rb.vel = {number(b, "vx", where), number(b, "vy", where)};

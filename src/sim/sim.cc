@@ -210,8 +210,11 @@ std::int64_t SimConfig::time_limit_ticks() const { return whole_ticks(time_limit
 
 void validate(const SimConfig& c) {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
-  require(positive(c.arena_width_mm), "arena.width_mm", "must be a positive number");
-  require(positive(c.arena_height_mm), "arena.height_mm", "must be a positive number");
+  // at most a kilometre: beyond it distances squared lose the millimetre, and 1e308 overflows them
+  require(positive(c.arena_width_mm) && c.arena_width_mm <= 1e6, "arena.width_mm",
+          "must be a positive number of mm, at most 1000000 (a kilometre)");
+  require(positive(c.arena_height_mm) && c.arena_height_mm <= 1e6, "arena.height_mm",
+          "must be a positive number of mm, at most 1000000 (a kilometre)");
   require(positive(c.robot_radius_mm), "robots.radius_mm", "must be a positive number");
   require(positive(c.ball_radius_mm), "arena.ball_radius_mm", "must be a positive number");
   require(std::isfinite(c.zone_radius_mm) && c.zone_radius_mm >= c.ball_radius_mm,
