@@ -53,7 +53,7 @@ if "$keepout" merge "$work/b-early.db" "$work"/b.shard-{0,1,2}-of-3.db 2>"$work/
   echo "slurm-test.sh: the merge should have found shard 0 unfinished" >&2; exit 1
 fi
 grep -q "the shards not finished: 0" "$work/early.txt"
-"$keepout" experiment "${experiment[@]}" --db "$work/b.db" --slurm --shards 3 --cpus-per-task 1 >/dev/null
+"$keepout" experiment "${experiment[@]}" --db "$work/b.db" --slurm --shards 3 --cpus-per-task 1 --force >/dev/null  # the scripts again (they exist: --force)
 again=$(sbatch --parsable --array=0 "$work/b.sbatch")
 sbatch --parsable --dependency=afterok:"$again" "$work/b.merge.sbatch" >/dev/null
 wait_for '[ -f "$work/b.db" ]' 120
