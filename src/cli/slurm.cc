@@ -4,14 +4,14 @@
 
 #include <algorithm>
 #include <cctype>
-#include <regex>
-#include <string_view>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <regex>
+#include <string_view>
 
 #include <fmt/format.h>
 
@@ -52,18 +52,18 @@ void check_values(const SlurmArgs& s, const Plan& plan, const std::string& merge
   // sbatch's time formats: M, M:S, H:M:S, D-H, D-H:M, D-H:M:S, or UNLIMITED/INFINITE
   static const std::regex kTime(R"(([0-9]+(:[0-9]+){0,2})|([0-9]+-[0-9]+(:[0-9]+){0,2})|UNLIMITED|INFINITE)");
   if (!s.time.empty() && !std::regex_match(s.time, kTime))
-    throw std::invalid_argument(fmt::format("--time {}: expected a Slurm time limit (MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, "
-                                  "D-HH:MM:SS or UNLIMITED)", shown(s.time)));
+    throw std::invalid_argument(fmt::format("--time {}: expected a Slurm time limit (MM, MM:SS, HH:MM:SS, D-HH, "
+                                            "D-HH:MM, D-HH:MM:SS or UNLIMITED)", shown(s.time)));
   if (!s.partition.empty() && !plain(s.partition, "_.-,"))
-    throw std::invalid_argument(fmt::format("--partition {}: expected a partition name (or a comma-separated list) of letters, "
-                                  "digits, '_', '.', '-'", shown(s.partition)));
+    throw std::invalid_argument(fmt::format("--partition {}: expected a partition name (or a comma-separated list) of "
+                                            "letters, digits, '_', '.', '-'", shown(s.partition)));
   if (!plain(plan.name, "_.-+="))
-    throw std::invalid_argument(fmt::format("experiment.name {}: a Slurm job's name here takes letters, digits and _ . - + = "
-                                  "only (it is written into #SBATCH lines)", shown(plan.name)));
+    throw std::invalid_argument(fmt::format("experiment.name {}: a Slurm job's name here takes letters, digits and "
+                                            "_ . - + = only (it is written into #SBATCH lines)", shown(plan.name)));
   if (!plain(merged, "_.-+=/,@"))
-    throw std::invalid_argument(fmt::format("--db {}: a path for Slurm's scripts takes letters, digits and _ . - + = / , @ only "
-                                  "(it is written into #SBATCH --output, which cannot quote white space, quotes or %)",
-                                  shown(merged)));
+    throw std::invalid_argument(fmt::format("--db {}: a path for Slurm's scripts takes letters, digits and "
+                                            "_ . - + = / , @ only (it is written into #SBATCH --output, which cannot "
+                                            "quote white space, quotes or %)", shown(merged)));
 }
 
 // a heredoc's end marker that no line of `text` is
@@ -77,14 +77,12 @@ std::string end_marker(const std::string& text) {
 }
 
 // a script written atomically to the file `path` names (a link is followed, as
-// every output of keepout's is); an existing one is replaced only with force
-void write_script(const std::string& path, const std::string& text, bool force) {
+// every output of keepout's is)
+void write_script(const std::string& path, const std::string& text) {
   const OutputTarget target = output_target(path);
   if (target.through)
-    throw std::runtime_error(fmt::format("{}: exists and is not a regular file; a Slurm script is written to a file", path));
-  if (!force && std::filesystem::exists(target.path))
-    throw std::invalid_argument(fmt::format("{}: exists; --force replaces it (the shards' databases are kept, and --resume goes "
-                                  "on from them)", path));
+    throw std::runtime_error(fmt::format("{}: exists and is not a regular file; a Slurm script is written to a file",
+                                         path));
   const std::string tmp = temporary_beside(target.path);
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
@@ -150,8 +148,8 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
       "cat > \"$config\" <<'{}'\n{}{}\n"
       "\"$keepout\" experiment \"$config\"{} --shard \"$SLURM_ARRAY_TASK_ID/{}\" \\\n"
       "    --db {}.shard-\"$SLURM_ARRAY_TASK_ID\"-of-{}.db --resume --threads \"${{SLURM_CPUS_PER_TASK:-1}}\"\n",
-      plan.name, quick ? " (--quick)" : "", shards, runs, sh(array), sh(self.string()), plan.name, eof, plan.config_toml, eof,
-      quick ? " --quick" : "", shards, sh(stem), shards);
+      plan.name, quick ? " (--quick)" : "", shards, runs, sh(array), sh(self.string()), plan.name, eof,
+      plan.config_toml, eof, quick ? " --quick" : "", shards, sh(stem), shards);
   std::string m = head;
   directive(m, fmt::format("--job-name=keepout-{}-merge", plan.name));
   directive(m, "--cpus-per-task=1");
@@ -163,13 +161,13 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
   m += fmt::format("# merges the {} shards of {} into {} (run after {})\nset -euo pipefail\n{} merge {}{}\n", shards,
                    plan.name, merged.string(), array, sh(self.string()), sh(merged.string()), inputs);
   fs::create_directories(merged.parent_path());
-  if (!s.force)  // check both before writing either
+  if (!s.force)  // both checked before either is written
     for (const std::string& p : {array, merge})
       if (fs::exists(output_target(p).path))
-        throw std::invalid_argument(fmt::format("{}: exists; --force replaces it (the shards' databases are kept, and --resume "
-                                      "goes on from them)", p));
-  write_script(array, a, s.force);
-  write_script(merge, m, s.force);
+        throw std::invalid_argument(fmt::format("{}: exists; --force replaces it (the shards' databases are kept, and "
+                                                "--resume goes on from them)", p));
+  write_script(array, a);
+  write_script(merge, m);
   fmt::print("keepout experiment {}: {} runs in {} shards as a Slurm job array\n  {}\n  {} (the merge, into {})\n",
              plan.name, runs, shards, array, merge, merged.string());
   if (!s.submit) {
