@@ -210,17 +210,20 @@ class SimWorld {
 
 // Anything on the network can send to a vision port, so a detection is used
 // only if it is plausible. A frame is used only if its t_capture is finite,
-// after its camera's last frame, and within max_jump_s of where the session
-// clock should be (its last time plus the wall-clock time since, times
-// time_scale); a robot of a used frame only if its position, orientation and
-// confidence are finite and it is on the field or its boundary (with
-// margin_mm; before the first geometry packet, within 20 m). The rest is
-// counted, never acted on, and the session clock never goes back. A sender
-// whose clock jumped and stays jumped (a vision restart) is followed again
-// after resync_s wall-clock seconds of frames consistent with each other,
-// the session clock going on from where it was.
+// after its camera's last frame, no more than late_s behind the session clock
+// and no more than max_jump_s ahead of where the clock should be (the
+// wall-clock time since the first frame, times time_scale; that expectation
+// follows a sender whose clock runs fast, by at most 1% of the time, so no run
+// of frames can drive the clock faster than the wall clock), and only if every
+// robot in it is finite (position, orientation, confidence). Of a used frame,
+// a robot off the field and its boundary (by more than margin_mm; before the
+// first geometry packet, beyond 20 m) is left out. The rest is counted, never
+// acted on, and the session clock never goes back. A sender whose clock
+// jumped and stays jumped (a vision restart) is followed again after resync_s
+// wall-clock seconds of frames consistent with each other, the session clock
+// going on from where it should be, without a jump.
 struct VisionGateConfig {
-  double max_jump_s = 0.5;   // session seconds a frame may run ahead of the clock
+  double max_jump_s = 0.5;   // session seconds a frame may run ahead of the expected clock
   double late_s = 0.25;      // or lag behind it (another camera's frame, a little late)
   double time_scale = 1.0;   // session seconds per wall-clock second (the simulated world's time_scale)
   double resync_s = 1.0;     // wall-clock seconds of consistently jumped frames before the clock follows them
