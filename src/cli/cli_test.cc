@@ -1027,9 +1027,10 @@ TEST(Cli, TransferComparesTheRigWithTheSimulatorAndFitReadsItsLog) {
   EXPECT_THAT(f.out, HasSubstr("[defender]"));
   EXPECT_THAT(f.out, HasSubstr("velocity_noise_mm_s = "));
   const auto fj = nlohmann::json::parse(keepout("fit --json " + log.string(), false).out);
-  // the heuristic attacker drives at the game's 1,500 mm/s, give or take the tracks' noise
+  // the heuristic attacker drives at the game's 1,500 mm/s, and up to drive.catch_up (1.25) times it to catch
+  // its reference up (1,875 mm/s: a loaded machine, as under ASan, measured 1,871), give or take the tracks' noise
   EXPECT_GT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1300.0);
-  EXPECT_LT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1800.0);
+  EXPECT_LT(fj["attacker"]["max_speed_mm_s"]["value"].get<double>(), 1.25 * 1500.0 + 100.0);
   // the SSL robots turn to face the ball: their turn rate, from the logged headings
   ASSERT_TRUE(fj["attacker"].contains("max_turn_rate_rad_s")) << fj.dump();
   EXPECT_GT(fj["attacker"]["max_turn_rate_rad_s"]["value"].get<double>(), 0.0);
