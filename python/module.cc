@@ -9,7 +9,6 @@
 #include <malloc.h>
 
 #include <atomic>
-#include <bit>
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -668,8 +667,7 @@ PYBIND11_MODULE(_keepout, m) {
   py::class_<IndexHashTable>(m, "IndexHashTable", "tiles3's IHT: coordinate tuples to indices in [0, size)")
       .def(py::init([](py::object size) {
              const auto n = static_cast<std::uint32_t>(integer(size, "size", 1, UINT32_MAX));
-             check_memory(16.0 * static_cast<double>(std::bit_ceil(2 * static_cast<std::uint64_t>(n))) + 8.0 * n,
-                          fmt::format("IndexHashTable({})", n));
+             check_memory(IndexHashTable::bytes_for(n), fmt::format("IndexHashTable({})", n));
              return std::make_unique<IndexHashTable>(n);
            }), py::arg("size"))
       .def_property_readonly("size", &IndexHashTable::size)

@@ -21,6 +21,8 @@ constexpr int kMaxTileCoords = 32;
 class IndexHashTable {
  public:
   explicit IndexHashTable(std::uint32_t size);
+  // what a table of `size` entries allocates up front (its slots and offsets), for a check before building one
+  static double bytes_for(std::uint32_t size);
 
   std::uint32_t size() const { return size_; }
   std::uint32_t count() const { return count_; }

@@ -7,6 +7,12 @@ import os
 from . import _keepout
 
 
+def shown(v):
+    """a value as an error message quotes it: its repr, cut to 60 characters"""
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
 def check_integer(value, name, lo, hi):
     """value as an int, if it is an integer (an int or a numpy integer; not a
     bool, not a float, not a string) in [lo, hi]; else TypeError or ValueError
@@ -18,9 +24,8 @@ def check_integer(value, name, lo, hi):
     try:
         v = operator.index(value)
     except TypeError:
-        shown = repr(value)
-        shown = shown if len(shown) <= 60 else shown[:57] + "..."
-        raise TypeError(f"{name}: {shown} is a {type(value).__name__}; expected an integer in [{lo}, {hi}]") from None
+        raise TypeError(f"{name}: {shown(value)} is a {type(value).__name__}; expected an integer in [{lo}, {hi}]") \
+            from None
     if not lo <= v <= hi:
         raise ValueError(f"{name}: {v} is out of range; expected an integer in [{lo}, {hi}]")
     return v

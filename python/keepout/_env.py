@@ -7,6 +7,7 @@ import numpy as np
 
 from . import _keepout
 from ._config import SEED_MAX, check_integer, load_config
+from ._config import shown as _shown
 from ._spaces import Box, Discrete
 
 # the bounds of the report's seven features (and a team-mate's four)
@@ -215,11 +216,6 @@ class KeepoutParallelEnv:
     def core(self):
         """the C++ environment (keepout._keepout.Env) behind this one"""
         return self._env
-
-
-def _shown(v):
-    r = repr(v)
-    return r if len(r) <= 60 else r[:57] + "..."
 
 
 def parallel_env(config=None, render_mode=None, **kwargs):

@@ -1,5 +1,4 @@
 // keepout tiles: code JSON lines of floats and ints with tiles3's algorithm
-#include <bit>
 #include <iostream>
 #include <memory>
 
@@ -17,9 +16,7 @@ namespace keepout::cli {
 int tiles_lines(const TilesArgs& a, std::istream& in, std::FILE* out, std::FILE* err) {
   std::optional<IndexHashTable> iht;
   if (a.hashed == 0) {
-    // the table's slots (16 bytes, twice its size rounded up to a power of 2) and offsets
-    check_memory(16.0 * static_cast<double>(std::bit_ceil(2 * static_cast<std::uint64_t>(a.iht))) + 8.0 * a.iht,
-                 fmt::format("--iht {}", a.iht));
+    check_memory(IndexHashTable::bytes_for(a.iht), fmt::format("--iht {}", a.iht));
     iht.emplace(a.iht);
   }
   std::vector<std::uint32_t> indices(static_cast<std::size_t>(a.tilings));

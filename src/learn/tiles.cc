@@ -522,6 +522,11 @@ std::uint64_t coord_key(std::size_t i) {
   return kPositionKeys[i];
 }
 
+double IndexHashTable::bytes_for(std::uint32_t size) {
+  return static_cast<double>(sizeof(Slot)) * static_cast<double>(std::bit_ceil(static_cast<std::size_t>(size) * 2)) +
+         8.0 * size;
+}
+
 IndexHashTable::IndexHashTable(std::uint32_t size) : size_(size) {
   if (size == 0) throw std::invalid_argument("IndexHashTable: size must be positive");
   slots_.assign(std::bit_ceil(static_cast<std::size_t>(size) * 2), Slot{0, 0});
