@@ -212,6 +212,7 @@ add_executable(keepout_tests
   src/experiment/replay_test.cc
   src/experiment/experiment_test.cc
   src/experiment/report_game_test.cc
+  src/experiment/golden_test.cc
   src/cli/cli_test.cc
   src/cli/hostile_test.cc
   src/robot/nxt_test.cc

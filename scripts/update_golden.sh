@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
-# Rewrites the golden replay that tests/cli_test compares against. Run it only
-# when a change of behaviour is intended, and say in the commit why it changed.
+# Rewrites the golden files the tests compare against: the replay of
+# Cli.RecordedReplayMatchesGoldenFile and the playthroughs of
+# Playthroughs/Golden.* (src/experiment/golden_test.cc). Run it only when a
+# change of behaviour is intended, and say in the commit why it changed.
+# Usage: scripts/update_golden.sh [BUILD_DIR]   (default build/release)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=${1:-build/release/keepout}
-"$bin" play --attacker random --defender heuristic --trials 3 --seed 1 \
+dir=${1:-build/release}
+"$dir/keepout" play --attacker random --defender heuristic --trials 3 --seed 1 \
   --record tests/golden/replay_random_heuristic_seed1.jsonl >/dev/null
-wc -l tests/golden/replay_random_heuristic_seed1.jsonl
+KEEPOUT_UPDATE_GOLDEN=1 "$dir/keepout_tests" --gtest_filter='Playthroughs/Golden.*' >/dev/null
+wc -l tests/golden/*
