@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <limits>
@@ -95,8 +96,11 @@ struct RunResult {
   std::vector<Block> blocks;
 };
 
-// one run, from scratch; deterministic in (cell config, run seed)
+// one run, from scratch; deterministic in (cell config, run seed). With
+// `stop`: once *stop is true the run gives up at its next trial, throwing an
+// exception of the runner's own that run_experiment catches
 RunResult execute_run(const Plan& plan, const RunSpec& run);
+RunResult execute_run(const Plan& plan, const RunSpec& run, const std::atomic<bool>* stop);
 
 // the SQLite results database: experiment metadata, one row per run and per block
 // kWrite: an experiment's store; a new file gets keepout's tables, an
@@ -182,7 +186,12 @@ struct Progress {
 std::int64_t planned_trials(const Plan& plan, const RunSpec& run);
 
 // runs the plan's unfinished runs on `threads` threads (0: all cores), saving
-// each as it finishes; returns every run's result, in plan order
+// each as it finishes; returns every run's result, in plan order. `store` may
+// be null (nothing is kept); it is read and written on the calling thread
+// only, and `progress` is called there, after each run is saved. The first
+// failure on any thread (a run, the store, the progress callback) stops every
+// worker at its next trial, and the exception leaves once they have stopped;
+// the runs saved before it stay saved.
 std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
                                       std::int64_t experiment,
                                       const std::function<void(const Progress&)>& progress = {});

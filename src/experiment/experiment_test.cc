@@ -1,6 +1,7 @@
 #include <sqlite3.h>
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <sstream>
@@ -244,6 +245,57 @@ TEST_F(Store, ResumeRunsOnlyWhatIsMissingAndEndsWithTheSameResults) {
   EXPECT_EQ(last.eta_seconds(), 0.0);
   expect_same(full, resumed);
   expect_same(full, store.finished(id));  // and the database holds them all
+}
+
+// A failure on the main thread (the store's save; the progress callback)
+// stops the workers at once: run_experiment throws after about the runs under
+// way, not after computing the whole plan. Timed against one run alone, with a
+// wide margin: the plan is 120 runs on 2 threads, about 60 runs' time whole.
+TEST_F(Store, AFailingStoreOrProgressStopsTheWorkers) {
+  ConfigBuilder b;
+  b.text(R"([experiment]
+name = "cancel"
+seed = 3
+seeds = 120
+protocols = ["online"]
+pairings = ["grawolf:random"]
+trials = 60
+block = 60
+)", "cancel.toml");
+  const Plan p = plan_experiment(b, false);
+  ASSERT_EQ(p.runs.size(), 120u);
+  const auto clock = [] { return std::chrono::steady_clock::now(); };
+  double one_run = 1e9;  // the fastest of three, so that start-up costs do not widen the margin
+  auto t = clock();
+  for (int i = 0; i < 3; ++i, t = clock()) {
+    execute_run(p, p.runs[static_cast<std::size_t>(i)]);
+    one_run = std::min(one_run, std::chrono::duration<double>(clock() - t).count());
+  }
+  for (const bool store_fails : {true, false}) {
+    for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(path + s);
+    ResultStore store(path);
+    const auto id = store.open_experiment(p, false);
+    int calls = 0;
+    t = clock();
+    try {
+      run_experiment(p, 2, &store, id, [&](const Progress&) {
+        ++calls;
+        if (!store_fails) throw std::runtime_error("progress failed");
+        // another connection takes the runs table away: the next save fails, as on a full disk
+        sqlite3* db = nullptr;
+        ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+        ASSERT_EQ(sqlite3_exec(db, "DROP TABLE blocks; DROP TABLE runs;", nullptr, nullptr, nullptr), SQLITE_OK)
+            << sqlite3_errmsg(db);
+        sqlite3_close(db);
+      });
+      ADD_FAILURE() << "run_experiment did not fail";
+    } catch (const std::exception& e) {
+      SCOPED_TRACE(e.what());
+    }
+    const double took = std::chrono::duration<double>(clock() - t).count();
+    EXPECT_EQ(calls, 1) << (store_fails ? "store" : "progress");
+    EXPECT_LT(took, 10 * one_run) << (store_fails ? "store" : "progress") << ": the workers went on after the failure";
+  }
 }
 
 // the ETA is of the trials of work left: one train-eval run left after many

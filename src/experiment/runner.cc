@@ -131,10 +131,14 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
 
 namespace {
 
+// thrown out of a run that was asked to stop (run_experiment's cancellation)
+struct Cancelled {};
+
 void play_blocks(Match& match, int trials, int block, const std::string& phase, RunResult& out,
-                 bool counted) {
+                 bool counted, const std::atomic<bool>* stop) {
   Block b;
   for (int i = 0; i < trials; ++i) {
+    if (stop != nullptr && stop->load(std::memory_order_relaxed)) throw Cancelled{};
     if (b.table.trials == 0) {
       b = Block{};
       b.phase = phase;
@@ -167,25 +171,27 @@ void set_evaluation(Agent& a, EvalPolicy e) { a.set_evaluation(e); }
 
 }  // namespace
 
-RunResult execute_run(const Plan& plan, const RunSpec& run) {
+RunResult execute_run(const Plan& plan, const RunSpec& run) { return execute_run(plan, run, nullptr); }
+
+RunResult execute_run(const Plan& plan, const RunSpec& run, const std::atomic<bool>* stop) {
   const Cell& cell = plan.cells.at(static_cast<std::size_t>(run.cell));
   const Config& cfg = cell.config;
   Match m(cfg, cell.attacker, cell.defender, run.seed);
   RunResult out;
   out.run = run.index;
   if (cell.protocol == Protocol::kOnline) {
-    play_blocks(m, plan.trials, plan.block, "online", out, true);
+    play_blocks(m, plan.trials, plan.block, "online", out, true, stop);
   } else {
-    play_blocks(m, plan.train_trials, plan.block, "train", out, false);
+    play_blocks(m, plan.train_trials, plan.block, "train", out, false, stop);
     bool learners = false;
     for (Agent* a : m.agents) learners |= freeze(*a);
-    play_blocks(m, plan.eval_trials, plan.block, "eval", out, true);
+    play_blocks(m, plan.eval_trials, plan.block, "eval", out, true, stop);
     // the same frozen learners under the other evaluation policy, recorded
     // beside the counted one (so every learner is also seen as the others are)
     if (learners) {
       const EvalPolicy other = other_evaluation(cfg.learn.evaluation);
       for (Agent* a : m.agents) set_evaluation(*a, other);
-      play_blocks(m, plan.eval_trials, plan.block, eval_phase(other), out, false);
+      play_blocks(m, plan.eval_trials, plan.block, eval_phase(other), out, false, stop);
     }
   }
   return out;
@@ -231,26 +237,37 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min<int>(threads, std::max<std::size_t>(1, todo.size()));
   std::atomic<std::size_t> next{0};
+  // set by the first failure on any thread: no run starts after it, and the
+  // runs under way stop at their next trial
+  std::atomic<bool> stop{false};
   std::mutex m;
   std::condition_variable cv;
   std::deque<RunResult> ready;
   std::exception_ptr failure;
   auto worker = [&] {
-    for (std::size_t k; (k = next.fetch_add(1)) < todo.size();) {
+    for (std::size_t k; !stop.load() && (k = next.fetch_add(1)) < todo.size();) {
       try {
-        RunResult r = execute_run(plan, plan.runs[static_cast<std::size_t>(todo[k])]);
+        RunResult r = execute_run(plan, plan.runs[static_cast<std::size_t>(todo[k])], &stop);
         std::lock_guard lock(m);
         ready.push_back(std::move(r));
+      } catch (const Cancelled&) {
+        return;
       } catch (...) {
         std::lock_guard lock(m);
         if (!failure) failure = std::current_exception();
-        next = todo.size();
+        stop = true;
       }
       cv.notify_one();
     }
   };
   std::vector<std::jthread> pool;
   for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+  // the main thread's own failure (the store's save, the progress callback)
+  // stops the workers before the exception leaves: pool's destructor joins them
+  struct StopOnUnwind {
+    std::atomic<bool>& stop;
+    ~StopOnUnwind() { stop = true; }
+  } stop_on_unwind{stop};
 
   const auto t0 = std::chrono::steady_clock::now();
   while (p.done - p.kept < static_cast<int>(todo.size())) {
