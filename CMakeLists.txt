@@ -176,7 +176,7 @@ find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio highgui aruc
 if(OpenCV_FOUND)
   add_library(keepout_vision src/vision/aruco.cc src/vision/tracking.cc src/vision/camera.cc
               src/robot/loop.cc src/robot/loop_config.cc)
-  target_include_directories(keepout_vision PUBLIC include)
+  target_include_directories(keepout_vision PUBLIC include PRIVATE src)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   # a second binary, so that keepout does not load OpenCV's libraries at every

@@ -89,12 +89,12 @@ void learner_step(benchmark::State& st, L& learner) {
 }
 
 void BM_GraWolfDecision(benchmark::State& st) {
-  learner_step(st, *make_learner("grawolf", LearnerConfig{}, 7, 16, 1u << 18, 1));
+  learner_step(st, *make_learner(Learner::Kind::kGraWolf, LearnerConfig{}, 7, 16, 1u << 18, 1));
 }
 BENCHMARK(BM_GraWolfDecision);
 
 void BM_SarsaDecision(benchmark::State& st) {
-  learner_step(st, *make_learner("sarsa", LearnerConfig{}, 7, 16, 1u << 18, 1));
+  learner_step(st, *make_learner(Learner::Kind::kSarsa, LearnerConfig{}, 7, 16, 1u << 18, 1));
 }
 BENCHMARK(BM_SarsaDecision);
 

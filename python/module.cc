@@ -389,27 +389,45 @@ class VectorEnv {
 // at a trial's end it hears of it once
 class PyAgent {
  public:
-  PyAgent(const Config& cfg, const std::string& name, Role role, std::uint64_t seed, bool learning)
-      : agent_(load_agent(name, role, cfg, seed, learning)), role_(role) {}
+  // the agents of a match, built whole (make_match_agents), shared by the PyAgents that play them
+  using Members = std::vector<std::unique_ptr<Agent>>;
+
+  // an agent alone, seeded `seed`: not a learner of a team that cooperates,
+  // which only the whole team's builder can honour (match_agents)
+  PyAgent(const Config& cfg, const std::string& name, Role role, std::uint64_t seed, bool learning) : role_(role) {
+    const AgentName a = parse_agent_name(name, cfg.game.actions.count);
+    const int team = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
+    const Cooperation coop = cfg.learn.cooperation(role);
+    if (team > 1 && coop != Cooperation::kIndependent &&
+        (a.kind == AgentName::Kind::kLearner || (a.kind == AgentName::Kind::kCheckpoint && learning)))
+      throw std::invalid_argument(fmt::format(
+          "agent '{}': the {}s cooperate (cooperation.{} = \"{}\"), which joins the team's learners: build the team "
+          "with keepout.match_agents", name, to_string(role), to_string(role), to_string(coop)));
+    std::vector<std::unique_ptr<Agent>> one;
+    one.push_back(load_agent(name, role, cfg, seed, learning));
+    if (learning || a.kind != AgentName::Kind::kCheckpoint) one.back()->set_game(game_text(cfg));
+    members_ = std::make_shared<Members>(std::move(one));
+  }
+  // robot `index` of a match built whole
+  PyAgent(std::shared_ptr<Members> members, int index, Role role)
+      : members_(std::move(members)), index_(index), role_(role) {}
 
   int act(const PyEnv& penv, int index) {
     InUse use(penv.busy(), "the env");
     penv.require_reset("act");
     const Env& env = penv.env();
     check(env, index);
-    const Observation& o = env.observation(index);
     if (env.over()) throw std::logic_error("act: the trial is over; call end() (or reset the env)");
     if (!env.in_play(index)) return Agent::kStay;
-    // as Trial decides: start at the trial's first decision, step after it
+    // Trial's decision: start at the trial's first decision, step after it
     // (and start, too, where this agent joins a trial under way)
-    const bool first = env.result().decisions == 0 || !started_;
-    const int a = first ? agent_->start(o) : agent_->step(env.reward(index), o);
+    const Action a = Trial::decide(agent(), env, index, env.result().decisions == 0 || !started_);
     started_ = true;
-    return a;
+    return a.index;
   }
   // where an agent that returned -2 (a point of its own) heads
   std::array<double, 2> free_point() const {
-    const Vec2 p = agent_->free_point();
+    const Vec2 p = agent().free_point();
     return {p.x, p.y};
   }
   // the trial's end, with its final reward
@@ -419,17 +437,17 @@ class PyAgent {
     const Env& env = penv.env();
     check(env, index);
     if (!started_) return;
-    agent_->end(env.reward(index), env.observation(index));
+    agent().end(env.reward(index), env.observation(index));
     started_ = false;
   }
-  std::string name() const { return std::string(agent_->name()); }
-  bool save(const std::string& path) const { return save_checkpoint(*agent_, path); }
+  std::string name() const { return std::string(agent().name()); }
+  bool save(const std::string& path) const { return save_checkpoint(agent(), path); }
   void set_frozen(bool f) {
-    if (!agent_->set_frozen(f)) throw std::invalid_argument(fmt::format("agent {} does not learn", agent_->name()));
+    if (!agent().set_frozen(f)) throw std::invalid_argument(fmt::format("agent {} does not learn", agent().name()));
   }
   std::optional<std::vector<double>> last_policy(int actions) const {
     std::vector<double> p(static_cast<std::size_t>(actions));
-    if (!agent_->last_policy(p)) return std::nullopt;
+    if (!agent().last_policy(p)) return std::nullopt;
     return p;
   }
 
@@ -441,14 +459,15 @@ class PyAgent {
       throw std::invalid_argument(fmt::format("agent index {} is a {}; this agent plays {}", index,
                                               to_string(env.role(index)), to_string(role_)));
   }
-  std::unique_ptr<Agent> agent_;
+  Agent& agent() const { return *(*members_)[static_cast<std::size_t>(index_)]; }
+  std::shared_ptr<Members> members_;
+  int index_ = 0;  // in members_
   Role role_;
   bool started_ = false;
 };
 
 Role role_of(const std::string& s) {
-  if (s == "attacker") return Role::kAttacker;
-  if (s == "defender") return Role::kDefender;
+  if (const auto role = value_in(kRoleNames, s)) return *role;
   throw std::invalid_argument(fmt::format("role \"{}\": expected \"attacker\" or \"defender\"", s));
 }
 
@@ -594,6 +613,18 @@ PYBIND11_MODULE(_keepout, m) {
       .def("set_frozen", &PyAgent::set_frozen)
       .def("last_policy", &PyAgent::last_policy, py::arg("actions"));
 
+  m.def("match_agents", [](const Config& c, const std::vector<std::string>& names, py::object seed, bool learning) {
+          // every member of the match as keepout play builds it: teams whole, cooperation.* applied
+          auto members = std::make_shared<PyAgent::Members>(
+              make_match_agents(c, names, integer(seed, "seed", 0, UINT64_MAX), learning));
+          std::vector<PyAgent> out;
+          for (std::size_t i = 0; i < members->size(); ++i)
+            out.emplace_back(members, static_cast<int>(i),
+                             static_cast<int>(i) < c.game.attackers ? Role::kAttacker : Role::kDefender);
+          return out;
+        }, py::arg("config"), py::arg("names"), py::arg("seed"), py::arg("learning") = true,
+        "the agents of a match, one name per agent (attackers first), as keepout play builds them");
+
   py::class_<PyLearner>(m, "Learner", "GraWoLF, PG or SARSA(lambda) over binary features: phi holds each action's indices")
       .def(py::init([](const std::string& kind, py::object actions, py::object n, py::object params, py::object seed,
                        const std::vector<std::string>& settings) {
@@ -604,7 +635,7 @@ PYBIND11_MODULE(_keepout, m) {
              const auto per = static_cast<int>(integer(n, "features_per_action", 1, 1024));
              // as tiles.memory_size: a learner keeps several vectors of this many doubles
              const auto size = static_cast<std::uint32_t>(integer(params, "params", 1, 1u << 26));
-             return PyLearner{make_learner(kind, c.learn.attacker, k, per, size, integer(seed, "seed", 0, UINT64_MAX))};
+             return PyLearner{make_learner(learner_kind(kind), c.learn.attacker, k, per, size, integer(seed, "seed", 0, UINT64_MAX))};
            }),
            py::arg("kind"), py::arg("actions"), py::arg("features_per_action"), py::arg("params"), py::arg("seed"),
            py::arg("settings") = std::vector<std::string>{})

@@ -169,10 +169,18 @@ class TrialObserver {
 };
 
 // Runs agents against an Env: agent i drives robot i (attackers first). Can be
-// stepped a tick at a time (a viewer) or run to the end.
+// stepped a tick at a time (a viewer) or run to the end. Borrows its agents:
+// they must outlive it (Match owns both). Not thread-safe; one thread a Trial.
 class Trial {
  public:
   Trial(const GameConfig& cfg, std::span<Agent* const> agents);
+
+  // The one decision path: `agent` decides for robot `index` of env, which is
+  // in play, from its observation: start at the trial's first decision
+  // (`first`), else step with the reward since its last. Throws
+  // std::logic_error for an action outside [0, K), kStay and kFree. Trial
+  // calls it for each agent in play; the Python module for each keepout agent.
+  static Action decide(Agent& agent, const Env& env, int index, bool first);
 
   // draws new start positions; agents make their first decision at the first tick
   void begin(Rng& start_rng);

@@ -35,7 +35,8 @@ namespace keepout {
 // "attacker:defender" as its two agent names. Either may be ckpt:PATH: a
 // defender checkpoint starts at ":ckpt:" ("random:ckpt:d.ckpt",
 // "ckpt:a.ckpt:ckpt:d.ckpt"); else an attacker checkpoint ends at the last
-// colon ("ckpt:a.ckpt:random"); else the first colon splits. Throws
+// colon ("ckpt:a.ckpt:random"); an attacker fixed:K at the colon after K
+// ("fixed:3:random"); else the first colon splits. Throws
 // std::invalid_argument when a name is empty or there is no colon.
 std::pair<std::string, std::string> split_pairing(std::string_view pairing);
 
@@ -229,24 +230,55 @@ Checkpoint read_checkpoint(const std::string& path);
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning = false);
 
-// The agents of a match, attackers first, as Match builds them: every member
-// of a team from one name (make_team, so cooperation.* applies; ckpt:PATH
-// loads one checkpoint for each), attacker i seeded derive_seed(seed, 1 + 2i)
-// and defender i derive_seed(seed, 2 + 2i). Every command that plays builds
-// its agents so, the robot loop included.
+// --- a match's agents: the one way every command builds them -------------------
+//
+// Seeds: the start positions use stream 0 of the match's seed; attacker i
+// stream 1 + 2i, defender i stream 2 + 2i (so 1 v 1 uses 1 and 2). play,
+// train, experiments, challenge, the robot loop and Python all build their
+// agents with make_match_agents, so a seed means the same match everywhere.
+std::uint64_t match_start_seed(std::uint64_t seed);
+std::uint64_t match_agent_seed(std::uint64_t seed, Role role, int member);
+
+// what check_match_agents refuses: `robot` is the robot whose name is at
+// fault (attackers first; -1 for the list as a whole), so that a caller can
+// name the key it came from (experiment.pairings, robot[i].agent, --attacker)
+class MatchError : public std::invalid_argument {
+ public:
+  MatchError(int robot, const std::string& message) : std::invalid_argument(message), robot_(robot) {}
+  int robot() const { return robot_; }
+
+ private:
+  int robot_;
+};
+
+// Checks a match's agent names, one per robot (attackers first), against the
+// name tables without building anything: every name known (fixed:K within
+// actions.count), and what the builder cannot honour refused: a team that
+// cooperates (cooperation.<role> not independent, two members or more) plays
+// one name, and a checkpoint does not go on learning in a team that shares a
+// policy or its episodes. Checkpoints themselves are read when built.
+void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning);
+
+// The agents of a match, one per robot, attackers first (a Trial borrows
+// them: keep them alive while it runs). A team whose members all play one
+// name is built whole by make_team, so cooperation.* applies; other teams
+// (independent only) member by member; ckpt:PATH loads one checkpoint for
+// each member. check_match_agents first. Learners, and checkpoints when
+// `learning`, remember the game (game_text) they learn in.
+std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::span<const std::string> agents,
+                                                      std::uint64_t seed, bool learning = false);
+// every attacker playing attacker_spec, every defender defender_spec
 std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
                                                       std::string_view defender_spec, std::uint64_t seed,
                                                       bool learning = false);
 
-// An attacker and a defender by name, their Trial and the generator of start
-// positions, all from one seed: stream 0 of it for the start positions, 1 for
-// the attacker, 2 for the defender. Every command that plays uses this, so a
-// seed means the same run everywhere.
-// Seeds: the start positions use stream 0 of the seed; attacker i stream
-// 1 + 2i, defender i stream 2 + 2i (so 1 v 1 uses 1 and 2).
+// The teams by name (make_match_agents), their Trial and the generator of
+// start positions, all from one seed. Owns its agents; the Trial borrows them.
 struct Match {
   Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec, std::uint64_t seed,
         bool learning = false);
+  // one agent name per robot, attackers first
+  Match(const Config& cfg, std::span<const std::string> agents, std::uint64_t seed, bool learning = false);
   Match(const Match&) = delete;
   Match& operator=(const Match&) = delete;
 

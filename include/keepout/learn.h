@@ -34,6 +34,21 @@ struct TileConfig {
 };
 void validate(const TileConfig& cfg);  // throws std::invalid_argument naming the key
 
+// Every tiles setting, once, in the order a checkpoint stores them: the config
+// keys (tiles.NAME), the checkpoint's tile layout and the config hash all walk
+// this list, so a new setting reaches all three by construction (a field
+// above, a line here; a field of a type the checkpoint cannot store does not
+// compile). f(name, doc, field); C is TileConfig or const TileConfig.
+template <class C, class F>
+void visit_tile_settings(C& t, F&& f) {
+  f("tilings", "tilings per feature vector (report: 16)", t.tilings);
+  f("mode", "hash (fast, fixed table) or iht (tiles3's index hash table)", t.mode);
+  f("memory_size", "parameters per learner", t.memory_size);
+  f("distance_width_mm", "tile width for distances (report: 800)", t.distance_width_mm);
+  f("speed_width_mm_s", "tile width for speeds (report: 1600)", t.speed_width_mm_s);
+  f("angle_width_deg", "tile width for angles, wrapped (report: 20)", t.angle_width_deg);
+}
+
 // phi_sa for every action a of one state: the seven features scaled by their
 // tile widths, the action as the int input. The per-tiling coordinates of the
 // state are computed once and shared by the K actions. In IHT mode the
@@ -251,6 +266,14 @@ class Learner {
   virtual void load(std::string_view& in) = 0;  // throws std::runtime_error on malformed input
 };
 
+// the learners' names (agent names, checkpoints, --json): spelled here only
+inline constexpr Name<Learner::Kind> kLearnerKindNames[] = {{"grawolf", Learner::Kind::kGraWolf},
+                                                            {"pg", Learner::Kind::kPolicyGradient},
+                                                            {"sarsa", Learner::Kind::kSarsa}};
+
+// the kind named `name`; throws std::invalid_argument listing the known names
+Learner::Kind learner_kind(std::string_view name);
+
 // --- agents ------------------------------------------------------------------
 
 // uniform over the K action points
@@ -394,14 +417,29 @@ std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, 
 // the agent names make_agent knows (and ckpt:PATH), for help texts and errors
 std::span<const std::string_view> agent_names();
 
+// An agent's name read, not built: what make_agent would make of it. Checking
+// a config's names this way costs nothing (a learner is not allocated).
+struct AgentName {
+  enum class Kind : std::uint8_t { kRandom, kStill, kHeuristic, kFixed, kLearner, kCheckpoint };
+  Kind kind = Kind::kRandom;
+  Learner::Kind learner = Learner::Kind::kGraWolf;  // kLearner: which
+  int action = 0;                                    // kFixed: K
+  std::string path;                                  // kCheckpoint: the file after "ckpt:"
+  bool learner_kind() const { return kind == Kind::kLearner; }
+};
+// throws std::invalid_argument saying what is wrong ("fixed:9" with K = 7
+// actions, an unknown name: the known names listed); the message does not
+// repeat the name's key, which the caller knows
+AgentName parse_agent_name(std::string_view name, int actions);
+
 // an agent by name for `role`; learners take their settings from cfg. Throws
 // std::invalid_argument listing the known names. ckpt: is handled by callers
 // that read files (see experiment.h: load_agent).
 std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnConfig& cfg,
                                   int actions, std::uint64_t seed);
-// a learner by kind name (grawolf, pg, sarsa) over phi of `actions` x n indices
-std::unique_ptr<Learner> make_learner(std::string_view kind, const LearnerConfig& cfg, int actions,
-                                      int n, std::uint32_t params, std::uint64_t seed);
+// a learner of `kind` over phi of `actions` x n indices
+std::unique_ptr<Learner> make_learner(Learner::Kind kind, const LearnerConfig& cfg, int actions, int n,
+                                      std::uint32_t params, std::uint64_t seed);
 // with default learning settings and K = 7
 std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Role role = Role::kAttacker);
 

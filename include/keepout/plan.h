@@ -45,7 +45,6 @@ class Planner {
 
   int columns() const { return cols_; }
   int rows() const { return rows_; }
-  bool cell_free(int col, int row) const { return open_[index(col, row)] != 0; }
 
  private:
   std::size_t index(int col, int row) const { return static_cast<std::size_t>(row) * static_cast<std::size_t>(cols_) + static_cast<std::size_t>(col); }

@@ -127,7 +127,9 @@ vision::FieldCalibration pixel_calibration(const SessionConfig& s);
 // else of the game config. Errors are ConfigErrors naming file:line:col (or
 // the --set) and the key, as the game config's are
 SessionConfig read_session(const std::string& path, const std::vector<std::string>& sets = {});
-// throws InvalidConfig naming the key (read_session turns it into its place)
+// throws InvalidConfig naming the key (read_session turns it into its place);
+// the [[robot]]s' agents are checked against the session's game as
+// make_match_agents builds them (check_match_agents), checkpoints read
 void validate_session(const SessionConfig& s);
 // every key of robots.toml with its effective value, as TOML (keepout robot --dump)
 std::string dump_session(const SessionConfig& s);
@@ -138,10 +140,6 @@ std::vector<std::string> session_keys();
 // defenders counted): the game the session plays, and the simulator beside it
 Config session_game(const SessionConfig& cfg);
 
-// the agent a role's robots play: every robot of a team plays the same agent
-// (a team is built as keepout play builds it, cooperation.* included); throws
-// ConfigError naming the robot that differs
-std::string team_agent(const SessionConfig& cfg, Role role);
 
 struct SessionTrial {
   Outcome outcome = Outcome::kRunning;

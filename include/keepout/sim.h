@@ -19,6 +19,8 @@ namespace keepout {
 enum class Role : std::uint8_t { kAttacker, kDefender };
 inline constexpr Name<Role> kRoleNames[] = {{"attacker", Role::kAttacker}, {"defender", Role::kDefender}};
 std::string_view to_string(Role role);
+// the other side
+constexpr Role other(Role role) { return role == Role::kAttacker ? Role::kDefender : Role::kAttacker; }
 
 struct RobotLimits {
   double max_speed_mm_s = 0.0;

@@ -14,7 +14,6 @@
 #include <cstdint>
 #include <mutex>
 #include <optional>
-#include <random>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -200,7 +199,7 @@ class SimWorld {
   std::vector<Body> bodies_;
   std::optional<Vec2> ball_;
   double t_ = 0.0;
-  std::mt19937_64 rng_;
+  Rng rng_;  // keepout's own generator: the same draws on every standard library
   std::atomic<long> received_{0}, frames_{0};
   std::atomic<bool> stop_{false};
   std::thread thread_;

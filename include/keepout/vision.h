@@ -13,7 +13,6 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -162,7 +161,7 @@ class SyntheticCamera {
   std::array<int, 4> corner_ids_ = {0, 1, 2, 3};
   std::array<Vec2, 4> corner_mm_;
   FieldCalibration truth_;
-  std::mt19937_64 rng_;
+  Rng rng_;  // keepout's own generator: the same draws on every standard library
   std::vector<cv::Mat> marker_cache_;
 };
 

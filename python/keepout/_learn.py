@@ -20,16 +20,20 @@ class Agent:
 
         action = agent.act(env)  # its decision in env's current observation
         agent.end(env)           # once the trial is over: its final reward
-    """
 
-    def __init__(self, env, name, agent="attacker_0", seed=1, learning=True):
+    Built alone it is seeded `seed`. A learner of a team that cooperates
+    (cooperation.attacker or .defender not "independent") cannot be built
+    alone: match_agents builds the team whole, as keepout play does."""
+
+    def __init__(self, env, name, agent="attacker_0", seed=1, learning=True, _core=None):
         self.env_agent = agent
         if agent not in env.possible_agents:
             raise ValueError(f"agent {agent!r}: the env's agents are {', '.join(env.possible_agents)}")
         self._index = env.possible_agents.index(agent)
         role = agent.split("_")[0]
         self._actions = env.config.actions
-        self._agent = _keepout.Agent(env.config, name, role, check_integer(seed, "seed", 0, SEED_MAX), bool(learning))
+        self._agent = _core if _core is not None else \
+            _keepout.Agent(env.config, name, role, check_integer(seed, "seed", 0, SEED_MAX), bool(learning))
 
     @property
     def name(self):
@@ -64,16 +68,19 @@ class Agent:
 
 
 def match_agents(env, attacker="random", defender="random", seed=1, learning=True):
-    """{agent: Agent} seeded as `keepout play --seed SEED` seeds them
-    (attacker i from stream 1 + 2i of the seed, defender i from 2 + 2i)"""
-    out = {}
-    for i, a in enumerate(env.possible_agents):
-        role, k = a.split("_")
-        k = int(k)
-        stream = (1 if role == "attacker" else 2) + 2 * k
-        out[a] = Agent(env, attacker if role == "attacker" else defender, a,
-                       _keepout.derive_seed(check_integer(seed, "seed", 0, SEED_MAX), stream), learning)
-    return out
+    """{agent: Agent} built and seeded as `keepout play --seed SEED` builds
+    them (by the same C++ builder: a team whole, cooperation.* applied).
+    attacker and defender: one name for the whole team, or a list of one name
+    per member."""
+    names = []
+    for role, given in (("attacker", attacker), ("defender", defender)):
+        members = [a for a in env.possible_agents if a.startswith(role + "_")]
+        given = [given] * len(members) if isinstance(given, str) else list(given)
+        if len(given) != len(members) or not all(isinstance(n, str) for n in given):
+            raise ValueError(f"{role}: expected a name, or a list of {len(members)} names (one per {role})")
+        names += given
+    cores = _keepout.match_agents(env.config, names, check_integer(seed, "seed", 0, SEED_MAX), bool(learning))
+    return {a: Agent(env, names[i], a, _core=cores[i]) for i, a in enumerate(env.possible_agents)}
 
 
 def _learner(kind, actions, features_per_action, params, seed, settings):

@@ -2,6 +2,7 @@
 #include <memory>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "cli.h"
 #include "keepout/learn.h"
@@ -27,9 +28,9 @@ int challenge(const ChallengeArgs& a) {
     throw std::invalid_argument("keepout challenge: --policy takes ckpt:PATH, a saved learner");
   const Checkpoint probe = read_checkpoint(a.policy.substr(5));
   const Role policy_role = probe.agent->role();
-  const Role challenger_role = policy_role == Role::kAttacker ? Role::kDefender : Role::kAttacker;
+  const Role challenger_role = other(policy_role);
   const bool attacks = challenger_role == Role::kAttacker;
-  if (a.challenger != "grawolf" && a.challenger != "pg" && a.challenger != "sarsa")
+  if (!value_in(kLearnerKindNames, a.challenger))
     throw std::invalid_argument("keepout challenge: the challenger must be a fresh learner (grawolf, pg or sarsa)");
   // the checkpoint stays frozen; the fresh challenger learns
   Match match(cfg, attacks ? a.challenger : a.policy, attacks ? a.policy : a.challenger, a.seed);
@@ -48,12 +49,19 @@ int challenge(const ChallengeArgs& a) {
   const Interval ci = wilson(wins, eval.trials);
   const double f = eval.fraction(wins);
   if (a.json) {
-    fmt::print(R"({{"policy":"{}","policy_role":"{}","challenger":"{}","trials":{},"eval_trials":{},)"
-               R"("challenger_wins":{},"challenger_wins_fraction":{},"challenger_wins_ci95":[{},{}],"policy_evaluation":"{}",)"
-               R"("challenger_evaluation":"{}"}})" "\n",
-               a.policy, to_string(policy_role), a.challenger, a.trials, a.eval, wins, f, ci.lo, ci.hi,
-               to_string(cfg.learn.evaluation),
-               a.challenger_evaluation.empty() ? to_string(cfg.learn.evaluation) : a.challenger_evaluation);
+    const nlohmann::ordered_json out = {
+        {"policy", a.policy},
+        {"policy_role", to_string(policy_role)},
+        {"challenger", a.challenger},
+        {"trials", a.trials},
+        {"eval_trials", a.eval},
+        {"challenger_wins", wins},
+        {"challenger_wins_fraction", f},
+        {"challenger_wins_ci95", {ci.lo, ci.hi}},
+        {"policy_evaluation", to_string(cfg.learn.evaluation)},
+        {"challenger_evaluation",
+         a.challenger_evaluation.empty() ? std::string(to_string(cfg.learn.evaluation)) : a.challenger_evaluation}};
+    fmt::print("{}\n", out.dump());
     return 0;
   }
   fmt::print("keepout challenge: a fresh {} {} trained {} trials against the frozen {} {}, then {} frozen trials\n"
@@ -76,8 +84,7 @@ Action add_challenge(CLI::App& app) {
   sub->add_option("--seed", args->seed, "seed")->capture_default_str();
   sub->add_option("--challenger-evaluation", args->challenger_evaluation,
                   "how the frozen challenger acts: sample or greedy (default: evaluation.policy, as the policy)")
-      ->check(CLI::IsMember(std::vector<std::string>{std::string(to_string(EvalPolicy::kSample)),
-                                                     std::string(to_string(EvalPolicy::kGreedy))}));
+      ->check(CLI::IsMember(table_names(kEvalPolicyNames)));
   sub->add_flag("--json", args->json, "print the result as one JSON object");
   return [sub, args]() { return sub->parsed() ? challenge(*args) : -1; };
 }

@@ -102,6 +102,14 @@ std::string completion_table(const CLI::App& app, const std::string& path);
 // the words the script offers after this option (besides those of an IsMember check)
 CLI::Option* complete_with(CLI::Option* opt, std::vector<std::string> words);
 
+// the names of a names.h table, for CLI::IsMember
+template <class E, std::size_t N>
+std::vector<std::string> table_names(const Name<E> (&table)[N]) {
+  std::vector<std::string> out;
+  for (const auto& [name, value] : table) out.emplace_back(name);
+  return out;
+}
+
 // the agent names for help texts, and for completion (those without a parameter)
 std::string agent_list();
 std::vector<std::string> agent_words();

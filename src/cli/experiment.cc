@@ -11,6 +11,7 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <fmt/ranges.h>
 
 #include "cli.h"
@@ -124,30 +125,42 @@ int experiment(const ExperimentArgs& a) {
   const auto summary = summarize(plan, results);
 
   if (a.json) {
-    std::string cells;
+    // through nlohmann, so that a name or a path with a quote or a backslash stays JSON
+    nlohmann::ordered_json cells = nlohmann::ordered_json::array();
     for (const CellSummary& s : summary) {
-      std::string grid;
-      for (const auto& g : s.cell->grid) grid += fmt::format("{}\"{}\"", grid.empty() ? "" : ",", g);
       const auto [lo, hi] = bounds(s.attacker);
-      cells += fmt::format(
-          R"({}{{"attacker":"{}","defender":"{}","protocol":"{}","grid":[{}],"runs":{},"planned_runs":{},"complete":{},"trials":{},)"
-          R"("attacker_win_mean":{},"attacker_win_ci95":[{},{}],"pooled_ci95":[{},{}],)"
-          R"("defender_win_mean":{},"impeded":{},"timeouts":{},"mean_trial_seconds":{})",
-          cells.empty() ? "" : ",", s.cell->attacker, s.cell->defender, to_string(s.cell->protocol), grid,
-          s.attacker.n, plan.seeds, s.attacker.n >= plan.seeds, s.total.trials, s.attacker.mean, lo, hi, s.pooled.lo, s.pooled.hi,
-          1.0 - s.attacker.mean, s.total.impeded, s.total.timeouts, s.total.mean_trial_seconds());
-      if (!std::isnan(s.report)) cells += fmt::format(R"(,"report":{},"z":{})", s.report, s.z);
-      if (s.other_evaluation.n > 0)
-        cells += fmt::format(R"(,"evaluation":"{}","other_evaluation":{{"policy":"{}","attacker_win_mean":{},)"
-                             R"("attacker_win_ci95":[{},{}]}})",
-                             to_string(s.cell->config.learn.evaluation),
-                             to_string(other_evaluation(s.cell->config.learn.evaluation)), s.other_evaluation.mean,
-                             bounds(s.other_evaluation).lo, bounds(s.other_evaluation).hi);
-      cells += "}";
+      nlohmann::ordered_json c = {{"attacker", s.cell->attacker},
+                                  {"defender", s.cell->defender},
+                                  {"protocol", to_string(s.cell->protocol)},
+                                  {"grid", s.cell->grid},
+                                  {"runs", s.attacker.n},
+                                  {"planned_runs", plan.seeds},
+                                  {"complete", s.attacker.n >= plan.seeds},
+                                  {"trials", s.total.trials},
+                                  {"attacker_win_mean", s.attacker.mean},
+                                  {"attacker_win_ci95", {lo, hi}},
+                                  {"pooled_ci95", {s.pooled.lo, s.pooled.hi}},
+                                  {"defender_win_mean", 1.0 - s.attacker.mean},
+                                  {"impeded", s.total.impeded},
+                                  {"timeouts", s.total.timeouts},
+                                  {"mean_trial_seconds", s.total.mean_trial_seconds()}};
+      if (!std::isnan(s.report)) {
+        c["report"] = s.report;
+        c["z"] = s.z;
+      }
+      if (s.other_evaluation.n > 0) {
+        c["evaluation"] = to_string(s.cell->config.learn.evaluation);
+        c["other_evaluation"] = {{"policy", to_string(other_evaluation(s.cell->config.learn.evaluation))},
+                                 {"attacker_win_mean", s.other_evaluation.mean},
+                                 {"attacker_win_ci95", {bounds(s.other_evaluation).lo, bounds(s.other_evaluation).hi}}};
+      }
+      cells.push_back(std::move(c));
     }
-    fmt::print(R"({{"experiment":"{}","quick":{},"db":"{}","seeds":{},"trials":{},"train_trials":{},)"
-               R"("eval_trials":{},"cells":[{}]}})" "\n",
-               plan.name, a.quick, db, plan.seeds, plan.trials, plan.train_trials, plan.eval_trials, cells);
+    const nlohmann::ordered_json out = {{"experiment", plan.name}, {"quick", a.quick},   {"db", db},
+                                        {"seeds", plan.seeds},     {"trials", plan.trials},
+                                        {"train_trials", plan.train_trials}, {"eval_trials", plan.eval_trials},
+                                        {"cells", std::move(cells)}};
+    fmt::print("{}\n", out.dump());
     return 0;
   }
   const EvalPolicy counted = plan.cells.front().config.learn.evaluation;

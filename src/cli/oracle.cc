@@ -2,6 +2,7 @@
 #include <memory>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "cli.h"
 
@@ -21,21 +22,30 @@ struct OracleArgs {
 
 int oracle(const OracleArgs& a) {
   const Config cfg = a.config.build();
-  const Role role = a.role == "attacker" ? Role::kAttacker : Role::kDefender;
+  const Role role = *value_in(kRoleNames, a.role);  // --role is checked against the table
   const OracleResult r = hindsight_oracle(cfg, role, a.opponent, a.seed, a.trials, a.grid);
   const Interval oi = wilson(r.oracle_wins, r.trials), di = wilson(r.direct_wins, r.trials);
   const double of = static_cast<double>(r.oracle_wins) / r.trials, df = static_cast<double>(r.direct_wins) / r.trials;
   if (a.json) {
-    fmt::print(R"({{"role":"{}","opponent":"{}","trials":{},"grid":{},"routes":{},"seed":{},"oracle_wins":{},)"
-               R"("oracle_wins_fraction":{},"oracle_wins_ci95":[{},{}],"direct_wins":{},"direct_wins_fraction":{},)"
-               R"("direct_wins_ci95":[{},{}],"routes_played":{}}})" "\n",
-               a.role, a.opponent, r.trials, a.grid, r.routes, a.seed, r.oracle_wins, of, oi.lo, oi.hi, r.direct_wins,
-               df, di.lo, di.hi, r.routes_played);
+    const nlohmann::ordered_json out = {{"role", a.role},
+                                        {"opponent", a.opponent},
+                                        {"trials", r.trials},
+                                        {"grid", a.grid},
+                                        {"routes", r.routes},
+                                        {"seed", a.seed},
+                                        {"oracle_wins", r.oracle_wins},
+                                        {"oracle_wins_fraction", of},
+                                        {"oracle_wins_ci95", {oi.lo, oi.hi}},
+                                        {"direct_wins", r.direct_wins},
+                                        {"direct_wins_fraction", df},
+                                        {"direct_wins_ci95", {di.lo, di.hi}},
+                                        {"routes_played", r.routes_played}};
+    fmt::print("{}\n", out.dump());
     return 0;
   }
   fmt::print("keepout oracle: the {} against the {} {}, {} starts, {} routes each ({} x {} via points and the direct "
              "one), seed {}\n\n",
-             a.role, a.opponent, role == Role::kAttacker ? "defender" : "attacker", r.trials, r.routes, a.grid, a.grid,
+             a.role, a.opponent, to_string(other(role)), r.trials, r.routes, a.grid, a.grid,
              a.seed);
   fmt::print("{:<50} {:>9}  {}\n", "", "wins", "95% interval (Wilson)");
   fmt::print("{:<50} {:>9.3f}  [{:.3f}, {:.3f}]\n",
@@ -54,7 +64,7 @@ Action add_oracle(CLI::App& app) {
       "oracle", "a ceiling: the best of many fixed routes for each start, knowing the opponent's future");
   auto args = std::make_shared<OracleArgs>();
   args->config.add_to(*sub);
-  sub->add_option("--role", args->role, "the oracle's role")->check(CLI::IsMember({"attacker", "defender"}))
+  sub->add_option("--role", args->role, "the oracle's role")->check(CLI::IsMember(table_names(kRoleNames)))
       ->capture_default_str();
   complete_with(sub->add_option("--opponent", args->opponent, "the fixed opponent: random, still, heuristic or fixed:K"), {"random", "still", "heuristic"})
       ->capture_default_str();

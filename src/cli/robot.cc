@@ -278,7 +278,16 @@ int run_transfer(const TransferArgs& a) {
     if (!agent.empty()) r.agent = agent;
   }
   robot::validate_session(s);
-  const std::string attacker = robot::team_agent(s, Role::kAttacker), defender = robot::team_agent(s, Role::kDefender);
+  // each robot's agent; a team's names, as the summary shows them ("grawolf", or "grawolf,heuristic")
+  std::vector<std::string> agents;
+  std::string attacker, defender;
+  for (const robot::RobotSpec& r : s.robots) {
+    agents.push_back(r.agent);
+    std::string& team = r.role == Role::kAttacker ? attacker : defender;
+    if (team.empty() || !(team == r.agent || team.ends_with("," + r.agent))) team += (team.empty() ? "" : ",") + r.agent;
+  }
+  if (attacker.empty()) attacker = "-";
+  if (defender.empty()) defender = "-";
   check_games("transfer", s, a.strict);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -293,7 +302,7 @@ int run_transfer(const TransferArgs& a) {
   WinTable sim;
   std::vector<bool> sim_first;  // the first session's outcomes (attacker won), trial by trial
   for (std::uint64_t session = 0; sim.trials < sim_trials; ++session) {
-    Match m(game, attacker, defender, a.seed + session, s.learn);
+    Match m(game, agents, a.seed + session, s.learn);
     if (!s.learn)
       for (auto& agent : m.members) agent->set_frozen(true);
     for (int i = 0; i < a.trials && sim.trials < sim_trials; ++i) {

@@ -121,12 +121,9 @@ void visit_keys(C& c, F&& f) {
   f(Key{"evaluation.policy", "how frozen learners act: sample (their policy) or greedy (its most probable "
         "action)"}, c.learn.evaluation);
   auto& t = c.learn.tiles;
-  f(Key{"tiles.tilings", "tilings per feature vector (report: 16)"}, t.tilings);
-  f(Key{"tiles.distance_width_mm", "tile width for distances (report: 800)"}, t.distance_width_mm);
-  f(Key{"tiles.speed_width_mm_s", "tile width for speeds (report: 1600)"}, t.speed_width_mm_s);
-  f(Key{"tiles.angle_width_deg", "tile width for angles, wrapped (report: 20)"}, t.angle_width_deg);
-  f(Key{"tiles.memory_size", "parameters per learner"}, t.memory_size);
-  f(Key{"tiles.mode", "hash (fast, fixed table) or iht (tiles3's index hash table)"}, t.mode);
+  visit_tile_settings(t, [&](std::string_view name, std::string_view doc, auto& field) {
+    f(Key{"tiles." + std::string(name), doc}, field);
+  });
   visit_learner(c.learn.attacker, "learner.attacker", f);
   visit_learner(c.learn.defender, "learner.defender", f);
   auto& e = c.experiment;
@@ -194,7 +191,7 @@ void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder
   }
 }
 
-void validate_experiment(const ExperimentConfig& e) {
+void validate_experiment(const ExperimentConfig& e, int actions) {
   auto fail = [](std::string_view key, std::string msg) { throw InvalidConfig(std::string(key), std::move(msg)); };
   if (e.name.empty() || e.name.find_first_of("/\\") != std::string::npos)
     fail("experiment.name", "must be a non-empty name without slashes");
@@ -208,11 +205,13 @@ void validate_experiment(const ExperimentConfig& e) {
     if (v < 1) fail(key, "must be at least 1");
   if (e.protocols.empty()) fail("experiment.protocols", "must name at least one protocol");
   if (e.pairings.empty()) fail("experiment.pairings", "must name at least one pairing");
+  // the names read, not built (a learner is not allocated): checkpoints are read by plan_experiment
   for (const auto& p : e.pairings) {
     try {
-      split_pairing(p);
+      const auto [attacker, defender] = split_pairing(p);
+      for (const std::string& name : {attacker, defender}) parse_agent_name(name, actions);
     } catch (const std::invalid_argument& err) {
-      fail("experiment.pairings", err.what());
+      fail("experiment.pairings", fmt::format("\"{}\": {}", p, err.what()));
     }
   }
   if (!e.report_attacker_wins.empty() && e.report_attacker_wins.size() != e.pairings.size())
@@ -262,7 +261,7 @@ Config ConfigBuilder::build() const {
     validate(cfg_.learn.tiles);
     validate(cfg_.learn.attacker, "learner.attacker");
     validate(cfg_.learn.defender, "learner.defender");
-    validate_experiment(cfg_.experiment);
+    validate_experiment(cfg_.experiment, cfg_.game.actions.count);
   } catch (const InvalidConfig& e) {
     key_list().fail_check(e, cfg_, where_);
   }
@@ -399,63 +398,47 @@ static std::string format_value(const std::vector<Obstacle>& v) {
 }
 
 static void assign(const keys::Assign& to, std::vector<Obstacle>& field) {
-  const toml::node& node = to.node;
-  const std::string& where = to.where;
-  const std::string_view key = to.key;
-  const auto number = &keys::Assign::number;
-  auto a = node.as_array();
-  if (a == nullptr) to.fail("an array of obstacle tables");
+  if (to.node.as_array() == nullptr) to.fail("an array of obstacle tables ({kind = \"circle\", ...})");
+  std::string kinds;
+  for (const auto& [name, kind] : kObstacleKindNames) kinds += fmt::format("{}\"{}\"", kinds.empty() ? "" : ", ", name);
+  auto point = [](keys::Assign v) {
+    auto p = v.node.as_array();
+    Vec2 out;
+    if (p == nullptr || p->size() != 2 || !keys::Assign::number(*p->get(0), out.x) ||
+        !keys::Assign::number(*p->get(1), out.y))
+      v.fail("[x, y] in mm");
+    return out;
+  };
   std::vector<Obstacle> out;
-  for (std::size_t i = 0; i < a->size(); ++i) {
-    const toml::table* t = a->get(i)->as_table();
-    const std::string at = fmt::format("{}[{}]", key, i);
-    if (t == nullptr) to.fail("an array of obstacle tables ({kind = \"circle\", ...})");
-    auto text = [&](std::string_view k) -> std::string {
-      auto v = t->get(k);
-      if (v == nullptr || !v->is_string())
-        throw ConfigError(fmt::format("{}: {}.{}: expected \"circle\", \"rect\" or \"wall\"", where, at, k));
-      return v->as_string()->get();
-    };
-    auto num = [&](std::string_view k) {
-      double v;
-      auto n = t->get(k);
-      if (n == nullptr || !number(*n, v)) throw ConfigError(fmt::format("{}: {}.{}: expected a number", where, at, k));
-      return v;
-    };
-    auto point = [&](std::string_view k) {
-      auto n = t->get(k);
-      auto p = n ? n->as_array() : nullptr;
-      Vec2 v;
-      if (p == nullptr || p->size() != 2 || !number(*p->get(0), v.x) || !number(*p->get(1), v.y))
-        throw ConfigError(fmt::format("{}: {}.{}: expected [x, y] in mm", where, at, k));
-      return v;
-    };
+  for (std::size_t i = 0; i < to.node.as_array()->size(); ++i) {
+    keys::Entry e(to, i, "an obstacle");
     Obstacle o;
-    const std::string kind = text("kind");
+    const keys::Assign kind_value = e.value("kind", kinds);
+    const auto name = kind_value.node.as_string();
+    const auto kind = name ? value_in(kObstacleKindNames, name->get()) : std::nullopt;
+    if (!kind) kind_value.fail(kinds);
+    o.kind = *kind;
+    const std::string_view kind_name = name->get();
     std::vector<std::string_view> keys = {"kind"};
-    if (kind == "circle") {
-      o.kind = Obstacle::Kind::kCircle;
-      o.a = point("center_mm");
-      o.size = num("radius_mm");
-      keys.insert(keys.end(), {"center_mm", "radius_mm"});
-    } else if (kind == "rect") {
-      o.kind = Obstacle::Kind::kRect;
-      o.a = point("min_mm");
-      o.b = point("max_mm");
-      keys.insert(keys.end(), {"min_mm", "max_mm"});
-    } else if (kind == "wall") {
-      o.kind = Obstacle::Kind::kWall;
-      o.a = point("from_mm");
-      o.b = point("to_mm");
-      o.size = num("thickness_mm");
-      keys.insert(keys.end(), {"from_mm", "to_mm", "thickness_mm"});
-    } else {
-      throw ConfigError(fmt::format("{}: {}.kind: expected \"circle\", \"rect\" or \"wall\", got \"{}\"", where, at, kind));
+    switch (o.kind) {
+      case Obstacle::Kind::kCircle:
+        o.a = point(e.value("center_mm", "[x, y] in mm"));
+        e.value("radius_mm", "a number")(o.size);
+        keys.insert(keys.end(), {"center_mm", "radius_mm"});
+        break;
+      case Obstacle::Kind::kRect:
+        o.a = point(e.value("min_mm", "[x, y] in mm"));
+        o.b = point(e.value("max_mm", "[x, y] in mm"));
+        keys.insert(keys.end(), {"min_mm", "max_mm"});
+        break;
+      case Obstacle::Kind::kWall:
+        o.a = point(e.value("from_mm", "[x, y] in mm"));
+        o.b = point(e.value("to_mm", "[x, y] in mm"));
+        e.value("thickness_mm", "a number")(o.size);
+        keys.insert(keys.end(), {"from_mm", "to_mm", "thickness_mm"});
+        break;
     }
-    for (auto&& [k, v] : *t)
-      if (std::find(keys.begin(), keys.end(), k.str()) == keys.end())
-        throw ConfigError(fmt::format("{}: {}: unknown key '{}' for a {} (keys: {})", where, at, k.str(), kind,
-                                      fmt::join(keys, ", ")));
+    e.only(keys, fmt::format("a {}", kind_name));
     out.push_back(o);
   }
   field = std::move(out);

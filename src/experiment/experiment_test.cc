@@ -65,9 +65,26 @@ TEST(Plan, ExpandsPairingsProtocolsGridAndSeeds) {
 
 TEST(Plan, BadGridPointsAndPairingsFailBeforeRunning) {
   ConfigBuilder b = small();
-  b.set("experiment.pairings=[\"grawolf:nobody\"]");
   b.set("experiment.report_attacker_wins=[]");
-  EXPECT_THROW(plan_experiment(b, false), std::invalid_argument);
+  // a bad agent name is a config error at the pairings' line, found by name
+  // (no learner is built), for an unknown name, fixed:K past actions.count and
+  // a checkpoint that cannot be read
+  for (const auto& [pairing, says] : {std::pair{"grawolf:nobody", "unknown agent 'nobody'"},
+                                      {"fixed:9:random", "fixed:K takes an action index K in [0, 7)"},
+                                      {"ckpt:/nonexistent.ckpt:random", "/nonexistent.ckpt: cannot read"}}) {
+    ConfigBuilder p = b;
+    p.text(fmt::format("[experiment]\npairings = [\"random:random\",\n  \"{}\"]\n", pairing), "pairs.toml");
+    EXPECT_THAT(
+        [&] {
+          try {
+            plan_experiment(p, false);
+          } catch (const ConfigError& e) {
+            return std::string(e.what());
+          }
+          return std::string();
+        }(),
+        AllOf(HasSubstr("pairs.toml:2:12: experiment.pairings"), HasSubstr(says)));
+  }
   ConfigBuilder c;
   EXPECT_THAT(
       [&] {
@@ -87,6 +104,9 @@ TEST(Plan, PairingsNameCheckpointsOnEitherSide) {
   EXPECT_EQ(split_pairing("ckpt:runs/a:b/attacker.ckpt:random"), (P{"ckpt:runs/a:b/attacker.ckpt", "random"}));
   EXPECT_EQ(split_pairing("random:ckpt:runs/d.ckpt"), (P{"random", "ckpt:runs/d.ckpt"}));
   EXPECT_EQ(split_pairing("ckpt:a.ckpt:ckpt:d.ckpt"), (P{"ckpt:a.ckpt", "ckpt:d.ckpt"}));
+  EXPECT_EQ(split_pairing("fixed:3:random"), (P{"fixed:3", "random"}));
+  EXPECT_EQ(split_pairing("random:fixed:3"), (P{"random", "fixed:3"}));
+  EXPECT_EQ(split_pairing("fixed:3:fixed:4"), (P{"fixed:3", "fixed:4"}));
   for (const char* bad : {"random", ":random", "random:", "ckpt:", "ckpt:a.ckpt", "random:ckpt:"})
     EXPECT_THROW(split_pairing(bad), std::invalid_argument) << bad;
   // a defender checkpoint plays in an experiment

@@ -15,6 +15,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <deque>
 #include <limits>
 #include <map>
 #include <span>
@@ -275,6 +276,48 @@ struct Assign {
     assign(*this, field);
   }
 };
+
+// One table of an array of tables (arena.obstacles[i], [[robot]] i): the one
+// way both are read, so that their places and wording are the same. Each
+// value is an Assign at its own file:line:col; the entry's own errors (a key
+// missing, a key unknown) are placed at the entry or at the key.
+class Entry {
+ public:
+  // element i of the array `array` assigns; fails unless it is a table
+  Entry(const Assign& array, std::size_t i, std::string_view what)
+      : source_(array.source), part_(fmt::format("{}[{}]", array.key, i)), what_(what) {
+    const toml::node* n = array.node.as_array()->get(i);
+    table_ = n ? n->as_table() : nullptr;
+    if (table_ == nullptr) array.fail_at(part_, fmt::format("expected {} table", what));
+    where_ = location(source_, table_->source());
+  }
+  const toml::table& table() const { return *table_; }
+  const std::string& part() const { return part_; }
+  bool has(std::string_view k) const { return table_->get(k) != nullptr; }
+  // the value of key k, which must be there ("expected" says what it takes)
+  Assign value(std::string_view k, std::string_view expected) {
+    const toml::node* n = table_->get(k);
+    keys_.push_back(fmt::format("{}.{}", part_, k));
+    if (n == nullptr) throw ConfigError(fmt::format("{}: {}.{}: missing; expected {}", where_, part_, k, expected));
+    return Assign{*n, keys_.back(), location(source_, n->source()), source_};
+  }
+  // every key of the entry is one of `known`, else an error at the key
+  void only(std::span<const std::string_view> known, std::string_view kind = {}) const {
+    for (auto&& [k, v] : *table_)
+      if (std::find(known.begin(), known.end(), k.str()) == known.end())
+        throw ConfigError(fmt::format("{}: {}: unknown key '{}' for {} (keys: {})", location(source_, k.source()),
+                                      part_, k.str(), kind.empty() ? what_ : kind, fmt::join(known, ", ")));
+  }
+
+ private:
+  std::string_view source_;
+  std::string part_;
+  std::string_view what_;
+  const toml::table* table_ = nullptr;
+  std::string where_;
+  std::deque<std::string> keys_;  // the Assigns' keys (views into these; a deque keeps them in place)
+};
+
 
 // a TOML value as text, numbers in their shortest exact form
 inline std::string toml_text(const toml::node& n) {

@@ -1,5 +1,6 @@
 // experiment.h's agents on disk: checkpoint files, agents by command-line name
 // (ckpt:PATH among them) and the Match every playing command builds
+#include <algorithm>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -26,29 +27,94 @@ Checkpoint read_checkpoint(const std::string& path) {
   }
 }
 
-std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
-                                                      std::string_view defender_spec, std::uint64_t seed,
-                                                      bool learning) {
+std::uint64_t match_agent_seed(std::uint64_t seed, Role role, int member) {
+  return derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * member));
+}
+
+std::uint64_t match_start_seed(std::uint64_t seed) { return derive_seed(seed, 0); }
+
+namespace {
+
+int team_size(const Config& cfg, Role role) { return role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders; }
+
+// robot i's role and its index in its team
+std::pair<Role, int> member_of(const Config& cfg, std::size_t i) {
+  const int a = cfg.game.attackers, k = static_cast<int>(i);
+  return k < a ? std::pair{Role::kAttacker, k} : std::pair{Role::kDefender, k - a};
+}
+
+}  // namespace
+
+void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning) {
+  const std::size_t n = static_cast<std::size_t>(cfg.game.attackers + cfg.game.defenders);
+  if (agents.size() != n)
+    throw MatchError(-1, fmt::format("{} agent names for {} robots (teams.attackers = {}, teams.defenders = {})",
+                                     agents.size(), n, cfg.game.attackers, cfg.game.defenders));
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto [role, member] = member_of(cfg, i);
+    const int robot = static_cast<int>(i);
+    AgentName name;
+    try {
+      name = parse_agent_name(agents[i], cfg.game.actions.count);
+    } catch (const std::invalid_argument& e) {
+      throw MatchError(robot, e.what());
+    }
+    const Cooperation coop = cfg.learn.cooperation(role);
+    if (team_size(cfg, role) < 2 || coop == Cooperation::kIndependent) continue;
+    // a team that cooperates is built whole, from one name
+    const std::size_t first = role == Role::kAttacker ? 0 : static_cast<std::size_t>(cfg.game.attackers);
+    if (agents[i] != agents[first])
+      throw MatchError(robot, fmt::format(
+          "'{}', but the first {} plays '{}': a team that cooperates (cooperation.{} = \"{}\") plays one agent",
+          agents[i], to_string(role), agents[first], to_string(role), to_string(coop)));
+    // checkpoints are loaded one a member: alone they cannot go on sharing a
+    // policy or their episodes (frozen, they play as the team did)
+    if (name.kind == AgentName::Kind::kCheckpoint && learning && member == 0 &&
+        (coop == Cooperation::kSharePolicy || coop == Cooperation::kShareEpisodes))
+      throw MatchError(robot, fmt::format(
+          "'{}': a checkpoint goes on learning alone, not in a team that shares {} (cooperation.{} = \"{}\"); "
+          "play it frozen, or train the team afresh", agents[i],
+          coop == Cooperation::kSharePolicy ? "one policy" : "its episodes", to_string(role), to_string(coop)));
+  }
+}
+
+std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::span<const std::string> agents,
+                                                      std::uint64_t seed, bool learning) {
+  check_match_agents(cfg, agents, learning);
   std::vector<std::unique_ptr<Agent>> all;
   for (Role role : {Role::kAttacker, Role::kDefender}) {
-    const int n = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
-    const std::string_view spec = role == Role::kAttacker ? attacker_spec : defender_spec;
-    std::vector<std::uint64_t> seeds;
-    for (int i = 0; i < n; ++i)
-      seeds.push_back(derive_seed(seed, static_cast<std::uint64_t>((role == Role::kAttacker ? 1 : 2) + 2 * i)));
-    if (spec.starts_with("ckpt:")) {
-      for (int i = 0; i < n; ++i) all.push_back(load_agent(spec, role, cfg, seeds[static_cast<std::size_t>(i)], learning));
-      continue;
+    const int n = team_size(cfg, role);
+    const std::size_t first = role == Role::kAttacker ? 0 : static_cast<std::size_t>(cfg.game.attackers);
+    const auto names = agents.subspan(first, static_cast<std::size_t>(n));
+    const bool one_name = std::all_of(names.begin(), names.end(), [&](const std::string& a) { return a == names[0]; });
+    for (int i = 0; i < n;) {
+      // a run of members with the same name is one make_team (so cooperation.* applies); a
+      // checkpoint is loaded for each member
+      const std::string& name = names[static_cast<std::size_t>(i)];
+      const int count = one_name && !name.starts_with("ckpt:") ? n : 1;
+      std::vector<std::uint64_t> seeds;
+      for (int k = i; k < i + count; ++k) seeds.push_back(match_agent_seed(seed, role, k));
+      if (name.starts_with("ckpt:"))
+        all.push_back(load_agent(name, role, cfg, seeds[0], learning));
+      else
+        for (auto& a : make_team(name, role, count, cfg.learn, cfg.game.actions.count, seeds)) all.push_back(std::move(a));
+      i += count;
     }
-    for (auto& a : make_team(spec, role, n, cfg.learn, cfg.game.actions.count, seeds)) all.push_back(std::move(a));
   }
   // learners remember the game they learn in (a frozen checkpoint keeps the one it was trained in)
   const std::string game = game_text(cfg);
-  const std::string_view specs[] = {attacker_spec, defender_spec};
   for (std::size_t i = 0; i < all.size(); ++i)
-    if (learning || !specs[i < static_cast<std::size_t>(cfg.game.attackers) ? 0 : 1].starts_with("ckpt:"))
-      all[i]->set_game(game);
+    if (learning || !agents[i].starts_with("ckpt:")) all[i]->set_game(game);
   return all;
+}
+
+std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
+                                                      std::string_view defender_spec, std::uint64_t seed,
+                                                      bool learning) {
+  std::vector<std::string> agents;
+  for (int i = 0; i < cfg.game.attackers; ++i) agents.emplace_back(attacker_spec);
+  for (int i = 0; i < cfg.game.defenders; ++i) agents.emplace_back(defender_spec);
+  return make_match_agents(cfg, agents, seed, learning);
 }
 
 namespace {
@@ -67,7 +133,14 @@ Match::Match(const Config& cfg, std::string_view attacker_spec, std::string_view
       members(make_match_agents(cfg, attacker_spec, defender_spec, seed, learning)),
       agents(pointers(members)),
       trial(cfg.game, agents),
-      rng(derive_seed(seed, 0)) {}
+      rng(match_start_seed(seed)) {}
+
+Match::Match(const Config& cfg, std::span<const std::string> names, std::uint64_t seed, bool learning)
+    : attackers(cfg.game.attackers),
+      members(make_match_agents(cfg, names, seed, learning)),
+      agents(pointers(members)),
+      trial(cfg.game, agents),
+      rng(match_start_seed(seed)) {}
 
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning) {

@@ -12,14 +12,14 @@ OracleResult hindsight_oracle(const Config& cfg, Role role, std::string_view opp
   const GameConfig& g = cfg.game;
   if (g.attackers != 1 || g.defenders != 1)
     throw std::invalid_argument("oracle: 1 v 1 only (teams.attackers = teams.defenders = 1)");
-  if (opponent != "random" && opponent != "still" && opponent != "heuristic" && !opponent.starts_with("fixed:"))
+  const int k = g.actions.count;
+  const AgentName::Kind kind = parse_agent_name(opponent, k).kind;  // checks the name (fixed:K's K) before anything runs
+  if (kind == AgentName::Kind::kLearner || kind == AgentName::Kind::kCheckpoint)
     throw std::invalid_argument(fmt::format(
         "oracle: the opponent must not learn: random, still, heuristic or fixed:K, not '{}'", opponent));
   if (trials < 1) throw std::invalid_argument("oracle: at least one trial");
   if (grid < 1 || grid > 64) throw std::invalid_argument("oracle: the grid must be 1 to 64 points a side");
-  const Role other = role == Role::kAttacker ? Role::kDefender : Role::kAttacker;
-  const int k = g.actions.count;
-  make_agent(opponent, other, cfg.learn, k, 0);  // checks the name (fixed:K's K) before anything runs
+  const Role opponent_role = other(role);
 
   // the lattice of via points over the part of the arena a robot's centre may reach
   const double r = g.sim.robot_radius_mm;
@@ -54,7 +54,7 @@ OracleResult hindsight_oracle(const Config& cfg, Role role, std::string_view opp
         route = role == Role::kAttacker ? std::vector<Vec2>{via[static_cast<std::size_t>(c)], ball}
                                         : std::vector<Vec2>{via[static_cast<std::size_t>(c)]};
       RouteAgent mine(std::move(route));
-      auto theirs = make_agent(opponent, other, cfg.learn, k, opponent_seed);
+      auto theirs = make_agent(opponent, opponent_role, cfg.learn, k, opponent_seed);
       Agent* agents[2];
       agents[role == Role::kAttacker ? 0 : 1] = &mine;
       agents[role == Role::kAttacker ? 1 : 0] = theirs.get();

@@ -16,37 +16,12 @@
 
 namespace keepout {
 
-double t_quantile_975(int df) {
-  static constexpr double kTable[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306,
-                                      2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
-                                      2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-                                      2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
-  if (df < 1) return std::numeric_limits<double>::infinity();
-  if (df <= 30) return kTable[df - 1];
-  return 1.959964 + 2.5 / df;  // within 0.002 of the exact quantile beyond 30
-}
-
-Interval bounds(const MeanInterval& m, double lo, double hi) {
-  return {std::clamp(m.mean - m.half_width, lo, hi), std::clamp(m.mean + m.half_width, lo, hi)};
-}
-
-MeanInterval mean_interval(std::span<const double> x) {
-  MeanInterval m;
-  m.n = static_cast<int>(x.size());
-  if (x.empty()) return m;
-  double sum = 0.0;
-  for (double v : x) sum += v;
-  m.mean = sum / m.n;
-  if (m.n < 2) return m;
-  double ss = 0.0;
-  for (double v : x) ss += (v - m.mean) * (v - m.mean);
-  m.half_width = t_quantile_975(m.n - 1) * std::sqrt(ss / (m.n - 1) / m.n);
-  return m;
-}
-
 std::pair<std::string, std::string> split_pairing(std::string_view p) {
   std::size_t at = p.find(":ckpt:");  // the colon before a defender checkpoint
-  if (at == std::string_view::npos) at = p.starts_with("ckpt:") ? p.rfind(':') : p.find(':');
+  if (at == std::string_view::npos)
+    at = p.starts_with("ckpt:")    ? p.rfind(':')
+         : p.starts_with("fixed:") ? p.find(':', 6)  // fixed:K's own colon is not the split
+                                   : p.find(':');
   if (at == std::string_view::npos || at == 0 || at + 1 >= p.size() || (p.starts_with("ckpt:") && at < 5))
     throw std::invalid_argument(fmt::format("\"{}\" is not \"attacker:defender\"", p));
   std::pair<std::string, std::string> out{std::string(p.substr(0, at)), std::string(p.substr(at + 1))};
@@ -69,6 +44,28 @@ std::pair<int, int> parse_shard(std::string_view text) {
     throw std::invalid_argument(fmt::format("{}: expected 0 <= i < N and N >= 1", text));
   return {i, n};
 }
+
+namespace {
+
+// a cell's agents as a match builds them, checked before anything runs, its
+// checkpoints read (not its learners built): a ConfigError at experiment.pairings
+void check_cell(const ConfigBuilder& builder, const Cell& c, const std::string& pairing) {
+  const Config& cfg = c.config;
+  const std::string at = builder.source_of("experiment.pairings");
+  try {
+    std::vector<std::string> agents(static_cast<std::size_t>(cfg.game.attackers), c.attacker);
+    agents.resize(static_cast<std::size_t>(cfg.game.attackers + cfg.game.defenders), c.defender);
+    check_match_agents(cfg, agents, false);
+    for (Role role : {Role::kAttacker, Role::kDefender})
+      if (const std::string& name = role == Role::kAttacker ? c.attacker : c.defender; name.starts_with("ckpt:"))
+        load_agent(name, role, cfg, 0, false);
+  } catch (const std::exception& e) {
+    throw ConfigError(fmt::format("{}: experiment.pairings: \"{}\": {}", at.empty() ? "config (default value)" : at,
+                                  pairing, e.what()));
+  }
+}
+
+}  // namespace
 
 Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
   const Config base = builder.build();
@@ -112,8 +109,7 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
         c.protocol = protocol;
         c.grid = point;
         c.config = cfg;
-        for (const auto& name : {c.attacker, c.defender})
-          if (!name.starts_with("ckpt:")) make_agent(name, Role::kAttacker, cfg.learn, cfg.game.actions.count, 1);  // checks the name
+        check_cell(builder, c, pairing);
         plan.cells.push_back(std::move(c));
       }
   }

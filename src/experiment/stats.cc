@@ -1,8 +1,38 @@
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "keepout/experiment.h"
 
 namespace keepout {
+
+double t_quantile_975(int df) {
+  static constexpr double kTable[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306,
+                                      2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
+                                      2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
+                                      2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
+  if (df < 1) return std::numeric_limits<double>::infinity();
+  if (df <= 30) return kTable[df - 1];
+  return 1.959964 + 2.5 / df;  // within 0.002 of the exact quantile beyond 30
+}
+
+Interval bounds(const MeanInterval& m, double lo, double hi) {
+  return {std::clamp(m.mean - m.half_width, lo, hi), std::clamp(m.mean + m.half_width, lo, hi)};
+}
+
+MeanInterval mean_interval(std::span<const double> x) {
+  MeanInterval m;
+  m.n = static_cast<int>(x.size());
+  if (x.empty()) return m;
+  double sum = 0.0;
+  for (double v : x) sum += v;
+  m.mean = sum / m.n;
+  if (m.n < 2) return m;
+  double ss = 0.0;
+  for (double v : x) ss += (v - m.mean) * (v - m.mean);
+  m.half_width = t_quantile_975(m.n - 1) * std::sqrt(ss / (m.n - 1) / m.n);
+  return m;
+}
 
 Interval wilson(std::int64_t successes, std::int64_t n, double z) {
   if (n <= 0) return {0.0, 1.0};

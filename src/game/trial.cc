@@ -23,20 +23,20 @@ void Trial::begin(Rng& start_rng) { env_.reset(start_rng); }
 
 void Trial::begin_measured(std::span<const Vec2> positions) { env_.reset(positions); }
 
+Action Trial::decide(Agent& agent, const Env& env, int index, bool first) {
+  const Observation& o = env.observation(index);
+  const int a = first ? agent.start(o) : agent.step(env.reward(index), o);
+  if (a == Agent::kFree) return Action::free(agent.free_point());
+  if (a == Agent::kStay || (a >= 0 && a < env.config().actions.count)) return Action::discrete(a);
+  throw std::logic_error(fmt::format("agent {} ({}) chose action {}, outside [0, {})", index, agent.name(), a,
+                                     env.config().actions.count));
+}
+
 void Trial::decide() {
   const bool first = env_.result().decisions == 0;
   for (std::size_t i = 0; i < agents_.size(); ++i) {
     const int agent = static_cast<int>(i);
-    if (!env_.in_play(agent)) continue;
-    const Observation& o = env_.observation(agent);
-    const int a = first ? agents_[i]->start(o) : agents_[i]->step(env_.reward(agent), o);
-    if (a == Agent::kFree)
-      chosen_[i] = Action::free(agents_[i]->free_point());
-    else if (a == Agent::kStay || (a >= 0 && a < env_.config().actions.count))
-      chosen_[i] = Action::discrete(a);
-    else
-      throw std::logic_error(fmt::format("agent {} ({}) chose action {}, outside [0, {})", i, agents_[i]->name(), a,
-                                         env_.config().actions.count));
+    if (env_.in_play(agent)) chosen_[i] = decide(*agents_[i], env_, agent, first);
   }
   env_.act(chosen_);
 }

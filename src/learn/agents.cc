@@ -151,36 +151,67 @@ void LearningAgent::end(double reward, const Observation& obs) {
 
 std::span<const std::string_view> agent_names() { return kAgentNames; }
 
-std::unique_ptr<Learner> make_learner(std::string_view kind, const LearnerConfig& cfg, int actions,
-                                      int n, std::uint32_t params, std::uint64_t seed) {
-  if (kind == "grawolf") return std::make_unique<GraWolf>(cfg, true, actions, n, params, seed);
-  if (kind == "pg") return std::make_unique<GraWolf>(cfg, false, actions, n, params, seed);
-  if (kind == "sarsa") return std::make_unique<Sarsa>(cfg, actions, n, params, seed);
-  throw std::invalid_argument(fmt::format("unknown learner '{}'; known: grawolf, pg, sarsa", kind));
+std::unique_ptr<Learner> make_learner(Learner::Kind kind, const LearnerConfig& cfg, int actions, int n,
+                                      std::uint32_t params, std::uint64_t seed) {
+  switch (kind) {
+    case Learner::Kind::kGraWolf: return std::make_unique<GraWolf>(cfg, true, actions, n, params, seed);
+    case Learner::Kind::kPolicyGradient: return std::make_unique<GraWolf>(cfg, false, actions, n, params, seed);
+    case Learner::Kind::kSarsa: return std::make_unique<Sarsa>(cfg, actions, n, params, seed);
+  }
+  throw std::invalid_argument(fmt::format("unknown learner kind {}", static_cast<int>(kind)));
+}
+
+Learner::Kind learner_kind(std::string_view name) {
+  if (const auto kind = value_in(kLearnerKindNames, name)) return *kind;
+  std::string known;
+  for (const auto& [n, k] : kLearnerKindNames) known += (known.empty() ? "" : ", ") + std::string(n);
+  throw std::invalid_argument(fmt::format("unknown learner '{}'; known: {}", name, known));
+}
+
+AgentName parse_agent_name(std::string_view name, int actions) {
+  AgentName a;
+  using K = AgentName::Kind;
+  if (name == "random") return a;
+  if (name == "heuristic") return a.kind = K::kHeuristic, a;
+  if (name == "still") return a.kind = K::kStill, a;
+  if (name.starts_with("fixed:")) {
+    const std::string_view k = name.substr(6);
+    const auto [end, ec] = std::from_chars(k.data(), k.data() + k.size(), a.action);
+    if (ec != std::errc{} || end != k.data() + k.size() || a.action < 0 || a.action >= actions)
+      throw std::invalid_argument(fmt::format("agent '{}': fixed:K takes an action index K in [0, {}) (actions.count)",
+                                              name, actions));
+    return a.kind = K::kFixed, a;
+  }
+  if (name.starts_with("ckpt:")) {
+    a.path = name.substr(5);
+    if (a.path.empty()) throw std::invalid_argument("agent 'ckpt:': expected ckpt:PATH, the path of a checkpoint");
+    return a.kind = K::kCheckpoint, a;
+  }
+  if (const auto kind = value_in(kLearnerKindNames, name)) {
+    a.learner = *kind;
+    return a.kind = K::kLearner, a;
+  }
+  throw std::invalid_argument(
+      fmt::format("unknown agent '{}'; known agents: {}", name, fmt::join(kAgentNames, ", ")));
 }
 
 std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnConfig& cfg,
                                   int actions, std::uint64_t seed) {
-  if (name == "random") return std::make_unique<RandomAgent>(seed);
-  if (name == "heuristic") return std::make_unique<HeuristicAgent>();
-  if (name == "still") return std::make_unique<StillAgent>();
-  if (name.starts_with("fixed:")) {
-    const std::string_view k = name.substr(6);
-    int a = -1;
-    const auto [end, ec] = std::from_chars(k.data(), k.data() + k.size(), a);
-    if (ec != std::errc{} || end != k.data() + k.size() || a < 0 || a >= actions)
-      throw std::invalid_argument(fmt::format("agent '{}': fixed:K takes an action index K in [0, {}) (actions.count)",
-                                              name, actions));
-    return std::make_unique<FixedAgent>(a);
+  const AgentName a = parse_agent_name(name, actions);
+  switch (a.kind) {
+    case AgentName::Kind::kRandom: return std::make_unique<RandomAgent>(seed);
+    case AgentName::Kind::kHeuristic: return std::make_unique<HeuristicAgent>();
+    case AgentName::Kind::kStill: return std::make_unique<StillAgent>();
+    case AgentName::Kind::kFixed: return std::make_unique<FixedAgent>(a.action);
+    case AgentName::Kind::kLearner: {
+      const LearnerConfig& lc = cfg.of(role);
+      auto learner = make_learner(a.learner, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size, seed);
+      learner->set_evaluation(cfg.evaluation);
+      return std::make_unique<LearningAgent>(role, cfg.tiles, lc, actions, std::move(learner));
+    }
+    case AgentName::Kind::kCheckpoint: break;
   }
-  if (name == "grawolf" || name == "pg" || name == "sarsa") {
-    const LearnerConfig& lc = cfg.of(role);
-    auto learner = make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size, seed);
-    learner->set_evaluation(cfg.evaluation);
-    return std::make_unique<LearningAgent>(role, cfg.tiles, lc, actions, std::move(learner));
-  }
-  throw std::invalid_argument(
-      fmt::format("unknown agent '{}'; known agents: {}", name, fmt::join(kAgentNames, ", ")));
+  throw std::invalid_argument(fmt::format("agent '{}': a checkpoint is read by load_agent (experiment.h)", name));
 }
 
 std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, int n, const LearnConfig& cfg,
@@ -188,7 +219,7 @@ std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, 
   if (n < 1 || seeds.size() != static_cast<std::size_t>(n))
     throw std::invalid_argument("make_team: one seed per member, at least one member");
   std::vector<std::unique_ptr<Agent>> team;
-  const bool learner = name == "grawolf" || name == "pg" || name == "sarsa";
+  const auto learner = value_in(kLearnerKindNames, name);
   const Cooperation coop = cfg.cooperation(role);
   if (!learner || n == 1 || coop == Cooperation::kIndependent) {
     for (int i = 0; i < n; ++i) team.push_back(make_agent(name, role, cfg, actions, seeds[static_cast<std::size_t>(i)]));
@@ -196,7 +227,7 @@ std::vector<std::unique_ptr<Agent>> make_team(std::string_view name, Role role, 
   }
   const LearnerConfig& lc = cfg.of(role);
   auto new_learner = [&](int i) {
-    auto l = std::shared_ptr<Learner>(make_learner(name, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size,
+    auto l = std::shared_ptr<Learner>(make_learner(*learner, lc, actions, cfg.tiles.tilings, cfg.tiles.memory_size,
                                                    seeds[static_cast<std::size_t>(i)]));
     l->set_evaluation(cfg.evaluation);
     return l;
@@ -368,25 +399,34 @@ LearnerConfig get_legacy_learner_config(std::string_view& in, std::uint32_t vers
   return c;
 }
 
+// the tile layout: every setting of visit_tile_settings, in its order
 void put_tiles(std::string& out, const TileConfig& t) {
-  bytes::put_u32(out, static_cast<std::uint32_t>(t.tilings));
-  bytes::put_u8(out, static_cast<std::uint8_t>(t.mode));
-  bytes::put_u32(out, t.memory_size);
-  bytes::put_f64(out, t.distance_width_mm);
-  bytes::put_f64(out, t.speed_width_mm_s);
-  bytes::put_f64(out, t.angle_width_deg);
+  visit_tile_settings(t, [&](std::string_view, std::string_view, const auto& field) {
+    using T = std::decay_t<decltype(field)>;
+    if constexpr (std::is_same_v<T, TileMode>)
+      bytes::put_u8(out, static_cast<std::uint8_t>(field));
+    else if constexpr (std::is_same_v<T, double>)
+      bytes::put_f64(out, field);
+    else
+      bytes::put_u32(out, static_cast<std::uint32_t>(field));
+  });
 }
 
 TileConfig get_tiles(std::string_view& in) {
   TileConfig t;
-  t.tilings = static_cast<int>(bytes::get_u32(in, "tile layout"));
-  const auto mode = bytes::get_u8(in, "tile layout");
-  if (mode > 1) throw std::runtime_error(fmt::format("unknown tile mode {}", mode));
-  t.mode = static_cast<TileMode>(mode);
-  t.memory_size = bytes::get_u32(in, "tile layout");
-  t.distance_width_mm = bytes::get_f64(in, "tile layout");
-  t.speed_width_mm_s = bytes::get_f64(in, "tile layout");
-  t.angle_width_deg = bytes::get_f64(in, "tile layout");
+  visit_tile_settings(t, [&](std::string_view, std::string_view, auto& field) {
+    using T = std::decay_t<decltype(field)>;
+    if constexpr (std::is_same_v<T, TileMode>) {
+      const auto mode = bytes::get_u8(in, "tile layout");
+      if (mode >= std::size(kTileModeNames)) throw std::runtime_error(fmt::format("unknown tile mode {}", mode));
+      field = static_cast<TileMode>(mode);
+    } else if constexpr (std::is_same_v<T, double>) {
+      field = bytes::get_f64(in, "tile layout");
+    } else {
+      static_assert(std::is_same_v<T, int> || std::is_same_v<T, std::uint32_t>, "a tiles setting of a new type");
+      field = static_cast<T>(bytes::get_u32(in, "tile layout"));
+    }
+  });
   validate(t);
   return t;
 }
@@ -502,8 +542,7 @@ Checkpoint decode_checkpoint(std::string_view all) {
   if ((version >= 4 ? hash : legacy_config_hash(tiles, c.learner, actions, k, mates)) != c.config_hash)
     throw std::runtime_error("corrupted: the config hash does not match the stored settings");
   c.config_hash = hash;  // what a config is compared with, whatever the format
-  const char* names[] = {"grawolf", "pg", "sarsa"};
-  auto learner = make_learner(names[kind], c.learner, actions, tiles.tilings, tiles.memory_size, 0);
+  auto learner = make_learner(k, c.learner, actions, tiles.tilings, tiles.memory_size, 0);
   learner->load(in);
   c.agent = std::make_unique<LearningAgent>(static_cast<Role>(role), c.learner,
                                             std::make_shared<KeepoutTiles>(tiles, actions, mates), std::move(learner));

@@ -2,6 +2,7 @@
 #include "keepout/learn.h"
 
 #include <array>
+#include <type_traits>
 #include <stdexcept>
 
 #include <gtest/gtest.h>
@@ -124,6 +125,55 @@ TEST_F(GameSanity, HeuristicsBeatRandomAndNoPairingIsDegenerate) {
     EXPECT_GT(f, 0.05);
     EXPECT_LT(f, 0.95);
   }
+}
+
+}  // namespace
+}  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// every tiles setting reaches the checkpoint and its config hash by
+// construction (visit_tile_settings): each changed alone changes the hash and
+// comes back from a checkpoint as set; a new setting is covered the day it is listed
+TEST(Checkpoint, EveryTilesSettingReachesTheCheckpointAndItsHash) {
+  const TileConfig base;
+  const LearnerConfig lc;
+  const std::uint64_t base_hash = learner_config_hash(base, lc, 7, Learner::Kind::kGraWolf);
+  int settings = 0;
+  visit_tile_settings(base, [&](std::string_view name, std::string_view, const auto& base_field) {
+    ++settings;
+    TileConfig t;
+    // the same setting in the copy, changed to another valid value
+    visit_tile_settings(t, [&](std::string_view n, std::string_view, auto& field) {
+      using T = std::decay_t<decltype(field)>;
+      if constexpr (!std::is_same_v<T, std::decay_t<decltype(base_field)>>) {
+        return;
+      } else if (n != name) {
+        return;
+      } else if constexpr (std::is_same_v<T, TileMode>)
+        field = base_field == TileMode::kHash ? TileMode::kIht : TileMode::kHash;
+      else if constexpr (std::is_same_v<T, double>)
+        field = base_field * 2;  // the widths: 40 deg still divides 360
+      else
+        field = static_cast<T>(base_field / 2);  // tilings 8, memory 2^17
+    });
+    ASSERT_NO_THROW(validate(t)) << name;
+    EXPECT_NE(learner_config_hash(t, lc, 7, Learner::Kind::kGraWolf), base_hash) << name;
+    LearnConfig learn;
+    learn.tiles = t;
+    const auto agent = make_agent("grawolf", Role::kAttacker, learn, 7, 1);
+    const Checkpoint back = decode_checkpoint(agent->checkpoint());
+    bool same = false;
+    visit_tile_settings(back.agent->tiles().config(), [&](std::string_view n, std::string_view, const auto& got) {
+      visit_tile_settings(t, [&](std::string_view m, std::string_view, const auto& want) {
+        if constexpr (std::is_same_v<std::decay_t<decltype(got)>, std::decay_t<decltype(want)>>)
+          if (n == name && m == name) same = got == want;
+      });
+    });
+    EXPECT_TRUE(same) << name << " did not come back from the checkpoint";
+  });
+  EXPECT_EQ(settings, 6);
 }
 
 }  // namespace

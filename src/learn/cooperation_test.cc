@@ -48,7 +48,7 @@ TEST(Cooperation, IndependentMembersLearnApart) {
 }
 
 TEST(Cooperation, ShareEpisodesLearnsFromTheOthersTransitionsOnly) {
-  auto learner = make_learner("sarsa", LearnerConfig{}, 2, 1, 8, 1);
+  auto learner = make_learner(Learner::Kind::kSarsa, LearnerConfig{}, 2, 1, 8, 1);
   TeamLog log(2);
   const std::vector<std::uint32_t> s = {3, 4}, next = {5, 6};
   log.post(1, s, 0, 0, 1.0, 1.0, next, 1, false);  // member 1 saw s, took action 0 (index 3), got 1
@@ -59,7 +59,7 @@ TEST(Cooperation, ShareEpisodesLearnsFromTheOthersTransitionsOnly) {
   EXPECT_EQ(learner->updates(), 0);          // shared transitions do not advance the step count
   EXPECT_EQ(learner->active_traces(), 0u);   // nor leave traces behind
   EXPECT_EQ(log.pending(), 2u);              // member 1 has not read yet
-  log.read(1, *make_learner("sarsa", LearnerConfig{}, 2, 1, 8, 2));
+  log.read(1, *make_learner(Learner::Kind::kSarsa, LearnerConfig{}, 2, 1, 8, 2));
   EXPECT_EQ(log.pending(), 0u);              // read by all: the log starts again
 
   // in a match, a member ends up with values where only its mate went

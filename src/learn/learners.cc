@@ -105,14 +105,7 @@ void FeatureLearner::clear_traces(Episode& e) {
   e.traces.clear();
 }
 
-std::string_view Learner::kind_name() const {
-  switch (kind()) {
-    case Kind::kGraWolf: return "grawolf";
-    case Kind::kPolicyGradient: return "pg";
-    case Kind::kSarsa: return "sarsa";
-  }
-  return "unknown";
-}
+std::string_view Learner::kind_name() const { return name_in(kLearnerKindNames, kind()); }
 
 int FeatureLearner::start(std::span<const std::uint32_t> phi, int episode) {
   ep_ = &episodes_.at(static_cast<std::size_t>(episode));

@@ -79,7 +79,7 @@ std::vector<double> random_strategy(int actions, std::uint64_t seed) {
 class GraWolfMatrix final : public MatrixLearner {
  public:
   GraWolfMatrix(bool wolf, int actions, const MatrixLearnerConfig& c, std::uint64_t seed)
-      : learner_(make_learner(wolf ? "grawolf" : "pg", to_learner(c), actions, 1,
+      : learner_(make_learner(wolf ? Learner::Kind::kGraWolf : Learner::Kind::kPolicyGradient, to_learner(c), actions, 1,
                               static_cast<std::uint32_t>(actions), seed)),
         phi_(static_cast<std::size_t>(actions)),
         pi_(static_cast<std::size_t>(actions)) {

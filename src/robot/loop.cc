@@ -717,12 +717,6 @@ Config session_game(const SessionConfig& cfg) {
   return game;
 }
 
-std::string team_agent(const SessionConfig& cfg, Role role) {
-  for (const RobotSpec& r : cfg.robots)
-    if (r.role == role) return r.agent;  // validate_session: the same for every robot of the role
-  return "still";
-}
-
 namespace {
 
 std::unique_ptr<Rig> make_rig(const SessionConfig& cfg) {
@@ -738,16 +732,14 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
       on_frame_(on_frame),
       rig_(make_rig(cfg)),
       n_(cfg.robots.size()),
-      start_rng_(derive_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed), 0)),
+      start_rng_(match_start_seed(static_cast<std::uint64_t>(cfg.game.experiment.seed))),
       heading_to_(n_),
       heading_set_(n_, false) {
-  // the agents, built as keepout play and experiments build them
-  // (make_match_agents: a team from one name, with cooperation.*; the team's
-  // i-th attacker seeded derive_seed(seed, 1 + 2i), its i-th defender
-  // derive_seed(seed, 2 + 2i); the start positions from derive_seed(seed, 0))
-  const auto seed = static_cast<std::uint64_t>(cfg.game.experiment.seed);
-  agents_ = make_match_agents(cfg.game, team_agent(cfg, Role::kAttacker), team_agent(cfg, Role::kDefender), seed,
-                              cfg.learn);
+  // the agents, built as keepout play and experiments build them (make_match_agents:
+  // each robot's agent, a team of one name whole, with cooperation.*)
+  std::vector<std::string> names;
+  for (const RobotSpec& r : cfg.robots) names.push_back(r.agent);
+  agents_ = make_match_agents(cfg.game, names, static_cast<std::uint64_t>(cfg.game.experiment.seed), cfg.learn);
   std::vector<Agent*> ptrs;
   for (auto& a : agents_) {
     // session.learn = false: every learner plays frozen, a fresh one too

@@ -8,7 +8,7 @@
 #include <toml++/toml.h>
 
 #include "keepout/robot_loop.h"
-#include "../experiment/keys.h"
+#include "experiment/keys.h"
 
 namespace keepout::robot {
 
@@ -104,50 +104,42 @@ static std::string format_value(const std::vector<RobotSpec>& robots) {
 static void assign(const keys::Assign& to, std::vector<RobotSpec>& robots) {
   auto a = to.node.as_array();
   if (a == nullptr) to.fail("[[robot]] tables");
+  static constexpr std::string_view kKeys[] = {"role", "marker", "brick", "agent", "team", "id"};
   std::vector<RobotSpec> out;
   for (std::size_t i = 0; i < a->size(); ++i) {
-    const std::string at = fmt::format("{}[{}]", to.key, i);
-    const toml::table* t = a->get(i)->as_table();
-    if (t == nullptr) to.fail_at(at, "expected a [[robot]] table");
+    keys::Entry e(to, i, "a [[robot]]");
+    e.only(kKeys);
     RobotSpec r;
     r.marker = -1;  // the back end says which of marker and id it needs (validate_session)
-    bool has_role = false, has_team = false;
-    for (auto&& entry : *t) {
-      const std::string_view k = entry.first.str();
-      const toml::node& v = entry.second;
-      const std::string key = fmt::format("{}.{}", at, k);
-      const keys::Assign value{v, key, keys::location(to.source, v.source()), to.source};
-      if (k == "role") {
-        const auto s = v.as_string();
-        const auto role = s ? value_in(kRoleNames, s->get()) : std::nullopt;
-        if (!role) value.fail("\"attacker\" or \"defender\"");
-        r.role = *role;
-        has_role = true;
-      } else if (k == "marker") {
-        value(r.marker);
-        if (r.marker < -1 || r.marker > vision::kMaxMarkerId)
-          value.fail(fmt::format("a marker id of the 4x4 dictionary, 0..{} (or -1: none)", vision::kMaxMarkerId));
-      } else if (k == "brick") {
-        value(r.brick);
-      } else if (k == "agent") {
-        value(r.agent);
-      } else if (k == "team") {
-        const auto s = v.as_string();
-        const auto team = s ? value_in(ssl::kTeamNames, s->get()) : std::nullopt;
-        if (!team) value.fail("\"yellow\" or \"blue\"");
-        r.team = *team;
-        has_team = true;
-      } else if (k == "id") {
-        value(r.id);
-        if (r.id < -1 || r.id > kMaxSslId) value.fail(fmt::format("an SSL robot id, 0..{} (or -1: none)", kMaxSslId));
-      } else {
-        throw ConfigError(fmt::format("{}: unknown key '{}'; keys in [[robot]]: role, marker, brick, agent, team, id",
-                                      keys::location(to.source, entry.first.source()), key));
-      }
+    {
+      const keys::Assign v = e.value("role", "\"attacker\" or \"defender\"");
+      const auto s = v.node.as_string();
+      const auto role = s ? value_in(kRoleNames, s->get()) : std::nullopt;
+      if (!role) v.fail("\"attacker\" or \"defender\"");
+      r.role = *role;
     }
-    if (!has_role) throw ConfigError(fmt::format("{}: {}: needs a role", keys::location(to.source, t->source()), at));
+    if (e.has("marker")) {
+      const keys::Assign v = e.value("marker", "");
+      v(r.marker);
+      if (r.marker < -1 || r.marker > vision::kMaxMarkerId)
+        v.fail(fmt::format("a marker id of the 4x4 dictionary, 0..{} (or -1: none)", vision::kMaxMarkerId));
+    }
+    if (e.has("brick")) e.value("brick", "")(r.brick);
+    if (e.has("agent")) e.value("agent", "")(r.agent);
     // SSL teams by role unless given: attackers yellow, defenders blue
-    if (!has_team) r.team = r.role == Role::kAttacker ? ssl::Team::kYellow : ssl::Team::kBlue;
+    r.team = r.role == Role::kAttacker ? ssl::Team::kYellow : ssl::Team::kBlue;
+    if (e.has("team")) {
+      const keys::Assign v = e.value("team", "");
+      const auto s = v.node.as_string();
+      const auto team = s ? value_in(ssl::kTeamNames, s->get()) : std::nullopt;
+      if (!team) v.fail("\"yellow\" or \"blue\"");
+      r.team = *team;
+    }
+    if (e.has("id")) {
+      const keys::Assign v = e.value("id", "");
+      v(r.id);
+      if (r.id < -1 || r.id > kMaxSslId) v.fail(fmt::format("an SSL robot id, 0..{} (or -1: none)", kMaxSslId));
+    }
     out.push_back(r);
   }
   robots = std::move(out);
@@ -298,12 +290,6 @@ void validate_session(const SessionConfig& s) {
       defenders = true;
     else if (defenders)
       fail(fmt::format("robot[{}].role", i), "attackers come first, then defenders");
-    for (std::size_t j = 0; j < i; ++j)
-      if (s.robots[j].role == r.role && s.robots[j].agent != r.agent)
-        fail(fmt::format("robot[{}].agent", i),
-             fmt::format("\"{}\", but robot[{}], also {}, plays \"{}\": a team plays one agent, built as keepout "
-                         "play builds it (cooperation.{} applies)", r.agent, j, to_string(r.role), s.robots[j].agent,
-                         to_string(r.role)));
     if (s.backend == Backend::kSsl) {
       if (r.id < 0) fail(fmt::format("robot[{}].id", i), "the ssl back end needs each robot's SSL-Vision id, 0..15");
       for (std::size_t j = 0; j < i; ++j)
@@ -375,6 +361,26 @@ void validate_session(const SessionConfig& s) {
   if (s.bricks.keep_alive.count() < 1000) fail("bricks.keep_alive_s", "must be at least 1");
   validate(s.drive);
   vision::validate(s.tracker);
+  // the agents, as the match builder builds them: names read against the
+  // tables, what it cannot honour refused, checkpoints read (not learners built)
+  if (s.robots.empty()) return;
+  const Config game = session_game(s);
+  std::vector<std::string> agents;
+  for (const RobotSpec& r : s.robots) agents.push_back(r.agent);
+  try {
+    check_match_agents(game, agents, s.learn);
+  } catch (const MatchError& e) {
+    fail(e.robot() < 0 ? "robot" : fmt::format("robot[{}].agent", e.robot()), e.what());
+  }
+  for (std::size_t i = 0; i < s.robots.size(); ++i) {
+    if (!agents[i].starts_with("ckpt:") || (i > 0 && agents[i] == agents[i - 1] && s.robots[i].role == s.robots[i - 1].role))
+      continue;
+    try {
+      (void)load_agent(agents[i], s.robots[i].role, game, 0, s.learn);
+    } catch (const std::exception& e) {
+      fail(fmt::format("robot[{}].agent", i), e.what());
+    }
+  }
 }
 
 SessionConfig read_session(const std::string& file, const std::vector<std::string>& sets) {
@@ -404,11 +410,6 @@ SessionConfig read_session(const std::string& file, const std::vector<std::strin
     else
       game_sets.push_back(set);
   }
-  try {
-    validate_session(s);
-  } catch (const InvalidConfig& e) {
-    key_list().fail_check(e, s, where, file);
-  }
   ConfigBuilder b;
   if (!s.game_file.empty()) {
     // a relative path is taken from the session file's folder
@@ -418,6 +419,11 @@ SessionConfig read_session(const std::string& file, const std::vector<std::strin
   }
   for (const auto& set : game_sets) b.set(set);
   s.game = b.build();
+  try {
+    validate_session(s);  // after the game: the agents are checked against it
+  } catch (const InvalidConfig& e) {
+    key_list().fail_check(e, s, where, file);
+  }
   return s;
 }
 

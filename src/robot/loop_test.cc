@@ -6,6 +6,7 @@
 #include <thread>
 
 #include <fmt/format.h>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -13,6 +14,18 @@
 
 namespace keepout::robot {
 namespace {
+
+using ::testing::HasSubstr;
+
+// read_session's ConfigError for robots.toml `file` with these --sets, or "no error"
+std::string session_error(const std::string& file, const std::vector<std::string>& sets) {
+  try {
+    (void)read_session(file, sets);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "no error";
+}
 
 // a fresh path of this test process in the test's temporary folder (nothing there yet)
 std::filesystem::path fresh_temp_path(const std::string& name) {
@@ -229,7 +242,7 @@ TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
   EXPECT_NE(error(two + "[bricks]\nkeep_alive_s = -1\n")
                 .find("robots.toml:8:16: bricks.keep_alive_s: must be in [0, 1000000] (got -1)"),
             std::string::npos);
-  EXPECT_NE(error("[[robot]]\nmarker = 10\n").find("robots.toml:1:1: robot[0]: needs a role"), std::string::npos);
+  EXPECT_NE(error("[[robot]]\nmarker = 10\n").find("robots.toml:1:1: robot[0].role: missing; expected \"attacker\" or \"defender\""), std::string::npos);
   EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\n").find("robot[0].marker: the nxt back end needs each robot's marker id"),
             std::string::npos)
       << error("[[robot]]\nrole = \"attacker\"\n");
@@ -376,15 +389,24 @@ TEST(RobotLoop, TeamsOnTheSslWorldCooperateAsInPlay) {
   EXPECT_EQ(same, a.agent->learner().params());  // one shared policy
   EXPECT_GT(learned, 0u);
   std::filesystem::remove_all(dir);
-  try {
-    (void)read_session(file, {"robot=[{role=\"attacker\",agent=\"grawolf\",team=\"yellow\",id=0},"
-                              "{role=\"attacker\",agent=\"pg\",team=\"yellow\",id=1},"
-                              "{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=0}]"});
-    ADD_FAILURE() << "a team of two agents was not refused";
-  } catch (const ConfigError& e) {
-    EXPECT_NE(std::string(e.what()).find("robot[1].agent: \"pg\", but robot[0], also attacker, plays \"grawolf\""),
-              std::string::npos) << e.what();
-  }
+  // each robot's agent is checked by the match builder's rules before anything runs
+  const std::string two = "robot=[{role=\"attacker\",agent=\"grawolf\",team=\"yellow\",id=0},"
+                          "{role=\"attacker\",agent=\"pg\",team=\"yellow\",id=1},"
+                          "{role=\"defender\",agent=\"DEFENDER\",team=\"blue\",id=0}]";
+  auto with = [&](std::string defender) {
+    std::string t = two;
+    return t.replace(t.find("DEFENDER"), 8, defender);
+  };
+  auto error_of = [&](std::vector<std::string> sets) { return session_error(file, std::move(sets)); };
+  // two agents in a team that learns independently: each robot its own
+  EXPECT_EQ(error_of({with("heuristic")}), "no error");
+  EXPECT_THAT(error_of({with("heuristic"), "cooperation.attacker=\"share-policy\""}),
+              HasSubstr("robot[1].agent: 'pg', but the first attacker plays 'grawolf': a team that cooperates "
+                        "(cooperation.attacker = \"share-policy\") plays one agent"));
+  EXPECT_THAT(error_of({with("nobody")}), HasSubstr("robot[2].agent: unknown agent 'nobody'"));
+  EXPECT_THAT(error_of({with("fixed:7")}), HasSubstr("robot[2].agent: agent 'fixed:7': fixed:K takes an action index"));
+  EXPECT_THAT(error_of({with("ckpt:/nonexistent.ckpt")}),
+              HasSubstr("robot[2].agent: /nonexistent.ckpt: cannot read checkpoint"));
 }
 
 // a stand-in for SSL-Vision on loopback: the field's geometry and every
@@ -462,14 +484,7 @@ TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
 
 TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
   const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
-  auto error_of = [&](std::vector<std::string> sets) {
-    try {
-      (void)read_session(file, sets);
-    } catch (const ConfigError& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  auto error_of = [&](std::vector<std::string> sets) { return session_error(file, std::move(sets)); };
   EXPECT_NE(error_of({"ssl.world=\"real\""}).find("session.reset: replace needs backend"), std::string::npos);
   EXPECT_NE(error_of({"ssl.vision=\"localhost:10020\""}).find("ssl.vision: \"localhost\" is not an IPv4 address"),
             std::string::npos);

@@ -136,8 +136,6 @@ void SimWorld::advance(double dt) {
 // what camera k sees now: the robots in its part of the field (with noise,
 // some missed) and the ball
 std::string SimWorld::frame_for(int camera, std::uint32_t number) {
-  std::normal_distribution<double> pos_noise(0.0, c_.noise_mm), angle_noise(0.0, c_.noise_rad);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
   auto in_view = [&](Vec2 p) {
     const double m = c_.camera_overlap_mm;
     const bool x_ok = c_.cameras == 1 || (camera % 2 == 0 ? p.x <= m : p.x >= -m);
@@ -150,12 +148,12 @@ std::string SimWorld::frame_for(int camera, std::uint32_t number) {
   f.t_capture = t_;
   f.t_sent = t_;
   for (const Body& b : bodies_) {
-    if (!in_view(b.pos) || u(rng_) < c_.miss_rate) continue;
+    if (!in_view(b.pos) || rng_.uniform() < c_.miss_rate) continue;
     RobotSeen r;
     r.team = b.team;
     r.id = b.id;
-    r.pos = b.pos + Vec2{pos_noise(rng_), pos_noise(rng_)};
-    r.orientation = wrap_angle(b.orientation + angle_noise(rng_));
+    r.pos = b.pos + Vec2{c_.noise_mm * rng_.normal(), c_.noise_mm * rng_.normal()};
+    r.orientation = wrap_angle(b.orientation + c_.noise_rad * rng_.normal());
     r.confidence = 0.9;
     f.robots.push_back(r);
   }

@@ -82,7 +82,6 @@ cv::Mat SyntheticCamera::render(const std::vector<MarkerPose>& robots, double t_
   cv::fillConvexPoly(img, field, cv::Scalar(150), cv::LINE_AA);
   cv::polylines(img, field, true, cv::Scalar(70), 2, cv::LINE_AA);
   for (std::size_t i = 0; i < 4; ++i) draw_marker(img, corner_ids_[i], corner_mm_[i], 0.5 * kPi, c_.corner_marker_mm);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
   // the robots' bodies, then their markers on top (a marker sits higher than any robot's body)
   for (const MarkerPose& r : robots) {
     std::vector<cv::Point> body;
@@ -95,10 +94,10 @@ cv::Mat SyntheticCamera::render(const std::vector<MarkerPose>& robots, double t_
   for (const MarkerPose& r : robots) {
     if (r.hidden) continue;
     draw_marker(img, r.id, r.pos, r.heading, c_.marker_mm);
-    if (c_.occlusion_rate > 0 && u(rng_) < c_.occlusion_rate) {
+    if (c_.occlusion_rate > 0 && rng_.uniform() < c_.occlusion_rate) {
       // a blob (a cable, a hand's shadow) over part of the marker
-      const double rad = c_.marker_mm * (0.25 + 0.3 * u(rng_));
-      const Vec2 at = r.pos + Vec2{u(rng_) - 0.5, u(rng_) - 0.5} * c_.marker_mm;
+      const double rad = c_.marker_mm * (0.25 + 0.3 * rng_.uniform());
+      const Vec2 at = r.pos + Vec2{rng_.uniform() - 0.5, rng_.uniform() - 0.5} * c_.marker_mm;
       const Vec2 p = truth_.to_image(at), q = truth_.to_image(at + Vec2{rad, 0});
       cv::circle(img, to_point(p), std::max(1, static_cast<int>(norm(q - p))), cv::Scalar(30), cv::FILLED, cv::LINE_AA);
     }
@@ -118,7 +117,7 @@ cv::Mat SyntheticCamera::render(const std::vector<MarkerPose>& robots, double t_
   }
   if (c_.noise > 0) {
     cv::Mat n(img.size(), CV_16SC1);
-    cv::RNG rng(static_cast<std::uint64_t>(rng_()));
+    cv::RNG rng(rng_.next_u64());
     rng.fill(n, cv::RNG::NORMAL, 0.0, c_.noise);
     cv::Mat wide;
     img.convertTo(wide, CV_16SC1);

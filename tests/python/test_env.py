@@ -71,12 +71,27 @@ def test_same_seed_same_trajectory_and_different_seeds_differ():
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
-def test_matches_keepout_play_record(tmp_path):
+ROOT = os.path.join(os.path.dirname(__file__), "..", "..")
+
+
+@pytest.mark.parametrize("attacker, defender, config, sets, seed, trials", [
+    ("random", "heuristic", None, {}, 3, 3),
+    # learners learning, in teams that cooperate: the same builder as keepout play
+    ("grawolf", "sarsa", "configs/team2v2.toml", {"cooperation.attacker": "share-policy"}, 4, 8),
+    ("pg", "grawolf", "configs/team2v2.toml",
+     {"cooperation.attacker": "share-sensation", "cooperation.defender": "share-episodes"}, 5, 8),
+])
+def test_matches_keepout_play_record(tmp_path, attacker, defender, config, sets, seed, trials):
     """the same seed and agents give the trajectory `keepout play --record` writes"""
-    seed, trials = 3, 3
     record = tmp_path / "play.jsonl"
-    subprocess.run([CLI, "play", "--attacker", "random", "--defender", "heuristic", "--seed", str(seed),
-                    "--trials", str(trials), "--record", str(record)], check=True, capture_output=True)
+    args = [CLI, "play", "--attacker", attacker, "--defender", defender, "--seed", str(seed),
+            "--trials", str(trials), "--record", str(record)]
+    if config:
+        config = os.path.join(ROOT, config)
+        args += ["--config", config]
+    for k, v in sets.items():
+        args += ["--set", f"{k}={v}"]
+    subprocess.run(args, check=True, capture_output=True)
     frames, outcomes = {}, {}
     with open(record) as f:
         next(f)
@@ -87,8 +102,8 @@ def test_matches_keepout_play_record(tmp_path):
             else:
                 frames[(row["trial"], row["tick"])] = row["robots"]
 
-    env = keepout.parallel_env()
-    agents = keepout.match_agents(env, "random", "heuristic", seed=seed)
+    env = keepout.parallel_env(config=config, **sets)
+    agents = keepout.match_agents(env, attacker, defender, seed=seed)
     compared = 0
     for trial in range(trials):
         env.reset(seed=seed if trial == 0 else None)
@@ -104,6 +119,23 @@ def test_matches_keepout_play_record(tmp_path):
         assert env.core.outcome == outcomes[trial]["outcome"]
         assert env.core.ticks == outcomes[trial]["ticks"]
     assert compared > 10
+
+
+def test_a_cooperating_learner_is_built_with_its_team():
+    env = keepout.parallel_env(config=os.path.join(ROOT, "configs/team2v2.toml"),
+                               **{"cooperation.attacker": "share-policy"})
+    with pytest.raises(ValueError, match="build the team with keepout.match_agents"):
+        keepout.Agent(env, "grawolf", "attacker_1")
+    keepout.Agent(env, "heuristic", "attacker_1")  # not a learner: nothing to join
+    keepout.Agent(env, "grawolf", "defender_1")  # the defenders learn independently
+    agents = keepout.match_agents(env, ["grawolf", "grawolf"], ["random", "heuristic"], seed=2)
+    assert [agents[a].name for a in env.possible_agents] == ["grawolf", "grawolf", "random", "heuristic"]
+    with pytest.raises(ValueError, match="plays one agent"):
+        keepout.match_agents(env, ["grawolf", "random"], "random")
+    with pytest.raises(ValueError, match="a list of 2 names"):
+        keepout.match_agents(env, ["grawolf"], "random")
+    with pytest.raises(ValueError, match="unknown agent 'nobody'"):
+        keepout.match_agents(env, "grawolf", "nobody")
 
 
 def test_config_overrides_and_errors(tmp_path):
