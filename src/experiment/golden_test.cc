@@ -11,6 +11,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <ostream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -64,6 +65,9 @@ struct Playthrough {
   std::uint64_t seed;
   int trials;
 };
+
+// gtest shows a playthrough by its name (not its bytes)
+void PrintTo(const Playthrough& p, std::ostream* os) { *os << p.name; }
 
 std::string play(const Playthrough& p) {
   ConfigBuilder b;

@@ -67,7 +67,7 @@ void check_match_agents(const Config& cfg, std::span<const std::string> agents, 
       throw MatchError(robot, fmt::format(
           "'{}', but the first {} plays '{}': a team that cooperates (cooperation.{} = \"{}\") plays one agent",
           agents[i], to_string(role), agents[first], to_string(role), to_string(coop)));
-    // checkpoints are loaded one a member: alone they cannot go on sharing a
+    // checkpoints are loaded one for each member: alone they cannot go on sharing a
     // policy or their episodes (frozen, they play as the team did)
     if (name.kind == AgentName::Kind::kCheckpoint && learning && member == 0 &&
         (coop == Cooperation::kSharePolicy || coop == Cooperation::kShareEpisodes))
@@ -88,8 +88,8 @@ std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::sp
     const auto names = agents.subspan(first, static_cast<std::size_t>(n));
     const bool one_name = std::all_of(names.begin(), names.end(), [&](const std::string& a) { return a == names[0]; });
     for (int i = 0; i < n;) {
-      // a run of members with the same name is one make_team (so cooperation.* applies); a
-      // checkpoint is loaded for each member
+      // a team of one name is one make_team (so cooperation.* applies); a team of several
+      // names (independent only: check_match_agents) member by member; a checkpoint for each member
       const std::string& name = names[static_cast<std::size_t>(i)];
       const int count = one_name && !name.starts_with("ckpt:") ? n : 1;
       std::vector<std::uint64_t> seeds;
