@@ -505,3 +505,44 @@ TEST_F(Store, ShardsMergeIntoTheWholeExperiment) {
 
 }  // namespace
 }  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// the match builder's rules, checked by name before anything is built
+TEST(MatchAgents, CheckedByNameAndWhatCannotBeHonouredRefused) {
+  ConfigBuilder b;
+  b.set("teams.attackers=2");
+  b.set("teams.defenders=2");
+  b.set("cooperation.attacker=\"share-policy\"");
+  const Config cfg = b.build();
+  auto error_of = [&](std::vector<std::string> names, bool learning) {
+    try {
+      check_match_agents(cfg, names, learning);
+    } catch (const MatchError& e) {
+      return fmt::format("robot {}: {}", e.robot(), e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(error_of({"grawolf", "grawolf", "random", "heuristic"}, true), "no error");  // defenders independent
+  EXPECT_THAT(error_of({"grawolf", "pg", "random", "random"}, true),
+              HasSubstr("robot 1: 'pg', but the first attacker plays 'grawolf': a team that cooperates"));
+  EXPECT_THAT(error_of({"ckpt:a.ckpt", "ckpt:a.ckpt", "random", "random"}, true),
+              HasSubstr("robot 0: 'ckpt:a.ckpt': a checkpoint goes on learning alone"));
+  EXPECT_EQ(error_of({"ckpt:a.ckpt", "ckpt:a.ckpt", "random", "random"}, false), "no error");  // frozen: as trained
+  EXPECT_THAT(error_of({"grawolf", "grawolf", "random", "fixed:7"}, true), HasSubstr("robot 3: agent 'fixed:7'"));
+  EXPECT_THAT(error_of({"grawolf", "grawolf", "random"}, true), HasSubstr("robot -1: 3 agent names for 4 robots"));
+  // a team of two names that learns independently: each member built alone, seeded as in a team
+  const auto agents = make_match_agents(cfg, std::vector<std::string>{"grawolf", "grawolf", "sarsa", "heuristic"}, 9, true);
+  ASSERT_EQ(agents.size(), 4u);
+  EXPECT_EQ(agents[2]->name(), "sarsa");
+  EXPECT_EQ(agents[3]->name(), "heuristic");
+  // share-policy: the two attackers are one learner (one state, one generator), the
+  // defenders' two differently seeded ones not
+  EXPECT_EQ(agents[0]->checkpoint(), agents[1]->checkpoint());
+  const auto independent = make_match_agents(cfg, std::vector<std::string>{"grawolf", "grawolf", "sarsa", "sarsa"}, 9, true);
+  EXPECT_NE(independent[2]->checkpoint(), independent[3]->checkpoint());
+}
+
+}  // namespace
+}  // namespace keepout
