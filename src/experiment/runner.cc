@@ -47,8 +47,9 @@ std::pair<int, int> parse_shard(std::string_view text) {
 
 namespace {
 
-// a cell's agents as a match builds them, checked before anything runs, its
-// checkpoints read (not its learners built): a ConfigError at experiment.pairings
+// a cell's agents as a match builds them, checked before anything runs (no
+// fresh learner is built; each checkpoint is loaded once to check it): a
+// ConfigError at experiment.pairings
 void check_cell(const ConfigBuilder& builder, const Cell& c, const std::string& pairing) {
   const Config& cfg = c.config;
   const std::string at = builder.source_of("experiment.pairings");

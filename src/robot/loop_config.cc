@@ -362,7 +362,8 @@ void validate_session(const SessionConfig& s) {
   validate(s.drive);
   vision::validate(s.tracker);
   // the agents, as the match builder builds them: names read against the
-  // tables, what it cannot honour refused, checkpoints read (not learners built)
+  // tables (no fresh learner is built), what it cannot honour refused, each
+  // checkpoint loaded once to check it (its role, actions, inputs, settings)
   if (s.robots.empty()) return;
   const Config game = session_game(s);
   std::vector<std::string> agents;
