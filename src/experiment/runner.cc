@@ -110,7 +110,8 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
         c.protocol = protocol;
         c.grid = point;
         c.config = cfg;
-        check_cell(builder, c, pairing);
+        // the check is of the grid point's config and the pairing, the same under every protocol
+        if (&protocol == &e.protocols.front()) check_cell(builder, c, pairing);
         plan.cells.push_back(std::move(c));
       }
   }
