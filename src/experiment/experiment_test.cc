@@ -9,6 +9,7 @@
 #include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include "keepout/experiment.h"
 
@@ -269,8 +270,10 @@ TEST_F(Store, ResumeRunsOnlyWhatIsMissingAndEndsWithTheSameResults) {
 
 // A failure on the main thread (the store's save; the progress callback)
 // stops the workers at once: run_experiment throws after about the runs under
-// way, not after computing the whole plan. Timed against one run alone, with a
-// wide margin: the plan is 120 runs on 2 threads, about 60 runs' time whole.
+// way, not after computing the whole plan. Measured in CPU time (all threads
+// of the process), which a loaded machine or a slow fsync does not inflate as
+// it does wall time: the plan is 120 runs, and the failing call may spend at
+// most a quarter of their CPU time (the runs under way take about 2).
 TEST_F(Store, AFailingStoreOrProgressStopsTheWorkers) {
   ConfigBuilder b;
   b.text(R"([experiment]
@@ -284,19 +287,24 @@ block = 60
 )", "cancel.toml");
   const Plan p = plan_experiment(b, false);
   ASSERT_EQ(p.runs.size(), 120u);
-  const auto clock = [] { return std::chrono::steady_clock::now(); };
-  double one_run = 1e9;  // the fastest of three, so that start-up costs do not widen the margin
-  auto t = clock();
-  for (int i = 0; i < 3; ++i, t = clock()) {
+  const auto cpu = [] {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
+           1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+  };
+  double one_run = 1e9;  // the cheapest of three, so that start-up costs do not widen the margin
+  auto t = cpu();
+  for (int i = 0; i < 3; ++i, t = cpu()) {
     execute_run(p, p.runs[static_cast<std::size_t>(i)]);
-    one_run = std::min(one_run, std::chrono::duration<double>(clock() - t).count());
+    one_run = std::min(one_run, cpu() - t);
   }
   for (const bool store_fails : {true, false}) {
     for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(path + s);
     ResultStore store(path);
     const auto id = store.open_experiment(p, false);
     int calls = 0;
-    t = clock();
+    t = cpu();
     try {
       run_experiment(p, 2, &store, id, [&](const Progress&) {
         ++calls;
@@ -312,9 +320,10 @@ block = 60
     } catch (const std::exception& e) {
       SCOPED_TRACE(e.what());
     }
-    const double took = std::chrono::duration<double>(clock() - t).count();
+    const double took = cpu() - t;
     EXPECT_EQ(calls, 1) << (store_fails ? "store" : "progress");
-    EXPECT_LT(took, 10 * one_run) << (store_fails ? "store" : "progress") << ": the workers went on after the failure";
+    EXPECT_LT(took, 30 * one_run) << (store_fails ? "store" : "progress")
+                                  << ": the workers went on after the failure (one run: " << one_run << " s)";
   }
 }
 
