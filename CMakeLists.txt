@@ -175,7 +175,7 @@ target_link_libraries(keepout_cli PRIVATE keepout keepout_ssl CLI11::CLI11 nlohm
 find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio highgui aruco)
 if(OpenCV_FOUND)
   add_library(keepout_vision src/vision/aruco.cc src/vision/tracking.cc src/vision/camera.cc
-              src/robot/loop.cc src/robot/loop_config.cc)
+              src/robot/camera_rig.cc src/robot/ssl_rig.cc src/robot/session.cc src/robot/loop_config.cc)
   target_include_directories(keepout_vision PUBLIC include PRIVATE src)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
   target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)

@@ -112,7 +112,7 @@ struct SessionConfig {
   double lost_timeout_s = 3.0;       // a robot lost this long aborts the trial (not counted)
   double reset_timeout_s = 30.0;
   std::string log;                   // JSON lines, one per decision and one per trial; empty: none
-  std::string save_dir;              // learners' checkpoints at the end; empty: none
+  std::string save;                  // session.save: learners' checkpoints at the end; empty: none
   std::string source_name = "(built in code)";
   std::string game_file;             // robots.toml's game key: the game config file (empty: defaults)
 };

@@ -5,7 +5,7 @@
 // plain structs in keepout's units (mm, mm/s, rad; the wire's m and degrees
 // are converted inside), UDP sockets (unicast and multicast), and a simulated
 // SSL world that stands in for grSim in tests. The robot loop's SSL rig is in
-// src/robot/loop.cc; docs/ROBOTS.md.
+// src/robot/ssl_rig.cc; docs/ROBOTS.md.
 #pragma once
 
 #include <array>
@@ -154,6 +154,8 @@ struct SimWorldConfig {
   double time_scale = 1.0;              // simulated seconds per wall-clock second (tests run faster)
   std::uint64_t seed = 1;
 };
+// throws InvalidConfig naming the key as this struct names it (field_length_mm; robots.toml
+// reads it as ssl_sim.field_length_mm) and the rule it breaks
 void validate(const SimWorldConfig& c);
 
 // A thread that moves holonomic robots by the grSim_Packet commands it

@@ -242,7 +242,7 @@ int run_robot(const RobotArgs& a) {
     // the source ended before the session did: what was finished is kept
     // (the log, the learners' checkpoints), but the session is not complete
     fmt::print(stderr, "keepout robot: {} after {} of {} trials: the session ended early{}\n", r.trials.back().why,
-               r.trials.size() - 1, s.trials, s.save_dir.empty() ? "" : fmt::format(" (checkpoints saved in {})", s.save_dir));
+               r.trials.size() - 1, s.trials, s.save.empty() ? "" : fmt::format(" (checkpoints saved in {})", s.save));
     return 1;
   }
   return 0;

@@ -218,7 +218,7 @@ void visit_session(S& s, F&& f) {
   f(Key{"session.lost_timeout_s", "a robot lost this long aborts the trial (not counted)"}, s.lost_timeout_s);
   f(Key{"session.reset_timeout_s", "driving to a start takes at most this long"}, s.reset_timeout_s);
   f(Key{"session.log", "JSON lines, one a decision and one a trial (empty: none)"}, s.log);
-  f(Key{"session.save", "a folder for the learners' checkpoints at the end (empty: none)"}, s.save_dir);
+  f(Key{"session.save", "a folder for the learners' checkpoints at the end (empty: none)"}, s.save);
   f(Key{"session.backend", "nxt (an overhead camera and NXT bricks) or ssl (SSL-Vision and grSim)"}, s.backend);
   auto& ssl = s.ssl;
   f(Key{"ssl.world", "grsim, real (robots behind a radio base that reads grSim packets: no replacement) or "
@@ -302,11 +302,17 @@ void validate_session(const SessionConfig& s) {
     for (std::size_t j = 0; j < i; ++j)
       if (s.robots[j].marker == r.marker)
         fail(fmt::format("robot[{}].marker", i), fmt::format("robot[{}] has the same marker {}", j, r.marker));
+    BrickLink link;
     try {
-      (void)brick_link(r.brick);
+      link = brick_link(r.brick);
     } catch (const std::invalid_argument& e) {
       fail(fmt::format("robot[{}].brick", i), e.what());
     }
+    if (link.kind != BrickLinkKind::kNone && (link.kind == BrickLinkKind::kSimulated) != (s.source == "synthetic"))
+      fail(fmt::format("robot[{}].brick", i),
+           fmt::format("\"{}\" with camera.source \"{}\": simulated bricks go with the synthetic camera, real bricks "
+                       "with a real one",
+                       r.brick, s.source));
     for (int c : s.corner_markers)
       if (c == r.marker && s.pixel_corners.empty())
         fail(fmt::format("robot[{}].marker", i), fmt::format("{} is a corner marker (calibration.corner_markers)", c));
@@ -334,10 +340,8 @@ void validate_session(const SessionConfig& s) {
     if (!(v > 0) || !std::isfinite(v) || v > 1e6) fail(key, "must be a positive number (at most 1e6)");
   try {
     ssl::validate(ssl.sim);
-  } catch (const std::invalid_argument& e) {
-    const std::string what = e.what();
-    const auto colon = what.find(':');
-    fail("ssl_sim." + what.substr(0, colon), what.substr(colon + 2));
+  } catch (const InvalidConfig& e) {
+    fail("ssl_sim." + e.key(), e.message());
   }
   if (s.reset == ResetMode::kReplace && (s.backend != Backend::kSsl || ssl.world == SslWorld::kReal))
     fail("session.reset", "replace needs backend = \"ssl\" with ssl.world = \"grsim\" or \"simulated\"");

@@ -101,7 +101,7 @@ TEST(RobotLoop, HeuristicAttackerReachesTheBallPastAStillDefender) {
 TEST(RobotLoop, LearnersLearnOnlineAndAreSaved) {
   SessionConfig cfg = rehearsal("grawolf", 1);
   const auto dir = fresh_temp_path("robot_ckpt");
-  cfg.save_dir = dir.string();
+  cfg.save = dir.string();
   std::atomic<bool> stop{false};
   const SessionResult r = run_session(cfg, stop);
   ASSERT_EQ(r.trials.size(), 1u);
@@ -250,6 +250,18 @@ TEST(RobotLoop, SessionFileIsReadLikeTheGameConfig) {
   EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"bt:\"\n")
                 .find("robots.toml:4:9: robot[0].brick: bt: needs the brick's Bluetooth address"),
             std::string::npos);
+  // a real brick with the synthetic camera (the default) is refused at its entry, before any rig is built
+  EXPECT_NE(error("[[robot]]\nrole = \"attacker\"\nmarker = 10\nbrick = \"/dev/rfcomm0\"\n")
+                .find("robots.toml:4:9: robot[0].brick: \"/dev/rfcomm0\" with camera.source \"synthetic\": simulated "
+                      "bricks go with the synthetic camera"),
+            std::string::npos);
+  EXPECT_NE(error(two + "[camera]\nsource = \"0\"\n").find("robots.toml:1:1: robot[0].brick: \"sim\" with camera.source \"0\""),
+            std::string::npos)
+      << error(two + "[camera]\nsource = \"0\"\n");
+  // the simulated SSL world's own keys, under ssl_sim., at their line
+  EXPECT_NE(error(two + "[ssl_sim]\ncameras = 3\n").find("robots.toml:8:11: ssl_sim.cameras: must be 1, 2 or 4"),
+            std::string::npos)
+      << error(two + "[ssl_sim]\ncameras = 3\n");
   EXPECT_EQ(brick_link("bt:00:16:53:01:02:03").kind, BrickLinkKind::kBluetooth);
   EXPECT_EQ(brick_link("bt:00:16:53:01:02:03").address, "00:16:53:01:02:03");
   EXPECT_EQ(brick_link("/dev/rfcomm0").kind, BrickLinkKind::kSerial);
@@ -278,7 +290,7 @@ TEST(RobotLoop, SslSessionOnTheSimulatedWorldBothLearning) {
   const auto log = fresh_temp_path("ssl_log.jsonl");
   const auto dir = fresh_temp_path("ssl_ckpt");
   cfg.log = log.string();
-  cfg.save_dir = dir.string();
+  cfg.save = dir.string();
   std::atomic<bool> stop{false};
   const SessionResult r = run_session(cfg, stop);
   ASSERT_EQ(r.trials.size(), 3u);
@@ -372,7 +384,7 @@ TEST(RobotLoop, TeamsOnTheSslWorldCooperateAsInPlay) {
   SessionConfig cfg = read_session(file, {"ssl_sim.time_scale=8", "session.trials=2", team,
                                           "cooperation.attacker=\"share-policy\""});
   const auto dir = fresh_temp_path("team_ckpt");
-  cfg.save_dir = dir.string();
+  cfg.save = dir.string();
   std::atomic<bool> stop{false};
   const SessionResult r = run_session(cfg, stop);
   ASSERT_EQ(r.trials.size(), 2u);

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "keepout/sim.h"
 #include "keepout/ssl.h"
 
 namespace keepout::ssl {
@@ -13,8 +14,9 @@ namespace {
 
 constexpr double kSubstep_s = 0.002;  // the bodies move in steps this long
 
-void check(bool ok, const char* key, const std::string& message) {
-  if (!ok) throw std::invalid_argument(fmt::format("{}: {}", key, message));
+// the key as the world's own config names it (robots.toml reads it under ssl_sim.)
+void check(bool ok, const char* key, const char* message) {
+  if (!ok) throw InvalidConfig(key, message);
 }
 
 }  // namespace

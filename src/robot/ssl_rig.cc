@@ -1,0 +1,320 @@
+// keepout robot's RoboCup SSL rig: SSL-Vision detections in, grSim_Packet
+// commands out, on grSim, real robots or keepout's simulated SSL world
+#include <chrono>
+#include <cmath>
+#include <optional>
+#include <set>
+
+#include <fmt/format.h>
+
+#include "robot/rig.h"
+
+namespace keepout::robot {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr double kPlacedNear_mm = 60.0;  // a detection this close to where a replacement put a robot is it there
+constexpr double kReplaced_s = 1.0;      // ... and after this long any detection is
+constexpr int kGrSimRobots = 11;         // robots of each team a current grSim starts with (ids 0..10)
+
+// a RoboCup SSL rig: SSL-Vision's detections (every camera's, merged by one
+// Kalman filter a robot) in, grSim_Packet velocity commands out, and on grSim
+// or the simulated world, replacement packets to place robots and the ball.
+// The field's frame (mm, origin at its centre) is the arena's shifted by
+// ssl.arena_origin_mm.
+class SslRig final : public Rig {
+ public:
+  SslRig(const SessionConfig& cfg)
+      : cfg_(cfg), goals_(cfg.robots.size()), placed_(cfg.robots.size()), gate_(gate_config(cfg)) {
+    const SslSessionConfig& c = cfg.ssl;
+    const SimConfig& sim = cfg.game.game.sim;
+    origin_ = c.arena_origin_mm.empty() ? Vec2{-sim.arena_width_mm / 2, -sim.arena_height_mm / 2}
+                                        : c.arena_origin_mm.front();
+    if (c.world == SslWorld::kSimulated) {
+      // on loopback, at ports of its own: several sessions (and tests) at once
+      vision_ = ssl::UdpSocket(ssl::Endpoint{"127.0.0.1", 0});
+      ssl::SimWorldConfig w = c.sim;
+      world_ = std::make_unique<ssl::SimWorld>(w, ssl::Endpoint{"127.0.0.1", vision_.port()});
+      commands_ = world_->commands_endpoint();
+    } else {
+      vision_ = ssl::UdpSocket(ssl::parse_endpoint(c.vision), c.interface);
+      commands_ = ssl::parse_endpoint(c.commands);
+    }
+    for (const RobotSpec& r : cfg.robots) {
+      filters_.emplace_back(cfg.tracker);
+      states_.push_back(filters_.back().state());
+      traits_.names.push_back(fmt::format("{} {}", ssl::to_string(r.team), r.id));
+      traits_.ids.push_back({{"team", ssl::to_string(r.team)}, {"id", r.id}});
+    }
+    traits_.places_robots = c.world == SslWorld::kSimulated;
+    traits_.source_end = "the vision source went quiet";
+  }
+
+  // the first geometry packet: the field's size, which must hold the arena
+  std::string calibrate(double& t) override {
+    const auto wall0 = Clock::now();
+    const std::chrono::duration<double> wait(cfg_.ssl.geometry_timeout_s);
+    bool quiet = false;
+    while (!field_ && Clock::now() - wall0 < wait)
+      if (!next(t)) {
+        quiet = true;
+        break;
+      }
+    const std::string from = cfg_.ssl.world == SslWorld::kSimulated ? "the simulated world" : cfg_.ssl.vision;
+    if (!field_ && quiet)
+      throw std::runtime_error(fmt::format(
+          "calibration: no geometry packet from {}: no datagram came for {} s (ssl.quiet_timeout_s) after {} "
+          "detection packets", from, cfg_.ssl.quiet_timeout_s, frames_));
+    if (!field_)
+      throw std::runtime_error(fmt::format(
+          "calibration: no geometry packet from {} within {} s ({} detection packets came; "
+          "ssl.geometry_timeout_s)", from, cfg_.ssl.geometry_timeout_s, frames_));
+    const SimConfig& sim = cfg_.game.game.sim;
+    const double hl = field_->length / 2 + field_->boundary, hw = field_->width / 2 + field_->boundary;
+    const Vec2 far = origin_ + Vec2{sim.arena_width_mm, sim.arena_height_mm};
+    if (origin_.x < -hl || origin_.y < -hw || far.x > hl || far.y > hw)
+      throw std::runtime_error(fmt::format(
+          "calibration: the arena ({} x {} mm from field point ({}, {}), ssl.arena_origin_mm) does not fit the "
+          "field of the geometry packet ({} x {} mm inside a {} mm boundary)",
+          sim.arena_width_mm, sim.arena_height_mm, origin_.x, origin_.y, field_->length, field_->width,
+          field_->boundary));
+    // what calibration drained may have waited: the clock's place from the next frame
+    gate_.reanchor();
+    return fmt::format("geometry packet: field {} x {} mm", field_->length, field_->width);
+  }
+
+  // every datagram waiting (the first waited for): the detections go into
+  // the filters in order, and the session acts once on the freshest state.
+  // A loop that fell behind (a slow machine, a long learning update) so
+  // catches up at once instead of acting on a backlog of old packets
+  bool next(double& t) override {
+    const auto quiet = std::chrono::milliseconds(static_cast<std::int64_t>(cfg_.ssl.quiet_timeout_s * 1000));
+    bool detected = false;
+    double last_capture = 0.0;
+    while (true) {
+      const auto d = vision_.receive(detected ? std::chrono::milliseconds(0) : quiet);
+      if (!d) break;
+      ssl::VisionPacket p;
+      try {
+        p = ssl::parse_vision(*d);
+      } catch (const ssl::ProtocolError&) {
+        continue;  // another program's datagram on the port: not ours to read
+      }
+      if (p.field && plausible(*p.field)) field_ = p.field;
+      if (!p.detection) continue;
+      // anyone can send to the port: only a plausible frame is used (VisionGate)
+      const auto t = gate_.admit(*p.detection, std::chrono::duration<double>(Clock::now().time_since_epoch()).count(),
+                                 field_);
+      if (!t) continue;
+      t_ = *t;  // never back: cameras' frames may come a little out of order
+      track(*p.detection);
+      ++frames_;
+      last_capture = p.detection->t_capture;
+      detected = true;
+    }
+    if (!detected) return false;
+    if (world_) measure(last_capture);  // the state the session acts on
+    t = t_;
+    if (t_ + 1e-9 >= next_command_) {
+      send_commands();
+      next_command_ = t_ + 1.0 / cfg_.ssl.command_rate_hz;
+    }
+    return true;
+  }
+
+  const std::vector<vision::TrackState>& tracks() const override { return states_; }
+
+  void drive(std::size_t i, Vec2 point, double speed) override { goals_[i] = Goal{point, {}, speed, false}; }
+  void command(std::size_t i, Vec2 velocity) override { goals_[i] = Goal{{}, velocity, 0.0, true}; }
+  void hold(std::size_t i) override { goals_[i].reset(); }
+
+  void stop_all() override {
+    for (auto& g : goals_) g.reset();
+    // twice: a datagram may be lost
+    send_commands();
+    send_commands();
+  }
+
+  bool drives(std::size_t) const override { return true; }
+
+  void place(const World& start, bool drive_there) override {
+    if (cfg_.ssl.world == SslWorld::kReal || drive_there) return;
+    const SimConfig& sim = cfg_.game.game.sim;
+    ssl::GrSimPacket p;
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      const Vec2 to_t = sim.target() - start.robots[i].pos;
+      p.placements.push_back({cfg_.robots[i].team, cfg_.robots[i].id, start.robots[i].pos + origin_,
+                              std::atan2(to_t.y, to_t.x)});
+    }
+    p.ball = sim.target() + origin_;
+    if (cfg_.ssl.others == OtherRobots::kRemove) {
+      // the robots that are not the session's, in two rows below the arena:
+      // at the start every id grSim may start with (0..10 of each team: 11 a
+      // team in current grSim, 8 in older ones), and at every reset each
+      // other robot seen since (any id 0..15)
+      if (!removed_)
+        for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue})
+          for (int id = 0; id < kGrSimRobots; ++id) others_.insert({static_cast<int>(team), id});
+      for (const auto& [team, id] : others_) {
+        const int k = team * 16 + id;  // a place of its own, the same each time
+        const double x = sim.arena_width_mm / 2 + (k % 16 - 7.5) * 2.5 * sim.robot_radius_mm;
+        const double y = -(4.0 + 2.5 * (k / 16)) * sim.robot_radius_mm;
+        p.placements.push_back({static_cast<ssl::Team>(team), id, origin_ + Vec2{x, y}, kPi / 2});
+      }
+      removed_ = true;
+    }
+    send(ssl::serialize(p));
+    // the robots jump: their filters start again from the first detection at
+    // the new place (packets already on their way show the old one)
+    for (std::size_t i = 0; i < filters_.size(); ++i) {
+      filters_[i] = vision::KalmanTrack(cfg_.tracker);
+      states_[i] = filters_[i].state();
+      placed_[i] = start.robots[i].pos;
+    }
+    placed_at_ = t_;
+  }
+
+  RigView view() const override { return {}; }  // no image: detections only
+  RigCounts counts() const override {
+    RigCounts c;
+    c.frames = frames_;
+    c.sent = sent_;
+    c.refused = gate_.refused_total();
+    c.last_refusal = std::string(name_in(ssl::kRefusalNames, gate_.last_refusal()));
+    const auto& n = gate_.refused();
+    c.left_out_robots = n[static_cast<std::size_t>(ssl::Refusal::kRobotOffField)];
+    c.refused_frames = c.refused - c.left_out_robots;
+    c.resyncs = gate_.resyncs();
+    if (error_n_ > 0) {
+      c.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
+      c.velocity_rmse_mm_s = std::sqrt(verror2_ / static_cast<double>(error_n_));
+    }
+    if (measured_ > 0) c.latency_ms = 1000.0 * age_s_ / static_cast<double>(measured_) / cfg_.ssl.sim.time_scale;
+    return c;
+  }
+
+ private:
+  struct Goal {
+    Vec2 point;     // a reset: drive there at up to speed
+    Vec2 velocity;  // a trial: this velocity (field frame)
+    double speed = 0;
+    bool follow = false;
+  };
+
+  static ssl::VisionGateConfig gate_config(const SessionConfig& cfg) {
+    ssl::VisionGateConfig g;
+    g.time_scale = cfg.ssl.world == SslWorld::kSimulated ? cfg.ssl.sim.time_scale : 1.0;
+    return g;
+  }
+  // a geometry packet's field: finite, positive, and no larger than 100 m
+  static bool plausible(const ssl::FieldSize& f) {
+    const auto ok = [](double v, double lo) { return std::isfinite(v) && v >= lo && v <= 1e5; };
+    return ok(f.length, 1.0) && ok(f.width, 1.0) && ok(f.boundary, 0.0);
+  }
+
+  // every session robot: this camera's detection of it (the most confident),
+  // or a prediction; in the arena's frame
+  void track(const ssl::DetectionFrame& f) {
+    if (cfg_.ssl.others == OtherRobots::kRemove)
+      for (const ssl::RobotSeen& seen : f.robots) {
+        bool ours = false;
+        for (const RobotSpec& r : cfg_.robots) ours |= r.team == seen.team && r.id == seen.id;
+        if (!ours && seen.id >= 0 && seen.id < 16) others_.insert({static_cast<int>(seen.team), seen.id});
+      }
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      const RobotSpec& r = cfg_.robots[i];
+      const ssl::RobotSeen* best = nullptr;
+      for (const ssl::RobotSeen& s : f.robots)
+        if (s.team == r.team && s.id == r.id && (!best || s.confidence > best->confidence)) best = &s;
+      if (placed_[i]) {
+        // after a replacement: only a detection at the new place (or, after
+        // kReplaced_s, any) starts the robot's filter
+        if (t_ - placed_at_ < kReplaced_s && (!best || distance(best->pos - origin_, *placed_[i]) > kPlacedNear_mm))
+          continue;
+        placed_[i].reset();
+      }
+      if (best)
+        filters_[i].update(t_, best->pos - origin_, best->orientation);
+      else
+        filters_[i].update(t_, std::nullopt);
+      states_[i] = filters_[i].state();
+    }
+  }
+
+  // against the simulated world's truth: each usable track's position error,
+  // and the age (simulated seconds) of the newest detection behind it
+  void measure(double t_capture) {
+    age_s_ += world_->time() - t_capture;
+    ++measured_;
+    const std::vector<ssl::SimWorld::Body> truth = world_->bodies();
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      if (!states_[i].usable()) continue;
+      for (const auto& b : truth)
+        if (b.team == cfg_.robots[i].team && b.id == cfg_.robots[i].id) {
+          error2_ += norm2(states_[i].pos - (b.pos - origin_));
+          verror2_ += norm2(states_[i].vel - b.vel);
+          ++error_n_;
+        }
+    }
+  }
+
+  // one grSim_Packet a team: each of its session robots towards its goal
+  // (holonomic, facing the ball), or still
+  void send_commands() {
+    const SimConfig& sim = cfg_.game.game.sim;
+    for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue}) {
+      ssl::GrSimPacket p;
+      p.team = team;
+      p.timestamp = t_;
+      for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+        if (cfg_.robots[i].team != team) continue;
+        ssl::RobotCommand c;
+        c.id = cfg_.robots[i].id;
+        if (goals_[i] && states_[i].usable()) {
+          const Pose pose{states_[i].pos, states_[i].heading};
+          const HolonomicCommand h =
+              goals_[i]->follow ? holonomic_velocity(cfg_.drive, pose, goals_[i]->velocity, sim.target(),
+                                                     cfg_.ssl.max_turn_rad_s)
+                                : holonomic_to(cfg_.drive, pose, goals_[i]->point, sim.target(), goals_[i]->speed,
+                                               cfg_.ssl.max_turn_rad_s);
+          c.tangent = h.tangent;
+          c.normal = h.normal;
+          c.angular = h.angular;
+        }
+        p.commands.push_back(c);
+      }
+      if (!p.commands.empty()) send(ssl::serialize(p));
+    }
+  }
+
+  void send(const std::string& bytes) {
+    out_.send(commands_, bytes);
+    ++sent_;
+  }
+
+  const SessionConfig& cfg_;
+  Vec2 origin_;
+  ssl::UdpSocket vision_, out_;
+  ssl::Endpoint commands_;
+  std::unique_ptr<ssl::SimWorld> world_;
+  std::vector<vision::KalmanTrack> filters_;
+  std::vector<vision::TrackState> states_;
+  std::vector<std::optional<Goal>> goals_;
+  std::vector<std::optional<Vec2>> placed_;  // where a replacement put each robot, until it is seen there
+  double placed_at_ = 0.0;
+  std::optional<ssl::FieldSize> field_;
+  ssl::VisionGate gate_;
+  double t_ = 0.0, next_command_ = 0.0;
+  long frames_ = 0, sent_ = 0;
+  bool removed_ = false;
+  std::set<std::pair<int, int>> others_;  // (team, id) of the robots not the session's, to be removed
+  double error2_ = 0.0, verror2_ = 0.0, age_s_ = 0.0;  // measure()
+  long error_n_ = 0, measured_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Rig> make_ssl_rig(const SessionConfig& cfg) { return std::make_unique<SslRig>(cfg); }
+
+}  // namespace keepout::robot
