@@ -57,6 +57,8 @@ add_library(keepout
   src/learn/agents.cc
   src/learn/learners.cc
   src/learn/tiles.cc
+  src/learn/tiles_reference.cc
+  src/learn/features.cc
   src/experiment/config.cc
   src/experiment/stats.cc
   src/experiment/replay.cc
@@ -65,6 +67,7 @@ add_library(keepout
   src/experiment/runner.cc
   src/experiment/oracle.cc
   src/experiment/store.cc
+  src/experiment/store_merge.cc
   src/matrix/matrix.cc
   src/render/canvas.cc
   src/render/draw.cc
@@ -214,6 +217,9 @@ add_executable(keepout_tests
   src/experiment/report_game_test.cc
   src/experiment/golden_test.cc
   src/cli/cli_test.cc
+  src/cli/cli_experiment_test.cc
+  src/cli/cli_render_test.cc
+  src/cli/cli_robot_test.cc
   src/cli/hostile_test.cc
   src/robot/nxt_test.cc
   src/robot/robot_test.cc
@@ -229,7 +235,7 @@ if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()
 if(KEEPOUT_HAVE_OPENCV)
-  target_sources(keepout_tests PRIVATE src/vision/vision_test.cc src/robot/loop_test.cc)
+  target_sources(keepout_tests PRIVATE src/vision/vision_test.cc src/robot/loop_test.cc src/robot/loop_config_test.cc)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_OPENCV)
   target_link_libraries(keepout_tests PRIVATE keepout_vision)
   add_dependencies(keepout_tests keepout_robot_cli)

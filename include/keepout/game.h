@@ -170,7 +170,9 @@ enum class EvalPolicy : std::uint8_t { kSample, kGreedy };
 inline constexpr Name<EvalPolicy> kEvalPolicyNames[] = {{"sample", EvalPolicy::kSample}, {"greedy", EvalPolicy::kGreedy}};
 std::string_view to_string(EvalPolicy e);
 
-// what an agent is told at a decision
+// what an agent is told at a decision. A view: nav_points points into the
+// Env (or Trial) that made it and is valid until its next step or reset; an
+// agent that keeps the points copies them
 struct Observation {
   int agent = 0;  // index of the agent's robot in the world
   Role role = Role::kAttacker;

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -49,6 +50,11 @@ inline std::string slurp(const fs::path& path) {
 // per process, so that two test runs at once (release and sanitizer, or two checkouts) never share a file
 inline fs::path temp(const std::string& name) {
   return fs::path(::testing::TempDir()) / (std::to_string(getpid()) + "_" + name);
+}
+
+// ffmpeg and ffprobe on the PATH (MP4 output; scripts/setup.sh installs them)
+inline bool has_ffmpeg() {
+  return std::system("command -v ffmpeg >/dev/null 2>&1 && command -v ffprobe >/dev/null 2>&1") == 0;
 }
 
 }  // namespace keepout_cli_test

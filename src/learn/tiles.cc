@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 
 #include "keepout/learn.h"  // KeepoutTiles, the feature map
+#include "tile_math.h"
 #include "tiles_reference.h"
 
 namespace keepout {
@@ -91,92 +92,10 @@ struct IhtAccess {
   }
 };
 
+
 namespace {
 
-constexpr std::uint64_t kMul = 0x9e3779b97f4a7c15ULL;
-
-// the hash of a tuple: each coordinate times its own odd constant, summed
-// (independent multiplies, no dependency chain), then one avalanche. Two
-// tuples collide before the avalanche only if sum (c_i - c'_i) K_i = 0 mod 2^64
-constexpr std::uint64_t position_key(std::size_t i) {
-  std::uint64_t z = 0x9e3779b97f4a7c15ULL * (i + 1);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return (z ^ (z >> 31)) | 1;
-}
-constexpr auto kPositionKeys = [] {
-  std::array<std::uint64_t, kMaxTileCoords> k{};
-  for (std::size_t i = 0; i < k.size(); ++i) k[i] = position_key(i);
-  return k;
-}();
-constexpr std::uint64_t hash_finish(std::uint64_t h) {
-  h ^= h >> 31;
-  h *= 0xbf58476d1ce4e5b9ULL;
-  h ^= h >> 29;
-  h *= kMul;
-  return h ^ (h >> 32);
-}
-constexpr std::uint64_t kHashSeed = 0x243f6a8885a308d3ULL;
-// the IndexHashTable's lighter finish: one multiply and a fold. A bijection of
-// the sum, like hash_finish, so tuples collide no more often; enough to spread
-// the slots, and the fall-back indices of a full table take its top bits
-constexpr std::uint64_t iht_finish(std::uint64_t h) {
-  h *= kMul;
-  return h ^ (h >> 29);
-}
-std::uint64_t coords_sum(std::span<const std::int64_t> coords) {
-  std::uint64_t h = kHashSeed + coords.size();
-  for (std::size_t i = 0; i < coords.size(); ++i) h += static_cast<std::uint64_t>(coords[i]) * kPositionKeys[i];
-  return h;
-}
-
-// Python's // and % for a positive divisor; a shift when n is a power of two
-// (the usual tiling counts), where >> of a signed value floors
-constexpr std::int64_t floor_div(std::int64_t a, std::int64_t n) {
-  if ((n & (n - 1)) == 0) return a >> std::countr_zero(static_cast<std::uint64_t>(n));
-  const std::int64_t q = a / n;
-  return (a % n != 0 && a < 0) ? q - 1 : q;
-}
-constexpr std::int64_t floor_mod(std::int64_t a, std::int64_t n) {
-  if ((n & (n - 1)) == 0) return a & (n - 1);
-  const std::int64_t r = a % n;
-  return r < 0 ? r + n : r;
-}
-// floor_mod without a division for the common case of a within one width
-constexpr std::int64_t wrap_mod(std::int64_t a, std::int64_t w) {
-  if (a >= 0 && a < w) return a;
-  if (a < 0 && a >= -w) return a + w;
-  return floor_mod(a, w);
-}
-
-[[noreturn, gnu::noinline, gnu::cold]] void bad_float(double x, std::size_t i) {
-  throw std::invalid_argument(fmt::format(
-      "tiles: float input {} scaled by the tiling count is {}; expected a finite number below 2^52", i, x));
-}
-
-// floor(x) as an integer, exactly, without libm (the default x86-64 build has
-// no SSE4.1 round instruction); inputs whose floor is not a safe integer are
-// refused rather than turned into garbage indices
-[[gnu::always_inline]] inline std::int64_t floor_int(double x, std::size_t i) {
-  if (!(std::abs(x) < 0x1p52)) [[unlikely]]
-    bad_float(x, i);
-  const auto v = static_cast<std::int64_t>(x);  // truncates toward zero
-  return v - static_cast<std::int64_t>(static_cast<double>(v) > x);
-}
-
-[[noreturn, gnu::noinline, gnu::cold]] void bad_sizes(int num_tilings, std::size_t floats, std::size_t ints) {
-  if (num_tilings < 1) throw std::invalid_argument("tiles: num_tilings must be at least 1");
-  if (1 + floats + ints > static_cast<std::size_t>(kMaxTileCoords))
-    throw std::invalid_argument(
-        fmt::format("tiles: at most {} floats and ints together", kMaxTileCoords - 1));
-  throw std::invalid_argument("tiles: out must hold num_tilings indices");
-}
-
-inline void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, std::span<std::uint32_t> out) {
-  if (num_tilings < 1 || 1 + floats + ints > static_cast<std::size_t>(kMaxTileCoords) ||
-      out.size() != static_cast<std::size_t>(num_tilings)) [[unlikely]]
-    bad_sizes(num_tilings, floats, ints);
-}
+using namespace tile_math;
 
 // --- power-of-two tilings: all tilings at once --------------------------------
 //
@@ -189,8 +108,6 @@ inline void check_sizes(int num_tilings, std::size_t floats, std::size_t ints, s
 // per float a value added in the tilings where it carries: the inner loop is
 // an add and a mask, with no multiply, over all tilings (docs/PERFORMANCE.md).
 
-constexpr int kMaxShift = 6;  // up to 64 tilings on this path
-constexpr int kMaxFastTilings = 1 << kMaxShift;
 
 // t K_0 + sum_{i < k} A_{t,i} K_{i+1}: the tiling's own term and tiles()'s
 // whole-tile offsets, hashed; [kMaxShift + 1] holds t K_0 alone (tileswrap)
@@ -430,59 +347,7 @@ void with_tilings(int n, F&& f) {
   }
 }
 
-bool fast_path(int num_tilings) {
-  return num_tilings >= 1 && num_tilings <= kMaxFastTilings && (num_tilings & (num_tilings - 1)) == 0;
-}
 
-// --- the reference path: any number of tilings, one tuple at a time ------------
-//
-// tiles3's Python, written out: each tiling's coordinates, then one look-up.
-// The public functions take it when the tiling count is not a power of two up
-// to 64; tiles_test checks on random inputs that the fast path agrees with it.
-
-// tiles3's coordinates of one tiling, into c (without the ints); returns the count
-int tiling_coords(int tiling, int num_tilings, std::span<const std::int64_t> q,
-                  std::span<const int> wrap, std::int64_t* c) {
-  int n = 0;
-  c[n++] = tiling;
-  std::int64_t b = tiling;
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    const int width = i < wrap.size() ? wrap[i] : 0;
-    if (wrap.empty()) {
-      c[n++] = floor_div(q[i] + b, num_tilings);  // tiles()
-    } else {
-      const std::int64_t v = floor_div(q[i] + floor_mod(b, num_tilings), num_tilings);  // tileswrap()
-      c[n++] = width != 0 ? floor_mod(v, width) : v;
-    }
-    b += 2 * tiling;
-  }
-  return n;
-}
-
-template <class Index>
-void code(int num_tilings, std::span<const double> floats, std::span<const int> wrap,
-          std::span<const std::int64_t> ints, std::span<std::uint32_t> out, Index&& index) {
-  std::array<std::int64_t, kMaxTileCoords> q;
-  for (std::size_t i = 0; i < floats.size(); ++i) q[i] = floor_int(floats[i] * num_tilings, i);
-  std::array<std::int64_t, kMaxTileCoords> c;
-  for (int t = 0; t < num_tilings; ++t) {
-    int n = tiling_coords(t, num_tilings, std::span(q.data(), floats.size()), wrap, c.data());
-    for (std::int64_t v : ints) c[static_cast<std::size_t>(n++)] = v;
-    out[static_cast<std::size_t>(t)] = index(std::span<const std::int64_t>(c.data(), static_cast<std::size_t>(n)));
-  }
-}
-
-// tileswrap zips floats with widths: a missing width means no wrap
-std::array<int, kMaxTileCoords> zip_widths(std::span<const double> floats, std::span<const int> wrap_widths) {
-  std::array<int, kMaxTileCoords> w{};
-  const std::size_t n = std::min(wrap_widths.size(), floats.size());
-  for (std::size_t i = 0; i < n; ++i) {
-    if (wrap_widths[i] < 0)
-      throw std::invalid_argument(fmt::format("tiles: wrap width {} is {}; expected 0 (no wrap) or more", i, wrap_widths[i]));
-    w[i] = wrap_widths[i];
-  }
-  return w;
-}
 
 // the fast path of tiles/tiles_wrap/tiles_hashed; widths null for tiles();
 // body(h, in, std::integral_constant<int, N>{}) with hash_finish(h[t]) the hash of tiling t's tuple
@@ -567,38 +432,6 @@ std::optional<std::uint32_t> IndexHashTable::find(std::span<const std::int64_t> 
   return std::nullopt;
 }
 
-namespace tiles_reference {
-
-void tiles(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
-           std::span<const std::int64_t> ints, std::span<std::uint32_t> out) {
-  check_sizes(num_tilings, floats.size(), ints.size(), out);
-  code(num_tilings, floats, {}, ints, out, [&](auto c) { return iht.index(c); });
-}
-
-void tiles_wrap(IndexHashTable& iht, int num_tilings, std::span<const double> floats,
-                std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
-                std::span<std::uint32_t> out) {
-  check_sizes(num_tilings, floats.size(), ints.size(), out);
-  const auto w = zip_widths(floats, wrap_widths);
-  // never empty: an empty span is how code() tells tiles() from tileswrap()
-  const std::span<const int> widths(w.data(), std::max<std::size_t>(floats.size(), 1));
-  code(num_tilings, floats, widths, ints, out, [&](auto c) { return iht.index(c); });
-}
-
-void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> floats,
-                  std::span<const int> wrap_widths, std::span<const std::int64_t> ints,
-                  std::span<std::uint32_t> out) {
-  if (size == 0) throw std::invalid_argument("tiles_hashed: size must be positive");
-  check_sizes(num_tilings, floats.size(), ints.size(), out);
-  std::array<int, kMaxTileCoords> w{};
-  if (!wrap_widths.empty()) w = zip_widths(floats, wrap_widths);
-  const std::span<const int> widths =
-      wrap_widths.empty() ? std::span<const int>{}
-                          : std::span<const int>(w.data(), std::max<std::size_t>(floats.size(), 1));
-  code(num_tilings, floats, widths, ints, out, [&](auto c) { return reduce(hash_coords(c), size); });
-}
-
-}  // namespace tiles_reference
 
 // --- the public functions: the fast path, or the reference -------------------
 
@@ -642,89 +475,7 @@ void tiles_hashed(std::uint32_t size, int num_tilings, std::span<const double> f
             });
 }
 
-// --- Keepout feature map -----------------------------------------------------
-
-void validate(const TileConfig& c) {
-  auto fail = [](std::string_view key, std::string_view allowed) {
-    throw InvalidConfig(std::string(key), std::string(allowed));
-  };
-  if (c.tilings < 1 || c.tilings > 64) fail("tiles.tilings", "must be in [1, 64]");
-  if (!(c.distance_width_mm > 0.0) || !std::isfinite(c.distance_width_mm))
-    fail("tiles.distance_width_mm", "must be a positive number");
-  if (!(c.speed_width_mm_s > 0.0) || !std::isfinite(c.speed_width_mm_s))
-    fail("tiles.speed_width_mm_s", "must be a positive number");
-  const double per_turn = 360.0 / c.angle_width_deg;
-  if (!(c.angle_width_deg > 0.0) || std::abs(per_turn - std::round(per_turn)) > 1e-9)
-    fail("tiles.angle_width_deg", "must divide 360 (angles wrap round)");
-  // a learner holds a few vectors of memory_size doubles: 2^26 of them are 512 MiB each
-  if (c.memory_size < 64 || c.memory_size > (1u << 26))
-    fail("tiles.memory_size", "must be in [64, 67108864] (2^26: a learner keeps several vectors of this many doubles)");
-}
-
-KeepoutTiles::KeepoutTiles(const TileConfig& cfg, int actions, int mate_features)
-    : cfg_(cfg), actions_(actions), inputs_(kNumFeatures + mate_features) {
-  validate(cfg_);
-  if (mate_features != 0 && mate_features != kMateFeatures)
-    throw std::invalid_argument(fmt::format("KeepoutTiles: {} or 0 team-mate features", kMateFeatures));
-  const double angle = deg_to_rad(cfg_.angle_width_deg);
-  const int per_turn = static_cast<int>(std::lround(360.0 / cfg_.angle_width_deg));
-  for (int f = 0; f < inputs_; ++f) {
-    bool is_angle, is_speed;
-    if (f < kNumFeatures) {
-      is_angle = f == kSeparation || f == kAttackerHeading || f == kDefenderHeading;
-      is_speed = f == kAttackerSpeed || f == kDefenderSpeed;
-    } else {
-      const int m = f - kNumFeatures;
-      is_angle = m == kMateAngle || m == kMateHeading;
-      is_speed = m == kMateSpeed;
-    }
-    const double width = is_angle ? angle : is_speed ? cfg_.speed_width_mm_s : cfg_.distance_width_mm;
-    inv_width_[static_cast<std::size_t>(f)] = 1.0 / width;
-    wrap_[static_cast<std::size_t>(f)] = is_angle ? per_turn : 0;
-  }
-  if (cfg_.mode == TileMode::kIht) iht_.emplace(cfg_.memory_size);
-}
-
-void KeepoutTiles::encode(const Features& f, std::span<std::uint32_t> out) { encode(f, {}, out); }
-
-void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::span<std::uint32_t> out) {
-  if (out.size() != static_cast<std::size_t>(actions_ * cfg_.tilings))
-    throw std::invalid_argument("KeepoutTiles::encode: out must hold actions * tilings indices");
-  if (static_cast<int>(mate.size()) != inputs_ - kNumFeatures)
-    throw std::invalid_argument(fmt::format("KeepoutTiles::encode: {} team-mate features given, {} expected",
-                                            mate.size(), inputs_ - kNumFeatures));
-  std::array<double, kMaxKeepoutInputs> x;
-  std::copy(f.begin(), f.end(), x.begin());
-  if (!mate.empty()) std::copy(mate.begin(), mate.end(), x.begin() + kNumFeatures);
-  if (fast_path(cfg_.tilings))
-    encode_fast(x, out);
-  else
-    encode_reference(x, out);
-}
-
-// tiles3's calls on the scaled features: in IHT mode K calls of tileswrap, one
-// an action (with the action as the int); in fast mode the state's tuple of each
-// tiling hashed to one of memory_size / K blocks, and action a the a-th in it
-void KeepoutTiles::encode_reference(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out) {
-  const auto n = static_cast<std::size_t>(cfg_.tilings);
-  const auto inputs = static_cast<std::size_t>(inputs_);
-  std::array<double, kMaxKeepoutInputs> scaled;
-  for (std::size_t i = 0; i < inputs; ++i) scaled[i] = x[i] * inv_width_[i];
-  const std::span<const double> xs(scaled.data(), inputs);
-  const std::span<const int> ws(wrap_.data(), inputs);
-  if (iht_) {
-    for (int a = 0; a < actions_; ++a) {
-      const std::array<std::int64_t, 1> action = {a};
-      tiles_reference::tiles_wrap(*iht_, cfg_.tilings, xs, ws, action, out.subspan(static_cast<std::size_t>(a) * n, n));
-    }
-    return;
-  }
-  const auto k = static_cast<std::uint32_t>(actions_);
-  std::array<std::uint32_t, 64> block;
-  tiles_reference::tiles_hashed(cfg_.memory_size / k, cfg_.tilings, xs, ws, {}, std::span(block.data(), n));
-  for (std::uint32_t a = 0; a < k; ++a)
-    for (std::size_t t = 0; t < n; ++t) out[a * n + t] = block[t] * k + a;
-}
+// --- Keepout feature map: its fast path (the rest is features.cc) ----------
 
 // the same indices, all tilings at once (power-of-two tiling counts)
 void KeepoutTiles::encode_fast(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out) {

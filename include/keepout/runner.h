@@ -1,0 +1,143 @@
+// experiment's runner: an experiment planned from its config (cells, runs,
+// seeds), each run executed from scratch, the plan run on a thread pool into a
+// ResultStore (store.h), and the per-cell summaries. Deterministic: a run's
+// results depend on its cell's config and its seed, not on the threads.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <span>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "keepout/config.h"
+#include "keepout/stats.h"
+
+namespace keepout {
+
+class ResultStore;
+
+// --- experiments -------------------------------------------------------------
+
+// "attacker:defender" as its two agent names. Either may be ckpt:PATH: a
+// defender checkpoint starts at ":ckpt:" ("random:ckpt:d.ckpt",
+// "ckpt:a.ckpt:ckpt:d.ckpt"); else an attacker checkpoint ends at the last
+// colon ("ckpt:a.ckpt:random"); an attacker fixed:K at the colon after K
+// ("fixed:3:random"); else the first colon splits. Throws
+// std::invalid_argument when a name is empty or there is no colon.
+std::pair<std::string, std::string> split_pairing(std::string_view pairing);
+
+// one pairing under one protocol at one grid point: the unit results are grouped by
+struct Cell {
+  int index = 0;
+  std::string attacker;
+  std::string defender;
+  Protocol protocol = Protocol::kOnline;
+  std::vector<std::string> grid;  // "key=value" for each sweep axis
+  Config config;                  // with the grid point applied
+};
+
+// one independent run of a cell
+struct RunSpec {
+  int index = 0;  // position in the plan: its seed is derive_seed(experiment seed, index)
+  int cell = 0;
+  int seed_index = 0;
+  std::uint64_t seed = 0;
+};
+
+struct Plan {
+  std::string name;
+  bool quick = false;
+  int seeds = 0, trials = 0, train_trials = 0, eval_trials = 0, block = 0;
+  std::vector<Cell> cells;
+  std::vector<RunSpec> runs;  // cell-major, seed-minor
+  std::string config_toml;    // the full effective config, for the record
+  // --shard i/N: this plan runs and stores only shard i of N, the runs whose
+  // index is i mod N (interleaved, so that every shard gets a share of every
+  // cell's cost); the shards' databases are merged by ResultStore::merge
+  int shard = 0, shards = 1;
+  bool in_shard(const RunSpec& r) const { return r.index % shards == shard; }
+};
+
+// "i/N" with 0 <= i < N as the shard (i, N); throws std::invalid_argument saying what is wrong
+std::pair<int, int> parse_shard(std::string_view text);
+
+// expands the experiment of `builder` (pairings x protocols x grid x seeds);
+// every grid point's config is built, so a bad point fails before anything runs
+Plan plan_experiment(const ConfigBuilder& builder, bool quick);
+
+struct Block {
+  std::string phase;  // "online", "train" or "eval"
+  int index = 0;
+  int first_trial = 0;
+  WinTable table;
+  // summed over the block's trials and over the team's agents (team_return)
+  double attacker_return = 0.0;
+  double defender_return = 0.0;
+};
+
+struct RunResult {
+  int run = -1;
+  WinTable counted;  // the trials the protocol counts (online: all; train-eval: eval)
+  double attacker_return = 0.0;
+  double defender_return = 0.0;
+  std::vector<Block> blocks;
+};
+
+// one run, from scratch; deterministic in (cell config, run seed). With
+// `stop`: once *stop is true the run gives up at its next trial, throwing an
+// exception of the runner's own that run_experiment catches
+RunResult execute_run(const Plan& plan, const RunSpec& run);
+RunResult execute_run(const Plan& plan, const RunSpec& run, const std::atomic<bool>* stop);
+
+struct Progress {
+  int done = 0;   // runs finished, those kept from before included
+  int total = 0;  // runs of the plan (of its shard)
+  int kept = 0;   // runs found finished in the database when it started
+  std::int64_t trials = 0;  // trials played since it started
+  double seconds = 0.0;     // since it started
+  // the work, in the trials each run plays by the plan: runs cost what their
+  // protocol makes them play (train-eval runs a hundred times an online one's)
+  std::int64_t work_done = 0, work_total = 0, work_kept = 0;
+  // seconds to go: the time so far per trial of work done since the start,
+  // times the trials of work left; 0 before the first run ends
+  double eta_seconds() const;
+};
+// the trials a run plays: online, trials; train-eval, the learning trials and
+// the frozen ones twice (the counted policy and the other)
+std::int64_t planned_trials(const Plan& plan, const RunSpec& run);
+
+// runs the plan's unfinished runs on `threads` threads (0: all cores), saving
+// each as it finishes; returns every run's result, in plan order. `store` may
+// be null (nothing is kept); it is read and written on the calling thread
+// only, and `progress` is called there, after each run is saved. The first
+// failure on any thread (a run, the store, the progress callback) stops every
+// worker at its next trial, and the exception leaves once they have stopped;
+// the runs saved before it stay saved.
+std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
+                                      std::int64_t experiment,
+                                      const std::function<void(const Progress&)>& progress = {});
+
+// per-cell summary: mean of the runs' attacker win fractions with its t
+// interval, and the pooled Wilson interval
+struct CellSummary {
+  const Cell* cell = nullptr;
+  MeanInterval attacker;
+  Interval pooled;
+  WinTable total;
+  double report = std::numeric_limits<double>::quiet_NaN();  // the report's figure, if any
+  double z = 0.0;  // (ours - report) / combined standard error
+  // train-eval cells with a learner: the same frozen learners under the other
+  // evaluation policy (other_evaluation of the cell's); n = 0 when not played
+  MeanInterval other_evaluation;
+};
+// the evaluation policy that is not e, and the name of the phase it is played in
+EvalPolicy other_evaluation(EvalPolicy e);
+std::string eval_phase(EvalPolicy e);
+std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results);
+
+}  // namespace keepout
