@@ -181,7 +181,7 @@ AgentName parse_agent_name(std::string_view name, int actions);
 
 // an agent by name for `role`; learners take their settings from cfg. Throws
 // std::invalid_argument listing the known names. ckpt: is handled by callers
-// that read files (see experiment.h: load_agent).
+// that read files (see match.h: load_agent).
 std::unique_ptr<Agent> make_agent(std::string_view name, Role role, const LearnConfig& cfg,
                                   int actions, std::uint64_t seed);
 // with default learning settings and K = 7

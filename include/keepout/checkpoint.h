@@ -29,6 +29,7 @@ namespace keepout {
 constexpr std::uint32_t kCheckpointVersion = 5;
 std::string encode_checkpoint(const LearningAgent& agent);
 
+// a decoded checkpoint: owns the agent it holds
 struct Checkpoint {
   std::unique_ptr<LearningAgent> agent;  // frozen; unfreeze to go on learning
   std::uint64_t config_hash = 0;

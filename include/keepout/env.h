@@ -32,6 +32,8 @@ struct Action {
   static constexpr Action free(Vec2 p) { return {Agent::kFree, p}; }
 };
 
+// One game being played: owns its world, its observations and its scratch; a
+// value (copies are independent). Not thread-safe: one thread an Env.
 class Env {
  public:
   // validates cfg (std::invalid_argument naming the key)

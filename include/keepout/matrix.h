@@ -41,6 +41,8 @@ struct MatrixLearnerConfig {
 MatrixLearnerConfig default_matrix_config(std::string_view kind);
 std::span<const std::string_view> matrix_learner_names();
 
+// one player of a repeated matrix game; owns its strategy and its generator;
+// one thread a learner
 class MatrixLearner {
  public:
   virtual ~MatrixLearner() = default;

@@ -25,6 +25,9 @@ struct PlanScratch {
   std::uint32_t generation = 0;
 };
 
+// The obstacles' occupancy grid of one SimConfig, built once and immutable
+// after: shared by the copies of an Env and safe to read from many threads
+// (each brings its own PlanScratch).
 class Planner {
  public:
   explicit Planner(const SimConfig& cfg);

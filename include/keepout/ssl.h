@@ -108,6 +108,7 @@ struct Endpoint {
 // throws std::invalid_argument saying what is wrong
 Endpoint parse_endpoint(std::string_view text);
 
+// Owns one UDP socket (closed with it; movable, not copyable); one thread a socket
 class UdpSocket {
  public:
   // a socket for sending only
@@ -244,6 +245,8 @@ inline constexpr Name<Refusal> kRefusalNames[] = {
     {"a robot not finite", Refusal::kRobotNotFinite},
     {"robot off the field (left out)", Refusal::kRobotOffField}};
 
+// What of SSL-Vision's input may be used (times, cameras, finite robots) and
+// the session clock it gives; owns its counts; one thread (the rig's)
 class VisionGate {
  public:
   explicit VisionGate(VisionGateConfig c = {}) : c_(c) {}

@@ -1,6 +1,6 @@
 // tiles: tile coding (CMAC), compatible with Sutton's tiles3. Part of the
 // learn module, and knows nothing of the game (the Keepout feature map,
-// KeepoutTiles, is in learn.h).
+// KeepoutTiles, is in features.h).
 #pragma once
 
 #include <cstdint>

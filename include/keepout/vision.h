@@ -143,6 +143,8 @@ struct MarkerPose {
   bool hidden = false;  // fully covered this frame (a hand, another robot)
 };
 
+// Renders marker poses into frames, with its own seeded noise (Rng): the same
+// poses and seed, the same pixels. Owns its images; one thread a camera
 class SyntheticCamera {
  public:
   SyntheticCamera(const CameraConfig& c, double field_w_mm, double field_h_mm);
