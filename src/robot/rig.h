@@ -11,6 +11,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -37,7 +38,7 @@ struct RigCounts {
   long frames = 0;  // frames (or detection packets) tracked
   long sent = 0;    // telegrams or packets sent
   long refused = 0;  // input refused as implausible (datagrams), and why the last was
-  std::string last_refusal;
+  std::string_view last_refusal;  // a name of static storage (ssl::kRefusalNames): counts() allocates nothing
   // ssl: frames refused, robots left out (off the field), clock resyncs (SessionResult's vision_*)
   long refused_frames = 0, left_out_robots = 0, resyncs = 0;
   // a simulated world, against its truth (SessionResult's); NaN elsewhere

@@ -85,7 +85,7 @@ class Session {
   double t_ = 0.0;  // session time of the last frame
   bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
   long logged_refused_ = 0;    // the rig's refused input, as far as the log has it
-  std::string logged_why_;
+  std::string_view logged_why_;  // RigCounts::last_refusal: static storage
   // the next trial's start positions, drawn from the start stream exactly as
   // Env::reset draws them (with observation errors it also draws its
   // errors' generator), so that trial k starts where keepout play's trial k
@@ -187,13 +187,13 @@ bool Session::next_frame() {
   const bool more = rig_->next(t_);
   // input the rig refused: a line of the log while there are up to 20, then
   // one a thousand, and one whenever the reason changes
-  if (RigCounts c = rig_->counts(); c.refused > logged_refused_) {
+  if (const RigCounts c = rig_->counts(); c.refused > logged_refused_) {
     const long r = c.refused;
-    std::string why = std::move(c.last_refusal);
+    const std::string_view why = c.last_refusal;
     if (r <= 20 || r / 1000 > logged_refused_ / 1000 || why != logged_why_)
       log({{"event", "input_refused"}, {"t", t_}, {"why", why}, {"refused_so_far", r}});
     logged_refused_ = r;
-    logged_why_ = std::move(why);
+    logged_why_ = why;
   }
   if (!more) {
     source_ended_ = true;
