@@ -59,6 +59,8 @@ add_library(keepout
   src/learn/tiles.cc
   src/learn/tiles_reference.cc
   src/learn/features.cc
+  src/learn/deep.cc
+  src/learn/checkpoint_frame.cc
   src/experiment/config.cc
   src/experiment/stats.cc
   src/experiment/replay.cc
@@ -208,6 +210,7 @@ add_executable(keepout_tests
   src/learn/learners_test.cc
   src/learn/learning_test.cc
   src/learn/cooperation_test.cc
+  src/learn/deep_test.cc
   src/matrix/matrix_test.cc
   src/render/render_test.cc
   src/experiment/config_test.cc
@@ -272,10 +275,11 @@ if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
   target_link_libraries(keepout_python PRIVATE keepout)
   set_target_properties(keepout_python PROPERTIES OUTPUT_NAME _keepout
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/keepout)
-  file(GLOB KEEPOUT_PY_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/python/keepout/*.py)
-  foreach(f ${KEEPOUT_PY_FILES})
-    get_filename_component(name ${f} NAME)
-    configure_file(${f} ${CMAKE_BINARY_DIR}/python/keepout/${name} COPYONLY)
+  # the package and its subpackages (keepout.deep)
+  file(GLOB_RECURSE KEEPOUT_PY_FILES CONFIGURE_DEPENDS RELATIVE ${CMAKE_SOURCE_DIR}/python/keepout
+       ${CMAKE_SOURCE_DIR}/python/keepout/*.py)
+  foreach(name ${KEEPOUT_PY_FILES})
+    configure_file(${CMAKE_SOURCE_DIR}/python/keepout/${name} ${CMAKE_BINARY_DIR}/python/keepout/${name} COPYONLY)
   endforeach()
   configure_file(${CMAKE_SOURCE_DIR}/python/setup.py ${CMAKE_BINARY_DIR}/python/setup.py COPYONLY)
   add_test(NAME Python.pytest

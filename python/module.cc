@@ -16,6 +16,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <fmt/format.h>
@@ -280,8 +281,16 @@ class PyEnv {
 // gymnasium's vector environments do
 class VectorEnv {
  public:
-  VectorEnv(const Config& cfg, int n, const std::string& obs_type, int max_cycles)
-      : kind_(obs_kind(obs_type)), agents_(cfg.game.attackers + cfg.game.defenders) {
+  // opponents: empty, or a name per robot: "" for a robot the caller drives,
+  // else a keepout agent that plays it, frozen (random, still, fixed:K,
+  // heuristic, ckpt:PATH), one for each game. same_step: a game that ends is
+  // reset in the step that ends it (its start observed at once; rewards and
+  // terminated report the end), not at the next.
+  VectorEnv(const Config& cfg, int n, const std::string& obs_type, int max_cycles,
+            std::vector<std::string> opponents, bool same_step)
+      : cfg_(cfg), kind_(obs_kind(obs_type)), agents_(cfg.game.attackers + cfg.game.defenders),
+        opponents_(std::move(opponents)), same_step_(same_step) {
+    check_opponents();
     Env proto(cfg.game);
     proto.set_max_decisions(max_cycles);
     for (int i = 0; i < agents_; ++i) width_ = std::max(width_, obs_size(cfg.game, kind_, proto.role(i)));
@@ -295,6 +304,7 @@ class VectorEnv {
     rngs_.assign(static_cast<std::size_t>(n), Rng(1));
     needs_reset_.assign(static_cast<std::size_t>(n), true);
     actions_.resize(static_cast<std::size_t>(agents_));
+    players_.resize(static_cast<std::size_t>(n));
   }
 
   int num_envs() const { return static_cast<int>(envs_.size()); }
@@ -308,6 +318,18 @@ class VectorEnv {
     auto o = obs.mutable_unchecked<3>();
     py::gil_scoped_release unlocked;
     for (std::size_t e = 0; e < envs_.size(); ++e) {
+      // game e's opponents seeded from its seed, as keepout play seeds a match's agents
+      if (!opponents_.empty()) {
+        players_[e].clear();
+        for (int i = 0; i < agents_; ++i) {
+          const std::string& name = opponents_[static_cast<std::size_t>(i)];
+          const Role role = envs_[e].role(i);
+          const int member = role == Role::kAttacker ? i : i - cfg_.game.attackers;
+          players_[e].push_back(name.empty() ? nullptr
+                                             : load_agent(name, role, cfg_,
+                                                          match_agent_seed(derive_seed(seed, e), role, member), false));
+        }
+      }
       rngs_[e] = Rng(derive_seed(derive_seed(seed, e), 0));
       envs_[e].reset(rngs_[e]);
       needs_reset_[e] = false;
@@ -336,7 +358,7 @@ class VectorEnv {
     const int k = envs_[0].config().actions.count;
     for (py::ssize_t e = 0; e < num_envs(); ++e)
       for (int i = 0; i < agents_; ++i)
-        if (a(e, i) < Agent::kStay || a(e, i) >= k)
+        if (!opponent(i) && (a(e, i) < Agent::kStay || a(e, i) >= k))
           throw std::invalid_argument(fmt::format("actions[{}, {}] = {}: expected an action in [0, {}) or -1 (stay)", e, i, a(e, i), k));
     py::gil_scoped_release unlocked;
     for (std::size_t e = 0; e < envs_.size(); ++e) {
@@ -348,12 +370,26 @@ class VectorEnv {
         for (int i = 0; i < agents_; ++i) r(ei, i) = 0.0;
         te(ei) = tr(ei) = false;
       } else {
-        for (int i = 0; i < agents_; ++i) actions_[static_cast<std::size_t>(i)] = Action::discrete(a(ei, i));
+        const bool first = env.result().decisions == 0;
+        for (int i = 0; i < agents_; ++i) {
+          Agent* player = opponent(i) ? players_[e][static_cast<std::size_t>(i)].get() : nullptr;
+          actions_[static_cast<std::size_t>(i)] =
+              player == nullptr ? Action::discrete(a(ei, i))
+              : env.in_play(i)  ? Trial::decide(*player, env, i, first)
+                                : Action::discrete(Agent::kStay);
+        }
         env.step(actions_);
         for (int i = 0; i < agents_; ++i) r(ei, i) = env.reward(i);
         te(ei) = env.terminated();
         tr(ei) = env.truncated() && !env.terminated();
         needs_reset_[e] = env.over();
+        if (env.over())
+          for (int i = 0; i < agents_; ++i)
+            if (opponent(i)) players_[e][static_cast<std::size_t>(i)]->end(env.reward(i), env.observation(i));
+        if (env.over() && same_step_) {
+          env.reset(rngs_[e]);
+          needs_reset_[e] = false;
+        }
       }
       write(e, &o(ei, 0, 0));
     }
@@ -367,15 +403,36 @@ class VectorEnv {
     if (!ok) throw std::invalid_argument(fmt::format("{}: wrong shape", name));
     if (!(a.flags() & py::array::c_style)) throw std::invalid_argument(fmt::format("{}: expected a C-contiguous array", name));
   }
+  bool opponent(int i) const { return !opponents_.empty() && !opponents_[static_cast<std::size_t>(i)].empty(); }
+  // opponents play frozen: a fresh learner in each game would be num_envs learners
+  void check_opponents() const {
+    if (opponents_.empty()) return;
+    if (static_cast<int>(opponents_.size()) != agents_)
+      throw std::invalid_argument(fmt::format("opponents: {} names for {} robots", opponents_.size(), agents_));
+    for (int i = 0; i < agents_; ++i) {
+      const std::string& name = opponents_[static_cast<std::size_t>(i)];
+      if (name.empty()) continue;
+      const AgentName a = parse_agent_name(name, cfg_.game.actions.count);
+      if (a.learner_kind())
+        throw std::invalid_argument(fmt::format(
+            "opponent '{}' (robot {}): an opponent plays frozen, one in each game; expected random, still, fixed:K, "
+            "heuristic or ckpt:PATH (a fresh {} would be num_envs learners)", name, i, name));
+      if (a.kind == AgentName::Kind::kCheckpoint) (void)load_agent(name, i < cfg_.game.attackers ? Role::kAttacker : Role::kDefender, cfg_, 0, false);
+    }
+  }
   void write(std::size_t e, double* out) const {
     std::fill(out, out + static_cast<std::ptrdiff_t>(agents_) * width_, 0.0);
     for (int i = 0; i < agents_; ++i) write_obs(envs_[e], kind_, i, out + static_cast<std::ptrdiff_t>(i) * width_);
   }
 
+  Config cfg_;
   ObsKind kind_;
   int agents_;
+  std::vector<std::string> opponents_;
+  bool same_step_ = false;
   int width_ = 0;
   std::vector<Env> envs_;
+  std::vector<std::vector<std::unique_ptr<Agent>>> players_;  // per game, per robot: its opponent or null
   std::vector<Rng> rngs_;
   std::vector<bool> needs_reset_;
   std::vector<Action> actions_;
@@ -537,6 +594,9 @@ PYBIND11_MODULE(_keepout, m) {
         const Vec2 t = c.game.sim.target();
         return std::array<double, 2>{t.x, t.y};
       })
+      .def_property_readonly("max_speed_mm_s", [](const Config& c) {
+        return std::array<double, 2>{c.game.sim.attacker.max_speed_mm_s, c.game.sim.defender.max_speed_mm_s};
+      }, "the attacker's and the defender's top speeds (attacker.max_speed_mm_s, defender.max_speed_mm_s)")
       .def_property_readonly("tick_s", [](const Config& c) { return c.game.sim.tick_s; })
       .def_property_readonly("decision_period_s", [](const Config& c) { return c.game.sim.decision_period_s; })
       .def_property_readonly("time_limit_s", [](const Config& c) { return c.game.sim.time_limit_s; })
@@ -586,10 +646,12 @@ PYBIND11_MODULE(_keepout, m) {
       .def_property_readonly("config", &PyEnv::config);
 
   py::class_<VectorEnv>(m, "VectorEnv", "N games stepped in one call")
-      .def(py::init([](const Config& c, py::object n, const std::string& obs, py::object max_cycles) {
+      .def(py::init([](const Config& c, py::object n, const std::string& obs, py::object max_cycles,
+                       std::vector<std::string> opponents, bool same_step) {
              return std::make_unique<VectorEnv>(c, static_cast<int>(integer(n, "num_envs", 1, INT32_MAX)), obs,
-                                                max_cycles_of(max_cycles));
-           }), py::arg("config"), py::arg("num_envs"), py::arg("obs_type") = "features", py::arg("max_cycles") = 0)
+                                                max_cycles_of(max_cycles), std::move(opponents), same_step);
+           }), py::arg("config"), py::arg("num_envs"), py::arg("obs_type") = "features", py::arg("max_cycles") = 0,
+           py::arg("opponents") = std::vector<std::string>{}, py::arg("same_step") = false)
       .def_property_readonly("num_envs", &VectorEnv::num_envs)
       .def_property_readonly("num_agents", &VectorEnv::agents)
       .def_property_readonly("obs_width", &VectorEnv::width)
@@ -598,6 +660,81 @@ PYBIND11_MODULE(_keepout, m) {
       }, py::arg("seed"), py::arg("obs"))
       .def("step", &VectorEnv::step, py::arg("actions"), py::arg("obs"), py::arg("rewards"), py::arg("terminated"),
            py::arg("truncated"));
+
+  // keepout.deep's networks as keepout checkpoints (deep.h): written here, so the format has one encoder
+  m.def("save_mlp_checkpoint", [](const std::string& path, const Config& cfg, const std::string& role,
+                                  const std::string& algorithm, const std::string& output, double epsilon,
+                                  const std::vector<double>& offset, const std::vector<double>& scale,
+                                  const std::vector<std::tuple<py::array_t<double, py::array::c_style | py::array::forcecast>,
+                                                               py::array_t<double, py::array::c_style | py::array::forcecast>,
+                                                               std::string>>& layers,
+                                  py::object trials) {
+          MlpPolicy p;
+          p.role = role_of(role);
+          p.actions = cfg.game.actions.count;
+          p.algorithm = algorithm;
+          const auto out = value_in(kMlpOutputNames, output);
+          if (!out) throw std::invalid_argument(fmt::format("output \"{}\": expected \"logits\" or \"q-values\"", output));
+          p.output = *out;
+          p.epsilon = epsilon;
+          p.offset = offset;
+          p.scale = scale;
+          for (const auto& [w, b, act] : layers) {
+            MlpLayer l;
+            if (w.ndim() != 2 || b.ndim() != 1) throw std::invalid_argument("layers: expected (weight (out, in), bias (out,), activation)");
+            l.outputs = static_cast<int>(w.shape(0));
+            l.inputs = static_cast<int>(w.shape(1));
+            l.weight.assign(w.data(), w.data() + w.size());
+            l.bias.assign(b.data(), b.data() + b.size());
+            const auto a = value_in(kMlpActivationNames, act);
+            if (!a) throw std::invalid_argument(fmt::format("activation \"{}\": expected none, tanh or relu", act));
+            l.activation = *a;
+            p.layers.push_back(std::move(l));
+          }
+          try {
+            p.validate();
+          } catch (const std::runtime_error& e) {
+            throw std::invalid_argument(e.what());
+          }
+          AtomicFile f(path);
+          f.stream() << encode_mlp_checkpoint(p, static_cast<std::int64_t>(integer(trials, "trials", 0, INT64_MAX)),
+                                              game_text(cfg));
+          f.commit();
+        }, py::arg("path"), py::arg("config"), py::arg("role"), py::arg("algorithm"), py::arg("output"),
+        py::arg("epsilon"), py::arg("offset"), py::arg("scale"), py::arg("layers"), py::arg("trials"),
+        "write a deep policy as a keepout checkpoint (kind mlp) that `keepout play --attacker ckpt:PATH` plays");
+  m.def("mlp_outputs", [](const std::string& path, py::array_t<double, py::array::c_style | py::array::forcecast> obs) {
+          Checkpoint c = read_checkpoint(path);
+          if (!c.deep) throw std::invalid_argument(fmt::format("{}: a {} checkpoint, not a deep policy", path, c.kind()));
+          const MlpPolicy& p = c.deep->policy();
+          if (obs.ndim() != 2 || obs.shape(1) != p.inputs())
+            throw std::invalid_argument(fmt::format("obs: expected shape (n, {}), the network's inputs", p.inputs()));
+          py::array_t<double> out({obs.shape(0), static_cast<py::ssize_t>(p.actions)});
+          std::vector<double> scratch(2 * static_cast<std::size_t>(p.widest()));
+          for (py::ssize_t i = 0; i < obs.shape(0); ++i)
+            p.forward({obs.data(i, 0), static_cast<std::size_t>(p.inputs())},
+                      {out.mutable_data(i, 0), static_cast<std::size_t>(p.actions)}, scratch);
+          return out;
+        }, py::arg("path"), py::arg("obs"),
+        "a deep checkpoint's network outputs (logits or Q-values), by keepout's own forward pass, one row per observation");
+  m.def("play_frozen", [](const Config& config, const std::string& attacker, const std::string& defender,
+                          py::object trials, py::object seed, const std::string& policy) {
+          // a match played frozen (nothing learns), as an experiment's evaluation plays it
+          const auto n = static_cast<std::int64_t>(integer(trials, "trials", 1, INT64_MAX));
+          const std::uint64_t s = integer(seed, "seed", 0, UINT64_MAX);
+          Config c = config;
+          const auto p = value_in(kEvalPolicyNames, policy);
+          if (!p) throw std::invalid_argument(fmt::format("policy \"{}\": expected \"sample\" or \"greedy\"", policy));
+          c.learn.evaluation = *p;
+          Match match(c, attacker, defender, s, false);
+          std::int64_t wins = 0;
+          py::gil_scoped_release unlocked;
+          for (std::int64_t i = 0; i < n; ++i) wins += match.run().outcome == Outcome::kAttackerWins ? 1 : 0;
+          return wins;
+        }, py::arg("config"), py::arg("attacker"), py::arg("defender"), py::arg("trials"), py::arg("seed"),
+        py::arg("policy"), "the attacker's wins in `trials` trials of a match played frozen, learners acting by policy");
+  m.def("checkpoint_kind", [](const std::string& path) { return std::string(read_checkpoint(path).kind()); },
+        py::arg("path"), "what a checkpoint holds: grawolf, pg, sarsa, ppo or dqn");
 
   py::class_<PyAgent>(m, "Agent", "one of keepout's agents (random, still, fixed:K, heuristic, grawolf, pg, sarsa, ckpt:PATH)")
       .def(py::init([](const Config& c, const std::string& name, const std::string& role, py::object seed,

@@ -12,6 +12,7 @@ packages=(
   libopencv-dev libopencv-contrib-dev libbluetooth-dev
   libprotobuf-dev protobuf-compiler
   clang libclang-rt-14-dev sqlite3
+  python3-torch libopenblas0-serial
 )
 
 missing=()

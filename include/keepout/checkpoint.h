@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "keepout/agents.h"
+#include "keepout/deep.h"
 
 namespace keepout {
 
@@ -24,16 +25,24 @@ namespace keepout {
 // Decoding checks each in turn and says which failed.
 // 2 added actor_gamma_t, trace_tau; 3 the team-mate inputs (share-sensation)
 // after the trial count; 4 stores the settings by name, from the one list
-// (visit_learner_settings); 5 the game it was trained in, as TOML, at the end.
-// 1 to 4 are read too
-constexpr std::uint32_t kCheckpointVersion = 5;
+// (visit_learner_settings); 5 the game it was trained in, as TOML, at the end;
+// 6 adds the deep policy (kind "mlp", deep.h), and only it: tile-coded
+// learners are still written as 5. 1 to 5 are read too
+constexpr std::uint32_t kCheckpointVersion = 6;
 std::string encode_checkpoint(const LearningAgent& agent);
 
-// a decoded checkpoint: owns the agent it holds
+// a decoded checkpoint: owns the agent it holds, a tile-coded learner or a
+// deep policy (one of the two is set)
 struct Checkpoint {
   std::unique_ptr<LearningAgent> agent;  // frozen; unfreeze to go on learning
-  std::uint64_t config_hash = 0;
+  std::unique_ptr<MlpAgent> deep;        // a deep policy (keepout.deep): plays frozen
+  std::uint64_t config_hash = 0;         // the learner's; 0 for a deep policy
   LearnerConfig learner;
+
+  Role role() const;
+  const std::string& game() const;  // the game it was trained in, as TOML (may be empty)
+  std::string_view kind() const;    // "grawolf", "pg", "sarsa", "ppo", "dqn"
+  std::unique_ptr<Agent> take();    // the agent, whichever it is
 };
 // throws std::runtime_error saying what is wrong (truncated, corrupted, version, layout)
 Checkpoint decode_checkpoint(std::string_view bytes);

@@ -21,6 +21,17 @@ def _feature_bounds(kinds, diagonal):
     return low, high
 
 
+def observation_scale(config, width):
+    """the scale of each of the first `width` features that brings it into
+    [-1, 1]: distances by the arena's diagonal, angles by pi, speeds by the
+    faster robot's top speed (attacker.max_speed_mm_s, defender.max_speed_mm_s)"""
+    w, h = config.arena_mm
+    diagonal = math.hypot(w, h)
+    top = max(config.max_speed_mm_s)
+    kinds = (_FEATURE_KINDS + _MATE_KINDS)[:width]
+    return np.array([diagonal if k == "distance" else math.pi if k == "angle" else top for k in kinds])
+
+
 class KeepoutParallelEnv:
     """One game of Keepout, every agent acting at once each decision period.
 
@@ -227,18 +238,33 @@ def parallel_env(config=None, render_mode=None, **kwargs):
 class KeepoutVectorEnv:
     """num_envs games stepped in one call (the GIL released), on arrays:
     observations (num_envs, agents, obs_width), rewards (num_envs, agents),
-    terminated and truncated (num_envs). A game that ended is reset at the
-    next step, which then reports its start (rewards 0), as gymnasium's vector
-    environments do. The arrays returned are the env's own buffers, refilled
-    at every step: copy them to keep them."""
+    terminated and truncated (num_envs). With autoreset="next-step" (the
+    default, as gymnasium's vector environments do) a game that ended is reset
+    at the next step, which then reports its start (rewards 0) and ignores its
+    actions; with "same-step" it is reset in the step that ends it: that step's
+    rewards and terminated report the end, and its observation is the new
+    trial's start (as CleanRL-style training loops expect).
 
-    def __init__(self, num_envs, config=None, obs_type="features", max_cycles=0, **overrides):
+    opponents: {role: name} or {agent: name}, keepout agents that play those
+    robots in every game, frozen, each seeded from its game's seed (random,
+    still, fixed:K, heuristic, ckpt:PATH); their columns of the actions are
+    ignored. The arrays returned are the env's own buffers, refilled at every
+    step: copy them to keep them."""
+
+    def __init__(self, num_envs, config=None, obs_type="features", max_cycles=0, opponents=None,
+                 autoreset="next-step", **overrides):
+        if autoreset not in ("next-step", "same-step"):
+            raise ValueError(f'autoreset {autoreset!r}: expected "next-step" or "same-step"')
         self.config = load_config(config, **overrides)
-        self._env = _keepout.VectorEnv(self.config, num_envs, obs_type, max_cycles)
-        self.num_envs = self._env.num_envs
-        self.num_agents = self._env.num_agents
         self.possible_agents = [f"attacker_{i}" for i in range(self.config.attackers)] + \
                                [f"defender_{i}" for i in range(self.config.defenders)]
+        self.opponents = _opponent_names(opponents, self.possible_agents)
+        self.autoreset = autoreset
+        self._env = _keepout.VectorEnv(self.config, num_envs, obs_type, max_cycles,
+                                       [self.opponents.get(a, "") for a in self.possible_agents] if self.opponents else [],
+                                       autoreset == "same-step")
+        self.num_envs = self._env.num_envs
+        self.num_agents = self._env.num_agents
         self.actions = self.config.actions
         shape = (self.num_envs, self.num_agents)
         self._obs = np.zeros(shape + (self._env.obs_width,))
@@ -253,13 +279,16 @@ class KeepoutVectorEnv:
 
     def step(self, actions):
         """actions (num_envs, agents), integers: action indices in [0, K), or
-        -1 to stay (a float or out-of-range array is an error, never cast)"""
+        -1 to stay (a float or out-of-range array is an error, never cast);
+        an opponent's column is not read"""
         a = np.asarray(actions)
         if a.shape != (self.num_envs, self.num_agents):
             raise ValueError(f"actions: shape {a.shape}; expected (num_envs, agents) = {(self.num_envs, self.num_agents)}")
         if a.dtype.kind not in "iu":
             raise TypeError(f"actions: an array of {a.dtype}; expected integers (action indices, -1 to stay)")
         bad = (a < -1) | (a >= self.actions)
+        if self.opponents:  # the opponents' columns are not read
+            bad[:, [i for i, ag in enumerate(self.possible_agents) if ag in self.opponents]] = False
         if bad.any():
             e, i = (int(k) for k in np.argwhere(bad)[0])
             raise ValueError(f"actions[{e}, {i}]: {int(a[e, i])} is out of range; expected an action index in "
@@ -272,6 +301,28 @@ class KeepoutVectorEnv:
         pass
 
 
+def _opponent_names(opponents, agents):
+    """{agent: name} from {role: name} or {agent: name}"""
+    if opponents is None:
+        return {}
+    if not isinstance(opponents, dict):
+        raise TypeError(f"opponents: a {type(opponents).__name__}; expected a dict {{role or agent: agent name}}")
+    out = {}
+    for key, name in opponents.items():
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"opponents[{key!r}]: {_shown(name)}; expected a keepout agent name (random, heuristic, ...)")
+        chosen = [a for a in agents if a == key or a.split("_")[0] == key]
+        if not chosen:
+            raise ValueError(f"opponents: {key!r} is neither a role (attacker, defender) nor an agent "
+                             f"({', '.join(agents)})")
+        for a in chosen:
+            out[a] = name
+    if len(out) == len(agents):
+        raise ValueError("opponents: every robot is played by an opponent; leave at least one to the caller")
+    return out
+
+
 def vector_env(num_envs, config=None, **kwargs):
-    """KeepoutVectorEnv(num_envs, config, obs_type="features", max_cycles=0, **config overrides)"""
+    """KeepoutVectorEnv(num_envs, config, obs_type="features", max_cycles=0,
+    opponents=None, autoreset="next-step", **config overrides)"""
     return KeepoutVectorEnv(num_envs, config=config, **kwargs)

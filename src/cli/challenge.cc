@@ -27,7 +27,7 @@ int challenge(const ChallengeArgs& a) {
   if (!a.policy.starts_with("ckpt:"))
     throw std::invalid_argument("keepout challenge: --policy takes ckpt:PATH, a saved learner");
   const Checkpoint probe = read_checkpoint(a.policy.substr(5));
-  const Role policy_role = probe.agent->role();
+  const Role policy_role = probe.role();
   const Role challenger_role = other(policy_role);
   const bool attacks = challenger_role == Role::kAttacker;
   if (!value_in(kLearnerKindNames, a.challenger))

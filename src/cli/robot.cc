@@ -167,11 +167,11 @@ void check_games(std::string_view command, const robot::SessionConfig& s, bool s
     const Checkpoint c = read_checkpoint(path);
     const std::string game = s.game_file.empty() ? "the default game" : s.game_file;
     std::string why;
-    if (c.agent->game().empty()) {
+    if (c.game().empty()) {
       why = fmt::format("{}: saved without the game it was trained in (a checkpoint older than format 5): it "
                         "cannot be checked against {}", path, game);
     } else {
-      const std::vector<std::string> diff = game_differences(c.agent->game(), here);
+      const std::vector<std::string> diff = game_differences(c.game(), here);
       if (diff.empty()) continue;
       why = fmt::format("{}: trained in another game than {} plays ({}): {}", path, s.source_name, game,
                         fmt::join(diff, "; "));

@@ -142,11 +142,39 @@ Match::Match(const Config& cfg, std::span<const std::string> names, std::uint64_
       trial(cfg.game, agents),
       rng(match_start_seed(seed)) {}
 
+namespace {
+
+// a deep policy (keepout.deep) checked against the game it is to play: its
+// role, the actions, and the observation it reads. It plays frozen, learning or not.
+std::unique_ptr<Agent> load_deep_agent(Checkpoint c, const std::string& path, Role role, const Config& cfg,
+                                       std::uint64_t seed) {
+  const MlpPolicy& p = c.deep->policy();
+  if (p.role != role)
+    throw std::runtime_error(fmt::format("{}: the checkpoint is of the {}; it cannot play the {}", path,
+                                         to_string(p.role), to_string(role)));
+  if (p.actions != cfg.game.actions.count)
+    throw std::runtime_error(fmt::format("{}: a {} policy of {} actions, the config has actions.count = {}", path,
+                                         p.algorithm, p.actions, cfg.game.actions.count));
+  const int team = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
+  const int inputs = kNumFeatures + (team > 1 ? kMateFeatures : 0);
+  if (p.inputs() != inputs)
+    throw std::runtime_error(fmt::format(
+        "{}: a {} network of {} inputs; this game gives a {} {} (the {} features{}): it was trained in another "
+        "shape of game", path, p.algorithm, p.inputs(), to_string(role), inputs, kNumFeatures,
+        team > 1 ? fmt::format(" and a team-mate's {}, teams.{}s = {}", kMateFeatures, to_string(role), team) : ""));
+  c.deep->seed(seed);
+  c.deep->set_evaluation(cfg.learn.evaluation);
+  return std::move(c.deep);
+}
+
+}  // namespace
+
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning) {
   if (!spec.starts_with("ckpt:")) return make_agent(spec, role, cfg.learn, cfg.game.actions.count, seed);
   const std::string path(spec.substr(5));
   Checkpoint c = read_checkpoint(path);
+  if (c.deep) return load_deep_agent(std::move(c), path, role, cfg, seed);
   c.agent->learner().set_evaluation(cfg.learn.evaluation);
   if (c.agent->role() != role)
     throw std::runtime_error(fmt::format("{}: the checkpoint is of the {}; it cannot play the {}", path,

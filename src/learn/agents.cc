@@ -10,9 +10,9 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
-#include <zlib.h>
 
 #include "bytes.h"
+#include "checkpoint_frame.h"
 #include "keepout/learn.h"
 #include "learners.h"
 
@@ -266,9 +266,6 @@ std::unique_ptr<Agent> make_agent(std::string_view name, std::uint64_t seed, Rol
 
 namespace {
 
-constexpr char kMagic[8] = {'K', 'O', 'C', 'K', 'P', 'T', '\r', '\n'};
-constexpr std::size_t kHeader = 8 + 4 + 8;  // magic, version, total length
-
 // --- learner settings, format 4 on: by name, from the one list ------------------
 //
 // count (u8), then per setting: name length (u8), name, type ('d' f64, 'b' u8 0/1,
@@ -431,10 +428,6 @@ TileConfig get_tiles(std::string_view& in) {
   return t;
 }
 
-std::uint32_t crc32_of(std::string_view s) {
-  return static_cast<std::uint32_t>(
-      crc32(0L, reinterpret_cast<const Bytef*>(s.data()), static_cast<uInt>(s.size())));
-}
 
 // FNV-1a, 64 bit, of the kind, K, the layout, the settings as `put_settings`
 // writes them for hashing, and the team-mate inputs when not 0
@@ -473,9 +466,8 @@ Agent::WolfSteps LearningAgent::wolf_steps() const {
 std::string encode_checkpoint(const LearningAgent& agent) {
   const Learner& l = agent.learner();
   const TileConfig& tiles = agent.tiles().config();
-  std::string out(kMagic, sizeof kMagic);
-  bytes::put_u32(out, kCheckpointVersion);
-  bytes::put_u64(out, 0);  // total length, filled in below
+  // tile-coded learners are written as format 5: 6 added only the deep policy
+  std::string out = frame::begin(5);
   bytes::put_u8(out, static_cast<std::uint8_t>(l.kind()));
   bytes::put_u8(out, static_cast<std::uint8_t>(agent.role()));
   bytes::put_u32(out, static_cast<std::uint32_t>(l.actions()));
@@ -496,34 +488,20 @@ std::string encode_checkpoint(const LearningAgent& agent) {
   }
   bytes::put_u32(out, static_cast<std::uint32_t>(agent.game().size()));
   out += agent.game();
-  const std::uint64_t total = out.size() + 4;
-  for (int i = 0; i < 8; ++i) out[12 + static_cast<std::size_t>(i)] = static_cast<char>((total >> (8 * i)) & 0xff);
-  bytes::put_u32(out, crc32_of(out));
+  frame::finish(out);
   return out;
 }
 
 Checkpoint decode_checkpoint(std::string_view all) {
-  if (all.size() < kHeader + 4 || std::memcmp(all.data(), kMagic, sizeof kMagic) != 0)
-    throw std::runtime_error(all.size() >= sizeof kMagic && std::memcmp(all.data(), kMagic, sizeof kMagic) != 0
-                                 ? "not a keepout checkpoint (bad magic bytes)"
-                                 : fmt::format("truncated: {} bytes, shorter than the header", all.size()));
-  std::string_view in = all.substr(sizeof kMagic);
-  const auto version = bytes::get_u32(in, "version");
-  if (version < 1 || version > kCheckpointVersion)
-    throw std::runtime_error(fmt::format("format version {}; this keepout reads versions 1 to {}",
-                                         version, kCheckpointVersion));
-  const auto total = bytes::get_u64(in, "length");
-  if (all.size() < total)
-    throw std::runtime_error(fmt::format("truncated: {} bytes of {}", all.size(), total));
-  if (all.size() > total)
-    throw std::runtime_error(fmt::format("{} bytes after the end of the checkpoint", all.size() - total));
-  const std::string_view body = all.substr(0, all.size() - 4);
-  std::string_view tail = all.substr(all.size() - 4);
-  const auto stored = bytes::get_u32(tail, "checksum");
-  if (stored != crc32_of(body))
-    throw std::runtime_error(fmt::format("corrupted: CRC-32 {:08x}, computed {:08x}", stored, crc32_of(body)));
-  in = body.substr(kHeader);
-
+  const frame::Opened f = frame::open(all);
+  const std::uint32_t version = f.version;
+  std::string_view in = f.body;
+  if (!in.empty() && static_cast<std::uint8_t>(in[0]) == frame::kMlpKind) {
+    if (version < frame::kMlpVersion)
+      throw std::runtime_error(fmt::format("corrupted: a deep policy in format {} (they are {} on)", version,
+                                           frame::kMlpVersion));
+    return frame::decode_mlp(in.substr(1));
+  }
   const auto kind = bytes::get_u8(in, "learner kind");
   const auto role = bytes::get_u8(in, "role");
   const auto actions = static_cast<int>(bytes::get_u32(in, "actions"));

@@ -225,6 +225,45 @@ def test_vector_env_matches_single_envs():
         venv.step(np.full((n, 2), 9))
 
 
+def test_vector_env_opponents_play_as_keepouts_agents_and_same_step_reset():
+    """opponents={"defender": "heuristic"}: game e is a single env whose defender keepout's heuristic agent plays;
+    with autoreset="same-step" the step that ends a trial observes the next trial's start"""
+    n, seed = 3, 5
+    venv = keepout.vector_env(n, opponents={"defender": "heuristic"}, autoreset="same-step")
+    obs = venv.reset(seed=seed).copy()
+    singles = [keepout.parallel_env() for _ in range(n)]
+    defenders = [keepout.Agent(env, "heuristic", "defender_0") for env in singles]
+    for e, env in enumerate(singles):
+        o, _ = env.reset(seed=keepout.derive_seed(seed, e))
+        assert np.array_equal(obs[e], np.stack([o[a] for a in env.possible_agents]))
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(150):
+        actions = np.stack([rng.integers(0, 7, n), np.full(n, 99)], axis=1)  # the defender's column is ignored
+        chosen = [d.act(env) for d, env in zip(defenders, singles)]
+        obs, rewards, term, trunc = venv.step(actions)
+        for e, env in enumerate(singles):
+            o, r, te, *_ = env.step({"attacker_0": int(actions[e, 0]), "defender_0": chosen[e]})
+            assert te["attacker_0"] == term[e]
+            assert rewards[e, 0] == r["attacker_0"]
+            if te["attacker_0"]:
+                defenders[e].end(env)
+                o, _ = env.reset()  # the next trial of the same stream: what same-step observed
+                ends += 1
+            assert np.array_equal(obs[e], np.stack([o[a] for a in env.possible_agents]))
+    assert ends > 5
+    with pytest.raises(ValueError, match="opponent 'grawolf' \\(robot 1\\): an opponent plays frozen"):
+        keepout.vector_env(2, opponents={"defender": "grawolf"})
+    with pytest.raises(ValueError, match="'goalie' is neither a role"):
+        keepout.vector_env(2, opponents={"goalie": "random"})
+    with pytest.raises(ValueError, match="every robot is played by an opponent"):
+        keepout.vector_env(2, opponents={"attacker": "random", "defender": "random"})
+    with pytest.raises(ValueError, match="autoreset 'later'"):
+        keepout.vector_env(2, autoreset="later")
+    with pytest.raises(RuntimeError, match="cannot read checkpoint"):
+        keepout.vector_env(2, opponents={"defender": "ckpt:/nonexistent.ckpt"})
+
+
 def test_obstacles_and_teams_through_the_same_api():
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env = keepout.parallel_env(os.path.join(root, "configs", "obstacles.toml"), teams__defenders=2)

@@ -1,0 +1,19 @@
+"""keepout.deep: PPO and DQN (PyTorch) on keepout's environments, saved as
+keepout checkpoints that every keepout command plays (docs/PYTHON.md,
+"Deep RL").
+
+    from keepout import deep
+    summary = deep.train({"ppo": deep.PPO}, attacker="ppo", defender="random",
+                         trials=20000, seed=1, save="runs/ppo")
+    # keepout play --attacker ckpt:runs/ppo/attacker.ckpt --defender random
+
+or from the command line: python3 -m keepout.deep train --help
+"""
+
+from ._common import evaluate, mlp, train  # noqa: F401
+from .dqn import DQN  # noqa: F401
+from .ppo import PPO  # noqa: F401
+
+ALGORITHMS = {"ppo": PPO, "dqn": DQN}
+
+__all__ = ["ALGORITHMS", "DQN", "PPO", "evaluate", "mlp", "train"]
