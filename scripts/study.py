@@ -9,8 +9,9 @@ the summaries give means over seeds with 95% Student-t intervals (or 95% Wilson
 intervals for single runs).
 
 usage: scripts/study.py [--keepout BIN] [--out DIR] [--jobs N] [--seeds N] STUDY...
-studies: floors curves ceilings oracle heuristic wolf selfplay matrix options all
-  (curves and ceilings need floors; summaries: `summary`; plots: `plots`)
+studies: floors curves ceilings oracle heuristic wolf selfplay matrix options deep deep-selfplay all
+  (curves and ceilings need floors; summaries: `summary`, and `deep-summary` for the deep
+  baselines; plots: `plots`, `deep-plots`)
 """
 import argparse
 import concurrent.futures
@@ -19,6 +20,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 
 GAMES = {"open": [], "report": ["--config", "configs/report.toml"]}
 LEARNERS = ["grawolf", "pg", "sarsa"]
@@ -79,11 +81,16 @@ class Runner:
 
         def one(job):
             name, argv = job
-            r = subprocess.run([self.keepout] + argv, capture_output=True, text=True)
+            # "@deep ..." is python3 -m keepout.deep ..., on the module built beside the binary
+            command = [sys.executable, "-m", "keepout.deep"] + argv[1:] if argv[0] == "@deep" else [self.keepout] + argv
+            env = dict(os.environ, PYTHONPATH=os.path.join(os.path.dirname(os.path.abspath(self.keepout)), "python"))
+            start = time.perf_counter()
+            r = subprocess.run(command, capture_output=True, text=True, env=env)
             if r.returncode != 0:
-                raise RuntimeError(f"{study}/{name}: keepout {' '.join(argv)} failed:\n{r.stderr}")
+                raise RuntimeError(f"{study}/{name}: {' '.join(command)} failed:\n{r.stderr}")
             data = json.loads(r.stdout)
             data["argv"] = argv
+            data["wall_s"] = time.perf_counter() - start
             tmp = self.path(study, name) + ".partial"
             with open(tmp, "w") as f:
                 json.dump(data, f)
@@ -522,6 +529,168 @@ def summarize_options(r, seeds):
     return "\n".join(lines)
 
 
+# --- deep reinforcement learning beside GraWoLF (keepout.deep) -----------------
+
+DEEP_LEARNERS = ["ppo", "dqn", "grawolf", "pg", "sarsa"]
+DEEP_TRIALS, DEEP_BLOCK, DEEP_EVAL = 20_000, 5_000, 2_000
+DEEP_SELFPLAY = ["ppo", "dqn", "grawolf", "pg"]  # pg: GraWoLF without WoLF, where WoLF's rule shows
+
+
+def deep_jobs(r, seeds, roles=("attacker", "defender"), opponents=("random", "heuristic")):
+    """every learner, role and opponent at one budget, each evaluated frozen as
+    `keepout train --eval` evaluates (the same C++ matches for all of them)"""
+    for g, gargs in GAMES.items():
+        for role in roles:
+            for opp in opponents:
+                for l in DEEP_LEARNERS:
+                    for s in range(1, seeds + 1):
+                        name = f"{g}_{role}_{opp}_{l}_s{s}"
+                        common = ["--trials", str(DEEP_TRIALS), "--block", str(DEEP_BLOCK), "--eval", str(DEEP_EVAL),
+                                  "--seed", str(s), "--json"] + gargs + pairing(role, l, opp)
+                        if l in ("ppo", "dqn"):
+                            yield name, ["@deep", "train", "--save", os.path.join(r.out, "deep", "ckpt", name)] + common
+                        else:
+                            yield name, ["train"] + common
+
+
+def deep_selfplay_jobs(r, seeds, stage):
+    """stage 0: both roles learn at once (self-play), saved; stage 1: a fresh
+    GraWoLF challenger trained against each frozen policy (exploitability)"""
+    for g, gargs in GAMES.items():
+        for l in DEEP_SELFPLAY:
+            for s in range(1, seeds + 1):
+                name = f"{g}_{l}_s{s}"
+                save = os.path.join(r.out, "deep-selfplay", "ckpt", name)
+                if stage == 0:
+                    common = ["--trials", str(DEEP_TRIALS), "--block", str(DEEP_BLOCK), "--seed", str(s), "--json",
+                              "--save", save] + gargs + ["--attacker", l, "--defender", l]
+                    yield name, (["@deep", "train"] if l in ("ppo", "dqn") else ["train"]) + common
+                else:
+                    for role in ("attacker", "defender"):
+                        yield f"{name}_{role}", ["challenge", "--policy", f"ckpt:{save}/{role}.ckpt", "--trials",
+                                                 str(DEEP_TRIALS), "--eval", str(DEEP_EVAL), "--seed", str(100 + s),
+                                                 "--json"] + gargs
+
+
+def deep_points(r, game, role, opp, learner, seeds):
+    """per seed: [(trials, seconds, sample, greedy)], the role's win fractions"""
+    runs = []
+    for s in seeds:
+        d = r.load("deep", f"{game}_{role}_{opp}_{learner}_s{s}")
+        if d is None:
+            continue
+        if learner in ("ppo", "dqn"):
+            runs.append([(c["trials"], c["seconds"], role_win(c["sample_attacker_wins"], role),
+                          role_win(c["greedy_attacker_wins"], role)) for c in d["curve"]])
+        else:  # the binary's curve; its seconds shared out by trials (it runs at one speed)
+            total = d["curve"][-1]["trials"]
+            runs.append([(c["trials"], d["wall_s"] * c["trials"] / total, role_win(c["frozen_sample"], role),
+                          role_win(c["frozen_greedy"], role)) for c in d["curve"]])
+    return runs
+
+
+def summarize_deep(r, seeds):
+    seeds = list(range(1, seeds + 1))
+    lines = []
+    for game in GAMES:
+        for role in ("attacker", "defender"):
+            for opp in ("random", "heuristic"):
+                rows = []
+                for l in DEEP_LEARNERS:
+                    runs = deep_points(r, game, role, opp, l, seeds)
+                    if not runs:
+                        continue
+                    cells = []
+                    for k in range(len(runs[0])):
+                        ms, hs = mean_ci([run[k][2] for run in runs])
+                        mg, hg = mean_ci([run[k][3] for run in runs])
+                        cells.append(f"{fmt_ci(ms, hs)} / {fmt_ci(mg, hg)}")
+                    secs, _ = mean_ci([run[-1][1] for run in runs])
+                    rows.append(f"| {l} | {len(runs)} | " + " | ".join(cells) + f" | {secs:.0f} |")
+                if not rows:
+                    continue
+                points = [p[0] for p in deep_points(r, game, role, opp, "grawolf", seeds)[0]] \
+                    if deep_points(r, game, role, opp, "grawolf", seeds) else []
+                fl = floors(r, game, role).get("random") if opp == "random" else None
+                lines.append(f"\n### {game} game, {role} against the {opp} {'defender' if role == 'attacker' else 'attacker'}\n")
+                if fl:
+                    lines.append(f"Floor (random {role}): {fl[0]:.3f}. ")
+                lines.append(f"{role.capitalize()}'s frozen win fraction, sampled / greedy ({DEEP_EVAL:,} trials a point), "
+                             "mean over seeds ± 95% t half-width; seconds: training time on this machine.\n")
+                lines.append("| learner | seeds | " + " | ".join(f"{t:,} trials" for t in points) + " | s |")
+                lines.append("|---|---|" + "---|" * len(points) + "---|")
+                lines += rows
+    return "\n".join(lines)
+
+
+def summarize_deep_selfplay(r, seeds):
+    """self-play at DEEP_TRIALS, then each frozen policy against a fresh GraWoLF challenger: how much of its role's
+    games a best response takes from it (exploitability; lower is better)"""
+    lines = []
+    for game in GAMES:
+        lines.append(f"\n### {game} game: self-play, {DEEP_TRIALS:,} trials, then a GraWoLF challenger "
+                     f"{DEEP_TRIALS:,} trials against each frozen policy\n")
+        lines.append("| learner (both roles) | seeds | self-play attacker wins, last block | challenger's win fraction "
+                     "against the frozen attacker | against the frozen defender |")
+        lines.append("|---|---|---|---|---|")
+        for l in DEEP_SELFPLAY:
+            online, ca, cd = [], [], []
+            for s in range(1, seeds + 1):
+                d = r.load("deep-selfplay", f"{game}_{l}_s{s}")
+                a = r.load("deep-challenge", f"{game}_{l}_s{s}_attacker")
+                b = r.load("deep-challenge", f"{game}_{l}_s{s}_defender")
+                if d is None or a is None or b is None:
+                    continue
+                last = d["curve"][-1]
+                online.append(last["train_attacker_wins"] if "train_attacker_wins" in last else last["attacker_wins_fraction"])
+                ca.append(a["challenger_wins_fraction"])
+                cd.append(b["challenger_wins_fraction"])
+            if online:
+                lines.append(f"| {l} | {len(online)} | {fmt_ci(*mean_ci(online))} | {fmt_ci(*mean_ci(ca))} | "
+                             f"{fmt_ci(*mean_ci(cd))} |")
+    return "\n".join(lines)
+
+
+def plot_deep(r, seeds, out_dir):
+    """frozen win fraction against training trials and against training seconds, each learner, each game and role
+    (against the random opponent)"""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    seeds = list(range(1, seeds + 1))
+    colours = dict(zip(DEEP_LEARNERS, ("tab:red", "tab:purple", "tab:green", "tab:blue", "tab:orange")))
+    for game in GAMES:
+        fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
+        for col, role in enumerate(("attacker", "defender")):
+            fl = floors(r, game, role).get("random")
+            for row, (xk, xlabel) in enumerate(((0, "training trials"), (1, "training seconds (one core)"))):
+                ax = axes[row][col]
+                for l in DEEP_LEARNERS:
+                    runs = deep_points(r, game, role, "random", l, seeds)
+                    if not runs:
+                        continue
+                    n = len(runs[0])
+                    xs = [sum(run[i][xk] for run in runs) / len(runs) for i in range(n)]
+                    for k, style, name in ((2, "-", "sample"), (3, "--", "greedy")):
+                        ms = [mean_ci([run[i][k] for run in runs]) for i in range(n)]
+                        ax.plot(xs, [m for m, _ in ms], style, marker="o", ms=3, color=colours[l], label=f"{l}, {name}")
+                        ax.fill_between(xs, [m - h for m, h in ms], [m + h for m, h in ms], color=colours[l], alpha=0.12)
+                if fl:
+                    ax.axhline(fl[0], color="grey", lw=1, ls=":", label=f"random {fl[0]:.3f}")
+                if row == 1:
+                    ax.set_xscale("log")
+                ax.set_title(f"{game} game: {role} against the random {'defender' if role == 'attacker' else 'attacker'}")
+                ax.set_xlabel(xlabel)
+                ax.set_ylabel(f"{role} win fraction (frozen, {DEEP_EVAL:,} trials)")
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=6, ncol=2)
+        fig.tight_layout()
+        path = os.path.join(out_dir, f"deep_{game}.png")
+        fig.savefig(path + ".partial.png", dpi=90)
+        os.replace(path + ".partial.png", path)
+        print(f"wrote {path}", file=sys.stderr)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("studies", nargs="+")
@@ -568,11 +737,23 @@ def main():
                 f.write(out)
             os.replace(os.path.join(a.out, "summary.md.partial"), os.path.join(a.out, "summary.md"))
             print(out)
+        elif study == "deep":
+            r.run("deep", list(deep_jobs(r, a.seeds)))
+        elif study == "deep-attacker":  # the issue's target first: attackers against the random defender
+            r.run("deep", list(deep_jobs(r, a.seeds, roles=("attacker",), opponents=("random",))))
+        elif study == "deep-selfplay":
+            r.run("deep-selfplay", list(deep_selfplay_jobs(r, a.seeds, 0)))
+            r.run("deep-challenge", list(deep_selfplay_jobs(r, a.seeds, 1)))
+        elif study == "deep-summary":
+            print(summarize_deep(r, a.seeds))
+            print(summarize_deep_selfplay(r, a.seeds))
+        elif study == "deep-plots":
+            plot_deep(r, a.seeds, "docs/img")
         elif study == "plots":
             plot_curves(r, a.seeds, "docs/img")
         else:
             sys.exit(f"study.py: unknown study '{study}'; known: floors curves ceilings oracle heuristic wolf "
-                     "selfplay matrix options summary plots all")
+                     "selfplay matrix options deep deep-attacker deep-selfplay deep-summary deep-plots summary plots all")
 
 
 if __name__ == "__main__":

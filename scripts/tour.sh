@@ -33,7 +33,7 @@ skip_reason() {
     *'ssl.world="grsim"'*) echo "needs grSim running" ;;
     *"--slurm"*"--submit"*) echo "needs a Slurm cluster" ;;
     *"slurm-local.sh start"*) echo "starts Slurm's services (scripts/slurm-test.sh tests them)" ;;
-    *"study.py all"*) echo "hours of computing" ;;
+    *"study.py all"* | *"study.py deep"*) echo "hours of computing" ;;
     *"make bench"* | *"keepout_bench"*) echo "minutes of timing, not a test" ;;
     *) echo "" ;;
   esac

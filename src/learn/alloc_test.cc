@@ -46,5 +46,44 @@ TEST(Allocations, NoneInTheDecisionsOfAWarmGraWolfTrial) {
   EXPECT_EQ(allocations.load(), 0) << "allocations in " << decisions << " decisions";
 }
 
+// a deep policy's forward pass and draw, sampled and greedy
+TEST(Allocations, NoneInTheDecisionsOfADeepPolicy) {
+  allocations = 0;
+  auto p = std::make_shared<MlpPolicy>();
+  p->actions = 7;
+  p->algorithm = "ppo";
+  p->offset.assign(7, 0.0);
+  p->scale.assign(7, 1000.0);
+  int width = 7;
+  for (int out : {64, 64, 7}) {
+    MlpLayer l{width, out, out == 7 ? MlpActivation::kNone : MlpActivation::kTanh, {}, {}};
+    for (int i = 0; i < width * out; ++i) l.weight.push_back(0.01 * ((i * 37) % 17 - 8));
+    l.bias.assign(static_cast<std::size_t>(out), 0.1);
+    p->layers.push_back(std::move(l));
+    width = out;
+  }
+  p->validate();
+  const GameConfig cfg;
+  MlpAgent a(p, 1);
+  RandomAgent d(2);
+  Agent* agents[] = {&a, &d};
+  Trial trial(cfg, agents);
+  Rng rng(5);
+  long decisions = 0;
+  for (EvalPolicy e : {EvalPolicy::kSample, EvalPolicy::kGreedy}) {
+    a.set_evaluation(e);
+    for (int i = 0; i < 200; ++i) {
+      trial.begin(rng);
+      counting = true;
+      while (trial.advance()) {
+      }
+      counting = false;
+      decisions += trial.result().decisions;
+    }
+  }
+  EXPECT_GT(decisions, 2000);
+  EXPECT_EQ(allocations.load(), 0) << "allocations in " << decisions << " decisions";
+}
+
 }  // namespace
 }  // namespace keepout

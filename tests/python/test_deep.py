@@ -168,3 +168,24 @@ def test_command_line_trains_saves_and_keepout_plays_it(tmp_path):
         g = keepout.Agent(keepout.parallel_env(), "grawolf", "attacker_0")
         g.save(tmp_path / "g.ckpt")
         keepout._keepout.mlp_outputs(str(tmp_path / "g.ckpt"), np.zeros((1, 7)))
+
+
+@pytest.mark.skipif(not CLI, reason="needs the keepout binary (KEEPOUT_CLI)")
+def test_challenge_and_the_robot_loop_take_a_deep_policy(tmp_path):
+    deep.train(deep.ALGORITHMS, attacker="random", defender="dqn", trials=60, seed=3, num_envs=4, block=60,
+               save=tmp_path, settings={"dqn": {"learning_starts": 50}})
+    policy = f"ckpt:{tmp_path / 'defender.ckpt'}"
+    c = subprocess.run([CLI, "challenge", "--policy", policy, "--trials", "200", "--eval", "100", "--json"],
+                       capture_output=True, text=True, timeout=120)
+    assert c.returncode == 0, c.stderr
+    out = json.loads(c.stdout)
+    assert out["policy_role"] == "defender" and out["eval_trials"] == 100
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    t = subprocess.run([CLI, "transfer", "--config", os.path.join(root, "configs", "robots_ssl.toml"), "--attacker",
+                        "heuristic", "--defender", policy, "--trials", "2", "--set", "ssl_sim.time_scale=8",
+                        "--set", "session.learn=false", "--json"], capture_output=True, text=True, timeout=300)
+    if "keepout-robot" in t.stderr and "not built" in t.stderr:
+        pytest.skip("keepout-robot is not built (OpenCV)")
+    assert t.returncode == 0, t.stderr
+    assert json.loads(t.stdout)["robot"]["trials"] >= 1
+    assert "trained in another game" in t.stderr  # the SSL rig's game is not the open game it learned in

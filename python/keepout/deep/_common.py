@@ -162,7 +162,7 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
     actions = np.full((num_envs, len(agents)), -1, dtype=np.int32)
     done_trials, block_trials, block_wins = 0, 0, 0
     curve, steps = [], 0
-    env_seconds = 0.0
+    env_seconds = eval_seconds = 0.0  # the curve's seconds are training's: its evaluations left out
     start = time.perf_counter()
     next_point = block
     while done_trials < trials:
@@ -186,12 +186,14 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
             block_trials += ended
             block_wins += int((rewards[done, 0] > 0).sum())
         while done_trials >= next_point or (done_trials >= trials and block_trials):
-            point = {"trials": min(done_trials, next_point), "seconds": time.perf_counter() - start,
+            point = {"trials": min(done_trials, next_point), "seconds": time.perf_counter() - start - eval_seconds,
                      "agent_steps": steps, "train_attacker_wins": block_wins / max(block_trials, 1)}
             if eval_trials and save is not None:
+                t0 = time.perf_counter()
                 for policy in ("sample", "greedy"):
                     point[f"{policy}_attacker_wins"] = _evaluate_now(cfg, learners, sides, names, save, point["trials"],
                                                                      eval_trials, seed, policy)
+                eval_seconds += time.perf_counter() - t0
             curve.append(point)
             if progress:
                 progress(point, trials)
@@ -199,7 +201,7 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
             next_point += block
             if done_trials >= trials:
                 break
-    seconds = time.perf_counter() - start
+    seconds = time.perf_counter() - start - eval_seconds
     summary = {
         "algorithms": {r: names[r] for r in learning}, "attacker": attacker, "defender": defender,
         "trials": done_trials, "seed": seed, "num_envs": num_envs, "threads": threads,
