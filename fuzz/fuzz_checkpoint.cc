@@ -1,4 +1,4 @@
-// libFuzzer: a checkpoint file. The first byte chooses: odd, the rest is
+// libFuzzer: a checkpoint file (a tile-coded learner or a deep policy). The first byte chooses: odd, the rest is
 // decoded as it is (the length and CRC-32 checks meet it first); even, the
 // length and CRC-32 are set right first, so the fuzzer reaches every field
 // behind them.
@@ -21,8 +21,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   try {
     keepout::Checkpoint c = keepout::decode_checkpoint(bytes);
-    // what decodes is a learner that saves again and loads again
-    (void)keepout::decode_checkpoint(keepout::encode_checkpoint(*c.agent));
+    // what decodes is a learner (or a deep policy) that saves again and loads again
+    (void)keepout::decode_checkpoint(c.deep ? c.deep->checkpoint() : keepout::encode_checkpoint(*c.agent));
   } catch (const std::runtime_error&) {
   } catch (const std::invalid_argument&) {
   }

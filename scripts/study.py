@@ -572,6 +572,59 @@ def deep_selfplay_jobs(r, seeds, stage):
                                                  "--json"] + gargs
 
 
+def deep_final_jobs(r, seeds, stage):
+    """every learner's policy after DEEP_TRIALS against the random opponent, played by `keepout play` on the same
+    trials: seed 1000 + s for every learner of seed s. Stage 0 trains the tile-coded learners again with --save (the
+    curves' runs interleave their evaluations with training, so they kept no checkpoint); stage 1 plays them all."""
+    for g, gargs in GAMES.items():
+        for role in ("attacker", "defender"):
+            for l in DEEP_LEARNERS:
+                for s in range(1, seeds + 1):
+                    name = f"{g}_{role}_random_{l}_s{s}"
+                    deep_ckpt = os.path.join(r.out, "deep", "ckpt", name)
+                    ckpt = deep_ckpt if l in ("ppo", "dqn") else os.path.join(r.out, "deep-final", "ckpt", name)
+                    if stage == 0 and l not in ("ppo", "dqn"):
+                        yield name, ["train", "--trials", str(DEEP_TRIALS), "--block", str(DEEP_TRIALS), "--seed",
+                                     str(s), "--json", "--save", ckpt] + gargs + pairing(role, l)
+                    elif stage == 1:
+                        for policy in ("sample", "greedy"):
+                            yield f"{name}_{policy}", ["play", "--trials", str(DEEP_EVAL), "--seed", str(1000 + s),
+                                                       "--set", f"evaluation.policy={policy}", "--json"] + gargs + \
+                                pairing(role, f"ckpt:{ckpt}/{role}.ckpt")
+
+
+def summarize_deep_final(r, seeds):
+    lines = [f"\nEvery learner's policy after {DEEP_TRIALS:,} trials against the random opponent, frozen, on the same "
+             f"{DEEP_EVAL:,} trials (`keepout play --seed 1000+s`, seeds s = 1..{seeds}); the role's win fraction, "
+             "mean ± 95% t half-width; share of the achievable gain (x − random) / (ceiling − random), the ceiling "
+             "the best of the earlier ceiling (docs/RESULTS.md above) and every mean here.\n"]
+    for game in GAMES:
+        for role in ("attacker", "defender"):
+            fl = floors(r, game, role).get("random")
+            rows = []
+            for l in DEEP_LEARNERS:
+                got_ = {}
+                for policy in ("sample", "greedy"):
+                    xs = []
+                    for s in range(1, seeds + 1):
+                        d = r.load("deep-final", f"{game}_{role}_random_{l}_s{s}_{policy}")
+                        if d is not None:
+                            xs.append(role_win(d["attacker_wins"] / d["trials"], role))
+                    if xs:
+                        got_[policy] = (mean_ci(xs), len(xs))
+                if got_:
+                    rows.append((l, got_))
+            if not rows:
+                continue
+            lines.append(f"\n#### {game} game, {role} (random {role}: {fl[0]:.3f})\n" if fl else f"\n#### {game} game, {role}\n")
+            lines.append("| learner | seeds | frozen sample | frozen greedy |")
+            lines.append("|---|---|---|---|")
+            for l, got_ in rows:
+                cells = [fmt_ci(*got_[p][0]) if p in got_ else "—" for p in ("sample", "greedy")]
+                lines.append(f"| {l} | {max(n for _, n in got_.values())} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
 def deep_points(r, game, role, opp, learner, seeds):
     """per seed: [(trials, seconds, sample, greedy)], the role's win fractions"""
     runs = []
@@ -609,8 +662,8 @@ def summarize_deep(r, seeds):
                     rows.append(f"| {l} | {len(runs)} | " + " | ".join(cells) + f" | {secs:.0f} |")
                 if not rows:
                     continue
-                points = [p[0] for p in deep_points(r, game, role, opp, "grawolf", seeds)[0]] \
-                    if deep_points(r, game, role, opp, "grawolf", seeds) else []
+                first = next(runs for runs in (deep_points(r, game, role, opp, l, seeds) for l in DEEP_LEARNERS) if runs)
+                points = [p[0] for p in first[0]]
                 fl = floors(r, game, role).get("random") if opp == "random" else None
                 lines.append(f"\n### {game} game, {role} against the {opp} {'defender' if role == 'attacker' else 'attacker'}\n")
                 if fl:
@@ -741,11 +794,17 @@ def main():
             r.run("deep", list(deep_jobs(r, a.seeds)))
         elif study == "deep-attacker":  # the issue's target first: attackers against the random defender
             r.run("deep", list(deep_jobs(r, a.seeds, roles=("attacker",), opponents=("random",))))
+        elif study == "deep-random":  # both roles against random play
+            r.run("deep", list(deep_jobs(r, a.seeds, opponents=("random",))))
         elif study == "deep-selfplay":
             r.run("deep-selfplay", list(deep_selfplay_jobs(r, a.seeds, 0)))
             r.run("deep-challenge", list(deep_selfplay_jobs(r, a.seeds, 1)))
+        elif study == "deep-final":
+            r.run("deep-final", list(deep_final_jobs(r, a.seeds, 0)))
+            r.run("deep-final", list(deep_final_jobs(r, a.seeds, 1)))
         elif study == "deep-summary":
             print(summarize_deep(r, a.seeds))
+            print(summarize_deep_final(r, a.seeds))
             print(summarize_deep_selfplay(r, a.seeds))
         elif study == "deep-plots":
             plot_deep(r, a.seeds, "docs/img")
@@ -753,7 +812,7 @@ def main():
             plot_curves(r, a.seeds, "docs/img")
         else:
             sys.exit(f"study.py: unknown study '{study}'; known: floors curves ceilings oracle heuristic wolf "
-                     "selfplay matrix options deep deep-attacker deep-selfplay deep-summary deep-plots summary plots all")
+                     "selfplay matrix options deep deep-attacker deep-random deep-final deep-selfplay deep-summary deep-plots summary plots all")
 
 
 if __name__ == "__main__":
