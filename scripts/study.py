@@ -593,6 +593,12 @@ def deep_final_jobs(r, seeds, stage):
                                 pairing(role, f"ckpt:{ckpt}/{role}.ckpt")
 
 
+# the ceilings of docs/RESULTS.md's "Learning to the ceiling" (the curves and ceilings studies, up to 1.6 M
+# trials): used where those studies' results are not in --out
+EARLIER_CEILINGS = {("open", "attacker"): 0.982, ("open", "defender"): 0.539,
+                    ("report", "attacker"): 0.950, ("report", "defender"): 0.974}
+
+
 def summarize_deep_final(r, seeds):
     lines = [f"\nEvery learner's policy after {DEEP_TRIALS:,} trials against the random opponent, frozen, on the same "
              f"{DEEP_EVAL:,} trials (`keepout play --seed 1000+s`, seeds s = 1..{seeds}); the role's win fraction, "
@@ -614,14 +620,21 @@ def summarize_deep_final(r, seeds):
                         got_[policy] = (mean_ci(xs), len(xs))
                 if got_:
                     rows.append((l, got_))
-            if not rows:
+            if not rows or not fl:
                 continue
-            lines.append(f"\n#### {game} game, {role} (random {role}: {fl[0]:.3f})\n" if fl else f"\n#### {game} game, {role}\n")
-            lines.append("| learner | seeds | frozen sample | frozen greedy |")
-            lines.append("|---|---|---|---|")
+            earlier, _ = ceiling_of(r, game, role, list(range(1, seeds + 1)))
+            if earlier < 0:
+                earlier = EARLIER_CEILINGS[(game, role)]
+            ceiling = max([earlier] + [m for _, g in rows for (m, _), _ in g.values()])
+            lines.append(f"\n#### {game} game, {role}: random {fl[0]:.3f}, earlier ceiling {earlier:.3f}, "
+                         f"ceiling now {ceiling:.3f}\n")
+            lines.append("| learner | seeds | frozen sample | frozen greedy | share (sample / greedy) |")
+            lines.append("|---|---|---|---|---|")
             for l, got_ in rows:
                 cells = [fmt_ci(*got_[p][0]) if p in got_ else "—" for p in ("sample", "greedy")]
-                lines.append(f"| {l} | {max(n for _, n in got_.values())} | {cells[0]} | {cells[1]} |")
+                shares = " / ".join(f"{(got_[p][0][0] - fl[0]) / (ceiling - fl[0]):.2f}" if p in got_ else "—"
+                                    for p in ("sample", "greedy"))
+                lines.append(f"| {l} | {max(n for _, n in got_.values())} | {cells[0]} | {cells[1]} | {shares} |")
     return "\n".join(lines)
 
 

@@ -14,8 +14,9 @@ namespace keepout {
 
 namespace {
 
-// bounds a checkpoint is read against (a corrupted count never allocates much)
-constexpr int kMaxMlpInputs = 256;
+// bounds a checkpoint is read against (a corrupted count never allocates much);
+// an observation has at most the seven features and a team-mate's four
+constexpr int kMaxMlpInputs = kNumFeatures + kMateFeatures;
 constexpr int kMaxMlpWidth = 4096;
 constexpr std::size_t kMaxMlpLayers = 16;
 
@@ -53,7 +54,9 @@ void MlpPolicy::validate() const {
   if (algorithm.empty() || algorithm.size() > 32)
     fail(fmt::format("algorithm \"{}\": expected a name of 1 to 32 characters", algorithm));
   if (actions < 1 || actions > 64) fail(fmt::format("{} actions; expected 1 to 64", actions));
-  if (inputs() < 1 || inputs() > kMaxMlpInputs) fail(fmt::format("{} inputs; expected 1 to {}", inputs(), kMaxMlpInputs));
+  if (inputs() < 1 || inputs() > kMaxMlpInputs)
+    fail(fmt::format("{} inputs; expected 1 to {} (the {} features, and a team-mate's {})", inputs(), kMaxMlpInputs,
+                     kNumFeatures, kMateFeatures));
   if (scale.size() != offset.size()) fail(fmt::format("{} scales for {} inputs", scale.size(), offset.size()));
   for (std::size_t i = 0; i < offset.size(); ++i)
     if (!std::isfinite(offset[i]) || !std::isfinite(scale[i]) || !(scale[i] > 0.0))
