@@ -122,6 +122,15 @@ def test_same_seed_same_checkpoint_and_curve(tmp_path):
     assert other["trials"] >= 150
 
 
+def test_a_block_smaller_than_a_step_makes_one_point_a_step():
+    """with 8 games a step can end several blocks of 1 trial: one point, never a block of no trials"""
+    s = deep.train(deep.ALGORITHMS, attacker="ppo", defender="random", trials=40, seed=2, num_envs=8, block=1)
+    trials = [p["trials"] for p in s["curve"]]
+    assert trials == sorted(set(trials)) and trials[-1] == s["trials"] >= 40
+    assert len(trials) < 40  # some steps ended several trials at once
+    assert all(0.0 <= p["train_attacker_wins"] <= 1.0 for p in s["curve"])
+
+
 def _cli(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "keepout.deep", *args], capture_output=True, text=True, cwd=cwd,
                           timeout=300)

@@ -186,6 +186,8 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
             block_trials += ended
             block_wins += int((rewards[done, 0] > 0).sum())
         while done_trials >= next_point or (done_trials >= trials and block_trials):
+            if done_trials >= next_point:  # a step that ends several blocks' worth makes one point, at the last
+                next_point = done_trials // block * block
             point = {"trials": min(done_trials, next_point), "seconds": time.perf_counter() - start - eval_seconds,
                      "agent_steps": steps, "train_attacker_wins": block_wins / max(block_trials, 1)}
             if eval_trials and save is not None:
