@@ -172,6 +172,11 @@ def test_command_line_trains_saves_and_keepout_plays_it(tmp_path):
                             "--trials", "50", "--json"], capture_output=True, text=True, timeout=60)
         assert p.returncode == 0, p.stderr
         assert json.loads(p.stdout)["trials"] == 50
+    # a --save that cannot be made fails before any training (exit 1, a file error)
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")
+    r = _cli("train", "--trials", "100000000", "--save", str(blocked / "run"))
+    assert r.returncode == 1 and "keepout.deep:" in r.stderr and "Traceback" not in r.stderr
     # a deep checkpoint where a tile-coded one is expected is refused by name
     with pytest.raises(Exception, match="not a deep policy|a grawolf checkpoint"):
         g = keepout.Agent(keepout.parallel_env(), "grawolf", "attacker_0")

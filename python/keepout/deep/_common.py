@@ -145,6 +145,8 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
         if name not in algorithms:
             raise ValueError(f"settings: {name!r} is not an algorithm ({', '.join(sorted(algorithms))}); "
                              f"expected {{algorithm: {{setting: value}}}}")
+    if save is not None:  # a folder that cannot be made fails now, not after the training
+        os.makedirs(save, exist_ok=True)
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     venv = vector_env(num_envs, cfg, opponents=opponents or None, autoreset="same-step")
