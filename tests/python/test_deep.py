@@ -72,7 +72,6 @@ def test_saved_policy_plays_in_keepout_as_it_did_in_pytorch(tmp_path):
     env = keepout.parallel_env(evaluation__policy="greedy")
     agent = keepout.Agent(env, f"ckpt:{path}", "attacker_0")
     assert agent.name == "ppo"
-    scale = keepout._env.observation_scale(env.config, 7)
     compared = 0
     for trial in range(5):
         obs, _ = env.reset(seed=trial)
@@ -85,8 +84,6 @@ def test_saved_policy_plays_in_keepout_as_it_did_in_pytorch(tmp_path):
             obs, *_ = env.step({"attacker_0": ours, "defender_0": env.action_space("defender_0").sample()})
         agent.end(env)
     assert compared > 20
-    # and its outputs are the trained actor's, through the scale it was trained with
-    del scale
 
 
 def _floor_and_trained(algo, tmp_path, trials):
