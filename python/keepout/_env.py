@@ -36,10 +36,22 @@ class KeepoutParallelEnv:
 
     metadata = {"render_modes": ["rgb_array"], "name": "keepout_v0", "is_parallelizable": True}
 
-    def __init__(self, config=None, render_mode=None, obs_type="features", action_type="discrete",
-                 max_cycles=0, **overrides):
+    def __init__(self, config=None, render_mode=None, obs_type="features", action_type=None,
+                 max_cycles=0, continuous=None, **overrides):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f'render_mode {render_mode!r}: expected None or "rgb_array"')
+        # continuous=True/False, PettingZoo's common keyword, is action_type by another name
+        if continuous is not None:
+            if not isinstance(continuous, (bool, np.bool_)):
+                raise TypeError(f"continuous: {_shown(continuous)} is a {type(continuous).__name__}; expected True "
+                                f'(action_type="continuous") or False (action_type="discrete")')
+            implied = "continuous" if continuous else "discrete"
+            if action_type is not None and action_type != implied:
+                raise ValueError(f"continuous={bool(continuous)} and action_type={action_type!r} disagree; give one "
+                                 f"of them")
+            action_type = implied
+        if action_type is None:
+            action_type = "discrete"
         if action_type not in ("discrete", "continuous"):
             raise ValueError(f'action_type {action_type!r}: expected "discrete" or "continuous"')
         self.config = load_config(config, **overrides)
@@ -220,7 +232,9 @@ class KeepoutParallelEnv:
 
 def parallel_env(config=None, render_mode=None, **kwargs):
     """KeepoutParallelEnv(config, render_mode, obs_type="features",
-    action_type="discrete", max_cycles=0, **config overrides)"""
+    action_type="discrete", max_cycles=0, continuous=None, **config overrides);
+    continuous=True or False is action_type "continuous" or "discrete", as
+    PettingZoo's environments spell it"""
     return KeepoutParallelEnv(config=config, render_mode=render_mode, **kwargs)
 
 

@@ -186,6 +186,22 @@ def test_continuous_actions_head_for_the_point():
     assert after < before - 100.0
 
 
+def test_continuous_keyword_is_action_type_by_pettingzoos_name():
+    # continuous=, as PettingZoo's own environments and tutorials spell it
+    assert keepout.parallel_env(continuous=False).action_type == "discrete"
+    env = keepout.parallel_env(continuous=True)
+    assert env.action_type == "continuous"
+    assert env.action_space("attacker_0").shape == (2,)
+    assert keepout.parallel_env(continuous=True, action_type="continuous").action_type == "continuous"
+    with pytest.raises(ValueError, match="disagree"):
+        keepout.parallel_env(continuous=False, action_type="continuous")
+    with pytest.raises(TypeError, match="expected True"):
+        keepout.parallel_env(continuous=1)
+    # not taken for a config key any more
+    with pytest.raises(ValueError):
+        keepout.parallel_env(continuos=False)
+
+
 def test_bad_actions_are_errors():
     env = keepout.parallel_env()
     env.reset(seed=1)
