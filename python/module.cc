@@ -582,6 +582,11 @@ PYBIND11_MODULE(_keepout, m) {
         }, py::arg("seed"), py::arg("stream"),
         "the seed of stream `stream` of a run seeded `seed` (what every keepout command uses)");
   m.def("config_keys", &config_keys, "every dotted key the config files know, in dump order");
+  m.def("learner_names", [] {
+    std::vector<std::string> out;
+    for (const auto& [n, k] : kLearnerKindNames) out.emplace_back(n);
+    return out;
+  }, "the agent names that are learners (grawolf, pg, sarsa)");
 
   py::class_<Config>(m, "Config", "a whole keepout config (game, learners, experiment), validated")
       .def_property_readonly("attackers", [](const Config& c) { return c.game.attackers; })

@@ -26,13 +26,15 @@ from ._keepout import (  # noqa: F401
     tiles_wrap,
 )
 from ._config import load_config  # noqa: F401
-from ._env import KeepoutParallelEnv, KeepoutVectorEnv, parallel_env, vector_env  # noqa: F401
+from ._env import KeepoutParallelEnv, KeepoutVectorEnv, Observations, parallel_env, vector_env  # noqa: F401
+from ._gym import KeepoutGymEnv, KeepoutGymVectorEnv, gym_env, gym_vector_env  # noqa: F401
 from ._learn import Agent, Learner, TileCoder, TiledLearner, match_agents  # noqa: F401
-from ._spaces import GYMNASIUM, Box, Discrete  # noqa: F401
+from ._spaces import GYMNASIUM, Box, Discrete, MultiDiscrete  # noqa: F401
 
 __all__ = [
-    "Agent", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutParallelEnv",
-    "KeepoutVectorEnv", "Learner", "MatrixLearner", "TileCoder", "TiledLearner", "config_keys", "derive_seed",
-    "load_config", "match_agents", "matrix_game_names", "matrix_learner_names", "matrix_payoffs",
-    "parallel_env", "tiles", "tiles_hashed", "tiles_wrap", "vector_env",
+    "Agent", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutGymEnv", "KeepoutGymVectorEnv",
+    "KeepoutParallelEnv", "KeepoutVectorEnv", "Learner", "MatrixLearner", "MultiDiscrete", "Observations",
+    "TileCoder", "TiledLearner", "config_keys", "derive_seed", "gym_env", "gym_vector_env", "load_config",
+    "match_agents", "matrix_game_names", "matrix_learner_names", "matrix_payoffs", "parallel_env", "tiles",
+    "tiles_hashed", "tiles_wrap", "vector_env",
 ]

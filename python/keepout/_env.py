@@ -10,15 +10,10 @@ from ._config import SEED_MAX, check_integer, load_config
 from ._config import shown as _shown
 from ._spaces import Box, Discrete
 
-# the bounds of the report's seven features (and a team-mate's four)
+# the kinds of the report's seven features (and a team-mate's four), for their bounds and scales
 _FEATURE_KINDS = ("distance", "distance", "angle", "speed", "angle", "speed", "angle")
 _MATE_KINDS = ("distance", "angle", "speed", "angle")
-
-
-def _feature_bounds(kinds, diagonal):
-    low = [0.0 if k != "angle" else -math.pi for k in kinds]
-    high = [diagonal if k == "distance" else math.pi if k == "angle" else math.inf for k in kinds]
-    return low, high
+_DTYPES = {np.dtype(np.float32): np.float32, np.dtype(np.float64): np.float64}
 
 
 def observation_scale(config, width):
@@ -30,6 +25,115 @@ def observation_scale(config, width):
     top = max(config.max_speed_mm_s)
     kinds = (_FEATURE_KINDS + _MATE_KINDS)[:width]
     return np.array([diagonal if k == "distance" else math.pi if k == "angle" else top for k in kinds])
+
+
+def _dtype_of(dtype):
+    try:
+        d = np.dtype(dtype)
+    except TypeError:
+        d = None
+    if d not in _DTYPES:
+        raise TypeError(f"dtype: {_shown(dtype)}; expected numpy.float32 (the default, as Gymnasium's Box) or "
+                        "numpy.float64")
+    return _DTYPES[d]
+
+
+class Observations:
+    """What each agent observes, laid out for a network: the game's values
+    (features or raw, as the C++ environment writes them, float64, padded
+    with zeros to the widest agent's) clipped to their bounds, divided by
+    their scale if normalize, then with agent_indicator the agent's role
+    (attacker 1 0, defender 0 1) and in teams its index in its role (one-hot,
+    one place a member of the larger team), every agent padded to one width;
+    finally cast to dtype.
+
+    Bounds (docs/PYTHON.md): distances [0, the arena's diagonal], angles
+    [-pi, pi], speeds [0, that robot's top speed]; raw positions the arena,
+    velocities [-top, top], the time [0, rules.time_limit_s]. The game's own
+    values never leave them; only tracking noise (observation.*) can, and
+    clipping then keeps the observation in its space. normalize divides by
+    observation_scale (raw: positions by the arena's width and height,
+    velocities by the top speed, the time by the limit), so every value is in
+    [-1, 1]."""
+
+    def __init__(self, config, obs_type, roles, sizes, dtype=np.float32, normalize=False, agent_indicator=False):
+        self.dtype = _dtype_of(dtype)
+        if not isinstance(normalize, (bool, np.bool_)):
+            raise TypeError(f"normalize: {_shown(normalize)} is a {type(normalize).__name__}; expected True or False")
+        if not isinstance(agent_indicator, (bool, np.bool_)):
+            raise TypeError(f"agent_indicator: {_shown(agent_indicator)} is a {type(agent_indicator).__name__}; "
+                            "expected True or False")
+        self.normalize, self.agent_indicator = bool(normalize), bool(agent_indicator)
+        agents, width = len(sizes), max(sizes)
+        w, h = config.arena_mm
+        diagonal = math.hypot(w, h)
+        top = dict(zip(("attacker", "defender"), config.max_speed_mm_s))
+        faster = max(top.values())
+        low, high = np.zeros((agents, width)), np.zeros((agents, width))
+        scale = np.ones((agents, width))
+        for i, (role, n) in enumerate(zip(roles, sizes)):
+            if obs_type == "features":
+                kinds = (_FEATURE_KINDS + _MATE_KINDS)[:n]
+                speed_of = {3: top["attacker"], 5: top["defender"], 9: top[role]}
+                for j, k in enumerate(kinds):
+                    low[i, j] = -math.pi if k == "angle" else 0.0
+                    high[i, j] = diagonal if k == "distance" else math.pi if k == "angle" else speed_of[j]
+                scale[i, :n] = observation_scale(config, n)
+            else:  # raw: this robot, the others in index order (x, y, vx, vy), the ball, the time
+                order = [i] + [j for j in range(agents) if j != i]
+                for slot, j in enumerate(order):
+                    v = top[roles[j]]
+                    low[i, 4 * slot:4 * slot + 4] = (0.0, 0.0, -v, -v)
+                    high[i, 4 * slot:4 * slot + 4] = (w, h, v, v)
+                    scale[i, 4 * slot:4 * slot + 4] = (w, h, faster, faster)
+                tail = 4 * agents
+                high[i, tail:tail + 3] = (w, h, config.time_limit_s)
+                scale[i, tail:tail + 3] = (w, h, config.time_limit_s)
+        self.low, self.high = low, high  # of the game's values, before scaling
+        self._scale = scale if self.normalize else None
+        self.raw_width = width
+        # the indicator's columns: the role, then the index in it when a team has more than one robot
+        members = [sum(1 for r in roles[:i] if r == role) for i, role in enumerate(roles)]
+        places = max(members) + 1 if max(members) > 0 else 0
+        self.indicator = np.zeros((agents, 2 + places) if self.agent_indicator else (agents, 0))
+        if self.agent_indicator:
+            for i, role in enumerate(roles):
+                self.indicator[i, 0 if role == "attacker" else 1] = 1.0
+                if places:
+                    self.indicator[i, 2 + members[i]] = 1.0
+        self.width = width + self.indicator.shape[1]
+        self.widths = [self.width] * agents if self.agent_indicator else list(sizes)
+        lo, hi = (low / scale, high / scale) if self.normalize else (low, high)
+        self._bounds = np.concatenate([lo, self.indicator], axis=1), np.concatenate([hi, self.indicator], axis=1)
+        # as the environment does nothing to the C++ values but clip them in place
+        self.identity = self.dtype is np.float64 and not self.normalize and not self.agent_indicator
+
+    def space(self, i):
+        """agent i's observation space: a Box of its width with the bounds above"""
+        n = self.widths[i]  # beyond its own width, a row without the indicator is padding
+        lo, hi = self._bounds[0][i, :n], self._bounds[1][i, :n]
+        return Box(lo.astype(self.dtype), hi.astype(self.dtype), dtype=self.dtype)
+
+    def buffer(self, shape):
+        """an array for transform's out: shape + (agents, width) of dtype"""
+        return np.zeros(tuple(shape) + (len(self.widths), self.width), dtype=self.dtype)
+
+    def transform(self, raw, out=None):
+        """raw (..., agents, raw_width) float64 as the C++ environment wrote
+        it (clipped in place); returns out (..., agents, width) of dtype
+        (raw itself when there is nothing to change)"""
+        np.clip(raw, self.low, self.high, out=raw)
+        if self.identity:
+            return raw
+        if out is None:
+            out = self.buffer(raw.shape[:-2])
+        values = out[..., :self.raw_width]
+        if self._scale is not None:
+            np.divide(raw, self._scale, out=values, casting="same_kind")
+        else:
+            values[...] = raw
+        out[..., self.raw_width:] = self.indicator
+        return out
 
 
 class KeepoutParallelEnv:
@@ -48,7 +152,8 @@ class KeepoutParallelEnv:
     metadata = {"render_modes": ["rgb_array"], "name": "keepout_v0", "is_parallelizable": True}
 
     def __init__(self, config=None, render_mode=None, obs_type="features", action_type=None,
-                 max_cycles=0, continuous=None, **overrides):
+                 max_cycles=0, continuous=None, dtype=np.float32, normalize=False, agent_indicator=False,
+                 **overrides):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f'render_mode {render_mode!r}: expected None or "rgb_array"')
         # continuous=True/False, PettingZoo's common keyword, is action_type by another name
@@ -78,17 +183,14 @@ class KeepoutParallelEnv:
         self.agents = []
         self.metadata = dict(self.metadata, render_fps=1.0 / cfg.decision_period_s)
         w, h = cfg.arena_mm
-        diagonal = math.hypot(w, h)
+        roles = [a.split("_")[0] for a in self.possible_agents]
+        self.observations_layout = Observations(cfg, obs_type, roles,
+                                                [self._env.obs_size(i) for i in range(len(roles))], dtype,
+                                                normalize, agent_indicator)
         self._observation_spaces = {}
         self._action_spaces = {}
         for i, a in enumerate(self.possible_agents):
-            n = self._env.obs_size(i)
-            if obs_type == "features":
-                low, high = _feature_bounds(_FEATURE_KINDS + (_MATE_KINDS if n > 7 else ()), diagonal)
-                space = Box(np.array(low), np.array(high), dtype=np.float64)
-            else:
-                space = Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
-            self._observation_spaces[a] = space
+            self._observation_spaces[a] = self.observations_layout.space(i)
             if action_type == "discrete":
                 self._action_spaces[a] = Discrete(cfg.actions)
             else:
@@ -125,8 +227,9 @@ class KeepoutParallelEnv:
         return self._action_spaces[agent]
 
     def _observations(self):
-        rows = self._env.observations()
-        return {a: rows[i, :self._observation_spaces[a].shape[0]] for i, a in enumerate(self.possible_agents)}
+        rows = self.observations_layout.transform(self._env.observations())
+        widths = self.observations_layout.widths
+        return {a: rows[i, :widths[i]] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self):
         in_play = self._env.in_play()
@@ -179,7 +282,10 @@ class KeepoutParallelEnv:
         the navigation point it has. An unknown agent, or an action of the
         wrong type or out of range, is an error naming the agent: nothing is
         stepped. The reward comes at the trial's last step (rewards[agent]
-        +1 or -1 with terminations True): keep that step's transition."""
+        +1 or -1 with terminations True, 0 at every earlier step): keep
+        that step's transition, or nothing is learned. reward.kind =
+        "shaped" grades that last reward by the attacker's progress
+        (docs/MODEL.md); it too comes at the end."""
         if not self.agents:
             raise RuntimeError("step: no agents in play; call reset() first")
         if actions is None:
@@ -243,7 +349,8 @@ class KeepoutParallelEnv:
 
 def parallel_env(config=None, render_mode=None, **kwargs):
     """KeepoutParallelEnv(config, render_mode, obs_type="features",
-    action_type="discrete", max_cycles=0, continuous=None, **config overrides);
+    action_type="discrete", max_cycles=0, continuous=None, dtype=numpy.float32,
+    normalize=False, agent_indicator=False, **config overrides);
     continuous=True or False is action_type "continuous" or "discrete", as
     PettingZoo's environments spell it"""
     return KeepoutParallelEnv(config=config, render_mode=render_mode, **kwargs)
@@ -263,10 +370,14 @@ class KeepoutVectorEnv:
     robots in every game, frozen, each seeded from its game's seed (random,
     still, fixed:K, heuristic, ckpt:PATH); their columns of the actions are
     ignored. The arrays returned are the env's own buffers, refilled at every
-    step: copy them to keep them."""
+    step: copy them to keep them.
+
+    dtype (float32 by default), normalize and agent_indicator lay the
+    observations out as parallel_env's (Observations): with agent_indicator
+    every agent's row has one width."""
 
     def __init__(self, num_envs, config=None, obs_type="features", max_cycles=0, opponents=None,
-                 autoreset="next-step", **overrides):
+                 autoreset="next-step", dtype=np.float32, normalize=False, agent_indicator=False, **overrides):
         if autoreset not in ("next-step", "same-step"):
             raise ValueError(f'autoreset {autoreset!r}: expected "next-step" or "same-step"')
         self.config = load_config(config, **overrides)
@@ -281,15 +392,21 @@ class KeepoutVectorEnv:
         self.num_agents = self._env.num_agents
         self.actions = self.config.actions
         shape = (self.num_envs, self.num_agents)
-        self._obs = np.zeros(shape + (self._env.obs_width,))
+        roles = [a.split("_")[0] for a in self.possible_agents]
+        sizes = [7 + (4 if roles.count(r) > 1 else 0) for r in roles] if obs_type == "features" else \
+            [self._env.obs_width] * self.num_agents
+        self.observations_layout = Observations(self.config, obs_type, roles, sizes, dtype, normalize,
+                                                agent_indicator)
+        self._raw = np.zeros(shape + (self._env.obs_width,))
+        self._obs = self._raw if self.observations_layout.identity else self.observations_layout.buffer(shape[:1])
         self._rewards = np.zeros(shape)
         self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._truncated = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, seed=0):
         """every game anew: game e starts as parallel_env().reset(seed=derive_seed(seed, e))"""
-        self._env.reset(check_integer(seed, "seed", 0, SEED_MAX), self._obs)
-        return self._obs
+        self._env.reset(check_integer(seed, "seed", 0, SEED_MAX), self._raw)
+        return self.observations_layout.transform(self._raw, self._obs)
 
     def step(self, actions):
         """actions (num_envs, agents), integers: action indices in [0, K), or
@@ -308,8 +425,9 @@ class KeepoutVectorEnv:
             raise ValueError(f"actions[{e}, {i}]: {int(a[e, i])} is out of range; expected an action index in "
                              f"[0, {self.actions}) or -1 (stay)")
         actions = np.ascontiguousarray(a, dtype=np.int32)
-        self._env.step(actions, self._obs, self._rewards, self._terminated, self._truncated)
-        return self._obs, self._rewards, self._terminated, self._truncated
+        self._env.step(actions, self._raw, self._rewards, self._terminated, self._truncated)
+        return self.observations_layout.transform(self._raw, self._obs), self._rewards, self._terminated, \
+            self._truncated
 
     def close(self):
         pass
@@ -338,5 +456,6 @@ def _opponent_names(opponents, agents):
 
 def vector_env(num_envs, config=None, **kwargs):
     """KeepoutVectorEnv(num_envs, config, obs_type="features", max_cycles=0,
-    opponents=None, autoreset="next-step", **config overrides)"""
+    opponents=None, autoreset="next-step", dtype=numpy.float32,
+    normalize=False, agent_indicator=False, **config overrides)"""
     return KeepoutVectorEnv(num_envs, config=config, **kwargs)

@@ -5,7 +5,7 @@ low / high), so that keepout works without packages Debian lacks."""
 import numpy as np
 
 try:  # pragma: no cover - depends on what is installed
-    from gymnasium.spaces import Box, Discrete  # noqa: F401
+    from gymnasium.spaces import Box, Discrete, MultiDiscrete  # noqa: F401
 
     GYMNASIUM = True
 except ImportError:
@@ -99,3 +99,27 @@ except ImportError:
         def __eq__(self, other):
             return (isinstance(other, Box) and self.shape == other.shape and self.dtype == other.dtype
                     and np.array_equal(self.low, other.low) and np.array_equal(self.high, other.high))
+
+    class MultiDiscrete(Space):
+        """the product of {0, ..., nvec[i] - 1}: one Discrete a place (a vector env's actions)"""
+
+        def __init__(self, nvec, dtype=np.int64, seed=None):
+            self.nvec = np.asarray(nvec, dtype=np.int64)
+            if self.nvec.ndim == 0 or np.any(self.nvec < 1):
+                raise ValueError("MultiDiscrete: expected a list of counts, each at least 1")
+            super().__init__(self.nvec.shape, dtype, seed)
+
+        def sample(self, mask=None):
+            return (self._np_random.random(self.nvec.shape) * self.nvec).astype(self.dtype)
+
+        def contains(self, x):
+            x = np.asarray(x)
+            if x.shape != self.shape or x.dtype.kind not in "iu":
+                return False
+            return bool(np.all(x >= 0) and np.all(x < self.nvec))
+
+        def __repr__(self):
+            return f"MultiDiscrete({self.nvec})"
+
+        def __eq__(self, other):
+            return isinstance(other, MultiDiscrete) and np.array_equal(self.nvec, other.nvec)

@@ -200,3 +200,32 @@ def test_challenge_and_the_robot_loop_take_a_deep_policy(tmp_path):
     assert t.returncode == 0, t.stderr
     assert json.loads(t.stdout)["robot"]["trials"] >= 1
     assert "trained in another game" in t.stderr  # the SSL rig's game is not the open game it learned in
+
+
+def test_save_checkpoint_makes_any_torch_policy_on_normalised_observations_a_keepout_agent(tmp_path):
+    """a network a user trained on gym_env(normalize=True) plays in C++ as PyTorch computes it"""
+    torch.manual_seed(5)
+    net = torch.nn.Sequential(torch.nn.Linear(7, 32), torch.nn.ReLU(), torch.nn.Linear(32, 7))
+    path = tmp_path / "mine.ckpt"
+    deep.save_checkpoint(net, path, role="defender", trials=123)
+    env = keepout.gym_env(role="defender", dtype=np.float64)
+    scaled = keepout.gym_env(role="defender", normalize=True, dtype=np.float64)
+    xs, ys = [], []
+    for env_, out in ((env, xs), (scaled, ys)):
+        obs, _ = env_.reset(seed=4)
+        for _ in range(40):
+            out.append(obs)
+            obs, _, term, trunc, _ = env_.step(2)
+            if term or trunc:
+                obs, _ = env_.reset()
+    ours = keepout._keepout.mlp_outputs(str(path), np.array(xs))  # the game's values: the checkpoint scales them
+    theirs = net(torch.as_tensor(np.array(ys), dtype=torch.float64).float()).detach().double().numpy()
+    assert np.abs(ours - theirs).max() < 1e-5
+    subprocess.run([CLI, "play", "--defender", f"ckpt:{path}", "--trials", "3"], check=True, capture_output=True)
+    with pytest.raises(ValueError, match="11 inputs; a defender's feature observation has 7"):
+        deep.save_checkpoint(torch.nn.Sequential(torch.nn.Linear(11, 7)), tmp_path / "x.ckpt", role="defender")
+    with pytest.raises(ValueError, match="a Dropout layer"):
+        deep.save_checkpoint(torch.nn.Sequential(torch.nn.Linear(7, 7), torch.nn.Dropout()), tmp_path / "x.ckpt")
+    with pytest.raises(TypeError, match="expected a torch.nn.Sequential"):
+        deep.save_checkpoint(torch.nn.Linear(7, 7), tmp_path / "x.ckpt")
+    assert not (tmp_path / "x.ckpt").exists()

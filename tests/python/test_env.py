@@ -160,7 +160,7 @@ def test_config_overrides_and_errors(tmp_path):
 
 
 def test_render_and_raw_observations():
-    env = keepout.parallel_env(render_mode="rgb_array", obs_type="raw")
+    env = keepout.parallel_env(render_mode="rgb_array", obs_type="raw", dtype=np.float64)
     obs, _ = env.reset(seed=5)
     img = env.render()
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3

@@ -10,10 +10,10 @@ keepout checkpoints that every keepout command plays (docs/PYTHON.md,
 or from the command line: python3 -m keepout.deep train --help
 """
 
-from ._common import evaluate, mlp, train  # noqa: F401
+from ._common import evaluate, mlp, save_checkpoint, train  # noqa: F401
 from .dqn import DQN  # noqa: F401
 from .ppo import PPO  # noqa: F401
 
 ALGORITHMS = {"ppo": PPO, "dqn": DQN}
 
-__all__ = ["ALGORITHMS", "DQN", "PPO", "evaluate", "mlp", "train"]
+__all__ = ["ALGORITHMS", "DQN", "PPO", "evaluate", "mlp", "save_checkpoint", "train"]

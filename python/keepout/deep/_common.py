@@ -113,6 +113,38 @@ def save_policy(config, role, algorithm, output, epsilon, side, net, trials, pat
                                  [0.0] * side.width, [float(v) for v in side.scale], layers_of(net), int(trials))
 
 
+def save_checkpoint(net, path, config=None, role="attacker", output="logits", epsilon=0.0, trials=0,
+                    algorithm="ppo"):
+    """a torch network trained on normalize=True feature observations
+    (parallel_env, vector_env, gym_env or gym_vector_env with normalize=True,
+    obs_type="features", no agent_indicator) saved as a keepout checkpoint
+    that `keepout play --attacker ckpt:PATH` and every other command play:
+    net an nn.Sequential of Linear layers with Tanh or ReLU between them,
+    its outputs the actions' logits (output="logits", played by
+    evaluation.policy: sampled or greedy) or Q-values ("q-values", played
+    epsilon-greedy when sampled). Written atomically; a network of another
+    shape than the game's observation and actions is a ValueError."""
+    cfg = load_config(config)
+    if role not in ROLES:
+        raise ValueError(f"role {role!r}: expected \"attacker\" or \"defender\"")
+    if not isinstance(net, nn.Sequential):
+        raise TypeError(f"net: a {type(net).__name__}; expected a torch.nn.Sequential of Linear, Tanh and ReLU")
+    for m in net:
+        if not isinstance(m, (nn.Linear, nn.Tanh, nn.ReLU)):
+            raise ValueError(f"net: a {type(m).__name__} layer; expected only Linear, Tanh and ReLU")
+    layers = layers_of(net)
+    if not layers:
+        raise ValueError("net: no Linear layer")
+    width = layers[0][0].shape[1]
+    team = cfg.attackers if role == "attacker" else cfg.defenders
+    expected = 7 + (4 if team > 1 else 0)
+    if width != expected:
+        raise ValueError(f"net: {width} inputs; a {role}'s feature observation has {expected} here (normalize=True, "
+                         "without agent_indicator)")
+    _keepout.save_mlp_checkpoint(os.fspath(path), cfg, role, algorithm, output, float(epsilon), [0.0] * width,
+                                 [float(v) for v in observation_scale(cfg, width)], layers, int(trials))
+
+
 def evaluate(config, attacker, defender, trials, seed, policy):
     """the attacker's win fraction in `trials` frozen trials, evaluation.policy = policy"""
     return _keepout.play_frozen(load_config(config), attacker, defender, trials, seed, policy) / trials
@@ -149,7 +181,8 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
         os.makedirs(save, exist_ok=True)
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
-    venv = vector_env(num_envs, cfg, opponents=opponents or None, autoreset="same-step")
+    # float64, unscaled: Side.inputs scales by the scale the checkpoint keeps
+    venv = vector_env(num_envs, cfg, opponents=opponents or None, autoreset="same-step", dtype=np.float64)
     agents = venv.possible_agents
     sides, learners = {}, {}
     for k, role in enumerate(learning):
