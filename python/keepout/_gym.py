@@ -131,6 +131,10 @@ class KeepoutGymEnv(_EnvBase):
             self._np_random = np.random.default_rng(_entropy_seed())
         return self._np_random
 
+    @np_random.setter
+    def np_random(self, value):
+        self._np_random = value
+
     @property
     def unwrapped(self):
         return self

@@ -147,6 +147,8 @@ def test_gym_env_follows_the_gymnasium_api():
     obs, info = env.reset(seed=4)
     assert env.observation_space.contains(obs) and info["agent"] == "attacker_0" and info["in_play"]
     assert isinstance(env.np_random, np.random.Generator)
+    env.np_random = np.random.default_rng(3)  # settable, as Gymnasium's
+    assert env.np_random.integers(1000) == np.random.default_rng(3).integers(1000)
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3
     steps, ended = 0, 0
