@@ -45,6 +45,20 @@ add_custom_target(keepout_git_commit
   BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/git_commit.h
   COMMENT "" VERBATIM)
 
+# precompiled headers for the command line's and the tests' files, which
+# include CLI11 or GoogleTest and nlohmann/json: each target parses them once,
+# not once a file (about 5 s saved a file). Not for the library's files, most
+# of them small, which loading the header would slow (docs/RELIABILITY.md). The
+# code is the same: every file still includes what it uses.
+option(KEEPOUT_PCH "precompile the common headers (faster builds, the same code)" ON)
+set(KEEPOUT_PCH_COMMON <algorithm> <array> <cmath> <cstdint> <filesystem> <fstream> <memory> <span> <sstream>
+    <stdexcept> <string> <string_view> <vector> <fmt/format.h> <nlohmann/json.hpp>)
+function(keepout_pch target)
+  if(KEEPOUT_PCH)
+    target_precompile_headers(${target} PRIVATE ${KEEPOUT_PCH_COMMON} ${ARGN})
+  endif()
+endfunction()
+
 add_library(keepout
   src/geom/geom.cc
   src/sim/sim.cc
@@ -126,6 +140,7 @@ if(KEEPOUT_TSAN)
   target_link_libraries(keepout_tsan_tests PRIVATE keepout keepout_ssl fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
                         GTest::gmock GTest::gtest_main)
   target_compile_definitions(keepout_tsan_tests PRIVATE KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  keepout_pch(keepout_tsan_tests <gtest/gtest.h> <gmock/gmock.h>)
   gtest_discover_tests(keepout_tsan_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   return()
 endif()
@@ -139,8 +154,12 @@ if(KEEPOUT_FUZZ)
   set(lines_tiles 0)
   set(lines_nxt_encode 1)
   set(lines_nxt_decode 2)
+  # the line readers they fuzz, compiled once for the three
+  add_library(fuzz_lines_cli OBJECT src/cli/tiles.cc src/cli/nxt.cc src/cli/json_lines.cc src/cli/run_app.cc)
+  target_include_directories(fuzz_lines_cli PRIVATE src/cli src)
+  target_link_libraries(fuzz_lines_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json)
   foreach(target tiles nxt_encode nxt_decode)
-    add_executable(fuzz_${target} fuzz/fuzz_lines.cc src/cli/tiles.cc src/cli/nxt.cc src/cli/json_lines.cc src/cli/run_app.cc)
+    add_executable(fuzz_${target} fuzz/fuzz_lines.cc $<TARGET_OBJECTS:fuzz_lines_cli>)
     target_compile_definitions(fuzz_${target} PRIVATE KEEPOUT_FUZZ_LINES=${lines_${target}})
     target_include_directories(fuzz_${target} PRIVATE src/cli src)
     target_link_libraries(fuzz_${target} PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json -fsanitize=fuzzer)
@@ -174,6 +193,8 @@ else()
   message(STATUS "SDL2 not found: keepout view is not built (apt-get install libsdl2-dev)")
 endif()
 target_link_libraries(keepout_cli PRIVATE keepout keepout_ssl CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
+keepout_pch(keepout_cli <CLI/CLI.hpp>)
+set_source_files_properties(${CMAKE_BINARY_DIR}/plot_script.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 # the Image Processing Module (overhead camera tracking) is optional: OpenCV
 # with its contrib ArUco module (Debian: libopencv-dev libopencv-contrib-dev)
@@ -190,6 +211,7 @@ if(OpenCV_FOUND)
   set_target_properties(keepout_robot_cli PROPERTIES OUTPUT_NAME keepout-robot)
   target_include_directories(keepout_robot_cli PRIVATE src/cli src)
   target_link_libraries(keepout_robot_cli PRIVATE keepout_vision CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+  keepout_pch(keepout_robot_cli <CLI/CLI.hpp>)
   set(KEEPOUT_HAVE_OPENCV ON)
 else()
   message(STATUS "OpenCV with ArUco not found: keepout track and keepout robot are not built "
@@ -234,6 +256,7 @@ target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
 target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG ZLIB::ZLIB)
+keepout_pch(keepout_tests <gtest/gtest.h> <gmock/gmock.h>)
 if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()
@@ -298,7 +321,7 @@ find_program(GIT_EXECUTABLE git)
 if(NOT KEEPOUT_SANITIZE AND GIT_EXECUTABLE AND TARGET keepout_python AND TARGET keepout_robot_cli)
   add_test(NAME Tour.ReadmeRunsTopToBottom COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/tour.sh --clone ${CMAKE_BINARY_DIR})
   # the longest test: started first, so that the others run beside it
-  set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900 COST 10000)
+  set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900 COST 10000 LABELS slow)
 endif()
 
 # micro-benchmarks (Google Benchmark); not part of the tests

@@ -2,7 +2,7 @@
 JOBS ?= $(shell nproc)
 KEEPOUT := build/release/keepout
 
-.PHONY: demo test bench setup release asan tsan fuzz test-release test-asan test-tsan test-fuzz test-slurm soak clean
+.PHONY: demo test check bench setup release asan tsan fuzz test-release test-asan test-tsan test-fuzz test-slurm soak clean
 
 # the main job, at demo scale (about a minute on 2 cores)
 demo: release
@@ -13,6 +13,11 @@ demo: release
 # cluster, and every fuzzer briefly (docs/RELIABILITY.md, docs/CLUSTER.md)
 test: test-release test-asan test-tsan test-slurm test-fuzz
 
+# the quick tier, while working: the release build and every test of it but
+# the README's tour (CTest label slow); make test is what CI runs
+check: release
+	./scripts/stage.sh check ctest --preset release -j $(JOBS) -LE slow
+
 # speed on this machine, kept under bench/results/ (docs/PERFORMANCE.md)
 bench: release
 	./scripts/bench.sh
@@ -22,33 +27,33 @@ setup:
 
 release: setup
 	cmake --preset release >/dev/null
-	cmake --build --preset release -j $(JOBS)
+	./scripts/stage.sh build-release cmake --build --preset release -j $(JOBS)
 
 asan: setup
 	cmake --preset asan >/dev/null
-	cmake --build --preset asan -j $(JOBS)
+	./scripts/stage.sh build-asan cmake --build --preset asan -j $(JOBS)
 
 test-release: release
-	ctest --preset release -j $(JOBS)
+	./scripts/stage.sh test-release ctest --preset release -j $(JOBS)
 
 test-asan: asan
-	ctest --preset asan -j $(JOBS)
+	./scripts/stage.sh test-asan ctest --preset asan -j $(JOBS)
 
 tsan: setup
 	cmake --preset tsan >/dev/null
-	cmake --build --preset tsan -j $(JOBS)
+	./scripts/stage.sh build-tsan cmake --build --preset tsan -j $(JOBS)
 
 test-tsan: tsan
-	ctest --preset tsan -j $(JOBS)
+	./scripts/stage.sh test-tsan ctest --preset tsan -j $(JOBS)
 
 # an experiment as a Slurm job array and its merge, on a local one-node
 # cluster (root: it starts slurmctld, slurmd and munged, and stops them)
 test-slurm: release
-	./scripts/slurm-test.sh
+	./scripts/stage.sh test-slurm ./scripts/slurm-test.sh
 
 # each libFuzzer target for 20 s, after its kept regression inputs (scripts/fuzz.sh)
 test-fuzz: setup
-	./scripts/fuzz.sh all 20
+	./scripts/stage.sh test-fuzz ./scripts/fuzz.sh all 20
 
 # 50 SIGKILLs of a running experiment, each resumed (scripts/soak.sh); not part of test
 soak: release

@@ -29,7 +29,9 @@ if [ "$which" != "all" ]; then
 fi
 
 cmake --preset fuzz >/dev/null
+build_start=$(date +%s)
 cmake --build --preset fuzz -j "$(nproc)" $(printf -- '--target fuzz_%s ' "${targets[@]}") >/dev/null
+echo "fuzz.sh: the fuzz build took $(( $(date +%s) - build_start )) s"
 
 # a short-lived file beside it for the store target; leaks would end the run
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"

@@ -5,7 +5,15 @@
 #include <memory>
 #include <thread>
 
+#include <cerrno>
+#include <cstring>
+
 #include <fmt/format.h>
+#include <linux/perf_event.h>
+#include <nlohmann/json.hpp>
+#include <sys/ioctl.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include "cli.h"
 #include "keepout/learn.h"
@@ -26,6 +34,51 @@ struct BenchArgs {
 struct Count {
   std::int64_t ticks = 0, decisions = 0, trials = 0;
   double seconds = 0.0;
+  std::int64_t instructions = -1;  // user-space instructions of the timed part; -1: not counted
+};
+
+// the calling thread's user-space instructions, from the kernel's
+// perf_event counter, where the kernel and the machine allow it (a VM
+// without a virtual PMU, or perf_event_paranoid 3, does not): why() says
+class InstructionCounter {
+ public:
+  InstructionCounter() {
+    perf_event_attr attr;
+    std::memset(&attr, 0, sizeof attr);
+    attr.type = PERF_TYPE_HARDWARE;
+    attr.size = sizeof attr;
+    attr.config = PERF_COUNT_HW_INSTRUCTIONS;
+    attr.disabled = 1;
+    attr.exclude_kernel = 1;
+    attr.exclude_hv = 1;
+    fd_ = static_cast<int>(::syscall(SYS_perf_event_open, &attr, 0, -1, -1, 0));
+    if (fd_ < 0) why_ = fmt::format("perf_event_open: {}", std::strerror(errno));
+  }
+  ~InstructionCounter() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  InstructionCounter(const InstructionCounter&) = delete;
+  InstructionCounter& operator=(const InstructionCounter&) = delete;
+
+  bool ok() const { return fd_ >= 0; }
+  const std::string& why() const { return why_; }
+  void start() {
+    if (fd_ < 0) return;
+    ::ioctl(fd_, PERF_EVENT_IOC_RESET, 0);
+    ::ioctl(fd_, PERF_EVENT_IOC_ENABLE, 0);
+  }
+  // the instructions since start(), or -1
+  std::int64_t stop() {
+    if (fd_ < 0) return -1;
+    ::ioctl(fd_, PERF_EVENT_IOC_DISABLE, 0);
+    std::uint64_t n = 0;
+    if (::read(fd_, &n, sizeof n) != static_cast<ssize_t>(sizeof n)) return -1;
+    return static_cast<std::int64_t>(n);
+  }
+
+ private:
+  int fd_ = -1;
+  std::string why_;
 };
 
 // one worker: its own agents and trial, warmed up, then timed for about `seconds`
@@ -33,6 +86,8 @@ Count run_case(const Config& cfg, const std::string& a, const std::string& d, st
   Match match(cfg, a, d, seed);
   for (int i = 0; i < 200; ++i) match.run();  // warm-up: tables touched, vectors sized
   Count c;
+  InstructionCounter counter;
+  counter.start();
   const auto t0 = std::chrono::steady_clock::now();
   auto now = t0;
   while (std::chrono::duration<double>(now - t0).count() < seconds) {
@@ -45,6 +100,7 @@ Count run_case(const Config& cfg, const std::string& a, const std::string& d, st
     now = std::chrono::steady_clock::now();
   }
   c.seconds = std::chrono::duration<double>(now - t0).count();
+  c.instructions = counter.stop();
   return c;
 }
 
@@ -62,6 +118,7 @@ Count run_threads(const Config& cfg, const std::string& a, const std::string& d,
     total.trials += c.trials;
     total.seconds = std::max(total.seconds, c.seconds);
   }
+  total.instructions = threads == 1 ? counts[0].instructions : -1;
   return total;
 }
 
@@ -80,7 +137,12 @@ int bench(const BenchArgs& a) {
     int threads;
     double ticks, decisions, trials;  // per second, median of the repeats
     double speedup;                   // median over repeats of decisions/s against the 1-thread run beside it
+    double instructions;              // per decision, median of the repeats (1 thread); < 0: not counted
   };
+  const InstructionCounter probe;
+  const std::string counted = probe.ok() ? "perf_event: the timed thread's user-space instructions"
+                                         : fmt::format("unavailable ({}): no hardware counter here; count with "
+                                                       "valgrind --tool=callgrind (docs/PERFORMANCE.md)", probe.why());
   std::vector<Row> rows;
   for (const auto& [name, att, def] : {std::tuple{"random_v_random", "random", "random"},
                                        std::tuple{"grawolf_v_grawolf", "grawolf", "grawolf"}}) {
@@ -107,29 +169,43 @@ int bench(const BenchArgs& a) {
         const Count& many = reps[k][static_cast<std::size_t>(r)];
         ratio.push_back((double(many.decisions) / many.seconds) / (double(one.decisions) / one.seconds));
       }
+      std::vector<double> per_decision;
+      for (const Count& c : reps[k])
+        if (c.instructions >= 0 && c.decisions > 0) per_decision.push_back(double(c.instructions) / double(c.decisions));
       rows.push_back({name, counts[k], rate([](const Count& c) { return double(c.ticks); }),
                       rate([](const Count& c) { return double(c.decisions); }),
-                      rate([](const Count& c) { return double(c.trials); }), median(ratio)});
+                      rate([](const Count& c) { return double(c.trials); }), median(ratio),
+                      per_decision.empty() ? -1.0 : median(per_decision)});
     }
     if (!a.json && !a.csv) fmt::print(stderr, "  {} done\n", name);
   }
+  const auto instr = [](const Row& r, const char* none) {
+    return r.instructions < 0 ? std::string(none) : fmt::format("{:.0f}", r.instructions);
+  };
   if (a.json) {
     std::string out;
     for (const Row& r : rows)
-      out += fmt::format(R"({}{{"case":"{}","threads":{},"env_steps_per_second":{:.0f},"agent_decisions_per_second":{:.0f},"trials_per_second":{:.0f},"speedup":{:.3f}}})",
-                         out.empty() ? "" : ",", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup);
-    fmt::print(R"({{"repeats":{},"seconds":{},"results":[{}]}})" "\n", a.repeats, a.seconds, out);
+      out += fmt::format(R"({}{{"case":"{}","threads":{},"env_steps_per_second":{:.0f},"agent_decisions_per_second":{:.0f},"trials_per_second":{:.0f},"speedup":{:.3f},"instructions_per_decision":{}}})",
+                         out.empty() ? "" : ",", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup,
+                         instr(r, "null"));
+    fmt::print(R"({{"repeats":{},"seconds":{},"instructions":{},"results":[{}]}})" "\n", a.repeats, a.seconds,
+               nlohmann::json(counted).dump(), out);
   } else if (a.csv) {
-    fmt::print("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second,speedup\n");
+    fmt::print("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second,speedup,"
+               "instructions_per_decision\n");
     for (const Row& r : rows)
-      fmt::print("{},{},{:.0f},{:.0f},{:.0f},{:.3f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup);
+      fmt::print("{},{},{:.0f},{:.0f},{:.0f},{:.3f},{}\n", r.name, r.threads, r.ticks, r.decisions, r.trials,
+                 r.speedup, instr(r, ""));
   } else {
-    fmt::print("{:<20} {:>7} {:>16} {:>20} {:>12} {:>8}\n", "case", "threads", "env steps/s", "agent decisions/s", "trials/s", "speedup");
+    fmt::print("{:<20} {:>7} {:>16} {:>20} {:>12} {:>8} {:>15}\n", "case", "threads", "env steps/s",
+               "agent decisions/s", "trials/s", "speedup", "instr/decision");
     for (const Row& r : rows)
-      fmt::print("{:<20} {:>7} {:>16.0f} {:>20.0f} {:>12.0f} {:>8.2f}\n", r.name, r.threads, r.ticks, r.decisions, r.trials, r.speedup);
+      fmt::print("{:<20} {:>7} {:>16.0f} {:>20.0f} {:>12.0f} {:>8.2f} {:>15}\n", r.name, r.threads, r.ticks,
+                 r.decisions, r.trials, r.speedup, instr(r, "-"));
     fmt::print("\nmedians of {} repeats of {} s each; learners learn at every decision; speedup: decisions/s\n"
-               "against the 1-thread run beside it (the runs alternate), median over the repeats\n",
-               a.repeats, a.seconds);
+               "against the 1-thread run beside it (the runs alternate), median over the repeats;\n"
+               "instructions a decision (1 thread): {}\n",
+               a.repeats, a.seconds, counted);
   }
   return 0;
 }

@@ -66,7 +66,8 @@ TEST(Cli, BenchReportsEveryCaseAndThreadCount) {
                       {"random_v_random", 1}, {"random_v_random", 2}, {"grawolf_v_grawolf", 1}, {"grawolf_v_grawolf", 2}}));
   const Result c = keepout("bench --seconds 0.05 --repeats 1 --threads 2 --csv", false);
   ASSERT_EQ(c.code, 0) << c.out;
-  EXPECT_THAT(c.out, ::testing::StartsWith("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second,speedup\n"));
+  EXPECT_THAT(c.out, ::testing::StartsWith("case,threads,env_steps_per_second,agent_decisions_per_second,trials_per_second,speedup,"
+                                               "instructions_per_decision\n"));
   EXPECT_EQ(std::count(c.out.begin(), c.out.end(), '\n'), 5);
   EXPECT_NE(keepout("bench --seconds 0").code, 0);
 }

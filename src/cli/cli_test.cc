@@ -57,6 +57,29 @@ TEST(Cli, PlayJsonIsOneObjectWithTheCounts) {
   EXPECT_EQ(again["attacker_wins"], j["attacker_wins"]);
 }
 
+TEST(Cli, BenchJsonCountsInstructionsADecisionOrSaysWhyNot) {
+  const Result r = keepout("bench --seconds 0.05 --repeats 1 --threads 1 --json");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  const std::string how = j.at("instructions");
+  ASSERT_EQ(j.at("results").size(), 2u);
+  for (const auto& row : j.at("results")) {
+    EXPECT_GT(row.at("agent_decisions_per_second").get<double>(), 0.0);
+    if (how.starts_with("perf_event")) {
+      // a decision is thousands of instructions: learning ones more than random ones
+      EXPECT_GT(row.at("instructions_per_decision").get<double>(), 100.0) << row;
+      EXPECT_LT(row.at("instructions_per_decision").get<double>(), 1e6) << row;
+    } else {
+      EXPECT_THAT(how, testing::HasSubstr("unavailable (perf_event_open: "));
+      EXPECT_TRUE(row.at("instructions_per_decision").is_null()) << row;
+    }
+  }
+  if (how.starts_with("perf_event")) {
+    EXPECT_GT(j["results"][1]["instructions_per_decision"].get<double>(),
+              j["results"][0]["instructions_per_decision"].get<double>());
+  }
+}
+
 TEST(Cli, BadConfigFailsNamingFileLineAndKey) {
   const fs::path bad = temp("keepout_cli_bad.toml");
   std::ofstream(bad) << "[arena]\nwidth_mm = 2800\n\n[defender]\nmax_speed_mm_s = 0\n";
