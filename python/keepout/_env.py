@@ -27,6 +27,11 @@ def observation_scale(config, width):
     return np.array([diagonal if k == "distance" else math.pi if k == "angle" else top for k in kinds])
 
 
+def agent_names(config):
+    """the agents of a game: "attacker_0".. then "defender_0".. (robot i is agent i)"""
+    return [f"attacker_{i}" for i in range(config.attackers)] + [f"defender_{i}" for i in range(config.defenders)]
+
+
 def _dtype_of(dtype):
     try:
         d = np.dtype(dtype)
@@ -177,8 +182,7 @@ class KeepoutParallelEnv:
         self.max_cycles = check_integer(max_cycles, "max_cycles", 0, 2 ** 31 - 1)
         self._env = _keepout.Env(self.config, obs_type, self.max_cycles)
         cfg = self.config
-        self.possible_agents = [f"attacker_{i}" for i in range(cfg.attackers)] + \
-                               [f"defender_{i}" for i in range(cfg.defenders)]
+        self.possible_agents = agent_names(cfg)
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents = []
         self.metadata = dict(self.metadata, render_fps=1.0 / cfg.decision_period_s)
@@ -381,8 +385,7 @@ class KeepoutVectorEnv:
         if autoreset not in ("next-step", "same-step"):
             raise ValueError(f'autoreset {autoreset!r}: expected "next-step" or "same-step"')
         self.config = load_config(config, **overrides)
-        self.possible_agents = [f"attacker_{i}" for i in range(self.config.attackers)] + \
-                               [f"defender_{i}" for i in range(self.config.defenders)]
+        self.possible_agents = agent_names(self.config)
         self.opponents = _opponent_names(opponents, self.possible_agents)
         self.autoreset = autoreset
         self._env = _keepout.VectorEnv(self.config, num_envs, obs_type, max_cycles,

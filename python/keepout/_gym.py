@@ -9,7 +9,7 @@ import numpy as np
 from . import _keepout
 from ._config import SEED_MAX, check_integer, load_config
 from ._config import shown as _shown
-from ._env import KeepoutParallelEnv, KeepoutVectorEnv
+from ._env import KeepoutParallelEnv, KeepoutVectorEnv, agent_names
 from ._learn import match_agents
 from ._spaces import Box, Discrete, MultiDiscrete
 
@@ -23,10 +23,6 @@ except ImportError:
     _VectorEnvBase = object
 
 _FROZEN = "random, still, fixed:K, heuristic or ckpt:PATH"
-
-
-def _agents_of(config):
-    return [f"attacker_{i}" for i in range(config.attackers)] + [f"defender_{i}" for i in range(config.defenders)]
 
 
 def _player(value, what):
@@ -227,7 +223,7 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
                  agent_indicator=False, **overrides):
         num_envs = check_integer(num_envs, "num_envs", 1, 2 ** 31 - 1)
         cfg = load_config(config, **overrides)
-        agents = _agents_of(cfg)
+        agents = agent_names(cfg)
         self.agent, players = _others(agents, role, opponent, teammates)
         self.role = self.agent.split("_")[0]
         named = {a: n for a, n in players.items() if isinstance(n, str)}
