@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <type_traits>
 #include <limits>
 
@@ -15,16 +16,13 @@ namespace {
 // traces below this are dropped: at lambda gamma = 0.4 that is 23 decisions
 // after a tile was last active, and such a trace moves w by < 1e-9 alpha td
 constexpr double kTraceFloor = 1e-9;
+// episode 0's scaled traces are written out before their common decay falls
+// below this (docs/ALGORITHMS.md): et <= 1 / kRebaseFloor per activation keeps
+// w_i + sum_ et_i within a few digits of w_i's own rounding
+constexpr double kRebaseFloor = 1e-3;
 // theta_bar's common decay factor is folded back into g_ before it underflows
 constexpr double kScaleFloor = 1e-150;
 
-// softmax of logits into p (log-sum-exp)
-void softmax(std::span<const double> logits, std::span<double> p) {
-  const double m = *std::max_element(logits.begin(), logits.end());
-  double z = 0.0;
-  for (std::size_t i = 0; i < logits.size(); ++i) z += (p[i] = std::exp(logits[i] - m));
-  for (double& v : p) v /= z;
-}
 
 // one field of every entry: a count, then (index, value) for the nonzero ones
 template <class P>
@@ -72,6 +70,108 @@ void validate(const LearnerConfig& c, std::string_view p) {
   });
 }
 
+// --- the Gibbs distribution -------------------------------------------------
+
+namespace {
+
+// two lanes of doubles and of 64-bit integers (GCC's and Clang's vector
+// extensions: SSE2 on x86-64, NEON on arm64, scalar code elsewhere)
+using V2d = double __attribute__((vector_size(16)));
+using V2i = std::int64_t __attribute__((vector_size(16)));
+
+// two neighbouring doubles of a Param (16-byte aligned: Param is 32)
+V2d load2(const double* p) {
+  V2d v;
+  std::memcpy(&v, __builtin_assume_aligned(p, 16), sizeof v);
+  return v;
+}
+void store2(double* p, V2d v) { std::memcpy(__builtin_assume_aligned(p, 16), &v, sizeof v); }
+
+// e^x for x <= 0, two at a time, within 2 ulp of std::exp (tested): x = n ln 2
+// + r with |r| <= ln 2 / 2 (Cody and Waite's two-part ln 2), e^r by its Taylor
+// polynomial to r^13 (the remainder < 1e-17), 2^n built in the exponent bits.
+// Below -708 (e^x < 3.3e-308) x is taken as -708, so nothing is subnormal
+[[gnu::always_inline]] inline V2d exp2_nonpositive(V2d x) {
+  constexpr double kShifter = 0x1.8p52;  // adding it rounds to an integer, kept in the low bits
+  const V2d lo = {-708.0, -708.0};
+  x = x < lo ? lo : x;
+  const V2d shifter = {kShifter, kShifter};
+  const V2d kd = x * 0x1.71547652b82fep0 + shifter;  // x / ln 2 + 1.5 2^52
+  const V2d n = kd - shifter;
+  const V2d r = (x - n * 0x1.62e42fee00000p-1) - n * 0x1.a39ef35793c76p-33;
+  V2d p = r * (1.0 / 6227020800.0) + 1.0 / 479001600.0;  // 1/13!, 1/12!
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  V2i bits;
+  std::memcpy(&bits, &kd, sizeof bits);
+  V2i kbits;
+  const V2d sh = shifter;
+  std::memcpy(&kbits, &sh, sizeof kbits);
+  bits = (bits - kbits + 1023) << 52;  // n, from the low bits, into the exponent
+  V2d scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
+}  // namespace
+
+void softmax(std::span<const double> logits, std::span<double> p) {
+  const std::size_t n = logits.size();
+  double m = logits[0];
+  for (std::size_t i = 1; i < n; ++i) m = logits[i] > m ? logits[i] : m;
+  V2d z2 = {0.0, 0.0};
+  std::size_t i = 0;
+  for (; i + 2 <= n; i += 2) {
+    const V2d e = exp2_nonpositive(V2d{logits[i] - m, logits[i + 1] - m});
+    p[i] = e[0];
+    p[i + 1] = e[1];
+    z2 += e;
+  }
+  double z = z2[0] + z2[1];
+  if (i < n) z += p[i] = exp2_nonpositive(V2d{logits[i] - m, 0.0})[0];
+  const double inv = 1.0 / z;
+  for (std::size_t j = 0; j < n; ++j) p[j] *= inv;
+}
+
+// the policy and the average policy at once (learn()): two softmaxes over
+// neighbouring arrays of k logits each, their 2k exponentials taken in pairs
+void softmax_pair(std::span<double> both) {
+  const std::size_t k = both.size() / 2;
+  double m[2] = {both[0], both[k]};
+  for (std::size_t i = 1; i < k; ++i) {
+    m[0] = both[i] > m[0] ? both[i] : m[0];
+    m[1] = both[k + i] > m[1] ? both[k + i] : m[1];
+  }
+  const std::size_t n = 2 * k;
+  for (std::size_t i = 0; i < n; i += 2) {
+    const V2d e = exp2_nonpositive(V2d{both[i] - m[i >= k], both[i + 1] - m[i + 1 >= k]});
+    both[i] = e[0];
+    both[i + 1] = e[1];
+  }
+  double z[2] = {0.0, 0.0};
+  for (std::size_t i = 0; i < k; ++i) {
+    z[0] += both[i];
+    z[1] += both[k + i];
+  }
+  const double inv[2] = {1.0 / z[0], 1.0 / z[1]};
+  for (std::size_t i = 0; i < k; ++i) {
+    both[i] *= inv[0];
+    both[k + i] *= inv[1];
+  }
+}
+
+double exp_nonpositive(double x) { return exp2_nonpositive(V2d{x, x})[0]; }
+
 // --- FeatureLearner ----------------------------------------------------------
 
 FeatureLearner::FeatureLearner(Kind kind, int actions, int n, std::uint32_t params, std::uint64_t seed)
@@ -79,6 +179,7 @@ FeatureLearner::FeatureLearner(Kind kind, int actions, int n, std::uint32_t para
   if (actions < 1 || n < 1 || params < 1)
     throw std::invalid_argument("Learner: actions, features per action and params must be positive");
   p_.assign(params, Param{});
+  live_.reserve(4096);
   episodes_.reserve(16);
   new_episode();
   ep_ = &episodes_[0];
@@ -101,8 +202,16 @@ int FeatureLearner::add_episode() {
 }
 
 void FeatureLearner::clear_traces(Episode& e) {
-  for (const Trace& tr : e.traces) slot(e, tr.index) = -1;
+  if (&e == &episodes_[0]) return fold();
+  for (const Trace& tr : e.traces) e.slot[tr.index] = -1;
   e.traces.clear();
+}
+
+std::size_t FeatureLearner::active_traces(int episode) const {
+  if (episode != 0) return episodes_[static_cast<std::size_t>(episode)].traces.size();
+  return static_cast<std::size_t>(std::count_if(live_.begin(), live_.end(), [&](std::uint32_t i) {
+    return decay_ * p_[i].et >= kTraceFloor;
+  }));
 }
 
 std::string_view Learner::kind_name() const { return name_in(kLearnerKindNames, kind()); }
@@ -158,9 +267,12 @@ void FeatureLearner::learn_transition(std::span<const std::uint32_t> s, int a, i
 }
 
 double FeatureLearner::q(std::span<const std::uint32_t> phi_a) const {
-  double s = 0.0;
-  for (std::uint32_t i : phi_a) s += p_[i].w;
-  return s;
+  double u = 0.0, e = 0.0;
+  for (std::uint32_t i : phi_a) {
+    u += p_[i].w;
+    e += p_[i].et;
+  }
+  return u + sum_ * e;
 }
 
 void FeatureLearner::q_values(std::span<const std::uint32_t> phi, std::span<double> out) const {
@@ -194,31 +306,30 @@ void FeatureLearner::critic_update(const LearnerConfig& cfg, std::span<const std
   const double decay_tau = cfg.trace_tau == TraceTau::kPrevious ? ep.last_tau : tau;
   ep.last_tau = tau;
   const double decay = cfg.lambda * (decay_tau == 1.0 ? cfg.gamma : std::pow(cfg.gamma, decay_tau));
+  const double alpha = cfg.alpha * cfg.alpha_scale /
+                       (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
+  if (!std::isfinite(td)) diverged("td_error", 0, td);
+  const double step = alpha * td;
+  if (&ep == &episodes_[0]) return lazy_update(phi_sa, decay, step);
+
+  // the other episodes of a learner (a team sharing one policy, a team-mate's
+  // transition): every live trace decays and moves w, in one pass
   for (std::uint32_t i : phi_sa) {  // accumulating traces: e <- decay e + phi, in the pass below
-    std::int32_t& k = slot(ep, i);
+    std::int32_t& k = ep.slot[i];
     if (k < 0) {
       k = static_cast<std::int32_t>(ep.traces.size());
       ep.traces.push_back({i, 0, 0.0});
     }
     ++ep.traces[static_cast<std::size_t>(k)].pending;
   }
-  const double alpha = cfg.alpha * cfg.alpha_scale /
-                       (1.0 + static_cast<double>(updates_) / cfg.alpha_decay_steps) * alpha_scale(cfg);
-  if (!std::isfinite(td)) diverged("td_error", 0, td);
-  const double step = alpha * td;
-  // decay, update w, and drop the traces that no longer matter, in one pass;
-  // through plain pointers, so that the stores to w do not make the compiler
-  // reload the vector's bounds every trace (the same arithmetic in the same
-  // order). e >= 0 always (decay >= 0, increments of 1), so the floor needs no
-  // abs; w's finiteness is checked once, after the pass, on the sum of the w
-  // it moved (finite while they all are; should the sum itself overflow, the
+  // e >= 0 always (decay >= 0, increments of 1), so the floor needs no abs;
+  // w's finiteness is checked once, after the pass, on the sum of the w it
+  // moved (finite while they all are; should the sum itself overflow, the
   // table is looked at entry by entry and nothing is found)
   double guard = 0.0;
   Trace* const traces = ep.traces.data();
   Param* const params = p_.data();
-  // the first episode keeps its slots beside the parameters (slot())
-  std::int32_t* const slots = &ep == &episodes_[0] ? nullptr : ep.slot.data();
-  auto slot_of = [&](std::uint32_t i) -> std::int32_t& { return slots ? slots[i] : params[i].slot; };
+  std::int32_t* const slots = ep.slot.data();
   Trace* end = traces + ep.traces.size();
   for (Trace* tr = traces; tr != end;) {
     Param& p = params[tr->index];
@@ -227,24 +338,109 @@ void FeatureLearner::critic_update(const LearnerConfig& cfg, std::span<const std
     p.w += step * e;
     guard += p.w;
     if (e < kTraceFloor) [[unlikely]] {
-      slot_of(tr->index) = -1;
+      slots[tr->index] = -1;
       *tr = *--end;
-      if (tr != end) slot_of(tr->index) = static_cast<std::int32_t>(tr - traces);
+      if (tr != end) slots[tr->index] = static_cast<std::int32_t>(tr - traces);
       continue;
     }
     tr->value = e;
     ++tr;
   }
   ep.traces.resize(static_cast<std::size_t>(end - traces));
-  const bool bad = !(std::abs(guard) <= std::numeric_limits<double>::max());
-  if (bad)
+  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
+    for (std::uint32_t i = 0; i < p_.size(); ++i)
+      if (!std::isfinite(w(i))) diverged("w", i, w(i));
+}
+
+// Episode 0's traces, scaled (docs/ALGORITHMS.md): with D = decay_ the product
+// of the decays since the last rebase and S = sum_ the sum of step * D over
+// those steps, entry i's trace is D et_i and its weight w_i + S et_i. A step
+// (e <- d e + phi; w <- w + step e) is then D <- D d, et_i += 1 / D and
+// w_i -= S / D for the active i, S <- S + step D: the live traces are not
+// touched. When D would fall below kRebaseFloor (within 7 or so decisions at
+// lambda gamma = 0.4), they are first written out (rebase); a decay that small
+// on its own is applied to every trace as it stands.
+void FeatureLearner::lazy_update(std::span<const std::uint32_t> phi_sa, double decay, double step) {
+  Param* const params = p_.data();
+  if (live_.empty()) decay_ = 1.0, sum_ = 0.0;
+  double d = decay_ * decay;
+  if (d < kRebaseFloor) {
+    rebase();
+    d = decay;
+  }
+  if (d < kRebaseFloor) [[unlikely]] {  // decay_ = 1, sum_ = 0: w_i and e_i as they are
+    for (std::uint32_t i : live_) params[i].et *= decay;
+    for (std::uint32_t i : phi_sa) {
+      if (params[i].et == 0.0) live_.push_back(i);
+      params[i].et += 1.0;
+    }
+    double guard = 0.0;
+    for (std::uint32_t i : live_) guard += params[i].w += step * params[i].et;
+    if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
+      for (std::uint32_t i : live_)
+        if (!std::isfinite(params[i].w)) diverged("w", i, params[i].w);
+    rebase();  // drops what fell below the floor
+    return;
+  }
+  const double inv = 1.0 / d, shift = sum_ * inv;
+  for (std::uint32_t i : phi_sa) {
+    Param& p = params[i];
+    if (p.et == 0.0) live_.push_back(i);
+    p.et += inv;
+    p.w -= shift;
+  }
+  decay_ = d;
+  sum_ += step * d;
+  if (!std::isfinite(sum_)) [[unlikely]]
+    for (std::uint32_t i : live_)
+      if (!std::isfinite(w(i))) diverged("w", i, w(i));
+}
+
+void FeatureLearner::rebase() {
+  Param* const params = p_.data();
+  double guard = 0.0;
+  std::size_t kept = 0;
+  for (std::uint32_t i : live_) {
+    Param& p = params[i];
+    p.w += sum_ * p.et;
+    guard += p.w;
+    const double e = decay_ * p.et;
+    if (e < kTraceFloor) {
+      p.et = 0.0;
+      continue;
+    }
+    p.et = e;
+    live_[kept++] = i;
+  }
+  live_.resize(kept);
+  decay_ = 1.0;
+  sum_ = 0.0;
+  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
+    for (std::uint32_t i = 0; i < p_.size(); ++i)
+      if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
+}
+
+void FeatureLearner::fold() {
+  Param* const params = p_.data();
+  double guard = 0.0;
+  for (std::uint32_t i : live_) {
+    Param& p = params[i];
+    p.w += sum_ * p.et;
+    p.et = 0.0;
+    guard += p.w;
+  }
+  live_.clear();
+  decay_ = 1.0;
+  sum_ = 0.0;
+  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
     for (std::uint32_t i = 0; i < p_.size(); ++i)
       if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
 }
 
 void FeatureLearner::save(std::string& out) const {
   for (const Episode& e : episodes_)
-    if (!e.traces.empty() || e.action != -1) throw std::logic_error("a learner can be saved between episodes only");
+    if (!e.traces.empty() || e.action != -1 || !live_.empty())
+      throw std::logic_error("a learner can be saved between episodes only");
   bytes::put_u8(out, static_cast<std::uint8_t>(kind_));
   bytes::put_u32(out, static_cast<std::uint32_t>(actions_));
   bytes::put_u32(out, static_cast<std::uint32_t>(n_));
@@ -269,6 +465,10 @@ void FeatureLearner::load(std::string_view& in) {
   for (auto& v : s) v = bytes::get_u64(in, "generator state");
   rng_.set_state(s);
   updates_ = static_cast<std::int64_t>(bytes::get_u64(in, "update count"));
+  for (std::uint32_t i : live_) p_[i].et = 0.0;  // (saved between episodes: no traces)
+  live_.clear();
+  decay_ = 1.0;
+  sum_ = 0.0;
   get_sparse(in, p_, &Param::w, "w");
   load_extra(in);
 }
@@ -285,13 +485,21 @@ GraWolf::GraWolf(const LearnerConfig& cfg, bool wolf, int actions, int n, std::u
 
 void GraWolf::gibbs(std::span<const std::uint32_t> phi, bool average, std::span<double> out) const {
   std::span<double> logits(scratch_.data() + 3 * actions_, static_cast<std::size_t>(actions_));
-  for (int a = 0; a < actions_; ++a) {
-    double s = 0.0;
-    if (average)
-      for (std::uint32_t i : phi_of(phi, a)) s += p_[i].theta + scale_ * p_[i].g;
-    else
-      for (std::uint32_t i : phi_of(phi, a)) s += p_[i].theta;
-    logits[static_cast<std::size_t>(a)] = s;
+  const Param* const params = p_.data();
+  const auto n = static_cast<std::size_t>(n_);
+  for (std::size_t a = 0; a < static_cast<std::size_t>(actions_); ++a) {
+    const std::uint32_t* const idx = phi.data() + a * n;
+    if (average) {
+      V2d tg = {0.0, 0.0};
+      #pragma GCC unroll 8
+      for (std::size_t j = 0; j < n; ++j) tg += load2(&params[idx[j]].theta);
+      logits[a] = tg[0] + scale_ * tg[1];  // as learn() sums theta_bar . phi
+    } else {
+      double l = 0.0;
+      #pragma GCC unroll 8
+      for (std::size_t j = 0; j < n; ++j) l += params[idx[j]].theta;
+      logits[a] = l;
+    }
   }
   softmax(logits, out);
 }
@@ -317,20 +525,23 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   const std::span<const std::uint32_t> s = ep_->phi;
   const int action = ep_->action;
   const int t = ep_->t;
+  // (four sums an action, one an entry's field: theta_bar . phi = theta . phi
+  // + scale sum g, Q = sum w + sum_ sum et; the loads of two neighbouring
+  // fields pair into one vector add)
+  const Param* const params = p_.data();
+  const auto n = static_cast<std::size_t>(n_);
   for (std::size_t a = 0; a < k; ++a) {
-    double q = 0.0, l = 0.0, lbar = 0.0;
-    for (std::uint32_t i : phi_of(s, static_cast<int>(a))) {
-      const Param& p = p_[i];
-      q += p.w;
-      l += p.theta;
-      lbar += p.theta + scale_ * p.g;
+    V2d tg = {0.0, 0.0}, we = {0.0, 0.0};  // (theta, g) and (w, et) summed
+    #pragma GCC unroll 8
+    for (const std::uint32_t* i = s.data() + a * n, *end = i + n; i != end; ++i) {
+      tg += load2(&params[*i].theta);
+      we += load2(&params[*i].w);
     }
-    qs[a] = q;
-    pi[a] = l;
-    pibar[a] = lbar;
+    qs[a] = we[0] + sum_ * we[1];
+    pi[a] = tg[0];
+    pibar[a] = tg[0] + scale_ * tg[1];
   }
-  softmax(pi, pi);
-  softmax(pibar, pibar);
+  softmax_pair(std::span<double>(scratch_.data(), 2 * k));  // pi and pibar
   double v = 0.0, vbar = 0.0;
   for (std::size_t a = 0; a < k; ++a) {
     v += pi[a] * qs[a];
@@ -353,21 +564,21 @@ void GraWolf::learn(double reward, double tau, std::span<const std::uint32_t> ne
   const double step = cfg_.actor_gamma_t ? delta * gamma_pow_[static_cast<std::size_t>(t)] : delta;
   // the sum of the updated entries: finite while they all are (or, rarely, it
   // overflows: then the entries are looked at one by one and nothing is found)
-  double guard = 0.0;
-  for (int a = 0; a < actions_; ++a) {
-    const double c = step * pi[static_cast<std::size_t>(a)] * (qs[static_cast<std::size_t>(a)] - v);
+  // (theta, g) += (c, -c / scale) as one vector: g - shift is g + -shift exactly
+  V2d guard = {0.0, 0.0};
+  Param* const moved = p_.data();
+  for (std::size_t a = 0; a < k; ++a) {
+    const double c = step * pi[a] * (qs[a] - v);
     if (c == 0.0) continue;
-    const double shift = c / scale_;
-    for (std::uint32_t i : phi_of(s, a)) {
-      Param& p = p_[i];
-      const double theta = p.theta + c, g = p.g - shift;  // theta_bar stays where it was
-      p.theta = theta;
-      p.g = g;
-      guard += theta;
-      guard += g;
+    const V2d change = {c, -(c / scale_)};  // theta_bar stays where it was
+    #pragma GCC unroll 8
+    for (const std::uint32_t* i = s.data() + a * n, *end = i + n; i != end; ++i) {
+      const V2d tg = load2(&moved[*i].theta) + change;
+      store2(&moved[*i].theta, tg);
+      guard += tg;
     }
   }
-  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
+  if (!(std::abs(guard[0] + guard[1]) <= std::numeric_limits<double>::max()))
     for (std::uint32_t i : s) {
       if (!std::isfinite(p_[i].theta)) diverged("theta", i, p_[i].theta);
       if (!std::isfinite(p_[i].g)) diverged("theta_bar", i, p_[i].g);

@@ -15,6 +15,13 @@
 
 namespace keepout {
 
+// the Gibbs distribution of logits into p: p_i = e^(l_i - max) / sum, with a
+// vectorised e^x for x <= 0 (exp_nonpositive, within 2 ulp of std::exp)
+void softmax(std::span<const double> logits, std::span<double> p);
+double exp_nonpositive(double x);
+// softmax of both halves of `both` in place, each as softmax() does it
+void softmax_pair(std::span<double> both);
+
 // what GraWoLF, PG and SARSA share: the critic, the traces of each episode,
 // the generator, the episode bookkeeping; a subclass chooses and learns
 class FeatureLearner : public Learner {
@@ -40,16 +47,16 @@ class FeatureLearner : public Learner {
   EvalPolicy evaluation() const final { return evaluation_; }
   void set_evaluation(EvalPolicy e) final { evaluation_ = e; }
   std::int64_t updates() const final { return updates_; }
-  double w(std::uint32_t i) const final { return p_[i].w; }
-  void set_w(std::uint32_t i, double v) final { p_[i].w = v; }
+  double w(std::uint32_t i) const final { return p_[i].w + sum_ * p_[i].et; }
+  void set_w(std::uint32_t i, double v) final { p_[i].w = v - sum_ * p_[i].et; }
   double trace(std::uint32_t i, int episode = 0) const final {
+    if (episode == 0) return decay_ * p_[i].et;
     const Episode& e = episodes_[static_cast<std::size_t>(episode)];
-    const std::int32_t k = episode == 0 ? p_[i].slot : e.slot[i];
+    const std::int32_t k = e.slot[i];
     return k < 0 ? 0.0 : e.traces[static_cast<std::size_t>(k)].value;
   }
-  std::size_t active_traces(int episode = 0) const final {
-    return episodes_[static_cast<std::size_t>(episode)].traces.size();
-  }
+  // the traces at or above the floor below which they stop mattering
+  std::size_t active_traces(int episode = 0) const final;
 
   void save(std::string& out) const final;
   void load(std::string_view& in) final;
@@ -71,6 +78,12 @@ class FeatureLearner : public Learner {
   // e <- lambda gamma^tau e + phi_sa; w <- w + alpha_k e td
   void critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa, double td,
                      double tau);
+  // episode 0's traces and w in the scaled form (Param::et): rebase() writes
+  // them out in the basis decay_ = 1, sum_ = 0, dropping the traces below the
+  // floor; fold() writes them out and clears them
+  void lazy_update(std::span<const std::uint32_t> phi_sa, double decay, double step);
+  void rebase();
+  void fold();
   double alpha_scale(const LearnerConfig& cfg) const { return cfg.alpha_per_feature ? 1.0 / n_ : 1.0; }
   [[noreturn]] void diverged(std::string_view what, std::uint32_t index, double value) const;
   int sample(std::span<const double> p);
@@ -87,14 +100,20 @@ class FeatureLearner : public Learner {
   std::int64_t updates_ = 0;
   // everything a step touches for one feature index sits in one place: with
   // the actions of a tiling hashed to neighbouring indices, a decision reads a
-  // few cache lines per tiling instead of one per array per action
-  struct Param {
-    double w = 0.0;      // critic
+  // few cache lines per tiling instead of one per array per action. The
+  // critic's weight of entry i is w + sum_ * et, its trace in episode 0
+  // decay_ * et (docs/ALGORITHMS.md, "The critic's traces, scaled"): a step
+  // touches the entries it activates, not every live trace
+  struct alignas(32) Param {
     double theta = 0.0;  // actor (GraWolf)
     double g = 0.0;      // theta_bar = theta + scale * g (GraWolf)
-    std::int32_t slot = -1;  // episode 0's trace of it (beside w: one cache line), -1 for none
+    double w = 0.0;      // critic, less episode 0's pending sum_ * et
+    double et = 0.0;     // episode 0's trace over decay_; 0 for none
   };
   std::vector<Param> p_;
+  double decay_ = 1.0;              // the product of episode 0's trace decays since the last rebase
+  double sum_ = 0.0;                // the sum of alpha td decay_ over the steps since then
+  std::vector<std::uint32_t> live_;  // the entries with et != 0
   struct Trace {
     std::uint32_t index;   // into p_
     std::int32_t pending;  // times it is active in the step being learned
@@ -106,11 +125,9 @@ class FeatureLearner : public Learner {
     int action = -1;
     int t = 0;                        // decisions since the episode started
     double last_tau = 1.0;            // the previous transition's duration (TraceTau::kPrevious)
-    std::vector<Trace> traces;        // the active traces
-    std::vector<std::int32_t> slot;   // other episodes: per parameter, its place in traces, -1 for none
+    std::vector<Trace> traces;        // the active traces (not episode 0's: they are in p_ and live_)
+    std::vector<std::int32_t> slot;   // per parameter, its place in traces, -1 for none (not episode 0)
   };
-  // where episode e keeps the trace slot of parameter i
-  std::int32_t& slot(Episode& e, std::uint32_t i) { return &e == &episodes_[0] ? p_[i].slot : e.slot[i]; }
   Episode& new_episode();
   void clear_traces(Episode& e);
   std::vector<Episode> episodes_;

@@ -1,6 +1,8 @@
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -331,6 +333,139 @@ TEST(Sarsa, HandComputedUpdateAndPolicies) {
   soft.set_w(0, 1.0);
   soft.policy(kA, p);
   EXPECT_NEAR(p[0], 1.0 / (1.0 + std::exp(-2.0)), 1e-15);
+}
+
+}  // namespace
+}  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// the learners' e^x (softmax's) against std::exp: within 2 ulp over the range
+// softmax uses, and the cut-off below -708 (a value, not a subnormal or 0)
+TEST(Softmax, ExpWithinTwoUlpOfStdExp) {
+  Rng rng(4);
+  double worst = 0.0;
+  for (int i = 0; i < 200000; ++i) {
+    const double x = i < 1000 ? -i * 1e-3 : i < 2000 ? -(i - 1000) * 0.7081 : rng.uniform(-40.0, 0.0);
+    const double ref = std::exp(x), got = exp_nonpositive(x);
+    const double ulp = std::nextafter(ref, INFINITY) - ref;
+    worst = std::max(worst, std::abs(got - ref) / ulp);
+    ASSERT_LE(std::abs(got - ref), 2 * ulp) << "x = " << x;
+  }
+  EXPECT_LE(worst, 2.0);
+  EXPECT_EQ(exp_nonpositive(0.0), 1.0);
+  EXPECT_GT(exp_nonpositive(-1000.0), 0.0);
+  EXPECT_LT(exp_nonpositive(-1000.0), 4e-308);
+  EXPECT_GT(exp_nonpositive(-std::numeric_limits<double>::infinity()), 0.0);
+}
+
+TEST(Softmax, MatchesTheDefinitionForOddAndEvenSizes) {
+  Rng rng(8);
+  for (std::size_t n : {1u, 2u, 3u, 7u, 8u}) {
+    std::vector<double> l(n), p(n);
+    for (int rep = 0; rep < 100; ++rep) {
+      for (double& v : l) v = rng.uniform(-30.0, 30.0);
+      softmax(l, p);
+      const double m = *std::max_element(l.begin(), l.end());
+      double z = 0.0;
+      for (double v : l) z += std::exp(v - m);
+      double total = 0.0;
+      for (std::size_t i = 0; i < n; ++i) {
+        EXPECT_NEAR(p[i], std::exp(l[i] - m) / z, 1e-15) << n;
+        total += p[i];
+      }
+      EXPECT_NEAR(total, 1.0, 1e-15);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace keepout
+
+namespace keepout {
+namespace {
+
+TEST(Softmax, PairIsTwoSoftmaxes) {
+  Rng rng(12);
+  for (std::size_t k : {1u, 2u, 3u, 7u}) {
+    std::vector<double> both(2 * k), a(k), b(k);
+    for (int rep = 0; rep < 100; ++rep) {
+      for (double& v : both) v = rng.uniform(-30.0, 30.0);
+      softmax(std::span<const double>(both.data(), k), a);
+      softmax(std::span<const double>(both.data() + k, k), b);
+      softmax_pair(both);
+      for (std::size_t i = 0; i < k; ++i) {
+        EXPECT_NEAR(both[i], a[i], 1e-15) << k;
+        EXPECT_NEAR(both[k + i], b[i], 1e-15) << k;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// the critic's scaled traces (episode 0) against e <- d e + phi, w <- w + alpha
+// td e done trace by trace: random states, durations (tau = 30 gives a decay
+// below the rebase floor on its own), episodes of random length
+TEST(Learner, ScaledTracesMatchTheEagerUpdate) {
+  LearnerConfig cfg = hand_config();
+  cfg.alpha = 0.1;
+  const int k = 3, n = 4;
+  const std::uint32_t params = 64;
+  Sarsa learner(cfg, k, n, params, 17);
+  std::vector<double> w(params, 0.0), e(params, 0.0);
+  Rng rng(23);
+  auto random_phi = [&] {
+    std::vector<std::uint32_t> phi(k * n);
+    for (auto& i : phi) i = rng.below(params);
+    return phi;
+  };
+  auto q = [&](const std::vector<std::uint32_t>& phi, int a) {
+    double s = 0.0;
+    for (int j = 0; j < n; ++j) s += w[phi[static_cast<std::size_t>(a * n + j)]];
+    return s;
+  };
+  const double taus[] = {1.0, 1.0, 1.0, 2.0, 0.5, 30.0};
+  double worst = 0.0;
+  for (int episode = 0; episode < 300; ++episode) {
+    auto s = random_phi();
+    int a = learner.start(s);
+    const int length = static_cast<int>(rng.below(40));
+    for (int t = 0; t <= length; ++t) {
+      const bool last = t == length;
+      const double r = rng.uniform(-1.0, 1.0), tau = taus[rng.below(6)];
+      const double alpha = cfg.alpha;  // alpha_decay_steps = inf, alpha_per_feature = false
+      const double decay = cfg.lambda * std::pow(cfg.gamma, tau);
+      std::vector<std::uint32_t> next;
+      int b = -1;
+      if (last) {
+        learner.end(r, tau);
+      } else {
+        next = random_phi();
+        b = learner.step(r, tau, next);
+      }
+      const double td = r + (last ? 0.0 : std::pow(cfg.gamma, tau) * q(next, b)) - q(s, a);
+      for (double& v : e) v *= decay;
+      for (int j = 0; j < n; ++j) e[s[static_cast<std::size_t>(a * n + j)]] += 1.0;
+      for (std::uint32_t i = 0; i < params; ++i) w[i] += alpha * td * e[i];
+      for (std::uint32_t i = 0; i < params; ++i) {
+        worst = std::max(worst, std::abs(learner.w(i) - w[i]));
+        ASSERT_NEAR(learner.w(i), w[i], 1e-9) << "episode " << episode << " step " << t << " entry " << i;
+        // (a trace below the floor, 1e-9, is dropped here but not in the reference)
+        if (!last) ASSERT_NEAR(learner.trace(i), e[i], 1e-12 * e[i] + 1e-9) << i;
+      }
+      if (last) std::fill(e.begin(), e.end(), 0.0);
+      s = next;
+      a = b;
+    }
+    ASSERT_EQ(learner.active_traces(), 0u);
+  }
+  EXPECT_LT(worst, 1e-9);
 }
 
 }  // namespace
