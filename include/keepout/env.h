@@ -131,6 +131,12 @@ class Env {
   TrialResult result_;
   bool measured_ = false;
   bool truncated_ = false;
+  // within one round of observations (observe_in_play, finish): the robots the
+  // last agent saw, its features and action line, for the next agent that
+  // sees the same two (in 1 v 1 both do): -1 for none yet
+  std::ptrdiff_t seen_attacker_ = -1, seen_defender_ = -1;
+  std::size_t seen_by_ = 0;
+  Features seen_features_{};
   int max_decisions_ = 0;
   // the tick of the next decision: 0, then one decision period after each act()
   // (no division per tick); a measured world decides at every measure()

@@ -78,6 +78,18 @@ class KeepoutTiles {
   void encode_fast(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out);
   void encode_reference(const std::array<double, kMaxKeepoutInputs>& x, std::span<std::uint32_t> out);
 
+  // the inputs, the settings and the indices of an encoding in fast mode
+  struct LastEncoding {
+    int inputs = -1, actions = 0, tilings = 0;
+    std::uint32_t memory_size = 0;
+    std::array<double, kMaxKeepoutInputs> x{}, inv_width{};
+    std::array<int, kMaxKeepoutInputs> wrap{};
+    std::vector<std::uint32_t> out;
+    bool same(const KeepoutTiles& t, const std::array<double, kMaxKeepoutInputs>& in) const;
+    void keep(const KeepoutTiles& t, const std::array<double, kMaxKeepoutInputs>& in,
+              std::span<const std::uint32_t> indices);
+  };
+
   TileConfig cfg_;
   int actions_;
   int inputs_;

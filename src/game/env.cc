@@ -145,19 +145,32 @@ void Env::observe(int agent) {
   // what the features read: the world, or its tracks with their errors
   const World& w = exact_view() ? world_ : view_;
   const Robot& self = w.robots[i];
-  const Robot& a = w.robots[seen(w, i, Role::kAttacker)];
-  const Robot& d = w.robots[seen(w, i, Role::kDefender)];
+  const std::size_t ai = seen(w, i, Role::kAttacker), di = seen(w, i, Role::kDefender);
+  const Robot& a = w.robots[ai];
+  const Robot& d = w.robots[di];
   const Vec2 t = cfg_.sim.target();
   const std::span<Vec2> line(lines_.data() + i * k, k);
   const std::span<Vec2> nav(obs_.nav_points.data() + i * k, k);
-  action_points(cfg_.actions, t, a.pos, line);
+  // the line and the features depend on the two robots seen only: computed
+  // once a round for each pair (the same values)
+  const bool same_attacker = seen_attacker_ == static_cast<std::ptrdiff_t>(ai);
+  if (same_attacker)
+    std::copy_n(lines_.data() + seen_by_ * k, k, line.data());
+  else
+    action_points(cfg_.actions, t, a.pos, line);
   for (std::size_t j = 0; j < k; ++j)
     nav[j] = self.role == Role::kDefender ? defender_point(line[j], a.pos) : line[j];
 
   Observation& o = obs_.of[i];
   o.agent = agent;
   o.role = self.role;
-  o.features = features(t, a, d);
+  if (!same_attacker || seen_defender_ != static_cast<std::ptrdiff_t>(di)) {
+    seen_features_ = features(t, a, d);
+    seen_attacker_ = static_cast<std::ptrdiff_t>(ai);
+    seen_defender_ = static_cast<std::ptrdiff_t>(di);
+    seen_by_ = i;
+  }
+  o.features = seen_features_;
   if ((self.role == Role::kAttacker ? cfg_.attackers : cfg_.defenders) > 1) {
     const std::ptrdiff_t m = nearest_robot(w.robots, self.pos, self.role, i, true);
     o.mate = mate_features(t, self, m < 0 ? nullptr : &w.robots[static_cast<std::size_t>(m)]);
@@ -173,6 +186,7 @@ void Env::observe(int agent) {
 
 void Env::observe_in_play() {
   read_tracks();
+  seen_attacker_ = seen_defender_ = -1;
   for (std::size_t i = 0; i < roles_.size(); ++i)
     if (!world_.robots[i].impeded) observe(static_cast<int>(i));
 }
@@ -215,6 +229,7 @@ void Env::finish() {
   result_.duration_s = world_.time_s(cfg_.sim);
   const Vec2 t = cfg_.sim.target();
   read_tracks();
+  seen_attacker_ = seen_defender_ = -1;
   for (std::size_t i = 0; i < roles_.size(); ++i) {
     observe(static_cast<int>(i));
     if (truncated_) {

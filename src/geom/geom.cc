@@ -11,7 +11,11 @@ double wrap_angle(double a) {
 
 double signed_angle(Vec2 from, Vec2 to) {
   if (norm2(from) == 0.0 || norm2(to) == 0.0) return 0.0;
-  return wrap_angle(std::atan2(cross(from, to), dot(from, to)));
+  // atan2 gives [-pi, pi], where wrap_angle changes only -pi (remainder(a, 2 pi)
+  // is a itself for |a| <= pi): the same value without the remainder
+  const double a = std::atan2(cross(from, to), dot(from, to));
+  if (a > -kPi && a <= kPi) [[likely]] return a;
+  return wrap_angle(a);
 }
 
 namespace {

@@ -1,6 +1,9 @@
 #include "keepout/geom.h"
 
 #include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
 #include <set>
 
 #include <gtest/gtest.h>
@@ -77,6 +80,27 @@ TEST(Rng, DerivedSeedsAreDistinct) {
   for (std::uint64_t seed = 0; seed < 10; ++seed)
     for (std::uint64_t stream = 0; stream < 10; ++stream) seen.insert(derive_seed(seed, stream));
   EXPECT_EQ(seen.size(), 100u);
+}
+
+}  // namespace
+}  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// signed_angle skips wrap_angle's remainder where atan2 is already in range:
+// the same bits as wrap_angle(atan2(cross, dot)) everywhere, -pi made pi
+TEST(SignedAngle, IsTheWrappedAtan2BitForBit) {
+  Rng rng(31);
+  for (int i = 0; i < 100000; ++i) {
+    const Vec2 a{rng.uniform(-1e3, 1e3), rng.uniform(-1e3, 1e3)};
+    Vec2 b{rng.uniform(-1e3, 1e3), rng.uniform(-1e3, 1e3)};
+    if (i % 100 == 0) b = a * -2.0;  // opposite: +-pi
+    const double want = wrap_angle(std::atan2(cross(a, b), dot(a, b)));
+    ASSERT_EQ(std::bit_cast<std::uint64_t>(signed_angle(a, b)), std::bit_cast<std::uint64_t>(want)) << i;
+  }
+  EXPECT_EQ(std::atan2(-0.0, -1.0), -kPi);
+  EXPECT_EQ(signed_angle({1.0, -0.0}, {-1.0, -0.0}), kPi);  // cross -0, dot -1: atan2 gives -pi
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -66,13 +67,41 @@ void KeepoutTiles::encode(const Features& f, std::span<const double> mate, std::
   if (static_cast<int>(mate.size()) != inputs_ - kNumFeatures)
     throw std::invalid_argument(fmt::format("KeepoutTiles::encode: {} team-mate features given, {} expected",
                                             mate.size(), inputs_ - kNumFeatures));
-  std::array<double, kMaxKeepoutInputs> x;
+  std::array<double, kMaxKeepoutInputs> x{};
   std::copy(f.begin(), f.end(), x.begin());
   if (!mate.empty()) std::copy(mate.begin(), mate.end(), x.begin() + kNumFeatures);
-  if (fast_path(cfg_.tilings))
-    encode_fast(x, out);
-  else
-    encode_reference(x, out);
+  if (!fast_path(cfg_.tilings)) return encode_reference(x, out);
+  if (iht_) return encode_fast(x, out);  // (the table fills as it encodes: no memo)
+  // fast mode is a function of the inputs and the settings alone: the last
+  // encoding in this thread is reused when both are the same (in a 1 v 1 match
+  // the two learners tile the same features one after the other)
+  thread_local LastEncoding last;
+  if (last.same(*this, x)) {
+    std::copy(last.out.begin(), last.out.end(), out.begin());
+    return;
+  }
+  encode_fast(x, out);
+  last.keep(*this, x, out);
+}
+
+bool KeepoutTiles::LastEncoding::same(const KeepoutTiles& t, const std::array<double, kMaxKeepoutInputs>& in) const {
+  const auto n = static_cast<std::size_t>(t.inputs_) * sizeof(double);
+  return inputs == t.inputs_ && std::memcmp(x.data(), in.data(), n) == 0 && actions == t.actions_ &&
+         tilings == t.cfg_.tilings && memory_size == t.cfg_.memory_size &&
+         std::memcmp(inv_width.data(), t.inv_width_.data(), n) == 0 &&
+         std::memcmp(wrap.data(), t.wrap_.data(), static_cast<std::size_t>(t.inputs_) * sizeof(int)) == 0;
+}
+
+void KeepoutTiles::LastEncoding::keep(const KeepoutTiles& t, const std::array<double, kMaxKeepoutInputs>& in,
+                                      std::span<const std::uint32_t> indices) {
+  inputs = t.inputs_;
+  x = in;
+  actions = t.actions_;
+  tilings = t.cfg_.tilings;
+  memory_size = t.cfg_.memory_size;
+  inv_width = t.inv_width_;
+  wrap = t.wrap_;
+  out.assign(indices.begin(), indices.end());
 }
 
 // tiles3's calls on the scaled features: in IHT mode K calls of tileswrap, one
