@@ -12,7 +12,7 @@ by chance (at least one), 0 otherwise.
 
 Usage: scripts/same_learning.py OLD_KEEPOUT NEW_KEEPOUT [--seeds 10]
          [--trials 20000] [--block 2000] [--jobs 2] [--pairing A:D ...]
-         [--set KEY=VALUE ...] [--json OUT]
+         [--config FILE] [--set KEY=VALUE ...] [--json OUT]
 """
 import argparse
 import concurrent.futures
@@ -40,6 +40,8 @@ def interval(xs):
 def run(binary, attacker, defender, seed, args):
     cmd = [binary, "train", "--attacker", attacker, "--defender", defender, "--trials", str(args.trials),
            "--block", str(args.block), "--seed", str(seed), "--json"]
+    if args.config:
+        cmd += ["--config", args.config]
     for s in args.set:
         cmd += ["--set", s]
     out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
@@ -56,6 +58,7 @@ def main():
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--pairing", action="append", default=[],
                    help="attacker:defender (default grawolf:grawolf, sarsa:pg, pg:sarsa)")
+    p.add_argument("--config", help="a TOML config, passed to keepout train (e.g. configs/report.toml)")
     p.add_argument("--set", action="append", default=[], help="passed to keepout train")
     p.add_argument("--json", help="write the figures here")
     args = p.parse_args()

@@ -18,8 +18,9 @@ namespace {
 constexpr double kTraceFloor = 1e-9;
 // episode 0's scaled traces are written out before their common decay falls
 // below this (docs/ALGORITHMS.md): et <= 1 / kRebaseFloor per activation keeps
-// w_i + sum_ et_i within a few digits of w_i's own rounding
-constexpr double kRebaseFloor = 1e-3;
+// w_i + sum_ et_i within five digits of w_i's own rounding (1e-3 rebased every
+// 7-8 decisions at lambda gamma = 0.4, 170 instructions a decision more)
+constexpr double kRebaseFloor = 1e-5;
 // theta_bar's common decay factor is folded back into g_ before it underflows
 constexpr double kScaleFloor = 1e-150;
 
@@ -383,12 +384,19 @@ void FeatureLearner::lazy_update(std::span<const std::uint32_t> phi_sa, double d
     return;
   }
   const double inv = 1.0 / d, shift = sum_ * inv;
+  // each entry is written at the end of live_, which grows by one if it was not live
+  std::size_t live = live_.size();
+  live_.resize(live + phi_sa.size());
+  std::uint32_t* const list = live_.data();
+#pragma GCC unroll 8
   for (std::uint32_t i : phi_sa) {
     Param& p = params[i];
-    if (p.et == 0.0) live_.push_back(i);
+    list[live] = i;
+    live += p.et == 0.0;
     p.et += inv;
     p.w -= shift;
   }
+  live_.resize(live);
   decay_ = d;
   sum_ += step * d;
   if (!std::isfinite(sum_)) [[unlikely]]

@@ -167,8 +167,10 @@ bool separate(const SimConfig& cfg, Robot& a, Robot& b, double share_a) {
   return true;
 }
 
-// walls clamp: the robot stops against the wall, no bounce
-void clamp_to_arena(const SimConfig& cfg, Robot& r) {
+namespace {
+
+// walls clamp: the robot stops against the wall, no bounce (inline in the tick)
+inline void clamp(const SimConfig& cfg, Robot& r) {
   const double rr = cfg.robot_radius_mm;
   const double hi_x = cfg.arena_width_mm - rr, hi_y = cfg.arena_height_mm - rr;
   if (r.pos.x < rr) { r.pos.x = rr; r.vel.x = std::max(r.vel.x, 0.0); r.constrained = true; }
@@ -176,6 +178,10 @@ void clamp_to_arena(const SimConfig& cfg, Robot& r) {
   if (r.pos.y < rr) { r.pos.y = rr; r.vel.y = std::max(r.vel.y, 0.0); r.constrained = true; }
   if (r.pos.y > hi_y) { r.pos.y = hi_y; r.vel.y = std::min(r.vel.y, 0.0); r.constrained = true; }
 }
+
+}  // namespace
+
+void clamp_to_arena(const SimConfig& cfg, Robot& r) { clamp(cfg, r); }
 
 namespace {
 
@@ -311,13 +317,40 @@ bool inside_zone(const SimConfig& cfg, Vec2 pos) {
 namespace {
 
 // the outcome rules; with `mark` non-null (the same world), attackers touched by a defender are marked impeded
+// an attacker touched by a defender leaves play: it stops from the next tick on
+void impede(Robot& m) {
+  m.impeded = true;
+  m.nav_point = m.pos;
+  m.pending_tick = -1;
+  m.path.clear();
+}
+
 Outcome rules(const SimConfig& cfg, const World& world, World* mark) {
   const Vec2 t = cfg.target();
   const double ball_touch = cfg.robot_radius_mm + cfg.ball_radius_mm + kContactTolerance_mm;
+  const double robot_touch = 2.0 * cfg.robot_radius_mm + kContactTolerance_mm;
+  // tick >= T0 / dt without a division per tick (validate() makes T0 a whole number of ticks)
+  auto running_or_timeout = [&] {
+    return static_cast<double>(world.tick) * cfg.tick_s >= cfg.time_limit_s - 0.5 * cfg.tick_s ? Outcome::kTimeout
+                                                                                               : Outcome::kRunning;
+  };
+  // one attacker and one defender (the report's game): the same rules, the
+  // same arithmetic, without the loops
+  if (world.robots.size() == 2 && world.robots[0].role == Role::kAttacker &&
+      world.robots[1].role == Role::kDefender) {
+    const Robot& a = world.robots[0];
+    const Robot& d = world.robots[1];
+    if (a.impeded) return Outcome::kImpeded;
+    if (norm2(a.pos - t) <= ball_touch * ball_touch) return Outcome::kAttackerWins;
+    if (norm2(a.pos - d.pos) <= robot_touch * robot_touch) {
+      if (mark != nullptr) impede(mark->robots[0]);
+      return Outcome::kImpeded;
+    }
+    return running_or_timeout();
+  }
   for (const Robot& r : world.robots)
     if (r.role == Role::kAttacker && !r.impeded && norm2(r.pos - t) <= ball_touch * ball_touch)
       return Outcome::kAttackerWins;
-  const double robot_touch = 2.0 * cfg.robot_radius_mm + kContactTolerance_mm;
   bool any_left = false;
   for (std::size_t i = 0; i < world.robots.size(); ++i) {
     const Robot& a = world.robots[i];
@@ -328,18 +361,11 @@ Outcome rules(const SimConfig& cfg, const World& world, World* mark) {
     if (!touched) {
       any_left = true;
     } else if (mark != nullptr) {
-      Robot& m = mark->robots[i];
-      m.impeded = true;  // it stops from the next tick on
-      m.nav_point = m.pos;
-      m.pending_tick = -1;
-      m.path.clear();
+      impede(mark->robots[i]);
     }
   }
   if (!any_left) return Outcome::kImpeded;
-  // tick >= T0 / dt without a division per tick (validate() makes T0 a whole number of ticks)
-  if (static_cast<double>(world.tick) * cfg.tick_s >= cfg.time_limit_s - 0.5 * cfg.tick_s)
-    return Outcome::kTimeout;
-  return Outcome::kRunning;
+  return running_or_timeout();
 }
 
 // a new navigation point: planned round the obstacles, or straight there
@@ -395,7 +421,7 @@ void move_robots(const SimConfig& cfg, World& world, std::span<const Command> co
       head_for(world, r, r.nav_point);  // pushed off the path: plan again
     }
     drive(cfg, cfg.limits(r.role), r);
-    clamp_to_arena(cfg, r);
+    clamp(cfg, r);
     if (obstacles) push_out_of_obstacles(cfg, r);
     if (r.role == Role::kDefender && !cfg.defender_may_enter_zone) keep_out_of_zone(cfg, r);
   }
@@ -405,7 +431,7 @@ void move_robots(const SimConfig& cfg, World& world, std::span<const Command> co
     for (int round = 0; round < 16 && separate_team_mates(cfg, world); ++round)
       for (Robot& r : world.robots) {
         if (r.impeded || !r.constrained) continue;
-        clamp_to_arena(cfg, r);
+        clamp(cfg, r);
         if (obstacles) push_out_of_obstacles(cfg, r);
         if (r.role == Role::kDefender && !cfg.defender_may_enter_zone) keep_out_of_zone(cfg, r);
       }
