@@ -18,6 +18,7 @@ import argparse
 import concurrent.futures
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -99,7 +100,6 @@ def main():
     if args.json:
         with open(args.json + ".tmp", "w") as f:
             json.dump({"blocks": report, "disagree": disagree, "allowed": allowed}, f, indent=1)
-        import os
         os.replace(args.json + ".tmp", args.json)
     return 1 if disagree > allowed else 0
 

@@ -131,7 +131,7 @@ class Env {
   TrialResult result_;
   bool measured_ = false;
   bool truncated_ = false;
-  // within one round of observations (observe_in_play, finish): the robots the
+  // within one round of observations (from read_tracks on): the robots the
   // last agent saw, its features and action line, for the next agent that
   // sees the same two (in 1 v 1 both do): -1 for none yet
   std::ptrdiff_t seen_attacker_ = -1, seen_defender_ = -1;

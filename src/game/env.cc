@@ -124,6 +124,7 @@ void Env::start_trial() {
 }
 
 void Env::read_tracks() {
+  seen_attacker_ = seen_defender_ = -1;  // a new round of observations
   if (exact_view()) return;
   const double sp = cfg_.observation.position_noise_mm;
   const double sv = cfg_.observation.velocity_noise_mm_s / std::sqrt(2.0);
@@ -186,7 +187,6 @@ void Env::observe(int agent) {
 
 void Env::observe_in_play() {
   read_tracks();
-  seen_attacker_ = seen_defender_ = -1;
   for (std::size_t i = 0; i < roles_.size(); ++i)
     if (!world_.robots[i].impeded) observe(static_cast<int>(i));
 }
@@ -229,7 +229,6 @@ void Env::finish() {
   result_.duration_s = world_.time_s(cfg_.sim);
   const Vec2 t = cfg_.sim.target();
   read_tracks();
-  seen_attacker_ = seen_defender_ = -1;
   for (std::size_t i = 0; i < roles_.size(); ++i) {
     observe(static_cast<int>(i));
     if (truncated_) {

@@ -24,7 +24,6 @@ constexpr double kRebaseFloor = 1e-5;
 // theta_bar's common decay factor is folded back into g_ before it underflows
 constexpr double kScaleFloor = 1e-150;
 
-
 // one field of every entry: a count, then (index, value) for the nonzero ones
 template <class P>
 void put_sparse(std::string& out, const std::vector<P>& v, double P::*field) {
@@ -92,7 +91,7 @@ void store2(double* p, V2d v) { std::memcpy(__builtin_assume_aligned(p, 16), &v,
 // + r with |r| <= ln 2 / 2 (Cody and Waite's two-part ln 2), e^r by its Taylor
 // polynomial to r^13 (the remainder < 1e-17), 2^n built in the exponent bits.
 // Below -708 (e^x < 3.3e-308) x is taken as -708, so nothing is subnormal
-[[gnu::always_inline]] inline V2d exp2_nonpositive(V2d x) {
+[[gnu::always_inline]] inline V2d exp_lanes(V2d x) {
   constexpr double kShifter = 0x1.8p52;  // adding it rounds to an integer, kept in the low bits
   const V2d lo = {-708.0, -708.0};
   x = x < lo ? lo : x;
@@ -133,13 +132,13 @@ void softmax(std::span<const double> logits, std::span<double> p) {
   V2d z2 = {0.0, 0.0};
   std::size_t i = 0;
   for (; i + 2 <= n; i += 2) {
-    const V2d e = exp2_nonpositive(V2d{logits[i] - m, logits[i + 1] - m});
+    const V2d e = exp_lanes(V2d{logits[i] - m, logits[i + 1] - m});
     p[i] = e[0];
     p[i + 1] = e[1];
     z2 += e;
   }
   double z = z2[0] + z2[1];
-  if (i < n) z += p[i] = exp2_nonpositive(V2d{logits[i] - m, 0.0})[0];
+  if (i < n) z += p[i] = exp_lanes(V2d{logits[i] - m, 0.0})[0];
   const double inv = 1.0 / z;
   for (std::size_t j = 0; j < n; ++j) p[j] *= inv;
 }
@@ -155,7 +154,7 @@ void softmax_pair(std::span<double> both) {
   }
   const std::size_t n = 2 * k;
   for (std::size_t i = 0; i < n; i += 2) {
-    const V2d e = exp2_nonpositive(V2d{both[i] - m[i >= k], both[i + 1] - m[i + 1 >= k]});
+    const V2d e = exp_lanes(V2d{both[i] - m[i >= k], both[i + 1] - m[i + 1 >= k]});
     both[i] = e[0];
     both[i + 1] = e[1];
   }
@@ -171,7 +170,7 @@ void softmax_pair(std::span<double> both) {
   }
 }
 
-double exp_nonpositive(double x) { return exp2_nonpositive(V2d{x, x})[0]; }
+double exp_nonpositive(double x) { return exp_lanes(V2d{x, x})[0]; }
 
 // --- FeatureLearner ----------------------------------------------------------
 
@@ -348,6 +347,13 @@ void FeatureLearner::critic_update(const LearnerConfig& cfg, std::span<const std
     ++tr;
   }
   ep.traces.resize(static_cast<std::size_t>(end - traces));
+  check_w(guard);
+}
+
+// guard: the sum of the w a pass moved, finite while they all are; should it
+// not be, the table is looked at entry by entry (and, if the sum alone
+// overflowed, nothing is found)
+void FeatureLearner::check_w(double guard) const {
   if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
     for (std::uint32_t i = 0; i < p_.size(); ++i)
       if (!std::isfinite(w(i))) diverged("w", i, w(i));
@@ -358,12 +364,11 @@ void FeatureLearner::critic_update(const LearnerConfig& cfg, std::span<const std
 // those steps, entry i's trace is D et_i and its weight w_i + S et_i. A step
 // (e <- d e + phi; w <- w + step e) is then D <- D d, et_i += 1 / D and
 // w_i -= S / D for the active i, S <- S + step D: the live traces are not
-// touched. When D would fall below kRebaseFloor (within 7 or so decisions at
+// touched. When D would fall below kRebaseFloor (within 12 or 13 decisions at
 // lambda gamma = 0.4), they are first written out (rebase); a decay that small
 // on its own is applied to every trace as it stands.
 void FeatureLearner::lazy_update(std::span<const std::uint32_t> phi_sa, double decay, double step) {
   Param* const params = p_.data();
-  if (live_.empty()) decay_ = 1.0, sum_ = 0.0;
   double d = decay_ * decay;
   if (d < kRebaseFloor) {
     rebase();
@@ -375,12 +380,8 @@ void FeatureLearner::lazy_update(std::span<const std::uint32_t> phi_sa, double d
       if (params[i].et == 0.0) live_.push_back(i);
       params[i].et += 1.0;
     }
-    double guard = 0.0;
-    for (std::uint32_t i : live_) guard += params[i].w += step * params[i].et;
-    if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
-      for (std::uint32_t i : live_)
-        if (!std::isfinite(params[i].w)) diverged("w", i, params[i].w);
-    rebase();  // drops what fell below the floor
+    for (std::uint32_t i : live_) params[i].w += step * params[i].et;
+    rebase();  // checks w and drops what fell below the floor
     return;
   }
   const double inv = 1.0 / d, shift = sum_ * inv;
@@ -423,9 +424,7 @@ void FeatureLearner::rebase() {
   live_.resize(kept);
   decay_ = 1.0;
   sum_ = 0.0;
-  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
-    for (std::uint32_t i = 0; i < p_.size(); ++i)
-      if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
+  check_w(guard);
 }
 
 void FeatureLearner::fold() {
@@ -440,9 +439,7 @@ void FeatureLearner::fold() {
   live_.clear();
   decay_ = 1.0;
   sum_ = 0.0;
-  if (!(std::abs(guard) <= std::numeric_limits<double>::max()))
-    for (std::uint32_t i = 0; i < p_.size(); ++i)
-      if (!std::isfinite(p_[i].w)) diverged("w", i, p_[i].w);
+  check_w(guard);
 }
 
 void FeatureLearner::save(std::string& out) const {

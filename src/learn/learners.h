@@ -82,6 +82,8 @@ class FeatureLearner : public Learner {
   // them out in the basis decay_ = 1, sum_ = 0, dropping the traces below the
   // floor; fold() writes them out and clears them
   void lazy_update(std::span<const std::uint32_t> phi_sa, double decay, double step);
+  // a Divergence naming the first w that is not finite, when guard is not
+  void check_w(double guard) const;
   void rebase();
   void fold();
   double alpha_scale(const LearnerConfig& cfg) const { return cfg.alpha_per_feature ? 1.0 / n_ : 1.0; }

@@ -457,7 +457,9 @@ TEST(Learner, ScaledTracesMatchTheEagerUpdate) {
         worst = std::max(worst, std::abs(learner.w(i) - w[i]));
         ASSERT_NEAR(learner.w(i), w[i], 1e-9) << "episode " << episode << " step " << t << " entry " << i;
         // (a trace below the floor, 1e-9, is dropped here but not in the reference)
-        if (!last) ASSERT_NEAR(learner.trace(i), e[i], 1e-12 * e[i] + 1e-9) << i;
+        if (!last) {
+          ASSERT_NEAR(learner.trace(i), e[i], 1e-12 * e[i] + 1e-9) << i;
+        }
       }
       if (last) std::fill(e.begin(), e.end(), 0.0);
       s = next;
