@@ -10,7 +10,7 @@ add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
 
 option(KEEPOUT_SANITIZE "build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(KEEPOUT_NATIVE "tune for this machine's CPU (-march=native); results stay bit-identical" OFF)
-option(KEEPOUT_FUZZ "build only the libFuzzer targets (clang; ASan and UBSan): scripts/fuzz.sh" OFF)
+option(KEEPOUT_FUZZ "also build the libFuzzer targets (clang, with KEEPOUT_SANITIZE): scripts/fuzz.sh" OFF)
 option(KEEPOUT_TSAN "build with ThreadSanitizer (the tests of the parallel runner)" OFF)
 if(KEEPOUT_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -19,10 +19,34 @@ endif()
 if(KEEPOUT_NATIVE)
   add_compile_options(-march=native)
 endif()
-if(KEEPOUT_FUZZ)
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
-  add_link_options(-fsanitize=address,undefined)
+# the fuzzers are built in the ASan/UBSan tree, from the same library the
+# tests run: its code (and the line readers the fuzzers call) carries
+# libFuzzer's coverage counters, which without libFuzzer linked in do nothing
+if(KEEPOUT_FUZZ AND NOT (KEEPOUT_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang"))
+  message(FATAL_ERROR "KEEPOUT_FUZZ needs clang and KEEPOUT_SANITIZE=ON (cmake --preset asan)")
 endif()
+function(keepout_fuzz_coverage target)
+  if(KEEPOUT_FUZZ)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
+endfunction()
+# In the sanitizer build the front ends and the tests are compiled without
+# optimisation (three times faster to build with clang, and as fully checked):
+# the code they spend their time in, the library's, keeps -O1
+function(keepout_sanitized_front_end target)
+  if(KEEPOUT_SANITIZE)
+    target_compile_options(${target} PRIVATE -O0)
+  endif()
+endfunction()
+# the tests' own files in an optimised build: -O1 (a third faster to compile
+# than -O3; the code under test is the library's and the binaries', at -O3)
+function(keepout_test_files target)
+  if(KEEPOUT_SANITIZE)
+    target_compile_options(${target} PRIVATE -O0)
+  elseif(CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
+    target_compile_options(${target} PRIVATE -O1)
+  endif()
+endfunction()
 if(KEEPOUT_TSAN)
   add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
   add_link_options(-fsanitize=thread)
@@ -102,6 +126,7 @@ target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
                       PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 PNG::PNG Freetype::Freetype
                               nlohmann_json::nlohmann_json)
 add_dependencies(keepout keepout_git_commit)
+keepout_fuzz_coverage(keepout)
 # Bluetooth RFCOMM to the NXT bricks is optional: without BlueZ a brick is
 # reached through a serial device bound with `rfcomm bind`
 find_path(BLUETOOTH_INCLUDE_DIR bluetooth/rfcomm.h)
@@ -127,6 +152,7 @@ protobuf_generate(TARGET keepout_ssl LANGUAGE cpp PROTOS ${KEEPOUT_PROTOS} APPEN
 target_include_directories(keepout_ssl PUBLIC include PRIVATE src)
 target_include_directories(keepout_ssl SYSTEM PRIVATE ${CMAKE_BINARY_DIR}/proto)
 target_link_libraries(keepout_ssl PUBLIC keepout PRIVATE protobuf::libprotobuf fmt::fmt nlohmann_json::nlohmann_json)
+keepout_fuzz_coverage(keepout_ssl)
 
 # ThreadSanitizer: the code that runs threads (the experiment runner's worker
 # pool and its store, the simulated bricks' serving threads, the environment's
@@ -141,15 +167,17 @@ if(KEEPOUT_TSAN)
                         GTest::gmock GTest::gtest_main)
   target_compile_definitions(keepout_tsan_tests PRIVATE KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   keepout_pch(keepout_tsan_tests <gtest/gtest.h> <gmock/gmock.h>)
+  keepout_test_files(keepout_tsan_tests)
   gtest_discover_tests(keepout_tsan_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
   return()
 endif()
 
-# the fuzzers: one executable a parser (fuzz/README.md), and nothing else
+# the fuzzers: one executable a parser (fuzz/README.md), in the ASan/UBSan tree
 if(KEEPOUT_FUZZ)
   foreach(target config replay checkpoint store merge)
     add_executable(fuzz_${target} fuzz/fuzz_${target}.cc)
     target_link_libraries(fuzz_${target} PRIVATE keepout ZLIB::ZLIB SQLite::SQLite3 -fsanitize=fuzzer)
+    keepout_fuzz_coverage(fuzz_${target})
   endforeach()
   set(lines_tiles 0)
   set(lines_nxt_encode 1)
@@ -158,18 +186,21 @@ if(KEEPOUT_FUZZ)
   add_library(fuzz_lines_cli OBJECT src/cli/tiles.cc src/cli/nxt.cc src/cli/json_lines.cc src/cli/run_app.cc)
   target_include_directories(fuzz_lines_cli PRIVATE src/cli src)
   target_link_libraries(fuzz_lines_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json)
+  keepout_fuzz_coverage(fuzz_lines_cli)
   foreach(target tiles nxt_encode nxt_decode)
     add_executable(fuzz_${target} fuzz/fuzz_lines.cc $<TARGET_OBJECTS:fuzz_lines_cli>)
     target_compile_definitions(fuzz_${target} PRIVATE KEEPOUT_FUZZ_LINES=${lines_${target}})
     target_include_directories(fuzz_${target} PRIVATE src/cli src)
     target_link_libraries(fuzz_${target} PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json -fsanitize=fuzzer)
+    keepout_fuzz_coverage(fuzz_${target})
   endforeach()
   add_executable(fuzz_ssl fuzz/fuzz_ssl.cc)
   target_include_directories(fuzz_ssl PRIVATE src)
   target_link_libraries(fuzz_ssl PRIVATE keepout_ssl nlohmann_json::nlohmann_json -fsanitize=fuzzer)
+  keepout_fuzz_coverage(fuzz_ssl)
   add_executable(fuzz_vision fuzz/fuzz_vision.cc)
   target_link_libraries(fuzz_vision PRIVATE keepout_ssl -fsanitize=fuzzer)
-  return()
+  keepout_fuzz_coverage(fuzz_vision)
 endif()
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
@@ -194,6 +225,7 @@ else()
 endif()
 target_link_libraries(keepout_cli PRIVATE keepout keepout_ssl CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
 keepout_pch(keepout_cli <CLI/CLI.hpp>)
+keepout_sanitized_front_end(keepout_cli)
 set_source_files_properties(${CMAKE_BINARY_DIR}/plot_script.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 # the Image Processing Module (overhead camera tracking) is optional: OpenCV
@@ -212,6 +244,7 @@ if(OpenCV_FOUND)
   target_include_directories(keepout_robot_cli PRIVATE src/cli src)
   target_link_libraries(keepout_robot_cli PRIVATE keepout_vision CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
   keepout_pch(keepout_robot_cli <CLI/CLI.hpp>)
+  keepout_sanitized_front_end(keepout_robot_cli)
   set(KEEPOUT_HAVE_OPENCV ON)
 else()
   message(STATUS "OpenCV with ArUco not found: keepout track and keepout robot are not built "
@@ -257,6 +290,7 @@ target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
 target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG ZLIB::ZLIB)
 keepout_pch(keepout_tests <gtest/gtest.h> <gmock/gmock.h>)
+keepout_test_files(keepout_tests)
 if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()
@@ -307,7 +341,8 @@ if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
   configure_file(${CMAKE_SOURCE_DIR}/python/setup.py ${CMAKE_BINARY_DIR}/python/setup.py COPYONLY)
   add_test(NAME Python.pytest
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
-  set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 ENVIRONMENT
+  # COST: the second longest test (about 45 s), started early so that it runs beside the rest
+  set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 COST 5000 ENVIRONMENT
     "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;KEEPOUT_CLI=$<TARGET_FILE:keepout_cli>")
   add_dependencies(keepout_tests keepout_python)
 else()

@@ -71,7 +71,7 @@ void PrintTo(const Playthrough& p, std::ostream* os) { *os << p.name; }
 
 std::string play(const Playthrough& p) {
   ConfigBuilder b;
-  if (*p.config) b.file(std::string(KEEPOUT_SOURCE_DIR) + "/configs/" + p.config);
+  if (*p.config) b.file(fmt::format("{}/configs/{}", KEEPOUT_SOURCE_DIR, p.config));
   for (const auto& s : p.sets) b.set(s);
   const Config cfg = b.build();
   Match m(cfg, p.attacker, p.defender, p.seed, /*learning=*/true);

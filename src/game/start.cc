@@ -153,7 +153,10 @@ World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner
   for (int attempt = 0; attempt < kAttackerTries && placed < roles.size(); ++attempt) {
     if (placed < n_att) {
       if (a_lo > a_hi) break;
-      const Vec2 p = t + polar(annulus_radius(rng, a_lo, a_hi), rng.uniform(-kPi, kPi));
+      // the draws one statement each: in one expression their order would be
+      // the compiler's (g++ and clang++ differ), and so would the starts
+      const double angle = rng.uniform(-kPi, kPi);
+      const Vec2 p = t + polar(annulus_radius(rng, a_lo, a_hi), angle);
       if (!inside_arena(s, p) || !clear_of(s, w, placed, p)) continue;
       w.robots[placed++].pos = p;
       continue;
@@ -166,7 +169,8 @@ World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner
     const double d_hi = std::min({sr.defender_distance_mm[1], d_a, sr.defender_distance_fraction[1] * d_a});
     bool ok = false;
     for (int k = 0; k < kDefenderTries && d_lo < d_hi && !ok; ++k) {
-      const double sep = rng.uniform(sep_lo, sep_hi) * (rng.below(2) == 0 ? 1.0 : -1.0);
+      const double sep_abs = rng.uniform(sep_lo, sep_hi);
+      const double sep = sep_abs * (rng.below(2) == 0 ? 1.0 : -1.0);
       const double d = annulus_radius(rng, d_lo, d_hi);
       const Vec2 p = t + rotate(unit_or(a - t, {1.0, 0.0}), sep) * d;
       if (d >= d_a || !inside_arena(s, p) || !clear_of(s, w, placed, p)) continue;

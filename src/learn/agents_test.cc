@@ -133,6 +133,21 @@ TEST_F(GameSanity, HeuristicsBeatRandomAndNoPairingIsDegenerate) {
 namespace keepout {
 namespace {
 
+// field set to another valid value than base (a field of the same name, so of
+// the same type): the mode swapped, a width doubled (40 deg still divides
+// 360), a count halved (tilings 8, memory 2^17)
+template <class T, class B>
+void set_to_another_valid_value(T& field, const B& base) {
+  if constexpr (std::is_same_v<T, B>) {
+    if constexpr (std::is_same_v<T, TileMode>)
+      field = base == TileMode::kHash ? TileMode::kIht : TileMode::kHash;
+    else if constexpr (std::is_same_v<T, double>)
+      field = base * 2;
+    else
+      field = static_cast<T>(base / 2);
+  }
+}
+
 // every tiles setting reaches the checkpoint and its config hash by
 // construction (visit_tile_settings): each changed alone changes the hash and
 // comes back from a checkpoint as set; a new setting is covered the day it is listed
@@ -146,17 +161,7 @@ TEST(Checkpoint, EveryTilesSettingReachesTheCheckpointAndItsHash) {
     TileConfig t;
     // the same setting in the copy, changed to another valid value
     visit_tile_settings(t, [&](std::string_view n, std::string_view, auto& field) {
-      using T = std::decay_t<decltype(field)>;
-      if constexpr (!std::is_same_v<T, std::decay_t<decltype(base_field)>>) {
-        return;
-      } else if (n != name) {
-        return;
-      } else if constexpr (std::is_same_v<T, TileMode>)
-        field = base_field == TileMode::kHash ? TileMode::kIht : TileMode::kHash;
-      else if constexpr (std::is_same_v<T, double>)
-        field = base_field * 2;  // the widths: 40 deg still divides 360
-      else
-        field = static_cast<T>(base_field / 2);  // tilings 8, memory 2^17
+      if (n == name) set_to_another_valid_value(field, base_field);
     });
     ASSERT_NO_THROW(validate(t)) << name;
     EXPECT_NE(learner_config_hash(t, lc, 7, Learner::Kind::kGraWolf), base_hash) << name;
