@@ -226,6 +226,9 @@ endif()
 target_link_libraries(keepout_cli PRIVATE keepout keepout_ssl CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
 keepout_pch(keepout_cli <CLI/CLI.hpp>)
 keepout_sanitized_front_end(keepout_cli)
+# the command line's files compiled a few to a unit: each instantiates and
+# optimises much the same CLI11, json and fmt code, once a unit instead of once a file
+set_target_properties(keepout_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
 set_source_files_properties(${CMAKE_BINARY_DIR}/plot_script.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 # the Image Processing Module (overhead camera tracking) is optional: OpenCV
@@ -236,15 +239,25 @@ if(OpenCV_FOUND)
               src/robot/camera_rig.cc src/robot/ssl_rig.cc src/robot/session.cc src/robot/loop_config.cc)
   target_include_directories(keepout_vision PUBLIC include PRIVATE src)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
-  target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl ${OpenCV_LIBS} PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+  # OpenCV's video and image I/O (videoio, imgcodecs, highgui: about 240
+  # shared libraries, a fifth of a second to load) only where they are used:
+  # keepout_capture (cameras, videos, image folders) and keepout-robot. The
+  # tests link keepout_vision alone, and start in a few milliseconds
+  target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl opencv_core opencv_imgproc opencv_aruco
+                        PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+  add_library(keepout_capture src/vision/capture.cc)
+  target_include_directories(keepout_capture PRIVATE src)
+  target_link_libraries(keepout_capture PUBLIC keepout_vision opencv_videoio opencv_imgcodecs PRIVATE fmt::fmt)
   # a second binary, so that keepout does not load OpenCV's libraries at every
   # start; keepout runs it for track and robot (src/cli/robot_tool.cc)
   add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc src/cli/run_app.cc src/cli/completion.cc)
   set_target_properties(keepout_robot_cli PROPERTIES OUTPUT_NAME keepout-robot)
   target_include_directories(keepout_robot_cli PRIVATE src/cli src)
-  target_link_libraries(keepout_robot_cli PRIVATE keepout_vision CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+  target_link_libraries(keepout_robot_cli PRIVATE keepout_capture opencv_highgui opencv_imgcodecs CLI11::CLI11
+                        nlohmann_json::nlohmann_json fmt::fmt)
   keepout_pch(keepout_robot_cli <CLI/CLI.hpp>)
   keepout_sanitized_front_end(keepout_robot_cli)
+  set_target_properties(keepout_robot_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 4)
   set(KEEPOUT_HAVE_OPENCV ON)
 else()
   message(STATUS "OpenCV with ArUco not found: keepout track and keepout robot are not built "
@@ -291,6 +304,7 @@ target_compile_definitions(keepout_tests PRIVATE
 target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG ZLIB::ZLIB)
 keepout_pch(keepout_tests <gtest/gtest.h> <gmock/gmock.h>)
 keepout_test_files(keepout_tests)
+set_target_properties(keepout_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
 if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()

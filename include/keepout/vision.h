@@ -188,7 +188,15 @@ class FrameSource {
   virtual bool next(cv::Mat& frame, double& t_s) = 0;
   virtual std::string name() const = 0;
 };
+// open_source is in keepout_capture (src/vision/capture.cc), the one part of
+// keepout's vision that needs OpenCV's video and image I/O: a program that
+// links it and wants the rigs to read real sources calls
+// set_source_opener(&open_source) at start (keepout-robot does). Without it a
+// rig's open_registered_source throws, naming the source.
 std::unique_ptr<FrameSource> open_source(const std::string& source, double fps = 25.0);
+using SourceOpener = std::unique_ptr<FrameSource> (*)(const std::string& source, double fps);
+void set_source_opener(SourceOpener opener);
+std::unique_ptr<FrameSource> open_registered_source(const std::string& source, double fps);
 
 // detections and estimates drawn over a frame (colour)
 cv::Mat overlay(const cv::Mat& frame, const std::vector<Detection>& seen, const Tracker& tracker,

@@ -252,6 +252,8 @@ TEST(Hostile, SeedsAreExportedAsTheUnsignedNumbersTheyAre) {
     high += std::stoull(seed) >= (std::uint64_t{1} << 63);
   }
   EXPECT_EQ(rows, 4);
+  // at least one seed past 2^63, or the check above of how they are written proves nothing
+  EXPECT_GT(high, 0);
   fs::remove_all(dir);
 }
 

@@ -5,9 +5,12 @@
 #include <fmt/format.h>
 
 #include "cli.h"
+#include "keepout/vision.h"
 
 int main(int argc, char** argv) {
   using namespace keepout::cli;
+  // the robot loop's camera rig reads real cameras, videos and folders
+  keepout::vision::set_source_opener(&keepout::vision::open_source);
   CLI::App app{"keepout track / keepout robot: the overhead camera's tracker and the real-robot loop (docs/ROBOTS.md)"};
   app.name("keepout");
   app.require_subcommand(1);

@@ -27,7 +27,7 @@ std::string message_of(const nlohmann::json& j) {
   return name;
 }
 
-std::string encode_line(const nlohmann::json& j) {
+std::string encode_ssl_line(const nlohmann::json& j) {
   const std::string message = message_of(j);
   if (!j.contains("fields")) throw LineError{"fields", "missing; expected the message's fields as an object"};
   try {
@@ -37,7 +37,7 @@ std::string encode_line(const nlohmann::json& j) {
   }
 }
 
-std::string decode_line(const nlohmann::json& j) {
+std::string decode_ssl_line(const nlohmann::json& j) {
   const std::string message = message_of(j);
   if (!j.contains("hex")) throw LineError{"hex", "missing; expected the datagram's bytes as a hex string"};
   if (!j["hex"].is_string())
@@ -61,7 +61,7 @@ std::string decode_line(const nlohmann::json& j) {
 }  // namespace
 
 int ssl_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err) {
-  return decode ? json_lines("ssl decode", decode_line, in, out, err) : json_lines("ssl encode", encode_line, in, out, err);
+  return decode ? json_lines("ssl decode", decode_ssl_line, in, out, err) : json_lines("ssl encode", encode_ssl_line, in, out, err);
 }
 
 Action add_ssl(CLI::App& app) {

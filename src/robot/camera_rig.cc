@@ -77,7 +77,7 @@ class CameraRig final : public Rig {
       camera_ = std::make_unique<vision::SyntheticCamera>(cfg.camera, cfg.game.game.sim.arena_width_mm,
                                                           cfg.game.game.sim.arena_height_mm);
     } else {
-      source_ = vision::open_source(cfg.source, cfg.fps);
+      source_ = vision::open_registered_source(cfg.source, cfg.fps);
     }
   }
 

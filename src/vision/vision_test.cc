@@ -2,6 +2,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <memory>
+#include <stdexcept>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -182,6 +185,49 @@ TEST(Vision, CoastsThroughMissedFramesThenIsLostThenFoundAgain) {
   // a wild measurement far from the prediction is not taken
   k.update(t + 0.04, there + Vec2{800, 0});
   EXPECT_EQ(k.state().status, S::kCoasting);
+}
+
+// the rigs open real sources through the opener a program sets (keepout-robot
+// sets keepout_capture's open_source); the tests link no video I/O, so without
+// one the source is refused by name, and with one it is what opens it
+class OneFrame : public FrameSource {
+ public:
+  bool next(cv::Mat& frame, double& t_s) override {
+    if (done_) return false;
+    frame = cv::Mat::zeros(64, 64, CV_8UC1);
+    t_s = 0;
+    done_ = true;
+    return true;
+  }
+  std::string name() const override { return "one frame"; }
+
+ private:
+  bool done_ = false;
+};
+
+std::unique_ptr<FrameSource> open_one_frame(const std::string& source, double fps) {
+  if (source != "clip.mp4" || fps != 30) throw std::invalid_argument("not the source asked for");
+  return std::make_unique<OneFrame>();
+}
+
+TEST(Vision, RigsOpenSourcesThroughTheOpenerTheProgramSets) {
+  try {
+    open_registered_source("clip.mp4", 30);
+    FAIL() << "opened a source with no opener set";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("camera.source \"clip.mp4\": this program reads no camera"), std::string::npos)
+        << e.what();
+  }
+  set_source_opener(&open_one_frame);
+  const auto source = open_registered_source("clip.mp4", 30);
+  set_source_opener(nullptr);
+  cv::Mat frame;
+  double t = -1;
+  ASSERT_TRUE(source->next(frame, t));
+  EXPECT_EQ(frame.rows, 64);
+  EXPECT_EQ(t, 0);
+  EXPECT_FALSE(source->next(frame, t));
+  EXPECT_THROW(open_registered_source("clip.mp4", 30), std::runtime_error);
 }
 
 }  // namespace
