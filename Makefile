@@ -51,7 +51,7 @@ test-tsan: tsan
 test-slurm: release
 	./scripts/stage.sh test-slurm ./scripts/slurm-test.sh
 
-# each libFuzzer target for 20 s, after its kept regression inputs (scripts/fuzz.sh)
+# each libFuzzer target for 20 s, after its kept regression inputs, one a core (scripts/fuzz.sh)
 test-fuzz: setup
 	./scripts/stage.sh test-fuzz ./scripts/fuzz.sh all 20
 
