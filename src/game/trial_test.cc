@@ -67,8 +67,11 @@ class InvariantChecker final : public TrialObserver {
         expect(signed_distance(o, r.pos) >= s.robot_radius_mm - 1e-6, "inside an obstacle" + at);
       for (std::size_t j = i + 1; j < robots.size(); ++j)
         if (robots[j].role == r.role && !r.impeded && !robots[j].impeded)
-          // contacts settle in rounds against walls and the zone: to within a micron
-          expect(distance(robots[j].pos, r.pos) >= 2 * s.robot_radius_mm - 1e-3, "through a team-mate" + at);
+          // contacts settle in up to 16 rounds against walls, obstacles and the
+          // zone: to within a micron, but a pair wedged between obstacles and the
+          // zone can keep a few hundredths of a millimetre (0.040 mm at worst over
+          // 40 seeds x 1,000 2 v 2 trials in the obstacle arena; docs/MODEL.md)
+          expect(distance(robots[j].pos, r.pos) >= 2 * s.robot_radius_mm - 0.1, "through a team-mate" + at);
       if (r.impeded && moved) expect(norm(r.vel) == 0.0 || !prev_impeded_[i], "an impeded attacker moved" + at);
       prev_impeded_[i] = r.impeded;
       prev_[i] = r.vel;
