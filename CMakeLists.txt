@@ -30,9 +30,9 @@ function(keepout_fuzz_coverage target)
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
   endif()
 endfunction()
-# In the sanitizer build the front ends and the tests are compiled without
-# optimisation (three times faster to build with clang, and as fully checked):
-# the code they spend their time in, the library's, keeps -O1
+# In the sanitizer build the front ends (and, below, the tests' files) are
+# compiled without optimisation (three times faster to build with clang, and as
+# fully checked): the code they spend their time in, the library's, keeps -O1
 function(keepout_sanitized_front_end target)
   if(KEEPOUT_SANITIZE)
     target_compile_options(${target} PRIVATE -O0)
