@@ -33,17 +33,17 @@ fi
 parallel="${FUZZ_JOBS:-$(nproc)}"
 [[ "$parallel" =~ ^[1-9][0-9]*$ ]] || { echo "fuzz.sh: FUZZ_JOBS must be a positive integer (got '$parallel')" >&2; exit 2; }
 
+out=build/asan/fuzz
 cmake --preset asan >/dev/null
 build_start=$(date +%s)
-mkdir -p build/asan/fuzz
-cmake --build build/asan -j "$(nproc)" $(printf -- '--target fuzz_%s ' "${targets[@]}") >build/asan/fuzz/build.log 2>&1 ||
-  { tail -40 build/asan/fuzz/build.log >&2; echo "fuzz.sh: the fuzz build failed (build/asan/fuzz/build.log)" >&2; exit 1; }
+mkdir -p "$out"
+cmake --build build/asan -j "$(nproc)" $(printf -- '--target fuzz_%s ' "${targets[@]}") >"$out/build.log" 2>&1 ||
+  { tail -40 "$out/build.log" >&2; echo "fuzz.sh: the fuzz build failed ($out/build.log)" >&2; exit 1; }
 echo "fuzz.sh: the fuzz build took $(( $(date +%s) - build_start )) s"
 
 # a short-lived file beside it for the store target; leaks would end the run
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
-out=build/asan/fuzz
 
 # one target: its regressions, then SECONDS of fuzzing; its report goes to
 # $out/TARGET.report (printed in order at the end), and $out/TARGET.passed is
