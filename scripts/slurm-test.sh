@@ -43,8 +43,10 @@ out=$("$keepout" experiment "${experiment[@]}" --db "$work/b.db" --slurm --shard
         --max-parallel 1 --submit)
 array=$(sed -n 's/^submitted: array job \([0-9]*\).*merge job \([0-9]*\).*/\1/p' <<<"$out")
 merge=$(sed -n 's/^submitted: array job \([0-9]*\).*merge job \([0-9]*\).*/\2/p' <<<"$out")
-wait_for '[ -n "$(squeue -h -j "${array}_0" -t R -o %i 2>/dev/null)" ] && [ -f "$work/b.shard-0-of-3.db" ]' 60
-sleep 0.5
+# cancelled once it has saved a run (an event, not a sleep: the task still has
+# most of its runs to do, whatever the machine's load)
+saved() { sqlite3 "$1" 'SELECT count(*) FROM runs' 2>/dev/null || echo 0; }
+wait_for '[ -n "$(squeue -h -j "${array}_0" -t R -o %i 2>/dev/null)" ] && [ "$(saved "$work/b.shard-0-of-3.db")" -ge 1 ]' 120
 scancel "${array}_0"
 wait_for '[ -z "$(squeue -h -j "$array" -o %i 2>/dev/null)" ]' 120  # the other tasks finish
 # the merge job waits for a dependency that cannot be met now; cancel it

@@ -111,16 +111,30 @@ struct Progress {
 // the frozen ones twice (the counted policy and the other)
 std::int64_t planned_trials(const Plan& plan, const RunSpec& run);
 
+// what run_experiment's workers did, counted as it happened: the runs they
+// started, finished and gave up when asked to stop, and how many had started
+// and finished when the first failure was seen (-1: none was). A run starts,
+// and a failure is recorded, under one lock, so every run either started
+// before the failure or never started; a cancellation is checked by these
+// counts, not by how long it took
+struct RunCounts {
+  int started = 0, finished = 0, cancelled = 0;
+  int started_at_failure = -1, finished_at_failure = -1;
+};
+
 // runs the plan's unfinished runs on `threads` threads (0: all cores), saving
 // each as it finishes; returns every run's result, in plan order. `store` may
 // be null (nothing is kept); it is read and written on the calling thread
 // only, and `progress` is called there, after each run is saved. The first
 // failure on any thread (a run, the store, the progress callback) stops every
 // worker at its next trial, and the exception leaves once they have stopped;
-// the runs saved before it stay saved.
+// the runs saved before it stay saved: no run starts after the failure, and
+// at most the runs under way (one a worker) finish. `counts`, when given, is
+// filled in once the workers have stopped, whether it returns or throws.
 std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
                                       std::int64_t experiment,
-                                      const std::function<void(const Progress&)>& progress = {});
+                                      const std::function<void(const Progress&)>& progress = {},
+                                      RunCounts* counts = nullptr);
 
 // per-cell summary: mean of the runs' attacker win fractions with its t
 // interval, and the pooled Wilson interval

@@ -119,18 +119,23 @@ TEST(Cli, ExperimentKilledAndResumedEqualsUninterrupted) {
   pid_t pid;
   ASSERT_EQ(posix_spawn(&pid, bin.c_str(), &fa, nullptr, argv.data(), environ), 0);
   posix_spawn_file_actions_destroy(&fa);
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  std::int64_t done = 0;
-  while ((done = count_runs(db)) < 5 && std::chrono::steady_clock::now() < deadline)
+  // wait for five saved runs (the bound only against a hang), then freeze the
+  // experiment with SIGSTOP at once: what follows (a second process, the kill)
+  // takes what time it takes on a loaded machine, and the experiment cannot
+  // finish its 55 other runs meanwhile. The race left is between two
+  // statements here against 55 runs' work there
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(300);
+  while (count_runs(db) < 5 && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  // a second writer while the first runs: a clear error, not SQLite's "database is locked"
+  kill(pid, SIGSTOP);
+  // a second writer while the first holds the file: a clear error, not SQLite's "database is locked"
   const Result second = keepout("experiment " + file + " --resume --db " + db);
   EXPECT_EQ(second.code, 1);
   EXPECT_THAT(second.out, HasSubstr("another keepout process is writing to this database"));
   kill(pid, SIGKILL);
   int status = 0;
   waitpid(pid, &status, 0);
-  ASSERT_TRUE(WIFSIGNALED(status)) << "the experiment finished before it could be killed";
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the experiment finished before it could be stopped";
   const std::int64_t at_kill = count_runs(db);
   EXPECT_GE(at_kill, 5);
   EXPECT_LT(at_kill, 60) << "nothing was left to resume";

@@ -182,9 +182,23 @@ TEST(Cli, TransferComparesTheRigWithTheSimulatorAndFitReadsItsLog) {
   fs::remove_all(dir);
 }
 
+// `keepout robot ARGS` in the background, stopped with SIGINT once its
+// session log shows the first decision (so the session is under way, its
+// signal handler set, whatever the machine's load): by the event, not after a
+// sleep. The wait is bounded (300 s) only against a hang
+Result robot_interrupted(const std::string& args, const std::string& log_name) {
+  const fs::path log = temp(log_name);
+  fs::remove(log);
+  const Result r = keepout(fmt::format(
+      "robot {} --log {} & p=$!; i=0; until grep -q '\"event\":\"decision\"' {} 2>/dev/null || [ $i -ge 3000 ]; "
+      "do sleep 0.1; i=$((i+1)); done; kill -INT $p; wait $p", args, log.string(), log.string()));
+  fs::remove(log);
+  return r;
+}
+
 TEST(Cli, RobotStopsEveryMotorOnASignal) {
-  const Result r = keepout("robot --config " + std::string(KEEPOUT_SOURCE_DIR) +
-                           "/configs/robots_sim.toml --trials 1000 & p=$!; sleep 3; kill -INT $p; wait $p");
+  const Result r = robot_interrupted(
+      "--config " + std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_sim.toml --trials 1000", "signal_nxt.jsonl");
   EXPECT_EQ(r.code, 0) << r.out;
   EXPECT_THAT(r.out, HasSubstr("stopped by a signal: every motor was stopped"));
 }
@@ -197,7 +211,7 @@ TEST(Cli, SslRobotSessionRunsAndStopsOnASignal) {
   EXPECT_THAT(r.out, HasSubstr("of 3 finished trials"));
   EXPECT_THAT(r.out, HasSubstr("grSim packets sent"));
   EXPECT_THAT(r.out, HasSubstr("on the simulated world: tracking error"));
-  const Result s = keepout("robot --config " + ssl + " --trials 100000 & p=$!; sleep 3; kill -INT $p; wait $p");
+  const Result s = robot_interrupted("--config " + ssl + " --trials 100000", "signal_ssl.jsonl");
   EXPECT_EQ(s.code, 0) << s.out;
   EXPECT_THAT(s.out, HasSubstr("stopped by a signal: every motor was stopped"));
 }

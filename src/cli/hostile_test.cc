@@ -315,8 +315,9 @@ TEST(Hostile, SpecialFilesAreNotReadAsConfigsOrCheckpoints) {
   const fs::path fifo = temp("keepout_hostile_fifo");
   fs::remove(fifo);
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  // with no writer, reading it would block forever: timeout says if it does
-  const Result f = keepout_cli_test::run("timeout 10 " + std::string(KEEPOUT_CLI) + " config --dump --config " +
+  // with no writer, reading it would block forever: timeout says if it does (120 s, for a command that
+  // takes milliseconds: a bound only against the hang, not a loaded machine)
+  const Result f = keepout_cli_test::run("timeout 120 " + std::string(KEEPOUT_CLI) + " config --dump --config " +
                                          fifo.string() + " 2>&1");
   EXPECT_EQ(f.code, 2) << f.out;
   EXPECT_THAT(f.out, HasSubstr("is a FIFO; a config file is read from a regular file"));

@@ -9,7 +9,6 @@
 #include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 
 #include "keepout/experiment.h"
 
@@ -269,11 +268,12 @@ TEST_F(Store, ResumeRunsOnlyWhatIsMissingAndEndsWithTheSameResults) {
 }
 
 // A failure on the main thread (the store's save; the progress callback)
-// stops the workers at once: run_experiment throws after about the runs under
-// way, not after computing the whole plan. Measured in CPU time (all threads
-// of the process), which a loaded machine or a slow fsync does not inflate as
-// it does wall time: the plan is 120 runs, and the failing call may spend at
-// most a quarter of their CPU time (the runs under way take about 2).
+// stops the workers at once: run_experiment throws after the runs under way,
+// not after computing the whole plan. Judged by what the workers did, counted
+// by the runner (RunCounts), not by time: no run starts after the failure is
+// seen, at most the two in hand (one a worker) finish after it, and every run
+// that started either finished or was cancelled. Without the stop every run of
+// the 120 starts (the workers are left to take them all)
 TEST_F(Store, AFailingStoreOrProgressStopsTheWorkers) {
   ConfigBuilder b;
   b.text(R"([experiment]
@@ -287,26 +287,16 @@ block = 60
 )", "cancel.toml");
   const Plan p = plan_experiment(b, false);
   ASSERT_EQ(p.runs.size(), 120u);
-  const auto cpu = [] {
-    rusage u{};
-    getrusage(RUSAGE_SELF, &u);
-    return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
-           1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
-  };
-  double one_run = 1e9;  // the cheapest of three, so that start-up costs do not widen the margin
-  auto t = cpu();
-  for (int i = 0; i < 3; ++i, t = cpu()) {
-    execute_run(p, p.runs[static_cast<std::size_t>(i)]);
-    one_run = std::min(one_run, cpu() - t);
-  }
+  constexpr int kThreads = 2;
   for (const bool store_fails : {true, false}) {
+    SCOPED_TRACE(store_fails ? "the store fails" : "the progress callback fails");
     for (const char* s : {"", "-wal", "-shm"}) std::filesystem::remove(path + s);
     ResultStore store(path);
     const auto id = store.open_experiment(p, false);
     int calls = 0;
-    t = cpu();
+    RunCounts n;
     try {
-      run_experiment(p, 2, &store, id, [&](const Progress&) {
+      run_experiment(p, kThreads, &store, id, [&](const Progress&) {
         ++calls;
         if (!store_fails) throw std::runtime_error("progress failed");
         // another connection takes the runs table away: the next save fails, as on a full disk
@@ -315,15 +305,20 @@ block = 60
         ASSERT_EQ(sqlite3_exec(db, "DROP TABLE blocks; DROP TABLE runs;", nullptr, nullptr, nullptr), SQLITE_OK)
             << sqlite3_errmsg(db);
         sqlite3_close(db);
-      });
+      }, &n);
       ADD_FAILURE() << "run_experiment did not fail";
     } catch (const std::exception& e) {
       SCOPED_TRACE(e.what());
     }
-    const double took = cpu() - t;
-    EXPECT_EQ(calls, 1) << (store_fails ? "store" : "progress");
-    EXPECT_LT(took, 30 * one_run) << (store_fails ? "store" : "progress")
-                                  << ": the workers went on after the failure (one run: " << one_run << " s)";
+    EXPECT_EQ(calls, 1);
+    ASSERT_GE(n.started_at_failure, 1) << "no failure was recorded";
+    EXPECT_GE(n.finished_at_failure, store_fails ? 2 : 1);  // the run saved, and (store) the one that failed to save
+    EXPECT_EQ(n.started, n.started_at_failure) << "runs started after the failure: " << n.started << " of "
+                                                << p.runs.size() << ", " << n.started_at_failure << " before it";
+    EXPECT_LE(n.finished - n.finished_at_failure, kThreads) << "more than the runs in hand finished after it";
+    EXPECT_EQ(n.finished + n.cancelled, n.started) << "a started run neither finished nor was cancelled";
+    // the runs saved before the failure stay saved
+    if (!store_fails) EXPECT_EQ(store.finished(id).size(), 1u);
   }
 }
 

@@ -210,7 +210,8 @@ double Progress::eta_seconds() const {
 
 std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore* store,
                                       std::int64_t experiment,
-                                      const std::function<void(const Progress&)>& progress) {
+                                      const std::function<void(const Progress&)>& progress,
+                                      RunCounts* counts) {
   std::vector<RunResult> results(plan.runs.size());
   std::vector<int> todo;
   if (store != nullptr)
@@ -234,56 +235,79 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
 
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::min<int>(threads, std::max<std::size_t>(1, todo.size()));
-  std::atomic<std::size_t> next{0};
-  // set by the first failure on any thread: no run starts after it, and the
-  // runs under way stop at their next trial
-  std::atomic<bool> stop{false};
+  // guarded by m: the next run to take, the results ready to save, the first
+  // failure and the counts. A worker takes a run and the first failure is
+  // recorded under it, so no run starts after the failure is seen
   std::mutex m;
+  std::size_t next = 0;
   std::condition_variable cv;
   std::deque<RunResult> ready;
   std::exception_ptr failure;
+  RunCounts c;
+  // set with the first failure on any thread: the runs under way stop at their
+  // next trial (execute_run reads it without the lock)
+  std::atomic<bool> stop{false};
+  const auto fail = [&](std::exception_ptr e) {  // with m held
+    if (!failure) {
+      failure = std::move(e);
+      c.started_at_failure = c.started;
+      c.finished_at_failure = c.finished;
+    }
+    stop = true;
+  };
   auto worker = [&] {
-    for (std::size_t k; !stop.load() && (k = next.fetch_add(1)) < todo.size();) {
+    while (true) {
+      std::size_t k = 0;
+      {
+        std::lock_guard lock(m);
+        if (failure || next >= todo.size()) return;
+        k = next++;
+        ++c.started;
+      }
       try {
         RunResult r = execute_run(plan, plan.runs[static_cast<std::size_t>(todo[k])], &stop);
         std::lock_guard lock(m);
         ready.push_back(std::move(r));
+        ++c.finished;
       } catch (const Cancelled&) {
+        std::lock_guard lock(m);
+        ++c.cancelled;
         return;
       } catch (...) {
         std::lock_guard lock(m);
-        if (!failure) failure = std::current_exception();
-        stop = true;
+        fail(std::current_exception());
       }
       cv.notify_one();
     }
   };
   std::vector<std::jthread> pool;
   for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-  // the main thread's own failure (the store's save, the progress callback)
-  // stops the workers before the exception leaves: pool's destructor joins them
-  struct StopOnUnwind {
-    std::atomic<bool>& stop;
-    ~StopOnUnwind() { stop = true; }
-  } stop_on_unwind{stop};
 
-  const auto t0 = std::chrono::steady_clock::now();
-  while (p.done - p.kept < static_cast<int>(todo.size())) {
-    std::unique_lock lock(m);
-    cv.wait(lock, [&] { return !ready.empty() || failure; });
-    if (failure && ready.empty()) break;
-    RunResult r = std::move(ready.front());
-    ready.pop_front();
-    lock.unlock();
-    if (store != nullptr) store->save(experiment, plan, r);  // the main thread is the only writer
-    for (const Block& b : r.blocks) p.trials += b.table.trials;
-    p.work_done += planned_trials(plan, plan.runs[static_cast<std::size_t>(r.run)]);
-    results[static_cast<std::size_t>(r.run)] = std::move(r);
-    ++p.done;
-    p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (progress) progress(p);
+  // the main thread's own failure (the store's save, the progress callback)
+  // is recorded as a worker's is, and the workers stop before it leaves
+  try {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (p.done - p.kept < static_cast<int>(todo.size())) {
+      std::unique_lock lock(m);
+      cv.wait(lock, [&] { return !ready.empty() || failure; });
+      if (failure && ready.empty()) break;  // what finished before a run failed is still saved
+      RunResult r = std::move(ready.front());
+      ready.pop_front();
+      lock.unlock();
+      if (store != nullptr) store->save(experiment, plan, r);  // the main thread is the only writer
+      for (const Block& b : r.blocks) p.trials += b.table.trials;
+      p.work_done += planned_trials(plan, plan.runs[static_cast<std::size_t>(r.run)]);
+      results[static_cast<std::size_t>(r.run)] = std::move(r);
+      ++p.done;
+      p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (progress) progress(p);
+    }
+  } catch (...) {
+    std::lock_guard lock(m);
+    fail(std::current_exception());
   }
-  pool.clear();
+  pool.clear();  // joins: every worker has stopped
+  if (counts != nullptr) *counts = c;
   if (failure) std::rethrow_exception(failure);
   return results;
 }

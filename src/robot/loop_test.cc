@@ -111,7 +111,11 @@ TEST(RobotLoop, SslSessionOnTheSimulatedWorldBothLearning) {
   EXPECT_GE(finished, 2) << r.trials[0].why;
   EXPECT_EQ(r.attacker_wins + r.defender_wins, finished);
   EXPECT_GT(r.telegrams, 50);  // command packets, and the replacements
-  // the merged tracks against the simulated world's truth (noise 3 mm, 3% missed)
+  // the merged tracks against the simulated world's truth (noise 3 mm, 3% missed).
+  // The world runs on the wall clock, so both depend on how late the loop
+  // reads: 4.2-4.5 mm and 0.00-0.02 ms, alone and beside four busy processes
+  // on two cores. The bounds are many times that: a loop that acted on a
+  // backlog, or tracks in the wrong frame, cross them; a loaded machine does not
   EXPECT_LT(r.tracking_rmse_mm, 30.0);
   EXPECT_LT(r.latency_ms, 50.0);
   EXPECT_TRUE(std::filesystem::exists(dir / "robot1_attacker.ckpt"));
@@ -258,7 +262,11 @@ void feed_vision(int port, const SessionConfig& cfg, std::vector<Vec2> at, doubl
 // a vision source that goes quiet ends the session, mid-trial or in a reset,
 // as an aborted trial marked source_ended (keepout robot then exits 1); a reset
 // that found the source ended used to abort every trial left, one quiet
-// time-out each
+// time-out each: counted here by the trials, not by the session's wall time.
+// The reset time-out is of the session's clock (the frames' times), so the
+// trials are counted in frames; the quiet time-out is of the wall clock, and is
+// 1 s here, 60 of the feeder's periods, so that a loaded machine that delays
+// the feeder is not taken for a source that ended
 TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
   int port = 0;
   {
@@ -270,7 +278,7 @@ TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
   SessionConfig cfg = read_session(
       file, {"ssl.world=\"grsim\"", fmt::format("ssl.vision=\"127.0.0.1:{}\"", port),
              fmt::format("ssl.commands=\"127.0.0.1:{}\"", sink.port()), "session.reset=\"drive\"",
-             "ssl.others=\"ignore\"", "ssl.quiet_timeout_s=0.5", "session.reset_timeout_s=0.4", "session.trials=50",
+             "ssl.others=\"ignore\"", "ssl.quiet_timeout_s=1", "session.reset_timeout_s=0.4", "session.trials=50",
              "session.learn=false", "robot=[{role=\"attacker\",agent=\"still\",team=\"yellow\",id=0},"
              "{role=\"defender\",agent=\"still\",team=\"blue\",id=0}]"});
   // the robots where the first trial starts (start positions from stream 0 of the seed)
@@ -279,9 +287,9 @@ TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
   std::vector<Vec2> at;
   for (const Robot& r : first.robots) at.push_back(r.pos);
   std::atomic<bool> stop{false};
-  const auto t0 = std::chrono::steady_clock::now();
   {
-    std::thread feeder(feed_vision, port, cfg, at, 2.0);
+    // 3 s of frames: the session calibrates, resets at once and starts the trial well within them
+    std::thread feeder(feed_vision, port, cfg, at, 3.0);
     const SessionResult r = run_session(cfg, stop);
     feeder.join();
     ASSERT_EQ(r.trials.size(), 1u);  // reset at once, then the trial, then quiet
@@ -290,20 +298,19 @@ TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
     EXPECT_EQ(r.trials[0].why, "the vision source went quiet");
   }
   {
-    // the robots away from their starts: each reset fails (0.4 s), until the source goes quiet
+    // the robots away from their starts: each reset fails (0.4 s of frames), until the source goes quiet
     for (Vec2& p : at) p += Vec2{300, 0};
-    std::thread feeder(feed_vision, port, cfg, at, 1.5);
+    std::thread feeder(feed_vision, port, cfg, at, 2.0);
     const SessionResult r = run_session(cfg, stop);
     feeder.join();
     ASSERT_GE(r.trials.size(), 2u);
-    EXPECT_LT(r.trials.size(), 10u);
+    EXPECT_LT(r.trials.size(), 10u);  // 2 s of frames: five resets of 0.4 s, not the 50 trials
     EXPECT_FALSE(r.trials.front().source_ended);
     EXPECT_NE(r.trials.front().why.find("reset: not every robot reached its start point"), std::string::npos)
         << r.trials.front().why;
     EXPECT_TRUE(r.trials.back().source_ended);
     EXPECT_EQ(r.trials.back().why, "the vision source went quiet during the reset");
   }
-  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 20.0);
 }
 
 TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
@@ -315,10 +322,11 @@ TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
   ssl::UdpSocket sink(ssl::Endpoint{"127.0.0.1", 0});
   const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
   const auto log = fresh_temp_path("hostile_vision.jsonl");
+  // quiet after 2 s of the wall clock: only a stalled feeder, not a loaded machine, ends the trial early
   SessionConfig cfg = read_session(
       file, {"ssl.world=\"grsim\"", fmt::format("ssl.vision=\"127.0.0.1:{}\"", port),
              fmt::format("ssl.commands=\"127.0.0.1:{}\"", sink.port()), "session.reset=\"drive\"",
-             "ssl.others=\"ignore\"", "ssl.quiet_timeout_s=0.5", "session.trials=1", "session.learn=false",
+             "ssl.others=\"ignore\"", "ssl.quiet_timeout_s=2", "session.trials=1", "session.learn=false",
              "rules.time_limit_s=1.5", fmt::format("session.log=\"{}\"", log.string()),
              "robot=[{role=\"attacker\",agent=\"still\",team=\"yellow\",id=0},"
              "{role=\"defender\",agent=\"still\",team=\"blue\",id=0}]"});
@@ -356,18 +364,18 @@ TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
     }
   });
   std::atomic<bool> stop{false};
-  const auto wall0 = std::chrono::steady_clock::now();
   const SessionResult r = run_session(cfg, stop);
   feeder.join();
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   ASSERT_GE(r.trials.size(), 1u);
   const SessionTrial& t = r.trials[0];
+  // no freeze waiting for a clock that jumped: a session that froze would see
+  // no frame it accepts and end aborted when the feeder stops (the source went
+  // quiet), not at the trial's time limit. Judged so, not by the wall time
   ASSERT_FALSE(t.aborted) << t.why;
   EXPECT_EQ(t.outcome, Outcome::kTimeout);
   EXPECT_NEAR(t.duration_s, 1.5, 0.1);
   // four frames of hostile times, and the NaN frames that were not dropped by the socket
   EXPECT_GE(r.vision_refused_frames, 4 + 100);
-  EXPECT_LT(wall, 8.0);  // no freeze waiting for a clock that jumped
   std::ifstream in(log);
   std::string line, all;
   while (std::getline(in, line)) all += line + "\n";

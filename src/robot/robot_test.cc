@@ -66,8 +66,11 @@ TEST(SimulatedBrick, AnswersOverAPseudoTerminalLikeABrick) {
                  nxt::ProtocolError);
     EXPECT_EQ(brick.reconnects(), 0);
   }
-  // the Brick stopped every motor when it went
-  for (int i = 0; i < 200 && sim.powers().left != 0; ++i) std::this_thread::sleep_for(Millis{5});
+  // the Brick stopped every motor when it went: its last telegrams need no
+  // reply, and the pseudo-terminal's brick reads them on its own thread, so
+  // wait until both motors are stopped (60 s: a bound only against a hang)
+  for (int i = 0; i < 12000 && (sim.powers().left != 0 || sim.powers().right != 0); ++i)
+    std::this_thread::sleep_for(Millis{5});
   EXPECT_EQ(sim.powers().left, 0);
   EXPECT_EQ(sim.powers().right, 0);
 }
@@ -145,6 +148,7 @@ TEST(Brick, WaitsThePaceBetweenTelegrams) {
   (void)brick.battery_millivolts();  // a reply
   brick.set_power(1, 0);
   ASSERT_EQ(s.writes.size(), 4u);
+  // a lower bound: a loaded machine only makes the gaps longer
   for (std::size_t i = 1; i < s.writes.size(); ++i)
     EXPECT_GE(s.writes[i] - s.writes[i - 1], Millis{30}) << i;
 }

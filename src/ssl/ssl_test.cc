@@ -1,8 +1,11 @@
 #include <algorithm>
-#include <limits>
+#include <chrono>
 #include <fstream>
+#include <limits>
+#include <map>
 #include <set>
 #include <string>
+#include <thread>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -190,7 +193,14 @@ TEST(SslUdp, EndpointsAndLoopbackDatagrams) {
 }
 
 // the simulated world: commands move a robot in its own frame within the
-// limits, a replacement places it, and each camera reports what it sees
+// limits, a replacement places it, and each camera reports what it sees.
+// Judged by events, not by a window of time: the world runs on the wall clock,
+// and a loaded machine can delay this thread's commands (a robot whose command
+// is older than command_timeout_s stops), so the loop goes on until the robot
+// has gone 500 mm and has been seen near its top speed (about 0.6 simulated
+// seconds when nothing is late); the bound on its simulated time is only
+// against a hang. The speeds are read off the frames (no noise): never above
+// the top speed, whatever the command
 TEST(SslSimWorld, MovesRobotsByCommandsAndReportsThemFromEveryCamera) {
   UdpSocket vision(Endpoint{"127.0.0.1", 0});
   SimWorldConfig c;
@@ -201,15 +211,27 @@ TEST(SslSimWorld, MovesRobotsByCommandsAndReportsThemFromEveryCamera) {
   SimWorld world(c, {"127.0.0.1", vision.port()});
   UdpSocket out;
   GrSimPacket place;
-  place.placements = {{Team::kBlue, 2, Vec2{-1000.0, -1000.0}, kPi / 2}};  // facing +y
+  const Vec2 start{-1000.0, -1000.0};
+  place.placements = {{Team::kBlue, 2, start, kPi / 2}};  // facing +y
   place.ball = Vec2{0, 0};
   out.send(world.commands_endpoint(), serialize(place));
-  std::set<std::uint32_t> cameras;
+  const auto placed = [&] {
+    for (const auto& b : world.bodies())
+      if (b.team == Team::kBlue && b.id == 2) return b.pos == start;
+    return false;
+  };
+  for (int i = 0; i < 60000 && !placed(); ++i) std::this_thread::sleep_for(std::chrono::microseconds(100));
+  ASSERT_TRUE(placed()) << "the replacement was not applied";
+  // the frames from before it, still waiting on the socket, show the robot where it was
   bool geometry = false, ball = false;
-  double t_end = -1;
-  Vec2 last{};
-  // 0.6 simulated seconds of forward (+y) and sideways (normal: to its left, -x) commands
-  while (t_end < 0.6) {
+  while (const auto d = vision.receive(std::chrono::milliseconds(0))) geometry |= parse_vision(*d).field.has_value();
+  std::set<std::uint32_t> cameras;
+  double top_seen = 0.0;
+  Vec2 last = start;
+  std::map<std::uint32_t, std::pair<double, Vec2>> seen;  // each camera's last sight of the robot
+  const double t0 = world.time();
+  // forward (+y) and sideways (normal: to its left, -x) commands
+  while (last.y < start.y + 500.0 || top_seen < 1500.0) {
     GrSimPacket cmd;
     cmd.team = Team::kBlue;
     cmd.commands = {{2, 5000.0, 400.0, 0.0}};  // past the top speed: clamped to 2000 mm/s
@@ -221,26 +243,27 @@ TEST(SslSimWorld, MovesRobotsByCommandsAndReportsThemFromEveryCamera) {
     if (!p.detection) continue;
     cameras.insert(p.detection->camera_id);
     ball |= !p.detection->balls.empty();
-    for (const RobotSeen& r : p.detection->robots)
-      if (r.team == Team::kBlue && r.id == 2) {
-        last = r.pos;
-        t_end = p.detection->t_capture;
+    for (const RobotSeen& r : p.detection->robots) {
+      if (r.team != Team::kBlue || r.id != 2) continue;
+      const double t = p.detection->t_capture;
+      ASSERT_LT(t - t0, 60.0) << "the robot never went 500 mm near its top speed; last seen at (" << r.pos.x << ", "
+                              << r.pos.y << "), top speed seen " << top_seen << " mm/s";
+      if (const auto it = seen.find(p.detection->camera_id); it != seen.end() && t > it->second.first + 1e-9) {
+        const double speed = norm(r.pos - it->second.second) / (t - it->second.first);
+        EXPECT_LE(speed, c.max_speed_mm_s + 1e-6);
+        top_seen = std::max(top_seen, speed);
       }
+      seen[p.detection->camera_id] = {t, r.pos};
+      last = r.pos;
+    }
   }
   EXPECT_TRUE(geometry);
   EXPECT_TRUE(ball);
   EXPECT_EQ(cameras.size(), 4u);
   EXPECT_GT(world.packets_received(), 10);
-  for (const auto& b : world.bodies()) {
-    if (b.team != Team::kBlue || b.id != 2) continue;
-    EXPECT_LE(norm(b.vel), c.max_speed_mm_s + 1e-6);
-    EXPECT_GT(b.vel.y, 1500.0);  // forward is +y after the placement
-    EXPECT_LT(b.vel.x, -100.0);  // its left is -x
-  }
-  EXPECT_GT(last.y, -1000.0 + 500.0);
-  EXPECT_LT(last.x, -1000.0);
+  EXPECT_GT(last.y, start.y + 500.0);  // forward is +y after the placement
+  EXPECT_LT(last.x, start.x);          // its left is -x
 }
-
 
 // --- VisionGate: untrusted detections -----------------------------------------
 
