@@ -161,10 +161,10 @@ if(KEEPOUT_TSAN)
   enable_testing()
   include(GoogleTest)
   add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc src/game/env_test.cc
-                                   src/ssl/ssl_test.cc)
+                                   src/ssl/ssl_test.cc src/test_main.cc)
   target_include_directories(keepout_tsan_tests PRIVATE src)
   target_link_libraries(keepout_tsan_tests PRIVATE keepout keepout_ssl fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
-                        GTest::gmock GTest::gtest_main)
+                        GTest::gmock GTest::gtest)
   target_compile_definitions(keepout_tsan_tests PRIVATE KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   keepout_pch(keepout_tsan_tests <gtest/gtest.h> <gmock/gmock.h>)
   keepout_test_files(keepout_tsan_tests)
@@ -295,9 +295,10 @@ add_executable(keepout_tests
   src/robot/nxt_test.cc
   src/robot/robot_test.cc
   src/ssl/ssl_test.cc
+  src/test_main.cc  # GoogleTest's main with a temporary folder a process (TEST_TMPDIR)
 )
 target_include_directories(keepout_tests PRIVATE src)
-target_link_libraries(keepout_tests PRIVATE keepout keepout_ssl nlohmann_json::nlohmann_json GTest::gmock GTest::gtest_main)
+target_link_libraries(keepout_tests PRIVATE keepout keepout_ssl nlohmann_json::nlohmann_json GTest::gmock GTest::gtest)
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
@@ -318,8 +319,8 @@ add_dependencies(keepout_tests keepout_cli)
 gtest_discover_tests(keepout_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # heap allocations per decision, counted with a replaced operator new
-add_executable(keepout_alloc_test src/learn/alloc_test.cc)
-target_link_libraries(keepout_alloc_test PRIVATE keepout GTest::gtest_main)
+add_executable(keepout_alloc_test src/learn/alloc_test.cc src/test_main.cc)
+target_link_libraries(keepout_alloc_test PRIVATE keepout GTest::gmock GTest::gtest)
 if(NOT KEEPOUT_SANITIZE)  # the sanitizers bring their own allocator
   gtest_discover_tests(keepout_alloc_test DISCOVERY_TIMEOUT 60)
 endif()

@@ -112,13 +112,13 @@ struct Progress {
 std::int64_t planned_trials(const Plan& plan, const RunSpec& run);
 
 // what run_experiment's workers did, counted as it happened: the runs they
-// started, finished and gave up when asked to stop, and how many had started
-// and finished when the first failure was seen (-1: none was). A run starts,
-// and a failure is recorded, under one lock, so every run either started
-// before the failure or never started; a cancellation is checked by these
-// counts, not by how long it took
+// started, and of those the runs that finished, that gave up when asked to
+// stop and that threw; and how many had started and finished when the first
+// failure was seen (-1: none was). A run starts, and a failure is recorded,
+// under one lock, so every run either started before the failure or never
+// started; a cancellation is checked by these counts, not by how long it took
 struct RunCounts {
-  int started = 0, finished = 0, cancelled = 0;
+  int started = 0, finished = 0, cancelled = 0, failed = 0;
   int started_at_failure = -1, finished_at_failure = -1;
 };
 

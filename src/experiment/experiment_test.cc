@@ -316,10 +316,44 @@ block = 60
     EXPECT_EQ(n.started, n.started_at_failure) << "runs started after the failure: " << n.started << " of "
                                                 << p.runs.size() << ", " << n.started_at_failure << " before it";
     EXPECT_LE(n.finished - n.finished_at_failure, kThreads) << "more than the runs in hand finished after it";
+    EXPECT_EQ(n.failed, 0);  // the failure was the main thread's
     EXPECT_EQ(n.finished + n.cancelled, n.started) << "a started run neither finished nor was cancelled";
     // the runs saved before the failure stay saved
-    if (!store_fails) EXPECT_EQ(store.finished(id).size(), 1u);
+    if (!store_fails) {
+      EXPECT_EQ(store.finished(id).size(), 1u);
+    }
   }
+}
+
+// a run that fails (here: its defender's checkpoint is gone by the time it
+// plays) stops the others in the same way: no run starts after it, and the
+// exception that leaves is the run's own
+TEST(Runner, AFailingRunStopsTheWorkers) {
+  Match m(Config{}, "random", "grawolf", 1, true);
+  const std::string file = (std::filesystem::path(::testing::TempDir()) / "keepout_vanishing_d.ckpt").string();
+  ASSERT_TRUE(save_checkpoint(dynamic_cast<LearningAgent&>(m.defender()), file));
+  ConfigBuilder b = small();
+  b.set(fmt::format("experiment.pairings=[\"random:ckpt:{}\"]", file));
+  b.set("experiment.report_attacker_wins=[]");
+  b.set("experiment.seeds=60");
+  const Plan p = plan_experiment(b, false);  // the plan reads the checkpoint: it is there
+  ASSERT_GE(p.runs.size(), 60u);
+  std::filesystem::remove(file);
+  constexpr int kThreads = 2;
+  RunCounts n;
+  try {
+    run_experiment(p, kThreads, nullptr, 0, {}, &n);
+    ADD_FAILURE() << "run_experiment did not fail";
+  } catch (const std::exception& e) {
+    EXPECT_THAT(e.what(), HasSubstr(file));
+  }
+  ASSERT_GE(n.started_at_failure, 1);
+  EXPECT_EQ(n.started, n.started_at_failure) << "runs started after the failure: " << n.started << " of "
+                                              << p.runs.size();
+  EXPECT_LE(n.started, kThreads);  // each worker's first run fails: none finishes to make way for another
+  EXPECT_EQ(n.finished, 0);
+  EXPECT_GE(n.failed, 1);
+  EXPECT_EQ(n.failed + n.cancelled, n.started);
 }
 
 // the ETA is of the trials of work left: one train-eval run left after many

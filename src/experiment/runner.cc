@@ -275,6 +275,7 @@ std::vector<RunResult> run_experiment(const Plan& plan, int threads, ResultStore
         return;
       } catch (...) {
         std::lock_guard lock(m);
+        ++c.failed;
         fail(std::current_exception());
       }
       cv.notify_one();
