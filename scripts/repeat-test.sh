@@ -4,8 +4,10 @@
 # ctest -j2 loop runs the release tests of another fresh clone on the same
 # machine, so that the tests meet a loaded machine and a second test run.
 # Prints each run's exit status, its stage times and its tests, and the loop's
-# passes; the logs stay in the folder it names. About 20 minutes a run on two
-# cores (docs/RELIABILITY.md, "Tests judge by events, not by time").
+# passes (a failed pass fails the script too; the pass cut short at the end is
+# not counted); the logs stay in the folder it names. About 20 minutes a run on
+# two cores, 30 beside the loop (docs/RELIABILITY.md, "Tests judge by events,
+# not by time").
 #
 #   scripts/repeat-test.sh [--beside-loop] [RUNS]     (RUNS: 3 by default)
 set -euo pipefail
@@ -21,16 +23,18 @@ commit=$(git -C "$src" rev-parse --short HEAD)
 echo "repeat-test: $runs x make test of $commit on fresh clones$($beside && echo ', beside a ctest -j2 loop'); logs in $work"
 
 loop_pid=""
-stop_loop() {
+stop_loop() {  # the loop and the ctest under way (its own process group: set -m)
   [ -n "$loop_pid" ] || return 0
   touch "$work/stop"
-  wait "$loop_pid" || true
+  kill -TERM -- "-$loop_pid" 2>/dev/null || true
+  wait "$loop_pid" 2>/dev/null || true
   loop_pid=""
 }
 trap stop_loop EXIT
 if $beside; then
   git clone -q "$src" "$work/loop"
   (cd "$work/loop" && make release >"$work/loop-build.log" 2>&1)
+  set -m  # the loop in a process group of its own, so that stop_loop ends its ctest too
   (
     cd "$work/loop"
     i=0
@@ -41,6 +45,7 @@ if $beside; then
     done
   ) &
   loop_pid=$!
+  set +m
 fi
 
 failed=0
@@ -59,5 +64,7 @@ if $beside; then
   sed 's/^/  /' "$work/loop.txt"
   rm -rf "$work/loop"
 fi
-echo "repeat-test: $((runs - failed)) of $runs runs passed"
-[ "$failed" -eq 0 ]
+loop_failed=0
+if $beside; then loop_failed=$(grep -vc ': exit 0,' "$work/loop.txt" || true); fi
+echo "repeat-test: $((runs - failed)) of $runs runs passed$($beside && echo "; $loop_failed of the loop's passes failed")"
+[ "$failed" -eq 0 ] && [ "$loop_failed" -eq 0 ]

@@ -263,9 +263,12 @@ class VisionGate {
   long refused_total() const;
   Refusal last_refusal() const { return last_; }
   double clock() const { return t_; }  // the session time of the last frame used
-  // the next frame sets the clock's place anew (the clock going on from where
-  // it is): after a backlog was drained, whose first frame came late
-  void reanchor() { t0_.reset(); }
+  // the wall-clock expectation is set anew from the next frame that goes on
+  // from the clock (its session time within late_s behind and max_jump_s
+  // ahead of the last used): after a backlog was drained, whose first frame
+  // came late. The sender's offset is kept, so a frame far from it (another
+  // sender's, a forged one) cannot take the clock there: it is refused
+  void reanchor() { reanchor_ = true; }
 
  private:
   std::optional<double> refuse(Refusal r);
@@ -273,6 +276,7 @@ class VisionGate {
   std::optional<double> t0_;            // the sender's time of session time 0
   double t_ = 0.0;                      // the clock: the latest session time used
   double base_ = 0.0, nudged_ = 0.0;    // the wall time of session time 0, and when it last moved
+  bool reanchor_ = false;               // reanchor(): base_ from the next frame that goes on from the clock
   std::vector<std::pair<std::uint32_t, double>> cameras_;  // each camera's last t_capture used
   std::optional<double> jumped_offset_; // a run of jumped frames: their sender time minus the clock's expectation
   double jumped_since_ = 0.0;           // ... since this wall time

@@ -377,12 +377,15 @@ TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
   // four frames of hostile times, and the NaN frames that were not dropped by the socket
   EXPECT_GE(r.vision_refused_frames, 4 + 100);
   std::ifstream in(log);
-  std::string line, all;
-  while (std::getline(in, line)) all += line + "\n";
+  std::string line, all, refusals;  // refusals: the log's input_refused lines, for the messages
+  while (std::getline(in, line)) {
+    all += line + "\n";
+    if (line.find("\"event\":\"input_refused\"") != std::string::npos) refusals += line + "\n";
+  }
   EXPECT_NE(all.find("\"event\":\"input_refused\""), std::string::npos);
-  EXPECT_NE(all.find("t_capture far from the session clock"), std::string::npos);
-  EXPECT_NE(all.find("a robot not finite"), std::string::npos);
-  EXPECT_NE(all.find("t_capture not finite"), std::string::npos);
+  EXPECT_NE(all.find("t_capture far from the session clock"), std::string::npos) << refusals;
+  EXPECT_NE(all.find("a robot not finite"), std::string::npos) << refusals;
+  EXPECT_NE(all.find("t_capture not finite"), std::string::npos) << refusals;
 }
 
 }  // namespace

@@ -7,7 +7,9 @@
 // camera.source.
 #pragma once
 
+#include <array>
 #include <cstddef>
+#include <iterator>
 #include <limits>
 #include <memory>
 #include <string>
@@ -39,6 +41,8 @@ struct RigCounts {
   long sent = 0;    // telegrams or packets sent
   long refused = 0;  // input refused as implausible (datagrams), and why the last was
   std::string_view last_refusal;  // a name of static storage (ssl::kRefusalNames): counts() allocates nothing
+  using Refused = std::array<long, std::size(ssl::kRefusalNames)>;
+  Refused refused_by{};  // by reason, in ssl::kRefusalNames' order (robots left out among them)
   // ssl: frames refused, robots left out (off the field), clock resyncs (SessionResult's vision_*)
   long refused_frames = 0, left_out_robots = 0, resyncs = 0;
   // a simulated world, against its truth (SessionResult's); NaN elsewhere

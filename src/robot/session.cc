@@ -85,7 +85,8 @@ class Session {
   double t_ = 0.0;  // session time of the last frame
   bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
   long logged_refused_ = 0;    // the rig's refused input, as far as the log has it
-  std::string_view logged_why_;  // RigCounts::last_refusal: static storage
+  RigCounts::Refused logged_by_{};  // ... by reason
+  std::array<bool, std::tuple_size_v<RigCounts::Refused>> last_reasons_{};  // the reasons the last batch had
   // the next trial's start positions, drawn from the start stream exactly as
   // Env::reset draws them (with observation errors it also draws its
   // errors' generator), so that trial k starts where keepout play's trial k
@@ -185,15 +186,21 @@ void Session::annotate(cv::Mat& o, const vision::FieldCalibration& cal) const {
 
 bool Session::next_frame() {
   const bool more = rig_->next(t_);
-  // input the rig refused: a line of the log while there are up to 20, then
-  // one a thousand, and one whenever the reason changes
+  // input the rig refused: a line of the log for each reason in the batch
+  // just read (a session that fell behind reads many frames at once), while
+  // there are up to 20, then one a thousand, and one whenever a reason comes
+  // that the batch before did not have
   if (const RigCounts c = rig_->counts(); c.refused > logged_refused_) {
     const long r = c.refused;
-    const std::string_view why = c.last_refusal;
-    if (r <= 20 || r / 1000 > logged_refused_ / 1000 || why != logged_why_)
-      log({{"event", "input_refused"}, {"t", t_}, {"why", why}, {"refused_so_far", r}});
+    std::array<bool, std::tuple_size_v<RigCounts::Refused>> reasons{};
+    for (std::size_t i = 0; i < reasons.size(); ++i) {
+      reasons[i] = c.refused_by[i] > logged_by_[i];
+      if (reasons[i] && (r <= 20 || r / 1000 > logged_refused_ / 1000 || !last_reasons_[i]))
+        log({{"event", "input_refused"}, {"t", t_}, {"why", ssl::kRefusalNames[i].first}, {"refused_so_far", r}});
+    }
     logged_refused_ = r;
-    logged_why_ = why;
+    logged_by_ = c.refused_by;
+    last_reasons_ = reasons;
   }
   if (!more) {
     source_ended_ = true;

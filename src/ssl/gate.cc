@@ -21,11 +21,19 @@ std::optional<double> VisionGate::admit(DetectionFrame& f, double wall_s, const 
   auto cam = std::find_if(cameras_.begin(), cameras_.end(), [&](const auto& c) { return c.first == f.camera_id; });
   if (cam == cameras_.end() && static_cast<int>(cameras_.size()) >= c_.max_cameras)
     return refuse(Refusal::kTooManyCameras);
-  if (!t0_) {  // the first frame (or the first after reanchor()) is the clock's now
+  if (!t0_) {  // the first frame is the clock's now
     t0_ = tc - t_;
     base_ = nudged_ = wall_s - (c_.time_scale > 0 ? t_ / c_.time_scale : 0.0);
     cameras_.clear();
     cam = cameras_.end();
+    reanchor_ = false;
+  } else if (reanchor_) {
+    // after a backlog: the expectation from the first frame that goes on from
+    // the clock; one far from it is judged against the old expectation below
+    if (const double t = tc - *t0_; t >= t_ - c_.late_s && t <= t_ + c_.max_jump_s) {
+      base_ = nudged_ = wall_s - (c_.time_scale > 0 ? t / c_.time_scale : 0.0);
+      reanchor_ = false;
+    }
   }
   // where the clock should be now (session seconds), and this frame against it
   const double expected = (wall_s - base_) * c_.time_scale;

@@ -333,6 +333,42 @@ TEST(VisionGate, RobotsNotFiniteRefuseTheFrameAndRobotsOffTheFieldAreLeftOut) {
   EXPECT_EQ(refused(g, Refusal::kRobotOffField), 1);
 }
 
+// after a backlog (calibration drained frames that had waited), reanchor()
+// sets the wall-clock expectation anew from the next frame that goes on from
+// the clock. A forged frame far ahead that comes first does not take the
+// clock: it used to, and the session then refused every real frame for
+// resync_s (found by RobotLoop.ImplausibleVisionInputIsCountedNeverActedOn on
+// a loaded machine, where calibration ended just before such a frame)
+TEST(VisionGate, AfterABacklogTheClockIsReanchoredByARealFrameNotAForgedOne) {
+  VisionGate g;
+  // the sender started at wall 49.6; its first 0.4 s of frames are read at wall 50 at once
+  const auto sender_at = [](double wall) { return 100.0 + (wall - 49.6); };
+  for (int k = 0; k < 24; ++k) {
+    DetectionFrame f = at(100.0 + k / 60.0);
+    ASSERT_TRUE(g.admit(f, 50.0, std::nullopt)) << k;
+  }
+  const double before = g.clock();
+  g.reanchor();
+  DetectionFrame forged = at(sender_at(50.0) + 30.0);
+  EXPECT_FALSE(g.admit(forged, 50.0, std::nullopt));
+  EXPECT_EQ(g.last_refusal(), Refusal::kTimeJump);
+  EXPECT_EQ(g.clock(), before);
+  // the real frames go on from the clock, by the sender's time
+  for (int j = 0; j < 60; ++j) {
+    const double wall = 50.0 + j / 60.0;
+    DetectionFrame f = at(sender_at(wall));
+    const auto t = g.admit(f, wall, std::nullopt);
+    ASSERT_TRUE(t) << j << ": " << name_in(kRefusalNames, g.last_refusal());
+    EXPECT_NEAR(*t, 0.4 + j / 60.0, 1e-9);
+  }
+  // the expectation is the real one (wall 49.6 is session time 0), not the
+  // backlog's (wall 50): a frame 0.45 s ahead of it is still used
+  DetectionFrame ahead = at(sender_at(51.0) + 0.45);
+  EXPECT_TRUE(g.admit(ahead, 51.0, std::nullopt));
+  EXPECT_EQ(g.refused_total(), 1);
+  EXPECT_EQ(g.resyncs(), 0);
+}
+
 TEST(VisionGate, ASenderWhoseClockJumpedAndStaysIsFollowedAfterResyncSeconds) {
   VisionGate g;
   double wall = 0.0;
