@@ -39,10 +39,9 @@ struct RigTraits {
 struct RigCounts {
   long frames = 0;  // frames (or detection packets) tracked
   long sent = 0;    // telegrams or packets sent
-  long refused = 0;  // input refused as implausible (datagrams), and why the last was
-  std::string_view last_refusal;  // a name of static storage (ssl::kRefusalNames): counts() allocates nothing
+  long refused = 0;  // input refused as implausible (datagrams)
   using Refused = std::array<long, std::size(ssl::kRefusalNames)>;
-  Refused refused_by{};  // by reason, in ssl::kRefusalNames' order (robots left out among them)
+  Refused refused_by{};  // ... by reason, in ssl::kRefusalNames' order (robots left out among them)
   // ssl: frames refused, robots left out (off the field), clock resyncs (SessionResult's vision_*)
   long refused_frames = 0, left_out_robots = 0, resyncs = 0;
   // a simulated world, against its truth (SessionResult's); NaN elsewhere

@@ -86,7 +86,8 @@ class Session {
   bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
   long logged_refused_ = 0;    // the rig's refused input, as far as the log has it
   RigCounts::Refused logged_by_{};  // ... by reason
-  std::array<bool, std::tuple_size_v<RigCounts::Refused>> last_reasons_{};  // the reasons the last batch had
+  using Reasons = std::array<bool, std::tuple_size_v<RigCounts::Refused>>;
+  Reasons last_reasons_{};  // the reasons the last batch had
   // the next trial's start positions, drawn from the start stream exactly as
   // Env::reset draws them (with observation errors it also draws its
   // errors' generator), so that trial k starts where keepout play's trial k
@@ -192,7 +193,7 @@ bool Session::next_frame() {
   // that the batch before did not have
   if (const RigCounts c = rig_->counts(); c.refused > logged_refused_) {
     const long r = c.refused;
-    std::array<bool, std::tuple_size_v<RigCounts::Refused>> reasons{};
+    Reasons reasons{};
     for (std::size_t i = 0; i < reasons.size(); ++i) {
       reasons[i] = c.refused_by[i] > logged_by_[i];
       if (reasons[i] && (r <= 20 || r / 1000 > logged_refused_ / 1000 || !last_reasons_[i]))

@@ -181,7 +181,6 @@ class SslRig final : public Rig {
     c.frames = frames_;
     c.sent = sent_;
     c.refused = gate_.refused_total();
-    c.last_refusal = name_in(ssl::kRefusalNames, gate_.last_refusal());
     const auto& n = gate_.refused();
     c.refused_by = n;
     c.left_out_robots = n[static_cast<std::size_t>(ssl::Refusal::kRobotOffField)];
