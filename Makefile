@@ -12,6 +12,8 @@ demo: release
 # the threads under ThreadSanitizer, an experiment through a one-node Slurm
 # cluster, and every fuzzer briefly (docs/RELIABILITY.md, docs/CLUSTER.md)
 test: test-release test-asan test-tsan test-slurm test-fuzz
+# every component is needed: a package that cannot be installed is an error here
+test: export KEEPOUT_SETUP_STRICT = 1
 
 # the quick tier, while working: the release build and every test of it but
 # the README's tour (CTest label slow); make test is what CI runs
