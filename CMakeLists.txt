@@ -52,14 +52,68 @@ if(KEEPOUT_TSAN)
   add_link_options(-fsanitize=thread)
 endif()
 
+# The components (docs/INSTALL.md). The core — the simulator, the learners,
+# experiments, results, rendering and the keepout command line — needs only
+# the small libraries found below. Each other component is AUTO (built when
+# its libraries are found, left out with a note saying how to get them), ON
+# (required: configuring fails without them) or OFF (left out).
+set(KEEPOUT_COMPONENTS VIEWER ROBOTS SSL PYTHON TESTS)
+set(KEEPOUT_VIEWER AUTO CACHE STRING "keepout view, the live viewer (SDL2; Debian: libsdl2-dev)")
+set(KEEPOUT_ROBOTS AUTO CACHE STRING
+    "keepout-robot: camera tracking, the robot loop, NXT over Bluetooth (OpenCV with ArUco, BlueZ; needs SSL)")
+set(KEEPOUT_SSL AUTO CACHE STRING "SSL-Vision and grSim over UDP, keepout ssl (protobuf)")
+set(KEEPOUT_PYTHON AUTO CACHE STRING "the Python module (pybind11, Python's headers, numpy)")
+set(KEEPOUT_TESTS AUTO CACHE STRING "the tests (GoogleTest and GoogleMock; needs SSL)")
+foreach(c ${KEEPOUT_COMPONENTS})
+  set_property(CACHE KEEPOUT_${c} PROPERTY STRINGS AUTO ON OFF)
+  # the old options' spellings (ON meant "when found")
+  if(KEEPOUT_${c} MATCHES "^(TRUE|YES|1)$")
+    set(KEEPOUT_${c} ON)
+  elseif(KEEPOUT_${c} MATCHES "^(FALSE|NO|0)$")
+    set(KEEPOUT_${c} OFF)
+  endif()
+  if(NOT KEEPOUT_${c} MATCHES "^(AUTO|ON|OFF)$")
+    message(FATAL_ERROR "KEEPOUT_${c}=${KEEPOUT_${c}}: expected AUTO, ON or OFF")
+  endif()
+endforeach()
+# keepout_component(NAME FOUND WHY): whether component NAME is built (sets
+# KEEPOUT_BUILD_NAME), given whether what it needs was found and, if not, why
+# and how to get it
+function(keepout_component name found why)
+  if(KEEPOUT_${name} STREQUAL "OFF")
+    set(built OFF)
+    set(note "left out (KEEPOUT_${name}=OFF)")
+  elseif(found)
+    set(built ON)
+    set(note "built")
+  elseif(KEEPOUT_${name} STREQUAL "ON")
+    message(FATAL_ERROR "KEEPOUT_${name}=ON, but ${why}")
+  else()
+    set(built OFF)
+    set(note "left out: ${why}")
+  endif()
+  set(KEEPOUT_BUILD_${name} ${built} PARENT_SCOPE)
+  set_property(GLOBAL APPEND PROPERTY KEEPOUT_SUMMARY "  ${name}: ${note}")
+endfunction()
+function(keepout_wanted name out)
+  if(KEEPOUT_${name} STREQUAL "OFF")
+    set(${out} OFF PARENT_SCOPE)
+  else()
+    set(${out} ON PARENT_SCOPE)
+  endif()
+endfunction()
+
 find_package(tomlplusplus REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json REQUIRED)
-find_package(GTest REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
+include(GNUInstallDirs)
+# installed executables find the project's libraries beside them, wherever the
+# prefix is moved to (the relocatable tarball)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 
 # the commit the binary is built from, recorded with every experiment: read at
 # every build (not only when CMake configures), so the record follows the tree
@@ -119,7 +173,9 @@ add_library(keepout
   src/robot/drive.cc
   src/robot/sim_brick.cc
 )
-target_include_directories(keepout PUBLIC include PRIVATE src)
+target_include_directories(keepout PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
+target_compile_features(keepout PUBLIC cxx_std_20)
 find_package(PNG REQUIRED)
 find_package(Freetype REQUIRED)
 target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
@@ -127,11 +183,16 @@ target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
                               nlohmann_json::nlohmann_json)
 add_dependencies(keepout keepout_git_commit)
 keepout_fuzz_coverage(keepout)
-# Bluetooth RFCOMM to the NXT bricks is optional: without BlueZ a brick is
-# reached through a serial device bound with `rfcomm bind`
-find_path(BLUETOOTH_INCLUDE_DIR bluetooth/rfcomm.h)
-find_library(BLUETOOTH_LIBRARY bluetooth)
-if(BLUETOOTH_INCLUDE_DIR AND BLUETOOTH_LIBRARY)
+# Bluetooth RFCOMM to the NXT bricks is optional (with the robots): without
+# BlueZ a brick is reached through a serial device bound with `rfcomm bind`
+keepout_wanted(ROBOTS want_robots)
+if(want_robots)
+  find_path(BLUETOOTH_INCLUDE_DIR bluetooth/rfcomm.h)
+  find_library(BLUETOOTH_LIBRARY bluetooth)
+endif()
+if(NOT want_robots)
+  # left out with the robots
+elseif(BLUETOOTH_INCLUDE_DIR AND BLUETOOTH_LIBRARY)
   target_compile_definitions(keepout PRIVATE KEEPOUT_HAVE_BLUETOOTH)
   target_link_libraries(keepout PRIVATE ${BLUETOOTH_LIBRARY})
 else()
@@ -142,22 +203,33 @@ target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 # SSL-Vision in, grSim out (src/ssl, docs/ROBOTS.md): the protobuf messages
 # generated from proto/ (written from the public .proto files), UDP, and a
 # simulated SSL world for tests
-find_package(Protobuf REQUIRED)
+keepout_wanted(SSL want_ssl)
+if(want_ssl)
+  find_package(Protobuf QUIET)
+endif()
+keepout_component(SSL "${Protobuf_FOUND}" "protobuf not found (apt-get install libprotobuf-dev protobuf-compiler)")
+if(KEEPOUT_BUILD_SSL)
 add_library(keepout_ssl src/ssl/messages.cc src/ssl/ssl_json.cc src/ssl/udp.cc src/ssl/sim_world.cc src/ssl/gate.cc)
 file(GLOB KEEPOUT_PROTOS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/proto/*.proto)
 # APPEND_PATH: protoc runs with -I proto/, so the files are named as their
 # imports name them (grSim_Commands.proto), as in SSL-Vision and grSim
 protobuf_generate(TARGET keepout_ssl LANGUAGE cpp PROTOS ${KEEPOUT_PROTOS} APPEND_PATH
                   PROTOC_OUT_DIR ${CMAKE_BINARY_DIR}/proto)
-target_include_directories(keepout_ssl PUBLIC include PRIVATE src)
+target_include_directories(keepout_ssl PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
 target_include_directories(keepout_ssl SYSTEM PRIVATE ${CMAKE_BINARY_DIR}/proto)
 target_link_libraries(keepout_ssl PUBLIC keepout PRIVATE protobuf::libprotobuf fmt::fmt nlohmann_json::nlohmann_json)
 keepout_fuzz_coverage(keepout_ssl)
+endif()
 
 # ThreadSanitizer: the code that runs threads (the experiment runner's worker
 # pool and its store, the simulated bricks' serving threads, the environment's
 # copies, the simulated SSL world) under its tests, and nothing else
 if(KEEPOUT_TSAN)
+  find_package(GTest REQUIRED)
+  if(NOT KEEPOUT_BUILD_SSL)
+    message(FATAL_ERROR "the ThreadSanitizer tests need the SSL component (protobuf)")
+  endif()
   enable_testing()
   include(GoogleTest)
   add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc src/game/env_test.cc
@@ -204,7 +276,7 @@ if(KEEPOUT_FUZZ)
 endif()
 
 add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
-  src/cli/matrix.cc src/cli/experiment.cc src/cli/slurm.cc src/cli/results.cc src/cli/challenge.cc src/cli/oracle.cc src/cli/render.cc
+  src/cli/matrix.cc src/cli/experiment.cc src/cli/slurm.cc src/cli/status.cc src/cli/results.cc src/cli/challenge.cc src/cli/oracle.cc src/cli/render.cc
   src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/ssl.cc src/cli/json_lines.cc src/cli/robot_tool.cc src/cli/run_app.cc src/cli/completion.cc src/cli/fit.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
 # the plot script goes inside the binary, so keepout plot works wherever it is installed
@@ -215,15 +287,22 @@ set_target_properties(keepout_cli PROPERTIES OUTPUT_NAME keepout)
 target_compile_definitions(keepout_cli PRIVATE KEEPOUT_VERSION="${PROJECT_VERSION}")
 target_include_directories(keepout_cli PRIVATE src/cli src)
 # the viewer is optional: without SDL2, keepout view says how to get it and everything else works
-find_package(SDL2 QUIET)
-if(SDL2_FOUND)
+keepout_wanted(VIEWER want_viewer)
+if(want_viewer)
+  find_package(SDL2 QUIET)
+endif()
+keepout_component(VIEWER "${SDL2_FOUND}" "SDL2 not found: keepout view says how to get it (apt-get install libsdl2-dev)")
+if(KEEPOUT_BUILD_VIEWER)
   target_compile_definitions(keepout_cli PRIVATE KEEPOUT_HAVE_SDL2)
   target_link_libraries(keepout_cli PRIVATE SDL2::SDL2)
   set(KEEPOUT_HAVE_SDL2 ON)
-else()
-  message(STATUS "SDL2 not found: keepout view is not built (apt-get install libsdl2-dev)")
 endif()
-target_link_libraries(keepout_cli PRIVATE keepout keepout_ssl CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
+# likewise keepout ssl without the SSL component
+if(KEEPOUT_BUILD_SSL)
+  target_compile_definitions(keepout_cli PRIVATE KEEPOUT_HAVE_SSL)
+  target_link_libraries(keepout_cli PRIVATE keepout_ssl)
+endif()
+target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
 keepout_pch(keepout_cli <CLI/CLI.hpp>)
 keepout_sanitized_front_end(keepout_cli)
 # the command line's files compiled a few to a unit: each instantiates and
@@ -233,17 +312,31 @@ set_source_files_properties(${CMAKE_BINARY_DIR}/plot_script.cc PROPERTIES SKIP_P
 
 # the Image Processing Module (overhead camera tracking) is optional: OpenCV
 # with its contrib ArUco module (Debian: libopencv-dev libopencv-contrib-dev)
-find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio highgui aruco)
-if(OpenCV_FOUND)
+if(want_robots)
+  find_package(OpenCV QUIET COMPONENTS core imgproc imgcodecs videoio highgui aruco)
+endif()
+if(NOT KEEPOUT_BUILD_SSL)
+  keepout_component(ROBOTS OFF "they need the SSL component (protobuf: apt-get install libprotobuf-dev protobuf-compiler)")
+else()
+  keepout_component(ROBOTS "${OpenCV_FOUND}"
+    "OpenCV with ArUco not found: keepout track, robot and transfer say how to get it (apt-get install libopencv-dev libopencv-contrib-dev)")
+endif()
+if(KEEPOUT_BUILD_ROBOTS)
   add_library(keepout_vision src/vision/aruco.cc src/vision/tracking.cc src/vision/camera.cc
               src/robot/camera_rig.cc src/robot/ssl_rig.cc src/robot/session.cc src/robot/loop_config.cc)
-  target_include_directories(keepout_vision PUBLIC include PRIVATE src)
+  target_include_directories(keepout_vision PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+                                                   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
   # OpenCV's video and image I/O (videoio, imgcodecs, highgui: about 240
   # shared libraries, a fifth of a second to load) only where they are used:
   # keepout_capture (cameras, videos, image folders) and keepout-robot. The
   # tests link keepout_vision alone, and start in a few milliseconds
-  target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl opencv_core opencv_imgproc opencv_aruco
+  # OpenCV 4.7 moved ArUco's detector into objdetect (src/vision/aruco.cc)
+  set(keepout_aruco opencv_aruco)
+  if(OpenCV_VERSION VERSION_GREATER_EQUAL 4.7)
+    list(APPEND keepout_aruco opencv_objdetect)
+  endif()
+  target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl opencv_core opencv_imgproc ${keepout_aruco}
                         PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   add_library(keepout_capture src/vision/capture.cc)
   target_include_directories(keepout_capture PRIVATE src)
@@ -259,12 +352,19 @@ if(OpenCV_FOUND)
   keepout_sanitized_front_end(keepout_robot_cli)
   set_target_properties(keepout_robot_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 4)
   set(KEEPOUT_HAVE_OPENCV ON)
-else()
-  message(STATUS "OpenCV with ArUco not found: keepout track and keepout robot are not built "
-                 "(apt-get install libopencv-dev libopencv-contrib-dev)")
 endif()
 
+keepout_wanted(TESTS want_tests)
+if(want_tests)
+  find_package(GTest QUIET)
+endif()
+if(NOT KEEPOUT_BUILD_SSL)
+  keepout_component(TESTS OFF "they need the SSL component (protobuf)")
+else()
+  keepout_component(TESTS "${GTest_FOUND}" "GoogleTest not found (apt-get install libgtest-dev libgmock-dev)")
+endif()
 enable_testing()
+if(KEEPOUT_BUILD_TESTS)
 include(GoogleTest)
 add_executable(keepout_tests
   src/geom/geom_test.cc
@@ -324,21 +424,39 @@ target_link_libraries(keepout_alloc_test PRIVATE keepout GTest::gmock GTest::gte
 if(NOT KEEPOUT_SANITIZE)  # the sanitizers bring their own allocator
   gtest_discover_tests(keepout_alloc_test DISCOVERY_TIMEOUT 60)
 endif()
+endif()  # KEEPOUT_BUILD_TESTS
 
 # the Python module (docs/PYTHON.md): pybind11 against the system's Python
-# (/usr/bin/python3), built into build/<preset>/python/keepout/ beside the
-# package's Python files; pytest runs tests/python/ on it. Not under the
-# sanitizers, whose runtimes the interpreter does not load.
-option(KEEPOUT_PYTHON "build the Python module (Debian: pybind11-dev python3-dev python3-numpy)" ON)
-if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE)
+# (/usr/bin/python3, or -DPython_EXECUTABLE=...), built into
+# build/<preset>/python/keepout/ beside the package's Python files; pytest runs
+# tests/python/ on it. Not under the sanitizers, whose runtimes the interpreter
+# does not load.
+keepout_wanted(PYTHON want_python)
+if(want_python AND NOT KEEPOUT_SANITIZE)
   if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
     set(Python_EXECUTABLE /usr/bin/python3)
   endif()
   set(PYBIND11_FINDPYTHON ON)
   find_package(Python COMPONENTS Interpreter Development.Module QUIET)
   find_package(pybind11 CONFIG QUIET)
+  if(Python_FOUND)
+    # numpy in the interpreter the module is built for: without it the module builds and cannot be imported
+    execute_process(COMMAND ${Python_EXECUTABLE} -c "import numpy" RESULT_VARIABLE keepout_no_numpy
+                    OUTPUT_QUIET ERROR_QUIET)
+  endif()
 endif()
-if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
+if(KEEPOUT_SANITIZE)
+  keepout_component(PYTHON OFF "not in a sanitizer build")
+elseif(NOT (Python_FOUND AND pybind11_FOUND))
+  keepout_component(PYTHON OFF "pybind11 or Python's headers not found (apt-get install pybind11-dev python3-dev python3-numpy)")
+else()
+  if(keepout_no_numpy)
+    keepout_component(PYTHON OFF "${Python_EXECUTABLE} has no numpy (apt-get install python3-numpy)")
+  else()
+    keepout_component(PYTHON ON "")
+  endif()
+endif()
+if(KEEPOUT_BUILD_PYTHON)
   # the module links the library into a shared object; without semantic
   # interposition the calls inside it stay direct and inlinable, as in the executables
   set_target_properties(keepout PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -353,30 +471,128 @@ if(KEEPOUT_PYTHON AND NOT KEEPOUT_SANITIZE AND pybind11_FOUND AND Python_FOUND)
   foreach(name ${KEEPOUT_PY_FILES})
     configure_file(${CMAKE_SOURCE_DIR}/python/keepout/${name} ${CMAKE_BINARY_DIR}/python/keepout/${name} COPYONLY)
   endforeach()
+  # keepout.__version__ (the project's, as keepout --version prints it) and the
+  # interpreter the module is built for, which the scripts run it with
+  configure_file(${CMAKE_SOURCE_DIR}/python/_version.py.in ${CMAKE_BINARY_DIR}/python/keepout/_version.py @ONLY)
   configure_file(${CMAKE_SOURCE_DIR}/python/setup.py ${CMAKE_BINARY_DIR}/python/setup.py COPYONLY)
-  add_test(NAME Python.pytest
-           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
-  # COST: the second longest test (about 45 s), started early so that it runs beside the rest
-  set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 COST 5000 ENVIRONMENT
-    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;KEEPOUT_CLI=$<TARGET_FILE:keepout_cli>")
-  add_dependencies(keepout_tests keepout_python)
-else()
-  message(STATUS "the Python module is not built (apt-get install pybind11-dev python3-dev python3-numpy)")
+  if(KEEPOUT_BUILD_TESTS)
+    add_test(NAME Python.pytest
+             COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_SOURCE_DIR}/tests/python)
+    # COST: the second longest test (about 45 s), started early so that it runs beside the rest
+    set_tests_properties(Python.pytest PROPERTIES TIMEOUT 600 COST 5000 ENVIRONMENT
+      "PYTHONPATH=${CMAKE_BINARY_DIR}/python;PYTHONDONTWRITEBYTECODE=1;KEEPOUT_CLI=$<TARGET_FILE:keepout_cli>")
+    add_dependencies(keepout_tests keepout_python)
+  endif()
 endif()
 
 # the README's tour, top to bottom as written, in a fresh clone of this
 # checkout's HEAD with this build linked in (scripts/tour.sh); it needs every
 # front end, so only where all are built
 find_program(GIT_EXECUTABLE git)
-if(NOT KEEPOUT_SANITIZE AND GIT_EXECUTABLE AND TARGET keepout_python AND TARGET keepout_robot_cli)
+if(NOT KEEPOUT_SANITIZE AND GIT_EXECUTABLE AND TARGET keepout_python AND TARGET keepout_robot_cli
+   AND KEEPOUT_BUILD_TESTS)
   add_test(NAME Tour.ReadmeRunsTopToBottom COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/tour.sh --clone ${CMAKE_BINARY_DIR})
   # the longest test: started first, so that the others run beside it
   set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900 COST 10000 LABELS slow)
 endif()
 
-# micro-benchmarks (Google Benchmark); not part of the tests
-find_package(benchmark QUIET)
+# micro-benchmarks (Google Benchmark); not part of the tests, built with them
+if(KEEPOUT_BUILD_TESTS)
+  find_package(benchmark QUIET)
+endif()
 if(benchmark_FOUND)
   add_executable(keepout_bench bench/micro.cc)
   target_link_libraries(keepout_bench PRIVATE keepout benchmark::benchmark)
 endif()
+
+# --- installing (docs/INSTALL.md) ---------------------------------------------
+# cmake --install BUILD --prefix P: the public headers, the libraries, keepout
+# and keepout-robot, the configs and docs, a CMake package (find_package(keepout
+# CONFIG): keepout::keepout, keepout::ssl, keepout::vision) and a pkg-config
+# file; the Python package under P/lib/python3/dist-packages (Debian's place
+# for the system's Python; KEEPOUT_INSTALL_PYTHONDIR). cpack makes a .deb and
+# a relocatable .tar.gz of the same.
+set(KEEPOUT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/keepout)
+set(KEEPOUT_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "where cmake --install puts the Python package")
+set_target_properties(keepout PROPERTIES EXPORT_NAME keepout)
+set(keepout_headers_core agents checkpoint config deep env experiment features files game geom json_brief learn
+    learner match matrix names nxt plan render replay robot runner sim stats store tiles)
+list(TRANSFORM keepout_headers_core PREPEND include/keepout/)
+list(TRANSFORM keepout_headers_core APPEND .h)
+install(FILES ${keepout_headers_core} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
+install(TARGETS keepout EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+set(KEEPOUT_PACKAGE_COMPONENTS "")
+if(KEEPOUT_BUILD_SSL)
+  set_target_properties(keepout_ssl PROPERTIES EXPORT_NAME ssl)
+  install(FILES include/keepout/ssl.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
+  install(TARGETS keepout_ssl EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  list(APPEND KEEPOUT_PACKAGE_COMPONENTS ssl)
+endif()
+if(KEEPOUT_BUILD_ROBOTS)
+  set_target_properties(keepout_vision PROPERTIES EXPORT_NAME vision)
+  install(FILES include/keepout/vision.h include/keepout/robot_loop.h
+          DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
+  install(TARGETS keepout_vision EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(TARGETS keepout_robot_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  list(APPEND KEEPOUT_PACKAGE_COMPONENTS robots)
+endif()
+install(TARGETS keepout_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/keepout/configs)
+install(FILES README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} PATTERN img EXCLUDE)
+install(DIRECTORY examples/cpp DESTINATION ${CMAKE_INSTALL_DOCDIR}/examples)
+if(KEEPOUT_BUILD_PYTHON)
+  install(DIRECTORY ${CMAKE_BINARY_DIR}/python/keepout DESTINATION ${KEEPOUT_INSTALL_PYTHONDIR}
+          PATTERN __pycache__ EXCLUDE)
+endif()
+
+include(CMakePackageConfigHelpers)
+install(EXPORT keepoutTargets NAMESPACE keepout:: DESTINATION ${KEEPOUT_INSTALL_CMAKEDIR} COMPONENT dev)
+configure_package_config_file(cmake/keepoutConfig.cmake.in ${CMAKE_BINARY_DIR}/keepoutConfig.cmake
+                              INSTALL_DESTINATION ${KEEPOUT_INSTALL_CMAKEDIR})
+# 0.x: a minor version may change the API, so only the same 0.MINOR matches
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/keepoutConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/keepoutConfig.cmake ${CMAKE_BINARY_DIR}/keepoutConfigVersion.cmake
+        DESTINATION ${KEEPOUT_INSTALL_CMAKEDIR} COMPONENT dev)
+# pkg-config: the library is static, so what it links with is in Requires and
+# Libs; the prefix is found from the file's own place (relocatable)
+string(REGEX REPLACE "[^/]+" ".." KEEPOUT_PC_UP "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
+set(KEEPOUT_PC_LIBS "")
+if(BLUETOOTH_LIBRARY AND want_robots)
+  set(KEEPOUT_PC_LIBS "-lbluetooth")
+endif()
+configure_file(cmake/keepout.pc.in ${CMAKE_BINARY_DIR}/keepout.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/keepout.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
+
+# cpack: keepout_VERSION_ARCH.deb (its dependencies from dpkg-shlibdeps, and
+# the Python module's) and keepout-VERSION-Linux.tar.gz, relocatable
+set(CPACK_PACKAGE_NAME keepout)
+set(CPACK_PACKAGE_VENDOR "keepout")
+set(CPACK_PACKAGE_CONTACT "keepout developers <keepout@localhost>")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "multi-agent reinforcement learning in the robot game Keepout (GraWoLF)")
+set(CPACK_PACKAGE_DESCRIPTION "The Keepout simulator, GraWoLF, PG and SARSA(lambda) learners, experiments with a\n"
+    " results store, rendering, the robot loop and a Python module (docs/INSTALL.md).")
+set(CPACK_RESOURCE_FILE_README ${CMAKE_SOURCE_DIR}/README.md)
+set(CPACK_GENERATOR "DEB;TGZ")
+set(CPACK_STRIP_FILES ON)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SECTION science)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(keepout_deb_depends "fonts-dejavu-core")
+if(KEEPOUT_BUILD_PYTHON)
+  # the module is built for one minor version of CPython
+  math(EXPR keepout_py_next "${Python_VERSION_MINOR} + 1")
+  string(APPEND keepout_deb_depends ", python3 (>= ${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}), "
+         "python3 (<< ${Python_VERSION_MAJOR}.${keepout_py_next}), python3-numpy")
+endif()
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "${keepout_deb_depends}")
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3-matplotlib, ffmpeg")
+set(CPACK_DEBIAN_PACKAGE_SUGGESTS "python3-torch")
+include(CPack)
+
+get_property(keepout_summary GLOBAL PROPERTY KEEPOUT_SUMMARY)
+list(JOIN keepout_summary "\n" keepout_summary)
+message(STATUS "keepout ${PROJECT_VERSION}: core built; the components:\n${keepout_summary}")

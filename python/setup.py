@@ -1,14 +1,16 @@
-"""pip install keepout without the network (docs/PYTHON.md), from the checkout
-or from a build:
+"""pip install keepout without the network (docs/PYTHON.md, docs/INSTALL.md),
+from the checkout or from a build, or a wheel of it:
 
     /usr/bin/python3 -m venv --system-site-packages ENV
     ENV/bin/pip install --no-build-isolation --no-index ./python          # builds (cmake) if need be
     ENV/bin/pip install --no-build-isolation --no-index build/release/python
+    ENV/bin/pip wheel --no-build-isolation --no-index --no-deps -w dist build/release/python
 
 CMake copies this file beside the built package (build/release/python/)."""
 
 import os
 import pathlib
+import re
 import subprocess
 
 from setuptools import setup
@@ -32,9 +34,12 @@ if not any(package.glob("_keepout*.so")):
                    stdout=subprocess.DEVNULL)
     package = root / "build" / "release" / "python" / "keepout"
 
+# the version CMake wrote from the project's (keepout --version prints the same)
+version = re.search(r'__version__ = "([^"]+)"', (package / "_version.py").read_text()).group(1)
+
 setup(
     name="keepout",
-    version="0.1.0",
+    version=version,
     description="The adversarial robot game Keepout as a PettingZoo-style environment, and GraWoLF",
     packages=["keepout", "keepout.deep"],
     package_dir={"keepout": os.path.relpath(package, here), "keepout.deep": os.path.relpath(package / "deep", here)},

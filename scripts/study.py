@@ -18,6 +18,7 @@ import concurrent.futures
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -62,6 +63,29 @@ def fmt_ci(m, h):
 class Runner:
     def __init__(self, keepout, out, jobs):
         self.keepout, self.out, self.jobs = keepout, out, jobs
+        self.python = None  # the interpreter of the module beside the binary, once a deep job asks
+
+    def module_python(self):
+        """the interpreter the Python module beside the binary was built for
+        (python/keepout/_version.py, written by CMake), checked once"""
+        if self.python is None:
+            pythonpath = os.path.join(os.path.dirname(os.path.abspath(self.keepout)), "python")
+            version = os.path.join(pythonpath, "keepout", "_version.py")
+            if not os.path.exists(version):
+                raise SystemExit(f"study: {version} not found: the deep jobs need the Python module built beside "
+                                 f"{self.keepout} (KEEPOUT_PYTHON, docs/INSTALL.md)")
+            with open(version) as f:
+                m = re.search(r'^python = "([^"]*)"', f.read(), re.M)
+            python = m.group(1) if m and m.group(1) else sys.executable
+            r = subprocess.run([python, "-c", "import numpy, torch, keepout.deep"], capture_output=True, text=True,
+                               env=dict(os.environ, PYTHONPATH=pythonpath))
+            if r.returncode != 0:
+                last = (r.stderr.strip().splitlines() or ["?"])[-1]
+                raise SystemExit(f"study: the deep jobs run {python} -m keepout.deep (the interpreter the module "
+                                 f"was built for), which cannot import numpy, torch and keepout.deep: {last} "
+                                 "(apt-get install python3-numpy python3-torch)")
+            self.python = python
+        return self.python
 
     def path(self, study, name):
         return os.path.join(self.out, study, name + ".json")
@@ -78,11 +102,14 @@ class Runner:
         os.makedirs(os.path.join(self.out, study), exist_ok=True)
         todo = [(n, a) for n, a in jobs if not os.path.exists(self.path(study, n))]
         print(f"{study}: {len(jobs)} jobs, {len(todo)} to run", file=sys.stderr, flush=True)
+        if any(a[0] == "@deep" for _, a in todo):
+            self.module_python()  # checked before the first job, not inside each
 
         def one(job):
             name, argv = job
             # "@deep ..." is python3 -m keepout.deep ..., on the module built beside the binary
-            command = [sys.executable, "-m", "keepout.deep"] + argv[1:] if argv[0] == "@deep" else [self.keepout] + argv
+            command = [self.module_python(), "-m", "keepout.deep"] + argv[1:] if argv[0] == "@deep" \
+                else [self.keepout] + argv
             env = dict(os.environ, PYTHONPATH=os.path.join(os.path.dirname(os.path.abspath(self.keepout)), "python"))
             start = time.perf_counter()
             r = subprocess.run(command, capture_output=True, text=True, env=env)

@@ -10,7 +10,25 @@ environment (docs/PYTHON.md).
         observations, rewards, terminations, truncations, infos = env.step(actions)
 """
 
-from . import _keepout
+from ._version import __version__, python as _built_for, python_version as _built_for_version  # noqa: F401
+
+
+def _explain(error):
+    # the module is compiled for one interpreter (docs/INSTALL.md): say which, not only what is missing
+    import sys
+
+    here = f"{sys.version_info.major}.{sys.version_info.minor}"
+    return ImportError(
+        f"keepout {__version__}: {error}. Its compiled module was built for Python {_built_for_version} "
+        f"({_built_for}); this is Python {here} ({sys.executable}). Run it with {_built_for}, or install "
+        "numpy into this interpreter, or build keepout for it (docs/INSTALL.md)")
+
+
+try:
+    import numpy  # noqa: F401
+    from . import _keepout
+except ImportError as e:
+    raise _explain(e) from e
 from ._keepout import (  # noqa: F401
     Config,
     ConfigError,
@@ -32,7 +50,7 @@ from ._learn import Agent, Learner, TileCoder, TiledLearner, match_agents  # noq
 from ._spaces import GYMNASIUM, Box, Discrete, MultiDiscrete  # noqa: F401
 
 __all__ = [
-    "Agent", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutGymEnv", "KeepoutGymVectorEnv",
+    "__version__", "Agent", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutGymEnv", "KeepoutGymVectorEnv",
     "KeepoutParallelEnv", "KeepoutVectorEnv", "Learner", "MatrixLearner", "MultiDiscrete", "Observations",
     "TileCoder", "TiledLearner", "config_keys", "derive_seed", "gym_env", "gym_vector_env", "load_config",
     "match_agents", "matrix_game_names", "matrix_learner_names", "matrix_payoffs", "parallel_env", "tiles",

@@ -32,10 +32,16 @@ struct SlurmArgs {
   int max_parallel = 0;  // 0: as many tasks at once as Slurm gives
   bool submit = false;
   bool force = false;  // replace scripts that exist
+  std::vector<std::string> sbatch_options;  // KEY=VALUE: an #SBATCH --KEY=VALUE line in both scripts
 };
+// the most threads a Slurm task is given (--cpus-per-task, its --threads)
+inline constexpr int kMaxCpusPerTask = 256;
 // writes the two scripts beside `db` (the merged database) and, with submit,
 // submits them; the exit code
 int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, bool quick);
+// experiment --status: the runs finished, running and missing in `db` and in
+// the databases of its shards beside it (status.cc); reads only
+int experiment_status(const Plan& plan, const std::string& db, bool json);
 
 // each returns the action to run when its subcommand was chosen; it returns
 // the process exit code

@@ -27,6 +27,7 @@ struct ExperimentArgs {
   bool quick = false;
   bool json = false;
   bool resume = false;
+  bool status = false;
   std::string db;
   std::string shard;  // "i/N", or empty for the whole experiment
   int threads = 0;
@@ -80,6 +81,7 @@ int experiment(const ExperimentArgs& a) {
                                        : fmt::format("results/{}{}{}{}.db", plan.name, stems, a.quick ? ".quick" : "",
                                                      shard_stem);
   if (a.slurm.enabled) return write_slurm(a.slurm, plan, db, a.quick);
+  if (a.status) return experiment_status(plan, db, a.json);
   if (const auto dir = std::filesystem::path(db).parent_path(); !dir.empty())
     std::filesystem::create_directories(dir);
   std::error_code ec;
@@ -246,13 +248,22 @@ Action add_experiment(CLI::App& app) {
                                "write a Slurm job array (a task a shard) and a merge job after it, beside the "
                                "--db database (the merged one), instead of running (docs/CLUSTER.md)");
   slurm->excludes("--shard")->excludes("--resume");
+  sub->add_flag("--status", args->status,
+                "print how far the experiment has got, in its database and its shards' beside it (runs finished, "
+                "shards running or missing); reads only")
+      ->excludes("--shard")->excludes("--resume")->excludes(slurm);
   sub->add_option("--shards", args->slurm.shards, "--slurm: the number of shards (array tasks)")
       ->check(at_least(1))->capture_default_str()->needs(slurm);
   sub->add_option("--partition", args->slurm.partition, "--slurm: the partition to run on")->needs(slurm);
   sub->add_option("--time", args->slurm.time, "--slurm: each task's time limit, as sbatch takes it (e.g. 2:00:00)")
       ->needs(slurm);
-  sub->add_option("--cpus-per-task", args->slurm.cpus_per_task, "--slurm: cores a task (its --threads)")
+  sub->add_option("--cpus-per-task", args->slurm.cpus_per_task,
+                  fmt::format("--slurm: cores a task (its --threads; at most {})", kMaxCpusPerTask))
       ->check(at_least(1))->capture_default_str()->needs(slurm);
+  sub->add_option("--sbatch-option", args->slurm.sbatch_options,
+                  "--slurm: one more #SBATCH line in both scripts, e.g. account=X, qos=X, mem=8G, constraint=X "
+                  "(repeatable)")
+      ->type_name("KEY=VALUE")->allow_extra_args(false)->needs(slurm);
   sub->add_option("--max-parallel", args->slurm.max_parallel, "--slurm: at most this many tasks at once (0: no limit)")
       ->check(at_least(0))->capture_default_str()->needs(slurm);
   sub->add_flag("--force", args->slurm.force, "--slurm: replace the scripts if they exist")->needs(slurm);

@@ -1,6 +1,7 @@
 // keepout experiment --slurm: an experiment as a Slurm job array of shards and
 // a merge job that waits for it (docs/CLUSTER.md)
 #include <sys/stat.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <cctype>
@@ -48,6 +49,32 @@ std::string shown(std::string_view v) {
   return "\"" + out + (v.size() > 60 ? "...\"" : "\"");
 }
 
+// --sbatch-option KEY=VALUE as the #SBATCH line's text (--KEY=VALUE): KEY an
+// sbatch option's long name, not one the scripts write themselves; VALUE a
+// plain word (no white space, quotes, '#' or '$': sbatch reads the directive
+// to the first space, and the line is also shell)
+std::string sbatch_option(const std::string& o) {
+  static const std::regex kKey(R"([a-z][a-z0-9-]*)");
+  static const std::string_view kOwn[] = {"job-name", "array", "cpus-per-task", "ntasks", "output", "error",
+                                          "partition", "time", "dependency", "parsable", "wrap"};
+  const auto eq = o.find('=');
+  const std::string key = o.substr(0, eq);
+  if (eq == std::string::npos || !std::regex_match(key, kKey))
+    throw std::invalid_argument(fmt::format("--sbatch-option {}: expected KEY=VALUE with KEY an sbatch option's long "
+                                            "name without its dashes (account=X, qos=X, mem=8G, constraint=X)",
+                                            shown(o)));
+  if (std::find(std::begin(kOwn), std::end(kOwn), key) != std::end(kOwn))
+    throw std::invalid_argument(fmt::format("--sbatch-option {}: --{} is written by keepout itself{}", shown(o), key,
+                                            key == "partition" || key == "time" || key == "cpus-per-task"
+                                                ? fmt::format(" (use --{})", key)
+                                                : ""));
+  const std::string value = o.substr(eq + 1);
+  if (!plain(value, "_.-+=,:@/%"))
+    throw std::invalid_argument(fmt::format("--sbatch-option {}: the value takes letters, digits and _ . - + = , : @ / "
+                                            "% only (it is written into an #SBATCH line)", shown(o)));
+  return "--" + key + "=" + value;
+}
+
 void check_values(const SlurmArgs& s, const Plan& plan, const std::string& merged) {
   // sbatch's time formats: M, M:S, H:M:S, D-H, D-H:M, D-H:M:S, or UNLIMITED/INFINITE
   static const std::regex kTime(R"(([0-9]+(:[0-9]+){0,2})|([0-9]+-[0-9]+(:[0-9]+){0,2})|UNLIMITED|INFINITE)");
@@ -57,6 +84,10 @@ void check_values(const SlurmArgs& s, const Plan& plan, const std::string& merge
   if (!s.partition.empty() && !plain(s.partition, "_.-,"))
     throw std::invalid_argument(fmt::format("--partition {}: expected a partition name (or a comma-separated list) of "
                                             "letters, digits, '_', '.', '-'", shown(s.partition)));
+  if (s.cpus_per_task > kMaxCpusPerTask)
+    throw std::invalid_argument(fmt::format("--cpus-per-task {}: at most {} (a task's --threads; more threads than "
+                                            "that only hold more runs in memory)", s.cpus_per_task, kMaxCpusPerTask));
+  for (const std::string& o : s.sbatch_options) (void)sbatch_option(o);
   if (!plain(plan.name, "_.-+="))
     throw std::invalid_argument(fmt::format("experiment.name {}: a Slurm job's name here takes letters, digits and "
                                             "_ . - + = only (it is written into #SBATCH lines)", shown(plan.name)));
@@ -94,19 +125,33 @@ void write_script(const std::string& path, const std::string& text) {
   publish(tmp, target.path);
 }
 
-// the job id sbatch --parsable printed ("ID" or "ID;CLUSTER")
-std::string run_sbatch(const std::string& args) {
-  const std::string cmd = "sbatch --parsable " + args;
-  std::unique_ptr<FILE, int (*)(FILE*)> p(::popen(cmd.c_str(), "r"), ::pclose);
-  if (!p) throw std::runtime_error(fmt::format("cannot run sbatch: {}", std::strerror(errno)));
+// the job id sbatch --parsable printed ("ID" or "ID;CLUSTER"); only a number
+// is taken (it goes into the next sbatch's --dependency)
+std::string run_sbatch(const std::string& sbatch, const std::string& args) {
+  const std::string cmd = sh(sbatch) + " --parsable " + args;
+  std::unique_ptr<FILE, int (*)(FILE*)> p(::popen((cmd + " 2>&1").c_str(), "r"), ::pclose);
+  if (!p) throw std::runtime_error(fmt::format("cannot run {}: {}", sbatch, std::strerror(errno)));
   std::string out;
   char buf[256];
-  while (std::fgets(buf, sizeof buf, p.get()) != nullptr) out += buf;
+  while (std::fgets(buf, sizeof buf, p.get()) != nullptr && out.size() < 64 * 1024) out += buf;
   const int status = ::pclose(p.release());
   while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  if (status != 0 || out.empty())
-    throw std::runtime_error(fmt::format("{} failed (status {}); is Slurm reachable (sinfo, SLURM_CONF)?", cmd, status));
-  return out.substr(0, out.find(';'));
+  const std::string said = out.empty() ? "it printed nothing" : "it printed:\n" + out;
+  if (status == -1 || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    const std::string how = status == -1          ? "could not be waited for"
+                            : WIFSIGNALED(status) ? fmt::format("was killed by signal {}", WTERMSIG(status))
+                            : WEXITSTATUS(status) == 127
+                                ? fmt::format("exited with code 127 ({} not found: is Slurm installed here?)", sbatch)
+                                : fmt::format("exited with code {}", WEXITSTATUS(status));
+    throw std::runtime_error(fmt::format("{} {}; {}\n(is Slurm reachable: sinfo, SLURM_CONF?)", cmd, how, said));
+  }
+  static const std::regex kId(R"(([0-9]+)(;[A-Za-z0-9_.-]+)?)");
+  std::smatch m;
+  const std::string last = out.substr(out.find_last_of('\n') == std::string::npos ? 0 : out.find_last_of('\n') + 1);
+  if (!std::regex_match(last, m, kId))
+    throw std::runtime_error(fmt::format("{}: expected a job id (a number, or NUMBER;CLUSTER) on its last line; {}",
+                                         cmd, said));
+  return m[1].str();
 }
 
 }  // namespace
@@ -134,6 +179,7 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
   directive(a, "--ntasks=1");
   if (!s.time.empty()) directive(a, "--time=" + s.time);
   if (!s.partition.empty()) directive(a, "--partition=" + s.partition);
+  for (const std::string& o : s.sbatch_options) directive(a, sbatch_option(o));
   directive(a, fmt::format("--output={}.shard-%a-of-{}.log", stem, shards));
   a += fmt::format(
       "# keepout experiment {}{}: shard $SLURM_ARRAY_TASK_ID of {} ({} runs in all), written by\n"
@@ -155,6 +201,7 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
   directive(m, "--cpus-per-task=1");
   directive(m, "--ntasks=1");
   if (!s.partition.empty()) directive(m, "--partition=" + s.partition);
+  for (const std::string& o : s.sbatch_options) directive(m, sbatch_option(o));
   directive(m, fmt::format("--output={}.merge.log", stem));
   std::string inputs;
   for (int i = 0; i < shards; ++i) inputs += " \\\n    " + sh(shard_db(std::to_string(i)));
@@ -175,8 +222,8 @@ int write_slurm(const SlurmArgs& s, const Plan& plan, const std::string& db, boo
                sh(merge));
     return 0;
   }
-  const std::string id = run_sbatch(sh(array));
-  const std::string merge_id = run_sbatch(fmt::format("--dependency=afterok:{} {}", id, sh(merge)));
+  const std::string id = run_sbatch("sbatch", sh(array));
+  const std::string merge_id = run_sbatch("sbatch", fmt::format("--dependency=afterok:{} {}", id, sh(merge)));
   fmt::print("submitted: array job {} ({} tasks), merge job {} (after the array)\n", id, shards, merge_id);
   return 0;
 }

@@ -9,9 +9,13 @@
 #include "cli.h"
 #include "json_lines.h"
 #include "keepout/nxt.h"
+#ifdef KEEPOUT_HAVE_SSL
 #include "ssl/ssl_json.h"
+#endif
 
 namespace keepout::cli {
+
+#ifdef KEEPOUT_HAVE_SSL
 
 namespace {
 
@@ -63,6 +67,16 @@ std::string decode_ssl_line(const nlohmann::json& j) {
 int ssl_lines(bool decode, std::istream& in, std::FILE* out, std::FILE* err) {
   return decode ? json_lines("ssl decode", decode_ssl_line, in, out, err) : json_lines("ssl encode", encode_ssl_line, in, out, err);
 }
+
+#else
+
+int ssl_lines(bool, std::istream&, std::FILE*, std::FILE* err) {
+  fmt::print(err, "keepout ssl: this keepout was built without its SSL component (protobuf): apt-get install "
+                  "libprotobuf-dev protobuf-compiler, then configure again (docs/INSTALL.md)\n");
+  return 2;
+}
+
+#endif
 
 Action add_ssl(CLI::App& app) {
   auto* sub = app.add_subcommand("ssl", "SSL-Vision and grSim packets (protobuf) on JSON lines (stdin to stdout)");
