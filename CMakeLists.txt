@@ -496,6 +496,16 @@ if(NOT KEEPOUT_SANITIZE AND GIT_EXECUTABLE AND TARGET keepout_python AND TARGET 
   set_tests_properties(Tour.ReadmeRunsTopToBottom PROPERTIES TIMEOUT 900 COST 10000 LABELS slow)
 endif()
 
+# the installed package as its users use it: cmake --install into a fresh
+# prefix, examples/cpp built against it (find_package and pkg-config), the
+# relocatable tarball run from elsewhere (scripts/install-test.sh; the headless
+# build's own run, with its ldd check, is make test-headless)
+if(KEEPOUT_BUILD_TESTS AND NOT KEEPOUT_SANITIZE)
+  add_test(NAME Install.PackageBuildsADownstreamProjectAndRunsFromAnyFolder
+           COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/install-test.sh ${CMAKE_BINARY_DIR})
+  set_tests_properties(Install.PackageBuildsADownstreamProjectAndRunsFromAnyFolder PROPERTIES TIMEOUT 600 COST 3000)
+endif()
+
 # micro-benchmarks (Google Benchmark); not part of the tests, built with them
 if(KEEPOUT_BUILD_TESTS)
   find_package(benchmark QUIET)

@@ -2,16 +2,17 @@
 JOBS ?= $(shell nproc)
 KEEPOUT := build/release/keepout
 
-.PHONY: demo test check bench setup release asan tsan fuzz test-release test-asan test-tsan test-fuzz test-slurm soak clean
+.PHONY: demo test check bench setup release headless asan tsan fuzz test-release test-headless test-asan test-tsan test-fuzz test-slurm soak clean
 
 # the main job, at demo scale (about a minute on 2 cores)
 demo: release
 	./scripts/demo.sh $(KEEPOUT)
 
-# the whole test suite: release build (C++ and Python), the ASan/UBSan build,
+# the whole test suite: release build (C++ and Python), the core alone (the
+# headless preset: installed, linked against, no GUI library), the ASan/UBSan build,
 # the threads under ThreadSanitizer, an experiment through a one-node Slurm
 # cluster, and every fuzzer briefly (docs/RELIABILITY.md, docs/CLUSTER.md)
-test: test-release test-asan test-tsan test-slurm test-fuzz
+test: test-release test-headless test-asan test-tsan test-slurm test-fuzz
 # every component is needed: a package that cannot be installed is an error here
 test: export KEEPOUT_SETUP_STRICT = 1
 
@@ -30,6 +31,14 @@ setup:
 release: setup
 	cmake --preset release >/dev/null
 	./scripts/stage.sh build-release cmake --build --preset release -j $(JOBS)
+
+# the core alone (docs/INSTALL.md): no viewer, robots, SSL, Python or tests
+headless: setup
+	cmake --preset headless >/dev/null
+	./scripts/stage.sh build-headless cmake --build --preset headless -j $(JOBS)
+
+test-headless: headless
+	./scripts/stage.sh test-headless ./scripts/install-test.sh build/headless --headless
 
 asan: setup
 	cmake --preset asan >/dev/null

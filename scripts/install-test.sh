@@ -61,6 +61,38 @@ c++ -O2 "$here/examples/cpp/play.cc" -o "$work/pc_example" $flags || fail "build
 out=$("$work/pc_example" 100 5)
 [ "$out" = "$want" ] || fail "the pkg-config build printed '$out', the CMake build '$want'"
 
+# the components: asked for, they are there (with what they link found), or
+# find_package says the build left them out
+mkdir -p "$work/components"
+cat > "$work/components/CMakeLists.txt" <<'EOF'
+cmake_minimum_required(VERSION 3.25)
+project(components LANGUAGES CXX)
+find_package(keepout CONFIG REQUIRED COMPONENTS ssl robots)
+get_target_property(deps keepout::vision INTERFACE_LINK_LIBRARIES)
+message(STATUS "keepout::vision links: ${deps}")
+EOF
+if [ "$headless" -eq 1 ]; then
+  if cmake -S "$work/components" -B "$work/components/build" -DCMAKE_PREFIX_PATH="$prefix" >"$work/c.log" 2>&1; then
+    fail "find_package(keepout COMPONENTS ssl robots) succeeded on a headless install"
+  fi
+  grep -q "built without its component ssl" "$work/c.log" || { cat "$work/c.log" >&2; fail "find_package did not say the component was left out"; }
+  step "find_package(keepout COMPONENTS ssl robots) on the headless install: refused, naming the component"
+else
+  cmake -S "$work/components" -B "$work/components/build" -DCMAKE_PREFIX_PATH="$prefix" >"$work/c.log" 2>&1 \
+    || { cat "$work/c.log" >&2; fail "find_package(keepout COMPONENTS ssl robots)"; }
+  step "find_package(keepout COMPONENTS ssl robots): found, with keepout::ssl and keepout::vision"
+  [ -x "$prefix/bin/keepout-robot" ] || fail "the install has no keepout-robot"
+  "$prefix/bin/keepout" track --help >/dev/null || fail "the installed keepout cannot run keepout-robot (track --help)"
+  if [ -f "$build/python/keepout/_version.py" ]; then
+    py=$(sed -n 's/^python = "\(.*\)"$/\1/p' "$build/python/keepout/_version.py")
+    pv=$(cd "$work" && env -u PYTHONPATH PYTHONPATH="$prefix/lib/python3/dist-packages" "$py" -c \
+         "import keepout; print(keepout.__version__, keepout.__file__)")
+    [[ "$pv" == "$(cut -d' ' -f2 <<<"$version") $prefix/"* ]] \
+      || fail "the installed Python package says '$pv', keepout --version '$version'"
+    step "  the installed Python package: $pv"
+  fi
+fi
+
 if [ "$headless" -eq 1 ]; then
   step "ldd of the headless keepout"
   libs=$(ldd "$prefix/bin/keepout")

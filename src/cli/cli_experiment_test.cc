@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/cli_test_util.h"
+#include "keepout/store.h"
 
 
 namespace {
@@ -165,6 +166,53 @@ TEST(Cli, ExperimentKilledAndResumedEqualsUninterrupted) {
   remove_db(killed);
   remove_db(whole);
   fs::remove(cfg);
+}
+
+// --status reads a database and its shards' without writing, and says what is
+// finished, missing and being written
+TEST(Cli, ExperimentStatusCountsRunsAcrossShards) {
+  const fs::path dir = temp("keepout_status");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path cfg = dir / "s.toml", db = dir / "s.db";
+  std::ofstream(cfg) << "[experiment]\nname = \"s\"\nseeds = 3\npairings = [\"heuristic:random\", \"random:random\"]\n"
+                        "trials = 20\nblock = 10\n";
+  const std::string base = "experiment " + cfg.string() + " --db " + db.string();
+  const Result none = keepout(base + " --status");
+  ASSERT_EQ(none.code, 0) << none.out;
+  EXPECT_THAT(none.out, HasSubstr("keepout experiment s: 6 runs"));
+  EXPECT_THAT(none.out, HasSubstr("s.db: missing (no database: not started)"));
+  EXPECT_FALSE(fs::exists(db)) << "--status wrote the database";
+  // shard 0 of 3 finished (runs 0 and 3), shard 2 not started, shard 1 being written
+  ASSERT_EQ(keepout("experiment " + cfg.string() + " --shard 0/3 --db " + (dir / "s.shard-0-of-3.db").string()).code, 0);
+  ASSERT_EQ(keepout("experiment " + cfg.string() + " --shard 1/3 --db " + (dir / "s.shard-1-of-3.db").string()).code, 0);
+  // a writer holds the shard's lock as the runner does (ResultStore)
+  {
+    keepout::ResultStore writer((dir / "s.shard-1-of-3.db").string());
+    const Result r = keepout(base + " --status");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_THAT(r.out, HasSubstr("in 3 shards (2 of them found)"));
+    EXPECT_THAT(r.out, HasSubstr("shard 0/3: 2 of 2 runs, finished"));
+    EXPECT_THAT(r.out, HasSubstr("shard 1/3: 2 of 2 runs, running"));
+    EXPECT_THAT(r.out, HasSubstr("shard 2/3: missing"));
+    EXPECT_THAT(r.out, HasSubstr("in all: 4 of 6 runs finished; 1 shards running, 1 missing"));
+    const Result j = keepout(base + " --status --json", false);
+    ASSERT_EQ(j.code, 0) << j.out;
+    const auto js = nlohmann::json::parse(j.out);
+    EXPECT_EQ(js["runs"], 6);
+    EXPECT_EQ(js["shardings"][0]["finished"], 4);
+    EXPECT_EQ(js["shardings"][0]["shard"][1]["running"], true);
+    EXPECT_EQ(js["shardings"][0]["shard"][2]["exists"], false);
+  }
+  // another experiment's shard is named as such, not counted
+  std::ofstream(dir / "other.toml") << "[experiment]\nname = \"s\"\nseeds = 3\npairings = [\"random:random\"]\n"
+                                       "trials = 20\nblock = 10\n";
+  ASSERT_EQ(keepout("experiment " + (dir / "other.toml").string() + " --shard 2/3 --db " +
+                    (dir / "s.shard-2-of-3.db").string()).code, 0);
+  const Result o = keepout(base + " --status");
+  EXPECT_THAT(o.out, HasSubstr("shard 2/3: holds another experiment"));
+  EXPECT_THAT(o.out, HasSubstr("in all: 4 of 6 runs finished; 0 shards running, 0 missing"));
+  fs::remove_all(dir);
 }
 
 TEST(Cli, ExperimentJsonExportAndPlot) {

@@ -371,6 +371,56 @@ TEST(Hostile, SlurmScriptsHoldNoCommandsOfTheirValues) {
   fs::remove_all(dir);
 }
 
+// extra #SBATCH lines are checked as the others; sbatch's output is trusted only
+// as far as a job id that is a number, and its failures are reported whole
+TEST(Hostile, SlurmSubmissionTakesOnlyAJobIdFromSbatch) {
+  const fs::path dir = temp("keepout_hostile_sbatch");
+  fs::remove_all(dir);
+  fs::create_directories(dir / "bin");
+  const std::string db = (dir / "t.db").string();
+  const std::string base = "experiment " KEEPOUT_SOURCE_DIR "/configs/table1.toml --quick --slurm --shards 2 --force --db ";
+  for (const auto& [bad, says] : std::vector<std::pair<std::string, std::string>>{
+           {"--sbatch-option 'account=a b'", "the value takes letters, digits"},
+           {"--sbatch-option 'qos=x\ntouch /tmp/x'", "the value takes letters, digits"},  // a newline, quoted
+           {"--sbatch-option account", "expected KEY=VALUE"},
+           {"--sbatch-option 'Account=x'", "expected KEY=VALUE"},
+           {"--sbatch-option array=0-3", "--array is written by keepout itself"},
+           {"--sbatch-option time=1:00", "--time is written by keepout itself (use --time)"},
+           {"--cpus-per-task 100000", "--cpus-per-task 100000: at most 256"}}) {
+    const Result r = keepout(base + db + " " + bad);
+    EXPECT_EQ(r.code, 2) << bad << "\n" << r.out;
+    EXPECT_THAT(r.out, HasSubstr(says)) << bad;
+    EXPECT_FALSE(fs::exists(dir / "t.sbatch")) << bad;
+  }
+  ASSERT_EQ(keepout(base + db + " --sbatch-option account=proj-7 --sbatch-option mem=8G --sbatch-option "
+                    "constraint=avx2").code, 0);
+  for (const char* f : {"t.sbatch", "t.merge.sbatch"})
+    EXPECT_THAT(slurp(dir / f), AllOf(HasSubstr("#SBATCH --account=proj-7\n"), HasSubstr("#SBATCH --mem=8G\n"),
+                                      HasSubstr("#SBATCH --constraint=avx2\n"))) << f;
+  // a stand-in sbatch first on the PATH
+  const auto with_sbatch = [&](const std::string& body) {
+    std::ofstream(dir / "bin" / "sbatch") << "#!/bin/sh\n" << body << "\n";
+    fs::permissions(dir / "bin" / "sbatch", fs::perms::owner_all);
+    return keepout_cli_test::run("PATH=" + (dir / "bin").string() + ":$PATH " + std::string(KEEPOUT_CLI) + " " +
+                                 base + db + " --submit 2>&1");
+  };
+  const fs::path marker = dir / "ran";
+  const Result forged = with_sbatch("echo '1 && touch " + marker.string() + "'");
+  EXPECT_EQ(forged.code, 1) << forged.out;
+  EXPECT_THAT(forged.out, HasSubstr("expected a job id (a number, or NUMBER;CLUSTER) on its last line"));
+  EXPECT_THAT(forged.out, HasSubstr("1 && touch"));
+  EXPECT_FALSE(fs::exists(marker)) << "sbatch's output was run as a command";
+  const Result failed = with_sbatch("echo 'sbatch: error: invalid account or account/partition combination' >&2; exit 3");
+  EXPECT_EQ(failed.code, 1) << failed.out;
+  EXPECT_THAT(failed.out, AllOf(HasSubstr("exited with code 3"),
+                                HasSubstr("sbatch: error: invalid account or account/partition combination")));
+  EXPECT_THAT(failed.out, Not(HasSubstr("status 768")));
+  const Result ok = with_sbatch("echo \"sbatch: a warning\" >&2; echo '41;cluster-a'");
+  EXPECT_EQ(ok.code, 0) << ok.out;
+  EXPECT_THAT(ok.out, HasSubstr("submitted: array job 41 (2 tasks), merge job 41"));
+  fs::remove_all(dir);
+}
+
 TEST(Hostile, MergeNamesTheMissingFolder) {
   const Result r = keepout("merge /nonexistent-folder/x.db " + small_db().string());
   EXPECT_EQ(r.code, 1);
