@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The README's two commands on a fresh Debian root file system (docs/INSTALL.md):
 #
-#   scripts/fresh-debian.sh RELEASE [--root DIR] [--keep] [COMMAND...]
+#   scripts/fresh-debian.sh RELEASE [--root DIR] [--keep] [--copy FILE]... [--no-clone] [COMMAND...]
 #
 # RELEASE is bookworm (12) or trixie (13). mmdebstrap makes a minimal Debian
 # (the "minbase" variant, plus make, git and ca-certificates: what it takes to
@@ -11,19 +11,25 @@
 # the same set of steps as the Containerfile's, on a machine that cannot run
 # containers. Needs root and mmdebstrap (apt-get install mmdebstrap).
 #
-# The root (default /var/tmp/keepout-fresh-RELEASE) is removed at the end unless --keep.
+# --copy FILE puts FILE in /root/keepout of the root (a package to install:
+# scripts/package-test.sh); --no-clone leaves the checkout out. The root
+# (default /var/tmp/keepout-fresh-RELEASE) is removed at the end unless --keep.
 set -euo pipefail
 
-usage() { echo "usage: $0 bookworm|trixie [--root DIR] [--keep] [COMMAND...]" >&2; exit 2; }
+usage() { echo "usage: $0 bookworm|trixie [--root DIR] [--keep] [--copy FILE]... [--no-clone] [COMMAND...]" >&2; exit 2; }
 [ $# -ge 1 ] || usage
 release=$1; shift
 case "$release" in bookworm|12) release=bookworm ;; trixie|13) release=trixie ;; *) usage ;; esac
 root=/var/tmp/keepout-fresh-$release
 keep=0
+clone=1
+copies=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --root) root=$2; shift 2 ;;
     --keep) keep=1; shift ;;
+    --copy) copies+=("$(realpath "$2")"); shift 2 ;;
+    --no-clone) clone=0; shift ;;
     --) shift; break ;;
     -*) usage ;;
     *) break ;;
@@ -65,7 +71,12 @@ done
 cp -L /etc/resolv.conf "$root/etc/resolv.conf"
 
 rm -rf "$root/root/keepout"
-git clone --quiet "$here" "$root/root/keepout"
+if [ "$clone" -eq 1 ]; then
+  git clone --quiet "$here" "$root/root/keepout"
+else
+  mkdir -p "$root/root/keepout"
+fi
+for f in "${copies[@]}"; do cp "$f" "$root/root/keepout/"; done
 echo "fresh-debian: $release: running ${command[*]} in /root/keepout" >&2
 chroot "$root" /usr/bin/env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
   TERM=dumb LANG=C.UTF-8 bash -c 'cd /root/keepout && exec "$@"' bash "${command[@]}"
