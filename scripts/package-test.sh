@@ -32,6 +32,11 @@ echo "package-test: the wheel into a venv (numpy from Debian)"
 apt-get install -y -qq --no-install-recommends python3-venv python3-numpy >/dev/null
 python3 -m venv --system-site-packages /root/venv
 /root/venv/bin/pip install -q --no-index ./keepout-*.whl
+# without the core'"'"'s shared libraries, the import says which is missing and what to install
+if msg=$(cd / && /root/venv/bin/python -c "import keepout" 2>&1); then echo "package-test: imported without libfmt?"; exit 1; fi
+grep -q "apt-get install libfmt9" <<<"$msg" || { echo "$msg"; exit 1; }
+echo "package-test: without the runtime libraries the import says: ${msg##*ImportError: }"
+apt-get install -y -qq --no-install-recommends libfmt9 libtomlplusplus3 libsqlite3-0 libpng16-16 libfreetype6 >/dev/null
 (cd / && /root/venv/bin/python -c "import keepout; e = keepout.parallel_env(); e.reset(seed=1); print(\"package-test: wheel:\", keepout.__version__, keepout.__file__)")
 echo "package-test: apt install ./keepout_*.deb"
 apt-get install -y -qq --no-install-recommends ./keepout_*.deb >/dev/null

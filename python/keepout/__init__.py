@@ -18,6 +18,11 @@ def _explain(error):
     import sys
 
     here = f"{sys.version_info.major}.{sys.version_info.minor}"
+    if ".so" in str(error):  # a shared library of the core's, not the interpreter
+        return ImportError(
+            f"keepout {__version__}: {error}. The compiled module links the core's shared libraries of the "
+            "release it was built on (fmt, toml++, SQLite, libpng, FreeType); on Debian 12: apt-get install "
+            "libfmt9 libtomlplusplus3 libsqlite3-0 libpng16-16 libfreetype6 (docs/INSTALL.md)")
     return ImportError(
         f"keepout {__version__}: {error}. Its compiled module was built for Python {_built_for_version} "
         f"({_built_for}); this is Python {here} ({sys.executable}). Run it with {_built_for}, or install "
