@@ -506,6 +506,12 @@ if(KEEPOUT_BUILD_TESTS AND NOT KEEPOUT_SANITIZE)
   set_tests_properties(Install.PackageBuildsADownstreamProjectAndRunsFromAnyFolder PROPERTIES TIMEOUT 600 COST 3000)
 endif()
 
+# scripts/setup.sh when it cannot install: what each component lacks
+if(KEEPOUT_BUILD_TESTS AND NOT KEEPOUT_SANITIZE)
+  add_test(NAME Setup.SaysWhatEachComponentLacksWhenItCannotInstall
+           COMMAND bash ${CMAKE_SOURCE_DIR}/tests/scripts/setup_test.sh)
+endif()
+
 # micro-benchmarks (Google Benchmark); not part of the tests, built with them
 if(KEEPOUT_BUILD_TESTS)
   find_package(benchmark QUIET)

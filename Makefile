@@ -33,7 +33,8 @@ release: setup
 	./scripts/stage.sh build-release cmake --build --preset release -j $(JOBS)
 
 # the core alone (docs/INSTALL.md): no viewer, robots, SSL, Python or tests
-headless: setup
+headless:
+	./scripts/setup.sh core
 	cmake --preset headless >/dev/null
 	./scripts/stage.sh build-headless cmake --build --preset headless -j $(JOBS)
 
