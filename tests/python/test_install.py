@@ -64,3 +64,24 @@ def test_another_interpreter_is_told_which_one_the_module_was_built_for():
                          capture_output=True, text=True, check=True).stdout
     assert f"was built for Python {keepout._built_for_version} ({keepout._built_for})" in out, out
     assert "docs/INSTALL.md" in out, out
+
+
+def test_study_runs_deep_jobs_with_the_interpreter_the_module_was_built_for(tmp_path):
+    """scripts/study.py's deep jobs use the interpreter in keepout/_version.py,
+    whatever interpreter runs the script, and say so when there is no module"""
+    import importlib.util
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    spec = importlib.util.spec_from_file_location("study", root / "scripts" / "study.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    build = pathlib.Path(keepout.__file__).resolve().parents[2]  # build/<preset>
+    assert study.Runner(str(build / "keepout"), str(tmp_path), 1).module_python() == keepout._built_for
+    lonely = tmp_path / "bin"
+    lonely.mkdir()
+    try:
+        study.Runner(str(lonely / "keepout"), str(tmp_path), 1).module_python()
+    except SystemExit as e:
+        assert "the deep jobs need the Python module built beside" in str(e)
+    else:
+        raise AssertionError("a binary without a module beside it was accepted")

@@ -15,7 +15,7 @@ exec /usr/bin/dpkg-query "$@"
 SH
 chmod +x "$fake/dpkg-query"
 fail() { echo "setup_test: FAILED: $*" >&2; exit 1; }
-run() { PATH="$fake:$PATH" KEEPOUT_FAKE_MISSING="$1" bash "$here/scripts/setup.sh" --check "${@:2}" 2>&1; }
+run() { env -u KEEPOUT_SETUP_STRICT PATH="$fake:$PATH" KEEPOUT_FAKE_MISSING="$1" bash "$here/scripts/setup.sh" --check "${@:2}" 2>&1; }
 
 out=$(run "libsdl2-dev libopencv-contrib-dev" viewer robots python) || fail "a missing viewer made setup fail: $out"
 grep -q "^  viewer: libsdl2-dev$" <<<"$out" || fail "viewer's package not named: $out"
