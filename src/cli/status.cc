@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <map>
 #include <regex>
+#include <vector>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -97,15 +98,14 @@ int experiment_status(const Plan& plan, const std::string& db, bool json) {
                                  state_text(whole, runs));
   out["shardings"] = nlohmann::ordered_json::array();
   for (const auto& [n, found] : by_count) {
-    Plan sharded = plan;
-    sharded.shards = n;
+    // the runs of each shard, in one pass over the plan (n comes from file names)
+    std::vector<int> in_shard(static_cast<std::size_t>(n), 0);
+    for (const RunSpec& r : plan.runs) ++in_shard[static_cast<std::size_t>(r.index % n)];
     int done = 0, running = 0, missing = 0;
     nlohmann::ordered_json shards = nlohmann::ordered_json::array();
     text += fmt::format("  in {} shards ({} of them found):\n", n, found.size());
     for (int i = 0; i < n; ++i) {
-      sharded.shard = i;
-      const int in = static_cast<int>(
-          std::count_if(plan.runs.begin(), plan.runs.end(), [&](const RunSpec& r) { return sharded.in_shard(r); }));
+      const int in = in_shard[static_cast<std::size_t>(i)];
       const auto it = found.find(i);
       const DbState s = it == found.end() ? DbState{} : read_state(it->second, plan);
       done += s.other ? 0 : s.finished;
