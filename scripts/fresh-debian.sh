@@ -59,7 +59,9 @@ if [ ! -x "$root/usr/bin/make" ]; then
   echo "fresh-debian: $release root made in $((SECONDS - t0)) s ($root)" >&2
 fi
 # what a machine has that a bare root file system lacks: the kernel's file
-# systems (the tests read /proc/self/exe and open pseudo-terminals) and a resolver
+# systems (the tests read /proc/self/exe and open pseudo-terminals), a
+# resolver, and its own host name in /etc/hosts (Slurm's daemons and munge
+# look it up: scripts/slurm-local.sh)
 for fs in proc sys dev dev/pts; do
   mkdir -p "$root/$fs"
   case $fs in
@@ -69,6 +71,8 @@ for fs in proc sys dev dev/pts; do
   mounted+=("$root/$fs")
 done
 cp -L /etc/resolv.conf "$root/etc/resolv.conf"
+host=$(hostname)
+grep -qw "$host" "$root/etc/hosts" 2>/dev/null || echo "127.0.1.1 $host" >> "$root/etc/hosts"
 
 rm -rf "$root/root/keepout"
 if [ "$clone" -eq 1 ]; then
