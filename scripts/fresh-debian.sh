@@ -46,8 +46,14 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 mounted=()
 cleanup() {
   local i
-  for ((i = ${#mounted[@]} - 1; i >= 0; i--)); do umount -l "${mounted[i]}" 2>/dev/null || true; done
-  if [ "$keep" -eq 0 ]; then rm -rf --one-file-system "$root"; else echo "fresh-debian: kept $root" >&2; fi
+  for ((i = ${#mounted[@]} - 1; i >= 0; i--)); do umount -R -l "${mounted[i]}" 2>/dev/null || true; done
+  if [ "$keep" -eq 1 ]; then
+    echo "fresh-debian: kept $root" >&2
+  elif mount | grep -q " $root/"; then  # never remove through a mount
+    echo "fresh-debian: $root still has mounts; not removed" >&2
+  else
+    rm -rf --one-file-system "$root"
+  fi
 }
 trap cleanup EXIT
 
@@ -62,11 +68,13 @@ fi
 # systems (the tests read /proc/self/exe and open pseudo-terminals), a
 # resolver, and its own host name in /etc/hosts (Slurm's daemons and munge
 # look it up: scripts/slurm-local.sh)
-for fs in proc sys dev dev/pts; do
+# (/sys and /dev whole, with what is mounted under them: slurmd needs
+# /sys/fs/cgroup)
+for fs in proc sys dev; do
   mkdir -p "$root/$fs"
   case $fs in
     proc) mount -t proc proc "$root/proc" ;;
-    *) mount --bind "/$fs" "$root/$fs" ;;
+    *) mount --rbind "/$fs" "$root/$fs"; mount --make-rslave "$root/$fs" ;;
   esac
   mounted+=("$root/$fs")
 done

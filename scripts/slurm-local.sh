@@ -30,7 +30,7 @@ case "${1:-}" in
 start)
   [ "$(id -u)" -eq 0 ] || { echo "slurm-local.sh: needs root" >&2; exit 1; }
   missing=()
-  for p in slurmd slurmctld slurm-client munge; do
+  for p in slurmd slurmctld slurm-client munge procps; do  # procps: pgrep, pkill
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
   if [ ${#missing[@]} -gt 0 ]; then
@@ -80,8 +80,11 @@ CONF
   export SLURM_CONF="$conf"
   stop_pid "$state/slurmd.pid"
   stop_pid "$state/slurmctld.pid"
-  slurmctld -c
-  slurmd
+  for daemon in "slurmctld -c" slurmd; do
+    # shellcheck disable=SC2086
+    $daemon || { echo "slurm-local.sh: ${daemon% *} did not start; its log ($state/log/${daemon% *}.log) ends:" >&2
+                 tail -n 5 "$state/log/${daemon% *}.log" >&2 || true; exit 1; }
+  done
   for _ in $(seq 100); do
     if sinfo -h -o '%T' 2>/dev/null | grep -qE '^(idle|mixed|allocated)'; then
       echo "export SLURM_CONF=$conf"

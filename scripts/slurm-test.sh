@@ -8,7 +8,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 keepout="$PWD/build/release/keepout"
 [ -x "$keepout" ] || { echo "slurm-test.sh: build first (make release)" >&2; exit 1; }
-eval "$(scripts/slurm-local.sh start)"
+# its failure stops the test here (eval of an empty output would not)
+started=$(scripts/slurm-local.sh start) || { echo "slurm-test.sh: the local Slurm cluster did not start" >&2; exit 1; }
+eval "$started"
 work="$(mktemp -d)"
 trap 'scripts/slurm-local.sh stop; rm -rf "$work"' EXIT
 experiment=(configs/table1.toml --quick --set experiment.quick_seeds=2)
