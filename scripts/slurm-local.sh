@@ -30,7 +30,7 @@ case "${1:-}" in
 start)
   [ "$(id -u)" -eq 0 ] || { echo "slurm-local.sh: needs root" >&2; exit 1; }
   missing=()
-  for p in slurmd slurmctld slurm-client munge procps; do  # procps: pgrep, pkill
+  for p in slurmd slurmctld slurm-client munge; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
   if [ ${#missing[@]} -gt 0 ]; then
@@ -47,7 +47,9 @@ start)
   fi
   mkdir -p /run/munge /var/log/munge /var/lib/munge
   chown munge:munge /run/munge /var/log/munge /var/lib/munge
-  if ! pgrep -x munged >/dev/null; then
+  # one runs when its socket answers here (not pgrep: a chroot beside this one
+  # shows its processes too, scripts/fresh-debian.sh)
+  if ! { [ -S /run/munge/munge.socket.2 ] && munge -n </dev/null >/dev/null 2>&1; }; then
     runuser -u munge -- /usr/sbin/munged
     touch "$state/munged.ours"
   fi
@@ -101,8 +103,7 @@ stop)
   stop_pid "$state/slurmd.pid"
   stop_pid "$state/slurmctld.pid"
   if [ -f "$state/munged.ours" ]; then
-    pkill -x munged 2>/dev/null || true
-    for _ in $(seq 50); do pgrep -x munged >/dev/null || break; sleep 0.1; done
+    stop_pid /run/munge/munged.pid  # the one it started, by its pid file
     rm -f "$state/munged.ours"
   fi
   ;;
