@@ -75,7 +75,8 @@ if [ "$headless" -eq 1 ]; then
   if cmake -S "$work/components" -B "$work/components/build" -DCMAKE_PREFIX_PATH="$prefix" >"$work/c.log" 2>&1; then
     fail "find_package(keepout COMPONENTS ssl robots) succeeded on a headless install"
   fi
-  grep -q "built without its component ssl" "$work/c.log" || { cat "$work/c.log" >&2; fail "find_package did not say the component was left out"; }
+  # (CMake wraps the message at a width of its own: compared with white space folded)
+  tr -s ' \n' '  ' <"$work/c.log" | grep -q "built without its component ssl" || { cat "$work/c.log" >&2; fail "find_package did not say the component was left out"; }
   step "find_package(keepout COMPONENTS ssl robots) on the headless install: refused, naming the component"
 else
   cmake -S "$work/components" -B "$work/components/build" -DCMAKE_PREFIX_PATH="$prefix" >"$work/c.log" 2>&1 \
