@@ -415,6 +415,10 @@ TEST(Hostile, SlurmSubmissionTakesOnlyAJobIdFromSbatch) {
   EXPECT_THAT(failed.out, AllOf(HasSubstr("exited with code 3"),
                                 HasSubstr("sbatch: error: invalid account or account/partition combination")));
   EXPECT_THAT(failed.out, Not(HasSubstr("status 768")));
+  // a sbatch that says a lot (300 kB) before its id: read to the end, never left blocked on the pipe
+  const Result noisy = with_sbatch("yes 'sbatch: warning: a long story' | head -c 300000 >&2; echo; echo 7");
+  EXPECT_EQ(noisy.code, 0) << noisy.out.substr(0, 300);
+  EXPECT_THAT(noisy.out, HasSubstr("submitted: array job 7 (2 tasks), merge job 7"));
   const Result ok = with_sbatch("echo \"sbatch: a warning\" >&2; echo '41;cluster-a'");
   EXPECT_EQ(ok.code, 0) << ok.out;
   EXPECT_THAT(ok.out, HasSubstr("submitted: array job 41 (2 tasks), merge job 41"));

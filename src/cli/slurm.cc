@@ -133,7 +133,12 @@ std::string run_sbatch(const std::string& sbatch, const std::string& args) {
   if (!p) throw std::runtime_error(fmt::format("cannot run {}: {}", sbatch, std::strerror(errno)));
   std::string out;
   char buf[256];
-  while (std::fgets(buf, sizeof buf, p.get()) != nullptr && out.size() < 64 * 1024) out += buf;
+  // read to the end (a writer left blocked on a full pipe would never exit), keeping the last 64 KiB or
+  // more: the job id is the last line
+  while (std::fgets(buf, sizeof buf, p.get()) != nullptr) {
+    out += buf;
+    if (out.size() > 128 * 1024) out.erase(0, out.size() - 64 * 1024);
+  }
   const int status = ::pclose(p.release());
   while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
   const std::string said = out.empty() ? "it printed nothing" : "it printed:\n" + out;
