@@ -36,8 +36,8 @@ done
 codename=""
 [ -r /etc/os-release ] && codename=$(. /etc/os-release && echo "${VERSION_CODENAME:-}")
 case "$codename" in
-  bookworm|jammy) clang_rt=libclang-rt-14-dev ;;
-  trixie|noble) clang_rt=libclang-rt-19-dev ;;
+  bookworm) clang_rt=libclang-rt-14-dev ;;
+  trixie) clang_rt=libclang-rt-19-dev ;;
   *)  # another release: the sanitizer runtime of the clang it ships, when apt knows it
     v=$(apt-cache depends clang 2>/dev/null | sed -n 's/.*Depends: clang-\([0-9]*\)$/\1/p' | head -1)
     clang_rt=libclang-rt-${v:-14}-dev ;;
