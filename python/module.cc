@@ -727,15 +727,11 @@ PYBIND11_MODULE(_keepout, m) {
           // a match played frozen (nothing learns), as an experiment's evaluation plays it
           const auto n = static_cast<std::int64_t>(integer(trials, "trials", 1, INT64_MAX));
           const std::uint64_t s = integer(seed, "seed", 0, UINT64_MAX);
-          Config c = config;
           const auto p = value_in(kEvalPolicyNames, policy);
           if (!p) throw std::invalid_argument(fmt::format("policy \"{}\": expected \"sample\" or \"greedy\"", policy));
-          c.learn.evaluation = *p;
-          Match match(c, attacker, defender, s, false);
-          std::int64_t wins = 0;
+          Match match(config, attacker, defender, s, false);
           py::gil_scoped_release unlocked;
-          for (std::int64_t i = 0; i < n; ++i) wins += match.run().outcome == Outcome::kAttackerWins ? 1 : 0;
-          return wins;
+          return evaluate_frozen(match, *p, n).attacker_wins;
         }, py::arg("config"), py::arg("attacker"), py::arg("defender"), py::arg("trials"), py::arg("seed"),
         py::arg("policy"), "the attacker's wins in `trials` trials of a match played frozen, learners acting by policy");
   m.def("checkpoint_kind", [](const std::string& path) { return std::string(read_checkpoint(path).kind()); },

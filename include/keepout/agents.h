@@ -133,6 +133,8 @@ class LearningAgent final : public Agent {
     return true;
   }
   void set_evaluation(EvalPolicy policy) override { learner_->set_evaluation(policy); }
+  bool frozen() const override { return learner_->frozen(); }
+  EvalPolicy evaluation() const override { return learner_->evaluation(); }
   // the action probabilities in the last observed state
   bool last_policy(std::span<double> out) const override {
     learner_->policy(phi_, out);

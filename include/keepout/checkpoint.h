@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <stdexcept>
 #include <string>
@@ -14,8 +15,55 @@
 
 #include "keepout/agents.h"
 #include "keepout/deep.h"
+#include "keepout/learner.h"
+#include "keepout/names.h"
 
 namespace keepout {
+
+// --- what a checkpoint holds: the kind byte ----------------------------------
+
+// Every checkpoint's body starts with one byte saying what it holds. This is
+// the one table of those bytes: a tile-coded learner's is its Learner::Kind,
+// a deep policy's is kMlp. A learner added by docs/ARCHITECTURE.md's recipe
+// gets the next Learner::Kind and must be entered here; the checks below stop
+// the build if it is not, or if its byte is one already taken (the bytes are
+// in files: none may change meaning).
+enum class CheckpointKind : std::uint8_t { kGraWolf = 0, kPolicyGradient = 1, kSarsa = 2, kMlp = 3 };
+inline constexpr Name<CheckpointKind> kCheckpointKinds[] = {{"grawolf", CheckpointKind::kGraWolf},
+                                                            {"pg", CheckpointKind::kPolicyGradient},
+                                                            {"sarsa", CheckpointKind::kSarsa},
+                                                            {"mlp", CheckpointKind::kMlp}};
+
+// the byte a learner's checkpoints start with
+constexpr CheckpointKind checkpoint_kind(Learner::Kind k) { return static_cast<CheckpointKind>(k); }
+// the learner a byte names, or nullopt (a deep policy, or no kind at all)
+constexpr std::optional<Learner::Kind> learner_of_checkpoint(std::uint8_t byte) {
+  for (const auto& [name, k] : kLearnerKindNames)
+    if (static_cast<std::uint8_t>(checkpoint_kind(k)) == byte) return k;
+  return std::nullopt;
+}
+
+namespace detail {
+constexpr bool checkpoint_kinds_distinct() {
+  for (std::size_t i = 0; i < std::size(kCheckpointKinds); ++i)
+    for (std::size_t j = i + 1; j < std::size(kCheckpointKinds); ++j)
+      if (kCheckpointKinds[i].second == kCheckpointKinds[j].second ||
+          kCheckpointKinds[i].first == kCheckpointKinds[j].first)
+        return false;
+  return true;
+}
+// every learner is in the table under its own name, and no learner's byte is the deep policy's
+constexpr bool every_learner_has_its_kind() {
+  for (const auto& [name, k] : kLearnerKindNames) {
+    if (checkpoint_kind(k) == CheckpointKind::kMlp) return false;
+    if (name_in(kCheckpointKinds, checkpoint_kind(k)) != name) return false;
+  }
+  return std::size(kCheckpointKinds) == std::size(kLearnerKindNames) + 1;  // the learners and the deep policy
+}
+}  // namespace detail
+static_assert(detail::checkpoint_kinds_distinct(), "two checkpoint kinds share a byte or a name");
+static_assert(detail::every_learner_has_its_kind(),
+              "a Learner::Kind is missing from kCheckpointKinds, named differently, or takes the deep policy's byte");
 
 // --- checkpoints -------------------------------------------------------------
 

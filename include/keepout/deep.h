@@ -72,6 +72,7 @@ class MlpAgent final : public Agent {
   // it does not learn here: frozen it is, and unfreezing is refused (false)
   bool set_frozen(bool frozen) override { return frozen; }
   void set_evaluation(EvalPolicy policy) override { evaluation_ = policy; }
+  EvalPolicy evaluation() const override { return evaluation_; }
   bool last_policy(std::span<double> out) const override;
   // frozen always, it keeps the game it was trained in (trained_in): a match's set_game is ignored
   void set_game(std::string) override {}

@@ -215,6 +215,10 @@ class Agent {
   // the agent learns at all; set_evaluation chooses how it acts while frozen.
   virtual bool set_frozen(bool /*frozen*/) { return false; }
   virtual void set_evaluation(EvalPolicy /*policy*/) {}
+  // whether it is frozen now (one that does not learn always is), and how it
+  // acts while frozen
+  virtual bool frozen() const { return true; }
+  virtual EvalPolicy evaluation() const { return EvalPolicy::kSample; }
   // the action probabilities of its last decision, for a viewer (out holds K);
   // false when the agent has none to show
   virtual bool last_policy(std::span<double> /*out*/) const { return false; }
@@ -231,6 +235,39 @@ class Agent {
   // kept in its checkpoint so that a player can say where it was trained;
   // ignored by an agent that saves nothing
   virtual void set_game(std::string /*toml*/) {}
+};
+
+// --- frozen play: the one way every command evaluates -----------------------
+
+// While a FrozenPlay lives, every agent it was given plays frozen: a learner
+// does not learn (a fresh one plays its initial policy), and with a policy
+// given each acts by it (else by its own, the config's learn.evaluation). When
+// it ends, every agent is put back as it was: learning if it was, acting by
+// its own policy. An experiment's evaluation, train's frozen points,
+// challenge, the robot loop and the rig's simulator runs when they do not
+// learn, and Python's play_frozen all play frozen through it (and
+// evaluate_frozen, match.h).
+class FrozenPlay {
+ public:
+  explicit FrozenPlay(std::span<Agent* const> agents);
+  FrozenPlay(std::span<Agent* const> agents, EvalPolicy policy);
+  FrozenPlay(const FrozenPlay&) = delete;
+  FrozenPlay& operator=(const FrozenPlay&) = delete;
+  ~FrozenPlay();
+
+  // whether any of the agents learns at all (so has an evaluation policy to choose)
+  bool learners() const { return learners_; }
+  // every agent acts by `policy` from now on (until the FrozenPlay ends)
+  void set_policy(EvalPolicy policy);
+
+ private:
+  struct Was {
+    Agent* agent;
+    bool frozen;
+    EvalPolicy evaluation;
+  };
+  std::vector<Was> was_;
+  bool learners_ = false;
 };
 
 // --- trials ------------------------------------------------------------------

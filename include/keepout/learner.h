@@ -148,7 +148,9 @@ class Divergence : public std::runtime_error {
 // env) as everywhere in keepout.
 class Learner {
  public:
-  enum class Kind : std::uint8_t { kGraWolf, kPolicyGradient, kSarsa };
+  // the values are checkpoints' kind bytes, entered in kCheckpointKinds
+  // (checkpoint.h), where 3 is the deep policy's: the next learner is 4
+  enum class Kind : std::uint8_t { kGraWolf = 0, kPolicyGradient = 1, kSarsa = 2 };
 
   virtual ~Learner() = default;
 

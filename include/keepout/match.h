@@ -14,6 +14,7 @@
 #include "keepout/config.h"
 #include "keepout/env.h"
 #include "keepout/learn.h"
+#include "keepout/stats.h"
 
 namespace keepout {
 
@@ -95,6 +96,12 @@ struct Match {
   Trial trial;
   Rng rng;
 };
+
+// `trials` trials of the match with every agent frozen (FrozenPlay, game.h),
+// acting by `policy`; afterwards each is as it was (learning if it was). The
+// frozen evaluation of train's curve and of Python's play_frozen; an
+// experiment's evaluation phase is the same FrozenPlay, played in blocks.
+WinTable evaluate_frozen(Match& match, EvalPolicy policy, std::int64_t trials);
 
 // The hindsight oracle: a ceiling of a kind for one role against a fixed
 // opponent. For each of `trials` starts, every route of a grid x grid lattice

@@ -1,5 +1,7 @@
 // keepout challenge: how far can a fresh learner exploit a frozen policy? (Bowling & Veloso)
 #include <memory>
+#include <optional>
+#include <span>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -37,13 +39,13 @@ int challenge(const ChallengeArgs& a) {
   WinTable train, eval;
   for (std::int64_t i = 0; i < a.trials; ++i) train.add(match.run());
   // every member of the challenger's team (the agents are the attackers first)
-  for (std::size_t i = 0; i < match.agents.size(); ++i) {
-    const Role role = static_cast<int>(i) < cfg.game.attackers ? Role::kAttacker : Role::kDefender;
-    if (role != challenger_role) continue;
-    match.agents[i]->set_frozen(true);
-    if (!a.challenger_evaluation.empty())
-      match.agents[i]->set_evaluation(*value_in(kEvalPolicyNames, a.challenger_evaluation));
-  }
+  const auto team = std::span(match.agents).subspan(attacks ? 0 : cfg.game.attackers,
+                                                     attacks ? cfg.game.attackers : cfg.game.defenders);
+  std::optional<FrozenPlay> frozen;
+  if (a.challenger_evaluation.empty())
+    frozen.emplace(team);
+  else
+    frozen.emplace(team, *value_in(kEvalPolicyNames, a.challenger_evaluation));
   for (std::int64_t i = 0; i < a.eval; ++i) eval.add(match.run());
   const std::int64_t wins = attacks ? eval.attacker_wins : eval.defender_wins();
   const Interval ci = wilson(wins, eval.trials);

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <optional>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -303,8 +304,8 @@ int run_transfer(const TransferArgs& a) {
   std::vector<bool> sim_first;  // the first session's outcomes (attacker won), trial by trial
   for (std::uint64_t session = 0; sim.trials < sim_trials; ++session) {
     Match m(game, agents, a.seed + session, s.learn);
-    if (!s.learn)
-      for (auto& agent : m.members) agent->set_frozen(true);
+    std::optional<FrozenPlay> frozen;  // session.learn = false: every learner frozen, a fresh one too
+    if (!s.learn) frozen.emplace(m.agents);
     for (int i = 0; i < a.trials && sim.trials < sim_trials; ++i) {
       const TrialResult& t = m.run();
       sim.add(t);

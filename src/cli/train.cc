@@ -37,24 +37,6 @@ double share(const WinningSteps& now, const WinningSteps& then) {
                : std::numeric_limits<double>::quiet_NaN();
 }
 
-// the learners frozen for `trials` trials under `policy`, then learning again
-WinTable evaluate(Match& match, const std::array<Agent*, 2>& learners, EvalPolicy policy, std::int64_t trials,
-                  EvalPolicy restore) {
-  for (Agent* l : learners)
-    if (l) {
-      l->set_frozen(true);
-      l->set_evaluation(policy);
-    }
-  WinTable t;
-  for (std::int64_t i = 0; i < trials; ++i) t.add(match.run());
-  for (Agent* l : learners)
-    if (l) {
-      l->set_frozen(false);
-      l->set_evaluation(restore);
-    }
-  return t;
-}
-
 int train(const TrainArgs& a) {
   const Config cfg = a.config.build();
   Match match(cfg, a.attacker, a.defender, a.seed, true);
@@ -93,7 +75,7 @@ int train(const TrainArgs& a) {
     std::array<WinTable, 2> frozen;  // sample, greedy
     if (a.eval > 0)
       for (EvalPolicy p : {EvalPolicy::kSample, EvalPolicy::kGreedy})
-        frozen[static_cast<std::size_t>(p)] = evaluate(match, learners, p, a.eval, cfg.learn.evaluation);
+        frozen[static_cast<std::size_t>(p)] = evaluate_frozen(match, p, a.eval);
     if (a.json) {
       // a share of no judged steps is NaN, which JSON writes as null
       nlohmann::ordered_json point = {{"trials", i},

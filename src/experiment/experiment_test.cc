@@ -582,5 +582,51 @@ TEST(MatchAgents, CheckedByNameAndWhatCannotBeHonouredRefused) {
   EXPECT_NE(independent[2]->checkpoint(), independent[3]->checkpoint());
 }
 
+// the one frozen evaluation: nothing learns while it plays (a fresh learner
+// included, in a team of two too), each agent acts by the policy asked for, and
+// afterwards every agent is as it was: learning if it was, by its own policy
+// a learner's parameters (its weights), for comparing before and after
+std::vector<double> weights_of(const Agent& a) {
+  const auto* l = dynamic_cast<const LearningAgent*>(&a);
+  if (l == nullptr) return {};
+  std::vector<double> w;
+  for (std::uint32_t i = 0; i < l->learner().params(); ++i) w.push_back(l->learner().w(i));
+  return w;
+}
+
+TEST(FrozenPlay, NothingLearnsWhileItPlaysAndEveryAgentIsPutBack) {
+  ConfigBuilder b;
+  b.set("teams.attackers=2");
+  b.set("evaluation.policy=\"sample\"");
+  const Config cfg = b.build();
+  Match m(cfg, std::vector<std::string>{"grawolf", "grawolf", "sarsa"}, 3, true);
+  for (int i = 0; i < 20; ++i) m.run();  // learn a little first
+  std::vector<std::vector<double>> before;
+  for (Agent* a : m.agents) before.push_back(weights_of(*a));
+  const WinTable t = evaluate_frozen(m, EvalPolicy::kGreedy, 30);
+  EXPECT_EQ(t.trials, 30);
+  for (std::size_t i = 0; i < m.agents.size(); ++i) {
+    ASSERT_FALSE(before[i].empty());
+    EXPECT_TRUE(weights_of(*m.agents[i]) == before[i]) << "agent " << i << " learned while frozen";
+    EXPECT_FALSE(m.agents[i]->frozen()) << "agent " << i << " not put back to learning";
+    EXPECT_EQ(m.agents[i]->evaluation(), EvalPolicy::kSample) << "agent " << i;
+  }
+  {
+    FrozenPlay frozen(m.agents, EvalPolicy::kGreedy);
+    EXPECT_TRUE(frozen.learners());
+    for (Agent* a : m.agents) EXPECT_TRUE(a->frozen() && a->evaluation() == EvalPolicy::kGreedy);
+    frozen.set_policy(EvalPolicy::kSample);
+    for (Agent* a : m.agents) EXPECT_EQ(a->evaluation(), EvalPolicy::kSample);
+  }
+  for (int i = 0; i < 5; ++i) m.run();  // learning again
+  EXPECT_FALSE(weights_of(*m.agents[2]) == before[2]) << "the defender did not learn after the evaluation";
+  // an agent frozen before stays frozen after; agents that do not learn are not learners
+  m.agents[0]->set_frozen(true);
+  { const FrozenPlay frozen(m.agents); }
+  EXPECT_TRUE(m.agents[0]->frozen());
+  Match still(cfg, std::vector<std::string>{"random", "heuristic", "still"}, 3);
+  EXPECT_FALSE(FrozenPlay(still.agents).learners());
+}
+
 }  // namespace
 }  // namespace keepout

@@ -142,6 +142,13 @@ Match::Match(const Config& cfg, std::span<const std::string> names, std::uint64_
       trial(cfg.game, agents),
       rng(match_start_seed(seed)) {}
 
+WinTable evaluate_frozen(Match& match, EvalPolicy policy, std::int64_t trials) {
+  const FrozenPlay frozen(match.agents, policy);
+  WinTable t;
+  for (std::int64_t i = 0; i < trials; ++i) t.add(match.run());
+  return t;
+}
+
 namespace {
 
 // a deep policy (keepout.deep) checked against the game it is to play: its

@@ -11,7 +11,9 @@ namespace {
 
 Config report_game(std::initializer_list<const char*> sets = {}) {
   ConfigBuilder b;
-  b.file(std::string(KEEPOUT_SOURCE_DIR) + "/configs/report.toml");
+  std::string path = KEEPOUT_SOURCE_DIR;  // appended, not a temporary + "...": GCC 12 warns on that (-Warray-bounds)
+  path += "/configs/report.toml";
+  b.file(path);
   for (const char* s : sets) b.set(s);
   return b.build();
 }

@@ -162,11 +162,6 @@ void play_blocks(Match& match, int trials, int block, const std::string& phase, 
   }
 }
 
-// freezes a learner; true if `a` is one
-bool freeze(Agent& a) { return a.set_frozen(true); }
-
-void set_evaluation(Agent& a, EvalPolicy e) { a.set_evaluation(e); }
-
 }  // namespace
 
 RunResult execute_run(const Plan& plan, const RunSpec& run) { return execute_run(plan, run, nullptr); }
@@ -181,14 +176,13 @@ RunResult execute_run(const Plan& plan, const RunSpec& run, const std::atomic<bo
     play_blocks(m, plan.trials, plan.block, "online", out, true, stop);
   } else {
     play_blocks(m, plan.train_trials, plan.block, "train", out, false, stop);
-    bool learners = false;
-    for (Agent* a : m.agents) learners |= freeze(*a);
+    FrozenPlay frozen(m.agents);  // each by its own policy, the config's learn.evaluation
     play_blocks(m, plan.eval_trials, plan.block, "eval", out, true, stop);
     // the same frozen learners under the other evaluation policy, recorded
     // beside the counted one (so every learner is also seen as the others are)
-    if (learners) {
+    if (frozen.learners()) {
       const EvalPolicy other = other_evaluation(cfg.learn.evaluation);
-      for (Agent* a : m.agents) set_evaluation(*a, other);
+      frozen.set_policy(other);
       play_blocks(m, plan.eval_trials, plan.block, eval_phase(other), out, false, stop);
     }
   }

@@ -94,4 +94,27 @@ double team_return(const TrialResult& r, Role role, int attackers) {
                                  : std::accumulate(split, r.returns.end(), 0.0);
 }
 
+// --- frozen play ---------------------------------------------------------------
+
+FrozenPlay::FrozenPlay(std::span<Agent* const> agents) {
+  was_.reserve(agents.size());
+  for (Agent* a : agents) {
+    was_.push_back({a, a->frozen(), a->evaluation()});
+    learners_ |= a->set_frozen(true);
+  }
+}
+
+FrozenPlay::FrozenPlay(std::span<Agent* const> agents, EvalPolicy policy) : FrozenPlay(agents) { set_policy(policy); }
+
+void FrozenPlay::set_policy(EvalPolicy policy) {
+  for (const Was& w : was_) w.agent->set_evaluation(policy);
+}
+
+FrozenPlay::~FrozenPlay() {
+  for (const Was& w : was_) {
+    w.agent->set_frozen(w.frozen);
+    w.agent->set_evaluation(w.evaluation);
+  }
+}
+
 }  // namespace keepout

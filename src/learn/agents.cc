@@ -468,7 +468,7 @@ std::string encode_checkpoint(const LearningAgent& agent) {
   const TileConfig& tiles = agent.tiles().config();
   // tile-coded learners are written as format 5: 6 added only the deep policy
   std::string out = frame::begin(5);
-  bytes::put_u8(out, static_cast<std::uint8_t>(l.kind()));
+  bytes::put_u8(out, static_cast<std::uint8_t>(checkpoint_kind(l.kind())));
   bytes::put_u8(out, static_cast<std::uint8_t>(agent.role()));
   bytes::put_u32(out, static_cast<std::uint32_t>(l.actions()));
   put_tiles(out, tiles);
@@ -502,10 +502,10 @@ Checkpoint decode_checkpoint(std::string_view all) {
                                            frame::kMlpVersion));
     return frame::decode_mlp(in.substr(1));
   }
-  const auto kind = bytes::get_u8(in, "learner kind");
+  const auto kind = learner_of_checkpoint(bytes::get_u8(in, "learner kind"));
   const auto role = bytes::get_u8(in, "role");
   const auto actions = static_cast<int>(bytes::get_u32(in, "actions"));
-  if (kind > 2 || role > 1 || actions < 1 || actions > 64)
+  if (!kind || role > 1 || actions < 1 || actions > 64)
     throw std::runtime_error("corrupted: learner kind, role or action count out of range");
   const TileConfig tiles = get_tiles(in);
   Checkpoint c;
@@ -515,7 +515,7 @@ Checkpoint decode_checkpoint(std::string_view all) {
   const int mates = version >= 3 ? bytes::get_u8(in, "team-mate inputs") : 0;
   if (mates != 0 && mates != kMateFeatures)
     throw std::runtime_error(fmt::format("corrupted: {} team-mate inputs (0 or {})", mates, kMateFeatures));
-  const auto k = static_cast<Learner::Kind>(kind);
+  const Learner::Kind k = *kind;
   const std::uint64_t hash = learner_config_hash(tiles, c.learner, actions, k, mates);
   if ((version >= 4 ? hash : legacy_config_hash(tiles, c.learner, actions, k, mates)) != c.config_hash)
     throw std::runtime_error("corrupted: the config hash does not match the stored settings");

@@ -24,8 +24,8 @@ struct Opened {
 // checks magic, version (1 to kCheckpointVersion), length and CRC, saying which failed
 Opened open(std::string_view all);
 
-// the learner-kind byte of a deep policy (after GraWoLF 0, PG 1, SARSA 2)
-constexpr std::uint8_t kMlpKind = 3;
+// the kind byte of a deep policy (kCheckpointKinds, checkpoint.h)
+constexpr std::uint8_t kMlpKind = static_cast<std::uint8_t>(CheckpointKind::kMlp);
 // the first format that holds a deep policy
 constexpr std::uint32_t kMlpVersion = 6;
 

@@ -59,6 +59,7 @@ class Session {
   std::unique_ptr<Rig> rig_;
   std::size_t n_;
   std::vector<std::unique_ptr<Agent>> agents_;
+  std::unique_ptr<FrozenPlay> frozen_;  // session.learn = false (ends before the agents do)
   std::unique_ptr<Trial> trial_;
   Rng start_rng_;
   // advances the reference robots to session time t (the trial started at t0)
@@ -131,11 +132,9 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
   for (const RobotSpec& r : cfg.robots) names.push_back(r.agent);
   agents_ = make_match_agents(cfg.game, names, static_cast<std::uint64_t>(cfg.game.experiment.seed), cfg.learn);
   std::vector<Agent*> ptrs;
-  for (auto& a : agents_) {
-    // session.learn = false: every learner plays frozen, a fresh one too
-    if (!cfg.learn) a->set_frozen(true);
-    ptrs.push_back(a.get());
-  }
+  for (auto& a : agents_) ptrs.push_back(a.get());
+  // session.learn = false: every learner plays frozen, a fresh one too
+  if (!cfg.learn) frozen_ = std::make_unique<FrozenPlay>(ptrs);
   trial_ = std::make_unique<Trial>(cfg.game.game, ptrs);
   std::vector<Role> roles;
   for (const RobotSpec& r : cfg.robots) roles.push_back(r.role);

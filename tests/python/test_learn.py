@@ -147,3 +147,20 @@ def test_matrix_learners_reach_the_equilibrium_of_the_prisoners_dilemma():
         col.learn(b, C[a, b], list(C.T @ p))
     assert np.linalg.norm(np.array(row.policy()) - row_nash) < 0.1
     assert np.linalg.norm(np.array(col.policy()) - col_nash) < 0.1
+
+
+@pytest.mark.parametrize("policy", ["sample", "greedy"])
+def test_play_frozen_freezes_a_fresh_learner(policy):
+    """play_frozen (keepout.deep.evaluate's evaluation) plays every learner
+    frozen, a fresh one too: a fresh GraWoLF's policy is uniform (and greedy
+    over its all-equal preferences picks among them all), so frozen it plays
+    the very games `random` plays from the same seed. A fresh learner left
+    learning (the bug of issue 46) moves away from them after its first trial."""
+    cfg = keepout.load_config()
+    fresh = keepout._keepout.play_frozen(cfg, "grawolf", "random", 600, 7, policy)
+    floor = keepout._keepout.play_frozen(cfg, "random", "random", 600, 7, policy)
+    assert fresh == floor
+    # the defender's side too
+    fresh = keepout._keepout.play_frozen(cfg, "random", "sarsa", 600, 7, policy)
+    floor = keepout._keepout.play_frozen(cfg, "random", "random", 600, 7, policy)
+    assert fresh == floor
