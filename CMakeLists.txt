@@ -140,9 +140,11 @@ endfunction()
 add_library(keepout
   src/geom/geom.cc
   src/sim/sim.cc
+  src/sim/car.cc
   src/sim/plan.cc
   src/game/actions.cc
   src/game/features.cc
+  src/game/observation.cc
   src/game/start.cc
   src/game/env.cc
   src/game/trial.cc
@@ -536,7 +538,7 @@ set(KEEPOUT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/keepout)
 set(KEEPOUT_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "where cmake --install puts the Python package")
 set_target_properties(keepout PROPERTIES EXPORT_NAME keepout)
 set(keepout_headers_core agents checkpoint config deep env experiment features files game geom json_brief learn
-    learner match matrix names nxt plan render replay robot runner sim stats store tiles)
+    learner match matrix names nxt observation plan render replay robot runner sim stats store tiles)
 list(TRANSFORM keepout_headers_core PREPEND include/keepout/)
 list(TRANSFORM keepout_headers_core APPEND .h)
 install(FILES ${keepout_headers_core} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)

@@ -24,6 +24,7 @@
 #include "keepout/experiment.h"
 #include "keepout/files.h"
 #include "keepout/matrix.h"
+#include "keepout/observation.h"
 #include "keepout/render.h"
 #include "keepout/tiles.h"
 
@@ -32,14 +33,10 @@ using namespace keepout;
 
 namespace {
 
-// the observation of one agent as numbers: "features" (the report's seven,
-// and the nearest team-mate's four in a team) or "raw" (positions, velocities,
-// the ball, the time)
-enum class ObsKind { kFeatures, kRaw };
-
-ObsKind obs_kind(const std::string& s) {
-  if (s == "features") return ObsKind::kFeatures;
-  if (s == "raw") return ObsKind::kRaw;
+// the observation of one agent as numbers: its spec and writer are the
+// library's (observation.h)
+ObservationType obs_kind(const std::string& s) {
+  if (const auto t = value_in(kObservationTypeNames, s)) return *t;
   throw std::invalid_argument(fmt::format("obs_type \"{}\": expected \"features\" or \"raw\"", s));
 }
 
@@ -86,36 +83,10 @@ class InUse {
   std::atomic<bool>& busy_;
 };
 
-int team_size(const GameConfig& g, Role r) { return r == Role::kAttacker ? g.attackers : g.defenders; }
+int obs_size(const GameConfig& g, ObservationType kind, Role role) { return observation_width(g, kind, role); }
 
-// the length of one agent's observation vector
-int obs_size(const GameConfig& g, ObsKind kind, Role role) {
-  if (kind == ObsKind::kRaw) return 4 * (g.attackers + g.defenders) + 3;
-  return kNumFeatures + (team_size(g, role) > 1 ? kMateFeatures : 0);
-}
-
-void write_obs(const Env& env, ObsKind kind, int agent, double* out) {
-  const Observation& o = env.observation(agent);
-  if (kind == ObsKind::kFeatures) {
-    std::memcpy(out, o.features.data(), sizeof(double) * kNumFeatures);
-    if (team_size(env.config(), o.role) > 1) std::memcpy(out + kNumFeatures, o.mate.data(), sizeof(double) * kMateFeatures);
-    return;
-  }
-  // raw: this agent's robot first, then the others in index order; the ball; the time
-  const auto& robots = env.world().robots;
-  const auto put = [&](const Robot& r) {
-    *out++ = r.pos.x;
-    *out++ = r.pos.y;
-    *out++ = r.vel.x;
-    *out++ = r.vel.y;
-  };
-  put(robots[static_cast<std::size_t>(agent)]);
-  for (std::size_t i = 0; i < robots.size(); ++i)
-    if (static_cast<int>(i) != agent) put(robots[i]);
-  const Vec2 t = env.config().sim.target();
-  *out++ = t.x;
-  *out++ = t.y;
-  *out = env.world().time_s(env.config().sim);
+void write_obs(const Env& env, ObservationType kind, int agent, double* out) {
+  write_observation(env, kind, agent, {out, static_cast<std::size_t>(observation_width(env.config(), kind, env.role(agent)))});
 }
 
 Config build_config(const std::optional<std::string>& path, const std::vector<std::string>& sets) {
@@ -268,7 +239,7 @@ class PyEnv {
  private:
   Config cfg_;
   Env env_;
-  ObsKind kind_;
+  ObservationType kind_;
   int width_ = 0;
   Rng start_rng_;
   std::vector<Action> actions_;
@@ -426,7 +397,7 @@ class VectorEnv {
   }
 
   Config cfg_;
-  ObsKind kind_;
+  ObservationType kind_;
   int agents_;
   std::vector<std::string> opponents_;
   bool same_step_ = false;
@@ -734,6 +705,33 @@ PYBIND11_MODULE(_keepout, m) {
           return evaluate_frozen(match, *p, n).attacker_wins;
         }, py::arg("config"), py::arg("attacker"), py::arg("defender"), py::arg("trials"), py::arg("seed"),
         py::arg("policy"), "the attacker's wins in `trials` trials of a match played frozen, learners acting by policy");
+  // the one observation spec (observation.h): names, bounds, scales
+  auto spec_dict = [](const ObservationSpec& spec) {
+    py::list names;
+    py::array_t<double> low(spec.width()), high(spec.width()), scale(spec.width());
+    for (int i = 0; i < spec.width(); ++i) {
+      const ObservationField& f = spec.fields[static_cast<std::size_t>(i)];
+      names.append(f.name);
+      low.mutable_at(i) = f.low;
+      high.mutable_at(i) = f.high;
+      scale.mutable_at(i) = f.scale;
+    }
+    py::dict d;
+    d["names"] = names;
+    d["low"] = low;
+    d["high"] = high;
+    d["scale"] = scale;
+    return d;
+  };
+  m.def("observation_spec", [spec_dict](const Config& c, const std::string& obs_type, py::object agent) {
+          const int n = c.game.attackers + c.game.defenders;
+          return spec_dict(observation_spec(c.game, obs_kind(obs_type), static_cast<int>(integer(agent, "agent", 0, n - 1))));
+        }, py::arg("config"), py::arg("obs_type"), py::arg("agent"),
+        "agent i's observation in the game: {names, low, high, scale}, in the order written (observation.h)");
+  m.def("feature_spec", [spec_dict](const Config& c, const std::string& role, bool mate) {
+          return spec_dict(feature_spec(c.game, role_of(role), mate));
+        }, py::arg("config"), py::arg("role"), py::arg("mate"),
+        "the features of a robot of `role`, with a team-mate's four or without: {names, low, high, scale}");
   m.def("checkpoint_kind", [](const std::string& path) { return std::string(read_checkpoint(path).kind()); },
         py::arg("path"), "what a checkpoint holds: grawolf, pg, sarsa, ppo or dqn");
 

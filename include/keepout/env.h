@@ -39,7 +39,10 @@ class Env {
   // validates cfg (std::invalid_argument naming the key)
   explicit Env(const GameConfig& cfg);
 
-  const GameConfig& config() const { return cfg_; }
+  // the game as configured (it never changes); trial_config(): the trial's,
+  // the same but for the dynamics a trial draws (randomize.*)
+  const GameConfig& config() const { return base_; }
+  const GameConfig& trial_config() const { return cfg_; }
   int agents() const { return static_cast<int>(roles_.size()); }
   // agent i drives robot i: the attackers first, then the defenders
   Role role(int agent) const;
@@ -122,7 +125,8 @@ class Env {
   bool exact_view() const { return measured_ || cfg_.observation.exact(); }
   void read_tracks();
 
-  GameConfig cfg_;
+  GameConfig base_;  // as configured: written only by the constructor
+  GameConfig cfg_;   // the trial's: base_ with the dynamics it drew (randomize.*)
   std::shared_ptr<const Planner> planner_;  // with obstacles, built once
   std::int64_t decision_ticks_;
   World world_;

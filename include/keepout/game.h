@@ -161,6 +161,18 @@ double final_reward(const GameConfig& cfg, Role role, Outcome outcome, double at
 // obstacle; with obstacles the world gets `planner` (built from cfg if null).
 World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner> planner = nullptr);
 
+// One trial's start: every trial of keepout starts by it (Env::reset, and the
+// robot loop's sessions, so that trial k of a session starts where trial k of
+// a Match from the same seed does). It draws from `start_rng`, in order: the
+// robots' places (start_world, into `world`); when the game has randomize.*
+// ranges, the seed of a generator of the trial's own from which its dynamics
+// are drawn (into `trial`, the base game with them; else `trial` is not
+// touched); and when the trial's game has tracks' errors (observation.*), the
+// seed of their generator, which it returns (else 0). A game without ranges
+// or errors draws only its places, as before either existed.
+std::uint64_t draw_trial_start(const GameConfig& base, Rng& start_rng, const std::shared_ptr<const Planner>& planner,
+                               World& world, GameConfig& trial);
+
 // --- agents ------------------------------------------------------------------
 
 // how a frozen learner acts (evaluation.policy): by drawing from the policy it

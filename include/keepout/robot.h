@@ -135,6 +135,9 @@ struct DriveConfig {
   double catch_up = 1.25;
 
   double max_wheel_speed_mm_s() const;
+  // the car these keys describe, as the simulator's model takes it (sim.h):
+  // the wheels' top speed, the wheel base, the heading gain
+  CarConfig car() const;
 };
 void validate(const DriveConfig& c);
 
@@ -166,10 +169,12 @@ struct Reference {
 // the velocity (field frame) that follows a reference from `pos`: its velocity
 // plus drive.follow_gain times the position error, at most max_speed
 Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, double max_speed_mm_s);
-// a velocity (field frame) on a differential drive: turn towards it (on the
-// spot when it is well behind), forward at its speed times the cosine of the
-// heading error; standing still when it is slower than stop_below_mm_s
-WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity, double stop_below_mm_s);
+// a velocity (field frame) on a differential drive, by the simulator's car
+// (car_steer, car_wheel_limit: sim.h): turn towards it (on the spot when it
+// is well behind), forward at its speed (at most the wheels') times the cosine
+// of the heading error; standing still slower than kCarStandStillShare of the
+// wheels' top speed
+WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity);
 // turning on the spot to face `point`, at turn_gain times the heading error
 WheelPowers turn_powers(const DriveConfig& c, const Pose& pose, Vec2 point);
 // a velocity (field frame) on a holonomic robot, in its own frame, turning to face `face`
@@ -181,7 +186,8 @@ HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2
 // stop there braking at `brake_mm_s2` after `delay_s` (the rig's delay). The
 // simulator's robots stop dead at a wall or the zone; a rig's cannot.
 Vec2 brake_for_rules(const SimConfig& game, Role role, Vec2 pos, Vec2 velocity, double brake_mm_s2, double delay_s);
-// wheel speeds (mm/s) from powers, and the body's motion in dt seconds
+// wheel speeds (mm/s) from powers, and the body's motion in dt seconds, by
+// the simulator's car (car_of_wheels, car_move: sim.h)
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity = nullptr);
 
 // --- a simulated brick ---------------------------------------------------------

@@ -71,12 +71,55 @@ std::string_view to_string(DriveModel model);
 
 // a differential-drive car's wheels and heading controller (used when
 // SimConfig::drive is kDifferential): the robot loop's drive controller for
-// NXT cars, the same numbers as its drive.* keys
+// NXT cars, the same numbers as its drive.* keys (the session refuses a rig
+// whose drive.* keys give another car than the game's robots.* keys)
 struct CarConfig {
   double wheel_speed_mm_s = 469.0;  // a wheel's top speed: the NXT kit's 56 mm wheel at 160 rpm
   double wheel_base_mm = 120.0;     // between the wheels: spinning on the spot turns at 2 wheel speed / base
   double turn_gain_per_s = 2.5;     // rad/s of turn per rad of heading error
 };
+
+// --- the car: the one differential-drive model --------------------------------
+//
+// The simulator's car (SimConfig::drive kDifferential), the robot loop's drive
+// controller for NXT cars (robot::velocity_powers, drive_to) and the simulated
+// NXT car (robot::SimBrick) are this one model (docs/MODEL.md, "Robots"):
+// car_steer turns a wanted velocity into a forward speed and a turn rate,
+// car_wheel_limit keeps them within the wheels' top speed, car_wheels and
+// car_of_wheels go between a motion and the two wheels' speeds, and car_move
+// moves the body.
+
+// a car's motion: its forward speed (mm/s, along its heading) and turn rate (rad/s, anticlockwise)
+struct CarMotion {
+  double forward_mm_s = 0.0;
+  double turn_rad_s = 0.0;
+};
+// a car asked to go slower than this share of its wheels' top speed stands
+// (as the rig's NXT cars do: their motors do not turn a loaded wheel so slowly)
+inline constexpr double kCarStandStillShare = 0.05;
+
+// The heading controller: a wanted velocity to a motion. Slower than
+// kCarStandStillShare of the wheel speed it stands; a wanted direction more
+// than 90 degrees off the heading turns the car on the spot, otherwise it
+// drives at the wanted speed (at most the wheels') times the cosine of the
+// error; the turn rate is turn_gain_per_s times the error.
+CarMotion car_steer(const CarConfig& car, double heading, Vec2 wanted);
+// the same law without the stand-still rule: a car driven to a point (the
+// robot loop's resets) slows near it and stops where it arrives
+CarMotion car_heading_law(const CarConfig& car, double heading, Vec2 wanted);
+// the motion slowed, speed and turn together (the arc is kept), when a wheel
+// would exceed its top speed
+CarMotion car_wheel_limit(const CarConfig& car, CarMotion m);
+// the two wheels' speeds (mm/s) of a motion, and the motion of two wheels' speeds
+struct CarWheels {
+  double left_mm_s = 0.0;
+  double right_mm_s = 0.0;
+};
+CarWheels car_wheels(const CarConfig& car, CarMotion m);
+CarMotion car_of_wheels(const CarConfig& car, CarWheels w);
+// the body after dt seconds of the motion: it turns, then moves along its new
+// heading (the simulator's tick); returns the velocity it moves with
+Vec2 car_move(CarMotion m, double dt_s, Vec2& pos, double& heading);
 
 // static description of the game's physics; the defaults and where each comes from are in docs/MODEL.md
 struct SimConfig {

@@ -10,21 +10,15 @@ from ._config import SEED_MAX, check_integer, load_config
 from ._config import shown as _shown
 from ._spaces import Box, Discrete
 
-# the kinds of the report's seven features (and a team-mate's four), for their bounds and scales
-_FEATURE_KINDS = ("distance", "distance", "angle", "speed", "angle", "speed", "angle")
-_MATE_KINDS = ("distance", "angle", "speed", "angle")
 _DTYPES = {np.dtype(np.float32): np.float32, np.dtype(np.float64): np.float64}
 
 
 def observation_scale(config, width):
     """the scale of each of the first `width` features that brings it into
     [-1, 1]: distances by the arena's diagonal, angles by pi, speeds by the
-    faster robot's top speed (attacker.max_speed_mm_s, defender.max_speed_mm_s)"""
-    w, h = config.arena_mm
-    diagonal = math.hypot(w, h)
-    top = max(config.max_speed_mm_s)
-    kinds = (_FEATURE_KINDS + _MATE_KINDS)[:width]
-    return np.array([diagonal if k == "distance" else math.pi if k == "angle" else top for k in kinds])
+    faster robot's top speed (attacker.max_speed_mm_s, defender.max_speed_mm_s);
+    from the library's one observation spec (feature_spec)"""
+    return _keepout.feature_spec(config, "attacker", width > 7)["scale"][:width].copy()
 
 
 def agent_names(config):
@@ -59,7 +53,8 @@ class Observations:
     clipping then keeps the observation in its space. normalize divides by
     observation_scale (raw: positions by the arena's width and height,
     velocities by the top speed, the time by the limit), so every value is in
-    [-1, 1]."""
+    [-1, 1]. Names, bounds and scales are the library's one observation spec
+    (_keepout.observation_spec; include/keepout/observation.h)."""
 
     def __init__(self, config, obs_type, roles, sizes, dtype=np.float32, normalize=False, agent_indicator=False):
         self.dtype = _dtype_of(dtype)
@@ -70,30 +65,15 @@ class Observations:
                             "expected True or False")
         self.normalize, self.agent_indicator = bool(normalize), bool(agent_indicator)
         agents, width = len(sizes), max(sizes)
-        w, h = config.arena_mm
-        diagonal = math.hypot(w, h)
-        top = dict(zip(("attacker", "defender"), config.max_speed_mm_s))
-        faster = max(top.values())
+        # the library's one observation spec (observation_spec): each agent's
+        # bounds and scales, padded to the widest agent's
         low, high = np.zeros((agents, width)), np.zeros((agents, width))
         scale = np.ones((agents, width))
-        for i, (role, n) in enumerate(zip(roles, sizes)):
-            if obs_type == "features":
-                kinds = (_FEATURE_KINDS + _MATE_KINDS)[:n]
-                speed_of = {3: top["attacker"], 5: top["defender"], 9: top[role]}
-                for j, k in enumerate(kinds):
-                    low[i, j] = -math.pi if k == "angle" else 0.0
-                    high[i, j] = diagonal if k == "distance" else math.pi if k == "angle" else speed_of[j]
-                scale[i, :n] = observation_scale(config, n)
-            else:  # raw: this robot, the others in index order (x, y, vx, vy), the ball, the time
-                order = [i] + [j for j in range(agents) if j != i]
-                for slot, j in enumerate(order):
-                    v = top[roles[j]]
-                    low[i, 4 * slot:4 * slot + 4] = (0.0, 0.0, -v, -v)
-                    high[i, 4 * slot:4 * slot + 4] = (w, h, v, v)
-                    scale[i, 4 * slot:4 * slot + 4] = (w, h, faster, faster)
-                tail = 4 * agents
-                high[i, tail:tail + 3] = (w, h, config.time_limit_s)
-                scale[i, tail:tail + 3] = (w, h, config.time_limit_s)
+        for i, n in enumerate(sizes):
+            spec = _keepout.observation_spec(config, obs_type, i)
+            if len(spec["names"]) != n:
+                raise RuntimeError(f"agent {i}: the spec has {len(spec['names'])} values, the environment writes {n}")
+            low[i, :n], high[i, :n], scale[i, :n] = spec["low"], spec["high"], spec["scale"]
         self.low, self.high = low, high  # of the game's values, before scaling
         self._scale = scale if self.normalize else None
         self.raw_width = width
@@ -396,8 +376,7 @@ class KeepoutVectorEnv:
         self.actions = self.config.actions
         shape = (self.num_envs, self.num_agents)
         roles = [a.split("_")[0] for a in self.possible_agents]
-        sizes = [7 + (4 if roles.count(r) > 1 else 0) for r in roles] if obs_type == "features" else \
-            [self._env.obs_width] * self.num_agents
+        sizes = [len(_keepout.observation_spec(self.config, obs_type, i)["names"]) for i in range(self.num_agents)]
         self.observations_layout = Observations(self.config, obs_type, roles, sizes, dtype, normalize,
                                                 agent_indicator)
         self._raw = np.zeros(shape + (self._env.obs_width,))

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "keepout/experiment.h"
+#include "keepout/observation.h"
 
 namespace keepout {
 
@@ -163,7 +164,7 @@ std::unique_ptr<Agent> load_deep_agent(Checkpoint c, const std::string& path, Ro
     throw std::runtime_error(fmt::format("{}: a {} policy of {} actions, the config has actions.count = {}", path,
                                          p.algorithm, p.actions, cfg.game.actions.count));
   const int team = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
-  const int inputs = kNumFeatures + (team > 1 ? kMateFeatures : 0);
+  const int inputs = observation_width(cfg.game, ObservationType::kFeatures, role);
   if (p.inputs() != inputs)
     throw std::runtime_error(fmt::format(
         "{}: a {} network of {} inputs; this game gives a {} {} (the {} features{}): it was trained in another "

@@ -24,7 +24,7 @@ std::size_t seen(const World& w, std::size_t self, Role role) {
 
 }  // namespace
 
-Env::Env(const GameConfig& cfg) : cfg_(cfg), decision_ticks_(0), noise_rng_(0) {
+Env::Env(const GameConfig& cfg) : base_(cfg), cfg_(cfg), decision_ticks_(0), noise_rng_(0) {
   validate(cfg_);
   decision_ticks_ = cfg_.sim.decision_ticks();
   if (!cfg_.sim.obstacles.empty()) planner_ = std::make_shared<const Planner>(cfg_.sim);
@@ -69,18 +69,11 @@ std::span<const Vec2> Env::action_line(int agent) const {
 }
 
 void Env::reset(Rng& start_rng) {
-  world_ = start_world(cfg_, start_rng, planner_);
-  // randomised dynamics: the trial's own, from a generator drawn from the
-  // start positions' (only when there are ranges, so that a game without
-  // them starts as before)
-  if (cfg_.randomize.any()) {
-    Rng dynamics(start_rng.next_u64());
-    draw_dynamics(cfg_, dynamics);
-  }
-  // the tracks' errors: a generator of the trial's own, drawn from the start
-  // positions' only when there are errors (so an exact game's starts are as
-  // before; the robot loop draws its starts the same way, Session::next_start)
-  if (!cfg_.observation.exact()) noise_rng_ = Rng(start_rng.next_u64());
+  // the trial's start (draw_trial_start): its places, its dynamics when the
+  // game has ranges (into cfg_, the trial's game; base_ never changes), and
+  // the seed of its tracks' errors when there are errors
+  const std::uint64_t noise_seed = draw_trial_start(base_, start_rng, planner_, world_, cfg_);
+  if (!cfg_.observation.exact()) noise_rng_ = Rng(noise_seed);
   measured_ = false;
   start_trial();
 }

@@ -1,6 +1,8 @@
 // Env: the game as an environment (reset, step, observations, rewards), the
 // seam that Trial, the robot loop and the Python module share
+#include <algorithm>
 #include <cmath>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -9,6 +11,7 @@
 
 #include "keepout/env.h"
 #include "keepout/learn.h"
+#include "keepout/observation.h"
 
 namespace keepout {
 namespace {
@@ -220,13 +223,22 @@ TEST(Env, RandomisedDynamicsAreDrawnPerTrialWithinTheirRanges) {
   cfg.randomize.velocity_noise_mm_s = {10.0, 30.0};
   validate(cfg);
   Env env(cfg), again(cfg), plain(fixed_game);
-  Rng rng(3), rng_again(3), rng_plain(3), rng_ref(3);
+  Rng rng(3), rng_again(3), rng_plain(3), rng_ref(3), rng_start(3);
   std::vector<double> accels;
   std::vector<int> latency_ticks(6, 0);
+  GameConfig drawn;
+  World start;
   for (int n = 0; n < 300; ++n) {
     env.reset(rng);
     again.reset(rng_again);
-    const GameConfig& c = env.config();
+    const GameConfig& c = env.trial_config();
+    // the game as configured never changes; the trial's is drawn from it
+    ASSERT_EQ(env.config().sim.attacker.max_accel_mm_s2, cfg.sim.attacker.max_accel_mm_s2);
+    ASSERT_EQ(env.config().sim.latency_s, cfg.sim.latency_s);
+    // the one trial start: what a robot session draws (draw_trial_start) is the Env's trial
+    (void)draw_trial_start(cfg, rng_start, nullptr, start, drawn);
+    ASSERT_EQ(start.robots[1].pos, env.world().robots[1].pos) << "trial " << n;
+    ASSERT_EQ(drawn.sim.attacker.max_accel_mm_s2, c.sim.attacker.max_accel_mm_s2) << "trial " << n;
     ASSERT_GE(c.sim.attacker.max_accel_mm_s2, 1000.0);
     ASSERT_LE(c.sim.attacker.max_accel_mm_s2, 2000.0);
     ASSERT_EQ(c.sim.defender.max_accel_mm_s2, fixed_game.sim.defender.max_accel_mm_s2) << "not randomised";
@@ -236,7 +248,7 @@ TEST(Env, RandomisedDynamicsAreDrawnPerTrialWithinTheirRanges) {
     ASSERT_NEAR(ticks, std::round(ticks), 1e-9) << "whole ticks";
     ++latency_ticks.at(static_cast<std::size_t>(std::lround(ticks)));
     accels.push_back(c.sim.attacker.max_accel_mm_s2);
-    ASSERT_EQ(again.config().sim.attacker.max_accel_mm_s2, c.sim.attacker.max_accel_mm_s2) << "same seed, same draw";
+    ASSERT_EQ(again.trial_config().sim.attacker.max_accel_mm_s2, c.sim.attacker.max_accel_mm_s2) << "same seed, same draw";
     ASSERT_EQ(again.world().robots[0].pos, env.world().robots[0].pos);
   }
   for (int t = 0; t <= 5; ++t) EXPECT_GT(latency_ticks[static_cast<std::size_t>(t)], 25) << "each of 0..5 ticks drawn";
@@ -272,6 +284,63 @@ TEST(Env, RandomisedRangesAreValidatedAtBothEnds) {
   c = {};
   c.randomize.turn_gain_per_s = {2.0, 3.0};
   EXPECT_EQ(error(c).rfind("randomize.turn_gain_per_s: only a differential-drive game", 0), 0u) << error(c);
+}
+
+}  // namespace
+}  // namespace keepout
+
+namespace keepout {
+namespace {
+
+// the one observation spec: its widths are what the writer writes, its
+// fields are named once each, every value a game writes lies within its
+// bounds, and every bound within [-scale, scale]
+TEST(ObservationSpec, TheWriterWritesWhatTheSpecSaysWithinItsBounds) {
+  GameConfig g;
+  g.attackers = 2;
+  g.defenders = 1;
+  validate(g);
+  Env env(g);
+  for (ObservationType type : {ObservationType::kFeatures, ObservationType::kRaw}) {
+    for (int i = 0; i < env.agents(); ++i) {
+      const ObservationSpec s = observation_spec(g, type, i);
+      EXPECT_EQ(s.width(), observation_width(g, type, env.role(i)));
+      std::set<std::string> names;
+      for (const ObservationField& f : s.fields) {
+        EXPECT_TRUE(names.insert(f.name).second) << f.name << " twice";
+        EXPECT_LE(f.low, f.high) << f.name;
+        EXPECT_LE(std::max(std::abs(f.low), std::abs(f.high)), f.scale * (1 + 1e-12)) << f.name;
+      }
+    }
+  }
+  EXPECT_EQ(observation_spec(g, ObservationType::kFeatures, 0).fields[kAttackerHeading].name, "attacker_heading");
+  EXPECT_EQ(observation_spec(g, ObservationType::kFeatures, 0).width(), kNumFeatures + kMateFeatures);  // a team of two
+  EXPECT_EQ(observation_spec(g, ObservationType::kFeatures, 2).width(), kNumFeatures);  // the defender alone
+  EXPECT_EQ(observation_spec(g, ObservationType::kRaw, 1).fields[4].name, "robot0_x");  // self, then the others
+  EXPECT_THROW(observation_spec(g, ObservationType::kRaw, 3), std::invalid_argument);
+  // random play: every value written within its field's bounds (the game's own values; tracks' errors are off)
+  Rng rng(5);
+  std::vector<double> out(32);
+  std::vector<Action> actions(3);
+  std::int64_t checked = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    env.reset(rng);
+    do {
+      for (ObservationType type : {ObservationType::kFeatures, ObservationType::kRaw})
+        for (int i = 0; i < env.agents(); ++i) {
+          const ObservationSpec s = observation_spec(g, type, i);
+          write_observation(env, type, i, out);
+          for (int j = 0; j < s.width(); ++j) {
+            const ObservationField& f = s.fields[static_cast<std::size_t>(j)];
+            ASSERT_GE(out[static_cast<std::size_t>(j)], f.low - 1e-9) << f.name;
+            ASSERT_LE(out[static_cast<std::size_t>(j)], f.high + 1e-9) << f.name;
+            ++checked;
+          }
+        }
+      for (Action& a : actions) a = Action::discrete(static_cast<int>(rng.below(7)));
+    } while (env.step(actions));
+  }
+  EXPECT_GT(checked, 20000);
 }
 
 }  // namespace

@@ -131,6 +131,18 @@ double final_reward(const GameConfig& cfg, Role role, Outcome outcome, double at
   return role == Role::kAttacker ? attacker : -attacker;
 }
 
+std::uint64_t draw_trial_start(const GameConfig& base, Rng& start_rng, const std::shared_ptr<const Planner>& planner,
+                               World& world, GameConfig& trial) {
+  world = start_world(base, start_rng, planner);
+  if (base.randomize.any()) {
+    Rng dynamics(start_rng.next_u64());
+    trial = base;  // the same sizes every trial: no allocation after the first
+    draw_dynamics(trial, dynamics);
+  }
+  const GameConfig& now = base.randomize.any() ? trial : base;
+  return now.observation.exact() ? 0 : start_rng.next_u64();
+}
+
 World start_world(const GameConfig& cfg, Rng& rng, std::shared_ptr<const Planner> planner) {
   const SimConfig& s = cfg.sim;
   const Vec2 t = s.target();

@@ -7,6 +7,8 @@
 
 #include <fmt/format.h>
 
+#include "keepout/observation.h"
+
 #include "bytes.h"
 #include "checkpoint_frame.h"
 
@@ -109,10 +111,9 @@ MlpAgent::MlpAgent(std::shared_ptr<const MlpPolicy> policy, std::uint64_t seed)
 }
 
 std::span<const double> MlpAgent::outputs(const Observation& obs) {
-  // the observation as keepout.vector_env writes it: the features, then a team-mate's
-  const std::size_t n = input_.size();
-  std::copy_n(obs.features.begin(), std::min(n, obs.features.size()), input_.begin());
-  for (std::size_t i = obs.features.size(); i < n; ++i) input_[i] = obs.mate[i - obs.features.size()];
+  // the observation as keepout.vector_env writes it (observation.h's writer):
+  // the features, then a team-mate's
+  write_features(obs, input_);
   policy_->forward(input_, out_, scratch_);
   return out_;
 }

@@ -120,10 +120,9 @@ class CameraRig final : public Rig {
   }
   void command(std::size_t i, Vec2 velocity) override {
     const auto& s = tracker_.tracks()[i];
-    // slower than a twentieth of the top wheel speed: stand, rather than
-    // turn on the spot for every few mm/s of the tracker's noise
-    send(units_[i], velocity_powers(cfg_.drive, Pose{s.pos, s.heading}, velocity,
-                                    0.05 * cfg_.drive.max_wheel_speed_mm_s()));
+    // the simulator's car: slower than a twentieth of the top wheel speed it
+    // stands, rather than turn on the spot for every few mm/s of the tracker's noise
+    send(units_[i], velocity_powers(cfg_.drive, Pose{s.pos, s.heading}, velocity));
   }
   void hold(std::size_t i) override { send(units_[i], {0, 0}); }
   void face(std::size_t i, Vec2 point) override {

@@ -32,25 +32,22 @@ void validate(const DriveConfig& c) {
   if (!(c.leash_mm > 0.0) || !std::isfinite(c.leash_mm)) throw InvalidConfig("drive.leash_mm", "must be a positive number");
 }
 
+CarConfig DriveConfig::car() const { return {max_wheel_speed_mm_s(), wheel_base_mm, turn_gain}; }
+
 namespace {
 
-// wheel powers for a forward speed v (mm/s) and a turn rate w (rad/s),
-// slowed together when a wheel would exceed its top speed
-WheelPowers powers(const DriveConfig& c, double v, double w) {
-  const double vmax = c.max_wheel_speed_mm_s();
-  double vl = v - 0.5 * w * c.wheel_base_mm, vr = v + 0.5 * w * c.wheel_base_mm;
-  const double top = std::max(std::abs(vl), std::abs(vr));
-  if (top > vmax) {  // keep the arc, slow down
-    vl *= vmax / top;
-    vr *= vmax / top;
-  }
+// wheel powers for a motion, slowed within the wheels' top speed (the car's
+// car_wheel_limit, the arc kept)
+WheelPowers powers(const DriveConfig& c, CarMotion m) {
+  const CarConfig car = c.car();
+  const CarWheels w = car_wheels(car, car_wheel_limit(car, m));
   auto power = [&](double s) {
-    int p = static_cast<int>(std::lround(100.0 * s / vmax));
+    int p = static_cast<int>(std::lround(100.0 * s / car.wheel_speed_mm_s));
     if (p != 0 && std::abs(p) < c.min_power) p = p > 0 ? c.min_power : -c.min_power;
     p = std::clamp(p, -100, 100);
     return c.reverse ? -p : p;
   };
-  return {power(vl), power(vr)};
+  return {power(w.left_mm_s), power(w.right_mm_s)};
 }
 
 }  // namespace
@@ -59,23 +56,13 @@ WheelPowers drive_to(const DriveConfig& c, const Pose& pose, Vec2 point, double 
   const Vec2 d = point - pose.pos;
   const double dist = norm(d);
   if (dist <= c.arrive_mm) return {};
-  const double vmax = c.max_wheel_speed_mm_s();
-  const double speed = std::min(max_speed_mm_s, vmax) * std::min(1.0, dist / c.slow_radius_mm);
-  const double err = wrap_angle(std::atan2(d.y, d.x) - pose.heading);
-  double v, w;
-  if (std::abs(err) > 0.5 * kPi) {
-    v = 0.0;  // well behind: turn on the spot first
-    w = c.turn_gain * err;
-  } else {
-    v = speed * std::cos(err);
-    w = c.turn_gain * err;
-  }
-  return powers(c, v, w);
+  const double speed = std::min(max_speed_mm_s, c.max_wheel_speed_mm_s()) * std::min(1.0, dist / c.slow_radius_mm);
+  return powers(c, car_heading_law(c.car(), pose.heading, d * (speed / dist)));
 }
 
 WheelPowers turn_powers(const DriveConfig& c, const Pose& pose, Vec2 point) {
   const Vec2 d = point - pose.pos;
-  return powers(c, 0.0, c.turn_gain * wrap_angle(std::atan2(d.y, d.x) - pose.heading));
+  return powers(c, {0.0, c.turn_gain * wrap_angle(std::atan2(d.y, d.x) - pose.heading)});
 }
 
 Vec2 velocity_to(const DriveConfig& c, Vec2 pos, Vec2 point, double max_speed_mm_s) {
@@ -92,12 +79,8 @@ Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, doubl
   return v;
 }
 
-WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity, double stop_below_mm_s) {
-  const double speed = std::min(norm(velocity), c.max_wheel_speed_mm_s());
-  if (speed < stop_below_mm_s || speed <= 0.0) return powers(c, 0.0, 0.0);
-  const double err = wrap_angle(std::atan2(velocity.y, velocity.x) - pose.heading);
-  const double forward = std::abs(err) > 0.5 * kPi ? 0.0 : speed * std::cos(err);
-  return powers(c, forward, c.turn_gain * err);
+WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity) {
+  return powers(c, car_steer(c.car(), pose.heading, velocity));
 }
 
 HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2 velocity, Vec2 face,
@@ -145,16 +128,9 @@ HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity) {
   const double vmax = c.max_wheel_speed_mm_s();
   const double sign = c.reverse ? -1.0 : 1.0;
-  const double vl = sign * vmax * p.left / 100.0, vr = sign * vmax * p.right / 100.0;
-  const double v = 0.5 * (vl + vr), w = (vr - vl) / c.wheel_base_mm;
-  const double h0 = pose.heading, h1 = h0 + w * dt_s;
-  if (std::abs(w) < 1e-9) {
-    pose.pos = pose.pos + Vec2{std::cos(h0), std::sin(h0)} * (v * dt_s);
-  } else {  // the exact arc
-    pose.pos = pose.pos + Vec2{std::sin(h1) - std::sin(h0), std::cos(h0) - std::cos(h1)} * (v / w);
-  }
-  pose.heading = wrap_angle(h1);
-  if (velocity) *velocity = Vec2{std::cos(pose.heading), std::sin(pose.heading)} * v;
+  const CarMotion m = car_of_wheels(c.car(), {sign * vmax * p.left / 100.0, sign * vmax * p.right / 100.0});
+  const Vec2 v = car_move(m, dt_s, pose.pos, pose.heading);
+  if (velocity) *velocity = v;
 }
 
 }  // namespace keepout::robot

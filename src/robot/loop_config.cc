@@ -281,6 +281,37 @@ BrickLink brick_link(std::string_view brick) {
 
 // (no [[robot]] is allowed here: keepout track reads robots.toml for its
 // calibration alone; run_session refuses a session without robots)
+namespace {
+
+// one car: NXT cars in a game of cars (robots.drive = "differential") are the
+// game's car, which the reference robots drive and the policies learned in:
+// the rig's drive.* keys must give the game's robots.* car (to half a percent,
+// so that 160 rpm of a 28 mm wheel, 469.1 mm/s, is the game's 469)
+void check_one_car(const SessionConfig& s, const SimConfig& sim) {
+  if (s.backend != Backend::kNxt || sim.drive != DriveModel::kDifferential) return;
+  const CarConfig rig = s.drive.car();
+  const std::string game = s.game_file.empty() ? std::string("the game") : fmt::format("the game ({})", s.game_file);
+  auto differ = [](double a, double b) { return !(std::abs(a - b) <= 0.005 * std::max(std::abs(a), std::abs(b))); };
+  auto refuse = [&](const char* key, const std::string& rig_value, const char* game_key, double game_value) {
+    throw InvalidConfig(key, fmt::format("{}, but {} has {} = {}: the rig's cars and the simulator's are one car "
+                                         "(docs/ROBOTS.md); set the two alike",
+                                         rig_value, game, game_key, game_value));
+  };
+  if (differ(rig.turn_gain_per_s, sim.car.turn_gain_per_s))
+    refuse("drive.turn_gain", fmt::format("{} /s", s.drive.turn_gain), "robots.turn_gain_per_s",
+           sim.car.turn_gain_per_s);
+  if (differ(rig.wheel_base_mm, sim.car.wheel_base_mm))
+    refuse("drive.wheel_base_mm", fmt::format("{} mm", s.drive.wheel_base_mm), "robots.wheel_base_mm",
+           sim.car.wheel_base_mm);
+  if (differ(rig.wheel_speed_mm_s, sim.car.wheel_speed_mm_s))
+    refuse("drive.max_rpm",
+           fmt::format("{} rpm of a {} mm wheel (drive.wheel_radius_mm) is {:.1f} mm/s", s.drive.max_rpm,
+                       s.drive.wheel_radius_mm, rig.wheel_speed_mm_s),
+           "robots.wheel_speed_mm_s", sim.car.wheel_speed_mm_s);
+}
+
+}  // namespace
+
 void validate_session(const SessionConfig& s) {
   auto fail = [](std::string key, std::string message) { throw InvalidConfig(std::move(key), std::move(message)); };
   bool defenders = false;
@@ -370,6 +401,7 @@ void validate_session(const SessionConfig& s) {
   // checkpoint loaded once to check it (its role, actions, inputs, settings)
   if (s.robots.empty()) return;
   const Config game = session_game(s);
+  check_one_car(s, game.game.sim);
   std::vector<std::string> agents;
   for (const RobotSpec& r : s.robots) agents.push_back(r.agent);
   try {

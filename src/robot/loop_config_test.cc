@@ -213,6 +213,22 @@ TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
 }
 
 
+// one car: NXT cars in a game of cars drive the game's car; a rig whose
+// drive.* keys give another is refused, naming its key and the game's
+TEST(RobotLoop, ARigOfCarsDrivesTheGamesCar) {
+  const std::string file = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_sim.toml";
+  auto error_of = [&](std::vector<std::string> sets) { return session_error(file, std::move(sets)); };
+  EXPECT_EQ(error_of({}), "no error") << "the shipped rehearsal's car is its game's";
+  EXPECT_THAT(error_of({"drive.turn_gain=3"}),
+              HasSubstr("drive.turn_gain: 3 /s, but the game (nxt.toml) has robots.turn_gain_per_s = 2.5"));
+  EXPECT_THAT(error_of({"drive.wheel_base_mm=140"}), HasSubstr("drive.wheel_base_mm: 140 mm, but the game"));
+  EXPECT_THAT(error_of({"drive.max_rpm=200"}),
+              HasSubstr("drive.max_rpm: 200 rpm of a 28 mm wheel (drive.wheel_radius_mm) is 586.4 mm/s, but the game "
+                        "(nxt.toml) has robots.wheel_speed_mm_s = 469"));
+  // both set alike: one car again (the game's attacker is no faster than these wheels)
+  EXPECT_EQ(error_of({"drive.turn_gain=3", "robots.turn_gain_per_s=3"}), "no error");
+}
+
 // a hostile sender on the vision port: frames whose time is far ahead
 // (1e6 s, 30 s), not finite, or whose robots are NaN, among the real ones.
 // None is acted on: the trial is the time-out of two still robots at the

@@ -238,15 +238,39 @@ TEST(Drive, FollowsAReferenceRobot) {
   const Vec2 capped = follow_velocity(c, {0, 0}, Reference{{0, 0}, {3000, 0}}, 1500);
   EXPECT_NEAR(capped.x, 1500, 1e-9);
   // on a differential drive: ahead, both wheels forward alike; behind, a turn on the spot
-  const WheelPowers ahead = velocity_powers(c, Pose{{0, 0}, 0.0}, {300, 0}, 10);
+  const WheelPowers ahead = velocity_powers(c, Pose{{0, 0}, 0.0}, {300, 0});
   EXPECT_GT(ahead.left, 0);
   EXPECT_EQ(ahead.left, ahead.right);
-  const WheelPowers behind = velocity_powers(c, Pose{{0, 0}, 0.0}, {-300, 0.1}, 10);
+  const WheelPowers behind = velocity_powers(c, Pose{{0, 0}, 0.0}, {-300, 0.1});
   EXPECT_EQ(behind.left, -behind.right);
   EXPECT_NE(behind.left, 0);
-  const WheelPowers still = velocity_powers(c, Pose{{0, 0}, 0.0}, {5, 0}, 10);  // slower than the dead band
+  // slower than the car's stand-still share (5% of 469 mm/s): it stands
+  const WheelPowers still = velocity_powers(c, Pose{{0, 0}, 0.0}, {20, 5});
   EXPECT_EQ(still.left, 0);
   EXPECT_EQ(still.right, 0);
+  EXPECT_NE(velocity_powers(c, Pose{{0, 0}, 0.0}, {30, 5}).left, 0);
+}
+
+// one car: the robot loop's controller (velocity_powers) driving the simulated
+// NXT car (move) is the simulator's car (car_steer, car_wheel_limit, car_move)
+// with the rig's keys, up to the motors' whole powers (1% of 469 mm/s)
+TEST(Drive, TheRigsCarIsTheSimulatorsCar) {
+  const DriveConfig c;
+  const CarConfig car = c.car();
+  EXPECT_NEAR(car.wheel_speed_mm_s, 469.0, 0.5);  // the game's default robots.wheel_speed_mm_s
+  EXPECT_EQ(car.turn_gain_per_s, CarConfig{}.turn_gain_per_s);
+  EXPECT_EQ(car.wheel_base_mm, CarConfig{}.wheel_base_mm);
+  for (const Vec2 wanted : {Vec2{300, 0}, Vec2{150, 260}, Vec2{-300, 100}, Vec2{0, -1000}, Vec2{10, 10}}) {
+    Pose rig{{0, 0}, 0.3};
+    Vec2 pos{0, 0};
+    double heading = 0.3;
+    for (int i = 0; i < 100; ++i) {  // 1 s in 10 ms steps
+      move(c, velocity_powers(c, rig, wanted), 0.01, rig);
+      car_move(car_wheel_limit(car, car_steer(car, heading, wanted)), 0.01, pos, heading);
+    }
+    EXPECT_LT(distance(rig.pos, pos), 6.0) << wanted.x << ", " << wanted.y;
+    EXPECT_LT(std::abs(wrap_angle(rig.heading - heading)), 0.02) << wanted.x << ", " << wanted.y;
+  }
 }
 
 // the walls and the zone kept as a robot that cannot stop at once must keep

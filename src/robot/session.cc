@@ -93,11 +93,14 @@ class Session {
   // Env::reset draws them (with observation errors it also draws its
   // errors' generator), so that trial k starts where keepout play's trial k
   // of the same seed does
+  // the next trial's start, drawn as every trial's (draw_trial_start): the
+  // rig's robots take the places; its own physics, not the drawn dynamics, moves them
   World next_start() {
-    World w = start_world(cfg_.game.game, start_rng_);
-    if (!cfg_.game.game.observation.exact()) (void)start_rng_.next_u64();
+    World w;
+    (void)draw_trial_start(cfg_.game.game, start_rng_, nullptr, w, trial_game_);
     return w;
   }
+  GameConfig trial_game_;  // the dynamics a start draws (randomize.*), unused on a rig
   const std::string& source_end() const { return rig_->traits().source_end; }
   const std::string& name(std::size_t i) const { return rig_->traits().names[i]; }
 };

@@ -85,37 +85,19 @@ void drive(const SimConfig& cfg, const RobotLimits& lim, Robot& r) {
   r.pos += r.vel * dt;
 }
 
-// a differential-drive car after the velocity the disc controller wants, as
-// the robot loop drives an NXT car after a velocity (robot::velocity_powers):
-// a wanted direction more than 90 degrees off the heading turns the car on the
-// spot, otherwise it drives at the wanted speed times the cosine of the error;
-// the turn rate is turn_gain times the error. The forward speed changes by at
-// most a_max dt a tick; when a wheel would exceed its top speed, speed and turn
-// are slowed together (the arc is kept). Slower than a twentieth of the wheel
-// speed it stands, as the rig's cars do. It moves along its new heading, and
-// its velocity is along it (walls and contacts may cut it; the next tick drives
-// on with what is left along the heading).
+// a differential-drive car after the velocity the disc controller wants: the
+// car's heading controller (car_steer), its forward speed changed by at most
+// a_max dt a tick, within its wheels' top speed (car_wheel_limit), moved along
+// its new heading (car_move); its velocity is along it (walls and contacts may
+// cut it; the next tick drives on with what is left along the heading)
 void drive_car(const SimConfig& cfg, const RobotLimits& lim, Vec2 wanted, Robot& r) {
   const double dt = cfg.tick_s;
-  const CarConfig& car = cfg.car;
-  double forward = 0.0, turn = 0.0;
-  const double speed = norm(wanted);
-  if (speed >= 0.05 * car.wheel_speed_mm_s) {
-    const double err = wrap_angle(std::atan2(wanted.y, wanted.x) - r.heading);
-    turn = car.turn_gain_per_s * err;
-    if (std::abs(err) <= 0.5 * kPi) forward = speed * std::cos(err);
-  }
+  CarMotion m = car_steer(cfg.car, r.heading, wanted);
   const double v0 = dot(r.vel, Vec2{std::cos(r.heading), std::sin(r.heading)});
   const double dv_max = lim.max_accel_mm_s2 * dt;
-  double v = v0 + std::clamp(forward - v0, -dv_max, dv_max);
-  const double top = std::abs(v) + 0.5 * std::abs(turn) * car.wheel_base_mm;
-  if (top > car.wheel_speed_mm_s) {
-    v *= car.wheel_speed_mm_s / top;
-    turn *= car.wheel_speed_mm_s / top;
-  }
-  r.heading = wrap_angle(r.heading + turn * dt);
-  r.vel = Vec2{std::cos(r.heading), std::sin(r.heading)} * v;
-  r.pos += r.vel * dt;
+  m.forward_mm_s = v0 + std::clamp(m.forward_mm_s - v0, -dv_max, dv_max);
+  m = car_wheel_limit(cfg.car, m);
+  r.vel = car_move(m, dt, r.pos, r.heading);
 }
 
 // obstacles stop a robot like walls: it is put back on the surface and loses

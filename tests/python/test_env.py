@@ -308,3 +308,22 @@ def test_any_string_override_round_trips_through_the_config():
         assert dumped["rules"]["time_limit_s"] == 10.0
     with pytest.raises(keepout.ConfigError, match="experiment.report_grid: not text"):  # a lone surrogate
         keepout.load_config(**{"experiment.report_grid": "\ud800"})
+
+
+def test_observation_bounds_and_scales_are_the_librarys_one_spec():
+    """the environments' spaces and normalisation come from the library's
+    observation spec (include/keepout/observation.h), named field by field"""
+    cfg = keepout.load_config(teams__attackers=2)
+    spec = keepout._keepout.observation_spec(cfg, "features", 0)
+    assert spec["names"][:3] == ["attacker_distance", "defender_distance", "separation"]
+    assert spec["names"][7:] == ["mate_distance", "mate_angle", "mate_speed", "mate_heading"]
+    env = keepout.parallel_env(config=cfg, dtype=np.float64)
+    space = env.observation_space("attacker_0")
+    assert np.array_equal(space.low, spec["low"]) and np.array_equal(space.high, spec["high"])
+    assert env.observation_space("defender_0").shape == (7,)  # alone in its team: no team-mate's four
+    raw = keepout._keepout.observation_spec(cfg, "raw", 2)
+    assert raw["names"][:5] == ["self_x", "self_y", "self_vx", "self_vy", "robot0_x"] and raw["names"][-1] == "time"
+    scaled = keepout.vector_env(config=cfg, num_envs=2, normalize=True)
+    obs = scaled.reset(seed=3)[0]
+    assert np.all(np.abs(obs) <= 1.0)
+    assert np.allclose(keepout._env.observation_scale(cfg, 11), spec["scale"])
