@@ -164,6 +164,8 @@ add_library(keepout
   src/experiment/oracle.cc
   src/experiment/store.cc
   src/experiment/store_merge.cc
+  src/experiment/session_log.cc
+  src/experiment/rig_fit.cc
   src/matrix/matrix.cc
   src/render/canvas.cc
   src/render/draw.cc
@@ -388,6 +390,7 @@ add_executable(keepout_tests
   src/render/render_test.cc
   src/experiment/config_test.cc
   src/experiment/stats_test.cc
+  src/experiment/session_log_test.cc
   src/experiment/replay_test.cc
   src/experiment/experiment_test.cc
   src/experiment/report_game_test.cc
@@ -538,7 +541,8 @@ set(KEEPOUT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/keepout)
 set(KEEPOUT_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "where cmake --install puts the Python package")
 set_target_properties(keepout PROPERTIES EXPORT_NAME keepout)
 set(keepout_headers_core agents checkpoint config deep env experiment features files game geom json_brief learn
-    learner match matrix names nxt observation plan render replay robot runner sim stats store tiles)
+    learner match matrix names nxt observation plan render replay rig_fit robot runner session_log sim stats store
+    tiles)
 list(TRANSFORM keepout_headers_core PREPEND include/keepout/)
 list(TRANSFORM keepout_headers_core APPEND .h)
 install(FILES ${keepout_headers_core} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)

@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <random>
@@ -25,6 +26,7 @@
 #include "keepout/files.h"
 #include "keepout/matrix.h"
 #include "keepout/observation.h"
+#include "keepout/session_log.h"
 #include "keepout/render.h"
 #include "keepout/tiles.h"
 
@@ -732,6 +734,60 @@ PYBIND11_MODULE(_keepout, m) {
           return spec_dict(feature_spec(c.game, role_of(role), mate));
         }, py::arg("config"), py::arg("role"), py::arg("mate"),
         "the features of a robot of `role`, with a team-mate's four or without: {names, low, high, scale}");
+  // the session record (session_log.h): a robot session's log read back as keepout fit reads it
+  m.def("read_session_log", [](const std::string& path) {
+          std::ifstream in(path, std::ios::binary);
+          if (!in) throw std::runtime_error(fmt::format("{}: cannot open the log", path));
+          py::list out;
+          std::string line;
+          auto point = [](Vec2 v) { return py::make_tuple(v.x, v.y); };
+          for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("{}:{}", path, n)); ++n) {
+            if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+            SessionLine l;
+            try {
+              l = decode_session_line(line);
+            } catch (const std::invalid_argument& e) {
+              throw std::invalid_argument(fmt::format("{}:{}: {}", path, n, e.what()));
+            }
+            py::dict d;
+            d["event"] = l.event;
+            if (l.kind == SessionLine::Kind::kDecision) {
+              d["trial"] = l.decision.trial;
+              d["t"] = l.decision.t;
+              py::list robots;
+              for (const LoggedRobot& r : l.decision.robots) {
+                py::dict rd;
+                if (r.marker) rd["marker"] = *r.marker;
+                if (r.team) rd["team"] = *r.team;
+                if (r.id) rd["id"] = *r.id;
+                rd["role"] = std::string(to_string(r.role));
+                rd["pos"] = point(r.pos);
+                rd["vel"] = point(r.vel);
+                rd["heading"] = r.heading ? py::cast(*r.heading) : py::none();
+                rd["action"] = r.action;
+                rd["nav"] = point(r.nav);
+                rd["ref"] = r.ref ? py::object(point(*r.ref)) : py::none();
+                rd["impeded"] = r.impeded;
+                robots.append(rd);
+              }
+              d["robots"] = robots;
+            } else if (l.kind == SessionLine::Kind::kTrial) {
+              d["trial"] = l.trial.trial;
+              if (!l.trial.aborted.empty()) {
+                d["aborted"] = l.trial.aborted;
+              } else {
+                d["outcome"] = std::string(to_string(l.trial.outcome));
+                d["duration_s"] = l.trial.duration_s;
+                d["decisions"] = l.trial.decisions;
+              }
+            } else {
+              continue;  // other events: calibration, refused input
+            }
+            out.append(d);
+          }
+          return out;
+        }, py::arg("path"),
+        "a robot session's log (keepout robot --log): its decision and trial records, as dicts, in order");
   m.def("checkpoint_kind", [](const std::string& path) { return std::string(read_checkpoint(path).kind()); },
         py::arg("path"), "what a checkpoint holds: grawolf, pg, sarsa, ppo or dqn");
 

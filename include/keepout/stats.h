@@ -38,6 +38,22 @@ Interval wilson(std::int64_t successes, std::int64_t n, double z = 1.95996398454
 Interval difference_interval(std::int64_t a, std::int64_t n, std::int64_t b, std::int64_t m,
                              double z = 1.959963984540054);
 
+// Two worlds' outcomes on the same starts (keepout transfer: the rig's trial
+// k and the simulator's trial k from the same seed): how often they agree,
+// and the paired difference of their win fractions, (a only - b only) / n,
+// with the normal 95% interval of a paired difference of proportions
+struct PairedOutcomes {
+  std::int64_t n = 0, agree = 0, a_only = 0, b_only = 0;  // a won and b lost: a_only
+  void add(bool a_won, bool b_won) {
+    ++n;
+    agree += a_won == b_won;
+    a_only += a_won && !b_won;
+    b_only += b_won && !a_won;
+  }
+  double gap() const;
+  Interval gap_interval(double z = 1.959963984540054) const;
+};
+
 // outcome counts of a series of trials
 struct WinTable {
   std::int64_t trials = 0;

@@ -314,22 +314,11 @@ int run_transfer(const TransferArgs& a) {
   }
   // paired: the simulator's first session starts its trials where the rig's
   // started theirs (the same seed), so trial k of each can be compared
-  struct Paired {
-    std::int64_t n = 0, agree = 0, robot_only = 0, sim_only = 0;
-  } pair;
-  for (std::size_t k = 0; k < rig.trials.size() && k < sim_first.size(); ++k) {
-    if (rig.trials[k].aborted) continue;
-    const bool rw = rig.trials[k].outcome == Outcome::kAttackerWins, sw = sim_first[k];
-    ++pair.n;
-    pair.agree += rw == sw;
-    pair.robot_only += rw && !sw;
-    pair.sim_only += sw && !rw;
-  }
-  const double paired_gap = pair.n > 0 ? static_cast<double>(pair.robot_only - pair.sim_only) / static_cast<double>(pair.n) : 0.0;
-  // its 95% interval: the normal one of a paired difference of proportions
-  const double nn = static_cast<double>(std::max<std::int64_t>(pair.n, 1));
-  const double paired_half = 1.959963984540054 *
-      std::sqrt(std::max(0.0, static_cast<double>(pair.robot_only + pair.sim_only) / nn - paired_gap * paired_gap) / nn);
+  PairedOutcomes pair;  // a: the rig, b: the simulator
+  for (std::size_t k = 0; k < rig.trials.size() && k < sim_first.size(); ++k)
+    if (!rig.trials[k].aborted) pair.add(rig.trials[k].outcome == Outcome::kAttackerWins, sim_first[k]);
+  const double paired_gap = pair.gap();
+  const Interval paired_ci = pair.gap_interval();
 
   const double p_robot = static_cast<double>(rig.attacker_wins) / static_cast<double>(robot_trials);
   const double p_sim = sim.fraction(sim.attacker_wins);
@@ -358,10 +347,10 @@ int run_transfer(const TransferArgs& a) {
     out["gap_ci95"] = {gap.lo, gap.hi};
     out["paired"] = {{"trials", pair.n},
                      {"agree", pair.agree},
-                     {"robot_won_sim_lost", pair.robot_only},
-                     {"sim_won_robot_lost", pair.sim_only},
+                     {"robot_won_sim_lost", pair.a_only},
+                     {"sim_won_robot_lost", pair.b_only},
                      {"gap", paired_gap},
-                     {"gap_ci95", {paired_gap - paired_half, paired_gap + paired_half}}};
+                     {"gap_ci95", {paired_ci.lo, paired_ci.hi}}};
     fmt::print("{}\n", out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
   } else {
     fmt::print("keepout transfer: attacker {} v defender {} on {} ({}), game {}, seed {}{}\n\n", attacker, defender,
@@ -380,8 +369,7 @@ int run_transfer(const TransferArgs& a) {
                  rig.tracking_rmse_mm, rig.velocity_rmse_mm_s);
     fmt::print("\nthe same {} starts (the simulator's first session, seed {}): outcomes agree in {}; the robots' "
                "attacker won {} the simulator's lost, lost {} it won: paired gap {:+.3f} [{:+.3f}, {:+.3f}]\n",
-               pair.n, a.seed, pair.agree, pair.robot_only, pair.sim_only, paired_gap, paired_gap - paired_half,
-               paired_gap + paired_half);
+               pair.n, a.seed, pair.agree, pair.a_only, pair.b_only, paired_gap, paired_ci.lo, paired_ci.hi);
   }
   return rig.trials.empty() || !rig.trials.back().source_ended ? 0 : 1;
 }

@@ -65,4 +65,15 @@ void WinTable::add(const TrialResult& r) {
   }
 }
 
+double PairedOutcomes::gap() const {
+  return n > 0 ? static_cast<double>(a_only - b_only) / static_cast<double>(n) : 0.0;
+}
+
+Interval PairedOutcomes::gap_interval(double z) const {
+  const double d = gap();
+  const double nn = static_cast<double>(std::max<std::int64_t>(n, 1));
+  const double half = z * std::sqrt(std::max(0.0, static_cast<double>(a_only + b_only) / nn - d * d) / nn);
+  return {d - half, d + half};
+}
+
 }  // namespace keepout

@@ -53,6 +53,27 @@ TEST(Newcombe, DifferenceIntervalOfHisPaper) {
   EXPECT_EQ(difference_interval(1, 0, 1, 1).lo, -1.0);
 }
 
+// the paired gap of two worlds on the same starts (keepout transfer)
+TEST(PairedOutcomes, CountsAgreementAndThePairedGapWithItsInterval) {
+  PairedOutcomes p;
+  for (int i = 0; i < 120; ++i) p.add(true, true);
+  for (int i = 0; i < 62; ++i) p.add(false, false);
+  for (int i = 0; i < 8; ++i) p.add(true, false);
+  for (int i = 0; i < 10; ++i) p.add(false, true);
+  EXPECT_EQ(p.n, 200);
+  EXPECT_EQ(p.agree, 182);
+  EXPECT_EQ(p.a_only, 8);
+  EXPECT_EQ(p.b_only, 10);
+  EXPECT_DOUBLE_EQ(p.gap(), -0.01);
+  // by hand: 1.96 sqrt((18/200 - 0.01^2) / 200) = 0.041555
+  const Interval ci = p.gap_interval();
+  EXPECT_NEAR(ci.lo, -0.051555, 1e-5);
+  EXPECT_NEAR(ci.hi, 0.031555, 1e-5);
+  const PairedOutcomes none;
+  EXPECT_EQ(none.gap(), 0.0);
+  EXPECT_EQ(none.gap_interval().lo, 0.0);
+}
+
 TEST(WinTable, CountsOutcomes) {
   WinTable t;
   TrialResult r;

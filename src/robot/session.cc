@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "keepout/learn.h"
+#include "keepout/session_log.h"
 #include "robot/rig.h"
 
 namespace keepout::robot {
@@ -27,7 +28,6 @@ constexpr double kMinReset_s = 0.2;       // ... and has lasted this long, so th
 constexpr double kDecisionSlack_s = 1e-9;  // a frame this close before a decision's time is the decision's
 constexpr int kZoneSegments = 48;         // the zone's circle on the overlay
 
-nlohmann::json vec(Vec2 v) { return {std::round(v.x * 10) / 10, std::round(v.y * 10) / 10}; }
 
 // One session: calibration, then per trial a reset to new start points and the
 // trial itself, with the log. Every frame goes through next_frame.
@@ -49,6 +49,7 @@ class Session {
   void annotate(cv::Mat& o, const vision::FieldCalibration& cal) const;
   void log(const nlohmann::json& j);
   void log_trial(int k, const SessionTrial& st);
+  void log_line(const std::string& line);
   void save_learners() const;
   const std::vector<vision::TrackState>& tracks() const { return rig_->tracks(); }
 
@@ -151,18 +152,24 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
 }
 
 void Session::log(const nlohmann::json& j) {
-  if (log_) log_ << j.dump() << "\n" << std::flush;
+  if (log_) log_line(j.dump());
+}
+
+void Session::log_line(const std::string& line) {
+  if (log_) log_ << line << "\n" << std::flush;
 }
 
 void Session::log_trial(int k, const SessionTrial& st) {
-  if (st.aborted)
-    log({{"event", "trial"}, {"trial", k + 1}, {"aborted", st.why}});
-  else
-    log({{"event", "trial"},
-         {"trial", k + 1},
-         {"outcome", std::string(to_string(st.outcome))},
-         {"duration_s", st.duration_s},
-         {"decisions", st.decisions}});
+  TrialRecord t;
+  t.trial = k + 1;
+  if (st.aborted) {
+    t.aborted = st.why;
+  } else {
+    t.outcome = st.outcome;
+    t.duration_s = st.duration_s;
+    t.decisions = st.decisions;
+  }
+  log_line(encode_trial(t));
 }
 
 // the game over the camera's view: the zone, the ball, and where each robot
@@ -374,21 +381,29 @@ std::optional<SessionTrial> Session::play(int k) {
           guide_commands_.push_back({static_cast<int>(i), r.nav_point});
         }
       }
-      nlohmann::json robots = nlohmann::json::array();
-      for (std::size_t i = 0; i < n_; ++i) {
-        nlohmann::json robot = rig_->traits().ids[i];  // its marker, or its team and id
-        robot["role"] = std::string(to_string(cfg_.robots[i].role));
-        robot["pos"] = vec(pos[i]);
-        robot["vel"] = vec(vel[i]);
-        robot["heading"] = std::round(tracks()[i].heading * 1000) / 1000;  // rad, as tracked
-        robot["action"] = trial.actions()[i];
-        robot["nav"] = vec(trial.world().robots[i].nav_point);
-        // where its reference robot was at this time (it is followed drive.lead_s ahead)
-        robot["ref"] = vec(guide_.robots[i].pos - guide_.robots[i].vel * cfg_.drive.lead_s);
-        robot["impeded"] = trial.world().robots[i].impeded;
-        robots.push_back(std::move(robot));
+      if (log_) {  // the session record (session_log.h)
+        DecisionRecord d;
+        d.trial = k + 1;
+        d.t = t_ - t0;
+        for (std::size_t i = 0; i < n_; ++i) {
+          LoggedRobot r;
+          const nlohmann::json& id = rig_->traits().ids[i];  // its marker, or its team and id
+          if (id.contains("marker")) r.marker = id["marker"].get<int>();
+          if (id.contains("team")) r.team = id["team"].get<std::string>();
+          if (id.contains("id")) r.id = id["id"].get<int>();
+          r.role = cfg_.robots[i].role;
+          r.pos = pos[i];
+          r.vel = vel[i];
+          r.heading = tracks()[i].heading;
+          r.action = trial.actions()[i];
+          r.nav = trial.world().robots[i].nav_point;
+          // where its reference robot was at this time (it is followed drive.lead_s ahead)
+          r.ref = guide_.robots[i].pos - guide_.robots[i].vel * cfg_.drive.lead_s;
+          r.impeded = trial.world().robots[i].impeded;
+          d.robots.push_back(std::move(r));
+        }
+        log_line(encode_decision(d));
       }
-      log({{"event", "decision"}, {"trial", k + 1}, {"t", std::round((t_ - t0) * 1000) / 1000}, {"robots", robots}});
     }
     if (!running) break;
     advance_guide(t_, t0);

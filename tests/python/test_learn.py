@@ -164,3 +164,26 @@ def test_play_frozen_freezes_a_fresh_learner(policy):
     fresh = keepout._keepout.play_frozen(cfg, "random", "sarsa", 600, 7, policy)
     floor = keepout._keepout.play_frozen(cfg, "random", "random", 600, 7, policy)
     assert fresh == floor
+
+
+def test_a_session_log_is_read_as_keepout_fit_reads_it(tmp_path):
+    """the session record (include/keepout/session_log.h) from Python: the
+    decisions and trials of a robot log, other events passed over, a
+    malformed record named by file and line"""
+    log = tmp_path / "session.jsonl"
+    log.write_text(
+        '{"event": "calibrated", "t": 0.4, "frames": 12, "by": "markers"}\n'
+        '{"event": "decision", "trial": 1, "t": 0.0, "robots": [{"marker": 10, "role": "attacker", "pos": [100.0, 200.0],'
+        ' "vel": [0.0, 0.0], "heading": 0.5, "action": 3, "nav": [400.0, 300.0], "ref": [101.0, 200.0],'
+        ' "impeded": false}]}\n'
+        '{"event": "trial", "trial": 1, "outcome": "attacker_wins", "duration_s": 1.5, "decisions": 15}\n')
+    records = keepout._keepout.read_session_log(str(log))
+    assert [r["event"] for r in records] == ["decision", "trial"]
+    robot = records[0]["robots"][0]
+    assert robot["marker"] == 10 and robot["role"] == "attacker" and robot["pos"] == (100.0, 200.0)
+    assert robot["heading"] == 0.5 and robot["ref"] == (101.0, 200.0)
+    assert records[1]["outcome"] == "attacker_wins" and records[1]["decisions"] == 15
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"event": "decision", "trial": 1, "t": 0, "robots": [{"role": "pilot", "pos": [0, 0], "vel": [0, 0]}]}\n')
+    with pytest.raises(ValueError, match=r"bad.jsonl:1: robots\[0\].role"):
+        keepout._keepout.read_session_log(str(bad))
