@@ -150,6 +150,7 @@ add_library(keepout
   src/game/trial.cc
   src/learn/agents.cc
   src/learn/learners.cc
+  src/learn/gibbs.cc
   src/learn/tiles.cc
   src/learn/tiles_reference.cc
   src/learn/features.cc
@@ -470,7 +471,7 @@ if(KEEPOUT_BUILD_PYTHON)
   # interposition the calls inside it stay direct and inlinable, as in the executables
   set_target_properties(keepout PROPERTIES POSITION_INDEPENDENT_CODE ON)
   target_compile_options(keepout PRIVATE -fno-semantic-interposition)
-  pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc)
+  pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc python/vector_env.cc python/agents.cc)
   target_link_libraries(keepout_python PRIVATE keepout)
   set_target_properties(keepout_python PROPERTIES OUTPUT_NAME _keepout
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/keepout)

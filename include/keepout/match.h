@@ -32,6 +32,23 @@ Checkpoint read_checkpoint(const std::string& path);
 // the number of actions must match the checkpoint's.
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning = false);
+// What load_agent needs to make the same agent again and again (one in each
+// game of a vector env, at every seeded reset): the name and, for
+// ckpt:PATH, the checkpoint's bytes, read once here (errors name the file).
+// make() is load_agent from those bytes: checked, seeded, nothing read again.
+class AgentRecipe {
+ public:
+  AgentRecipe(std::string spec, Role role, const Config& cfg, bool learning = false);
+  std::unique_ptr<Agent> make(std::uint64_t seed) const;
+  const std::string& spec() const { return spec_; }
+
+ private:
+  std::string spec_;
+  Role role_;
+  Config cfg_;
+  bool learning_;
+  std::string bytes_;  // a checkpoint's, as read
+};
 
 // --- a match's agents: the one way every command builds them -------------------
 //
@@ -61,6 +78,12 @@ class MatchError : public std::invalid_argument {
 // one name, and a checkpoint does not go on learning in a team that shares a
 // policy or its episodes. Checkpoints themselves are read when built.
 void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning);
+// The same rules for one agent built alone (Python's keepout.Agent), not with
+// its team: what check_match_agents would accept of the name, and not a
+// learner (nor a checkpoint that goes on learning) of a team that cooperates,
+// which only the whole team's builder can join (std::invalid_argument
+// saying to build the team with make_match_agents: keepout.match_agents)
+void check_agent_alone(const Config& cfg, std::string_view agent, Role role, bool learning);
 
 // The agents of a match, one per robot, attackers first (a Trial borrows
 // them: keep them alive while it runs). A team whose members all play one

@@ -6,6 +6,8 @@
 #include <functional>
 #include <sstream>
 
+#include <unistd.h>
+
 #include <fmt/format.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -626,6 +628,27 @@ TEST(FrozenPlay, NothingLearnsWhileItPlaysAndEveryAgentIsPutBack) {
   EXPECT_TRUE(m.agents[0]->frozen());
   Match still(cfg, std::vector<std::string>{"random", "heuristic", "still"}, 3);
   EXPECT_FALSE(FrozenPlay(still.agents).learners());
+}
+
+// a vector env's opponents: a checkpoint read once, then made from memory at
+// every seeded reset (the file may go); a bad checkpoint refused when read
+TEST(AgentRecipe, ACheckpointIsReadOnceAndMadeFromMemory) {
+  const Config cfg = ConfigBuilder().build();
+  const auto path = std::filesystem::path(::testing::TempDir()) / fmt::format("keepout_recipe_{}.ckpt", ::getpid());
+  Match m(cfg, "grawolf", "random", 3, true);
+  for (int i = 0; i < 5; ++i) m.run();
+  ASSERT_TRUE(save_checkpoint(m.attacker(), path.string()));
+  const AgentRecipe recipe("ckpt:" + path.string(), Role::kAttacker, cfg);
+  std::filesystem::remove(path);
+  const auto a = recipe.make(7), b = recipe.make(7);
+  EXPECT_EQ(a->checkpoint(), b->checkpoint());
+  EXPECT_EQ(a->checkpoint(), m.attacker().checkpoint()) << "the saved learner, as it was";
+  EXPECT_THROW(AgentRecipe("ckpt:" + path.string(), Role::kAttacker, cfg), std::runtime_error);  // gone: no bytes
+  // read once, checked at every make: an attacker's checkpoint cannot play the defender
+  ASSERT_TRUE(save_checkpoint(m.attacker(), path.string()));
+  const AgentRecipe wrong_role("ckpt:" + path.string(), Role::kDefender, cfg);
+  std::filesystem::remove(path);
+  EXPECT_THROW((void)wrong_role.make(1), std::runtime_error);
 }
 
 }  // namespace

@@ -46,6 +46,16 @@ std::pair<Role, int> member_of(const Config& cfg, std::size_t i) {
 
 }  // namespace
 
+void check_agent_alone(const Config& cfg, std::string_view agent, Role role, bool learning) {
+  const AgentName a = parse_agent_name(agent, cfg.game.actions.count);
+  const Cooperation coop = cfg.learn.cooperation(role);
+  if (team_size(cfg, role) > 1 && coop != Cooperation::kIndependent &&
+      (a.kind == AgentName::Kind::kLearner || (a.kind == AgentName::Kind::kCheckpoint && learning)))
+    throw std::invalid_argument(fmt::format(
+        "agent '{}': the {}s cooperate (cooperation.{} = \"{}\"), which joins the team's learners: build the team "
+        "with keepout.match_agents", agent, to_string(role), to_string(role), to_string(coop)));
+}
+
 void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning) {
   const std::size_t n = static_cast<std::size_t>(cfg.game.attackers + cfg.game.defenders);
   if (agents.size() != n)
@@ -179,9 +189,27 @@ std::unique_ptr<Agent> load_deep_agent(Checkpoint c, const std::string& path, Ro
 
 std::unique_ptr<Agent> load_agent(std::string_view spec, Role role, const Config& cfg,
                                   std::uint64_t seed, bool learning) {
-  if (!spec.starts_with("ckpt:")) return make_agent(spec, role, cfg.learn, cfg.game.actions.count, seed);
-  const std::string path(spec.substr(5));
-  Checkpoint c = read_checkpoint(path);
+  return AgentRecipe(std::string(spec), role, cfg, learning).make(seed);
+}
+
+AgentRecipe::AgentRecipe(std::string spec, Role role, const Config& cfg, bool learning)
+    : spec_(std::move(spec)), role_(role), cfg_(cfg), learning_(learning) {
+  if (spec_.starts_with("ckpt:"))
+    bytes_ = read_input_file(spec_.substr(5), "checkpoint", kMaxCheckpointBytes);
+}
+
+std::unique_ptr<Agent> AgentRecipe::make(std::uint64_t seed) const {
+  const Config& cfg = cfg_;
+  const Role role = role_;
+  const bool learning = learning_;
+  if (!spec_.starts_with("ckpt:")) return make_agent(spec_, role, cfg.learn, cfg.game.actions.count, seed);
+  const std::string path = spec_.substr(5);
+  Checkpoint c;
+  try {
+    c = decode_checkpoint(bytes_);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(fmt::format("{}: {}", path, e.what()));
+  }
   if (c.deep) return load_deep_agent(std::move(c), path, role, cfg, seed);
   c.agent->learner().set_evaluation(cfg.learn.evaluation);
   if (c.agent->role() != role)
