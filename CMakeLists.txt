@@ -129,6 +129,16 @@ add_custom_target(keepout_git_commit
 # of them small, which loading the header would slow (docs/RELIABILITY.md). The
 # code is the same: every file still includes what it uses.
 option(KEEPOUT_PCH "precompile the common headers (faster builds, the same code)" ON)
+# unity builds of the front ends' and the tests' files (a few to a unit: each
+# instantiates much the same CLI11, json and fmt code); the sanitizer tree
+# (asan preset) turns them off and compiles every file alone, which proves that
+# each includes what it uses and that no two file-local names collide
+option(KEEPOUT_UNITY "compile the front ends' and tests' files a few to a unit" ON)
+function(keepout_unity target batch)
+  if(KEEPOUT_UNITY)
+    set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE ${batch})
+  endif()
+endfunction()
 set(KEEPOUT_PCH_COMMON <algorithm> <array> <cmath> <cstdint> <filesystem> <fstream> <memory> <span> <sstream>
     <stdexcept> <string> <string_view> <vector> <fmt/format.h> <nlohmann/json.hpp>)
 function(keepout_pch target)
@@ -168,26 +178,28 @@ add_library(keepout
   src/experiment/session_log.cc
   src/experiment/rig_fit.cc
   src/matrix/matrix.cc
-  src/render/canvas.cc
-  src/render/draw.cc
-  src/render/scene.cc
-  src/robot/nxt.cc
-  src/robot/nxt_json.cc
-  src/robot/link.cc
-  src/robot/brick.cc
-  src/robot/drive.cc
-  src/robot/sim_brick.cc
 )
 target_include_directories(keepout PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
                                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
 target_compile_features(keepout PUBLIC cxx_std_20)
-find_package(PNG REQUIRED)
-find_package(Freetype REQUIRED)
 target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
-                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 PNG::PNG Freetype::Freetype
-                              nlohmann_json::nlohmann_json)
+                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 nlohmann_json::nlohmann_json)
 add_dependencies(keepout keepout_git_commit)
 keepout_fuzz_coverage(keepout)
+# the modules outside the core, each its own library over it (docs/ARCHITECTURE.md):
+# render (software drawing, PNG, FreeType) and robot (the NXT protocol, links and
+# bricks, the differential-drive controller, the simulated brick; BlueZ)
+find_package(PNG REQUIRED)
+find_package(Freetype REQUIRED)
+add_library(keepout_render src/render/canvas.cc src/render/draw.cc src/render/scene.cc)
+target_include_directories(keepout_render PRIVATE src)
+target_link_libraries(keepout_render PUBLIC keepout PRIVATE PNG::PNG Freetype::Freetype fmt::fmt)
+keepout_fuzz_coverage(keepout_render)
+add_library(keepout_robot src/robot/nxt.cc src/robot/nxt_json.cc src/robot/link.cc src/robot/brick.cc
+            src/robot/drive.cc src/robot/sim_brick.cc)
+target_include_directories(keepout_robot PRIVATE src)
+target_link_libraries(keepout_robot PUBLIC keepout nlohmann_json::nlohmann_json PRIVATE fmt::fmt)
+keepout_fuzz_coverage(keepout_robot)
 # Bluetooth RFCOMM to the NXT bricks is optional (with the robots): without
 # BlueZ a brick is reached through a serial device bound with `rfcomm bind`
 keepout_wanted(ROBOTS want_robots)
@@ -198,8 +210,8 @@ endif()
 if(NOT want_robots)
   # left out with the robots
 elseif(BLUETOOTH_INCLUDE_DIR AND BLUETOOTH_LIBRARY)
-  target_compile_definitions(keepout PRIVATE KEEPOUT_HAVE_BLUETOOTH)
-  target_link_libraries(keepout PRIVATE ${BLUETOOTH_LIBRARY})
+  target_compile_definitions(keepout_robot PRIVATE KEEPOUT_HAVE_BLUETOOTH)
+  target_link_libraries(keepout_robot PRIVATE ${BLUETOOTH_LIBRARY})
 else()
   message(STATUS "BlueZ not found: RFCOMM sockets are not built (apt-get install libbluetooth-dev)")
 endif()
@@ -223,7 +235,7 @@ protobuf_generate(TARGET keepout_ssl LANGUAGE cpp PROTOS ${KEEPOUT_PROTOS} APPEN
 target_include_directories(keepout_ssl PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
                                               $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
 target_include_directories(keepout_ssl SYSTEM PRIVATE ${CMAKE_BINARY_DIR}/proto)
-target_link_libraries(keepout_ssl PUBLIC keepout PRIVATE protobuf::libprotobuf fmt::fmt nlohmann_json::nlohmann_json)
+target_link_libraries(keepout_ssl PUBLIC keepout nlohmann_json::nlohmann_json PRIVATE protobuf::libprotobuf fmt::fmt)
 keepout_fuzz_coverage(keepout_ssl)
 endif()
 
@@ -240,7 +252,7 @@ if(KEEPOUT_TSAN)
   add_executable(keepout_tsan_tests src/experiment/experiment_test.cc src/robot/robot_test.cc src/game/env_test.cc
                                    src/ssl/ssl_test.cc src/test_main.cc)
   target_include_directories(keepout_tsan_tests PRIVATE src)
-  target_link_libraries(keepout_tsan_tests PRIVATE keepout keepout_ssl fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
+  target_link_libraries(keepout_tsan_tests PRIVATE keepout keepout_robot keepout_ssl fmt::fmt nlohmann_json::nlohmann_json SQLite::SQLite3
                         GTest::gmock GTest::gtest)
   target_compile_definitions(keepout_tsan_tests PRIVATE KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   keepout_pch(keepout_tsan_tests <gtest/gtest.h> <gmock/gmock.h>)
@@ -265,13 +277,14 @@ if(KEEPOUT_FUZZ)
   # the line readers they fuzz, compiled once for the three
   add_library(fuzz_lines_cli OBJECT src/cli/tiles.cc src/cli/nxt.cc src/cli/json_lines.cc src/cli/run_app.cc)
   target_include_directories(fuzz_lines_cli PRIVATE src/cli src)
-  target_link_libraries(fuzz_lines_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_link_libraries(fuzz_lines_cli PRIVATE keepout keepout_robot CLI11::CLI11 nlohmann_json::nlohmann_json)
   keepout_fuzz_coverage(fuzz_lines_cli)
   foreach(target tiles nxt_encode nxt_decode)
     add_executable(fuzz_${target} fuzz/fuzz_lines.cc $<TARGET_OBJECTS:fuzz_lines_cli>)
     target_compile_definitions(fuzz_${target} PRIVATE KEEPOUT_FUZZ_LINES=${lines_${target}})
     target_include_directories(fuzz_${target} PRIVATE src/cli src)
-    target_link_libraries(fuzz_${target} PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json -fsanitize=fuzzer)
+    target_link_libraries(fuzz_${target} PRIVATE keepout keepout_robot CLI11::CLI11 nlohmann_json::nlohmann_json
+                          -fsanitize=fuzzer)
     keepout_fuzz_coverage(fuzz_${target})
   endforeach()
   add_executable(fuzz_ssl fuzz/fuzz_ssl.cc)
@@ -283,7 +296,7 @@ if(KEEPOUT_FUZZ)
   keepout_fuzz_coverage(fuzz_vision)
 endif()
 
-add_executable(keepout_cli src/cli/main.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
+add_executable(keepout_cli src/cli/main.cc src/cli/config.cc src/cli/play.cc src/cli/train.cc src/cli/tiles.cc
   src/cli/matrix.cc src/cli/experiment.cc src/cli/slurm.cc src/cli/status.cc src/cli/results.cc src/cli/challenge.cc src/cli/oracle.cc src/cli/render.cc
   src/cli/view.cc src/cli/bench.cc src/cli/nxt.cc src/cli/ssl.cc src/cli/json_lines.cc src/cli/robot_tool.cc src/cli/run_app.cc src/cli/completion.cc src/cli/fit.cc
   ${CMAKE_BINARY_DIR}/plot_script.cc)
@@ -310,12 +323,13 @@ if(KEEPOUT_BUILD_SSL)
   target_compile_definitions(keepout_cli PRIVATE KEEPOUT_HAVE_SSL)
   target_link_libraries(keepout_cli PRIVATE keepout_ssl)
 endif()
-target_link_libraries(keepout_cli PRIVATE keepout CLI11::CLI11 nlohmann_json::nlohmann_json SQLite::SQLite3)
+target_link_libraries(keepout_cli PRIVATE keepout keepout_render keepout_robot CLI11::CLI11 nlohmann_json::nlohmann_json
+                      SQLite::SQLite3)
 keepout_pch(keepout_cli <CLI/CLI.hpp>)
 keepout_sanitized_front_end(keepout_cli)
 # the command line's files compiled a few to a unit: each instantiates and
 # optimises much the same CLI11, json and fmt code, once a unit instead of once a file
-set_target_properties(keepout_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 5)
+keepout_unity(keepout_cli 5)
 set_source_files_properties(${CMAKE_BINARY_DIR}/plot_script.cc PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 # the Image Processing Module (overhead camera tracking) is optional: OpenCV
@@ -344,7 +358,7 @@ if(KEEPOUT_BUILD_ROBOTS)
   if(OpenCV_VERSION VERSION_GREATER_EQUAL 4.7)
     list(APPEND keepout_aruco opencv_objdetect)
   endif()
-  target_link_libraries(keepout_vision PUBLIC keepout keepout_ssl opencv_core opencv_imgproc ${keepout_aruco}
+  target_link_libraries(keepout_vision PUBLIC keepout keepout_robot keepout_ssl opencv_core opencv_imgproc ${keepout_aruco}
                         PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
   add_library(keepout_capture src/vision/capture.cc)
   target_include_directories(keepout_capture PRIVATE src)
@@ -358,7 +372,7 @@ if(KEEPOUT_BUILD_ROBOTS)
                         nlohmann_json::nlohmann_json fmt::fmt)
   keepout_pch(keepout_robot_cli <CLI/CLI.hpp>)
   keepout_sanitized_front_end(keepout_robot_cli)
-  set_target_properties(keepout_robot_cli PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 4)
+  keepout_unity(keepout_robot_cli 4)
   set(KEEPOUT_HAVE_OPENCV ON)
 endif()
 
@@ -407,14 +421,15 @@ add_executable(keepout_tests
   src/test_main.cc  # GoogleTest's main with a temporary folder a process (TEST_TMPDIR)
 )
 target_include_directories(keepout_tests PRIVATE src)
-target_link_libraries(keepout_tests PRIVATE keepout keepout_ssl nlohmann_json::nlohmann_json GTest::gmock GTest::gtest)
+target_link_libraries(keepout_tests PRIVATE keepout keepout_render keepout_robot keepout_ssl nlohmann_json::nlohmann_json
+                      GTest::gmock GTest::gtest)
 target_compile_definitions(keepout_tests PRIVATE
   KEEPOUT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   KEEPOUT_CLI="$<TARGET_FILE:keepout_cli>")
 target_link_libraries(keepout_tests PRIVATE fmt::fmt SQLite::SQLite3 PNG::PNG ZLIB::ZLIB)
 keepout_pch(keepout_tests <gtest/gtest.h> <gmock/gmock.h>)
 keepout_test_files(keepout_tests)
-set_target_properties(keepout_tests PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+keepout_unity(keepout_tests 8)
 if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()
@@ -469,10 +484,12 @@ endif()
 if(KEEPOUT_BUILD_PYTHON)
   # the module links the library into a shared object; without semantic
   # interposition the calls inside it stay direct and inlinable, as in the executables
-  set_target_properties(keepout PROPERTIES POSITION_INDEPENDENT_CODE ON)
-  target_compile_options(keepout PRIVATE -fno-semantic-interposition)
+  foreach(lib keepout keepout_render)
+    set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+    target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
+  endforeach()
   pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc python/vector_env.cc python/agents.cc)
-  target_link_libraries(keepout_python PRIVATE keepout)
+  target_link_libraries(keepout_python PRIVATE keepout keepout_render)
   set_target_properties(keepout_python PROPERTIES OUTPUT_NAME _keepout
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/keepout)
   # the package and its subpackages (keepout.deep)
@@ -534,7 +551,8 @@ endif()
 # --- installing (docs/INSTALL.md) ---------------------------------------------
 # cmake --install BUILD --prefix P: the public headers, the libraries, keepout
 # and keepout-robot, the configs and docs, a CMake package (find_package(keepout
-# CONFIG): keepout::keepout, keepout::ssl, keepout::vision) and a pkg-config
+# CONFIG): keepout::keepout, keepout::render, keepout::robot, keepout::ssl,
+# keepout::vision) and a pkg-config
 # file; the Python package under P/lib/python3/dist-packages (Debian's place
 # for the system's Python; KEEPOUT_INSTALL_PYTHONDIR). cpack makes a .deb and
 # a relocatable .tar.gz of the same.
@@ -542,17 +560,19 @@ set(KEEPOUT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/keepout)
 set(KEEPOUT_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "where cmake --install puts the Python package")
 set_target_properties(keepout PROPERTIES EXPORT_NAME keepout)
 set(keepout_headers_core agents checkpoint config deep env experiment features files game geom json_brief learn
-    learner match matrix names nxt observation plan render replay rig_fit robot runner session_log sim stats store
-    tiles)
+    learner match matrix names nxt nxt_json observation plan render replay rig_fit robot runner session_log sim
+    stats store tiles)
 list(TRANSFORM keepout_headers_core PREPEND include/keepout/)
 list(TRANSFORM keepout_headers_core APPEND .h)
 install(FILES ${keepout_headers_core} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
-install(TARGETS keepout EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+set_target_properties(keepout_render PROPERTIES EXPORT_NAME render)
+set_target_properties(keepout_robot PROPERTIES EXPORT_NAME robot)
+install(TARGETS keepout keepout_render keepout_robot EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        COMPONENT dev LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 set(KEEPOUT_PACKAGE_COMPONENTS "")
 if(KEEPOUT_BUILD_SSL)
   set_target_properties(keepout_ssl PROPERTIES EXPORT_NAME ssl)
-  install(FILES include/keepout/ssl.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
+  install(FILES include/keepout/ssl.h include/keepout/ssl_json.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
   install(TARGETS keepout_ssl EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
           LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
   list(APPEND KEEPOUT_PACKAGE_COMPONENTS ssl)

@@ -5,7 +5,7 @@
 #include <string_view>
 
 #include "keepout/ssl.h"
-#include "ssl/ssl_json.h"
+#include "keepout/ssl_json.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view datagram(reinterpret_cast<const char*>(data), size);

@@ -50,7 +50,6 @@ inline Vec2 polar(double length, double radians) {
 
 constexpr double kPi = std::numbers::pi;
 constexpr double deg_to_rad(double deg) { return deg * (kPi / 180.0); }
-constexpr double rad_to_deg(double rad) { return rad * (180.0 / kPi); }
 
 // angle wrapped to (-pi, pi]
 double wrap_angle(double radians);

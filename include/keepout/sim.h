@@ -165,7 +165,6 @@ inline constexpr Name<Outcome> kOutcomeNames[] = {{"running", Outcome::kRunning}
                                                   {"impeded", Outcome::kImpeded},
                                                   {"timeout", Outcome::kTimeout}};
 std::string_view to_string(Outcome outcome);
-inline bool defender_won(Outcome o) { return o == Outcome::kImpeded || o == Outcome::kTimeout; }
 
 struct Robot {
   Role role = Role::kAttacker;

@@ -187,7 +187,6 @@ class SimWorld {
   std::vector<Body> bodies() const;
   double time() const;
   long packets_received() const { return received_.load(); }
-  long frames_sent() const { return frames_.load(); }
 
  private:
   void serve();
@@ -203,7 +202,7 @@ class SimWorld {
   std::optional<Vec2> ball_;
   double t_ = 0.0;
   Rng rng_;  // keepout's own generator: the same draws on every standard library
-  std::atomic<long> received_{0}, frames_{0};
+  std::atomic<long> received_{0};
   std::atomic<bool> stop_{false};
   std::thread thread_;
 };

@@ -9,7 +9,7 @@
 #include "cli.h"
 #include "json_lines.h"
 #include "keepout/nxt.h"
-#include "robot/nxt_json.h"
+#include "keepout/nxt_json.h"
 
 namespace keepout::cli {
 

@@ -10,7 +10,7 @@
 #include "json_lines.h"
 #include "keepout/nxt.h"
 #ifdef KEEPOUT_HAVE_SSL
-#include "ssl/ssl_json.h"
+#include "keepout/ssl_json.h"
 #endif
 
 namespace keepout::cli {

@@ -13,7 +13,7 @@
 #include <toml++/toml.h>
 
 #include "keepout/experiment.h"
-#include "keys.h"
+#include "config/keys.h"
 
 namespace keepout {
 

@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "keepout/experiment.h"
-#include "experiment/keys.h"
+#include "config/keys.h"
 
 namespace keepout {
 namespace {

@@ -1,5 +1,5 @@
 // robots.toml: the session of keepout robot (docs/ROBOTS.md lists every key).
-// Read by the same machinery as the game config (src/experiment/keys.h): one
+// Read by the same machinery as the game config (src/config/keys.h): one
 // list of keys behind the file, --set, --dump and the checks' file:line:col.
 #include <cmath>
 #include <filesystem>
@@ -8,7 +8,7 @@
 #include <toml++/toml.h>
 
 #include "keepout/robot_loop.h"
-#include "experiment/keys.h"
+#include "config/keys.h"
 
 namespace keepout::robot {
 

@@ -1,4 +1,4 @@
-#include "robot/nxt_json.h"
+#include "keepout/nxt_json.h"
 
 #include "keepout/json_brief.h"
 

@@ -4,7 +4,7 @@
 
 #include <gtest/gtest.h>
 
-#include "robot/nxt_json.h"
+#include "keepout/nxt_json.h"
 
 namespace keepout::nxt {
 namespace {

@@ -203,7 +203,6 @@ void SimWorld::serve() {
       }
       if (!geometry.empty()) out_.send(vision_to_, geometry);
       out_.send(vision_to_, frame);
-      ++frames_;
       next[k] += period;
     }
   } catch (const std::exception& e) {  // a socket failed: the world stops, and its silence shows

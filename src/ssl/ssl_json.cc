@@ -1,4 +1,4 @@
-#include "ssl/ssl_json.h"
+#include "keepout/ssl_json.h"
 
 #include "keepout/json_brief.h"
 

@@ -13,7 +13,7 @@
 
 #include "keepout/nxt.h"
 #include "keepout/ssl.h"
-#include "ssl/ssl_json.h"
+#include "keepout/ssl_json.h"
 
 namespace keepout::ssl {
 namespace {
