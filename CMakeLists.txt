@@ -147,45 +147,39 @@ function(keepout_pch target)
   endif()
 endfunction()
 
-add_library(keepout
-  src/geom/geom.cc
-  src/sim/sim.cc
-  src/sim/car.cc
-  src/sim/plan.cc
-  src/game/actions.cc
-  src/game/features.cc
-  src/game/observation.cc
-  src/game/start.cc
-  src/game/env.cc
-  src/game/trial.cc
-  src/learn/agents.cc
-  src/learn/learners.cc
-  src/learn/gibbs.cc
-  src/learn/tiles.cc
-  src/learn/tiles_reference.cc
-  src/learn/features.cc
-  src/learn/deep.cc
-  src/learn/checkpoint_frame.cc
-  src/experiment/config.cc
-  src/experiment/stats.cc
-  src/experiment/replay.cc
-  src/experiment/files.cc
-  src/experiment/match.cc
-  src/experiment/runner.cc
-  src/experiment/oracle.cc
-  src/experiment/store.cc
-  src/experiment/store_merge.cc
-  src/experiment/session_log.cc
-  src/experiment/rig_fit.cc
-  src/matrix/matrix.cc
-)
-target_include_directories(keepout PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
-                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
-target_compile_features(keepout PUBLIC cxx_std_20)
-target_link_libraries(keepout PUBLIC fmt::fmt Threads::Threads
-                      PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 nlohmann_json::nlohmann_json)
-add_dependencies(keepout keepout_git_commit)
-keepout_fuzz_coverage(keepout)
+# The core: one static library a module, each declaring the modules below it
+# that it uses (docs/ARCHITECTURE.md's layers; a call upwards fails to link),
+# and keepout (keepout::keepout), all of them. keepout_module(NAME SOURCES...
+# USES modules... PRIVATE libraries...)
+set(KEEPOUT_CORE_MODULES geom sim game learn matrix experiment)
+function(keepout_module name)
+  cmake_parse_arguments(M "" "" "SOURCES;USES;PRIVATE" ${ARGN})
+  add_library(keepout_${name} ${M_SOURCES})
+  target_include_directories(keepout_${name} PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
+                                                    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
+  target_compile_features(keepout_${name} PUBLIC cxx_std_20)
+  list(TRANSFORM M_USES PREPEND keepout_)
+  target_link_libraries(keepout_${name} PUBLIC ${M_USES} fmt::fmt Threads::Threads PRIVATE ${M_PRIVATE})
+  set_target_properties(keepout_${name} PROPERTIES EXPORT_NAME ${name})
+  keepout_fuzz_coverage(keepout_${name})
+endfunction()
+keepout_module(geom SOURCES src/geom/geom.cc)
+keepout_module(sim SOURCES src/sim/sim.cc src/sim/car.cc src/sim/plan.cc USES geom)
+keepout_module(game SOURCES src/game/actions.cc src/game/features.cc src/game/observation.cc src/game/start.cc
+               src/game/env.cc src/game/trial.cc USES sim)
+keepout_module(learn SOURCES src/learn/agents.cc src/learn/learners.cc src/learn/gibbs.cc src/learn/tiles.cc
+               src/learn/tiles_reference.cc src/learn/features.cc src/learn/deep.cc src/learn/checkpoint_frame.cc
+               USES game PRIVATE ZLIB::ZLIB)
+keepout_module(matrix SOURCES src/matrix/matrix.cc USES learn)
+keepout_module(experiment SOURCES src/experiment/config.cc src/experiment/stats.cc src/experiment/replay.cc
+               src/experiment/files.cc src/experiment/match.cc src/experiment/runner.cc src/experiment/oracle.cc
+               src/experiment/store.cc src/experiment/store_merge.cc src/experiment/session_log.cc
+               src/experiment/rig_fit.cc src/experiment/env_pool.cc
+               USES learn PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 nlohmann_json::nlohmann_json)
+add_dependencies(keepout_experiment keepout_git_commit)
+target_include_directories(keepout_experiment PRIVATE ${CMAKE_BINARY_DIR}/generated)
+add_library(keepout INTERFACE)
+target_link_libraries(keepout INTERFACE keepout_experiment keepout_matrix)
 # the modules outside the core, each its own library over it (docs/ARCHITECTURE.md):
 # render (software drawing, PNG, FreeType) and robot (the NXT protocol, links and
 # bricks, the differential-drive controller, the simulated brick; BlueZ)
@@ -215,7 +209,6 @@ elseif(BLUETOOTH_INCLUDE_DIR AND BLUETOOTH_LIBRARY)
 else()
   message(STATUS "BlueZ not found: RFCOMM sockets are not built (apt-get install libbluetooth-dev)")
 endif()
-target_include_directories(keepout PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 # SSL-Vision in, grSim out (src/ssl, docs/ROBOTS.md): the protobuf messages
 # generated from proto/ (written from the public .proto files), UDP, and a
@@ -484,7 +477,8 @@ endif()
 if(KEEPOUT_BUILD_PYTHON)
   # the module links the library into a shared object; without semantic
   # interposition the calls inside it stay direct and inlinable, as in the executables
-  foreach(lib keepout keepout_render)
+  foreach(lib ${KEEPOUT_CORE_MODULES} render)
+    set(lib keepout_${lib})
     set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
     target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
   endforeach()
@@ -559,16 +553,18 @@ endif()
 set(KEEPOUT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/keepout)
 set(KEEPOUT_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "where cmake --install puts the Python package")
 set_target_properties(keepout PROPERTIES EXPORT_NAME keepout)
-set(keepout_headers_core agents checkpoint config deep env experiment features files game geom json_brief learn
-    learner match matrix names nxt nxt_json observation plan render replay rig_fit robot runner session_log sim
-    stats store tiles)
+set(keepout_headers_core agents checkpoint config deep env env_pool experiment features files game geom json_brief
+    learn learner match matrix names nxt nxt_json observation plan render replay rig_fit robot runner session_log
+    sim stats store tiles)
 list(TRANSFORM keepout_headers_core PREPEND include/keepout/)
 list(TRANSFORM keepout_headers_core APPEND .h)
 install(FILES ${keepout_headers_core} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
 set_target_properties(keepout_render PROPERTIES EXPORT_NAME render)
 set_target_properties(keepout_robot PROPERTIES EXPORT_NAME robot)
-install(TARGETS keepout keepout_render keepout_robot EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        COMPONENT dev LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+set(keepout_core_targets ${KEEPOUT_CORE_MODULES})
+list(TRANSFORM keepout_core_targets PREPEND keepout_)
+install(TARGETS keepout ${keepout_core_targets} keepout_render keepout_robot EXPORT keepoutTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 set(KEEPOUT_PACKAGE_COMPONENTS "")
 if(KEEPOUT_BUILD_SSL)
   set_target_properties(keepout_ssl PROPERTIES EXPORT_NAME ssl)

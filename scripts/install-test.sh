@@ -26,7 +26,7 @@ step() { echo "install-test: $*" >&2; }
 prefix=$work/prefix
 step "cmake --install $build --prefix $prefix"
 cmake --install "$build" --prefix "$prefix" >/dev/null
-for f in bin/keepout include/keepout/env.h include/keepout/match.h lib/libkeepout.a \
+for f in bin/keepout include/keepout/env.h include/keepout/match.h lib/libkeepout_experiment.a lib/libkeepout_geom.a \
          lib/cmake/keepout/keepoutConfig.cmake lib/cmake/keepout/keepoutConfigVersion.cmake \
          lib/cmake/keepout/keepoutTargets.cmake lib/pkgconfig/keepout.pc share/keepout/configs/table1.toml \
          share/doc/keepout/INSTALL.md share/doc/keepout/examples/cpp/CMakeLists.txt; do

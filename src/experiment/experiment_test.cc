@@ -12,6 +12,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "keepout/env_pool.h"
 #include "keepout/experiment.h"
 
 namespace keepout {
@@ -649,6 +650,35 @@ TEST(AgentRecipe, ACheckpointIsReadOnceAndMadeFromMemory) {
   const AgentRecipe wrong_role("ckpt:" + path.string(), Role::kDefender, cfg);
   std::filesystem::remove(path);
   EXPECT_THROW((void)wrong_role.make(1), std::runtime_error);
+}
+
+// EnvPool (the vector env's batched core): game e is the Env reset from
+// derive_seed(seed, e), stepped alike; an opponent is played for the caller
+TEST(EnvPool, GameEIsTheEnvOfItsSeedAndOpponentsArePlayed) {
+  const Config cfg = ConfigBuilder().build();
+  EnvPool pool(cfg, 3, ObservationType::kFeatures, 0, {"", "heuristic"}, false);
+  ASSERT_EQ(pool.width(), kNumFeatures);
+  std::vector<double> obs(3 * 2 * kNumFeatures), rewards(3 * 2);
+  bool terminated[3], truncated[3];
+  pool.reset(9, obs);
+  Env single(cfg.game);
+  Rng rng(derive_seed(derive_seed(9, 1), 0));
+  single.reset(rng);
+  auto heuristic = make_agent("heuristic", Role::kDefender, cfg.learn, cfg.game.actions.count,
+                              match_agent_seed(derive_seed(9, 1), Role::kDefender, 0));
+  std::vector<double> one(kNumFeatures);
+  for (int step = 0; step < 5 && !single.over(); ++step) {
+    write_observation(single, ObservationType::kFeatures, 0, one);
+    for (int j = 0; j < kNumFeatures; ++j) ASSERT_EQ(obs[2 * kNumFeatures + static_cast<std::size_t>(j)], one[static_cast<std::size_t>(j)]);
+    const std::vector<std::int32_t> actions = {3, 0, 3, 0, 3, 0};  // the defenders' entries are the opponent's
+    const Action d = Trial::decide(*heuristic, single, 1, step == 0);
+    single.step({Action::discrete(3), d});
+    pool.step(actions, obs, rewards, terminated, truncated);
+    ASSERT_EQ(rewards[2], single.reward(0));
+  }
+  const std::vector<std::int32_t> bad = {7, 0, 0, 0, 0, 0};
+  EXPECT_THROW(pool.step(bad, obs, rewards, terminated, truncated), std::invalid_argument);  // 7 of 7 actions
+  EXPECT_THROW(EnvPool(cfg, 2, ObservationType::kFeatures, 0, {"", "grawolf"}, false), std::invalid_argument);
 }
 
 }  // namespace
