@@ -337,8 +337,7 @@ else()
     "OpenCV with ArUco not found: keepout track, robot and transfer say how to get it (apt-get install libopencv-dev libopencv-contrib-dev)")
 endif()
 if(KEEPOUT_BUILD_ROBOTS)
-  add_library(keepout_vision src/vision/aruco.cc src/vision/tracking.cc src/vision/camera.cc
-              src/robot/camera_rig.cc src/robot/ssl_rig.cc src/robot/session.cc src/robot/loop_config.cc)
+  add_library(keepout_vision src/vision/aruco.cc src/vision/tracking.cc src/vision/camera.cc)
   target_include_directories(keepout_vision PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/include>
                                                    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> PRIVATE src)
   target_include_directories(keepout_vision SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
@@ -351,8 +350,15 @@ if(KEEPOUT_BUILD_ROBOTS)
   if(OpenCV_VERSION VERSION_GREATER_EQUAL 4.7)
     list(APPEND keepout_aruco opencv_objdetect)
   endif()
-  target_link_libraries(keepout_vision PUBLIC keepout keepout_robot keepout_ssl opencv_core opencv_imgproc ${keepout_aruco}
+  target_link_libraries(keepout_vision PUBLIC keepout opencv_core opencv_imgproc ${keepout_aruco}
                         PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+  # the robot loop (src/loop/: the session, the camera and SSL rigs, robots.toml)
+  # over vision, the NXT robots and SSL
+  add_library(keepout_loop src/loop/camera_rig.cc src/loop/ssl_rig.cc src/loop/session.cc src/loop/loop_config.cc)
+  target_include_directories(keepout_loop PRIVATE src)
+  target_link_libraries(keepout_loop PUBLIC keepout_vision keepout_robot keepout_ssl
+                        PRIVATE fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+  set_target_properties(keepout_loop PROPERTIES EXPORT_NAME loop)
   add_library(keepout_capture src/vision/capture.cc)
   target_include_directories(keepout_capture PRIVATE src)
   target_link_libraries(keepout_capture PUBLIC keepout_vision opencv_videoio opencv_imgcodecs PRIVATE fmt::fmt)
@@ -361,7 +367,7 @@ if(KEEPOUT_BUILD_ROBOTS)
   add_executable(keepout_robot_cli src/cli/robot_main.cc src/cli/robot.cc src/cli/run_app.cc src/cli/completion.cc)
   set_target_properties(keepout_robot_cli PROPERTIES OUTPUT_NAME keepout-robot)
   target_include_directories(keepout_robot_cli PRIVATE src/cli src)
-  target_link_libraries(keepout_robot_cli PRIVATE keepout_capture opencv_highgui opencv_imgcodecs CLI11::CLI11
+  target_link_libraries(keepout_robot_cli PRIVATE keepout_loop keepout_capture opencv_highgui opencv_imgcodecs CLI11::CLI11
                         nlohmann_json::nlohmann_json fmt::fmt)
   keepout_pch(keepout_robot_cli <CLI/CLI.hpp>)
   keepout_sanitized_front_end(keepout_robot_cli)
@@ -427,9 +433,9 @@ if(KEEPOUT_HAVE_SDL2)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_SDL2)
 endif()
 if(KEEPOUT_HAVE_OPENCV)
-  target_sources(keepout_tests PRIVATE src/vision/vision_test.cc src/robot/loop_test.cc src/robot/loop_config_test.cc)
+  target_sources(keepout_tests PRIVATE src/vision/vision_test.cc src/loop/loop_test.cc src/loop/loop_config_test.cc)
   target_compile_definitions(keepout_tests PRIVATE KEEPOUT_HAVE_OPENCV)
-  target_link_libraries(keepout_tests PRIVATE keepout_vision)
+  target_link_libraries(keepout_tests PRIVATE keepout_loop)
   add_dependencies(keepout_tests keepout_robot_cli)
 endif()
 add_dependencies(keepout_tests keepout_cli)
@@ -546,7 +552,7 @@ endif()
 # cmake --install BUILD --prefix P: the public headers, the libraries, keepout
 # and keepout-robot, the configs and docs, a CMake package (find_package(keepout
 # CONFIG): keepout::keepout, keepout::render, keepout::robot, keepout::ssl,
-# keepout::vision) and a pkg-config
+# keepout::vision, keepout::loop) and a pkg-config
 # file; the Python package under P/lib/python3/dist-packages (Debian's place
 # for the system's Python; KEEPOUT_INSTALL_PYTHONDIR). cpack makes a .deb and
 # a relocatable .tar.gz of the same.
@@ -577,7 +583,8 @@ if(KEEPOUT_BUILD_ROBOTS)
   set_target_properties(keepout_vision PROPERTIES EXPORT_NAME vision)
   install(FILES include/keepout/vision.h include/keepout/robot_loop.h
           DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/keepout COMPONENT dev)
-  install(TARGETS keepout_vision EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
+  install(TARGETS keepout_vision keepout_loop EXPORT keepoutTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+          COMPONENT dev
           LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
   install(TARGETS keepout_robot_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
   list(APPEND KEEPOUT_PACKAGE_COMPONENTS robots)

@@ -68,8 +68,8 @@ cat > "$work/components/CMakeLists.txt" <<'EOF'
 cmake_minimum_required(VERSION 3.25)
 project(components LANGUAGES CXX)
 find_package(keepout CONFIG REQUIRED COMPONENTS ssl robots)
-get_target_property(deps keepout::vision INTERFACE_LINK_LIBRARIES)
-message(STATUS "keepout::vision links: ${deps}")
+get_target_property(deps keepout::loop INTERFACE_LINK_LIBRARIES)
+message(STATUS "keepout::loop links: ${deps}")
 EOF
 if [ "$headless" -eq 1 ]; then
   if cmake -S "$work/components" -B "$work/components/build" -DCMAKE_PREFIX_PATH="$prefix" >"$work/c.log" 2>&1; then
@@ -81,7 +81,7 @@ if [ "$headless" -eq 1 ]; then
 else
   cmake -S "$work/components" -B "$work/components/build" -DCMAKE_PREFIX_PATH="$prefix" >"$work/c.log" 2>&1 \
     || { cat "$work/c.log" >&2; fail "find_package(keepout COMPONENTS ssl robots)"; }
-  step "find_package(keepout COMPONENTS ssl robots): found, with keepout::ssl and keepout::vision"
+  step "find_package(keepout COMPONENTS ssl robots): found, with keepout::ssl, keepout::vision and keepout::loop"
   [ -x "$prefix/bin/keepout-robot" ] || fail "the install has no keepout-robot"
   "$prefix/bin/keepout" track --help >/dev/null || fail "the installed keepout cannot run keepout-robot (track --help)"
   if [ -f "$build/python/keepout/_version.py" ]; then

@@ -5,7 +5,7 @@
 // plain structs in keepout's units (mm, mm/s, rad; the wire's m and degrees
 // are converted inside), UDP sockets (unicast and multicast), and a simulated
 // SSL world that stands in for grSim in tests. The robot loop's SSL rig is in
-// src/robot/ssl_rig.cc; docs/ROBOTS.md.
+// src/loop/ssl_rig.cc; docs/ROBOTS.md.
 #pragma once
 
 #include <array>

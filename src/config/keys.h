@@ -1,7 +1,7 @@
 // The machinery behind keepout's config files: a list of keys, each a dotted
 // path, a line of documentation and the field it sets, walked by every reader
 // (TOML files, --set, --dump, the checks' error locations). The game config
-// (config.cc) and the robot loop's robots.toml (src/robot/loop_config.cc) are
+// (config.cc) and the robot loop's robots.toml (src/loop/loop_config.cc) are
 // two lists of keys over this one machinery. Internal to keepout: a key list
 // is a callable visit(root, f) that calls f(Key, field) for every key.
 //

@@ -14,7 +14,7 @@
 
 #include "keepout/learn.h"
 #include "keepout/session_log.h"
-#include "robot/rig.h"
+#include "loop/rig.h"
 
 namespace keepout::robot {
 

@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "keepout/stats.h"
-#include "robot/loop_test_util.h"
+#include "loop/loop_test_util.h"
 
 namespace keepout::robot {
 namespace {

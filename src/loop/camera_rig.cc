@@ -8,7 +8,7 @@
 
 #include <fmt/format.h>
 
-#include "robot/rig.h"
+#include "loop/rig.h"
 
 namespace keepout::robot {
 
