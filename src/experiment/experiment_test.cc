@@ -629,6 +629,16 @@ TEST(FrozenPlay, NothingLearnsWhileItPlaysAndEveryAgentIsPutBack) {
   EXPECT_TRUE(m.agents[0]->frozen());
   Match still(cfg, std::vector<std::string>{"random", "heuristic", "still"}, 3);
   EXPECT_FALSE(FrozenPlay(still.agents).learners());
+  // team-mates that share one learner (share-policy): learning again afterwards, both
+  b.set("cooperation.attacker=\"share-policy\"");
+  const Config shared = b.build();
+  Match team(shared, std::vector<std::string>{"grawolf", "grawolf", "random"}, 3, true);
+  (void)evaluate_frozen(team, EvalPolicy::kGreedy, 3);
+  EXPECT_FALSE(team.agents[0]->frozen());
+  EXPECT_FALSE(team.agents[1]->frozen()) << "the shared learner left frozen";
+  const std::vector<double> w0 = weights_of(*team.agents[0]);
+  for (int i = 0; i < 5; ++i) team.run();
+  EXPECT_FALSE(weights_of(*team.agents[0]) == w0) << "the shared learner does not learn after an evaluation";
 }
 
 // a vector env's opponents: a checkpoint read once, then made from memory at

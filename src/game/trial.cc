@@ -97,11 +97,11 @@ double team_return(const TrialResult& r, Role role, int attackers) {
 // --- frozen play ---------------------------------------------------------------
 
 FrozenPlay::FrozenPlay(std::span<Agent* const> agents) {
+  // every state read before any is changed: team-mates that share a learner
+  // (cooperation.* share-policy) would otherwise see it frozen by the first
   was_.reserve(agents.size());
-  for (Agent* a : agents) {
-    was_.push_back({a, a->frozen(), a->evaluation()});
-    learners_ |= a->set_frozen(true);
-  }
+  for (Agent* a : agents) was_.push_back({a, a->frozen(), a->evaluation()});
+  for (Agent* a : agents) learners_ |= a->set_frozen(true);
 }
 
 FrozenPlay::FrozenPlay(std::span<Agent* const> agents, EvalPolicy policy) : FrozenPlay(agents) { set_policy(policy); }
@@ -111,9 +111,9 @@ void FrozenPlay::set_policy(EvalPolicy policy) {
 }
 
 FrozenPlay::~FrozenPlay() {
-  for (const Was& w : was_) {
-    w.agent->set_frozen(w.frozen);
-    w.agent->set_evaluation(w.evaluation);
+  for (auto w = was_.rbegin(); w != was_.rend(); ++w) {
+    w->agent->set_frozen(w->frozen);
+    w->agent->set_evaluation(w->evaluation);
   }
 }
 
