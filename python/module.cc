@@ -191,19 +191,9 @@ PYBIND11_MODULE(_keepout, m) {
         "the features of a robot of `role`, with a team-mate's four or without: {names, low, high, scale}");
   // the session record (session_log.h): a robot session's log read back as keepout fit reads it
   m.def("read_session_log", [](const std::string& path) {
-          std::ifstream in(path, std::ios::binary);
-          if (!in) throw std::runtime_error(fmt::format("{}: cannot open the log", path));
           py::list out;
-          std::string line;
           auto point = [](Vec2 v) { return py::make_tuple(v.x, v.y); };
-          for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("{}:{}", path, n)); ++n) {
-            if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-            SessionLine l;
-            try {
-              l = decode_session_line(line);
-            } catch (const std::invalid_argument& e) {
-              throw std::invalid_argument(fmt::format("{}:{}: {}", path, n, e.what()));
-            }
+          for (const SessionLine& l : read_session_log(path)) {
             py::dict d;
             d["event"] = l.event;
             if (l.kind == SessionLine::Kind::kDecision) {
@@ -226,7 +216,7 @@ PYBIND11_MODULE(_keepout, m) {
                 robots.append(rd);
               }
               d["robots"] = robots;
-            } else if (l.kind == SessionLine::Kind::kTrial) {
+            } else {
               d["trial"] = l.trial.trial;
               if (!l.trial.aborted.empty()) {
                 d["aborted"] = l.trial.aborted;
@@ -235,8 +225,6 @@ PYBIND11_MODULE(_keepout, m) {
                 d["duration_s"] = l.trial.duration_s;
                 d["decisions"] = l.trial.decisions;
               }
-            } else {
-              continue;  // other events: calibration, refused input
             }
             out.append(d);
           }

@@ -40,7 +40,6 @@ class AgentRecipe {
  public:
   AgentRecipe(std::string spec, Role role, const Config& cfg, bool learning = false);
   std::unique_ptr<Agent> make(std::uint64_t seed) const;
-  const std::string& spec() const { return spec_; }
 
  private:
   std::string spec_;

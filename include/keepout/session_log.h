@@ -53,6 +53,7 @@ struct TrialRecord {
 struct SessionLine {
   enum class Kind : std::uint8_t { kDecision, kTrial, kOther };
   Kind kind = Kind::kOther;
+  int line = 0;  // its line in the file, from 1 (read_session_log)
   std::string event;
   DecisionRecord decision;
   TrialRecord trial;
@@ -66,5 +67,9 @@ std::string encode_trial(const TrialRecord& t);
 // what was expected (not JSON, nested too deep, a missing role, a point that
 // is not two finite numbers)
 SessionLine decode_session_line(std::string_view line);
+// every decision and trial line of a log file, in order (blank lines and
+// other events passed over); a malformed line throws ConfigError naming the
+// file and the line, a file that cannot be read std::runtime_error
+std::vector<SessionLine> read_session_log(const std::string& path);
 
 }  // namespace keepout

@@ -3,14 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <map>
 #include <stdexcept>
 
 #include <fmt/format.h>
 
 #include "keepout/config.h"
-#include "keepout/files.h"
 #include "keepout/learn.h"
 
 namespace keepout {
@@ -56,17 +54,13 @@ SessionTracks read_session_tracks(const std::vector<std::string>& paths) {
   SessionTracks out;
   std::vector<double> gaps;
   for (const std::string& path : paths) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(fmt::format("{}: cannot open the log", path));
     TrackBuilder b(out, gaps);
-    std::string line;
-    for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("{}:{}", path, n)); ++n) {
-      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    for (const SessionLine& l : read_session_log(path)) {
+      if (l.kind != SessionLine::Kind::kDecision) continue;
       try {
-        const SessionLine l = decode_session_line(line);
-        if (l.kind == SessionLine::Kind::kDecision) b.add(l.decision);
+        b.add(l.decision);
       } catch (const std::invalid_argument& e) {
-        throw ConfigError(fmt::format("{}:{}: {}", path, n, e.what()));
+        throw ConfigError(fmt::format("{}:{}: {}", path, l.line, e.what()));
       }
     }
   }

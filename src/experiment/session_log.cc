@@ -2,11 +2,14 @@
 #include "keepout/session_log.h"
 
 #include <cmath>
+#include <fstream>
 #include <stdexcept>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "keepout/config.h"
+#include "keepout/files.h"
 #include "keepout/names.h"
 #include "keepout/sim.h"
 
@@ -143,6 +146,24 @@ SessionLine decode_session_line(std::string_view text) {
       if (!j.contains("decisions") || !j["decisions"].is_number_integer())
         throw std::invalid_argument("decisions: expected an integer");
       t.decisions = j["decisions"].get<std::int64_t>();
+    }
+  }
+  return out;
+}
+
+std::vector<SessionLine> read_session_log(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(fmt::format("{}: cannot open the log", path));
+  std::vector<SessionLine> out;
+  std::string line;
+  for (int n = 1; read_bounded_line(in, line, kMaxLineBytes, fmt::format("{}:{}", path, n)); ++n) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      SessionLine l = decode_session_line(line);
+      l.line = n;
+      if (l.kind != SessionLine::Kind::kOther) out.push_back(std::move(l));
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(fmt::format("{}:{}: {}", path, n, e.what()));
     }
   }
   return out;
