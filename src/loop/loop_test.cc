@@ -12,6 +12,7 @@
 
 #include "keepout/stats.h"
 #include "loop/loop_test_util.h"
+#include "loop/rig.h"
 
 namespace keepout::robot {
 namespace {
@@ -140,6 +141,35 @@ TEST(RobotLoop, SslSessionOnTheSimulatedWorldBothLearning) {
               r.attacker_wins, r.defender_wins, decisions, r.telegrams, r.frame_rate, r.tracking_rmse_mm, r.latency_ms);
   std::filesystem::remove(log);
   std::filesystem::remove_all(dir);
+}
+
+// ssl.others = "remove" moves every robot but the session's: after each
+// replacement the session's robots stand at their starts (a packet that also
+// parked ids 0..10 of both teams once put them in the parked row below the
+// arena, and every reset drove them back from there)
+TEST(RobotLoop, RemovingTheOtherRobotsLeavesTheSessionsAtTheirStarts) {
+  SessionConfig cfg = read_session(std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml",
+                                   {"ssl_sim.time_scale=8", "ssl.others=\"remove\""});
+  validate_session(cfg);
+  cfg.game = session_game(cfg);
+  const std::unique_ptr<Rig> rig = make_rig(cfg);
+  double t = 0;
+  (void)rig->calibrate(t);
+  const std::vector<Role> roles = {Role::kAttacker, Role::kDefender};
+  for (const std::vector<Vec2>& at : {std::vector<Vec2>{{300, 400}, {1500, 1200}},
+                                      std::vector<Vec2>{{2200, 300}, {900, 1700}}}) {
+    const World start = make_world(cfg.game.game.sim, roles, at);
+    rig->place(start, false);
+    const double placed = t;
+    // 1.5 session seconds of frames: a track starts again from the first detection at its new place, or after 1 s from any
+    while (t - placed < 1.5) ASSERT_TRUE(rig->next(t));
+    for (std::size_t i = 0; i < roles.size(); ++i) {
+      const vision::TrackState& s = rig->tracks()[i];
+      ASSERT_TRUE(s.usable()) << i;
+      EXPECT_LT(distance(s.pos, at[i]), 30.0) << "robot " << i << " at (" << s.pos.x << ", " << s.pos.y
+                                              << "), placed at (" << at[i].x << ", " << at[i].y << ")";
+    }
+  }
 }
 
 // What is learned in the simulator keeps working on the robots: a GraWoLF

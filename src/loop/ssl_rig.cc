@@ -1,5 +1,6 @@
 // keepout robot's RoboCup SSL rig: SSL-Vision detections in, grSim_Packet
 // commands out, on grSim, real robots or keepout's simulated SSL world
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -142,20 +143,17 @@ class SslRig final : public Rig {
     if (cfg_.ssl.world == SslWorld::kReal || drive_there) return;
     const SimConfig& sim = cfg_.game.game.sim;
     ssl::GrSimPacket p;
-    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
-      const Vec2 to_t = sim.target() - start.robots[i].pos;
-      p.placements.push_back({cfg_.robots[i].team, cfg_.robots[i].id, start.robots[i].pos + origin_,
-                              std::atan2(to_t.y, to_t.x)});
-    }
-    p.ball = sim.target() + origin_;
     if (cfg_.ssl.others == OtherRobots::kRemove) {
       // the robots that are not the session's, in two rows below the arena:
       // at the start every id grSim may start with (0..10 of each team: 11 a
       // team in current grSim, 8 in older ones), and at every reset each
-      // other robot seen since (any id 0..15)
+      // other robot seen since (any id 0..15). Never a session robot, and
+      // before the session's placements: grSim applies a packet's placements
+      // in order, so nothing here can move a session robot away from its start
       if (!removed_)
         for (const ssl::Team team : {ssl::Team::kYellow, ssl::Team::kBlue})
-          for (int id = 0; id < kGrSimRobots; ++id) others_.insert({static_cast<int>(team), id});
+          for (int id = 0; id < kGrSimRobots; ++id)
+            if (!ours(team, id)) others_.insert({static_cast<int>(team), id});
       for (const auto& [team, id] : others_) {
         const int k = team * 16 + id;  // a place of its own, the same each time
         const double x = sim.arena_width_mm / 2 + (k % 16 - 7.5) * 2.5 * sim.robot_radius_mm;
@@ -164,6 +162,12 @@ class SslRig final : public Rig {
       }
       removed_ = true;
     }
+    for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
+      const Vec2 to_t = sim.target() - start.robots[i].pos;
+      p.placements.push_back({cfg_.robots[i].team, cfg_.robots[i].id, start.robots[i].pos + origin_,
+                              std::atan2(to_t.y, to_t.x)});
+    }
+    p.ball = sim.target() + origin_;
     send(ssl::serialize(p));
     // the robots jump: their filters start again from the first detection at
     // the new place (packets already on their way show the old one)
@@ -213,15 +217,19 @@ class SslRig final : public Rig {
     return ok(f.length, 1.0) && ok(f.width, 1.0) && ok(f.boundary, 0.0);
   }
 
+  // whether (team, id) is one of the session's robots
+  bool ours(ssl::Team team, int id) const {
+    return std::any_of(cfg_.robots.begin(), cfg_.robots.end(),
+                       [&](const RobotSpec& r) { return r.team == team && r.id == id; });
+  }
+
   // every session robot: this camera's detection of it (the most confident),
   // or a prediction; in the arena's frame
   void track(const ssl::DetectionFrame& f) {
     if (cfg_.ssl.others == OtherRobots::kRemove)
-      for (const ssl::RobotSeen& seen : f.robots) {
-        bool ours = false;
-        for (const RobotSpec& r : cfg_.robots) ours |= r.team == seen.team && r.id == seen.id;
-        if (!ours && seen.id >= 0 && seen.id < 16) others_.insert({static_cast<int>(seen.team), seen.id});
-      }
+      for (const ssl::RobotSeen& seen : f.robots)
+        if (!ours(seen.team, seen.id) && seen.id >= 0 && seen.id < 16)
+          others_.insert({static_cast<int>(seen.team), seen.id});
     for (std::size_t i = 0; i < cfg_.robots.size(); ++i) {
       const RobotSpec& r = cfg_.robots[i];
       const ssl::RobotSeen* best = nullptr;
