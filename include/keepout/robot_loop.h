@@ -173,6 +173,11 @@ struct SessionResult {
   // finite, out of its camera's order or far from the session clock; a robot
   // not finite), robots left out (off the field), and clock resyncs
   long vision_refused_frames = 0, vision_left_out_robots = 0, vision_resyncs = 0;
+  // what the session could not do that it was asked to (write its log, save
+  // its learners' checkpoints), with the system's reason; empty when it did
+  // all. A log that cannot be written ends the session at once (the motors
+  // stopped), keeping the trials played (in `trials`, and in the checkpoints)
+  std::string failure;
 };
 
 // runs the session; `stop` set (by a signal) ends it at the next frame with

@@ -186,12 +186,12 @@ TEST(Cli, TransferComparesTheRigWithTheSimulatorAndFitReadsItsLog) {
 // session log shows the first decision (so the session is under way, its
 // signal handler set, whatever the machine's load): by the event, not after a
 // sleep. The wait is bounded (300 s) only against a hang
-Result robot_interrupted(const std::string& args, const std::string& log_name) {
+Result robot_interrupted(const std::string& args, const std::string& log_name, const char* signal = "INT") {
   const fs::path log = temp(log_name);
   fs::remove(log);
   const Result r = keepout(fmt::format(
       "robot {} --log {} & p=$!; i=0; until grep -q '\"event\":\"decision\"' {} 2>/dev/null || [ $i -ge 3000 ]; "
-      "do sleep 0.1; i=$((i+1)); done; kill -INT $p; wait $p", args, log.string(), log.string()));
+      "do sleep 0.1; i=$((i+1)); done; kill -{} $p; wait $p", args, log.string(), log.string(), signal));
   fs::remove(log);
   return r;
 }
@@ -199,8 +199,9 @@ Result robot_interrupted(const std::string& args, const std::string& log_name) {
 TEST(Cli, RobotStopsEveryMotorOnASignal) {
   const Result r = robot_interrupted(
       "--config " + std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_sim.toml --trials 1000", "signal_nxt.jsonl");
-  EXPECT_EQ(r.code, 0) << r.out;
-  EXPECT_THAT(r.out, HasSubstr("stopped by a signal: every motor was stopped"));
+  EXPECT_EQ(r.code, 130) << r.out;  // not 0: the session did not play what it was asked
+  EXPECT_THAT(r.out, HasSubstr("stopped by SIGINT after"));
+  EXPECT_THAT(r.out, HasSubstr("of 1000 trials: every motor was stopped"));
 }
 
 // the SSL back end: the simulated world, SIGINT, zero velocity to every robot
@@ -211,9 +212,32 @@ TEST(Cli, SslRobotSessionRunsAndStopsOnASignal) {
   EXPECT_THAT(r.out, HasSubstr("of 3 finished trials"));
   EXPECT_THAT(r.out, HasSubstr("grSim packets sent"));
   EXPECT_THAT(r.out, HasSubstr("on the simulated world: tracking error"));
-  const Result s = robot_interrupted("--config " + ssl + " --trials 100000", "signal_ssl.jsonl");
-  EXPECT_EQ(s.code, 0) << s.out;
-  EXPECT_THAT(s.out, HasSubstr("stopped by a signal: every motor was stopped"));
+  const Result s = robot_interrupted("--config " + ssl + " --trials 100000", "signal_ssl.jsonl", "TERM");
+  EXPECT_EQ(s.code, 143) << s.out;
+  EXPECT_THAT(s.out, HasSubstr("stopped by SIGTERM after"));
+  EXPECT_THAT(s.out, HasSubstr("every motor was stopped"));
+}
+
+// a log that cannot be written (a full disk: /dev/full) ends the session with
+// the reason and a status that is not 0; it used to exit 0 with an empty log
+TEST(Cli, ARobotSessionThatCannotWriteItsLogFails) {
+  const std::string ssl = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  const Result r = keepout("robot --config " + ssl + " --set ssl_sim.time_scale=8 --log /dev/full");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("/dev/full: cannot write the log: No space left on device"));
+  EXPECT_THAT(r.out, HasSubstr("every motor was stopped"));
+}
+
+// --show with no display says so (exit 2) before anything moves; OpenCV's
+// window used to abort inside Qt (exit 134)
+TEST(Cli, ShowWithoutADisplaySaysSo) {
+  const std::string ssl = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
+  for (const std::string command : {"robot --config " + ssl + " --show", std::string("track --source 0 --show")}) {
+    const Result r = keepout_cli_test::run("env -u DISPLAY -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM " + std::string(KEEPOUT_CLI) + " " +
+                         command + " 2>&1");
+    EXPECT_EQ(r.code, 2) << command << ": " << r.out;
+    EXPECT_THAT(r.out, HasSubstr("--show: no display to show the window on")) << command;
+  }
 }
 
 }  // namespace

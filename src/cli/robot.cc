@@ -5,6 +5,7 @@
 #include <cmath>
 #include <optional>
 #include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -27,7 +28,30 @@ namespace keepout::cli {
 namespace {
 
 std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int) { g_stop = true; }
+std::atomic<int> g_signal{0};  // the signal that set g_stop (0: the window's q)
+extern "C" void on_signal(int sig) {
+  g_signal = sig;
+  g_stop = true;
+}
+
+// the exit status of a session stopped early: 128 + the signal, as a shell
+// reports a process a signal ended (130 SIGINT, 143 SIGTERM); 1 for the window's q
+int stopped_status() { return g_signal != 0 ? 128 + g_signal : 1; }
+std::string stopped_by() {
+  return g_signal == SIGINT ? "SIGINT" : g_signal == SIGTERM ? "SIGTERM" : g_signal != 0 ? "a signal" : "q in the window";
+}
+
+// --show needs a display: OpenCV's window (Qt) aborts the process without one
+// (exit 134), so say so first, before a camera opens or a motor turns (exit 2).
+// QT_QPA_PLATFORM set (offscreen, vnc, ...) is Qt's own choice, trusted
+void check_display(std::string_view command) {
+  if (std::getenv("QT_QPA_PLATFORM") != nullptr) return;
+  if (std::getenv("DISPLAY") == nullptr && std::getenv("WAYLAND_DISPLAY") == nullptr)
+    throw std::invalid_argument(fmt::format(
+        "{} --show: no display to show the window on (DISPLAY and WAYLAND_DISPLAY are unset); run it where there "
+        "is a screen, or without --show (--overlay DIR writes every frame with its overlay as PNG instead)",
+        command));
+}
 
 struct TrackArgs {
   std::string source, config, overlay_dir, make_synthetic, write_markers;
@@ -93,6 +117,7 @@ int run_track(const TrackArgs& a) {
   if (!a.write_markers.empty()) return write_markers(a.write_markers);
   if (!a.make_synthetic.empty()) return make_synthetic(a);
   if (a.source.empty()) throw std::invalid_argument("keepout track: --source is needed (a camera index, a video, a folder)");
+  if (a.show) check_display("track");
   robot::SessionConfig s;
   if (!a.config.empty()) s = robot::read_session(a.config);
   std::vector<int> markers = a.markers;
@@ -200,6 +225,7 @@ int run_robot(const RobotArgs& a) {
     return 0;
   }
   check_games("robot", s, a.strict);
+  if (a.show) check_display("robot");
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   std::function<void(const cv::Mat&)> show;
@@ -238,12 +264,24 @@ int run_robot(const RobotArgs& a) {
     fmt::print("vision input refused as implausible: {} detection frames, {} robots off the field; the clock "
                "followed a jumped sender {} times (the log's input_refused lines say why)\n",
                r.vision_refused_frames, r.vision_left_out_robots, r.vision_resyncs);
-  if (g_stop) fmt::print("stopped by a signal: every motor was stopped\n");
-  if (!g_stop && !r.trials.empty() && r.trials.back().source_ended) {
+  const std::string saved = s.save.empty() || !s.learn ? "" : fmt::format(" (checkpoints saved in {})", s.save);
+  if (!r.failure.empty()) {
+    // the log or the checkpoints could not be written: what was played is
+    // above (and in whatever of the log was written), but the session failed
+    fmt::print(stderr, "keepout robot: {} (after {} of {} trials; every motor was stopped)\n", r.failure,
+               r.trials.size(), s.trials);
+    return 1;
+  }
+  if (g_stop) {
+    fmt::print("stopped by {} after {} of {} trials: every motor was stopped{}\n", stopped_by(), r.trials.size(),
+               s.trials, saved);
+    return stopped_status();
+  }
+  if (!r.trials.empty() && r.trials.back().source_ended) {
     // the source ended before the session did: what was finished is kept
     // (the log, the learners' checkpoints), but the session is not complete
     fmt::print(stderr, "keepout robot: {} after {} of {} trials: the session ended early{}\n", r.trials.back().why,
-               r.trials.size() - 1, s.trials, s.save.empty() ? "" : fmt::format(" (checkpoints saved in {})", s.save));
+               r.trials.size() - 1, s.trials, saved);
     return 1;
   }
   return 0;
@@ -293,7 +331,12 @@ int run_transfer(const TransferArgs& a) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   const robot::SessionResult rig = robot::run_session(s, g_stop);
-  if (g_stop) throw std::runtime_error("stopped by a signal before the rig's trials were played: nothing compared");
+  if (g_stop) {
+    fmt::print(stderr, "keepout transfer: stopped by {} after {} of {} trials on the rig (every motor was stopped): "
+               "nothing compared\n", stopped_by(), rig.trials.size(), a.trials);
+    return stopped_status();
+  }
+  if (!rig.failure.empty()) throw std::runtime_error(rig.failure + ": nothing compared");
   const std::int64_t robot_trials = rig.attacker_wins + rig.defender_wins;
   if (robot_trials == 0) throw std::runtime_error(fmt::format("{}: the rig finished no trial ({} aborted)", a.config, rig.aborted));
 

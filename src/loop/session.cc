@@ -1,8 +1,10 @@
 // keepout robot: the closed loop of the report's Fig. 3. A Session plays the
 // game's trials through a Rig (rig.h), which answers everything that depends
 // on the back end
+#include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -27,6 +29,11 @@ constexpr double kFacing_rad = 0.15;      // ... and, a car, facing the ball wit
 constexpr double kMinReset_s = 0.2;       // ... and has lasted this long, so that the tracks have settled
 constexpr double kDecisionSlack_s = 1e-9;  // a frame this close before a decision's time is the decision's
 constexpr int kZoneSegments = 48;         // the zone's circle on the overlay
+
+// the log could not be written: the session ends, keeping what it played
+struct LogFailure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
 
 
 // One session: calibration, then per trial a reset to new start points and the
@@ -152,11 +159,18 @@ Session::Session(const SessionConfig& cfg, const std::atomic<bool>& stop,
 }
 
 void Session::log(const nlohmann::json& j) {
-  if (log_) log_line(j.dump());
+  if (!cfg_.log.empty()) log_line(j.dump());
 }
 
 void Session::log_line(const std::string& line) {
-  if (log_) log_ << line << "\n" << std::flush;
+  if (cfg_.log.empty()) return;
+  errno = 0;
+  log_ << line << "\n" << std::flush;
+  // a full disk, /dev/full, a file system gone read-only: the session ends
+  // (LogFailure, caught in run) rather than play on without the record asked for
+  if (!log_)
+    throw LogFailure(fmt::format("{}: cannot write the log: {}", cfg_.log,
+                                 errno != 0 ? std::strerror(errno) : "the stream failed"));
 }
 
 void Session::log_trial(int k, const SessionTrial& st) {
@@ -381,7 +395,7 @@ std::optional<SessionTrial> Session::play(int k) {
           guide_commands_.push_back({static_cast<int>(i), r.nav_point});
         }
       }
-      if (log_) {  // the session record (session_log.h)
+      if (!cfg_.log.empty()) {  // the session record (session_log.h)
         DecisionRecord d;
         d.trial = k + 1;
         d.t = t_ - t0;
@@ -468,14 +482,15 @@ SessionResult Session::run() {
       const std::optional<SessionTrial> st = play(k);
       if (!st) break;  // stopped by a signal
       result_.trials.push_back(*st);
-      log_trial(k, *st);
-      if (st->aborted) {
+      if (st->aborted)
         ++result_.aborted;
-        if (st->source_ended) break;
-        continue;
-      }
-      (st->outcome == Outcome::kAttackerWins ? result_.attacker_wins : result_.defender_wins) += 1;
+      else
+        (st->outcome == Outcome::kAttackerWins ? result_.attacker_wins : result_.defender_wins) += 1;
+      log_trial(k, *st);
+      if (st->aborted && st->source_ended) break;
     }
+  } catch (const LogFailure& e) {
+    result_.failure = e.what();  // the trials played are kept: in the result, and saved below
   } catch (...) {
     rig_->stop_all();
     throw;
@@ -491,7 +506,12 @@ SessionResult Session::run() {
   result_.latency_ms = c.latency_ms;
   const double wall = std::chrono::duration<double>(Clock::now() - wall_start).count();
   result_.frame_rate = wall > 0 ? static_cast<double>(c.frames) / wall : 0.0;
-  save_learners();
+  try {
+    save_learners();
+  } catch (const std::exception& e) {
+    const std::string why = fmt::format("cannot save the learners' checkpoints in {}: {}", cfg_.save, e.what());
+    result_.failure = result_.failure.empty() ? why : result_.failure + "; " + why;
+  }
   return result_;
 }
 
