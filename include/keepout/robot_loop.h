@@ -68,10 +68,27 @@ enum class OtherRobots : std::uint8_t { kIgnore, kRemove };
 inline constexpr Name<OtherRobots> kOtherRobotsNames[] = {{"ignore", OtherRobots::kIgnore},
                                                           {"remove", OtherRobots::kRemove}};
 
+// the field's geometry after calibration: fixed (a geometry packet with
+// another field is refused and counted) or follow (the latest plausible one)
+enum class GeometryMode : std::uint8_t { kFixed, kFollow };
+inline constexpr Name<GeometryMode> kGeometryModeNames[] = {{"fixed", GeometryMode::kFixed},
+                                                            {"follow", GeometryMode::kFollow}};
+
+// the commands' protocol: grSim's grSim_Packet (commands and replacements on
+// one port), or the league's simulation protocol (RobotControl with local
+// velocities to each team's control port, teleports on the simulation-control port)
+enum class CommandsProtocol : std::uint8_t { kGrSim, kSimulation };
+inline constexpr Name<CommandsProtocol> kCommandsProtocolNames[] = {{"grsim", CommandsProtocol::kGrSim},
+                                                                    {"simulation", CommandsProtocol::kSimulation}};
+
 struct SslSessionConfig {
   SslWorld world = SslWorld::kGrSim;
   std::string vision = "224.5.23.2:10020";   // where detections arrive: SSL-Vision's multicast group, or unicast
   std::string interface;                     // multicast: the address of the interface to join on (empty: any)
+  // the vision source: "" (whoever sent calibration's geometry packet), a
+  // HOST (that host only) or HOST:PORT (that sender only)
+  std::string vision_sender;
+  GeometryMode geometry = GeometryMode::kFixed;
   std::string commands = "127.0.0.1:20011";  // where grSim_Packets go: grSim's command port
   // the field point (mm, SSL-Vision's frame: origin at the centre) of the
   // arena's corner (0, 0); empty: the arena centred on the field
@@ -131,6 +148,9 @@ SessionConfig read_session(const std::string& path, const std::vector<std::strin
 // the [[robot]]s' agents are checked against the session's game as
 // make_match_agents builds them (check_match_agents), checkpoints read
 void validate_session(const SessionConfig& s);
+// ssl.vision_sender as an endpoint (port 0: any port of the host), or nullopt
+// when empty; throws std::invalid_argument for text that is neither HOST nor HOST:PORT
+std::optional<ssl::Endpoint> vision_sender(const SslSessionConfig& ssl);
 // every key of robots.toml with its effective value, as TOML (keepout robot --dump)
 std::string dump_session(const SessionConfig& s);
 // every dotted key robots.toml knows, in dump order

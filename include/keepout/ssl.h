@@ -104,6 +104,7 @@ struct Endpoint {
   int port = 0;
   std::string str() const;
   bool multicast() const;
+  bool operator==(const Endpoint&) const = default;
 };
 // throws std::invalid_argument saying what is wrong
 Endpoint parse_endpoint(std::string_view text);
@@ -126,6 +127,9 @@ class UdpSocket {
   void send(const Endpoint& to, std::string_view bytes);
   // the next datagram, or nullopt when none came within `timeout`
   std::optional<std::string> receive(std::chrono::milliseconds timeout);
+  // the next datagram into `into` (its storage reused: nothing allocated once
+  // it has grown) and who sent it into `from`; false when none came within `timeout`
+  bool receive(std::string& into, Endpoint& from, std::chrono::milliseconds timeout);
   // the port it listens on (the one chosen, for port 0)
   int port() const;
 
@@ -232,9 +236,12 @@ struct VisionGateConfig {
   int max_cameras = 64;
 };
 
+// why input was not used: datagrams (another sender, a geometry packet that
+// would move the field), frames, and robots left out of a used frame
 enum class Refusal : std::uint8_t {
   kTimeNotFinite, kTimeBeforeCamera, kTimeJump, kTooManyCameras,
   kRobotNotFinite, kRobotOffField,
+  kOtherSource, kUnknownCamera, kGeometryChanged, kRobotJump,
 };
 inline constexpr Name<Refusal> kRefusalNames[] = {
     {"t_capture not finite", Refusal::kTimeNotFinite},
@@ -242,13 +249,41 @@ inline constexpr Name<Refusal> kRefusalNames[] = {
     {"t_capture far from the session clock", Refusal::kTimeJump},
     {"more cameras than max_cameras", Refusal::kTooManyCameras},
     {"a robot not finite", Refusal::kRobotNotFinite},
-    {"robot off the field (left out)", Refusal::kRobotOffField}};
+    {"robot off the field (left out)", Refusal::kRobotOffField},
+    {"another sender than the vision source locked at calibration", Refusal::kOtherSource},
+    {"a camera the vision source did not have at calibration", Refusal::kUnknownCamera},
+    {"a geometry packet with another field after calibration (ssl.geometry = \"fixed\")", Refusal::kGeometryChanged},
+    {"robot where it cannot have got to since its last detection (left out)", Refusal::kRobotJump}};
+inline constexpr std::size_t kRefusals = std::size(kRefusalNames);
+// the refusals that leave a robot out of a frame that is used; the others refuse a datagram or a frame whole
+constexpr bool robot_left_out(Refusal r) { return r == Refusal::kRobotOffField || r == Refusal::kRobotJump; }
 
 // What of SSL-Vision's input may be used (times, cameras, finite robots) and
 // the session clock it gives; owns its counts; one thread (the rig's)
 class VisionGate {
  public:
   explicit VisionGate(VisionGateConfig c = {}) : c_(c) {}
+
+  // The vision source. Before lock_source any sender is read (pinned:
+  // only senders on `pinned`'s host, and port if it has one). lock_source(S)
+  // (calibration's geometry packet came from S) reads S alone from then on,
+  // its clock anchored anew by its next frame; lock_cameras() then keeps
+  // the cameras S sent frames from since. Every other sender's datagram is
+  // refused (kOtherSource) before it is parsed, so it costs a receive: it
+  // cannot move the clock or a track, and a flood of them is cheap. One
+  // exception: S's host from a new port, once S has been quiet for resync_s
+  // wall seconds, is S restarted (SSL-Vision, grSim), and is followed.
+  // wall_s: the monotonic wall clock admit takes
+  void pin(std::optional<Endpoint> pinned) { pinned_ = std::move(pinned); }
+  bool admit_sender(const Endpoint& from, double wall_s);
+  void lock_source(const Endpoint& source, double wall_s);
+  void lock_cameras();
+  const std::optional<Endpoint>& source() const { return source_; }
+  const std::vector<std::uint32_t>& locked_cameras() const { return locked_cameras_; }
+  long relocks() const { return relocks_; }
+  // input refused outside admit (the rig's own checks: a geometry packet, a robot's jump)
+  void count(Refusal r) { ++refused_[static_cast<std::size_t>(r)]; last_ = r; }
+
   // the frame's session time (seconds since the first frame used, never
   // less than the last) if it may be used, its unusable robots removed from
   // f.robots; nullopt (and why in last_refusal) if not. wall_s: a monotonic
@@ -256,7 +291,7 @@ class VisionGate {
   std::optional<double> admit(DetectionFrame& f, double wall_s, const std::optional<FieldSize>& field);
   // frames refused by reason, and robots left out (kRobotOffField), in
   // kRefusalNames' order; frames used; resyncs
-  const std::array<long, 6>& refused() const { return refused_; }
+  const std::array<long, kRefusals>& refused() const { return refused_; }
   long used() const { return used_; }
   long resyncs() const { return resyncs_; }
   long refused_total() const;
@@ -279,8 +314,12 @@ class VisionGate {
   std::vector<std::pair<std::uint32_t, double>> cameras_;  // each camera's last t_capture used
   std::optional<double> jumped_offset_; // a run of jumped frames: their sender time minus the clock's expectation
   double jumped_since_ = 0.0;           // ... since this wall time
-  std::array<long, 6> refused_{};
-  long used_ = 0, resyncs_ = 0;
+  std::array<long, kRefusals> refused_{};
+  long used_ = 0, resyncs_ = 0, relocks_ = 0;
+  std::optional<Endpoint> pinned_, source_;
+  double source_heard_ = 0.0;              // the wall time of the source's last datagram
+  std::vector<std::uint32_t> locked_cameras_;  // lock_cameras(): the source's cameras (empty: not yet locked)
+  bool cameras_locked_ = false;
   Refusal last_ = Refusal::kTimeNotFinite;
 };
 

@@ -42,6 +42,7 @@ static std::span<const Name<ResetMode>> choices(ResetMode) { return kResetModeNa
 static std::span<const Name<Backend>> choices(Backend) { return kBackendNames; }
 static std::span<const Name<SslWorld>> choices(SslWorld) { return kSslWorldNames; }
 static std::span<const Name<OtherRobots>> choices(OtherRobots) { return kOtherRobotsNames; }
+static std::span<const Name<GeometryMode>> choices(GeometryMode) { return kGeometryModeNames; }
 
 template <class D>
 static std::string format_value(const Duration<D>& d) {
@@ -223,9 +224,13 @@ void visit_session(S& s, F&& f) {
   auto& ssl = s.ssl;
   f(Key{"ssl.world", "grsim, real (robots behind a radio base that reads grSim packets: no replacement) or "
         "simulated (keepout's stand-in for grSim, on loopback)"}, ssl.world);
-  f(Key{"ssl.vision", "where detections arrive: SSL-Vision's multicast group 224.5.23.2:10020, or a unicast "
-        "HOST:PORT to listen on"}, ssl.vision);
+  f(Key{"ssl.vision", "where detections arrive: SSL-Vision's multicast group 224.5.23.2:10006 (grSim's: "
+        "10020), or a unicast HOST:PORT to listen on"}, ssl.vision);
   f(Key{"ssl.interface", "multicast: the address of the interface to join the group on (empty: any)"}, ssl.interface);
+  f(Key{"ssl.vision_sender", "the vision source: empty (whoever sends calibration's geometry packet), HOST or "
+        "HOST:PORT; any other sender's datagrams are refused"}, ssl.vision_sender);
+  f(Key{"ssl.geometry", "after calibration: fixed (a geometry packet with another field is refused) or follow"},
+    ssl.geometry);
   f(Key{"ssl.commands", "where grSim_Packets go: grSim's command port"}, ssl.commands);
   auto origin = points(ssl.arena_origin_mm);
   f(Key{"ssl.arena_origin_mm", "the field point (mm, SSL-Vision's frame) of the arena's corner (0, 0): 1 point, "
@@ -312,6 +317,12 @@ void check_one_car(const SessionConfig& s, const SimConfig& sim) {
 
 }  // namespace
 
+std::optional<ssl::Endpoint> vision_sender(const SslSessionConfig& ssl) {
+  if (ssl.vision_sender.empty()) return std::nullopt;
+  if (ssl.vision_sender.find(':') != std::string::npos) return ssl::parse_endpoint(ssl.vision_sender);
+  return ssl::parse_endpoint(ssl.vision_sender + ":0");
+}
+
 void validate_session(const SessionConfig& s) {
   auto fail = [](std::string key, std::string message) { throw InvalidConfig(std::move(key), std::move(message)); };
   bool defenders = false;
@@ -354,6 +365,13 @@ void validate_session(const SessionConfig& s) {
       (void)ssl::parse_endpoint(*text);
     } catch (const std::invalid_argument& e) {
       fail(key, e.what());
+    }
+  }
+  if (!ssl.vision_sender.empty()) {
+    try {
+      (void)vision_sender(ssl);
+    } catch (const std::invalid_argument& e) {
+      fail("ssl.vision_sender", std::string(e.what()) + "; expected HOST or HOST:PORT, an IPv4 address");
     }
   }
   if (!ssl.interface.empty()) {

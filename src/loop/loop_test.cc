@@ -1,6 +1,8 @@
 #include "keepout/robot_loop.h"
 
 #include <chrono>
+#include <cmath>
+#include <functional>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -416,6 +418,153 @@ TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
   EXPECT_NE(all.find("t_capture far from the session clock"), std::string::npos) << refusals;
   EXPECT_NE(all.find("a robot not finite"), std::string::npos) << refusals;
   EXPECT_NE(all.find("t_capture not finite"), std::string::npos) << refusals;
+}
+
+
+// A field's network carries other senders on the vision group: other teams'
+// vision, a second SSL-Vision, simulators, a hostile program. Each of them
+// here sends to the session's vision port beside the world (grSim's stand-in)
+// and the session plays the trials it plays without it: no abort, the same
+// outcomes within the world's own trial-to-trial noise, and the refusals
+// counted under the right reason. Before the source was locked at calibration
+// a sender 0.45 s ahead aborted 6 of 20 trials, a fake robot at the ball 3 of
+// 20, a NaN flood turned 1.1 s wins into time-outs, and a geometry packet
+// replaced the field
+struct Hostile {
+  const char* name;
+  // sends (from its own socket) to `to` while `stop` is false; `w` gives the world's time and truth
+  std::function<void(const ssl::SimWorld& w, const ssl::Endpoint& to, const std::atomic<bool>& stop)> send;
+};
+
+struct HostileRun {
+  SessionResult r;
+  std::string log;
+};
+
+HostileRun play_beside(const Hostile* hostile, int trials) {
+  int port = 0;
+  {
+    ssl::UdpSocket probe(ssl::Endpoint{"127.0.0.1", 0});
+    port = probe.port();
+  }
+  const auto log = fresh_temp_path(std::string("hostile_") + (hostile ? hostile->name : "none") + ".jsonl");
+  SessionConfig cfg = read_session(
+      std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml",
+      {fmt::format("ssl.vision=\"127.0.0.1:{}\"", port), "ssl_sim.time_scale=4", "ssl.others=\"remove\"",
+       fmt::format("session.trials={}", trials), "session.learn=false", fmt::format("session.log=\"{}\"", log.string()),
+       "robot=[{role=\"attacker\",agent=\"heuristic\",team=\"yellow\",id=0},"
+       "{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=0}]"});
+  std::atomic<bool> stop_hostile{false}, stop{false};
+  std::thread sender;
+  // the world's truth for the hostile sender to copy: a second world of the same seed
+  ssl::UdpSocket drain(ssl::Endpoint{"127.0.0.1", 0});
+  ssl::SimWorldConfig wc = cfg.ssl.sim;
+  ssl::SimWorld world(wc, ssl::Endpoint{"127.0.0.1", drain.port()});
+  if (hostile) sender = std::thread([&] { hostile->send(world, ssl::Endpoint{"127.0.0.1", port}, stop_hostile); });
+  HostileRun out;
+  try {
+    out.r = run_session(cfg, stop);
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << (hostile ? hostile->name : "none") << ": " << e.what();
+  }
+  stop_hostile = true;
+  if (sender.joinable()) sender.join();
+  std::ifstream in(log);
+  std::string line;
+  while (std::getline(in, line))
+    if (line.find("\"event\":\"input_refused\"") != std::string::npos) out.log += line + "\n";
+  std::filesystem::remove(log);
+  return out;
+}
+
+// the world's robots as a camera would report them, shifted in time by `ahead_s`
+std::string frame_of(const ssl::SimWorld& w, std::uint32_t camera, double ahead_s, std::uint32_t number) {
+  ssl::VisionPacket p;
+  ssl::DetectionFrame f;
+  f.camera_id = camera;
+  f.frame_number = number;
+  f.t_capture = f.t_sent = w.time() + ahead_s;
+  for (const auto& b : w.bodies()) f.robots.push_back({b.team, b.id, b.pos, b.orientation, 0.9});
+  p.detection = f;
+  return ssl::serialize(p);
+}
+
+TEST(RobotLoop, AnotherSenderOnTheVisionPortChangesNoOutcome) {
+  using namespace std::chrono_literals;
+  const Hostile hostiles[] = {
+      {"clock_ahead",
+       [](const ssl::SimWorld& w, const ssl::Endpoint& to, const std::atomic<bool>& stop) {
+         ssl::UdpSocket out;
+         for (std::uint32_t k = 0; !stop; ++k) {  // every camera, 0.45 s ahead, 60 frames a second
+           for (std::uint32_t c = 0; c < 4; ++c) out.send(to, frame_of(w, c, 0.45, k));
+           std::this_thread::sleep_for(16ms);
+         }
+       }},
+      {"fake_robot",
+       [](const ssl::SimWorld& w, const ssl::Endpoint& to, const std::atomic<bool>& stop) {
+         ssl::UdpSocket out;
+         for (std::uint32_t k = 0; !stop; ++k) {  // the attacker at the ball, from camera 1, on time
+           ssl::VisionPacket p;
+           ssl::DetectionFrame f;
+           f.camera_id = 1;
+           f.frame_number = k;
+           f.t_capture = f.t_sent = w.time();
+           f.robots.push_back({ssl::Team::kYellow, 0, Vec2{0, 0}, 0.0, 1.0});
+           p.detection = f;
+           out.send(to, ssl::serialize(p));
+           std::this_thread::sleep_for(8ms);
+         }
+       }},
+      {"nan_flood",
+       [](const ssl::SimWorld& w, const ssl::Endpoint& to, const std::atomic<bool>& stop) {
+         ssl::UdpSocket out;
+         ssl::VisionPacket p;
+         ssl::DetectionFrame f;
+         f.robots.push_back({ssl::Team::kYellow, 0, Vec2{std::nan(""), 0}, 0.0, 1.0});
+         p.detection = f;
+         for (std::uint32_t k = 0; !stop; ++k) {  // as fast as one core sends
+           p.detection->t_capture = w.time();
+           p.detection->camera_id = k % 4;
+           out.send(to, ssl::serialize(p));
+         }
+       }},
+      {"geometry",
+       [](const ssl::SimWorld&, const ssl::Endpoint& to, const std::atomic<bool>& stop) {
+         ssl::UdpSocket out;
+         ssl::VisionPacket p;
+         p.field = ssl::FieldSize{2000, 1500, 100};  // a field the arena does not fit
+         std::this_thread::sleep_for(300ms);        // after the world's first geometry packet
+         while (!stop) {
+           out.send(to, ssl::serialize(p));
+           std::this_thread::sleep_for(20ms);
+         }
+       }},
+  };
+  constexpr int kTrials = 6;
+  const HostileRun base = play_beside(nullptr, kTrials);
+  ASSERT_EQ(base.r.aborted, 0) << base.r.trials.front().why;
+  double base_s = 0;
+  for (const auto& t : base.r.trials) base_s += t.duration_s;
+  for (const Hostile& h : hostiles) {
+    const HostileRun run = play_beside(&h, kTrials);
+    ASSERT_EQ(run.r.trials.size(), static_cast<std::size_t>(kTrials)) << h.name;
+    EXPECT_EQ(run.r.aborted, 0) << h.name << ": " << run.r.trials.front().why;
+    int agree = 0;
+    double s = 0;
+    for (int k = 0; k < kTrials; ++k) {
+      agree += run.r.trials[k].outcome == base.r.trials[k].outcome;
+      s += run.r.trials[k].duration_s;
+    }
+    // the same starts, the same heuristics: what a trial's outcome varies by
+    // over UDP is a few ms of timing, not a blinded session
+    EXPECT_GE(agree, kTrials - 2) << h.name;
+    EXPECT_NEAR(s / kTrials, base_s / kTrials, 1.0) << h.name;
+    EXPECT_THAT(run.log, HasSubstr("another sender than the vision source locked at calibration")) << h.name;
+    EXPECT_GT(run.r.vision_refused_frames, 10) << h.name;
+    std::printf("beside a hostile sender (%s): attacker wins %d of %d (without it %d), %ld datagrams refused, "
+                "mean trial %.2f s (without it %.2f s)\n", h.name, run.r.attacker_wins, kTrials, base.r.attacker_wins,
+                run.r.vision_refused_frames, s / kTrials, base_s / kTrials);
+  }
 }
 
 }  // namespace

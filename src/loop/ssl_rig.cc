@@ -18,6 +18,20 @@ using Clock = std::chrono::steady_clock;
 constexpr double kPlacedNear_mm = 60.0;  // a detection this close to where a replacement put a robot is it there
 constexpr double kReplaced_s = 1.0;      // ... and after this long any detection is
 constexpr int kGrSimRobots = 11;         // robots of each team a current grSim starts with (ids 0..10)
+constexpr double kLearnCameras_s = 0.3;  // wall seconds after the geometry packet: the source's cameras
+constexpr int kMaxBatch = 256;           // datagrams read after the first detection, before the session acts
+// a detection further from its robot's track than kJumpSpeed_mm_s times the
+// time since the robot was last seen, plus kJumpSlack_mm (noise, two cameras'
+// calibrations), is of somewhere the robot cannot have got to: left out, it
+// starts a hypothesis that replaces the track only once the track has had no
+// detection for kHypothesisWins_s while the hypothesis has had kHypothesisFrames
+// consistent ones (a robot picked up and put down elsewhere)
+constexpr double kJumpSpeed_mm_s = 5000.0;
+constexpr double kJumpSlack_mm = 250.0;
+constexpr double kHypothesisWins_s = 0.3;
+constexpr int kHypothesisFrames = 6;
+
+double wall_now() { return std::chrono::duration<double>(Clock::now().time_since_epoch()).count(); }
 
 // a RoboCup SSL rig: SSL-Vision's detections (every camera's, merged by one
 // Kalman filter a robot) in, grSim_Packet velocity commands out, and on grSim
@@ -27,14 +41,19 @@ constexpr int kGrSimRobots = 11;         // robots of each team a current grSim 
 class SslRig final : public Rig {
  public:
   SslRig(const SessionConfig& cfg)
-      : cfg_(cfg), goals_(cfg.robots.size()), placed_(cfg.robots.size()), gate_(gate_config(cfg)) {
+      : cfg_(cfg), goals_(cfg.robots.size()), placed_(cfg.robots.size()), hypotheses_(cfg.robots.size()),
+        gate_(gate_config(cfg)) {
+    gate_.pin(vision_sender(cfg.ssl));
     const SslSessionConfig& c = cfg.ssl;
     const SimConfig& sim = cfg.game.game.sim;
     origin_ = c.arena_origin_mm.empty() ? Vec2{-sim.arena_width_mm / 2, -sim.arena_height_mm / 2}
                                         : c.arena_origin_mm.front();
     if (c.world == SslWorld::kSimulated) {
-      // on loopback, at ports of its own: several sessions (and tests) at once
-      vision_ = ssl::UdpSocket(ssl::Endpoint{"127.0.0.1", 0});
+      // on loopback, at ports of its own: several sessions (and tests) at
+      // once; a unicast ssl.vision is where the session listens (and the
+      // world sends), so that another program can send there too
+      const ssl::Endpoint at = ssl::parse_endpoint(c.vision);
+      vision_ = ssl::UdpSocket(at.multicast() ? ssl::Endpoint{"127.0.0.1", 0} : at);
       ssl::SimWorldConfig w = c.sim;
       world_ = std::make_unique<ssl::SimWorld>(w, ssl::Endpoint{"127.0.0.1", vision_.port()});
       commands_ = world_->commands_endpoint();
@@ -49,7 +68,7 @@ class SslRig final : public Rig {
       traits_.ids.push_back({{"team", ssl::to_string(r.team)}, {"id", r.id}});
     }
     traits_.places_robots = c.world == SslWorld::kSimulated;
-    traits_.source_end = "the vision source went quiet";
+    traits_.source_end = "the vision source went quiet";  // the session's abort reason (quiet_message() says more)
   }
 
   // the first geometry packet: the field's size, which must hold the arena
@@ -62,15 +81,14 @@ class SslRig final : public Rig {
         quiet = true;
         break;
       }
-    const std::string from = cfg_.ssl.world == SslWorld::kSimulated ? "the simulated world" : cfg_.ssl.vision;
     if (!field_ && quiet)
-      throw std::runtime_error(fmt::format(
-          "calibration: no geometry packet from {}: no datagram came for {} s (ssl.quiet_timeout_s) after {} "
-          "detection packets", from, cfg_.ssl.quiet_timeout_s, frames_));
+      throw std::runtime_error(fmt::format("calibration: no geometry packet: {} (after {} detection packets)",
+                                           quiet_message(), frames_));
     if (!field_)
       throw std::runtime_error(fmt::format(
-          "calibration: no geometry packet from {} within {} s ({} detection packets came; "
-          "ssl.geometry_timeout_s)", from, cfg_.ssl.geometry_timeout_s, frames_));
+          "calibration: no geometry packet {} within {} s ({} detection packets came; ssl.geometry_timeout_s): is "
+          "the sender SSL-Vision or grSim (they send the field's geometry), or another program on the port?",
+          listening(), cfg_.ssl.geometry_timeout_s, frames_));
     const SimConfig& sim = cfg_.game.game.sim;
     const double hl = field_->length / 2 + field_->boundary, hw = field_->width / 2 + field_->boundary;
     const Vec2 far = origin_ + Vec2{sim.arena_width_mm, sim.arena_height_mm};
@@ -80,9 +98,21 @@ class SslRig final : public Rig {
           "field of the geometry packet ({} x {} mm inside a {} mm boundary)",
           sim.arena_width_mm, sim.arena_height_mm, origin_.x, origin_.y, field_->length, field_->width,
           field_->boundary));
+    // the vision source: the geometry packet's sender, alone from now on;
+    // its cameras, those it sends frames from in the next kLearnCameras_s
+    gate_.lock_source(geometry_from_, wall_now());
+    const auto learn = Clock::now();
+    while (Clock::now() - learn < std::chrono::duration<double>(kLearnCameras_s))
+      if (!next(t))
+        throw std::runtime_error(fmt::format("calibration: after the geometry packet from {}: {}",
+                                             geometry_from_.str(), quiet_message()));
+    gate_.lock_cameras();
+    calibrated_ = true;
     // what calibration drained may have waited: the clock's place from the next frame
     gate_.reanchor();
-    return fmt::format("geometry packet: field {} x {} mm", field_->length, field_->width);
+    return fmt::format("geometry packet: field {} x {} mm; vision source {}, cameras {}", field_->length,
+                       field_->width, cfg_.ssl.world == SslWorld::kSimulated ? "the simulated world" : geometry_from_.str(),
+                       camera_list());
   }
 
   // every datagram waiting (the first waited for): the detections go into
@@ -90,23 +120,51 @@ class SslRig final : public Rig {
   // A loop that fell behind (a slow machine, a long learning update) so
   // catches up at once instead of acting on a backlog of old packets
   bool next(double& t) override {
-    const auto quiet = std::chrono::milliseconds(static_cast<std::int64_t>(cfg_.ssl.quiet_timeout_s * 1000));
+    const auto begun = Clock::now();
+    const std::chrono::duration<double> quiet(cfg_.ssl.quiet_timeout_s);
     bool detected = false;
     double last_capture = 0.0;
+    int batch = 0;
     while (true) {
-      const auto d = vision_.receive(detected ? std::chrono::milliseconds(0) : quiet);
-      if (!d) break;
+      // waiting for the first detection: until ssl.quiet_timeout_s since this
+      // call began, however many refused datagrams come meanwhile (a flood
+      // cannot hold the loop); then at most kMaxBatch more before acting
+      std::chrono::milliseconds wait(0);
+      if (!detected) {
+        const auto left = quiet - (Clock::now() - begun);
+        if (left.count() <= 0) break;
+        wait = std::chrono::ceil<std::chrono::milliseconds>(left);
+      } else if (++batch > kMaxBatch) {
+        break;
+      }
+      if (!vision_.receive(datagram_, from_, wait)) {
+        if (detected || Clock::now() - begun >= quiet) break;
+        continue;
+      }
+      // anyone can send to the port: another sender than the source is
+      // refused before its datagram is parsed (VisionGate::admit_sender)
+      const double wall = wall_now();
+      if (!gate_.admit_sender(from_, wall)) continue;
       ssl::VisionPacket p;
       try {
-        p = ssl::parse_vision(*d);
+        p = ssl::parse_vision(datagram_);
       } catch (const ssl::ProtocolError&) {
         continue;  // another program's datagram on the port: not ours to read
       }
-      if (p.field && plausible(*p.field)) field_ = p.field;
+      if (p.field && plausible(*p.field)) {
+        if (!calibrated_) {
+          if (!field_) geometry_from_ = from_;
+          if (from_ == geometry_from_) field_ = p.field;
+        } else if (cfg_.ssl.geometry == GeometryMode::kFollow) {
+          field_ = p.field;
+        } else if (p.field->length != field_->length || p.field->width != field_->width ||
+                   p.field->boundary != field_->boundary) {
+          gate_.count(ssl::Refusal::kGeometryChanged);
+        }
+      }
       if (!p.detection) continue;
-      // anyone can send to the port: only a plausible frame is used (VisionGate)
-      const auto t = gate_.admit(*p.detection, std::chrono::duration<double>(Clock::now().time_since_epoch()).count(),
-                                 field_);
+      // only a plausible frame is used (VisionGate)
+      const auto t = gate_.admit(*p.detection, wall, field_);
       if (!t) continue;
       t_ = *t;  // never back: cameras' frames may come a little out of order
       track(*p.detection);
@@ -187,7 +245,8 @@ class SslRig final : public Rig {
     c.refused = gate_.refused_total();
     const auto& n = gate_.refused();
     c.refused_by = n;
-    c.left_out_robots = n[static_cast<std::size_t>(ssl::Refusal::kRobotOffField)];
+    c.left_out_robots = n[static_cast<std::size_t>(ssl::Refusal::kRobotOffField)] +
+                        n[static_cast<std::size_t>(ssl::Refusal::kRobotJump)];
     c.refused_frames = c.refused - c.left_out_robots;
     c.resyncs = gate_.resyncs();
     if (error_n_ > 0) {
@@ -217,6 +276,48 @@ class SslRig final : public Rig {
     return ok(f.length, 1.0) && ok(f.width, 1.0) && ok(f.boundary, 0.0);
   }
 
+  // whether robot i can have got to `at` (arena mm) since it was last seen:
+  // always, for a track that is not usable (never seen, lost: it starts there)
+  bool reachable(std::size_t i, Vec2 at) const {
+    const vision::TrackState& s = states_[i];
+    if (!s.usable()) return true;
+    return distance(at, s.pos) <= kJumpSpeed_mm_s * std::max(0.0, t_ - s.last_seen_s) + kJumpSlack_mm;
+  }
+
+  // where the session listens, for messages
+  std::string listening() const {
+    if (cfg_.ssl.world == SslWorld::kSimulated) return fmt::format("from the simulated world (127.0.0.1:{})", vision_.port());
+    const ssl::Endpoint at = ssl::parse_endpoint(cfg_.ssl.vision);
+    return fmt::format("on {}{}", at.str(),
+                       at.multicast() ? fmt::format(" (multicast, joined on {})", cfg_.ssl.interface.empty()
+                                                                                    ? "the system's default interface"
+                                                                                    : "interface " + cfg_.ssl.interface)
+                                      : "");
+  }
+
+  // no datagram came: where the session listened and the likely causes
+  std::string quiet_message() const {
+    if (cfg_.ssl.world == SslWorld::kSimulated)
+      return fmt::format("no datagram came for {} s (ssl.quiet_timeout_s) {}: the simulated world stopped",
+                         cfg_.ssl.quiet_timeout_s, listening());
+    return fmt::format(
+        "no datagram came for {} s (ssl.quiet_timeout_s) {}. Likely causes: SSL-Vision or grSim is not running or "
+        "sends elsewhere; the wrong port (SSL-Vision sends on 10006, grSim on 10020: ssl.vision); the multicast "
+        "group joined on the wrong interface (ssl.interface: the address of the network card the vision comes in "
+        "on){}", cfg_.ssl.quiet_timeout_s, listening(),
+        gate_.refused()[static_cast<std::size_t>(ssl::Refusal::kOtherSource)] > 0
+            ? fmt::format("; {} datagrams came from senders other than the vision source {} and were refused",
+                          gate_.refused()[static_cast<std::size_t>(ssl::Refusal::kOtherSource)],
+                          gate_.source() ? gate_.source()->str() : cfg_.ssl.vision_sender)
+            : "");
+  }
+
+  std::string camera_list() const {
+    std::string s;
+    for (std::uint32_t c : gate_.locked_cameras()) s += (s.empty() ? "" : ", ") + std::to_string(c);
+    return s.empty() ? "none" : s;
+  }
+
   // whether (team, id) is one of the session's robots
   bool ours(ssl::Team team, int id) const {
     return std::any_of(cfg_.robots.begin(), cfg_.robots.end(),
@@ -242,10 +343,31 @@ class SslRig final : public Rig {
           continue;
         placed_[i].reset();
       }
-      if (best)
+      if (best && !reachable(i, best->pos - origin_)) {
+        // somewhere the robot cannot have got to: left out, and a hypothesis
+        // of its own, which wins only once the track has gone unseen a while
+        gate_.count(ssl::Refusal::kRobotJump);
+        const Vec2 at = best->pos - origin_;
+        auto& h = hypotheses_[i];
+        if (h && distance(h->pos, at) <= kJumpSpeed_mm_s * (t_ - h->last_t) + kJumpSlack_mm) {
+          h->pos = at;
+          h->last_t = t_;
+          ++h->frames;
+        } else {
+          h = Hypothesis{at, t_, 1};
+        }
+        if (h->frames >= kHypothesisFrames && t_ - states_[i].last_seen_s >= kHypothesisWins_s) {
+          filters_[i] = vision::KalmanTrack(cfg_.tracker);
+          filters_[i].update(t_, at, best->orientation);
+          h.reset();
+        } else {
+          filters_[i].update(t_, std::nullopt);
+        }
+      } else if (best) {
         filters_[i].update(t_, best->pos - origin_, best->orientation);
-      else
+      } else {
         filters_[i].update(t_, std::nullopt);
+      }
       states_[i] = filters_[i].state();
     }
   }
@@ -310,12 +432,21 @@ class SslRig final : public Rig {
   std::vector<vision::TrackState> states_;
   std::vector<std::optional<Goal>> goals_;
   std::vector<std::optional<Vec2>> placed_;  // where a replacement put each robot, until it is seen there
+  struct Hypothesis {
+    Vec2 pos;
+    double last_t = 0.0;
+    int frames = 0;
+  };
+  std::vector<std::optional<Hypothesis>> hypotheses_;  // a robot's detections somewhere its track cannot reach
   double placed_at_ = 0.0;
   std::optional<ssl::FieldSize> field_;
   ssl::VisionGate gate_;
   double t_ = 0.0, next_command_ = 0.0;
   long frames_ = 0, sent_ = 0;
   bool removed_ = false;
+  bool calibrated_ = false;   // the source, its cameras and the field are locked
+  std::string datagram_;      // the last datagram read (its storage reused)
+  ssl::Endpoint from_, geometry_from_;  // its sender; the first geometry packet's
   std::set<std::pair<int, int>> others_;  // (team, id) of the robots not the session's, to be removed
   double error2_ = 0.0, verror2_ = 0.0, age_s_ = 0.0;  // measure()
   long error_n_ = 0, measured_ = 0;

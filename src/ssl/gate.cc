@@ -15,9 +15,47 @@ std::optional<double> VisionGate::refuse(Refusal r) {
   return std::nullopt;
 }
 
+bool VisionGate::admit_sender(const Endpoint& from, double wall_s) {
+  if (!source_) {
+    if (!pinned_ || (from.host == pinned_->host && (pinned_->port == 0 || from.port == pinned_->port))) return true;
+    count(Refusal::kOtherSource);
+    return false;
+  }
+  if (from == *source_) {
+    source_heard_ = wall_s;
+    return true;
+  }
+  // the source's host from another port, the source quiet: the source restarted
+  if (from.host == source_->host && (!pinned_ || pinned_->port == 0) && wall_s - source_heard_ >= c_.resync_s) {
+    source_ = from;
+    source_heard_ = wall_s;
+    ++relocks_;
+    return true;
+  }
+  count(Refusal::kOtherSource);
+  return false;
+}
+
+void VisionGate::lock_source(const Endpoint& source, double wall_s) {
+  source_ = source;
+  source_heard_ = wall_s;
+  // the clock from the source's next frame on, going on from where it is
+  t0_.reset();
+  cameras_.clear();
+  jumped_offset_.reset();
+}
+
+void VisionGate::lock_cameras() {
+  locked_cameras_.clear();
+  for (const auto& c : cameras_) locked_cameras_.push_back(c.first);
+  cameras_locked_ = true;
+}
+
 std::optional<double> VisionGate::admit(DetectionFrame& f, double wall_s, const std::optional<FieldSize>& field) {
   const double tc = f.t_capture;
   if (!std::isfinite(tc) || !std::isfinite(wall_s)) return refuse(Refusal::kTimeNotFinite);
+  if (cameras_locked_ && std::find(locked_cameras_.begin(), locked_cameras_.end(), f.camera_id) == locked_cameras_.end())
+    return refuse(Refusal::kUnknownCamera);
   auto cam = std::find_if(cameras_.begin(), cameras_.end(), [&](const auto& c) { return c.first == f.camera_id; });
   if (cam == cameras_.end() && static_cast<int>(cameras_.size()) >= c_.max_cameras)
     return refuse(Refusal::kTooManyCameras);

@@ -109,21 +109,38 @@ void UdpSocket::send(const Endpoint& to, std::string_view bytes) {
 }
 
 std::optional<std::string> UdpSocket::receive(std::chrono::milliseconds timeout) {
+  std::string buf;
+  Endpoint from;
+  if (!receive(buf, from, timeout)) return std::nullopt;
+  return buf;
+}
+
+bool UdpSocket::receive(std::string& into, Endpoint& from, std::chrono::milliseconds timeout) {
   pollfd p{fd_, POLLIN, 0};
   int r = 0;
   do {
     r = ::poll(&p, 1, static_cast<int>(timeout.count()));
   } while (r < 0 && errno == EINTR);
   if (r < 0) throw std::runtime_error(fmt::format("{}: cannot wait for a datagram: {}", name_, reason()));
-  if (r == 0) return std::nullopt;
-  std::string buf(kMaxDatagram, '\0');
-  const ssize_t n = ::recv(fd_, buf.data(), buf.size(), 0);
+  if (r == 0) return false;
+  into.resize(kMaxDatagram);
+  sockaddr_in a{};
+  socklen_t len = sizeof a;
+  const ssize_t n = ::recvfrom(fd_, into.data(), into.size(), 0, reinterpret_cast<sockaddr*>(&a), &len);
   if (n < 0) {
-    if (errno == EINTR || errno == EAGAIN || errno == ECONNREFUSED) return std::nullopt;
+    into.clear();
+    if (errno == EINTR || errno == EAGAIN || errno == ECONNREFUSED) return false;
     throw std::runtime_error(fmt::format("{}: cannot receive: {}", name_, reason()));
   }
-  buf.resize(static_cast<std::size_t>(n));
-  return buf;
+  into.resize(static_cast<std::size_t>(n));
+  char host[INET_ADDRSTRLEN] = {};
+  if (a.sin_family == AF_INET && ::inet_ntop(AF_INET, &a.sin_addr, host, sizeof host) != nullptr) {
+    from.host = host;
+    from.port = ntohs(a.sin_port);
+  } else {
+    from = {};
+  }
+  return true;
 }
 
 int UdpSocket::port() const {
