@@ -327,7 +327,8 @@ TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
     ASSERT_EQ(r.trials.size(), 1u);  // reset at once, then the trial, then quiet
     EXPECT_TRUE(r.trials[0].aborted);
     EXPECT_TRUE(r.trials[0].source_ended);
-    EXPECT_EQ(r.trials[0].why, "the vision source went quiet");
+    EXPECT_THAT(r.trials[0].why, testing::StartsWith("the vision source went quiet: no datagram came for 1 s "
+                                                     "(ssl.quiet_timeout_s) on 127.0.0.1:"));
   }
   {
     // the robots away from their starts: each reset fails (0.4 s of frames), until the source goes quiet
@@ -341,7 +342,8 @@ TEST(RobotLoop, AVisionSourceThatGoesQuietEndsTheSession) {
     EXPECT_NE(r.trials.front().why.find("reset: not every robot reached its start point"), std::string::npos)
         << r.trials.front().why;
     EXPECT_TRUE(r.trials.back().source_ended);
-    EXPECT_EQ(r.trials.back().why, "the vision source went quiet during the reset");
+    EXPECT_THAT(r.trials.back().why, testing::StartsWith("the vision source went quiet: no datagram came"));
+    EXPECT_THAT(r.trials.back().why, testing::EndsWith(" during the reset"));
   }
 }
 

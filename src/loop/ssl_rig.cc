@@ -68,7 +68,7 @@ class SslRig final : public Rig {
       traits_.ids.push_back({{"team", ssl::to_string(r.team)}, {"id", r.id}});
     }
     traits_.places_robots = c.world == SslWorld::kSimulated;
-    traits_.source_end = "the vision source went quiet";  // the session's abort reason (quiet_message() says more)
+    traits_.source_end = "the vision source went quiet: " + quiet_message();
   }
 
   // the first geometry packet: the field's size, which must hold the arena
