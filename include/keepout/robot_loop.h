@@ -90,6 +90,12 @@ struct SslSessionConfig {
   std::string vision_sender;
   GeometryMode geometry = GeometryMode::kFixed;
   std::string commands = "127.0.0.1:20011";  // where grSim_Packets go: grSim's command port
+  CommandsProtocol commands_protocol = CommandsProtocol::kGrSim;
+  // commands_protocol = "simulation": the simulator's simulation-control port
+  // (teleports) and each team's robot-control port
+  std::string simulation_control = "127.0.0.1:10300";
+  std::string blue_control = "127.0.0.1:10301";
+  std::string yellow_control = "127.0.0.1:10302";
   // the field point (mm, SSL-Vision's frame: origin at the centre) of the
   // arena's corner (0, 0); empty: the arena centred on the field
   std::vector<Vec2> arena_origin_mm;
@@ -193,6 +199,10 @@ struct SessionResult {
   // finite, out of its camera's order or far from the session clock; a robot
   // not finite), robots left out (off the field), and clock resyncs
   long vision_refused_frames = 0, vision_left_out_robots = 0, vision_resyncs = 0;
+  // ssl.commands_protocol = "simulation": the robots' feedback the simulator
+  // sent back (RobotControlResponse), and its errors (the last one's text)
+  long simulator_feedback = 0, simulator_errors = 0;
+  std::string simulator_error;
   // what the session could not do that it was asked to (write its log, save
   // its learners' checkpoints), with the system's reason; empty when it did
   // all. A log that cannot be written ends the session at once (the motors

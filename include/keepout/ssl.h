@@ -95,6 +95,48 @@ struct GrSimPacket {
 GrSimPacket parse_grsim(std::string_view datagram);
 std::string serialize(const GrSimPacket& p);
 
+// --- the league's simulation protocol (grSim, ER-Force's simulator) -----------------
+
+// the default ports of a simulator that speaks it
+inline constexpr int kSimulationControlPort = 10300, kBlueControlPort = 10301, kYellowControlPort = 10302;
+
+// RobotControl: local velocities (RobotCommand's tangent is `forward`, normal
+// `left`) for robots of the team whose control port it is sent to
+struct RobotControl {
+  std::vector<RobotCommand> commands;
+};
+// a simulator's error, as its responses carry them
+struct SimulatorError {
+  std::string code, message;
+};
+// RobotControlResponse: the simulator's answer on a team's control port
+struct RobotFeedback {
+  Team team = Team::kYellow;
+  int id = 0;
+  std::optional<bool> ball_contact;  // dribbler_ball_contact
+};
+struct RobotControlResponse {
+  std::vector<SimulatorError> errors;
+  std::vector<RobotFeedback> feedback;
+};
+// SimulatorCommand's control: robots teleported (at rest) and the ball
+struct SimulatorCommand {
+  std::vector<Placement> teleports;
+  std::optional<Vec2> ball;  // at rest
+};
+struct SimulatorResponse {
+  std::vector<SimulatorError> errors;
+};
+
+RobotControl parse_robot_control(std::string_view datagram);
+RobotControlResponse parse_robot_control_response(std::string_view datagram);
+SimulatorCommand parse_simulator_command(std::string_view datagram);
+SimulatorResponse parse_simulator_response(std::string_view datagram);
+std::string serialize(const RobotControl& p);
+std::string serialize(const RobotControlResponse& p);
+std::string serialize(const SimulatorCommand& p);
+std::string serialize(const SimulatorResponse& p);
+
 // --- UDP ------------------------------------------------------------------------
 
 // "HOST:PORT": an IPv4 address (a multicast group such as 224.5.23.2, or a
@@ -163,8 +205,8 @@ struct SimWorldConfig {
 // reads it as ssl_sim.field_length_mm) and the rule it breaks
 void validate(const SimWorldConfig& c);
 
-// A thread that moves holonomic robots by the grSim_Packet commands it
-// receives (speed, acceleration and turn limits; robots push each other apart
+// A thread that moves holonomic robots by the grSim_Packet commands (or the
+// league's simulation protocol's RobotControl) it receives (speed, acceleration and turn limits; robots push each other apart
 // and stay inside the boundary), places robots and the ball by replacement,
 // and sends SSL_WrapperPacket detections from each camera at its frame rate,
 // with noise and missed detections, to `vision_to`. Times in the packets are
@@ -187,6 +229,12 @@ class SimWorld {
   SimWorld& operator=(const SimWorld&) = delete;
 
   Endpoint commands_endpoint() const;
+  // the league's simulation protocol, on loopback at ports of its own:
+  // SimulatorCommand (teleports) and each team's RobotControl, each answered
+  // to its sender (SimulatorResponse; RobotControlResponse with every
+  // commanded robot's feedback, or the error of a command it cannot read)
+  Endpoint simulation_endpoint() const;
+  Endpoint control_endpoint(Team team) const;
   // the true state, for tests and measurements
   std::vector<Body> bodies() const;
   double time() const;
@@ -194,6 +242,7 @@ class SimWorld {
 
  private:
   void serve();
+  void answer_simulation();
   void apply(const GrSimPacket& p);
   void advance(double dt);
   std::string frame_for(int camera, std::uint32_t number);
@@ -201,6 +250,7 @@ class SimWorld {
   SimWorldConfig c_;
   Endpoint vision_to_;
   UdpSocket in_, out_;
+  UdpSocket simulation_, control_[2];  // the simulation protocol's ports: control, yellow's and blue's robots
   mutable std::mutex mu_;
   std::vector<Body> bodies_;
   std::optional<Vec2> ball_;

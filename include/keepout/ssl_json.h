@@ -26,8 +26,9 @@ class FieldError : public std::invalid_argument {
   std::string field_;
 };
 
-// the messages that travel alone in a datagram: SSL_WrapperPacket (vision)
-// and grSim_Packet (commands and replacements)
+// the messages that travel alone in a datagram: SSL_WrapperPacket (vision),
+// grSim_Packet (commands and replacements), and the league's simulation
+// protocol's RobotControl, RobotControlResponse, SimulatorCommand, SimulatorResponse
 std::vector<std::string> message_names();
 bool is_message_name(std::string_view name);
 

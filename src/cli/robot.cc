@@ -254,7 +254,11 @@ int run_robot(const RobotArgs& a) {
   const bool ssl = s.backend == robot::Backend::kSsl;
   fmt::print("attacker wins {} of {} finished trials ({} aborted); {} {}; {:.0f} {}/s\n", r.attacker_wins,
              r.attacker_wins + r.defender_wins, r.aborted, r.telegrams,
-             ssl ? "grSim packets sent" : "telegrams to the bricks", r.frame_rate, ssl ? "detection packets" : "frames");
+             !ssl ? "telegrams to the bricks"
+             : s.ssl.commands_protocol == robot::CommandsProtocol::kSimulation
+                 ? "RobotControl and SimulatorCommand packets sent"
+                 : "grSim packets sent",
+             r.frame_rate, ssl ? "detection packets" : "frames");
   fmt::print("a reference robot restarted from its robot {} times (further than drive.leash_mm = {} mm at a decision)\n",
              r.guide_resets, s.drive.leash_mm);
   if (std::isfinite(r.tracking_rmse_mm))
@@ -264,6 +268,10 @@ int run_robot(const RobotArgs& a) {
     fmt::print("vision input refused as implausible: {} detection frames, {} robots off the field; the clock "
                "followed a jumped sender {} times (the log's input_refused lines say why)\n",
                r.vision_refused_frames, r.vision_left_out_robots, r.vision_resyncs);
+  if (ssl && s.ssl.commands_protocol == robot::CommandsProtocol::kSimulation)
+    fmt::print("the simulation protocol: feedback of {} robot commands came back; {} simulator errors{}\n",
+               r.simulator_feedback, r.simulator_errors,
+               r.simulator_errors > 0 ? fmt::format(" (the last: {})", r.simulator_error) : "");
   const std::string saved = s.save.empty() || !s.learn ? "" : fmt::format(" (checkpoints saved in {})", s.save);
   if (!r.failure.empty()) {
     // the log or the checkpoints could not be written: what was played is

@@ -43,6 +43,7 @@ static std::span<const Name<Backend>> choices(Backend) { return kBackendNames; }
 static std::span<const Name<SslWorld>> choices(SslWorld) { return kSslWorldNames; }
 static std::span<const Name<OtherRobots>> choices(OtherRobots) { return kOtherRobotsNames; }
 static std::span<const Name<GeometryMode>> choices(GeometryMode) { return kGeometryModeNames; }
+static std::span<const Name<CommandsProtocol>> choices(CommandsProtocol) { return kCommandsProtocolNames; }
 
 template <class D>
 static std::string format_value(const Duration<D>& d) {
@@ -232,6 +233,13 @@ void visit_session(S& s, F&& f) {
   f(Key{"ssl.geometry", "after calibration: fixed (a geometry packet with another field is refused) or follow"},
     ssl.geometry);
   f(Key{"ssl.commands", "where grSim_Packets go: grSim's command port"}, ssl.commands);
+  f(Key{"ssl.commands_protocol", "grsim (grSim_Packet to ssl.commands) or simulation (the league's simulation "
+        "protocol: RobotControl to each team's control port, teleports to the simulation-control port)"},
+    ssl.commands_protocol);
+  f(Key{"ssl.simulation_control", "simulation protocol: the simulator's simulation-control port (teleports)"},
+    ssl.simulation_control);
+  f(Key{"ssl.blue_control", "simulation protocol: the blue team's robot-control port"}, ssl.blue_control);
+  f(Key{"ssl.yellow_control", "simulation protocol: the yellow team's robot-control port"}, ssl.yellow_control);
   auto origin = points(ssl.arena_origin_mm);
   f(Key{"ssl.arena_origin_mm", "the field point (mm, SSL-Vision's frame) of the arena's corner (0, 0): 1 point, "
         "or none (the arena centred on the field)"}, origin);
@@ -360,7 +368,9 @@ void validate_session(const SessionConfig& s) {
         fail(fmt::format("robot[{}].marker", i), fmt::format("{} is a corner marker (calibration.corner_markers)", c));
   }
   const SslSessionConfig& ssl = s.ssl;
-  for (const auto& [text, key] : {std::pair{&ssl.vision, "ssl.vision"}, {&ssl.commands, "ssl.commands"}}) {
+  for (const auto& [text, key] : {std::pair{&ssl.vision, "ssl.vision"}, {&ssl.commands, "ssl.commands"},
+                                  {&ssl.simulation_control, "ssl.simulation_control"},
+                                  {&ssl.blue_control, "ssl.blue_control"}, {&ssl.yellow_control, "ssl.yellow_control"}}) {
     try {
       (void)ssl::parse_endpoint(*text);
     } catch (const std::invalid_argument& e) {

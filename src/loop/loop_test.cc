@@ -174,6 +174,34 @@ TEST(RobotLoop, RemovingTheOtherRobotsLeavesTheSessionsAtTheirStarts) {
   }
 }
 
+// ssl.commands_protocol = "simulation" plays the session through the league's
+// simulation protocol (RobotControl to each team's port, teleports for the
+// resets) as grsim does through grSim_Packet: on the simulated world the
+// heuristic pair plays the same trials, and every command is answered
+TEST(RobotLoop, TheLeaguesSimulationProtocolPlaysAsGrSimsDoes) {
+  const auto play = [](const char* protocol) {
+    SessionConfig cfg = read_session(
+        std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml",
+        {"ssl_sim.time_scale=8", "session.trials=6", "session.learn=false",
+         fmt::format("ssl.commands_protocol=\"{}\"", protocol),
+         "robot=[{role=\"attacker\",agent=\"heuristic\",team=\"yellow\",id=0},"
+         "{role=\"defender\",agent=\"heuristic\",team=\"blue\",id=0}]"});
+    std::atomic<bool> stop{false};
+    return run_session(cfg, stop);
+  };
+  const SessionResult grsim = play("grsim"), simulation = play("simulation");
+  EXPECT_EQ(grsim.aborted, 0);
+  EXPECT_EQ(simulation.aborted, 0);
+  ASSERT_EQ(simulation.trials.size(), grsim.trials.size());
+  int agree = 0;
+  for (std::size_t k = 0; k < grsim.trials.size(); ++k) agree += simulation.trials[k].outcome == grsim.trials[k].outcome;
+  EXPECT_GE(agree, 4);  // the same starts and heuristics; UDP timing varies a trial's end by a few ms
+  EXPECT_LT(simulation.tracking_rmse_mm, 30.0);
+  EXPECT_EQ(grsim.simulator_feedback, 0);
+  EXPECT_GT(simulation.simulator_feedback, 100);  // an answer for every command packet
+  EXPECT_EQ(simulation.simulator_errors, 0) << simulation.simulator_error;
+}
+
 // What is learned in the simulator keeps working on the robots: a GraWoLF
 // attacker trained briefly in the SSL rig's game (configs/ssl.toml) against
 // the heuristic defender, then frozen and greedy, wins on the simulated SSL

@@ -44,6 +44,9 @@ struct RigCounts {
   Refused refused_by{};  // ... by reason, in ssl::kRefusalNames' order (robots left out among them)
   // ssl: frames refused, robots left out (off the field), clock resyncs (SessionResult's vision_*)
   long refused_frames = 0, left_out_robots = 0, resyncs = 0;
+  // ssl.commands_protocol = "simulation": robots' feedback and the simulator's errors (the last one's text)
+  long feedback = 0, simulator_errors = 0;
+  std::string simulator_error;
   // a simulated world, against its truth (SessionResult's); NaN elsewhere
   double tracking_rmse_mm = std::numeric_limits<double>::quiet_NaN();
   double velocity_rmse_mm_s = std::numeric_limits<double>::quiet_NaN();

@@ -94,6 +94,7 @@ class Session {
   double t_ = 0.0;  // session time of the last frame
   bool source_ended_ = false;  // the camera's frames (or the vision datagrams) ended
   long logged_refused_ = 0;    // the rig's refused input, as far as the log has it
+  long logged_errors_ = 0;     // the simulator's errors, likewise
   RigCounts::Refused logged_by_{};  // ... by reason
   using Reasons = std::array<bool, std::tuple_size_v<RigCounts::Refused>>;
   Reasons last_reasons_{};  // the reasons the last batch had
@@ -225,6 +226,12 @@ bool Session::next_frame() {
     logged_refused_ = r;
     logged_by_ = c.refused_by;
     last_reasons_ = reasons;
+  }
+  // the simulator's errors (simulation protocol): a line each while there are up to 20, then one a thousand
+  if (const RigCounts c = rig_->counts(); c.simulator_errors > logged_errors_) {
+    if (c.simulator_errors <= 20 || c.simulator_errors / 1000 > logged_errors_ / 1000)
+      log({{"event", "simulator_error"}, {"t", t_}, {"why", c.simulator_error}, {"errors_so_far", c.simulator_errors}});
+    logged_errors_ = c.simulator_errors;
   }
   if (!more) {
     source_ended_ = true;
@@ -501,6 +508,9 @@ SessionResult Session::run() {
   result_.vision_refused_frames = c.refused_frames;
   result_.vision_left_out_robots = c.left_out_robots;
   result_.vision_resyncs = c.resyncs;
+  result_.simulator_feedback = c.feedback;
+  result_.simulator_errors = c.simulator_errors;
+  result_.simulator_error = c.simulator_error;
   result_.tracking_rmse_mm = c.tracking_rmse_mm;
   result_.velocity_rmse_mm_s = c.velocity_rmse_mm_s;
   result_.latency_ms = c.latency_ms;

@@ -57,9 +57,15 @@ class SslRig final : public Rig {
       ssl::SimWorldConfig w = c.sim;
       world_ = std::make_unique<ssl::SimWorld>(w, ssl::Endpoint{"127.0.0.1", vision_.port()});
       commands_ = world_->commands_endpoint();
+      simulation_to_ = world_->simulation_endpoint();
+      team_to_[0] = world_->control_endpoint(ssl::Team::kYellow);
+      team_to_[1] = world_->control_endpoint(ssl::Team::kBlue);
     } else {
       vision_ = ssl::UdpSocket(ssl::parse_endpoint(c.vision), c.interface);
       commands_ = ssl::parse_endpoint(c.commands);
+      simulation_to_ = ssl::parse_endpoint(c.simulation_control);
+      team_to_[0] = ssl::parse_endpoint(c.yellow_control);
+      team_to_[1] = ssl::parse_endpoint(c.blue_control);
     }
     for (const RobotSpec& r : cfg.robots) {
       filters_.emplace_back(cfg.tracker);
@@ -172,6 +178,7 @@ class SslRig final : public Rig {
       last_capture = p.detection->t_capture;
       detected = true;
     }
+    read_responses();
     if (!detected) return false;
     if (world_) measure(last_capture);  // the state the session acts on
     t = t_;
@@ -226,7 +233,16 @@ class SslRig final : public Rig {
                               std::atan2(to_t.y, to_t.x)});
     }
     p.ball = sim.target() + origin_;
-    send(ssl::serialize(p));
+    if (simulation_protocol()) {
+      // the league's simulation protocol: the same places as teleports, at rest
+      ssl::SimulatorCommand t;
+      t.teleports = p.placements;
+      t.ball = p.ball;
+      sim_out_.send(simulation_to_, ssl::serialize(t));
+      ++sent_;
+    } else {
+      send(ssl::serialize(p));
+    }
     // the robots jump: their filters start again from the first detection at
     // the new place (packets already on their way show the old one)
     for (std::size_t i = 0; i < filters_.size(); ++i) {
@@ -249,6 +265,9 @@ class SslRig final : public Rig {
                         n[static_cast<std::size_t>(ssl::Refusal::kRobotJump)];
     c.refused_frames = c.refused - c.left_out_robots;
     c.resyncs = gate_.resyncs();
+    c.feedback = feedback_;
+    c.simulator_errors = simulator_errors_;
+    c.simulator_error = simulator_error_;
     if (error_n_ > 0) {
       c.tracking_rmse_mm = std::sqrt(error2_ / static_cast<double>(error_n_));
       c.velocity_rmse_mm_s = std::sqrt(verror2_ / static_cast<double>(error_n_));
@@ -414,8 +433,45 @@ class SslRig final : public Rig {
         }
         p.commands.push_back(c);
       }
-      if (!p.commands.empty()) send(ssl::serialize(p));
+      if (p.commands.empty()) continue;
+      if (simulation_protocol()) {
+        const int k = team == ssl::Team::kYellow ? 0 : 1;
+        team_out_[k].send(team_to_[k], ssl::serialize(ssl::RobotControl{p.commands}));
+        ++sent_;
+      } else {
+        send(ssl::serialize(p));
+      }
     }
+  }
+
+  bool simulation_protocol() const { return cfg_.ssl.commands_protocol == CommandsProtocol::kSimulation; }
+
+  // the simulation protocol's answers, each to the socket that sent its
+  // command: robot feedback counted, errors counted and kept for the log
+  void read_responses() {
+    if (!simulation_protocol()) return;
+    const auto errors = [this](const std::vector<ssl::SimulatorError>& list) {
+      for (const ssl::SimulatorError& e : list) {
+        ++simulator_errors_;
+        simulator_error_ = e.code.empty() ? e.message : e.code + ": " + e.message;
+      }
+    };
+    ssl::Endpoint from;
+    for (int n = 0; n < kMaxBatch && sim_out_.receive(response_, from, std::chrono::milliseconds(0)); ++n) {
+      try {
+        errors(ssl::parse_simulator_response(response_).errors);
+      } catch (const ssl::ProtocolError&) {
+      }
+    }
+    for (ssl::UdpSocket& out : team_out_)
+      for (int n = 0; n < kMaxBatch && out.receive(response_, from, std::chrono::milliseconds(0)); ++n) {
+        try {
+          const ssl::RobotControlResponse r = ssl::parse_robot_control_response(response_);
+          errors(r.errors);
+          feedback_ += static_cast<long>(r.feedback.size());
+        } catch (const ssl::ProtocolError&) {
+        }
+      }
   }
 
   void send(const std::string& bytes) {
@@ -427,6 +483,12 @@ class SslRig final : public Rig {
   Vec2 origin_;
   ssl::UdpSocket vision_, out_;
   ssl::Endpoint commands_;
+  // commands_protocol = "simulation": one socket a port, so that each answer comes back to it
+  ssl::UdpSocket sim_out_, team_out_[2];  // teleports; yellow's and blue's RobotControl
+  ssl::Endpoint simulation_to_, team_to_[2];
+  std::string response_;
+  long feedback_ = 0, simulator_errors_ = 0;
+  std::string simulator_error_;  // the last
   std::unique_ptr<ssl::SimWorld> world_;
   std::vector<vision::KalmanTrack> filters_;
   std::vector<vision::TrackState> states_;

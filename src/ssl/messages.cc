@@ -8,6 +8,9 @@
 #include "grSim_Packet.pb.h"
 #include "keepout/ssl.h"
 #include "messages_robocup_ssl_wrapper.pb.h"
+#include "ssl_simulation_control.pb.h"
+#include "ssl_simulation_robot_control.pb.h"
+#include "ssl_simulation_robot_feedback.pb.h"
 
 namespace keepout::ssl {
 
@@ -172,6 +175,151 @@ std::string serialize(const GrSimPacket& p) {
       b.set_vy(0.0);
     }
   }
+  return bytes_of(m);
+}
+
+// --- the league's simulation protocol -------------------------------------------
+
+namespace {
+
+Team team_of(const RobotId& id, std::string_view message) {
+  if (id.team() == YELLOW) return Team::kYellow;
+  if (id.team() == BLUE) return Team::kBlue;
+  throw ProtocolError(fmt::format("a {} with a robot of no team (RobotId.team {})", message, static_cast<int>(id.team())));
+}
+
+void put_id(RobotId& to, Team team, int id) {
+  to.set_id(static_cast<std::uint32_t>(id));
+  to.set_team(team == Team::kYellow ? YELLOW : BLUE);
+}
+
+template <class Errors>
+std::vector<SimulatorError> errors_of(const Errors& list) {
+  std::vector<SimulatorError> out;
+  for (const ::SimulatorError& e : list) out.push_back({e.code(), e.message()});
+  return out;
+}
+
+template <class Errors>
+void put_errors(Errors& to, const std::vector<SimulatorError>& errors) {
+  for (const SimulatorError& e : errors) {
+    ::SimulatorError& m = *to.Add();
+    m.set_code(e.code);
+    m.set_message(e.message);
+  }
+}
+
+}  // namespace
+
+RobotControl parse_robot_control(std::string_view datagram) {
+  const auto m = parse<::RobotControl>(datagram, "RobotControl");
+  RobotControl p;
+  for (const ::RobotCommand& c : m.robot_commands()) {
+    RobotCommand r;
+    r.id = static_cast<int>(c.id());
+    if (c.has_move_command()) {
+      if (!c.move_command().has_local_velocity())
+        throw ProtocolError(fmt::format("RobotControl: robot {}: a move command other than local_velocity "
+                                        "(wheel or global velocities are not read)", c.id()));
+      const MoveLocalVelocity& v = c.move_command().local_velocity();
+      r.tangent = v.forward() * kMmPerM;
+      r.normal = v.left() * kMmPerM;
+      r.angular = v.angular();
+    }
+    p.commands.push_back(r);
+  }
+  return p;
+}
+
+std::string serialize(const RobotControl& p) {
+  ::RobotControl m;
+  for (const RobotCommand& r : p.commands) {
+    ::RobotCommand& c = *m.add_robot_commands();
+    c.set_id(static_cast<std::uint32_t>(r.id));
+    MoveLocalVelocity& v = *c.mutable_move_command()->mutable_local_velocity();
+    v.set_forward(static_cast<float>(r.tangent / kMmPerM));
+    v.set_left(static_cast<float>(r.normal / kMmPerM));
+    v.set_angular(static_cast<float>(r.angular));
+  }
+  return bytes_of(m);
+}
+
+RobotControlResponse parse_robot_control_response(std::string_view datagram) {
+  const auto m = parse<::RobotControlResponse>(datagram, "RobotControlResponse");
+  RobotControlResponse p;
+  p.errors = errors_of(m.errors());
+  for (const ::RobotFeedback& f : m.feedback()) {
+    RobotFeedback r;
+    r.team = team_of(f.id(), "RobotControlResponse");
+    r.id = static_cast<int>(f.id().id());
+    if (f.has_dribbler_ball_contact()) r.ball_contact = f.dribbler_ball_contact();
+    p.feedback.push_back(r);
+  }
+  return p;
+}
+
+std::string serialize(const RobotControlResponse& p) {
+  ::RobotControlResponse m;
+  put_errors(*m.mutable_errors(), p.errors);
+  for (const RobotFeedback& r : p.feedback) {
+    ::RobotFeedback& f = *m.add_feedback();
+    put_id(*f.mutable_id(), r.team, r.id);
+    if (r.ball_contact) f.set_dribbler_ball_contact(*r.ball_contact);
+  }
+  return bytes_of(m);
+}
+
+SimulatorCommand parse_simulator_command(std::string_view datagram) {
+  const auto m = parse<::SimulatorCommand>(datagram, "SimulatorCommand");
+  SimulatorCommand p;
+  if (!m.has_control()) return p;
+  for (const TeleportRobot& t : m.control().teleport_robot()) {
+    if (!t.has_x() || !t.has_y())
+      throw ProtocolError(fmt::format("SimulatorCommand: teleport_robot {}: x and y are needed (keepout's world "
+                                      "moves a robot only to a place)", t.id().id()));
+    p.teleports.push_back({team_of(t.id(), "SimulatorCommand"), static_cast<int>(t.id().id()),
+                           Vec2{t.x() * kMmPerM, t.y() * kMmPerM}, t.has_orientation() ? t.orientation() : 0.0});
+  }
+  if (m.control().has_teleport_ball()) {
+    const TeleportBall& b = m.control().teleport_ball();
+    p.ball = Vec2{b.x() * kMmPerM, b.y() * kMmPerM};
+  }
+  return p;
+}
+
+std::string serialize(const SimulatorCommand& p) {
+  ::SimulatorCommand m;
+  SimulatorControl& c = *m.mutable_control();
+  for (const Placement& pl : p.teleports) {
+    TeleportRobot& t = *c.add_teleport_robot();
+    put_id(*t.mutable_id(), pl.team, pl.id);
+    t.set_x(static_cast<float>(pl.pos.x / kMmPerM));
+    t.set_y(static_cast<float>(pl.pos.y / kMmPerM));
+    t.set_orientation(static_cast<float>(pl.orientation));
+    t.set_v_x(0.0f);
+    t.set_v_y(0.0f);
+    t.set_v_angular(0.0f);
+  }
+  if (p.ball) {
+    TeleportBall& b = *c.mutable_teleport_ball();
+    b.set_x(static_cast<float>(p.ball->x / kMmPerM));
+    b.set_y(static_cast<float>(p.ball->y / kMmPerM));
+    b.set_z(0.0f);
+    b.set_vx(0.0f);
+    b.set_vy(0.0f);
+    b.set_vz(0.0f);
+  }
+  return bytes_of(m);
+}
+
+SimulatorResponse parse_simulator_response(std::string_view datagram) {
+  const auto m = parse<::SimulatorResponse>(datagram, "SimulatorResponse");
+  return {errors_of(m.errors())};
+}
+
+std::string serialize(const SimulatorResponse& p) {
+  ::SimulatorResponse m;
+  put_errors(*m.mutable_errors(), p.errors);
   return bytes_of(m);
 }
 

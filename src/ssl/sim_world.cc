@@ -42,7 +42,12 @@ void validate(const SimWorldConfig& c) {
 }
 
 SimWorld::SimWorld(const SimWorldConfig& c, const Endpoint& vision_to, const Endpoint& commands_at)
-    : c_(c), vision_to_(vision_to), in_(commands_at), rng_(c.seed) {
+    : c_(c),
+      vision_to_(vision_to),
+      in_(commands_at),
+      simulation_(Endpoint{"127.0.0.1", 0}),
+      control_{UdpSocket(Endpoint{"127.0.0.1", 0}), UdpSocket(Endpoint{"127.0.0.1", 0})},
+      rng_(c.seed) {
   validate(c_);
   // as grSim starts: each team in a line across its own half
   for (int team = 0; team < 2; ++team)
@@ -64,6 +69,51 @@ SimWorld::~SimWorld() {
 }
 
 Endpoint SimWorld::commands_endpoint() const { return {"127.0.0.1", in_.port()}; }
+Endpoint SimWorld::simulation_endpoint() const { return {"127.0.0.1", simulation_.port()}; }
+Endpoint SimWorld::control_endpoint(Team team) const { return {"127.0.0.1", control_[static_cast<int>(team)].port()}; }
+
+// every datagram waiting on the simulation protocol's ports, applied and
+// answered to its sender, as the league's simulators do
+void SimWorld::answer_simulation() {
+  std::string d;
+  Endpoint from;
+  while (simulation_.receive(d, from, std::chrono::milliseconds(0))) {
+    ++received_;
+    SimulatorResponse r;
+    try {
+      const SimulatorCommand cmd = parse_simulator_command(d);
+      GrSimPacket p;  // a teleport is a replacement
+      p.placements = cmd.teleports;
+      p.ball = cmd.ball;
+      std::lock_guard lock(mu_);
+      apply(p);
+    } catch (const ProtocolError& e) {
+      r.errors.push_back({"KEEPOUT_SIM_PARSE", e.what()});
+    }
+    simulation_.send(from, serialize(r));
+  }
+  for (const Team team : {Team::kYellow, Team::kBlue}) {
+    UdpSocket& port = control_[static_cast<int>(team)];
+    while (port.receive(d, from, std::chrono::milliseconds(0))) {
+      ++received_;
+      RobotControlResponse r;
+      try {
+        GrSimPacket p;
+        p.team = team;
+        p.commands = parse_robot_control(d).commands;
+        std::lock_guard lock(mu_);
+        apply(p);
+        for (const RobotCommand& c : p.commands)
+          for (const Body& b : bodies_)
+            if (b.team == team && b.id == c.id)
+              r.feedback.push_back({team, c.id, ball_ && distance(b.pos, *ball_) <= c_.robot_radius_mm + 25.0});
+      } catch (const ProtocolError& e) {
+        r.errors.push_back({"KEEPOUT_SIM_UNSUPPORTED", e.what()});
+      }
+      port.send(from, serialize(r));
+    }
+  }
+}
 
 std::vector<SimWorld::Body> SimWorld::bodies() const {
   std::lock_guard lock(mu_);
@@ -189,6 +239,7 @@ void SimWorld::serve() {
         } catch (const ProtocolError&) {  // grSim ignores what it cannot parse; so does its stand-in
         }
       }
+      answer_simulation();
       std::string frame, geometry;
       {
         std::lock_guard lock(mu_);

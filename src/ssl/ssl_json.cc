@@ -2,6 +2,7 @@
 
 #include "keepout/json_brief.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -12,6 +13,9 @@
 
 #include "grSim_Packet.pb.h"
 #include "messages_robocup_ssl_wrapper.pb.h"
+#include "ssl_simulation_control.pb.h"
+#include "ssl_simulation_robot_control.pb.h"
+#include "ssl_simulation_robot_feedback.pb.h"
 
 namespace keepout::ssl {
 
@@ -21,10 +25,31 @@ namespace pb = google::protobuf;
 using nlohmann::json;
 using nlohmann::ordered_json;
 
+// the messages that travel alone in a datagram, each with a new one of it
+struct Datagram {
+  const char* name;
+  std::unique_ptr<pb::Message> (*make)();
+};
+template <class M>
+std::unique_ptr<pb::Message> make() {
+  return std::make_unique<M>();
+}
+constexpr Datagram kDatagrams[] = {
+    {"SSL_WrapperPacket", make<SSL_WrapperPacket>},       {"grSim_Packet", make<grSim_Packet>},
+    {"RobotControl", make<::RobotControl>},               {"RobotControlResponse", make<::RobotControlResponse>},
+    {"SimulatorCommand", make<::SimulatorCommand>},       {"SimulatorResponse", make<::SimulatorResponse>},
+};
+
+std::string datagram_names() {
+  std::string s;
+  for (const Datagram& d : kDatagrams) s += (s.empty() ? "" : ", ") + std::string(d.name);
+  return s;
+}
+
 std::unique_ptr<pb::Message> new_message(std::string_view name) {
-  if (name == "SSL_WrapperPacket") return std::make_unique<SSL_WrapperPacket>();
-  if (name == "grSim_Packet") return std::make_unique<grSim_Packet>();
-  throw FieldError("message", fmt::format("unknown message \"{}\"; expected one of SSL_WrapperPacket, grSim_Packet", name));
+  for (const Datagram& d : kDatagrams)
+    if (name == d.name) return d.make();
+  throw FieldError("message", fmt::format("unknown message \"{}\"; expected one of {}", name, datagram_names()));
 }
 
 std::string join(const std::string& path, std::string_view name) {
@@ -212,9 +237,15 @@ void require_initialized(const pb::Message& m, std::string_view what) {
 
 }  // namespace
 
-std::vector<std::string> message_names() { return {"SSL_WrapperPacket", "grSim_Packet"}; }
+std::vector<std::string> message_names() {
+  std::vector<std::string> names;
+  for (const Datagram& d : kDatagrams) names.emplace_back(d.name);
+  return names;
+}
 
-bool is_message_name(std::string_view name) { return name == "SSL_WrapperPacket" || name == "grSim_Packet"; }
+bool is_message_name(std::string_view name) {
+  return std::any_of(std::begin(kDatagrams), std::end(kDatagrams), [&](const Datagram& d) { return name == d.name; });
+}
 
 std::string encode_fields(std::string_view message, const nlohmann::json& fields) {
   const auto m = new_message(message);

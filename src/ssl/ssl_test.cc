@@ -93,6 +93,64 @@ TEST(SslVectors, TypedPacketsReadTheVectors) {
   }
 }
 
+// the league's simulation protocol, against vectors Python's protobuf made
+// from the same .proto files (scripts/ssl_simulation_vectors.py). sim-000 by
+// hand, from the protocol's public field numbers: 0a 15 RobotControl.robot_commands
+// (21 bytes): 08 00 id 0; 12 11 move_command: 12 0f local_velocity: 0d 0000c03f
+// forward 1.5, 15 000080be left -0.25, 1d 00000040 angular 2
+nlohmann::ordered_json simulation_vectors() {
+  std::ifstream in(std::string(KEEPOUT_SOURCE_DIR) + "/tests/data/ssl_simulation_vectors.json");
+  EXPECT_TRUE(in) << "tests/data/ssl_simulation_vectors.json not found in the checkout";
+  return nlohmann::ordered_json::parse(in)["ssl_simulation"]["vectors"];
+}
+
+TEST(SslVectors, TheSimulationProtocolEncodesAndDecodesByteExact) {
+  std::map<std::string, nlohmann::ordered_json> by_id;
+  for (const auto& v : simulation_vectors()) {
+    const std::string message = v["message"].get<std::string>();
+    EXPECT_EQ(nxt::to_hex(encode_fields(message, v["fields"])), v["hex"].get<std::string>()) << v["id"];
+    EXPECT_EQ(decode_fields(message, bytes(v)).dump(), v["fields"].dump()) << v["id"];
+    by_id[v["id"].get<std::string>()] = v;
+  }
+  ASSERT_EQ(by_id.size(), 12u);
+  EXPECT_EQ(by_id["sim-000"]["hex"], "0a1508001211120f0d0000c03f15000080be1d00000040");
+  // keepout's own structs: what the rig sends is the vectors' bytes
+  RobotControl rc;
+  rc.commands.push_back({0, 1500.0, -250.0, 2.0});
+  EXPECT_EQ(nxt::to_hex(serialize(rc)), by_id["sim-000"]["hex"].get<std::string>());
+  const RobotControl two = parse_robot_control(bytes(by_id["sim-001"]));
+  ASSERT_EQ(two.commands.size(), 2u);
+  EXPECT_EQ(two.commands[1].id, 15);
+  EXPECT_DOUBLE_EQ(two.commands[1].tangent, static_cast<double>(-0.9f) * 1000.0);
+  EXPECT_DOUBLE_EQ(two.commands[1].angular, -4.0);
+  EXPECT_THAT([&] { (void)parse_robot_control(bytes(by_id["sim-002"])); },
+              testing::ThrowsMessage<ProtocolError>(HasSubstr("a move command other than local_velocity")));
+  EXPECT_EQ(parse_robot_control(bytes(by_id["sim-003"])).commands.at(0).tangent, 0.0);  // no move: still
+  const RobotControlResponse fb = parse_robot_control_response(bytes(by_id["sim-005"]));
+  ASSERT_EQ(fb.feedback.size(), 2u);
+  EXPECT_EQ(fb.feedback[1].team, Team::kYellow);
+  EXPECT_EQ(fb.feedback[1].id, 1);
+  EXPECT_EQ(fb.feedback[1].ball_contact, true);
+  EXPECT_EQ(nxt::to_hex(serialize(fb)), by_id["sim-005"]["hex"].get<std::string>());
+  const RobotControlResponse err = parse_robot_control_response(bytes(by_id["sim-006"]));
+  ASSERT_EQ(err.errors.size(), 1u);
+  EXPECT_EQ(err.errors[0].code, "UNSUPPORTED");
+  SimulatorCommand sc;
+  sc.teleports.push_back({Team::kYellow, 0, {-1250.0, 500.0}, kPi / 2});
+  sc.teleports.push_back({Team::kBlue, 0, {750.0, -400.0}, -3.0});
+  EXPECT_EQ(nxt::to_hex(serialize(sc)), by_id["sim-007"]["hex"].get<std::string>());
+  const SimulatorCommand back = parse_simulator_command(bytes(by_id["sim-007"]));
+  ASSERT_EQ(back.teleports.size(), 2u);
+  EXPECT_EQ(back.teleports[1].team, Team::kBlue);
+  EXPECT_NEAR(back.teleports[1].pos.y, -400.0, 1e-3);
+  EXPECT_FALSE(back.ball.has_value());
+  const SimulatorCommand ball = parse_simulator_command(bytes(by_id["sim-008"]));
+  ASSERT_TRUE(ball.ball.has_value());
+  EXPECT_NEAR(ball.ball->y, 100.0, 1e-3);
+  EXPECT_EQ(parse_simulator_response(bytes(by_id["sim-011"])).errors.at(0).message, "teleport of an unknown robot");
+  EXPECT_EQ(nxt::to_hex(serialize(SimulatorResponse{})), by_id["sim-010"]["hex"].get<std::string>());
+}
+
 TEST(SslPackets, RoundTripInKeepoutsUnits) {
   GrSimPacket g;
   g.team = Team::kBlue;
@@ -276,6 +334,52 @@ DetectionFrame at(double t, std::uint32_t camera = 0, Vec2 pos = {100, 200}) {
 }
 
 long refused(const VisionGate& g, Refusal r) { return g.refused()[static_cast<std::size_t>(r)]; }
+
+// the league's simulation protocol: a teleport and a local velocity move the
+// world's robot as grSim's replacement and command do, and each is answered to
+// its sender (feedback of the commanded robot; an error for wheel velocities)
+TEST(SslSimWorld, SpeaksTheLeaguesSimulationProtocol) {
+  UdpSocket vision(Endpoint{"127.0.0.1", 0});
+  SimWorldConfig c;
+  c.time_scale = 4.0;
+  SimWorld world(c, {"127.0.0.1", vision.port()});
+  UdpSocket control, yellow;
+  const auto body = [&] {
+    for (const auto& b : world.bodies())
+      if (b.team == Team::kYellow && b.id == 4) return b;
+    return SimWorld::Body{};
+  };
+  SimulatorCommand t;
+  t.teleports = {{Team::kYellow, 4, {500.0, -700.0}, 0.0}};  // facing +x
+  control.send(world.simulation_endpoint(), serialize(t));
+  const auto answer = control.receive(std::chrono::milliseconds(5000));
+  ASSERT_TRUE(answer.has_value()) << "no SimulatorResponse";
+  EXPECT_TRUE(parse_simulator_response(*answer).errors.empty());
+  EXPECT_LT(distance(body().pos, Vec2{500.0, -700.0}), 0.01);  // applied before the answer (float32 metres)
+  long feedback = 0;
+  while (body().pos.x < 1000.0) {  // forward at 1 m/s: +x
+    yellow.send(world.control_endpoint(Team::kYellow), serialize(RobotControl{{{4, 1000.0, 0.0, 0.0}}}));
+    const auto r = yellow.receive(std::chrono::milliseconds(5000));
+    ASSERT_TRUE(r.has_value()) << "no RobotControlResponse";
+    const RobotControlResponse resp = parse_robot_control_response(*r);
+    ASSERT_EQ(resp.feedback.size(), 1u);
+    EXPECT_EQ(resp.feedback[0].id, 4);
+    EXPECT_EQ(resp.feedback[0].team, Team::kYellow);
+    ++feedback;
+    ASSERT_LT(feedback, 100000) << "the robot never moved forward";
+  }
+  EXPECT_NEAR(body().pos.y, -700.0, 1.0);  // straight ahead, not sideways
+  // a command the world cannot read is answered with an error, and moves nothing
+  const std::string wheels = encode_fields(
+      "RobotControl", nlohmann::json::parse(R"({"robot_commands": [{"id": 4, "move_command": {"wheel_velocity":
+        {"front_right": 1, "back_right": 1, "back_left": 1, "front_left": 1}}}]})"));
+  yellow.send(world.control_endpoint(Team::kYellow), wheels);
+  const auto r = yellow.receive(std::chrono::milliseconds(5000));
+  ASSERT_TRUE(r.has_value());
+  const RobotControlResponse resp = parse_robot_control_response(*r);
+  ASSERT_EQ(resp.errors.size(), 1u);
+  EXPECT_THAT(resp.errors[0].message, HasSubstr("a move command other than local_velocity"));
+}
 
 TEST(VisionGate, FramesFarFromTheClockAreRefusedAndTheClockNeverGoesBack) {
   VisionGate g;
