@@ -191,6 +191,13 @@ TEST(RobotLoop, SslSessionsThatCannotWorkAreRefused) {
   EXPECT_NE(error_of({"ssl.vision=\"localhost:10020\""}).find("ssl.vision: \"localhost\" is not an IPv4 address"),
             std::string::npos);
   EXPECT_NE(error_of({"ssl_sim.cameras=3"}).find("ssl_sim.cameras: must be 1, 2 or 4"), std::string::npos);
+  EXPECT_THAT(error_of({"ssl.vision_sender=\"vision-pc\""}),
+              HasSubstr("ssl.vision_sender: \"vision-pc\" is not an IPv4 address; expected HOST or HOST:PORT"));
+  EXPECT_THAT(error_of({"ssl.vision_sender=\"10.0.0.5:70000\""}), HasSubstr("ssl.vision_sender: \"10.0.0.5:70000\""));
+  EXPECT_EQ(error_of({"ssl.vision_sender=\"10.0.0.5\""}), "no error");
+  EXPECT_THAT(error_of({"ssl.commands_protocol=\"sim\""}), HasSubstr("ssl.commands_protocol"));
+  EXPECT_THAT(error_of({"ssl.geometry=\"moving\""}), HasSubstr("ssl.geometry"));
+  EXPECT_THAT(error_of({"ssl.blue_control=\"127.0.0.1\""}), HasSubstr("ssl.blue_control: \"127.0.0.1\" is not HOST:PORT"));
   SessionConfig twice = read_session(file);
   twice.robots[1].team = ssl::Team::kYellow;
   try {
