@@ -265,8 +265,9 @@ int run_robot(const RobotArgs& a) {
     fmt::print("on the simulated world: tracking error {:.1f} mm and {:.0f} mm/s (RMSE), a detection {:.2f} ms old "
                "when read\n", r.tracking_rmse_mm, r.velocity_rmse_mm_s, r.latency_ms);
   if (ssl && (r.vision_refused_frames > 0 || r.vision_left_out_robots > 0 || r.vision_resyncs > 0))
-    fmt::print("vision input refused as implausible: {} detection frames, {} robots off the field; the clock "
-               "followed a jumped sender {} times (the log's input_refused lines say why)\n",
+    fmt::print("vision input refused: {} datagrams and frames (other senders, implausible frames, another field), "
+               "{} robots left out (off the field, or where they cannot have got to); the clock followed a jumped "
+               "sender {} times (the log's input_refused lines say why)\n",
                r.vision_refused_frames, r.vision_left_out_robots, r.vision_resyncs);
   if (ssl && s.ssl.commands_protocol == robot::CommandsProtocol::kSimulation)
     fmt::print("the simulation protocol: feedback of {} robot commands came back; {} simulator errors{}\n",
