@@ -166,6 +166,7 @@ class Env {
   std::vector<Vec2> decision_lines_;  // agents * K, at the last decision
   std::vector<int> actions_;
   std::vector<Vec2> action_targets_;
+  std::vector<Vec2> lagged_vel_;      // observation.velocity_lag_s: each robot's velocity as its tracks lag it
   std::vector<Command> commands_;
 };
 

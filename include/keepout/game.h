@@ -56,7 +56,11 @@ struct RewardConfig {
 struct ObservationConfig {
   double position_noise_mm = 0.0;    // sigma of each coordinate of a position
   double velocity_noise_mm_s = 0.0;  // RMS length of a velocity's error (sigma / sqrt 2 a coordinate)
-  bool exact() const { return position_noise_mm == 0.0 && velocity_noise_mm_s == 0.0; }
+  // the velocity read lags the robot's: a first-order lag of this time
+  // constant (s), as a tracker's filter lags an accelerating robot (its
+  // error is then about -velocity_lag_s times the acceleration); 0: none
+  double velocity_lag_s = 0.0;
+  bool exact() const { return position_noise_mm == 0.0 && velocity_noise_mm_s == 0.0 && velocity_lag_s == 0.0; }
 };
 
 // training with randomised dynamics (ours; docs/ROBOTS.md, "From the simulator

@@ -49,6 +49,10 @@ struct RoleFit {
 struct RigFit {
   RoleFit role[2];             // attacker, defender
   FitEstimate velocity_noise;  // RMS of the tracked velocity against the positions' central difference, mm/s
+  // that error as a lag behind the robot's velocity (error = -lag times the
+  // acceleration: observation.velocity_lag_s), and the RMS of what is left
+  // (observation.velocity_noise_mm_s beside that lag)
+  FitEstimate velocity_lag, velocity_rest;
   double period = 0.0;
   std::size_t robot_tracks = 0;
 };

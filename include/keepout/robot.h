@@ -159,7 +159,7 @@ struct HolonomicCommand {
   double tangent = 0.0, normal = 0.0, angular = 0.0;
 };
 HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,
-                              double max_turn_rad_s);
+                              double max_turn_rad_s, double hold_s = 0.0);
 // where the simulator's robot is now and how fast it moves: what a rig's robot
 // follows in a trial, so that it drives as the game's robots do
 // (docs/ROBOTS.md, "From the simulator to the robots")
@@ -177,9 +177,14 @@ Vec2 follow_velocity(const DriveConfig& c, Vec2 pos, const Reference& ref, doubl
 WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocity);
 // turning on the spot to face `point`, at turn_gain times the heading error
 WheelPowers turn_powers(const DriveConfig& c, const Pose& pose, Vec2 point);
-// a velocity (field frame) on a holonomic robot, in its own frame, turning to face `face`
+// a velocity (field frame) on a holonomic robot, in its own frame, turning to
+// face `face`. The command holds for hold_s seconds (until the next one) while
+// the robot turns at its `angular`: the velocity is given in the frame the
+// robot has half way through (heading + angular hold_s / 2), so that a turning
+// robot's mean velocity over the hold is the one asked, not one turned by the
+// robot's own rotation (hold_s = 0: in its frame now)
 HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2 velocity, Vec2 face,
-                                    double max_turn_rad_s);
+                                    double max_turn_rad_s, double hold_s = 0.0);
 // the game's walls, and for a defender the zone (unless the game lets it in),
 // kept as the simulator keeps them, on a robot that cannot stop at once: the
 // part of `velocity` towards each of them is cut to what lets a robot at `pos`

@@ -102,6 +102,9 @@ struct SslSessionConfig {
   OtherRobots others = OtherRobots::kIgnore;
   double command_rate_hz = 60.0;   // command packets a second of session time
   double max_turn_rad_s = 4.0;     // the turn towards the ball
+  // a command's velocity in the frame the robot will have half way to the
+  // next command (it turns meanwhile); false: in its frame when sent
+  bool turn_compensation = true;
   double quiet_timeout_s = 3.0;    // wall-clock seconds without a datagram: the source has ended
   double geometry_timeout_s = 5.0; // wall-clock seconds to wait for the first geometry packet
   ssl::SimWorldConfig sim;         // world = "simulated"

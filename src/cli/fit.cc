@@ -33,7 +33,9 @@ int run_fit(const FitArgs& a) {
                                            {"lag_s", est(r.lag)}};
       if (std::isfinite(r.turn.value)) out[std::string(to_string(role))]["max_turn_rate_rad_s"] = est(r.turn);
     }
-    out["observation"] = {{"velocity_noise_mm_s", est(f.velocity_noise)}};
+    out["observation"] = {{"velocity_noise_mm_s", est(f.velocity_noise)},
+                          {"velocity_lag_s", est(f.velocity_lag)},
+                          {"velocity_noise_beside_lag_mm_s", est(f.velocity_rest)}};
     fmt::print("{}\n", out.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
     return 0;
   }
@@ -60,8 +62,11 @@ int run_fit(const FitArgs& a) {
                  r.turn.value, r.turn.lo, r.turn.hi);
   }
   fmt::print("\n[observation]\n");
-  line("velocity_noise_mm_s", f.velocity_noise, 0,
-       "RMS of the tracked velocity against the positions' central difference");
+  fmt::print("# the tracked velocity's error, {:.0f} mm/s [{:.0f}, {:.0f}] RMS against the positions' central "
+             "difference, as a lag behind the robot and the rest:\n", f.velocity_noise.value, f.velocity_noise.lo,
+             f.velocity_noise.hi);
+  line("velocity_lag_s", f.velocity_lag, 3, "the error as -lag times the acceleration (least squares)");
+  line("velocity_noise_mm_s", f.velocity_rest, 0, "RMS of what the lag leaves");
   return 0;
 }
 

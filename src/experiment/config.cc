@@ -101,6 +101,8 @@ void visit_keys(C& c, F&& f) {
         "rig's tracks; ours, 0: exact)"}, g.observation.position_noise_mm);
   f(Key{"observation.velocity_noise_mm_s", "RMS error of each velocity the features read (a rig's tracks: 150 on "
         "the SSL world; ours, 0: exact)"}, g.observation.velocity_noise_mm_s);
+  f(Key{"observation.velocity_lag_s", "the velocity the features read lags the robot's by a first-order lag of this "
+        "time constant (a rig's tracker: 0.047 on the SSL world; ours, 0: none)"}, g.observation.velocity_lag_s);
   auto& z = g.randomize;
   f(Key{"randomize.attacker_max_accel_mm_s2", "[lo, hi]: attacker.max_accel_mm_s2 drawn per trial (ours; [0, 0]: "
         "not randomised)"}, z.attacker_max_accel_mm_s2);

@@ -84,6 +84,7 @@ struct Measures {
   std::vector<double> speed;      // |p(k+1) - p(k)| / dt, in play
   std::vector<double> accel;      // |p(k+2) - 2 p(k) + p(k-2)| / (2 dt)^2, in play
   std::vector<double> vel_error2; // |v(k) - (p(k+1) - p(k-1)) / 2dt|^2
+  std::vector<Vec2> vel_error, vel_accel;  // that error, and the acceleration (p(k+1) - 2 p(k) + p(k-1)) / dt^2 there
   std::vector<double> behind;     // the reference's lead along the motion, mm
   std::vector<double> moving;     // the speed at those decisions
   std::vector<double> still_pos;  // an impeded robot's position's spread about its mean, squared
@@ -113,6 +114,8 @@ Measures measure(const std::vector<const RobotTrack*>& tracks) {
       if (s[k - 1].impeded || std::abs(dt - dt0) > 0.5 * dt) continue;
       const Vec2 fd = (s[k + 1].pos - s[k - 1].pos) * (1.0 / (dt + dt0));
       m.vel_error2.push_back(norm2(s[k].vel - fd));
+      m.vel_error.push_back(s[k].vel - fd);
+      m.vel_accel.push_back((s[k + 1].pos - s[k].pos * 2.0 + s[k - 1].pos) * (1.0 / (dt * dt0)));
       const double v = norm(fd);
       if (s[k].ref && v > 100.0) {
         m.behind.push_back(dot(*s[k].ref - s[k].pos, fd * (1.0 / v)));
@@ -131,6 +134,33 @@ double velocity_noise(const Measures& m) {
   double sum = 0;
   for (double e : m.vel_error2) sum += e;
   return std::sqrt(sum / static_cast<double>(m.vel_error2.size()));
+}
+
+// the tracked velocity's error as a lag behind the robot's: e = -lag a (least
+// squares over every component, a a central-difference acceleration), and
+// the RMS of what the lag leaves (the rest, a white error)
+struct VelocityLag {
+  double lag = std::numeric_limits<double>::quiet_NaN(), rest = std::numeric_limits<double>::quiet_NaN();
+};
+VelocityLag velocity_lag(const Measures& m) {
+  double aa = 0, ae = 0;
+  for (std::size_t i = 0; i < m.vel_error.size(); ++i) {
+    aa += dot(m.vel_accel[i], m.vel_accel[i]);
+    ae += dot(m.vel_accel[i], m.vel_error[i]);
+  }
+  if (m.vel_error.empty() || !(aa > 0)) return {};
+  VelocityLag l;
+  l.lag = -ae / aa;
+  double rest = 0;
+  for (std::size_t i = 0; i < m.vel_error.size(); ++i) rest += norm2(m.vel_error[i] + m.vel_accel[i] * l.lag);
+  l.rest = std::sqrt(rest / static_cast<double>(m.vel_error.size()));
+  return l;
+}
+
+void pool(Measures& into, const Measures& m) {
+  into.vel_error2.insert(into.vel_error2.end(), m.vel_error2.begin(), m.vel_error2.end());
+  into.vel_error.insert(into.vel_error.end(), m.vel_error.begin(), m.vel_error.end());
+  into.vel_accel.insert(into.vel_accel.end(), m.vel_accel.begin(), m.vel_accel.end());
 }
 
 double lag_s(const Measures& m) {
@@ -164,10 +194,13 @@ RigFit fit_rig(const SessionTracks& in) {
   for (const RobotTrack& t : tracks) by_role[static_cast<int>(t.role)].push_back(&t);
   Measures all;
   for (int r = 0; r < 2; ++r) {
-    Measures m = estimate(by_role[r], r, f);
-    all.vel_error2.insert(all.vel_error2.end(), m.vel_error2.begin(), m.vel_error2.end());
+    pool(all, estimate(by_role[r], r, f));
   }
   f.velocity_noise.value = velocity_noise(all);
+  const VelocityLag vl = velocity_lag(all);
+  f.velocity_lag.value = vl.lag;
+  f.velocity_rest.value = vl.rest;
+  std::vector<double> lags, rests;
   Rng rng(1);
   std::vector<double> boot[2][4], noise;
   for (int b = 0; b < kFitResamples; ++b) {
@@ -178,14 +211,16 @@ RigFit fit_rig(const SessionTracks& in) {
       std::vector<const RobotTrack*> pick;
       for (std::size_t i = 0; i < by_role[r].size(); ++i)
         pick.push_back(by_role[r][rng.below(static_cast<std::uint32_t>(by_role[r].size()))]);
-      Measures m = estimate(pick, r, g);
-      pooled.vel_error2.insert(pooled.vel_error2.end(), m.vel_error2.begin(), m.vel_error2.end());
+      pool(pooled, estimate(pick, r, g));
       boot[r][0].push_back(g.role[r].speed.value);
       boot[r][1].push_back(g.role[r].accel.value);
       boot[r][2].push_back(g.role[r].lag.value);
       boot[r][3].push_back(g.role[r].turn.value);
     }
     noise.push_back(velocity_noise(pooled));
+    const VelocityLag l = velocity_lag(pooled);
+    lags.push_back(l.lag);
+    rests.push_back(l.rest);
   }
   auto interval = [](FitEstimate& e, std::vector<double> v) {
     std::erase_if(v, [](double x) { return !std::isfinite(x); });
@@ -200,6 +235,8 @@ RigFit fit_rig(const SessionTracks& in) {
     interval(f.role[r].turn, boot[r][3]);
   }
   interval(f.velocity_noise, noise);
+  interval(f.velocity_lag, lags);
+  interval(f.velocity_rest, rests);
   return f;
 }
 

@@ -131,10 +131,39 @@ TEST(RigFit, RecoversTheTopSpeedAccelerationAndLagOfKnownTracks) {
   EXPECT_GE(a.speed.hi, a.speed.value);
   EXPECT_EQ(f.role[1].decisions, 0u);  // no defender
   EXPECT_LT(f.velocity_noise.value, 60.0);  // the tracked velocity is the truth: only the difference's own error
+  EXPECT_NEAR(f.velocity_lag.value, 0.0, 0.01);  // ... which lags nothing
   // a log whose times go back is refused, naming the field
   std::vector<DecisionRecord> back = {log[1], log[0]};
   SessionTracks bad;
   EXPECT_THROW(add_session_records(back, bad, gaps), std::invalid_argument);
+}
+
+// a tracker's velocity that lags the robot's by 0.05 s: fit reads the lag
+// (observation.velocity_lag_s) and nothing left beside it
+TEST(RigFit, ReadsATrackersVelocityLag) {
+  SessionTracks in;
+  std::vector<DecisionRecord> log;
+  const auto x_at = [](double t) { return t < 0.4 ? 500.0 * t * t : 80.0 + 400.0 * (t - 0.4); };
+  const auto v_at = [](double t) { return t < 0.0 ? 0.0 : t < 0.4 ? 1000.0 * t : 400.0; };
+  for (int trial = 1; trial <= 20; ++trial)
+    for (int k = 0; k < 30; ++k) {
+      DecisionRecord d;
+      d.trial = trial;
+      d.t = 0.1 * k;
+      LoggedRobot r;
+      r.role = Role::kAttacker;
+      r.pos = {x_at(d.t) + trial, 100.0};
+      r.vel = {v_at(d.t - 0.05), 0.0};  // the velocity 0.05 s ago
+      d.robots = {r};
+      log.push_back(d);
+    }
+  std::vector<double> gaps;
+  add_session_records(log, in, gaps);
+  in.period = 0.1;
+  const RigFit f = fit_rig(in);
+  EXPECT_NEAR(f.velocity_lag.value, 0.05, 0.002);
+  EXPECT_LT(f.velocity_rest.value, 5.0);
+  EXPECT_GT(f.velocity_noise.value, 10.0);  // the error itself is there: the lag explains it
 }
 
 // read from files: an error names the file and the line

@@ -101,6 +101,8 @@ void Env::start_trial() {
     r.heading = std::atan2(t.y - r.pos.y, t.x - r.pos.x);  // every robot starts facing the ball
     action_targets_[i] = world_.robots[i].pos;
   }
+  lagged_vel_.resize(world_.robots.size());
+  for (std::size_t i = 0; i < world_.robots.size(); ++i) lagged_vel_[i] = world_.robots[i].vel;
   std::fill(actions_.begin(), actions_.end(), -1);
   std::fill(rewards_.begin(), rewards_.end(), 0.0);
   std::fill(result_.returns.begin(), result_.returns.end(), 0.0);
@@ -127,7 +129,7 @@ void Env::read_tracks() {
     v.role = r.role;
     v.impeded = r.impeded;
     v.pos = r.pos;
-    v.vel = r.vel;
+    v.vel = cfg_.observation.velocity_lag_s > 0.0 ? lagged_vel_[i] : r.vel;
     if (sp > 0.0) v.pos += Vec2{noise_rng_.normal(), noise_rng_.normal()} * sp;
     if (sv > 0.0) v.vel += Vec2{noise_rng_.normal(), noise_rng_.normal()} * sv;
   }
@@ -239,6 +241,11 @@ bool Env::tick() {
   if (over()) return false;
   keepout::step(cfg_.sim, world_, commands_);
   commands_.clear();
+  if (const double lag = cfg_.observation.velocity_lag_s; lag > 0.0) {
+    // the tracks' velocity follows the robot's a tick at a time (exact for a constant one)
+    const double k = 1.0 - std::exp(-cfg_.sim.tick_s / lag);
+    for (std::size_t i = 0; i < lagged_vel_.size(); ++i) lagged_vel_[i] += (world_.robots[i].vel - lagged_vel_[i]) * k;
+  }
   if (terminated()) {
     finish();
   } else if (world_.tick >= next_decision_tick_) {

@@ -92,6 +92,37 @@ TEST(Env, StepsAreDecisionPeriodsWithRewardsAtTheEnd) {
   EXPECT_EQ(env.result().decisions, step);
 }
 
+// observation.velocity_lag_s: the features read a velocity that lags the
+// robot's as a tracker's filter does (a first-order lag), while the world and
+// the rules are the same as without it
+TEST(Env, TheVelocityReadLagsTheRobotsByTheTimeConstant) {
+  GameConfig exact, lagged;
+  lagged.observation.velocity_lag_s = 0.05;
+  validate(lagged);
+  Env a(exact), b(lagged);
+  a.reset(std::uint64_t{5});
+  b.reset(std::uint64_t{5});
+  EXPECT_EQ(b.observation(0).features[kAttackerSpeed], 0.0);  // at rest
+  a.step(fixed(3, 3));
+  b.step(fixed(3, 3));
+  ASSERT_EQ(a.world().robots[0].vel, b.world().robots[0].vel);  // the same world
+  const double truth = a.observation(0).features[kAttackerSpeed];
+  const double read = b.observation(0).features[kAttackerSpeed];
+  ASSERT_GT(truth, 100.0);  // accelerating
+  // from rest at a constant acceleration for t = 0.1 s (less the latency), a
+  // first-order lag of 0.05 s reads t - tau (1 - e^(-t/tau)) of a t: about half
+  EXPECT_GT(read, 0.3 * truth);
+  EXPECT_LT(read, 0.7 * truth);
+  // to the end: the same world, the same outcome
+  while (!a.over() && !b.over()) {
+    a.step(fixed(3, 3));
+    b.step(fixed(3, 3));
+    ASSERT_EQ(a.world().robots[1].pos, b.world().robots[1].pos);
+  }
+  EXPECT_EQ(a.result().outcome, b.result().outcome);
+  EXPECT_EQ(a.result().duration_s, b.result().duration_s);
+}
+
 // a copy is a value: stepping it leaves the original as it was, and the two
 // step alike from the same state, with obstacles (the planner's scratch is
 // not shared), on two threads at once

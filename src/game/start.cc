@@ -76,6 +76,9 @@ void validate(const GameConfig& c) {
   require(std::isfinite(c.observation.velocity_noise_mm_s) && c.observation.velocity_noise_mm_s >= 0.0 &&
               c.observation.velocity_noise_mm_s <= 10000.0,
           "observation.velocity_noise_mm_s", "must be in [0, 10000] mm/s");
+  require(std::isfinite(c.observation.velocity_lag_s) && c.observation.velocity_lag_s >= 0.0 &&
+              c.observation.velocity_lag_s <= 10.0,
+          "observation.velocity_lag_s", "must be in [0, 10] s");
   // each range: lo <= hi, and the game valid with its key at either end (the other ranges off)
   GameConfig at = c;
   at.randomize = {};

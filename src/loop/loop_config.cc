@@ -247,6 +247,8 @@ void visit_session(S& s, F&& f) {
         "replacement)"}, ssl.others);
   f(Key{"ssl.command_rate_hz", "command packets a second of session time"}, ssl.command_rate_hz);
   f(Key{"ssl.max_turn_rad_s", "the robots turn to face the ball at up to this"}, ssl.max_turn_rad_s);
+  f(Key{"ssl.turn_compensation", "a command's velocity in the frame a turning robot has half way to the next "
+        "command (false: its frame when sent)"}, ssl.turn_compensation);
   f(Key{"ssl.quiet_timeout_s", "wall-clock seconds without a datagram: the source has ended"}, ssl.quiet_timeout_s);
   f(Key{"ssl.geometry_timeout_s", "wall-clock seconds to wait for the field's geometry packet"},
     ssl.geometry_timeout_s);

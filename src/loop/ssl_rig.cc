@@ -422,11 +422,13 @@ class SslRig final : public Rig {
         c.id = cfg_.robots[i].id;
         if (goals_[i] && states_[i].usable()) {
           const Pose pose{states_[i].pos, states_[i].heading};
+          // the command holds until the next, 1 / ssl.command_rate_hz later, while the robot turns
+          const double hold = cfg_.ssl.turn_compensation ? 1.0 / cfg_.ssl.command_rate_hz : 0.0;
           const HolonomicCommand h =
               goals_[i]->follow ? holonomic_velocity(cfg_.drive, pose, goals_[i]->velocity, sim.target(),
-                                                     cfg_.ssl.max_turn_rad_s)
+                                                     cfg_.ssl.max_turn_rad_s, hold)
                                 : holonomic_to(cfg_.drive, pose, goals_[i]->point, sim.target(), goals_[i]->speed,
-                                               cfg_.ssl.max_turn_rad_s);
+                                               cfg_.ssl.max_turn_rad_s, hold);
           c.tangent = h.tangent;
           c.normal = h.normal;
           c.angular = h.angular;

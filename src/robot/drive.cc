@@ -84,12 +84,14 @@ WheelPowers velocity_powers(const DriveConfig& c, const Pose& pose, Vec2 velocit
 }
 
 HolonomicCommand holonomic_velocity(const DriveConfig& c, const Pose& pose, Vec2 velocity, Vec2 face,
-                                    double max_turn_rad_s) {
-  const Vec2 fwd{std::cos(pose.heading), std::sin(pose.heading)};
-  const Vec2 left{-fwd.y, fwd.x};
+                                    double max_turn_rad_s, double hold_s) {
   const Vec2 to_face = face - pose.pos;
   const double err = norm(to_face) > 1e-9 ? wrap_angle(std::atan2(to_face.y, to_face.x) - pose.heading) : 0.0;
-  return {dot(velocity, fwd), dot(velocity, left), std::clamp(c.turn_gain * err, -max_turn_rad_s, max_turn_rad_s)};
+  const double angular = std::clamp(c.turn_gain * err, -max_turn_rad_s, max_turn_rad_s);
+  const double mid = pose.heading + angular * hold_s / 2;  // the robot's heading half way through the hold
+  const Vec2 fwd{std::cos(mid), std::sin(mid)};
+  const Vec2 left{-fwd.y, fwd.x};
+  return {dot(velocity, fwd), dot(velocity, left), angular};
 }
 
 namespace {
@@ -121,8 +123,8 @@ Vec2 brake_for_rules(const SimConfig& game, Role role, Vec2 pos, Vec2 v, double 
 }
 
 HolonomicCommand holonomic_to(const DriveConfig& c, const Pose& pose, Vec2 point, Vec2 face, double max_speed_mm_s,
-                              double max_turn_rad_s) {
-  return holonomic_velocity(c, pose, velocity_to(c, pose.pos, point, max_speed_mm_s), face, max_turn_rad_s);
+                              double max_turn_rad_s, double hold_s) {
+  return holonomic_velocity(c, pose, velocity_to(c, pose.pos, point, max_speed_mm_s), face, max_turn_rad_s, hold_s);
 }
 
 void move(const DriveConfig& c, const WheelPowers& p, double dt_s, Pose& pose, Vec2* velocity) {

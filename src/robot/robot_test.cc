@@ -251,6 +251,42 @@ TEST(Drive, FollowsAReferenceRobot) {
   EXPECT_NE(velocity_powers(c, Pose{{0, 0}, 0.0}, {30, 5}).left, 0);
 }
 
+// a holonomic robot that turns while its command holds (as the simulated SSL
+// world and grSim apply a local velocity until the next command) drives the
+// velocity asked on average when the command is given in the frame it has half
+// way through; given in its frame when sent, the mean velocity is turned by
+// half the rotation: 1,500 mm/s turning at 4 rad/s for 1/60 s is 50 mm/s off
+TEST(Drive, AHolonomicRobotThatTurnsDrivesTheVelocityAsked) {
+  DriveConfig c;
+  c.turn_gain = 100.0;  // turns at the limit, 4 rad/s
+  const Pose pose{{0, 0}, 0.3};
+  const Vec2 asked{0, 1500};
+  const Vec2 face{-1000, 10};  // far to its left: a full-speed turn
+  const double hold = 1.0 / 60;
+  // the field velocity averaged over the hold, the robot turning at h.angular
+  const auto mean_velocity = [&](const HolonomicCommand& h) {
+    Vec2 sum;
+    constexpr int kSteps = 1000;
+    for (int k = 0; k < kSteps; ++k) {
+      const double heading = pose.heading + h.angular * hold * (k + 0.5) / kSteps;
+      const Vec2 fwd{std::cos(heading), std::sin(heading)}, left{-fwd.y, fwd.x};
+      sum += fwd * h.tangent + left * h.normal;
+    }
+    return sum * (1.0 / kSteps);
+  };
+  const HolonomicCommand now = holonomic_velocity(c, pose, asked, face, 4.0);
+  const HolonomicCommand mid = holonomic_velocity(c, pose, asked, face, 4.0, hold);
+  ASSERT_DOUBLE_EQ(now.angular, 4.0);
+  ASSERT_DOUBLE_EQ(mid.angular, 4.0);
+  EXPECT_NEAR(distance(mean_velocity(now), asked), 1500 * 4.0 * hold / 2, 1.0);  // 50 mm/s off
+  // what is left is second order: the mean of a turning vector is shorter by θ²/24 (0.28 mm/s)
+  EXPECT_LT(distance(mean_velocity(mid), asked), 0.5);
+  // not turning, the hold changes nothing
+  const HolonomicCommand straight = holonomic_velocity(c, Pose{{0, 0}, kPi / 2}, asked, {0, 1000}, 4.0, hold);
+  EXPECT_NEAR(straight.tangent, 1500, 1e-9);
+  EXPECT_NEAR(straight.normal, 0, 1e-9);
+}
+
 // one car: the robot loop's controller (velocity_powers) driving the simulated
 // NXT car (move) is the simulator's car (car_steer, car_wheel_limit, car_move)
 // with the rig's keys, up to the motors' whole powers (1% of 469 mm/s)
