@@ -31,6 +31,7 @@ skip_reason() {
     *"track --source 0"*) echo "needs a camera" ;;
     *"configs/robots.toml --show"*) echo "needs NXT robots and a camera" ;;
     *'ssl.world="grsim"'*) echo "needs grSim running" ;;
+    *"configs/robots_field.toml"*) echo "needs a real SSL field (SSL-Vision and a base station)" ;;
     *"--slurm"*"--submit"*) echo "needs a Slurm cluster" ;;
     *"slurm-local.sh start"*) echo "starts Slurm's services (scripts/slurm-test.sh tests them)" ;;
     *"study.py all"* | *"study.py deep"*) echo "hours of computing" ;;
