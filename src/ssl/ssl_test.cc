@@ -422,6 +422,43 @@ TEST(VisionGate, AFloodOfFramesAheadCannotRunTheClockFast) {
   EXPECT_LT(g.clock(), 1.0 + 0.5 + 0.02);  // at most the wall time, max_jump_s, and 1% a second
 }
 
+// the vision source: any sender until it is locked (only the pinned host's
+// when one is given), then the source alone and the cameras it had; its host
+// from a new port once it has been quiet resync_s is the source restarted
+TEST(VisionGate, TheSourceAndItsCamerasAreLockedAtCalibration) {
+  const Endpoint vision{"10.0.0.5", 40000}, other{"10.0.0.9", 40000}, restarted{"10.0.0.5", 41234};
+  VisionGate pinned;
+  pinned.pin(Endpoint{"10.0.0.5", 0});  // ssl.vision_sender = "10.0.0.5"
+  EXPECT_TRUE(pinned.admit_sender(vision, 0.0));
+  EXPECT_FALSE(pinned.admit_sender(other, 0.0));
+  EXPECT_EQ(refused(pinned, Refusal::kOtherSource), 1);
+
+  VisionGate g;  // resync_s = 1
+  EXPECT_TRUE(g.admit_sender(other, 0.0));  // before calibration: anyone
+  g.lock_source(vision, 10.0);
+  for (int k = 0; k < 10; ++k) {
+    ASSERT_TRUE(g.admit_sender(vision, 10.0 + k * 0.01));
+    DetectionFrame f = at(1.0 + k * 0.01, static_cast<std::uint32_t>(k % 2));  // cameras 0 and 1
+    ASSERT_TRUE(g.admit(f, 10.0 + k * 0.01, std::nullopt));
+  }
+  g.lock_cameras();
+  EXPECT_EQ(g.locked_cameras(), (std::vector<std::uint32_t>{0, 1}));
+  EXPECT_FALSE(g.admit_sender(other, 10.2));
+  EXPECT_FALSE(g.admit_sender(restarted, 10.5));  // the source spoke 0.41 s ago: not a restart
+  EXPECT_EQ(refused(g, Refusal::kOtherSource), 2);
+  auto third_camera = at(1.2, 2);
+  EXPECT_FALSE(g.admit(third_camera, 10.2, std::nullopt));
+  EXPECT_EQ(g.last_refusal(), Refusal::kUnknownCamera);
+  auto camera_one = at(1.2, 1);
+  EXPECT_TRUE(g.admit(camera_one, 10.2, std::nullopt));
+  // the source quiet for 1 s: its host from a new port is followed
+  EXPECT_TRUE(g.admit_sender(restarted, 11.2));
+  EXPECT_EQ(g.relocks(), 1);
+  ASSERT_TRUE(g.source().has_value());
+  EXPECT_EQ(*g.source(), restarted);
+  EXPECT_FALSE(g.admit_sender(vision, 11.21));  // the old port is another sender now
+}
+
 TEST(VisionGate, RobotsNotFiniteRefuseTheFrameAndRobotsOffTheFieldAreLeftOut) {
   VisionGate g;
   const FieldSize field{9000, 6000, 300};
