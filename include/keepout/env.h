@@ -167,6 +167,7 @@ class Env {
   std::vector<int> actions_;
   std::vector<Vec2> action_targets_;
   std::vector<Vec2> lagged_vel_;      // observation.velocity_lag_s: each robot's velocity as its tracks lag it
+  double lag_step_ = 0.0;             // ... the share of the way it follows a tick: 1 - e^(-tick_s / lag)
   std::vector<Command> commands_;
 };
 

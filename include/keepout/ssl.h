@@ -178,6 +178,7 @@ class UdpSocket {
  private:
   int fd_ = -1;
   std::string name_;
+  std::vector<char> buf_;  // what a datagram is received into (kMaxDatagram, from the first receive on)
 };
 
 // --- a simulated SSL world, standing in for grSim --------------------------------

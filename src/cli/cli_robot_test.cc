@@ -233,8 +233,8 @@ TEST(Cli, ARobotSessionThatCannotWriteItsLogFails) {
 TEST(Cli, ShowWithoutADisplaySaysSo) {
   const std::string ssl = std::string(KEEPOUT_SOURCE_DIR) + "/configs/robots_ssl.toml";
   for (const std::string& command : {"robot --config " + ssl + " --show", std::string("track --source 0 --show")}) {
-    const Result r = keepout_cli_test::run("env -u DISPLAY -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM " + std::string(KEEPOUT_CLI) + " " +
-                         command + " 2>&1");
+    const Result r = keepout_cli_test::run("env -u DISPLAY -u WAYLAND_DISPLAY -u QT_QPA_PLATFORM " +
+                                           std::string(KEEPOUT_CLI) + " " + command + " 2>&1");
     EXPECT_EQ(r.code, 2) << command << ": " << r.out;
     EXPECT_THAT(r.out, HasSubstr("--show: no display to show the window on")) << command;
   }

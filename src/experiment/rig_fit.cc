@@ -83,8 +83,8 @@ double quantile(std::vector<double> v, double q) {
 struct Measures {
   std::vector<double> speed;      // |p(k+1) - p(k)| / dt, in play
   std::vector<double> accel;      // |p(k+2) - 2 p(k) + p(k-2)| / (2 dt)^2, in play
-  std::vector<double> vel_error2; // |v(k) - (p(k+1) - p(k-1)) / 2dt|^2
-  std::vector<Vec2> vel_error, vel_accel;  // that error, and the acceleration (p(k+1) - 2 p(k) + p(k-1)) / dt^2 there
+  std::vector<Vec2> vel_error;    // v(k) - (p(k+1) - p(k-1)) / 2dt
+  std::vector<Vec2> vel_accel;    // the acceleration (p(k+1) - 2 p(k) + p(k-1)) / dt^2 there
   std::vector<double> behind;     // the reference's lead along the motion, mm
   std::vector<double> moving;     // the speed at those decisions
   std::vector<double> still_pos;  // an impeded robot's position's spread about its mean, squared
@@ -113,7 +113,6 @@ Measures measure(const std::vector<const RobotTrack*>& tracks) {
       const double dt0 = t[k] - t[k - 1];
       if (s[k - 1].impeded || std::abs(dt - dt0) > 0.5 * dt) continue;
       const Vec2 fd = (s[k + 1].pos - s[k - 1].pos) * (1.0 / (dt + dt0));
-      m.vel_error2.push_back(norm2(s[k].vel - fd));
       m.vel_error.push_back(s[k].vel - fd);
       m.vel_accel.push_back((s[k + 1].pos - s[k].pos * 2.0 + s[k - 1].pos) * (1.0 / (dt * dt0)));
       const double v = norm(fd);
@@ -130,10 +129,10 @@ Measures measure(const std::vector<const RobotTrack*>& tracks) {
 // decision periods: small beside a tracker's velocity error) is not taken
 // off: the estimate is an upper bound by a few mm/s
 double velocity_noise(const Measures& m) {
-  if (m.vel_error2.empty()) return std::numeric_limits<double>::quiet_NaN();
+  if (m.vel_error.empty()) return std::numeric_limits<double>::quiet_NaN();
   double sum = 0;
-  for (double e : m.vel_error2) sum += e;
-  return std::sqrt(sum / static_cast<double>(m.vel_error2.size()));
+  for (const Vec2& e : m.vel_error) sum += norm2(e);
+  return std::sqrt(sum / static_cast<double>(m.vel_error.size()));
 }
 
 // the tracked velocity's error as a lag behind the robot's: e = -lag a (least
@@ -158,7 +157,6 @@ VelocityLag velocity_lag(const Measures& m) {
 }
 
 void pool(Measures& into, const Measures& m) {
-  into.vel_error2.insert(into.vel_error2.end(), m.vel_error2.begin(), m.vel_error2.end());
   into.vel_error.insert(into.vel_error.end(), m.vel_error.begin(), m.vel_error.end());
   into.vel_accel.insert(into.vel_accel.end(), m.vel_accel.begin(), m.vel_accel.end());
 }

@@ -101,6 +101,8 @@ void Env::start_trial() {
     r.heading = std::atan2(t.y - r.pos.y, t.x - r.pos.x);  // every robot starts facing the ball
     action_targets_[i] = world_.robots[i].pos;
   }
+  const double lag = cfg_.observation.velocity_lag_s;
+  lag_step_ = lag > 0.0 ? 1.0 - std::exp(-cfg_.sim.tick_s / lag) : 0.0;
   lagged_vel_.resize(world_.robots.size());
   for (std::size_t i = 0; i < world_.robots.size(); ++i) lagged_vel_[i] = world_.robots[i].vel;
   std::fill(actions_.begin(), actions_.end(), -1);
@@ -241,11 +243,9 @@ bool Env::tick() {
   if (over()) return false;
   keepout::step(cfg_.sim, world_, commands_);
   commands_.clear();
-  if (const double lag = cfg_.observation.velocity_lag_s; lag > 0.0) {
-    // the tracks' velocity follows the robot's a tick at a time (exact for a constant one)
-    const double k = 1.0 - std::exp(-cfg_.sim.tick_s / lag);
-    for (std::size_t i = 0; i < lagged_vel_.size(); ++i) lagged_vel_[i] += (world_.robots[i].vel - lagged_vel_[i]) * k;
-  }
+  if (lag_step_ > 0.0)  // the tracks' velocity follows the robot's a tick at a time (exact for a constant one)
+    for (std::size_t i = 0; i < lagged_vel_.size(); ++i)
+      lagged_vel_[i] += (world_.robots[i].vel - lagged_vel_[i]) * lag_step_;
   if (terminated()) {
     finish();
   } else if (world_.tick >= next_decision_tick_) {

@@ -88,13 +88,16 @@ UdpSocket::~UdpSocket() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-UdpSocket::UdpSocket(UdpSocket&& o) noexcept : fd_(o.fd_), name_(std::move(o.name_)) { o.fd_ = -1; }
+UdpSocket::UdpSocket(UdpSocket&& o) noexcept : fd_(o.fd_), name_(std::move(o.name_)), buf_(std::move(o.buf_)) {
+  o.fd_ = -1;
+}
 
 UdpSocket& UdpSocket::operator=(UdpSocket&& o) noexcept {
   if (this != &o) {
     if (fd_ >= 0) ::close(fd_);
     fd_ = o.fd_;
     name_ = std::move(o.name_);
+    buf_ = std::move(o.buf_);
     o.fd_ = -1;
   }
   return *this;
@@ -123,16 +126,18 @@ bool UdpSocket::receive(std::string& into, Endpoint& from, std::chrono::millisec
   } while (r < 0 && errno == EINTR);
   if (r < 0) throw std::runtime_error(fmt::format("{}: cannot wait for a datagram: {}", name_, reason()));
   if (r == 0) return false;
-  into.resize(kMaxDatagram);
+  // into the socket's own buffer, then only the datagram's bytes into `into`
+  // (no 64 KB cleared a datagram: a flood of small ones stays cheap)
+  buf_.resize(kMaxDatagram);
   sockaddr_in a{};
   socklen_t len = sizeof a;
-  const ssize_t n = ::recvfrom(fd_, into.data(), into.size(), 0, reinterpret_cast<sockaddr*>(&a), &len);
+  const ssize_t n = ::recvfrom(fd_, buf_.data(), buf_.size(), 0, reinterpret_cast<sockaddr*>(&a), &len);
   if (n < 0) {
     into.clear();
     if (errno == EINTR || errno == EAGAIN || errno == ECONNREFUSED) return false;
     throw std::runtime_error(fmt::format("{}: cannot receive: {}", name_, reason()));
   }
-  into.resize(static_cast<std::size_t>(n));
+  into.assign(buf_.data(), static_cast<std::size_t>(n));
   char host[INET_ADDRSTRLEN] = {};
   if (a.sin_family == AF_INET && ::inet_ntop(AF_INET, &a.sin_addr, host, sizeof host) != nullptr) {
     from.host = host;
