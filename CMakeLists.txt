@@ -172,7 +172,7 @@ keepout_module(learn SOURCES src/learn/agents.cc src/learn/learners.cc src/learn
                USES game PRIVATE ZLIB::ZLIB)
 keepout_module(matrix SOURCES src/matrix/matrix.cc USES learn)
 keepout_module(experiment SOURCES src/experiment/config.cc src/experiment/stats.cc src/experiment/replay.cc
-               src/experiment/files.cc src/experiment/match.cc src/experiment/runner.cc src/experiment/oracle.cc
+               src/experiment/files.cc src/experiment/match.cc src/experiment/runner.cc src/experiment/job.cc src/experiment/oracle.cc
                src/experiment/store.cc src/experiment/store_merge.cc src/experiment/session_log.cc
                src/experiment/rig_fit.cc src/experiment/env_pool.cc
                USES learn PRIVATE tomlplusplus::tomlplusplus ZLIB::ZLIB SQLite::SQLite3 nlohmann_json::nlohmann_json)
@@ -488,7 +488,8 @@ if(KEEPOUT_BUILD_PYTHON)
     set_target_properties(${lib} PROPERTIES POSITION_INDEPENDENT_CODE ON)
     target_compile_options(${lib} PRIVATE -fno-semantic-interposition)
   endforeach()
-  pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc python/vector_env.cc python/agents.cc)
+  pybind11_add_module(keepout_python MODULE NO_EXTRAS python/module.cc python/vector_env.cc python/agents.cc
+                     python/experiment.cc)
   target_link_libraries(keepout_python PRIVATE keepout keepout_render)
   set_target_properties(keepout_python PROPERTIES OUTPUT_NAME _keepout
                         LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/keepout)
@@ -558,6 +559,14 @@ endif()
 # a relocatable .tar.gz of the same.
 set(KEEPOUT_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/keepout)
 set(KEEPOUT_INSTALL_PYTHONDIR lib/python3/dist-packages CACHE STRING "where cmake --install puts the Python package")
+# keepout experiment --agent runs Python's keepout.experiment: in the interpreter the module is built for
+if(KEEPOUT_BUILD_PYTHON)
+  set(keepout_cli_python "${Python_EXECUTABLE}")
+else()
+  set(keepout_cli_python "")
+endif()
+target_compile_definitions(keepout_cli PRIVATE KEEPOUT_PYTHON_EXECUTABLE="${keepout_cli_python}"
+                           KEEPOUT_INSTALL_PYTHONDIR="${KEEPOUT_INSTALL_PYTHONDIR}")
 set_target_properties(keepout PROPERTIES EXPORT_NAME keepout)
 set(keepout_headers_core agents checkpoint config deep env env_pool experiment features files game geom json_brief
     learn learner match matrix names nxt nxt_json observation plan render replay rig_fit robot runner session_log

@@ -255,5 +255,6 @@ class PyEnv {
 // the module's parts, each binding its own classes and functions
 void bind_vector_env(py::module_& m);
 void bind_agents(py::module_& m);
+void bind_experiment(py::module_& m);
 
 }  // namespace keepout::binding

@@ -235,4 +235,5 @@ PYBIND11_MODULE(_keepout, m) {
         py::arg("path"), "what a checkpoint holds: grawolf, pg, sarsa, ppo or dqn");
 
   bind_agents(m);
+  bind_experiment(m);
 }

@@ -78,6 +78,9 @@ class ConfigBuilder {
   ConfigBuilder& text(std::string_view toml, std::string_view source_name);
   // "dotted.key=value", value in TOML syntax; a bare word is taken as a string
   ConfigBuilder& set(std::string_view assignment);
+  // agent names of the program that embeds keepout (ExternalAgents, match.h),
+  // accepted in experiment.pairings beside keepout's own
+  ConfigBuilder& external_agents(std::vector<std::string> names);
   Config build() const;
   // where a key was set ("file:line:col" or "--set k=v"), "" for a default
   std::string source_of(std::string_view key) const;
@@ -85,6 +88,7 @@ class ConfigBuilder {
  private:
   Config cfg_;
   std::map<std::string, std::string, std::less<>> where_;  // key -> "file:line:col"
+  std::vector<std::string> external_;
 };
 
 // the full effective config as TOML, every key with its value and meaning

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <memory>
 #include <span>
 #include <stdexcept>
@@ -49,6 +51,27 @@ class AgentRecipe {
   std::string bytes_;  // a checkpoint's, as read
 };
 
+// --- agents of the program that embeds keepout ---------------------------------
+//
+// A researcher's own learner, made by the program that embeds the library
+// (Python's keepout.experiment: a factory written in Python), named in a
+// pairing beside keepout's own agents. make is given the cell's config, the
+// robot's role, its index in its team, its seed (match_agent_seed, as
+// keepout's own agents are seeded) and the trials it will learn in (the run's
+// online trials or its training trials; 0 when unknown), and is called on the
+// thread that plays the match. An external agent is built member by member: a team that cooperates
+// (cooperation.* not independent, two members or more) cannot play one.
+struct ExternalAgent {
+  std::function<std::unique_ptr<Agent>(const Config& cfg, Role role, int member, std::uint64_t seed,
+                                       std::int64_t learning_trials)>
+      make;
+};
+using ExternalAgents = std::map<std::string, ExternalAgent, std::less<>>;
+// throws std::invalid_argument when `name` cannot name an external agent: not
+// a word of letters, digits, '_' and '-' (no colon: pairings split at colons),
+// or one of keepout's own names (random, grawolf, fixed:K, ...)
+void check_external_name(std::string_view name);
+
 // --- a match's agents: the one way every command builds them -------------------
 //
 // Seeds: the start positions use stream 0 of the match's seed; attacker i
@@ -76,7 +99,9 @@ class MatchError : public std::invalid_argument {
 // cooperates (cooperation.<role> not independent, two members or more) plays
 // one name, and a checkpoint does not go on learning in a team that shares a
 // policy or its episodes. Checkpoints themselves are read when built.
-void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning);
+// Names in `external` (when given) are its agents.
+void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning,
+                        const ExternalAgents* external = nullptr);
 // The same rules for one agent built alone (Python's keepout.Agent), not with
 // its team: what check_match_agents would accept of the name, and not a
 // learner (nor a checkpoint that goes on learning) of a team that cooperates,
@@ -90,18 +115,22 @@ void check_agent_alone(const Config& cfg, std::string_view agent, Role role, boo
 // (independent only) member by member; ckpt:PATH loads one checkpoint for
 // each member. check_match_agents first. Learners, and checkpoints when
 // `learning`, remember the game (game_text) they learn in.
+// A name of `external` is made by its factory, one call a member.
 std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::span<const std::string> agents,
-                                                      std::uint64_t seed, bool learning = false);
+                                                      std::uint64_t seed, bool learning = false,
+                                                      const ExternalAgents* external = nullptr,
+                                                      std::int64_t learning_trials = 0);
 // every attacker playing attacker_spec, every defender defender_spec
 std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
                                                       std::string_view defender_spec, std::uint64_t seed,
-                                                      bool learning = false);
+                                                      bool learning = false, const ExternalAgents* external = nullptr,
+                                                      std::int64_t learning_trials = 0);
 
 // The teams by name (make_match_agents), their Trial and the generator of
 // start positions, all from one seed. Owns its agents; the Trial borrows them.
 struct Match {
   Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec, std::uint64_t seed,
-        bool learning = false);
+        bool learning = false, const ExternalAgents* external = nullptr, std::int64_t learning_trials = 0);
   // one agent name per robot, attackers first
   Match(const Config& cfg, std::span<const std::string> agents, std::uint64_t seed, bool learning = false);
   Match(const Match&) = delete;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "keepout/config.h"
+#include "keepout/match.h"
 #include "keepout/stats.h"
 
 namespace keepout {
@@ -61,6 +62,9 @@ struct Plan {
   // cell's cost); the shards' databases are merged by ResultStore::merge
   int shard = 0, shards = 1;
   bool in_shard(const RunSpec& r) const { return r.index % shards == shard; }
+  // agents of the embedding program a pairing may name (keepout.experiment's
+  // Python learners); null: keepout's own only
+  std::shared_ptr<const ExternalAgents> external;
 };
 
 // "i/N" with 0 <= i < N as the shard (i, N); throws std::invalid_argument saying what is wrong
@@ -68,7 +72,9 @@ std::pair<int, int> parse_shard(std::string_view text);
 
 // expands the experiment of `builder` (pairings x protocols x grid x seeds);
 // every grid point's config is built, so a bad point fails before anything runs
-Plan plan_experiment(const ConfigBuilder& builder, bool quick);
+// (and external's names beside keepout's own, each checked by check_external_name)
+Plan plan_experiment(const ConfigBuilder& builder, bool quick,
+                     std::shared_ptr<const ExternalAgents> external = nullptr);
 
 struct Block {
   std::string phase;  // "online", "train" or "eval"
@@ -153,5 +159,35 @@ struct CellSummary {
 EvalPolicy other_evaluation(EvalPolicy e);
 std::string eval_phase(EvalPolicy e);
 std::vector<CellSummary> summarize(const Plan& plan, std::span<const RunResult> results);
+
+// --- an experiment run as `keepout experiment` runs it ---------------------------
+
+// what `keepout experiment FILE` is asked (its options but --slurm and --status)
+struct ExperimentJob {
+  std::string file;
+  std::vector<std::string> configs;  // game configs applied over the file
+  std::vector<std::string> sets;     // KEY=VALUE overrides
+  bool quick = false, json = false, resume = false;
+  std::string db;     // empty: default_db
+  std::string shard;  // "i/N" or empty
+  int threads = 0;
+  std::shared_ptr<const ExternalAgents> external;  // the embedding program's agents
+};
+// the plan of a job (its file, configs, sets, shard and external agents)
+Plan plan_job(const ExperimentJob& job);
+// results/<name>[.<config stems>][.quick][.shard-i-of-N].db
+std::string default_db(const Plan& plan, const ExperimentJob& job);
+// Runs the job: opens (or resumes) its database, prints the header, progress
+// on stderr and the results table (or with json one JSON object) on stdout,
+// and returns the per-cell summaries (of the returned plan's cells)
+struct JobResult {
+  Plan plan;
+  std::string db;
+  std::vector<CellSummary> summary;
+};
+JobResult run_job(const ExperimentJob& job);
+// the results as `keepout experiment` prints them: the table and its note, or one JSON object
+std::string summary_text(const Plan& plan, std::span<const CellSummary> summary);
+std::string summary_json(const Plan& plan, std::span<const CellSummary> summary, std::string_view db);
 
 }  // namespace keepout

@@ -72,6 +72,10 @@ Action add_transfer(CLI::App& app);  // the same pairing on the robots and in th
 // in keepout: if argv[1] is track or robot, replaces the process with
 // keepout-robot (beside keepout) and does not return; else returns
 void run_robot_tool_if_asked(int argc, char** argv);
+// keepout experiment ... --agent NAME=module:factory: replaces this process by
+// `python -m keepout.experiment ...` (its Python learners live there); returns
+// when --agent is not given
+void run_python_experiment_if_asked(int argc, char** argv);
 // in keepout: help entries for the two, so that keepout --help lists them
 void add_robot_tool_help(CLI::App& app);
 

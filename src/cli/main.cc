@@ -8,6 +8,7 @@
 int main(int argc, char** argv) {
   using namespace keepout::cli;
   run_robot_tool_if_asked(argc, argv);
+  run_python_experiment_if_asked(argc, argv);
   CLI::App app{"keepout: simultaneous multi-agent learning in the robot game Keepout"};
   app.require_subcommand(1);
   app.set_version_flag("--version", [] { return fmt::format("keepout {} (commit {})", KEEPOUT_VERSION, keepout::git_commit()); },

@@ -193,7 +193,7 @@ void read_sweep(const toml::table& table, std::string_view source, ConfigBuilder
   }
 }
 
-void validate_experiment(const ExperimentConfig& e, int actions) {
+void validate_experiment(const ExperimentConfig& e, int actions, std::span<const std::string> external) {
   auto fail = [](std::string_view key, std::string msg) { throw InvalidConfig(std::string(key), std::move(msg)); };
   if (e.name.empty() || e.name.find_first_of("/\\") != std::string::npos)
     fail("experiment.name", "must be a non-empty name without slashes");
@@ -211,7 +211,8 @@ void validate_experiment(const ExperimentConfig& e, int actions) {
   for (const auto& p : e.pairings) {
     try {
       const auto [attacker, defender] = split_pairing(p);
-      for (const std::string& name : {attacker, defender}) parse_agent_name(name, actions);
+      for (const std::string& name : {attacker, defender})
+        if (std::find(external.begin(), external.end(), name) == external.end()) parse_agent_name(name, actions);
     } catch (const std::invalid_argument& err) {
       fail("experiment.pairings", fmt::format("\"{}\": {}", p, err.what()));
     }
@@ -257,13 +258,18 @@ ConfigBuilder& ConfigBuilder::set(std::string_view assignment) {
   return *this;
 }
 
+ConfigBuilder& ConfigBuilder::external_agents(std::vector<std::string> names) {
+  external_ = std::move(names);
+  return *this;
+}
+
 Config ConfigBuilder::build() const {
   try {
     validate(cfg_.game);
     validate(cfg_.learn.tiles);
     validate(cfg_.learn.attacker, "learner.attacker");
     validate(cfg_.learn.defender, "learner.defender");
-    validate_experiment(cfg_.experiment, cfg_.game.actions.count);
+    validate_experiment(cfg_.experiment, cfg_.game.actions.count, external_);
   } catch (const InvalidConfig& e) {
     key_list().fail_check(e, cfg_, where_);
   }

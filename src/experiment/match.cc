@@ -56,7 +56,26 @@ void check_agent_alone(const Config& cfg, std::string_view agent, Role role, boo
         "with keepout.match_agents", agent, to_string(role), to_string(role), to_string(coop)));
 }
 
-void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning) {
+void check_external_name(std::string_view name) {
+  const bool word = !name.empty() && std::all_of(name.begin(), name.end(), [](char c) {
+    return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' || c == '-';
+  });
+  if (!word)
+    throw std::invalid_argument(fmt::format("agent name \"{}\": expected a word of letters, digits, '_' and '-' "
+                                            "(pairings are split at colons)", name));
+  bool keepouts = true;
+  try {
+    parse_agent_name(name, 64);
+  } catch (const std::invalid_argument&) {
+    keepouts = false;
+  }
+  if (keepouts || name == "ckpt" || name == "fixed")
+    throw std::invalid_argument(fmt::format("agent name \"{}\" is one of keepout's own agents; give yours "
+                                            "another name", name));
+}
+
+void check_match_agents(const Config& cfg, std::span<const std::string> agents, bool learning,
+                        const ExternalAgents* external) {
   const std::size_t n = static_cast<std::size_t>(cfg.game.attackers + cfg.game.defenders);
   if (agents.size() != n)
     throw MatchError(-1, fmt::format("{} agent names for {} robots (teams.attackers = {}, teams.defenders = {})",
@@ -64,14 +83,26 @@ void check_match_agents(const Config& cfg, std::span<const std::string> agents, 
   for (std::size_t i = 0; i < n; ++i) {
     const auto [role, member] = member_of(cfg, i);
     const int robot = static_cast<int>(i);
+    const Cooperation coop = cfg.learn.cooperation(role);
+    const bool cooperates = team_size(cfg, role) >= 2 && coop != Cooperation::kIndependent;
+    if (external != nullptr && external->contains(agents[i])) {
+      if (cooperates)
+        throw MatchError(robot, fmt::format(
+            "'{}' is an agent of yours, built member by member; the {}s cooperate (cooperation.{} = \"{}\"), which "
+            "only keepout's own learners can join: set cooperation.{} = \"independent\"", agents[i],
+            to_string(role), to_string(role), to_string(coop), to_string(role)));
+      continue;
+    }
     AgentName name;
     try {
       name = parse_agent_name(agents[i], cfg.game.actions.count);
     } catch (const std::invalid_argument& e) {
-      throw MatchError(robot, e.what());
+      if (external == nullptr || external->empty()) throw MatchError(robot, e.what());
+      std::string yours;
+      for (const auto& [n, _] : *external) yours += (yours.empty() ? "" : ", ") + n;
+      throw MatchError(robot, fmt::format("{}; or one of yours: {}", e.what(), yours));
     }
-    const Cooperation coop = cfg.learn.cooperation(role);
-    if (team_size(cfg, role) < 2 || coop == Cooperation::kIndependent) continue;
+    if (!cooperates) continue;
     // a team that cooperates is built whole, from one name
     const std::size_t first = role == Role::kAttacker ? 0 : static_cast<std::size_t>(cfg.game.attackers);
     if (agents[i] != agents[first])
@@ -90,8 +121,9 @@ void check_match_agents(const Config& cfg, std::span<const std::string> agents, 
 }
 
 std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::span<const std::string> agents,
-                                                      std::uint64_t seed, bool learning) {
-  check_match_agents(cfg, agents, learning);
+                                                      std::uint64_t seed, bool learning,
+                                                      const ExternalAgents* external, std::int64_t learning_trials) {
+  check_match_agents(cfg, agents, learning, external);
   std::vector<std::unique_ptr<Agent>> all;
   for (Role role : {Role::kAttacker, Role::kDefender}) {
     const int n = team_size(cfg, role);
@@ -102,6 +134,15 @@ std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::sp
       // a team of one name is one make_team (so cooperation.* applies); a team of several
       // names (independent only: check_match_agents) member by member; a checkpoint for each member
       const std::string& name = names[static_cast<std::size_t>(i)];
+      if (external != nullptr) {
+        if (const auto it = external->find(name); it != external->end()) {
+          auto made = it->second.make(cfg, role, i, match_agent_seed(seed, role, i), learning_trials);
+          if (!made) throw std::runtime_error(fmt::format("agent '{}': its factory made nothing", name));
+          all.push_back(std::move(made));
+          ++i;
+          continue;
+        }
+      }
       const int count = one_name && !name.starts_with("ckpt:") ? n : 1;
       std::vector<std::uint64_t> seeds;
       for (int k = i; k < i + count; ++k) seeds.push_back(match_agent_seed(seed, role, k));
@@ -121,11 +162,12 @@ std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::sp
 
 std::vector<std::unique_ptr<Agent>> make_match_agents(const Config& cfg, std::string_view attacker_spec,
                                                       std::string_view defender_spec, std::uint64_t seed,
-                                                      bool learning) {
+                                                      bool learning, const ExternalAgents* external,
+                                                      std::int64_t learning_trials) {
   std::vector<std::string> agents;
   for (int i = 0; i < cfg.game.attackers; ++i) agents.emplace_back(attacker_spec);
   for (int i = 0; i < cfg.game.defenders; ++i) agents.emplace_back(defender_spec);
-  return make_match_agents(cfg, agents, seed, learning);
+  return make_match_agents(cfg, agents, seed, learning, external, learning_trials);
 }
 
 namespace {
@@ -139,9 +181,9 @@ std::vector<Agent*> pointers(const std::vector<std::unique_ptr<Agent>>& v) {
 }  // namespace
 
 Match::Match(const Config& cfg, std::string_view attacker_spec, std::string_view defender_spec,
-             std::uint64_t seed, bool learning)
+             std::uint64_t seed, bool learning, const ExternalAgents* external, std::int64_t learning_trials)
     : attackers(cfg.game.attackers),
-      members(make_match_agents(cfg, attacker_spec, defender_spec, seed, learning)),
+      members(make_match_agents(cfg, attacker_spec, defender_spec, seed, learning, external, learning_trials)),
       agents(pointers(members)),
       trial(cfg.game, agents),
       rng(match_start_seed(seed)) {}

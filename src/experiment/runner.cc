@@ -50,13 +50,14 @@ namespace {
 // a cell's agents as a match builds them, checked before anything runs (no
 // fresh learner is built; each checkpoint is loaded once to check it): a
 // ConfigError at experiment.pairings
-void check_cell(const ConfigBuilder& builder, const Cell& c, const std::string& pairing) {
+void check_cell(const ConfigBuilder& builder, const Cell& c, const std::string& pairing,
+                const ExternalAgents* external) {
   const Config& cfg = c.config;
   const std::string at = builder.source_of("experiment.pairings");
   try {
     std::vector<std::string> agents(static_cast<std::size_t>(cfg.game.attackers), c.attacker);
     agents.resize(static_cast<std::size_t>(cfg.game.attackers + cfg.game.defenders), c.defender);
-    check_match_agents(cfg, agents, false);
+    check_match_agents(cfg, agents, false, external);
     for (Role role : {Role::kAttacker, Role::kDefender})
       if (const std::string& name = role == Role::kAttacker ? c.attacker : c.defender; name.starts_with("ckpt:"))
         load_agent(name, role, cfg, 0, false);
@@ -68,10 +69,16 @@ void check_cell(const ConfigBuilder& builder, const Cell& c, const std::string& 
 
 }  // namespace
 
-Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
+Plan plan_experiment(const ConfigBuilder& builder, bool quick, std::shared_ptr<const ExternalAgents> external) {
   const Config base = builder.build();
   const ExperimentConfig& e = base.experiment;
   Plan plan;
+  if (external)
+    for (const auto& [name, agent] : *external) {
+      check_external_name(name);
+      if (!agent.make) throw std::invalid_argument(fmt::format("agent '{}': no factory", name));
+    }
+  plan.external = std::move(external);
   plan.name = e.name;
   plan.quick = quick;
   plan.seeds = quick ? e.quick_seeds : e.seeds;
@@ -111,7 +118,7 @@ Plan plan_experiment(const ConfigBuilder& builder, bool quick) {
         c.grid = point;
         c.config = cfg;
         // the check is of the grid point's config and the pairing, the same under every protocol
-        if (&protocol == &e.protocols.front()) check_cell(builder, c, pairing);
+        if (&protocol == &e.protocols.front()) check_cell(builder, c, pairing, plan.external.get());
         plan.cells.push_back(std::move(c));
       }
   }
@@ -169,7 +176,8 @@ RunResult execute_run(const Plan& plan, const RunSpec& run) { return execute_run
 RunResult execute_run(const Plan& plan, const RunSpec& run, const std::atomic<bool>* stop) {
   const Cell& cell = plan.cells.at(static_cast<std::size_t>(run.cell));
   const Config& cfg = cell.config;
-  Match m(cfg, cell.attacker, cell.defender, run.seed);
+  Match m(cfg, cell.attacker, cell.defender, run.seed, false, plan.external.get(),
+          cell.protocol == Protocol::kOnline ? plan.trials : plan.train_trials);
   RunResult out;
   out.run = run.index;
   if (cell.protocol == Protocol::kOnline) {

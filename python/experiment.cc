@@ -1,0 +1,264 @@
+// keepout.experiment's C++ side: a Python learner as a keepout Agent (the
+// factory's interface is docs/PYTHON.md's "Your own learner in keepout's
+// experiments"), and an experiment job run with such agents beside keepout's
+// own, through the library's run_job, as `keepout experiment` runs it.
+#include <cstdio>
+
+#include "binding.h"
+
+namespace keepout::binding {
+
+namespace {
+
+// A Python object behind the Agent interface. Learning, keepout calls its
+// start(obs) -> action, step(reward, obs) -> action and end(reward, obs);
+// frozen (FrozenPlay: an evaluation), keepout never calls those: it asks
+// policy(obs) for the action probabilities and draws the action itself, by
+// the evaluation policy (sample, or greedy: uniform among the most probable),
+// with a generator of its own seeded from the agent's seed. So a frozen
+// learner cannot learn, whatever its code does. Every call holds the GIL; a
+// Python exception becomes a std::runtime_error naming the agent and the call.
+class PythonAgent final : public Agent {
+ public:
+  PythonAgent(std::string name, py::object obj, const Config& cfg, Role role, std::uint64_t seed)
+      : name_(std::move(name)),
+        obj_(std::move(obj)),
+        actions_(cfg.game.actions.count),
+        spec_(observation_spec(cfg.game, ObservationType::kFeatures, role == Role::kAttacker ? 0 : cfg.game.attackers)),
+        rng_(derive_seed(seed, 0x70797468)) {}  // "pyth": a stream keepout's own agents do not draw
+  ~PythonAgent() override {
+    py::gil_scoped_acquire gil;
+    obj_ = py::object();
+  }
+
+  std::string_view name() const override { return name_; }
+  int start(const Observation& obs) override { return frozen_ ? frozen_act(obs) : learn("start", nullptr, obs); }
+  int step(double reward, const Observation& obs) override {
+    return frozen_ ? frozen_act(obs) : learn("step", &reward, obs);
+  }
+  void end(double reward, const Observation& obs) override {
+    if (frozen_) return;
+    call("end", [&] { obj_.attr("end")(reward, features(obs)); });
+  }
+  bool set_frozen(bool frozen) override {
+    frozen_ = frozen;
+    return true;
+  }
+  bool frozen() const override { return frozen_; }
+  void set_evaluation(EvalPolicy p) override { evaluation_ = p; }
+  EvalPolicy evaluation() const override { return evaluation_; }
+
+ private:
+  template <class F>
+  void call(const char* what, F&& f) const {
+    py::gil_scoped_acquire gil;
+    try {
+      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+      f();
+    } catch (py::error_already_set& e) {
+      throw std::runtime_error(fmt::format("agent '{}': {}(): {}", name_, what, e.what()));
+    }
+  }
+
+  // the agent's feature observation, as gym_env(normalize=False) gives it: float64, clipped to its bounds
+  py::array_t<double> features(const Observation& obs) const {
+    py::array_t<double> x(spec_.width());
+    double* p = x.mutable_data();
+    write_features(obs, {p, static_cast<std::size_t>(spec_.width())});
+    for (int i = 0; i < spec_.width(); ++i) {
+      const ObservationField& f = spec_.fields[static_cast<std::size_t>(i)];
+      p[i] = std::clamp(p[i], f.low, f.high);
+    }
+    return x;
+  }
+
+  int action_of(py::handle a, const char* what) const {
+    if (PyBool_Check(a.ptr()) || !PyIndex_Check(a.ptr()))
+      throw py::type_error(fmt::format("{}() returned {}; expected an action index, an integer in [0, {}) (or -1 "
+                                       "to stay)", what, shown(a), actions_));
+    const auto i = py::reinterpret_steal<py::int_>(PyNumber_Index(a.ptr()));
+    if (!i) throw py::error_already_set();
+    if (i < py::int_(-1) || i >= py::int_(actions_))
+      throw py::value_error(fmt::format("{}() returned {}; expected an action index in [0, {}) or -1 (stay)", what,
+                                        shown(a), actions_));
+    return i.cast<int>();
+  }
+
+  int learn(const char* what, const double* reward, const Observation& obs) {
+    int out = kStay;
+    call(what, [&] {
+      const py::object a = reward ? obj_.attr(what)(*reward, features(obs)) : obj_.attr(what)(features(obs));
+      out = action_of(a, what);
+    });
+    return out;
+  }
+
+  int frozen_act(const Observation& obs) {
+    std::vector<double>& p = scratch_;
+    p.assign(static_cast<std::size_t>(actions_), 0.0);
+    call("policy", [&] {
+      if (!py::hasattr(obj_, "policy"))
+        throw py::type_error("it has no policy(obs); frozen (an evaluation: train-eval's protocol), keepout plays a "
+                             "learner by the action probabilities policy(obs) returns (docs/PYTHON.md)");
+      const auto got = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj_.attr("policy")(
+          features(obs)));
+      if (!got || got.ndim() != 1 || got.shape(0) != actions_)
+        throw py::value_error(fmt::format("policy() returned no {} probabilities, one an action", actions_));
+      double sum = 0.0;
+      for (int a = 0; a < actions_; ++a) {
+        const double v = got.at(a);
+        if (!std::isfinite(v) || v < 0.0)
+          throw py::value_error(fmt::format("policy() returned {} for action {}; expected a probability", v, a));
+        p[static_cast<std::size_t>(a)] = v;
+        sum += v;
+      }
+      if (!(sum > 0.0)) throw py::value_error("policy() returned probabilities that sum to 0");
+      for (int a = 0; a < actions_; ++a) p[static_cast<std::size_t>(a)] /= sum;
+    });
+    const auto k = static_cast<std::size_t>(actions_);
+    if (evaluation_ == EvalPolicy::kGreedy) {  // as keepout's learners: uniform among the most probable
+      const double best = *std::max_element(p.begin(), p.begin() + static_cast<std::ptrdiff_t>(k));
+      const double ties = static_cast<double>(std::count(p.begin(), p.begin() + static_cast<std::ptrdiff_t>(k), best));
+      for (std::size_t a = 0; a < k; ++a) p[a] = p[a] == best ? 1.0 / ties : 0.0;
+    }
+    const double u = rng_.uniform();
+    double c = 0.0;
+    for (std::size_t a = 0; a + 1 < k; ++a)
+      if (u < (c += p[a])) return static_cast<int>(a);
+    return actions_ - 1;
+  }
+
+  std::string name_;
+  py::object obj_;
+  int actions_;
+  ObservationSpec spec_;
+  Rng rng_;
+  std::vector<double> scratch_;
+  bool frozen_ = false;
+  EvalPolicy evaluation_ = EvalPolicy::kSample;
+};
+
+// what a factory is given: a dict (docs/PYTHON.md)
+py::dict factory_info(const std::string& name, const Config& cfg, Role role, int member, std::uint64_t seed,
+                      std::int64_t trials) {
+  const ObservationSpec spec =
+      observation_spec(cfg.game, ObservationType::kFeatures, role == Role::kAttacker ? member : cfg.game.attackers + member);
+  py::list names;
+  py::array_t<double> low(spec.width()), high(spec.width()), scale(spec.width());
+  for (int i = 0; i < spec.width(); ++i) {
+    const ObservationField& f = spec.fields[static_cast<std::size_t>(i)];
+    names.append(f.name);
+    low.mutable_at(i) = f.low;
+    high.mutable_at(i) = f.high;
+    scale.mutable_at(i) = f.scale;
+  }
+  py::dict d;
+  d["name"] = name;
+  d["role"] = std::string(to_string(role));
+  d["member"] = member;
+  d["team"] = role == Role::kAttacker ? cfg.game.attackers : cfg.game.defenders;
+  d["seed"] = seed;
+  d["actions"] = cfg.game.actions.count;
+  d["trials"] = trials;
+  d["observation_names"] = names;
+  d["observation_low"] = low;
+  d["observation_high"] = high;
+  d["observation_scale"] = scale;
+  d["config"] = cfg;
+  return d;
+}
+
+py::dict cell_dict(const Plan& plan, const CellSummary& s) {
+  py::dict c;
+  const auto [lo, hi] = bounds(s.attacker);
+  c["attacker"] = s.cell->attacker;
+  c["defender"] = s.cell->defender;
+  c["protocol"] = std::string(to_string(s.cell->protocol));
+  c["grid"] = s.cell->grid;
+  c["runs"] = s.attacker.n;
+  c["planned_runs"] = plan.seeds;
+  c["trials"] = s.total.trials;
+  c["attacker_win_mean"] = s.attacker.mean;
+  c["attacker_win_ci95"] = py::make_tuple(lo, hi);
+  c["pooled_ci95"] = py::make_tuple(s.pooled.lo, s.pooled.hi);
+  if (s.other_evaluation.n > 0) {
+    c["evaluation"] = std::string(to_string(s.cell->config.learn.evaluation));
+    c["other_evaluation"] = std::string(to_string(other_evaluation(s.cell->config.learn.evaluation)));
+    c["other_attacker_win_mean"] = s.other_evaluation.mean;
+    c["other_attacker_win_ci95"] = py::make_tuple(bounds(s.other_evaluation).lo, bounds(s.other_evaluation).hi);
+  }
+  return c;
+}
+
+}  // namespace
+
+void bind_experiment(py::module_& m) {
+  m.def("run_experiment_job",
+        [](const std::string& file, const std::vector<std::string>& configs, const std::vector<std::string>& sets,
+           bool quick, bool json, bool resume, const std::string& db, const std::string& shard, int threads,
+           const py::dict& factories) {
+          auto external = std::make_shared<ExternalAgents>();
+          for (const auto& [key, value] : factories) {
+            const std::string name = py::str(key);
+            if (!py::isinstance<py::function>(value) && !PyCallable_Check(value.ptr()))
+              throw py::type_error(fmt::format("agents['{}']: {} is not callable; expected a factory f(info) -> "
+                                               "learner", name, shown(value)));
+            py::object factory = py::reinterpret_borrow<py::object>(value);
+            // the factory is held by the table, which outlives every run; released with the GIL held
+            auto held = std::shared_ptr<py::object>(new py::object(std::move(factory)), [](py::object* o) {
+              py::gil_scoped_acquire gil;
+              delete o;
+            });
+            (*external)[name].make = [name, held](const Config& cfg, Role role, int member, std::uint64_t seed,
+                                                  std::int64_t trials) -> std::unique_ptr<Agent> {
+              py::gil_scoped_acquire gil;
+              py::object learner;
+              try {
+                learner = (*held)(factory_info(name, cfg, role, member, seed, trials));
+              } catch (py::error_already_set& e) {
+                throw std::runtime_error(fmt::format("agent '{}': its factory: {}", name, e.what()));
+              }
+              for (const char* method : {"start", "step", "end"})
+                if (!py::hasattr(learner, method))
+                  throw std::runtime_error(fmt::format("agent '{}': its factory returned {}, which has no {}(); a "
+                                                       "learner has start(obs), step(reward, obs), end(reward, obs) "
+                                                       "and policy(obs) (docs/PYTHON.md)", name, shown(learner), method));
+              return std::make_unique<PythonAgent>(name, std::move(learner), cfg, role, seed);
+            };
+          }
+          ExperimentJob job;
+          job.file = file;
+          job.configs = configs;
+          job.sets = sets;
+          job.quick = quick;
+          job.json = json;
+          job.resume = resume;
+          job.db = db;
+          job.shard = shard;
+          job.threads = threads;
+          job.external = std::move(external);
+          JobResult r;
+          {
+            py::gil_scoped_release unlocked;
+            r = run_job(job);
+          }
+          py::list cells;
+          for (const CellSummary& s : r.summary) cells.append(cell_dict(r.plan, s));
+          py::dict out;
+          out["experiment"] = r.plan.name;
+          out["db"] = r.db;
+          out["seeds"] = r.plan.seeds;
+          out["trials"] = r.plan.trials;
+          out["train_trials"] = r.plan.train_trials;
+          out["eval_trials"] = r.plan.eval_trials;
+          out["cells"] = cells;
+          return out;
+        },
+        py::arg("file"), py::arg("configs"), py::arg("sets"), py::arg("quick"), py::arg("json"), py::arg("resume"),
+        py::arg("db"), py::arg("shard"), py::arg("threads"), py::arg("factories"),
+        "an experiment run as `keepout experiment` runs it, with the factories' agents beside keepout's own");
+  m.def("check_external_name", [](const std::string& n) { check_external_name(n); },
+        "raises ValueError when the name cannot name an agent of yours");
+}
+
+}  // namespace keepout::binding
