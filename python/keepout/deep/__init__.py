@@ -8,12 +8,18 @@ keepout checkpoints that every keepout command plays (docs/PYTHON.md,
     # keepout play --attacker ckpt:runs/ppo/attacker.ckpt --defender random
 
 or from the command line: python3 -m keepout.deep train --help
+
+ppo_agent and dqn_agent (agent(algorithm, **settings)) are the same
+learners one robot at a time, for keepout's experiments:
+keepout experiment configs/table1.toml --agent dqn=keepout.deep:dqn_agent
 """
 
 from ._common import evaluate, mlp, save_checkpoint, train  # noqa: F401
+from .agent import DeepAgent, agent, dqn_agent, ppo_agent  # noqa: F401
 from .dqn import DQN  # noqa: F401
 from .ppo import PPO  # noqa: F401
 
 ALGORITHMS = {"ppo": PPO, "dqn": DQN}
 
-__all__ = ["ALGORITHMS", "DQN", "PPO", "evaluate", "mlp", "save_checkpoint", "train"]
+__all__ = ["ALGORITHMS", "DQN", "DeepAgent", "PPO", "agent", "dqn_agent", "evaluate", "mlp", "ppo_agent",
+           "save_checkpoint", "train"]
