@@ -499,6 +499,12 @@ if(KEEPOUT_BUILD_PYTHON)
   foreach(name ${KEEPOUT_PY_FILES})
     configure_file(${CMAKE_SOURCE_DIR}/python/keepout/${name} ${CMAKE_BINARY_DIR}/python/keepout/${name} COPYONLY)
   endforeach()
+  # the shipped game configs, inside the package: gymnasium.make's ids, one a
+  # config (keepout/Attacker-nxt-v0, ...), find them wherever it is installed
+  foreach(name nxt report ssl)
+    configure_file(${CMAKE_SOURCE_DIR}/configs/${name}.toml ${CMAKE_BINARY_DIR}/python/keepout/configs/${name}.toml
+                   COPYONLY)
+  endforeach()
   # keepout.__version__ (the project's, as keepout --version prints it) and the
   # interpreter the module is built for, which the scripts run it with
   configure_file(${CMAKE_SOURCE_DIR}/python/_version.py.in ${CMAKE_BINARY_DIR}/python/keepout/_version.py @ONLY)

@@ -25,7 +25,8 @@ class PythonAgent final : public Agent {
         obj_(std::move(obj)),
         actions_(cfg.game.actions.count),
         spec_(observation_spec(cfg.game, ObservationType::kFeatures, role == Role::kAttacker ? 0 : cfg.game.attackers)),
-        rng_(derive_seed(seed, 0x70797468)) {}  // "pyth": a stream keepout's own agents do not draw
+        rng_(derive_seed(seed, 0x70797468)),  // "pyth": a stream keepout's own agents do not draw
+        evaluation_(cfg.learn.evaluation) {}
   ~PythonAgent() override {
     py::gil_scoped_acquire gil;
     obj_ = py::object();
@@ -135,7 +136,7 @@ class PythonAgent final : public Agent {
   Rng rng_;
   std::vector<double> scratch_;
   bool frozen_ = false;
-  EvalPolicy evaluation_ = EvalPolicy::kSample;
+  EvalPolicy evaluation_;  // frozen: as keepout's learners, the config's learn.evaluation until told
 };
 
 // what a factory is given: a dict (docs/PYTHON.md)

@@ -49,7 +49,19 @@ PYBIND11_MODULE(_keepout, m) {
       .def_property_readonly("tick_s", [](const Config& c) { return c.game.sim.tick_s; })
       .def_property_readonly("decision_period_s", [](const Config& c) { return c.game.sim.decision_period_s; })
       .def_property_readonly("time_limit_s", [](const Config& c) { return c.game.sim.time_limit_s; })
-      .def("dump", &dump_config, "the full effective config as TOML");
+      .def_property_readonly("evaluation", [](const Config& c) { return std::string(to_string(c.learn.evaluation)); },
+                             "how frozen learners act (evaluation.policy): \"sample\" or \"greedy\"")
+      .def("dump", &dump_config, "the full effective config as TOML")
+      // pickled as its dump, rebuilt through the config builder (the same checks)
+      .def(py::pickle([](const Config& c) { return py::make_tuple(dump_config(c)); },
+                      [](const py::tuple& t) {
+                        if (t.size() != 1) throw std::runtime_error("a pickled Config is one TOML text");
+                        ConfigBuilder b;
+                        b.text(t[0].cast<std::string>(), "<pickled config>");
+                        return b.build();
+                      }))
+      .def("__deepcopy__", [](const Config& c, const py::dict&) { return Config(c); }, py::arg("memo"))
+      .def("__copy__", [](const Config& c) { return Config(c); });
   m.def("load_config", &build_config, py::arg("path") = std::nullopt, py::arg("sets") = std::vector<std::string>{},
         "a config from the defaults, an optional TOML file, then \"key=value\" overrides (TOML values)");
 

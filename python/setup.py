@@ -43,7 +43,7 @@ setup(
     description="The adversarial robot game Keepout as a PettingZoo-style environment, and GraWoLF",
     packages=["keepout", "keepout.deep"],
     package_dir={"keepout": os.path.relpath(package, here), "keepout.deep": os.path.relpath(package / "deep", here)},
-    package_data={"keepout": ["_keepout*.so"]},
+    package_data={"keepout": ["_keepout*.so", "configs/*.toml"]},
     distclass=BinaryDistribution,
     python_requires=">=3.9",
     install_requires=["numpy"],

@@ -52,12 +52,18 @@ from ._config import load_config  # noqa: F401
 from ._env import KeepoutParallelEnv, KeepoutVectorEnv, Observations, parallel_env, vector_env  # noqa: F401
 from ._gym import KeepoutGymEnv, KeepoutGymVectorEnv, gym_env, gym_vector_env  # noqa: F401
 from ._learn import Agent, Learner, TileCoder, TiledLearner, match_agents  # noqa: F401
-from ._spaces import GYMNASIUM, Box, Discrete, MultiDiscrete  # noqa: F401
+from ._spaces import GYMNASIUM, AutoresetMode, Box, Discrete, MultiDiscrete  # noqa: F401
+from ._registry import env_specs  # noqa: F401
+from ._registry import register as register_envs  # noqa: F401
+from ._learn import evaluate  # noqa: F401
+
+if GYMNASIUM:  # pragma: no cover - gymnasium is not in Debian
+    register_envs()
 
 __all__ = [
-    "__version__", "Agent", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutGymEnv", "KeepoutGymVectorEnv",
+    "__version__", "Agent", "AutoresetMode", "Box", "Config", "ConfigError", "Discrete", "IndexHashTable", "KeepoutGymEnv", "KeepoutGymVectorEnv",
     "KeepoutParallelEnv", "KeepoutVectorEnv", "Learner", "MatrixLearner", "MultiDiscrete", "Observations",
-    "TileCoder", "TiledLearner", "config_keys", "derive_seed", "gym_env", "gym_vector_env", "load_config",
+    "TileCoder", "TiledLearner", "config_keys", "derive_seed", "env_specs", "evaluate", "register_envs", "gym_env", "gym_vector_env", "load_config",
     "match_agents", "matrix_game_names", "matrix_learner_names", "matrix_payoffs", "parallel_env", "tiles",
     "tiles_hashed", "tiles_wrap", "vector_env",
 ]

@@ -2,6 +2,7 @@
 once on numpy arrays (docs/PYTHON.md)."""
 
 import math
+import os
 
 import numpy as np
 
@@ -121,6 +122,60 @@ class Observations:
         return out
 
 
+ACTION_SCALES = ("mm", "normalized")
+
+
+def _whole_index(act):
+    """act as an int if it is an integer action: an int, a numpy integer or a 0-d integer array (as
+    gymnasium's Discrete.contains takes them; not a bool); else None"""
+    if isinstance(act, np.ndarray) and act.shape == () and act.dtype.kind in "iu":
+        return int(act)
+    if isinstance(act, (bool, np.bool_)) or not isinstance(act, (int, np.integer)):
+        return None
+    return int(act)
+
+
+class HumanWindow:
+    """render_mode="human": the scene in a window (tkinter), redrawn at each
+    reset and step; a clear error where there is no display or no tkinter"""
+
+    def __init__(self, title):
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise RuntimeError('render_mode="human" needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is '
+                               'set; use render_mode="rgb_array" (frames as arrays) or keepout view')
+        try:
+            import tkinter
+        except ImportError:
+            raise RuntimeError('render_mode="human" draws in a tkinter window: apt-get install python3-tk (or use '
+                               'render_mode="rgb_array")') from None
+        self._tk = tkinter
+        self.title = title
+        self.root = None
+
+    def show(self, frame):
+        h, w, _ = frame.shape
+        if self.root is None:
+            try:
+                self.root = self._tk.Tk()
+            except self._tk.TclError as e:
+                raise RuntimeError(f'render_mode="human": cannot open a window on the display: {e}') from None
+            self.root.title(self.title)
+            self.label = self._tk.Label(self.root)
+            self.label.pack()
+        ppm = b"P6 %d %d 255\n" % (w, h) + np.ascontiguousarray(frame, dtype=np.uint8).tobytes()
+        self.image = self._tk.PhotoImage(data=ppm, format="PPM")
+        self.label.configure(image=self.image)
+        self.root.update()
+
+    def close(self):
+        if self.root is not None:
+            try:
+                self.root.destroy()
+            except self._tk.TclError:
+                pass
+            self.root = None
+
+
 class KeepoutParallelEnv:
     """One game of Keepout, every agent acting at once each decision period.
 
@@ -134,13 +189,20 @@ class KeepoutParallelEnv:
     limit T0; truncations: max_cycles decisions) every agent leaves `agents`.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "name": "keepout_v0", "is_parallelizable": True}
+    metadata = {"render_modes": ["human", "rgb_array"], "name": "keepout_v0", "is_parallelizable": True}
 
     def __init__(self, config=None, render_mode=None, obs_type="features", action_type=None,
                  max_cycles=0, continuous=None, dtype=np.float32, normalize=False, agent_indicator=False,
-                 **overrides):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f'render_mode {render_mode!r}: expected None or "rgb_array"')
+                 action_scale="mm", **overrides):
+        # what pickling and copying rebuild it from (as gymnasium's EzPickle does)
+        self._init_kwargs = dict(config=config, render_mode=render_mode, obs_type=obs_type, action_type=action_type,
+                                 max_cycles=max_cycles, continuous=continuous, dtype=dtype, normalize=normalize,
+                                 agent_indicator=agent_indicator, action_scale=action_scale, **overrides)
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(f'render_mode {render_mode!r}: expected None, "human" or "rgb_array"')
+        if action_scale not in ACTION_SCALES:
+            raise ValueError(f'action_scale {action_scale!r}: expected "mm" (points in mm) or "normalized" (the '
+                             f'arena as [-1, 1] x [-1, 1], float32)')
         # continuous=True/False, PettingZoo's common keyword, is action_type by another name
         if continuous is not None:
             if not isinstance(continuous, (bool, np.bool_)):
@@ -159,6 +221,7 @@ class KeepoutParallelEnv:
         self.render_mode = render_mode
         self.obs_type = obs_type
         self.action_type = action_type
+        self.action_scale = action_scale
         self.max_cycles = check_integer(max_cycles, "max_cycles", 0, 2 ** 31 - 1)
         self._env = _keepout.Env(self.config, obs_type, self.max_cycles)
         cfg = self.config
@@ -177,12 +240,28 @@ class KeepoutParallelEnv:
             self._observation_spaces[a] = self.observations_layout.space(i)
             if action_type == "discrete":
                 self._action_spaces[a] = Discrete(cfg.actions)
+            elif action_scale == "normalized":
+                self._action_spaces[a] = Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
             else:
                 self._action_spaces[a] = Box(np.zeros(2), np.array([w, h]), dtype=np.float64)
         robots = cfg.attackers + cfg.defenders
-        self.state_space = Box(-np.inf, np.inf, shape=(5 * robots + 1,), dtype=np.float64)
+        # per robot x, y in the arena, vx, vy within its top speed, in play 0 or 1; the time within the limit
+        low, high = [], []
+        for i in range(robots):
+            top = cfg.max_speed_mm_s[0 if i < cfg.attackers else 1]
+            low += [0.0, 0.0, -top, -top, 0.0]
+            high += [w, h, top, top, 1.0]
+        self.state_space = Box(np.array(low + [0.0]), np.array(high + [cfg.time_limit_s]), dtype=np.float64)
+        self._window = HumanWindow(f"keepout: {self.metadata['name']}") if render_mode == "human" else None
         self._index_buffer = [0] * robots
         self._point_buffer = [(0.0, 0.0)] * robots
+
+    def __getstate__(self):
+        return {"kwargs": self._init_kwargs}
+
+    def __setstate__(self, state):
+        """as constructed from the same arguments (gymnasium's EzPickle): reset it before use"""
+        self.__init__(**state["kwargs"])
 
     @property
     def num_agents(self):
@@ -230,33 +309,43 @@ class KeepoutParallelEnv:
                 self._action_spaces[a].seed(_keepout.derive_seed(seed, 1000 + i))
         self._env.reset(seed)
         self.agents = list(self.possible_agents)
-        return self._observations(), self._infos()
+        out = self._observations(), self._infos()
+        if self._window is not None:
+            self._window.show(self._env.render())
+        return out
 
     def _discrete(self, agent, act):
-        if isinstance(act, (bool, np.bool_)) or not isinstance(act, (int, np.integer)):
+        a = _whole_index(act)
+        if a is None:
             raise TypeError(f"actions[{agent!r}]: {_shown(act)} is a {type(act).__name__}; expected an action index, "
                             f"an integer in [0, {self.config.actions})")
-        if not 0 <= act < self.config.actions:
-            raise ValueError(f"actions[{agent!r}]: {int(act)} is out of range; expected an action index in "
+        if not 0 <= a < self.config.actions:
+            raise ValueError(f"actions[{agent!r}]: {a} is out of range; expected an action index in "
                              f"[0, {self.config.actions}) (or leave the agent out to keep its point)")
-        return int(act)
+        return a
 
     def _point(self, agent, act):
         w, h = self.config.arena_mm
+        normalized = self.action_scale == "normalized"
+        unit = "" if normalized else " mm"
         try:
             x, y = act
         except (TypeError, ValueError):
-            raise TypeError(f"actions[{agent!r}]: {_shown(act)}: expected a navigation point (x, y) in mm") from None
+            raise TypeError(f"actions[{agent!r}]: {_shown(act)}: expected a navigation point (x, y)"
+                            f"{' in [-1, 1]' if normalized else ' in mm'}") from None
         for v in (x, y):
             if isinstance(v, (bool, np.bool_, str, bytes)) or not isinstance(v, (int, float, np.integer, np.floating)):
-                raise TypeError(f"actions[{agent!r}]: {_shown(act)}: expected (x, y), two numbers (mm)")
+                raise TypeError(f"actions[{agent!r}]: {_shown(act)}: expected (x, y), two numbers{unit}")
         x, y = float(x), float(y)
+        lo, hx, hy = (-1.0, 1.0, 1.0) if normalized else (0.0, w, h)
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"actions[{agent!r}]: ({x}, {y}) is not finite; expected a point of the arena, "
-                             f"[0, {w:g}] x [0, {h:g}] mm")
-        if not (0 <= x <= w and 0 <= y <= h):
+                             f"[{lo:g}, {hx:g}] x [{lo:g}, {hy:g}]{unit}")
+        if not (lo <= x <= hx and lo <= y <= hy):
             raise ValueError(f"actions[{agent!r}]: ({x:g}, {y:g}) is off the arena; expected a point in "
-                             f"[0, {w:g}] x [0, {h:g}] mm")
+                             f"[{lo:g}, {hx:g}] x [{lo:g}, {hy:g}]{unit}")
+        if normalized:  # [-1, 1] onto [0, w] x [0, h]
+            x, y = min(max((x + 1.0) * 0.5 * w, 0.0), w), min(max((y + 1.0) * 0.5 * h, 0.0), h)
         return x, y
 
     def step(self, actions):
@@ -270,6 +359,13 @@ class KeepoutParallelEnv:
         that step's transition, or nothing is learned. reward.kind =
         "shaped" grades that last reward by the attacker's progress
         (docs/MODEL.md); it too comes at the end."""
+        return self._step(actions, None)
+
+    def _step(self, actions, indices):
+        """step with, for the agents in `indices`, an action index on the
+        agent's action line (-1 stay, -2 its free point given in actions)
+        whatever the action type: keepout's own agents' choices, played as
+        `keepout play` plays them (gym_env's opponents)"""
         if not self.agents:
             raise RuntimeError("step: no agents in play; call reset() first")
         if actions is None:
@@ -281,16 +377,22 @@ class KeepoutParallelEnv:
             raise ValueError(f"step: unknown agent {_shown(unknown[0])}; the agents are {', '.join(self.possible_agents)}")
         index, points = self._index_buffer, self._point_buffer
         continuous = self.action_type == "continuous"
+        free = False
         for i, a in enumerate(self.possible_agents):
             act = actions.get(a)
-            if act is None:
+            if indices is not None and a in indices:
+                index[i] = indices[a]
+                if index[i] == -2:
+                    points[i] = tuple(float(v) for v in act)
+                    free = True
+            elif act is None:
                 index[i] = -1
             elif continuous:
                 points[i] = self._point(a, act)
                 index[i] = -2
             else:
                 index[i] = self._discrete(a, act)
-        self._env.step(index, points if continuous else [])
+        self._env.step(index, points if continuous or free else [])
         rewards_list = self._env.rewards()
         over = self._env.over
         terminated = self._env.terminated
@@ -308,12 +410,18 @@ class KeepoutParallelEnv:
         infos = {a: infos[a] for a in self.agents}
         if over:
             self.agents = []
+        if self._window is not None:
+            self._window.show(self._env.render())
         return observations, rewards, terminations, truncations, infos
 
     def render(self):
         """the scene as an RGB array (height, width, 3) with render_mode
-        "rgb_array"; None (and nothing drawn) without a render mode"""
+        "rgb_array"; with "human" it is drawn in the window (as reset and
+        step draw it) and None returned; None without a render mode"""
         if self.render_mode is None:
+            return None
+        if self._window is not None:
+            self._window.show(self._env.render())
             return None
         return self._env.render()
 
@@ -322,7 +430,8 @@ class KeepoutParallelEnv:
         return self._env.state()
 
     def close(self):
-        pass
+        if self._window is not None:
+            self._window.close()
 
     # what keepout itself knows of the trial
     @property

@@ -11,7 +11,7 @@ from ._config import SEED_MAX, check_integer, load_config
 from ._config import shown as _shown
 from ._env import KeepoutParallelEnv, KeepoutVectorEnv, agent_names
 from ._learn import match_agents
-from ._spaces import Box, Discrete, MultiDiscrete
+from ._spaces import AutoresetMode, Box, Discrete, MultiDiscrete
 
 try:  # pragma: no cover - depends on what is installed
     import gymnasium
@@ -87,14 +87,19 @@ class KeepoutGymEnv(_EnvBase):
     the keepout-named robots seeded alike; reset() goes on from there.
 
     Other keywords are parallel_env's: config, obs_type, action_type (or
-    continuous), max_cycles, dtype (float32), normalize, agent_indicator, and
-    config overrides."""
+    continuous), action_scale ("mm", or "normalized": the arena as a float32
+    [-1, 1] x [-1, 1] box), max_cycles, dtype (float32), normalize,
+    agent_indicator, and config overrides. Pickled or deep-copied, it is
+    rebuilt from its arguments, as gymnasium's EzPickle environments are
+    (reset it before use); its opponents must then be picklable too."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
     spec = None
 
     def __init__(self, role="attacker", opponent="random", config=None, render_mode=None, teammates=None,
                  **kwargs):
+        self._init_kwargs = dict(role=role, opponent=opponent, config=config, render_mode=render_mode,
+                                 teammates=teammates, **kwargs)
         self._env = KeepoutParallelEnv(config=config, render_mode=render_mode, **kwargs)
         self.config = self._env.config
         self.agent, self._players = _others(self._env.possible_agents, role, opponent, teammates)
@@ -119,6 +124,13 @@ class KeepoutGymEnv(_EnvBase):
                  for r in ("attacker", "defender")}
         built = match_agents(self._env, roles["attacker"], roles["defender"], seed=seed, learning=False)
         return {a: built[a] for a in self._named}
+
+    def __getstate__(self):
+        return {"kwargs": self._init_kwargs}
+
+    def __setstate__(self, state):
+        """as constructed from the same arguments (gymnasium's EzPickle): reset it before use"""
+        self.__init__(**state["kwargs"])
 
     @property
     def np_random(self):
@@ -168,14 +180,17 @@ class KeepoutGymEnv(_EnvBase):
         if not self._env.agents:
             raise RuntimeError("step: the trial is over; call reset() first")
         actions = {self.agent: action}
+        choices = {}  # keepout's agents choose on their action line, as keepout play plays them
         for a, player in self._players.items():
             if not self._infos[a]["in_play"]:
                 continue
             if isinstance(player, str):
-                actions[a] = self._agents[a].act(self._env)
+                choices[a] = self._agents[a]._choice(self._env)
+                if choices[a] == -2:
+                    actions[a] = tuple(self._agents[a]._agent.free_point())
             else:
                 actions[a] = player(self._observations[a], {"agent": a, "role": a.split("_")[0], "in_play": True})
-        observations, rewards, terminations, truncations, infos = self._env.step(actions)
+        observations, rewards, terminations, truncations, infos = self._env._step(actions, choices)
         if not self._env.agents:
             for a in self._named:
                 self._agents[a].end(self._env)
@@ -214,13 +229,26 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
     ignored) or "same-step" (the ending step's observation is already the
     next trial's start, as CleanRL-style loops and Gymnasium before 1.0
     expect). reset(seed=s): game e starts as gym_env().reset(seed =
-    derive_seed(s, e)) does. Discrete actions only."""
+    derive_seed(s, e)) does. Discrete actions only.
 
-    metadata = {"render_modes": [], "autoreset_mode": "NextStep"}
+    As Gymnasium's VectorEnv: metadata["autoreset_mode"] is its
+    AutoresetMode (NEXT_STEP or SAME_STEP); infos are per game, each key an
+    array of num_envs with its "_key" mask: at the games whose trial ended
+    this step, "attacker_won" (empty at other steps); the arrays returned are copies (copy=False: the env's own
+    buffers, refilled at every step, as SyncVectorEnv(copy=False) gives).
+    Actions are checked before they are cast: an integer array in [-1, K)."""
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs, role="attacker", opponent="random", config=None, teammates=None,
                  autoreset="next-step", obs_type="features", max_cycles=0, dtype=np.float32, normalize=False,
-                 agent_indicator=False, **overrides):
+                 agent_indicator=False, copy=True, **overrides):
+        self._init_kwargs = dict(num_envs=num_envs, role=role, opponent=opponent, config=config, teammates=teammates,
+                                 autoreset=autoreset, obs_type=obs_type, max_cycles=max_cycles, dtype=dtype,
+                                 normalize=normalize, agent_indicator=agent_indicator, copy=copy, **overrides)
+        if not isinstance(copy, (bool, np.bool_)):
+            raise TypeError(f"copy: {_shown(copy)} is a {type(copy).__name__}; expected True or False")
+        self.copy = bool(copy)
         num_envs = check_integer(num_envs, "num_envs", 1, 2 ** 31 - 1)
         cfg = load_config(config, **overrides)
         agents = agent_names(cfg)
@@ -234,7 +262,8 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
         self.config = cfg
         self.num_envs = num_envs
         self.autoreset = autoreset
-        self.metadata = dict(self.metadata, autoreset_mode="NextStep" if autoreset == "next-step" else "SameStep")
+        self.metadata = dict(self.metadata, autoreset_mode=AutoresetMode.NEXT_STEP if autoreset == "next-step"
+                             else AutoresetMode.SAME_STEP)
         self.render_mode = None
         self._column = agents.index(self.agent)
         layout = self._env.observations_layout
@@ -250,42 +279,73 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
         self._obs = None
         self._columns = {a: agents.index(a) for a in self._callables}
 
+    def __getstate__(self):
+        return {"kwargs": self._init_kwargs}
+
+    def __setstate__(self, state):
+        """as constructed from the same arguments (gymnasium's EzPickle): reset it before use"""
+        self.__init__(**state["kwargs"])
+
     @property
     def unwrapped(self):
         return self
 
+    def _out(self, x):
+        return x.copy() if self.copy else x
+
+    def _info(self, rewards=None, done=None):
+        """per game, each key with its "_key" mask (gymnasium's vector infos):
+        at the games whose trial ended this step, "attacker_won" """
+        if done is None or not done.any():
+            return {}
+        won = np.zeros(self.num_envs, dtype=bool)
+        won[done] = rewards[done, 0] > 0
+        return {"attacker_won": won, "_attacker_won": done.copy()}
+
     def reset(self, seed=None, options=None):
-        """every game anew (seed None: a fresh one); returns (observations, {})"""
+        """every game anew (seed None: a fresh one); returns (observations, infos)"""
         if seed is None:
             seed = _entropy_seed()
         seed = check_integer(seed, "seed", 0, SEED_MAX)
         self.action_space.seed(_keepout.derive_seed(seed, 1000))
         self._obs = self._env.reset(seed)
-        return self._obs[:, self._column, :self._width], {}
+        return self._out(self._obs[:, self._column, :self._width]), self._info()
+
+    def _check(self, a, what):
+        """an integer array of num_envs actions in [-1, K), checked before any cast"""
+        a = np.asarray(a)
+        if a.shape != (self.num_envs,):
+            raise ValueError(f"{what}: shape {a.shape}; expected (num_envs,) = ({self.num_envs},)")
+        if a.dtype.kind not in "iu":
+            raise TypeError(f"{what}: an array of {a.dtype}; expected integers (action indices, -1 to stay)")
+        bad = (a < -1) | (a >= self.single_action_space.n)
+        if bad.any():
+            e = int(np.argmax(bad))
+            raise ValueError(f"{what}[{e}]: {int(a[e])} is out of range; expected an action index in "
+                             f"[0, {int(self.single_action_space.n)}) or -1 (stay)")
+        return a
 
     def step(self, actions):
         """actions (num_envs,) integers in [0, K) (or -1 to stay); returns
-        (observations, rewards, terminations, truncations, {}), the arrays
-        the env's own, refilled at every step"""
+        (observations, rewards, terminations, truncations, infos)"""
         if self._obs is None:
             raise RuntimeError("step: call reset() first")
-        a = np.asarray(actions)
-        if a.shape != (self.num_envs,):
-            raise ValueError(f"actions: shape {a.shape}; expected (num_envs,) = ({self.num_envs},)")
-        if a.dtype.kind not in "iu":
-            raise TypeError(f"actions: an array of {a.dtype}; expected integers (action indices, -1 to stay)")
-        self._actions[:, self._column] = a
+        self._actions[:, self._column] = self._check(actions, "actions")
         for agent, f in self._callables.items():
             i = self._columns[agent]
-            got = np.asarray(f(self._obs[:, i, :self._env.observations_layout.widths[i]],
-                               {"agent": agent, "role": agent.split("_")[0]}))
-            if got.shape != (self.num_envs,) or got.dtype.kind not in "iu":
-                raise ValueError(f"the player of {agent} returned {_shown(got)}; expected {self.num_envs} integer "
-                                 "actions, one a game")
+            got = f(self._obs[:, i, :self._env.observations_layout.widths[i]],
+                    {"agent": agent, "role": agent.split("_")[0]})
+            try:
+                got = self._check(got, f"the player of {agent}'s actions")
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"{e}; the player of {agent} returned {_shown(got)}: expected {self.num_envs} "
+                                 "integer actions, one a game") from None
             self._actions[:, i] = got
         obs, rewards, terminated, truncated = self._env.step(self._actions)
         self._obs = obs
-        return obs[:, self._column, :self._width], rewards[:, self._column], terminated, truncated, {}
+        info = self._info(rewards, terminated | truncated)
+        return (self._out(obs[:, self._column, :self._width]), self._out(rewards[:, self._column]),
+                self._out(terminated), self._out(truncated), info)
 
     def render(self):
         return None

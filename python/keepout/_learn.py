@@ -23,7 +23,9 @@ class Agent:
 
     Built alone it is seeded `seed`. A learner of a team that cooperates
     (cooperation.attacker or .defender not "independent") cannot be built
-    alone: match_agents builds the team whole, as keepout play does."""
+    alone: match_agents builds the team whole, as keepout play does. With
+    learning=False a learner plays frozen (a fresh one its initial policy,
+    by learn.evaluation), as keepout's evaluations play it."""
 
     def __init__(self, env, name, agent="attacker_0", seed=1, learning=True, _core=None):
         self.env_agent = agent
@@ -34,6 +36,8 @@ class Agent:
         self._actions = env.config.actions
         self._agent = _core if _core is not None else \
             _keepout.Agent(env.config, name, role, check_integer(seed, "seed", 0, SEED_MAX), bool(learning))
+        if _core is None and not learning:
+            _freeze(self._agent)
 
     @property
     def name(self):
@@ -41,15 +45,29 @@ class Agent:
 
     def act(self, env):
         """its action in env's current state (None when it is out of play);
-        with action_type="continuous", the navigation point it heads for"""
+        with action_type="continuous", the navigation point it heads for,
+        clipped into the arena as the robot's own walls would stop it (an
+        action-line point may lie beyond the arena's edge), and with
+        action_scale="normalized" in [-1, 1]"""
         a = self._agent.act(env.core, self._index)
         if env.action_type == "continuous":
             if a == -2:
-                return tuple(self._agent.free_point())
-            if a >= 0:
-                return tuple(env.core.action_line(self._index)[a])
-            return None
+                x, y = self._agent.free_point()
+            elif a >= 0:
+                x, y = env.core.action_line(self._index)[a]
+            else:
+                return None
+            w, h = env.config.arena_mm
+            x, y = min(max(float(x), 0.0), w), min(max(float(y), 0.0), h)
+            if env.action_scale == "normalized":
+                return (np.float32(2.0 * x / w - 1.0), np.float32(2.0 * y / h - 1.0))
+            return (x, y)
         return None if a < 0 else a
+
+    def _choice(self, env):
+        """its raw choice: an action index on its action line, -1 (stay) or -2
+        (its free point, then free_point()), as keepout play plays it"""
+        return self._agent.act(env.core, self._index)
 
     def end(self, env):
         self._agent.end(env.core, self._index)
@@ -67,11 +85,20 @@ class Agent:
         return self._agent.last_policy(self._actions)
 
 
+def _freeze(core):
+    """a learner (a fresh one too) played frozen, as FrozenPlay plays it; nothing for one that does not learn"""
+    try:
+        core.set_frozen(True)
+    except ValueError:  # "does not learn"
+        pass
+
+
 def match_agents(env, attacker="random", defender="random", seed=1, learning=True):
     """{agent: Agent} built and seeded as `keepout play --seed SEED` builds
     them (by the same C++ builder: a team whole, cooperation.* applied).
     attacker and defender: one name for the whole team, or a list of one name
-    per member."""
+    per member. learning=False: every learner plays frozen (a fresh one its
+    initial policy), as keepout's evaluations play it."""
     names = []
     for role, given in (("attacker", attacker), ("defender", defender)):
         members = [a for a in env.possible_agents if a.startswith(role + "_")]
@@ -80,7 +107,29 @@ def match_agents(env, attacker="random", defender="random", seed=1, learning=Tru
             raise ValueError(f"{role}: expected a name, or a list of {len(members)} names (one per {role})")
         names += given
     cores = _keepout.match_agents(env.config, names, check_integer(seed, "seed", 0, SEED_MAX), bool(learning))
+    if not learning:
+        for core in cores:
+            _freeze(core)
     return {a: Agent(env, names[i], a, _core=cores[i]) for i, a in enumerate(env.possible_agents)}
+
+
+def evaluate(config=None, attacker="random", defender="random", trials=1000, seed=1, policy=None):
+    """A match played frozen, as every keepout command evaluates (the
+    library's evaluate_frozen: train's frozen points, keepout.deep's curve,
+    an experiment's evaluation): every learner frozen (a fresh one plays its
+    initial policy), acting by `policy` ("sample" or "greedy"; None: the
+    config's evaluation.policy), the match built and seeded as `keepout play
+    --seed SEED` builds it. Returns {"trials", "attacker_wins",
+    "attacker_win_fraction", "policy"}."""
+    cfg = load_config(config)
+    trials = check_integer(trials, "trials", 1, 2 ** 63 - 1)
+    seed = check_integer(seed, "seed", 0, SEED_MAX)
+    policy = cfg.evaluation if policy is None else policy
+    for what, name in (("attacker", attacker), ("defender", defender)):
+        if not isinstance(name, str) or not name:
+            raise TypeError(f"{what}: {name!r}; expected an agent name (random, heuristic, grawolf, ckpt:PATH, ...)")
+    wins = _keepout.play_frozen(cfg, attacker, defender, trials, seed, policy)
+    return {"trials": trials, "attacker_wins": wins, "attacker_win_fraction": wins / trials, "policy": policy}
 
 
 def _learner(kind, actions, features_per_action, params, seed, settings):
@@ -218,4 +267,4 @@ class TileCoder:
         return None if self.hashed else self.iht.count()
 
 
-__all__ = ["Agent", "Learner", "TileCoder", "TiledLearner", "match_agents", "load_config"]
+__all__ = ["Agent", "Learner", "TileCoder", "TiledLearner", "evaluate", "match_agents", "load_config"]

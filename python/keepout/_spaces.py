@@ -11,6 +11,18 @@ try:  # pragma: no cover - depends on what is installed
 except ImportError:
     GYMNASIUM = False
 
+try:  # pragma: no cover - gymnasium 1.0 and later
+    from gymnasium.vector import AutoresetMode  # noqa: F401
+except ImportError:
+    import enum
+
+    class AutoresetMode(enum.Enum):
+        """gymnasium.vector.AutoresetMode's stand-in (its names and values)"""
+
+        NEXT_STEP = "NextStep"
+        SAME_STEP = "SameStep"
+        DISABLED = "Disabled"
+
     class Space:
         def __init__(self, shape, dtype, seed=None):
             self.shape = shape

@@ -208,7 +208,7 @@ def test_bad_actions_are_errors():
     with pytest.raises(ValueError):
         env.step({"attacker_0": 7, "defender_0": 0})
     with pytest.raises(ValueError):
-        keepout.parallel_env(render_mode="human")
+        keepout.parallel_env(render_mode="ansi")
 
 
 def test_vector_env_matches_single_envs():

@@ -142,7 +142,7 @@ def test_vector_env_observations_are_parallel_envs():
 def test_gym_env_follows_the_gymnasium_api():
     env = keepout.gym_env(render_mode="rgb_array")
     assert env.observation_space.shape == (7,) and env.action_space.n == 7
-    assert env.metadata["render_modes"] == ["rgb_array"] and env.metadata["render_fps"] == 10
+    assert env.metadata["render_modes"] == ["human", "rgb_array"] and env.metadata["render_fps"] == 10
     assert env.unwrapped is env and env.spec is None and env.render_mode == "rgb_array"
     obs, info = env.reset(seed=4)
     assert env.observation_space.contains(obs) and info["agent"] == "attacker_0" and info["in_play"]
@@ -282,7 +282,7 @@ def test_bad_steps_are_errors():
 def test_gym_vector_env_game_e_is_gym_env_seeded_derive_seed():
     venv = keepout.gym_vector_env(3, opponent="random", dtype=np.float64, autoreset="same-step")
     assert venv.single_observation_space.shape == (7,) and venv.observation_space.shape == (3, 7)
-    assert venv.action_space.shape == (3,) and venv.metadata["autoreset_mode"] == "SameStep"
+    assert venv.action_space.shape == (3,) and venv.metadata["autoreset_mode"] is keepout.AutoresetMode.SAME_STEP
     obs, infos = venv.reset(seed=5)
     assert obs.shape == (3, 7) and infos == {}
     singles = [keepout.gym_env(opponent="random", dtype=np.float64) for _ in range(3)]
@@ -314,7 +314,8 @@ def test_gym_vector_env_next_step_and_a_python_opponent():
         return np.full(len(observations), 4)
 
     venv = keepout.gym_vector_env(2, opponent=defender)
-    assert venv.metadata["autoreset_mode"] == "NextStep"
+    assert venv.metadata["autoreset_mode"] is keepout.AutoresetMode.NEXT_STEP
+    assert venv.metadata["autoreset_mode"].value == "NextStep"  # gymnasium's value
     obs, _ = venv.reset(seed=3)
     ref = keepout.gym_vector_env(2, opponent="fixed:4")
     ref_obs, _ = ref.reset(seed=3)

@@ -146,8 +146,11 @@ def save_checkpoint(net, path, config=None, role="attacker", output="logits", ep
 
 
 def evaluate(config, attacker, defender, trials, seed, policy):
-    """the attacker's win fraction in `trials` frozen trials, evaluation.policy = policy"""
-    return _keepout.play_frozen(load_config(config), attacker, defender, trials, seed, policy) / trials
+    """the attacker's win fraction in `trials` frozen trials, acting by policy
+    (keepout.evaluate: the one frozen evaluation)"""
+    from .._learn import evaluate as frozen
+
+    return frozen(config, attacker, defender, trials, seed, policy)["attacker_win_fraction"]
 
 
 def train(algorithms, config=None, attacker="ppo", defender="random", trials=20000, seed=1, num_envs=16,
