@@ -58,6 +58,8 @@ class PythonAgent final : public Agent {
       f();
     } catch (py::error_already_set& e) {
       throw std::runtime_error(fmt::format("agent '{}': {}(): {}", name_, what, e.what()));
+    } catch (const py::builtin_exception& e) {  // what keepout found wrong with an answer
+      throw std::runtime_error(fmt::format("agent '{}': {}(): {}", name_, what, e.what()));
     }
   }
 

@@ -471,6 +471,9 @@ class KeepoutVectorEnv:
 
     def __init__(self, num_envs, config=None, obs_type="features", max_cycles=0, opponents=None,
                  autoreset="next-step", dtype=np.float32, normalize=False, agent_indicator=False, **overrides):
+        self._init_kwargs = dict(num_envs=num_envs, config=config, obs_type=obs_type, max_cycles=max_cycles,
+                                 opponents=opponents, autoreset=autoreset, dtype=dtype, normalize=normalize,
+                                 agent_indicator=agent_indicator, **overrides)
         if autoreset not in ("next-step", "same-step"):
             raise ValueError(f'autoreset {autoreset!r}: expected "next-step" or "same-step"')
         self.config = load_config(config, **overrides)
@@ -493,6 +496,13 @@ class KeepoutVectorEnv:
         self._rewards = np.zeros(shape)
         self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._truncated = np.zeros(self.num_envs, dtype=bool)
+
+    def __getstate__(self):
+        return {"kwargs": self._init_kwargs}
+
+    def __setstate__(self, state):
+        """as constructed from the same arguments: reset it before use"""
+        self.__init__(**state["kwargs"])
 
     def reset(self, seed=0):
         """every game anew: game e starts as parallel_env().reset(seed=derive_seed(seed, e))"""

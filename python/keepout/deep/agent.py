@@ -9,10 +9,12 @@ The algorithm and its settings are keepout.deep's (ppo.DEFAULTS,
 dqn.DEFAULTS), the network's input the feature observation divided by its
 scale, the budget the run's learning trials (info["trials"]). Seeded by the
 robot's seed: its network, its draws and its torch generator are its own
-(each call runs on its own torch generator state), so a run gives the same
-results whatever runs beside it. Frozen, keepout plays it by policy(obs): PPO
+(each call runs on its own torch generator state, one call at a time), so a
+run gives the same results whatever runs beside it. Frozen, keepout plays it by policy(obs): PPO
 the softmax of its logits, DQN epsilon-greedy at end_e (as their checkpoints
 play sampled); greedy, the most probable action."""
+
+import threading
 
 import numpy as np
 import torch
@@ -21,6 +23,9 @@ from .dqn import DQN
 from .ppo import PPO
 
 ALGORITHMS = {"ppo": PPO, "dqn": DQN}
+# torch's generator is one for the process and its operations release the GIL:
+# each agent's call swaps its own generator state in under this lock
+_TORCH = threading.Lock()
 
 
 class DeepAgent:
@@ -35,7 +40,7 @@ class DeepAgent:
         self.trials = max(int(info["trials"]), 1)
         self.done = 0
         seed = int(info["seed"])
-        with torch.random.fork_rng(devices=[]):
+        with _TORCH, torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed % (2 ** 63))
             self.learner = ALGORITHMS[algorithm](len(self.scale), self.actions, 1, self.trials, dict(settings or {}),
                                                  np.random.default_rng(seed))
@@ -45,7 +50,7 @@ class DeepAgent:
         return torch.as_tensor((np.asarray(obs, dtype=np.float64) / self.scale)[None, :], dtype=torch.float32)
 
     def _run(self, f):
-        with torch.random.fork_rng(devices=[]):
+        with _TORCH, torch.random.fork_rng(devices=[]):
             torch.set_rng_state(self._state)
             out = f()
             self._state = torch.get_rng_state()
@@ -67,7 +72,7 @@ class DeepAgent:
                                                min(1.0, self.done / self.trials)))
 
     def policy(self, obs):
-        with torch.no_grad():
+        with _TORCH, torch.no_grad():
             x = self._x(obs)
             if self.algorithm == "ppo":
                 return torch.softmax(self.learner.actor(x)[0].double(), 0).numpy()
