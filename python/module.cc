@@ -26,6 +26,12 @@ PYBIND11_MODULE(_keepout, m) {
         }, py::arg("seed"), py::arg("stream"),
         "the seed of stream `stream` of a run seeded `seed` (what every keepout command uses)");
   m.def("config_keys", &config_keys, "every dotted key the config files know, in dump order");
+  m.def("wilson", [](py::object k, py::object n) {
+          const auto trials = static_cast<std::int64_t>(integer(n, "n", 1, INT64_MAX));
+          const Interval i = wilson(static_cast<std::int64_t>(integer(k, "successes", 0, static_cast<std::uint64_t>(trials))),
+                                    trials);
+          return py::make_tuple(i.lo, i.hi);
+        }, py::arg("successes"), py::arg("n"), "the 95% Wilson interval of successes in n (keepout's stats.h)");
   m.def("learner_names", [] {
     std::vector<std::string> out;
     for (const auto& [n, k] : kLearnerKindNames) out.emplace_back(n);

@@ -1,4 +1,10 @@
-"""keepout plot: draws a results database (run by `keepout plot`, Debian's python3-matplotlib).
+"""keepout plot: draws a results database, or a learning curve (run by `keepout plot`, Debian's
+python3-matplotlib).
+
+argv: --curve CSV OUT WIDTH_PX HEIGHT_PX FORMAT: a learning curve, the curve.csv that `keepout train
+--save DIR` and keepout.deep write (block, trials, block_trials, attacker_wins, attacker_win_fraction,
+ci95_lo, ci95_hi, seconds, and frozen_sample, frozen_greedy where evaluated): the training wins of each
+block with their 95% Wilson interval, and the frozen evaluations.
 
 argv: DIR DB OUT WIDTH_PX HEIGHT_PX [FORMAT: png, svg or pdf]. DIR holds what `keepout export` writes
 (experiments.csv, cells.csv, runs.csv, blocks.csv) and config.toml, the first
@@ -99,7 +105,46 @@ def read_table(folder, name):
         return list(csv.DictReader(f))
 
 
+CURVE_COLUMNS = ("trials", "attacker_win_fraction", "ci95_lo", "ci95_hi")
+
+
+def curve(path, out, width, height, fmt):
+    try:
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+    except (OSError, UnicodeDecodeError) as e:
+        sys.exit(f"{path}: cannot read the curve: {e}")
+    columns = rows[0].keys() if rows else []
+    missing = [c for c in CURVE_COLUMNS if c not in columns]
+    if not rows or missing:
+        sys.exit(f"{path}: not a learning curve: {'no rows' if not rows else 'no column ' + ', '.join(missing)} "
+                 "(expected the curve.csv of keepout train --save or keepout.deep train --save)")
+    try:
+        col = {c: [float(r[c]) for r in rows] for c in columns if c in CURVE_COLUMNS + ("frozen_sample", "frozen_greedy")}
+    except (TypeError, ValueError):
+        sys.exit(f"{path}: a value that is not a number in the columns {', '.join(CURVE_COLUMNS)}")
+    dpi = 100
+    fig, ax = plt.subplots(figsize=(width / dpi, height / dpi), dpi=dpi)
+    x = col["trials"]
+    ax.fill_between(x, col["ci95_lo"], col["ci95_hi"], alpha=0.25, label="95% Wilson interval")
+    ax.plot(x, col["attacker_win_fraction"], marker="o", label="training (each block's wins)")
+    for key, words in (("frozen_sample", "frozen, sampled"), ("frozen_greedy", "frozen, greedy")):
+        if key in col:
+            ax.plot(x, col[key], marker="s", linestyle="--", label=words)
+    ax.set_xlabel("trials")
+    ax.set_ylabel("attacker win fraction")
+    ax.set_ylim(0, 1)
+    ax.set_title(os.path.basename(os.path.dirname(os.path.abspath(path))) + "/" + os.path.basename(path), fontsize=9)
+    ax.legend(fontsize=8)
+    try:
+        fig.savefig(out, dpi=dpi, format=fmt)
+    except OSError as e:
+        sys.exit(f"{out}: cannot write the plot: {e.strerror or e}")
+
+
 def main():
+    if sys.argv[1] == "--curve":
+        return curve(sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5]), sys.argv[6])
     folder, db, out, width, height = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), int(sys.argv[5])
     fmt = sys.argv[6] if len(sys.argv) > 6 else "png"
     experiments = read_table(folder, "experiments")

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <optional>
 #include <cctype>
 #include <cerrno>
 #include <cstring>
@@ -82,10 +83,23 @@ struct TemporaryFolder {
 // the plot script reads what export writes (the CSVs, into a temporary folder)
 // and the first experiment's config: the database's schema is known to the
 // store alone
+// A learning curve instead (DB ending .csv): the curve.csv of train --save or keepout.deep
 int plot(const std::string& db, const std::string& out, int width, int height) {
-  const ResultStore store(db, StoreAccess::kRead);
-  const auto first = store.first_experiment();
-  if (!first) throw std::runtime_error(fmt::format("{}: no experiment in this database", db));
+  std::string in_ext = std::filesystem::path(db).extension().string();
+  std::transform(in_ext.begin(), in_ext.end(), in_ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  const bool curve = in_ext == ".csv";
+  std::optional<ResultStore> store;
+  std::optional<std::pair<std::int64_t, std::string>> first;
+  if (curve) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(db, ec))
+      throw std::invalid_argument(fmt::format("plot: {}: not a file (expected a learning curve, the curve.csv of "
+                                              "keepout train --save)", db));
+  } else {
+    store.emplace(db, StoreAccess::kRead);
+    first = store->first_experiment();
+    if (!first) throw std::runtime_error(fmt::format("{}: no experiment in this database", db));
+  }
   const OutputTarget target = output_target(out);
   // the format is the output's extension: a picture (.png) or a figure for a paper (.svg, .pdf)
   std::string ext = std::filesystem::path(out).extension().string();
@@ -98,18 +112,24 @@ int plot(const std::string& db, const std::string& out, int width, int height) {
         "keepout plot needs Debian's python3 with matplotlib: apt-get install python3-matplotlib "
         "(scripts/setup.sh installs it)");
   const TemporaryFolder tmp;
-  write_tables(store, tmp.path);
   const std::string config = (std::filesystem::path(tmp.path) / "config.toml").string();
   const std::string script = (std::filesystem::path(tmp.path) / "plot.py").string();
-  for (const auto& [path, text] : {std::pair{config, first->second}, std::pair{script, std::string(kPlotScript)}}) {
+  std::vector<std::pair<std::string, std::string>> inputs = {{script, std::string(kPlotScript)}};
+  if (!curve) {
+    write_tables(*store, tmp.path);
+    inputs.emplace_back(config, first->second);
+  }
+  for (const auto& [path, text] : inputs) {
     std::ofstream f(path, std::ios::binary);
     f << text;
     if (!f.flush()) throw std::runtime_error(fmt::format("{}: cannot write the plot's inputs", path));
   }
   // the script draws into a temporary beside the output, renamed only when it succeeds
   const std::string png = target.through ? target.path : temporary_beside(target.path, ext);
-  const int rc = run_python({kPython, script, tmp.path, db, png, std::to_string(width), std::to_string(height),
-                             ext.substr(1)});
+  const int rc = curve ? run_python({kPython, script, "--curve", db, png, std::to_string(width),
+                                     std::to_string(height), ext.substr(1)})
+                       : run_python({kPython, script, tmp.path, db, png, std::to_string(width),
+                                     std::to_string(height), ext.substr(1)});
   if (rc != 0) {
     if (!target.through) std::filesystem::remove(png);
     throw std::runtime_error(fmt::format("the plot script failed for {} (exit {})", db, rc));
@@ -131,11 +151,13 @@ Action add_export(CLI::App& app) {
 }
 
 Action add_plot(CLI::App& app) {
-  auto* sub = app.add_subcommand("plot", "plot a results database to PNG, SVG or PDF (matplotlib)");
+  auto* sub = app.add_subcommand("plot", "plot a results database, or a learning curve (DIR/curve.csv of train "
+                                         "--save), to PNG, SVG or PDF (matplotlib)");
   auto db = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>();
   auto size = std::make_shared<std::pair<int, int>>(1200, 500);
-  sub->add_option("db", *db, "results database")->required();
+  sub->add_option("db", *db, "results database, or a learning curve: DIR/curve.csv of keepout train --save or "
+                             "keepout.deep")->required();
   sub->add_option("-o,--output", *out, "the figure to write: .png, .svg or .pdf")->required();
   sub->add_option("--width", size->first, "pixels")->check(CLI::Range(200, 8000))->capture_default_str();
   sub->add_option("--height", size->second, "pixels")->check(CLI::Range(200, 8000))->capture_default_str();

@@ -1,5 +1,6 @@
 // keepout train: learn for many trials, print the learning curve, save checkpoints
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <filesystem>
@@ -37,6 +38,18 @@ double share(const WinningSteps& now, const WinningSteps& then) {
                : std::numeric_limits<double>::quiet_NaN();
 }
 
+// DIR/curve.csv of train --save: a row a point of the curve, the columns keepout.deep's curve.csv shares
+// (keepout plot draws either); rewritten whole, atomically, at every point, so
+// that an interrupted training keeps the points it played
+constexpr const char* kCurveHeader =
+    "block,trials,block_trials,attacker_wins,attacker_win_fraction,ci95_lo,ci95_hi,seconds";
+
+void write_curve(const std::string& path, const std::string& rows, bool eval) {
+  AtomicFile f(path);
+  f.stream() << kCurveHeader << (eval ? ",frozen_sample,frozen_greedy" : "") << "\n" << rows;
+  f.commit();
+}
+
 int train(const TrainArgs& a) {
   const Config cfg = a.config.build();
   Match match(cfg, a.attacker, a.defender, a.seed, true);
@@ -62,6 +75,12 @@ int train(const TrainArgs& a) {
                a.attacker, a.defender, a.trials, a.block, a.seed, "trials", "attacker", "95% interval",
                "mean trial");
   nlohmann::ordered_json curve = nlohmann::ordered_json::array();
+  const std::string curve_csv = a.save.empty() ? "" : (std::filesystem::path(a.save) / "curve.csv").string();
+  std::string curve_rows;
+  std::int64_t points = 0;
+  // the curve's seconds are training's: its frozen evaluations left out (as keepout.deep's)
+  double eval_seconds = 0.0;
+  const auto started = std::chrono::steady_clock::now();
   WinTable block;
   std::array<WinningSteps, 2> judged = {winning_steps(learners[0]), winning_steps(learners[1])};
   for (std::int64_t i = 1; i <= a.trials; ++i) {
@@ -72,10 +91,24 @@ int train(const TrainArgs& a) {
     const std::array<WinningSteps, 2> now = {winning_steps(learners[0]), winning_steps(learners[1])};
     const double wa = share(now[0], judged[0]), wd = share(now[1], judged[1]);
     judged = now;
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count() - eval_seconds;
     std::array<WinTable, 2> frozen;  // sample, greedy
-    if (a.eval > 0)
+    if (a.eval > 0) {
+      const auto t0 = std::chrono::steady_clock::now();
       for (EvalPolicy p : {EvalPolicy::kSample, EvalPolicy::kGreedy})
         frozen[static_cast<std::size_t>(p)] = evaluate_frozen(match, p, a.eval);
+      eval_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
+    if (!curve_csv.empty()) {
+      curve_rows += fmt::format("{},{},{},{},{:.6g},{:.6g},{:.6g},{:.6g}", ++points, i, block.trials,
+                                block.attacker_wins, f, ci.lo, ci.hi, seconds);
+      if (a.eval > 0)
+        curve_rows += fmt::format(",{:.6g},{:.6g}", frozen[0].fraction(frozen[0].attacker_wins),
+                                  frozen[1].fraction(frozen[1].attacker_wins));
+      curve_rows += '\n';
+      write_curve(curve_csv, curve_rows, a.eval > 0);
+    }
     if (a.json) {
       // a share of no judged steps is NaN, which JSON writes as null
       nlohmann::ordered_json point = {{"trials", i},
@@ -115,6 +148,7 @@ int train(const TrainArgs& a) {
       saved.push_back(path);
       if (!a.json) fmt::print("saved {}\n", path);
     }
+    if (!a.json) fmt::print("saved {} (keepout plot {} -o curve.png draws it)\n", curve_csv, curve_csv);
   }
   if (a.json)
     fmt::print("{}\n", nlohmann::ordered_json{{"attacker", a.attacker},
@@ -123,7 +157,9 @@ int train(const TrainArgs& a) {
                                               {"trials", a.trials},
                                               {"block", a.block},
                                               {"curve", std::move(curve)},
-                                              {"saved", std::move(saved)}}
+                                              {"saved", std::move(saved)},
+                                              {"curve_csv", curve_csv.empty() ? nlohmann::ordered_json()
+                                                                              : nlohmann::ordered_json(curve_csv)}}
                             .dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace));
   return 0;
 }
@@ -140,7 +176,9 @@ Action add_train(CLI::App& app) {
   sub->add_option("--block", args->block, "trials per point of the learning curve")
       ->check(at_least(1))->capture_default_str();
   sub->add_option("--seed", args->seed, "seed of every generator in the run")->capture_default_str();
-  sub->add_option("--save", args->save, "write DIR/attacker.ckpt and DIR/defender.ckpt for the learners");
+  sub->add_option("--save", args->save,
+                  "write DIR/attacker.ckpt and DIR/defender.ckpt for the learners, and the learning curve "
+                  "DIR/curve.csv (keepout plot DIR/curve.csv draws it)");
   sub->add_option("--eval", args->eval,
                   "at every point of the curve, also play this many trials frozen under each evaluation policy "
                   "(sample, then greedy; they count toward nothing and do not learn)")

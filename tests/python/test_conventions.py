@@ -3,7 +3,7 @@ checked on keepout's environments (neither library is in Debian, so these
 tests stand in for their checkers), and the one frozen evaluation."""
 
 import copy
-import math
+import json
 import os
 import pickle
 import subprocess
@@ -271,3 +271,33 @@ def test_deep_evaluate_is_keepout_evaluate():
         assert want["policy"] == policy and want["trials"] == 150
         assert deep.evaluate(None, "heuristic", "grawolf", 150, 3, policy) == want["attacker_win_fraction"]
     assert keepout.evaluate()["policy"] == keepout.load_config().evaluation
+
+
+# --- runs keep their curves ---------------------------------------------------------
+
+@pytest.mark.skipif(not CLI, reason="KEEPOUT_CLI is not set")
+def test_train_save_keeps_its_curve_and_keepout_plot_draws_it(tmp_path):
+    r = subprocess.run([CLI, "train", "--trials", "600", "--block", "200", "--eval", "50", "--save", str(tmp_path),
+                        "--json"], capture_output=True, text=True, check=True)
+    out = json.loads(r.stdout)
+    assert out["curve_csv"] == str(tmp_path / "curve.csv")
+    lines = (tmp_path / "curve.csv").read_text().splitlines()
+    assert lines[0] == ("block,trials,block_trials,attacker_wins,attacker_win_fraction,ci95_lo,ci95_hi,seconds,"
+                        "frozen_sample,frozen_greedy")
+    rows = [dict(zip(lines[0].split(","), line.split(","))) for line in lines[1:]]
+    assert [int(r["trials"]) for r in rows] == [200, 400, 600]
+    for r, p in zip(rows, out["curve"]):
+        assert int(r["attacker_wins"]) == p["attacker_wins"]
+        assert float(r["attacker_win_fraction"]) == pytest.approx(p["attacker_wins_fraction"], abs=1e-6)
+        assert float(r["ci95_lo"]) == pytest.approx(p["attacker_wins_ci95"][0], abs=1e-6)
+        assert float(r["frozen_greedy"]) == pytest.approx(p["frozen_greedy"], abs=1e-6)
+    assert (tmp_path / "curve.csv").stat().st_mode & 0o777 == (tmp_path / "attacker.ckpt").stat().st_mode & 0o777
+    if subprocess.run(["/usr/bin/python3", "-c", "import matplotlib"], capture_output=True).returncode == 0:
+        p = subprocess.run([CLI, "plot", str(tmp_path / "curve.csv"), "-o", str(tmp_path / "curve.png")],
+                           capture_output=True, text=True)
+        assert p.returncode == 0, p.stderr
+        assert (tmp_path / "curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    (tmp_path / "not.csv").write_text("x,y\n1,2\n")
+    p = subprocess.run([CLI, "plot", str(tmp_path / "not.csv"), "-o", str(tmp_path / "n.png")], capture_output=True,
+                       text=True)
+    assert p.returncode != 0 and "not a learning curve" in p.stderr and not (tmp_path / "n.png").exists()

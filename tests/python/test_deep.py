@@ -161,7 +161,16 @@ def test_command_line_trains_saves_and_keepout_plays_it(tmp_path):
     assert summary["algorithms"] == {"attacker": "ppo"}
     assert [p["trials"] for p in summary["curve"]] == [50, 100]
     assert "100/100 trials" in r.stderr
-    assert (tmp_path / "curve.csv").read_text().startswith("trials,seconds,agent_steps,train_attacker_wins\n")
+    curve = (tmp_path / "curve.csv").read_text().splitlines()
+    # keepout train --save's columns, then the agent-steps
+    assert curve[0] == "block,trials,block_trials,attacker_wins,attacker_win_fraction,ci95_lo,ci95_hi,seconds,agent_steps"
+    rows = [dict(zip(curve[0].split(","), line.split(","))) for line in curve[1:]]
+    assert [r["trials"] for r in rows] == ["50", "100"] and [r["block"] for r in rows] == ["1", "2"]
+    for r, p in zip(rows, summary["curve"]):
+        assert float(r["attacker_win_fraction"]) == pytest.approx(p["train_attacker_wins"], abs=1e-6)
+        assert float(r["ci95_lo"]) <= float(r["attacker_win_fraction"]) <= float(r["ci95_hi"])
+    # written with the user's umask, as keepout's checkpoints are (it was 0600)
+    assert (tmp_path / "curve.csv").stat().st_mode & 0o777 == (tmp_path / "attacker.ckpt").stat().st_mode & 0o777
     assert json.loads((tmp_path / "summary.json").read_text())["seed"] == 2
     assert not (tmp_path / "defender.ckpt").exists()
     if CLI:
@@ -229,3 +238,33 @@ def test_save_checkpoint_makes_any_torch_policy_on_normalised_observations_a_kee
     with pytest.raises(TypeError, match="expected a torch.nn.Sequential"):
         deep.save_checkpoint(torch.nn.Linear(7, 7), tmp_path / "x.ckpt")
     assert not (tmp_path / "x.ckpt").exists()
+
+
+def test_tensorboard_logs_the_curves_scalars(tmp_path, monkeypatch):
+    import sys
+    import types
+
+    logged = []
+
+    class Writer:  # torch.utils.tensorboard.SummaryWriter's interface, as its documentation gives it
+        def __init__(self, log_dir):
+            logged.append(("dir", log_dir))
+
+        def add_scalar(self, tag, value, step):
+            logged.append((tag, value, step))
+
+        def flush(self):
+            pass
+
+        def close(self):
+            logged.append(("closed",))
+
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", types.SimpleNamespace(SummaryWriter=Writer))
+    s = deep.train(deep.ALGORITHMS, attacker="ppo", trials=40, block=20, num_envs=4, seed=3,
+                   tensorboard=tmp_path / "tb", settings={"ppo": {"num_steps": 16}})
+    assert logged[0] == ("dir", str(tmp_path / "tb")) and logged[-1] == ("closed",)
+    wins = [(v, step) for tag, *rest in logged[1:-1] if tag == "keepout/train_attacker_wins" for v, step in [rest]]
+    assert wins == [(p["train_attacker_wins"], p["trials"]) for p in s["curve"]]
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)  # not importable
+    with pytest.raises(ValueError, match="tensorboard"):
+        deep.train(deep.ALGORITHMS, attacker="ppo", trials=10, tensorboard=tmp_path / "tb2")

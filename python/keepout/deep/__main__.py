@@ -71,6 +71,8 @@ def parser():
     t.add_argument("--eval", type=int, default=0, metavar="N",
                    help="at every point of the curve, also play N trials frozen, sampled and greedy, as keepout "
                         "train --eval does (needs --save); default 0")
+    t.add_argument("--tensorboard", metavar="DIR",
+                   help="also log the curve's scalars with PyTorch's SummaryWriter into DIR (needs tensorboard)")
     t.add_argument("--threads", type=int, default=1, help="PyTorch's threads; default 1 (the same result on every run)")
     t.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     for algo, defaults in SETTINGS.items():
@@ -117,7 +119,7 @@ def main(argv=None):
         cfg = _keepout.load_config(a.config, [f"{k}={v}" for k, v in overrides.items()])
         summary = train(ALGORITHMS, cfg, attacker=attacker, defender=a.defender, trials=a.trials, seed=a.seed,
                         num_envs=a.num_envs, block=a.block, eval_trials=a.eval, save=a.save, progress=progress,
-                        threads=a.threads, settings=settings)
+                        threads=a.threads, settings=settings, tensorboard=a.tensorboard)
     except (ValueError, TypeError) as e:  # keepout.ConfigError is a ValueError
         print(f"keepout.deep: {e}", file=sys.stderr)
         return 2

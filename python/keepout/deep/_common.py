@@ -5,7 +5,7 @@ checkpoint they are saved as, and the training loop over keepout.vector_env
 import json
 import math
 import os
-import tempfile
+import secrets
 import time
 
 import numpy as np
@@ -51,9 +51,17 @@ def layers_of(net):
 
 
 def atomic_write(path, text):
-    """write text to path through a temporary file in its directory, then rename"""
+    """write text to path through a temporary file in its directory, then
+    rename; created with mode 0666 less the umask, as keepout's own files and
+    checkpoints are (mkstemp's 0600 is not the user's choice)"""
     d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".tmp-")
+    while True:
+        tmp = os.path.join(d, f".tmp-{os.path.basename(path)}-{os.getpid()}-{secrets.token_hex(4)}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
@@ -153,8 +161,27 @@ def evaluate(config, attacker, defender, trials, seed, policy):
     return frozen(config, attacker, defender, trials, seed, policy)["attacker_win_fraction"]
 
 
+# curve.csv's columns: keepout train --save's (keepout plot draws either), then the agent-steps
+CURVE_COLUMNS = ["block", "trials", "block_trials", "attacker_wins", "attacker_win_fraction", "ci95_lo", "ci95_hi",
+                 "seconds"]
+
+
+def curve_csv(curve):
+    """the curve as curve.csv: one row a point"""
+    evaluated = bool(curve) and "sample_attacker_wins" in curve[0]
+    head = CURVE_COLUMNS + (["frozen_sample", "frozen_greedy"] if evaluated else []) + ["agent_steps"]
+    rows = []
+    for i, p in enumerate(curve, 1):
+        lo, hi = _keepout.wilson(p["block_wins"], p["block_trials"]) if p["block_trials"] else (0.0, 1.0)
+        v = [i, p["trials"], p["block_trials"], p["block_wins"], p["train_attacker_wins"], lo, hi, p["seconds"]]
+        if evaluated:
+            v += [p["sample_attacker_wins"], p["greedy_attacker_wins"]]
+        rows.append(",".join(f"{x:.6g}" if isinstance(x, float) else str(x) for x in v + [p["agent_steps"]]))
+    return ",".join(head) + "\n" + "".join(r + "\n" for r in rows)
+
+
 def train(algorithms, config=None, attacker="ppo", defender="random", trials=20000, seed=1, num_envs=16,
-          block=1000, eval_trials=0, save=None, settings=None, progress=None, threads=1):
+          block=1000, eval_trials=0, save=None, settings=None, progress=None, threads=1, tensorboard=None):
     """Trains the sides named by an algorithm ("ppo", "dqn") against the
     others (keepout agents, frozen) or each other (self-play: independent
     learners) for `trials` trials of num_envs games at once. Returns the
@@ -162,7 +189,10 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
     eval_trials > 0 frozen evaluations sampled and greedy), the speed, where
     the time went. settings: {algorithm: {setting: value}} over its
     DEFAULTS (ppo.DEFAULTS, dqn.DEFAULTS). With save, writes save/attacker.ckpt or defender.ckpt,
-    save/curve.csv and save/summary.json. Same seed, same result on one machine."""
+    save/curve.csv (rewritten at every point, so an interrupted run keeps
+    its points) and save/summary.json. tensorboard: a folder where
+    torch.utils.tensorboard's SummaryWriter logs the curve's scalars too.
+    Same seed, same result on one machine."""
     trials = check_integer(trials, "trials", 1, 10 ** 9)
     seed = check_integer(seed, "seed", 0, SEED_MAX)
     num_envs = check_integer(num_envs, "num_envs", 1, 4096)
@@ -182,6 +212,7 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
                              f"expected {{algorithm: {{setting: value}}}}")
     if save is not None:  # a folder that cannot be made fails now, not after the training
         os.makedirs(save, exist_ok=True)
+    writer = _summary_writer(tensorboard)
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     # float64, unscaled: Side.inputs scales by the scale the checkpoint keeps
@@ -227,7 +258,8 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
             if done_trials >= next_point:  # a step that ends several blocks' worth makes one point, at the last
                 next_point = done_trials // block * block
             point = {"trials": min(done_trials, next_point), "seconds": time.perf_counter() - start - eval_seconds,
-                     "agent_steps": steps, "train_attacker_wins": block_wins / max(block_trials, 1)}
+                     "agent_steps": steps, "train_attacker_wins": block_wins / max(block_trials, 1),
+                     "block_trials": block_trials, "block_wins": block_wins}
             if eval_trials and save is not None:
                 t0 = time.perf_counter()
                 for policy in ("sample", "greedy"):
@@ -235,6 +267,13 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
                                                                      eval_trials, seed, policy)
                 eval_seconds += time.perf_counter() - t0
             curve.append(point)
+            if save is not None:
+                atomic_write(os.path.join(save, "curve.csv"), curve_csv(curve))
+            if writer is not None:
+                for key, value in point.items():
+                    if key != "trials":
+                        writer.add_scalar(f"keepout/{key}", value, point["trials"])
+                writer.flush()
             if progress:
                 progress(point, trials)
             block_trials = block_wins = 0
@@ -242,6 +281,8 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
             if done_trials >= trials:
                 break
     seconds = time.perf_counter() - start - eval_seconds
+    if writer is not None:
+        writer.close()
     summary = {
         "algorithms": {r: names[r] for r in learning}, "attacker": attacker, "defender": defender,
         "trials": done_trials, "seed": seed, "num_envs": num_envs, "threads": threads,
@@ -253,12 +294,23 @@ def train(algorithms, config=None, attacker="ppo", defender="random", trials=200
         os.makedirs(save, exist_ok=True)
         for role in learning:
             learners[role].save(cfg, role, sides[role], done_trials, os.path.join(save, f"{role}.ckpt"))
-        keys = ["trials", "seconds", "agent_steps", "train_attacker_wins"] + \
-               [k for k in ("sample_attacker_wins", "greedy_attacker_wins") if curve and k in curve[0]]
-        atomic_write(os.path.join(save, "curve.csv"),
-                     ",".join(keys) + "\n" + "".join(",".join(f"{p[k]:.6g}" for k in keys) + "\n" for p in curve))
+        atomic_write(os.path.join(save, "curve.csv"), curve_csv(curve))
         atomic_write(os.path.join(save, "summary.json"), json.dumps(summary, indent=1) + "\n")
     return summary
+
+
+def _summary_writer(folder):
+    """torch.utils.tensorboard's SummaryWriter logging into folder (None: none)"""
+    if folder is None:
+        return None
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError as e:
+        raise ValueError(f"--tensorboard {folder}: PyTorch's SummaryWriter cannot be imported ({e}); it needs the "
+                         "tensorboard package, which Debian does not ship: install it into a venv with "
+                         "--system-site-packages, or leave --tensorboard out (curve.csv holds the same scalars)") \
+            from None
+    return SummaryWriter(os.fspath(folder))
 
 
 def _evaluate_now(cfg, learners, sides, names, save, trials_so_far, eval_trials, seed, policy):
