@@ -585,6 +585,109 @@ TEST(MatchAgents, CheckedByNameAndWhatCannotBeHonouredRefused) {
   EXPECT_NE(independent[2]->checkpoint(), independent[3]->checkpoint());
 }
 
+// an agent of the embedding program (Python's keepout.experiment): what it was
+// made with and what it was asked, counted
+struct Made {
+  Role role;
+  int member;
+  std::uint64_t seed;
+  std::int64_t trials;
+};
+class CountingAgent final : public Agent {
+ public:
+  explicit CountingAgent(std::vector<std::pair<bool, EvalPolicy>>* seen) : seen_(seen) {}
+  std::string_view name() const override { return "mine"; }
+  int start(const Observation&) override { return note(); }
+  int step(double, const Observation&) override { return note(); }
+  void end(double, const Observation&) override {}
+  bool set_frozen(bool f) override {
+    frozen_ = f;
+    return true;
+  }
+  bool frozen() const override { return frozen_; }
+  void set_evaluation(EvalPolicy p) override { evaluation_ = p; }
+  EvalPolicy evaluation() const override { return evaluation_; }
+
+ private:
+  int note() {
+    seen_->push_back({frozen_, evaluation_});
+    return 0;
+  }
+  std::vector<std::pair<bool, EvalPolicy>>* seen_;
+  bool frozen_ = false;
+  EvalPolicy evaluation_ = EvalPolicy::kSample;
+};
+
+TEST(ExternalAgents, NamedInPairingsBesideKeepoutsOwnAndPlayedAsTheyAre) {
+  const char* text = R"(
+[experiment]
+name = "external"
+seed = 3
+seeds = 2
+protocols = ["online", "train-eval"]
+pairings = ["mine:random", "random:mine"]
+trials = 12
+train_trials = 10
+eval_trials = 6
+block = 5
+)";
+  ConfigBuilder plain;
+  plain.text(text, "external.toml");
+  EXPECT_THROW(plain.build(), ConfigError);  // without the program's names, 'mine' is unknown
+  ConfigBuilder b = plain;
+  b.external_agents({"mine"});
+  std::vector<Made> made;
+  std::vector<std::pair<bool, EvalPolicy>> seen;
+  auto external = std::make_shared<ExternalAgents>();
+  (*external)["mine"].make = [&](const Config&, Role role, int member, std::uint64_t seed, std::int64_t trials) {
+    made.push_back({role, member, seed, trials});
+    return std::make_unique<CountingAgent>(&seen);
+  };
+  const Plan plan = plan_experiment(b, false, external);
+  ASSERT_EQ(plan.cells.size(), 4u);
+  // an online run: the attacker made with its seed as keepout's own agents are seeded, learning all along
+  const RunSpec& online = plan.runs[0];
+  execute_run(plan, online);
+  ASSERT_EQ(made.size(), 1u);
+  EXPECT_EQ(made[0].role, Role::kAttacker);
+  EXPECT_EQ(made[0].member, 0);
+  EXPECT_EQ(made[0].seed, match_agent_seed(online.seed, Role::kAttacker, 0));
+  EXPECT_EQ(made[0].trials, 12);
+  EXPECT_TRUE(std::none_of(seen.begin(), seen.end(), [](const auto& s) { return s.first; }));
+  // a train-eval run of "random:mine": the defender, frozen in the evaluation by the config's policy, then the other
+  seen.clear();
+  const RunSpec& te = plan.runs[3 * 2];  // cell 3: train-eval random:mine
+  ASSERT_EQ(plan.cells[static_cast<std::size_t>(te.cell)].defender, "mine");
+  const RunResult r = execute_run(plan, te);
+  EXPECT_EQ(made.back().role, Role::kDefender);
+  EXPECT_EQ(made.back().trials, 10);
+  EXPECT_EQ(r.counted.trials, 6);
+  const auto frozen_by = [&](EvalPolicy p) {
+    return std::count(seen.begin(), seen.end(), std::pair{true, p});
+  };
+  EXPECT_GT(frozen_by(EvalPolicy::kSample), 0);
+  EXPECT_GT(frozen_by(EvalPolicy::kGreedy), 0);  // the other evaluation was played too: it counts as a learner
+  EXPECT_EQ(r.blocks.back().phase, "eval-greedy");
+
+  // names that cannot be the program's
+  EXPECT_NO_THROW(check_external_name("my-agent_2"));
+  for (const char* bad : {"grawolf", "heuristic", "fixed:3", "ckpt", "a:b", "", "sp ace"})
+    EXPECT_THROW(check_external_name(bad), std::invalid_argument) << bad;
+  auto own = std::make_shared<ExternalAgents>();
+  (*own)["random"].make = (*external)["mine"].make;
+  EXPECT_THROW(plan_experiment(b, false, own), std::invalid_argument);
+  // a team that cooperates cannot be joined by an agent built member by member
+  ConfigBuilder teams = b;
+  teams.set("teams.attackers=2");
+  teams.set("cooperation.attacker=\"share-policy\"");
+  try {
+    plan_experiment(teams, false, external);
+    ADD_FAILURE() << "a cooperating team of external agents was planned";
+  } catch (const ConfigError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("only keepout's own learners can join"));
+  }
+}
+
 // the one frozen evaluation: nothing learns while it plays (a fresh learner
 // included, in a team of two too), each agent acts by the policy asked for, and
 // afterwards every agent is as it was: learning if it was, by its own policy
