@@ -654,7 +654,7 @@ if(KEEPOUT_BUILD_PYTHON)
          "python3 (<< ${Python_VERSION_MAJOR}.${keepout_py_next}), python3-numpy")
 endif()
 set(CPACK_DEBIAN_PACKAGE_DEPENDS "${keepout_deb_depends}")
-set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3-matplotlib, ffmpeg")
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "python3-matplotlib, python3-tk, ffmpeg")
 set(CPACK_DEBIAN_PACKAGE_SUGGESTS "python3-torch")
 include(CPack)
 

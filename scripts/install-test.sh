@@ -91,6 +91,23 @@ else
     [[ "$pv" == "$(cut -d' ' -f2 <<<"$version") $prefix/"* ]] \
       || fail "the installed Python package says '$pv', keepout --version '$version'"
     step "  the installed Python package: $pv"
+    # keepout experiment --agent finds the installed package beside the binary, with no PYTHONPATH
+    cat > "$work/mine.py" <<'EOF2'
+def make(info):
+    class Still:
+        def start(self, obs): return -1
+        def step(self, reward, obs): return -1
+        def end(self, reward, obs): pass
+        def policy(self, obs): return [1.0] * info["actions"]
+    return Still()
+EOF2
+    (cd "$work" && env -u PYTHONPATH "$prefix/bin/keepout" experiment "$prefix/share/keepout/configs/table1.toml" \
+       --agent mine=mine.py:make --quick --db "$work/agent.db" --set 'experiment.pairings=["mine:random"]' \
+       --set 'experiment.report_attacker_wins=[]' --set 'experiment.protocols=["online"]' \
+       --set experiment.quick_seeds=1 >"$work/agent.log" 2>&1) \
+      || { cat "$work/agent.log" >&2; fail "the installed keepout experiment --agent"; }
+    grep -q "^online *mine *random" "$work/agent.log" || { cat "$work/agent.log" >&2; fail "keepout experiment --agent printed no row of mine"; }
+    step "  keepout experiment --agent runs the installed Python package's keepout.experiment"
   fi
 fi
 

@@ -49,7 +49,7 @@ declare -A packages=(
   [viewer]="libsdl2-dev"
   [robots]="libopencv-dev libopencv-contrib-dev libbluetooth-dev"
   [ssl]="libprotobuf-dev protobuf-compiler"
-  [python]="python3 python3-dev python3-numpy pybind11-dev python3-venv python3-setuptools python3-wheel python3-pil
+  [python]="python3 python3-dev python3-numpy pybind11-dev python3-venv python3-setuptools python3-wheel python3-pil python3-tk
             python3-matplotlib"
   [deep]="python3-torch libopenblas0-serial"
   [tests]="libgtest-dev libgmock-dev libbenchmark-dev python3-pytest python3-hypothesis sqlite3 ffmpeg git

@@ -56,10 +56,11 @@ void run_python_experiment_if_asked(int argc, char** argv) {
     asked |= a == "--agent" || a.starts_with("--agent=");
   }
   if (!asked) return;
-  // the interpreter the module was built for (KEEPOUT_PYTHON overrides), and the
-  // package beside this binary: the build tree's python/, or the installed one
+  // the interpreter the module was built for (the environment's
+  // KEEPOUT_PYTHON_EXECUTABLE overrides), and the package beside this binary:
+  // the build tree's python/, or the installed one
   std::string python = KEEPOUT_PYTHON_EXECUTABLE;
-  if (const char* p = std::getenv("KEEPOUT_PYTHON"); p != nullptr && *p != '\0') python = p;
+  if (const char* p = std::getenv("KEEPOUT_PYTHON_EXECUTABLE"); p != nullptr && *p != '\0') python = p;
   if (python.empty()) {
     fmt::print(stderr, "keepout experiment --agent: this keepout was built without its Python module, which runs "
                        "Python learners (apt-get install pybind11-dev python3-dev python3-numpy, then rebuild; "
@@ -82,7 +83,7 @@ void run_python_experiment_if_asked(int argc, char** argv) {
   args.push_back(nullptr);
   ::execvp(python.c_str(), args.data());
   fmt::print(stderr, "keepout experiment --agent: {} cannot be run ({}): Python learners run in the Python the "
-                     "module was built for; set KEEPOUT_PYTHON to another (docs/PYTHON.md)\n",
+                     "module was built for; set KEEPOUT_PYTHON_EXECUTABLE to another (docs/PYTHON.md)\n",
              python, std::strerror(errno));
   std::exit(2);
 }

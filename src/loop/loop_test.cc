@@ -416,12 +416,15 @@ TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
         out.send(to, ssl::serialize(geometry));
       }
       out.send(to, frame(t, 0.0));
-      if (k == 20) out.send(to, frame(1e6, 0.0));
-      if (k == 30) out.send(to, frame(t + 30.0, 0.0));
-      if (k == 40) out.send(to, frame(std::numeric_limits<double>::infinity(), 0.0));
-      if (k == 50) out.send(to, frame(t - 50.0, 0.0));
-      if (k == 60)
-        for (int j = 0; j < 800; ++j) out.send(to, frame(t + j * 1e-5, std::numeric_limits<double>::quiet_NaN()));
+      // each hostile kind every half second of the feed, so that the trial's 1.5 s
+      // meet every kind whenever the session's calibration let the trial begin
+      // (a loaded machine starts it later: judged by what was fed, not by when)
+      if (k % 30 == 5) out.send(to, frame(1e6, 0.0));
+      if (k % 30 == 10) out.send(to, frame(t + 30.0, 0.0));
+      if (k % 30 == 15) out.send(to, frame(std::numeric_limits<double>::infinity(), 0.0));
+      if (k % 30 == 20) out.send(to, frame(t - 50.0, 0.0));
+      if (k % 30 == 25)
+        for (int j = 0; j < 200; ++j) out.send(to, frame(t + j * 1e-5, std::numeric_limits<double>::quiet_NaN()));
       std::this_thread::sleep_for(std::chrono::microseconds(16667));
     }
   });
@@ -436,7 +439,7 @@ TEST(RobotLoop, ImplausibleVisionInputIsCountedNeverActedOn) {
   ASSERT_FALSE(t.aborted) << t.why;
   EXPECT_EQ(t.outcome, Outcome::kTimeout);
   EXPECT_NEAR(t.duration_s, 1.5, 0.1);
-  // four frames of hostile times, and the NaN frames that were not dropped by the socket
+  // the trial's frames of hostile times (three of each kind at least), and the NaN frames the socket kept
   EXPECT_GE(r.vision_refused_frames, 4 + 100);
   std::ifstream in(log);
   std::string line, all, refusals;  // refusals: the log's input_refused lines, for the messages

@@ -215,6 +215,7 @@ def test_render_mode_human_says_what_it_needs():
         os.environ.pop("WAYLAND_DISPLAY", None)
         with pytest.raises(RuntimeError, match="needs a display"):
             keepout.gym_env(render_mode="human")
+        pytest.importorskip("tkinter")  # Debian's python3-tk (scripts/setup.sh installs it)
         os.environ["DISPLAY"] = ":987"  # no such display
         e = keepout.parallel_env(render_mode="human")
         assert "human" in e.metadata["render_modes"]

@@ -161,17 +161,17 @@ def test_keepout_experiment_agent_runs_it_through_python(tmp_path):
     r = subprocess.run([CLI, "experiment", TABLE1, "--agent", "mine=reinforce_learner:make", "--quick", "--json",
                         "--db", str(db)] + sum((["--set", s] for s in SETS), []),
                        capture_output=True, text=True, cwd=tmp_path,
-                       env=dict(os.environ, KEEPOUT_PYTHON=sys.executable))
+                       env=dict(os.environ, KEEPOUT_PYTHON_EXECUTABLE=sys.executable))
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["db"] == str(db) and [c["attacker"] for c in out["cells"]] == ["mine", "grawolf"] * 2
     # the same numbers as in-process
     r2 = subprocess.run([CLI, "experiment", TABLE1, "--agent", "mine=reinforce_learner.py:make", "--quick",
                          "--db", str(tmp_path / "none.db"), "--slurm"], capture_output=True, text=True, cwd=tmp_path,
-                        env=dict(os.environ, KEEPOUT_PYTHON=sys.executable))
+                        env=dict(os.environ, KEEPOUT_PYTHON_EXECUTABLE=sys.executable))
     assert r2.returncode == 2 and "--slurm with --agent" in r2.stderr
     r3 = subprocess.run([CLI, "experiment", TABLE1, "--agent", "mine=no_such_module:make", "--quick"],
-                        capture_output=True, text=True, cwd=tmp_path, env=dict(os.environ, KEEPOUT_PYTHON=sys.executable))
+                        capture_output=True, text=True, cwd=tmp_path, env=dict(os.environ, KEEPOUT_PYTHON_EXECUTABLE=sys.executable))
     assert r3.returncode == 2 and "no_such_module" in r3.stderr
 
 
