@@ -214,7 +214,23 @@ void validate_experiment(const ExperimentConfig& e, int actions, std::span<const
       for (const std::string& name : {attacker, defender})
         if (std::find(external.begin(), external.end(), name) == external.end()) parse_agent_name(name, actions);
     } catch (const std::invalid_argument& err) {
-      fail("experiment.pairings", fmt::format("\"{}\": {}", p, err.what()));
+      // a plain word may be a learner of the user's own, which only keepout.experiment can play
+      std::string hint;
+      try {
+        const auto [attacker, defender] = split_pairing(p);
+        for (const std::string& name : {attacker, defender}) {
+          try {
+            check_external_name(name);
+          } catch (const std::invalid_argument&) {
+            continue;  // keepout's own, or no name of the user's
+          }
+          if (std::find(external.begin(), external.end(), name) == external.end())
+            hint = fmt::format("; a learner of yours named '{}' is given with keepout experiment --agent "
+                               "{}=MODULE:FACTORY (docs/PYTHON.md)", name, name);
+        }
+      } catch (const std::invalid_argument&) {  // not a pairing: the error says so
+      }
+      fail("experiment.pairings", fmt::format("\"{}\": {}{}", p, err.what(), hint));
     }
   }
   if (!e.report_attacker_wins.empty() && e.report_attacker_wins.size() != e.pairings.size())
