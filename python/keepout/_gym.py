@@ -239,6 +239,7 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
     Actions are checked before they are cast: an integer array in [-1, K)."""
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    spec = None
 
     def __init__(self, num_envs, role="attacker", opponent="random", config=None, teammates=None,
                  autoreset="next-step", obs_type="features", max_cycles=0, dtype=np.float32, normalize=False,
@@ -249,6 +250,7 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
         if not isinstance(copy, (bool, np.bool_)):
             raise TypeError(f"copy: {_shown(copy)} is a {type(copy).__name__}; expected True or False")
         self.copy = bool(copy)
+        self._np_random = None
         num_envs = check_integer(num_envs, "num_envs", 1, 2 ** 31 - 1)
         cfg = load_config(config, **overrides)
         agents = agent_names(cfg)
@@ -290,6 +292,17 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
     def unwrapped(self):
         return self
 
+    @property
+    def np_random(self):
+        """a numpy Generator seeded by the last reset's seed (as Gymnasium's VectorEnv)"""
+        if self._np_random is None:
+            self._np_random = np.random.default_rng(_entropy_seed())
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, value):
+        self._np_random = value
+
     def _out(self, x):
         return x.copy() if self.copy else x
 
@@ -308,6 +321,7 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
             seed = _entropy_seed()
         seed = check_integer(seed, "seed", 0, SEED_MAX)
         self.action_space.seed(_keepout.derive_seed(seed, 1000))
+        self._np_random = np.random.default_rng(seed)
         self._obs = self._env.reset(seed)
         return self._out(self._obs[:, self._column, :self._width]), self._info()
 
