@@ -252,6 +252,25 @@ class PyEnv {
   mutable std::atomic<bool> busy_{false};
 };
 
+// the one observation spec (observation.h) as Python sees it: {"names", "low", "high", "scale"}
+inline py::dict spec_dict(const ObservationSpec& spec) {
+  py::list names;
+  py::array_t<double> low(spec.width()), high(spec.width()), scale(spec.width());
+  for (int i = 0; i < spec.width(); ++i) {
+    const ObservationField& f = spec.fields[static_cast<std::size_t>(i)];
+    names.append(f.name);
+    low.mutable_at(i) = f.low;
+    high.mutable_at(i) = f.high;
+    scale.mutable_at(i) = f.scale;
+  }
+  py::dict d;
+  d["names"] = names;
+  d["low"] = low;
+  d["high"] = high;
+  d["scale"] = scale;
+  return d;
+}
+
 // the module's parts, each binding its own classes and functions
 void bind_vector_env(py::module_& m);
 void bind_agents(py::module_& m);

@@ -146,15 +146,7 @@ py::dict factory_info(const std::string& name, const Config& cfg, Role role, int
                       std::int64_t trials) {
   const ObservationSpec spec =
       observation_spec(cfg.game, ObservationType::kFeatures, role == Role::kAttacker ? member : cfg.game.attackers + member);
-  py::list names;
-  py::array_t<double> low(spec.width()), high(spec.width()), scale(spec.width());
-  for (int i = 0; i < spec.width(); ++i) {
-    const ObservationField& f = spec.fields[static_cast<std::size_t>(i)];
-    names.append(f.name);
-    low.mutable_at(i) = f.low;
-    high.mutable_at(i) = f.high;
-    scale.mutable_at(i) = f.scale;
-  }
+  const py::dict fields = spec_dict(spec);
   py::dict d;
   d["name"] = name;
   d["role"] = std::string(to_string(role));
@@ -163,10 +155,10 @@ py::dict factory_info(const std::string& name, const Config& cfg, Role role, int
   d["seed"] = seed;
   d["actions"] = cfg.game.actions.count;
   d["trials"] = trials;
-  d["observation_names"] = names;
-  d["observation_low"] = low;
-  d["observation_high"] = high;
-  d["observation_scale"] = scale;
+  d["observation_names"] = fields["names"];
+  d["observation_low"] = fields["low"];
+  d["observation_high"] = fields["high"];
+  d["observation_scale"] = fields["scale"];
   d["config"] = cfg;
   return d;
 }

@@ -180,30 +180,13 @@ PYBIND11_MODULE(_keepout, m) {
           return evaluate_frozen(match, *p, n).attacker_wins;
         }, py::arg("config"), py::arg("attacker"), py::arg("defender"), py::arg("trials"), py::arg("seed"),
         py::arg("policy"), "the attacker's wins in `trials` trials of a match played frozen, learners acting by policy");
-  // the one observation spec (observation.h): names, bounds, scales
-  auto spec_dict = [](const ObservationSpec& spec) {
-    py::list names;
-    py::array_t<double> low(spec.width()), high(spec.width()), scale(spec.width());
-    for (int i = 0; i < spec.width(); ++i) {
-      const ObservationField& f = spec.fields[static_cast<std::size_t>(i)];
-      names.append(f.name);
-      low.mutable_at(i) = f.low;
-      high.mutable_at(i) = f.high;
-      scale.mutable_at(i) = f.scale;
-    }
-    py::dict d;
-    d["names"] = names;
-    d["low"] = low;
-    d["high"] = high;
-    d["scale"] = scale;
-    return d;
-  };
-  m.def("observation_spec", [spec_dict](const Config& c, const std::string& obs_type, py::object agent) {
+  // the one observation spec (observation.h): names, bounds, scales (spec_dict, binding.h)
+  m.def("observation_spec", [](const Config& c, const std::string& obs_type, py::object agent) {
           const int n = c.game.attackers + c.game.defenders;
           return spec_dict(observation_spec(c.game, obs_kind(obs_type), static_cast<int>(integer(agent, "agent", 0, n - 1))));
         }, py::arg("config"), py::arg("obs_type"), py::arg("agent"),
         "agent i's observation in the game: {names, low, high, scale}, in the order written (observation.h)");
-  m.def("feature_spec", [spec_dict](const Config& c, const std::string& role, bool mate) {
+  m.def("feature_spec", [](const Config& c, const std::string& role, bool mate) {
           return spec_dict(feature_spec(c.game, role_of(role), mate));
         }, py::arg("config"), py::arg("role"), py::arg("mate"),
         "the features of a robot of `role`, with a team-mate's four or without: {names, low, high, scale}");

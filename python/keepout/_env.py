@@ -125,6 +125,18 @@ class Observations:
 ACTION_SCALES = ("mm", "normalized")
 
 
+class Rebuilt:
+    """pickled and deep-copied as the arguments it was built from
+    (self._init_kwargs), as gymnasium's EzPickle environments are: the copy
+    is a fresh environment of the same game, to be reset before use"""
+
+    def __getstate__(self):
+        return {"kwargs": self._init_kwargs}
+
+    def __setstate__(self, state):
+        self.__init__(**state["kwargs"])
+
+
 def _whole_index(act):
     """act as an int if it is an integer action: an int, a numpy integer or a 0-d integer array (as
     gymnasium's Discrete.contains takes them; not a bool); else None"""
@@ -176,7 +188,7 @@ class HumanWindow:
             self.root = None
 
 
-class KeepoutParallelEnv:
+class KeepoutParallelEnv(Rebuilt):
     """One game of Keepout, every agent acting at once each decision period.
 
     Follows PettingZoo's ParallelEnv: agents, possible_agents, reset, step,
@@ -255,13 +267,6 @@ class KeepoutParallelEnv:
         self._window = HumanWindow(f"keepout: {self.metadata['name']}") if render_mode == "human" else None
         self._index_buffer = [0] * robots
         self._point_buffer = [(0.0, 0.0)] * robots
-
-    def __getstate__(self):
-        return {"kwargs": self._init_kwargs}
-
-    def __setstate__(self, state):
-        """as constructed from the same arguments (gymnasium's EzPickle): reset it before use"""
-        self.__init__(**state["kwargs"])
 
     @property
     def num_agents(self):
@@ -449,7 +454,7 @@ def parallel_env(config=None, render_mode=None, **kwargs):
     return KeepoutParallelEnv(config=config, render_mode=render_mode, **kwargs)
 
 
-class KeepoutVectorEnv:
+class KeepoutVectorEnv(Rebuilt):
     """num_envs games stepped in one call (the GIL released), on arrays:
     observations (num_envs, agents, obs_width), rewards (num_envs, agents),
     terminated and truncated (num_envs). With autoreset="next-step" (the
@@ -497,12 +502,6 @@ class KeepoutVectorEnv:
         self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._truncated = np.zeros(self.num_envs, dtype=bool)
 
-    def __getstate__(self):
-        return {"kwargs": self._init_kwargs}
-
-    def __setstate__(self, state):
-        """as constructed from the same arguments: reset it before use"""
-        self.__init__(**state["kwargs"])
 
     def reset(self, seed=0):
         """every game anew: game e starts as parallel_env().reset(seed=derive_seed(seed, e))"""

@@ -9,7 +9,7 @@ import numpy as np
 from . import _keepout
 from ._config import SEED_MAX, check_integer, load_config
 from ._config import shown as _shown
-from ._env import KeepoutParallelEnv, KeepoutVectorEnv, agent_names
+from ._env import KeepoutParallelEnv, KeepoutVectorEnv, Rebuilt, agent_names
 from ._learn import match_agents
 from ._spaces import AutoresetMode, Box, Discrete, MultiDiscrete
 
@@ -63,7 +63,29 @@ def _entropy_seed():
     return secrets.randbits(63)
 
 
-class KeepoutGymEnv(_EnvBase):
+class _Gymnasium(Rebuilt):
+    """what both of keepout's Gymnasium environments have: np_random (a
+    Generator seeded by the last reset's seed, a fresh one before), unwrapped,
+    and pickling by their arguments"""
+
+    _np_random = None
+
+    @property
+    def np_random(self):
+        if self._np_random is None:
+            self._np_random = np.random.default_rng(_entropy_seed())
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, value):
+        self._np_random = value
+
+    @property
+    def unwrapped(self):
+        return self
+
+
+class KeepoutGymEnv(_Gymnasium, _EnvBase):
     """Keepout as a single-agent Gymnasium environment: the learner drives
     one robot (role "attacker" or "defender" drives robot 0 of that role; an
     agent name such as "attacker_1" a given one), and every other robot is
@@ -124,28 +146,6 @@ class KeepoutGymEnv(_EnvBase):
                  for r in ("attacker", "defender")}
         built = match_agents(self._env, roles["attacker"], roles["defender"], seed=seed, learning=False)
         return {a: built[a] for a in self._named}
-
-    def __getstate__(self):
-        return {"kwargs": self._init_kwargs}
-
-    def __setstate__(self, state):
-        """as constructed from the same arguments (gymnasium's EzPickle): reset it before use"""
-        self.__init__(**state["kwargs"])
-
-    @property
-    def np_random(self):
-        """a numpy Generator seeded by the last reset's seed (as Gymnasium's)"""
-        if self._np_random is None:
-            self._np_random = np.random.default_rng(_entropy_seed())
-        return self._np_random
-
-    @np_random.setter
-    def np_random(self, value):
-        self._np_random = value
-
-    @property
-    def unwrapped(self):
-        return self
 
     @property
     def parallel(self):
@@ -215,7 +215,7 @@ def gym_env(role="attacker", opponent="random", config=None, render_mode=None, t
                          **kwargs)
 
 
-class KeepoutGymVectorEnv(_VectorEnvBase):
+class KeepoutGymVectorEnv(_Gymnasium, _VectorEnvBase):
     """num_envs games of KeepoutGymEnv stepped in one call, as a Gymnasium
     vector environment: observations (num_envs, width), actions (num_envs,)
     integer indices, rewards, terminations, truncations (num_envs,), infos
@@ -280,28 +280,6 @@ class KeepoutGymVectorEnv(_VectorEnvBase):
         self._actions = np.full((num_envs, len(agents)), -1, dtype=np.int32)
         self._obs = None
         self._columns = {a: agents.index(a) for a in self._callables}
-
-    def __getstate__(self):
-        return {"kwargs": self._init_kwargs}
-
-    def __setstate__(self, state):
-        """as constructed from the same arguments (gymnasium's EzPickle): reset it before use"""
-        self.__init__(**state["kwargs"])
-
-    @property
-    def unwrapped(self):
-        return self
-
-    @property
-    def np_random(self):
-        """a numpy Generator seeded by the last reset's seed (as Gymnasium's VectorEnv)"""
-        if self._np_random is None:
-            self._np_random = np.random.default_rng(_entropy_seed())
-        return self._np_random
-
-    @np_random.setter
-    def np_random(self, value):
-        self._np_random = value
 
     def _out(self, x):
         return x.copy() if self.copy else x
