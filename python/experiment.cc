@@ -118,17 +118,8 @@ class PythonAgent final : public Agent {
       if (!(sum > 0.0)) throw py::value_error("policy() returned probabilities that sum to 0");
       for (int a = 0; a < actions_; ++a) p[static_cast<std::size_t>(a)] /= sum;
     });
-    const auto k = static_cast<std::size_t>(actions_);
-    if (evaluation_ == EvalPolicy::kGreedy) {  // as keepout's learners: uniform among the most probable
-      const double best = *std::max_element(p.begin(), p.begin() + static_cast<std::ptrdiff_t>(k));
-      const double ties = static_cast<double>(std::count(p.begin(), p.begin() + static_cast<std::ptrdiff_t>(k), best));
-      for (std::size_t a = 0; a < k; ++a) p[a] = p[a] == best ? 1.0 / ties : 0.0;
-    }
-    const double u = rng_.uniform();
-    double c = 0.0;
-    for (std::size_t a = 0; a + 1 < k; ++a)
-      if (u < (c += p[a])) return static_cast<int>(a);
-    return actions_ - 1;
+    if (evaluation_ == EvalPolicy::kGreedy) greedy_ties(p);  // as keepout's learners: uniform among the most probable
+    return draw_action(p, rng_);
   }
 
   std::string name_;

@@ -209,6 +209,12 @@ inline constexpr Name<Learner::Kind> kLearnerKindNames[] = {{"grawolf", Learner:
                                                             {"pg", Learner::Kind::kPolicyGradient},
                                                             {"sarsa", Learner::Kind::kSarsa}};
 
+// How every frozen learner acts greedily: p made uniform over its largest
+// entries (ties shared); and an action drawn from probabilities p with one
+// uniform of rng (the last action takes what rounding leaves)
+void greedy_ties(std::span<double> p);
+int draw_action(std::span<const double> p, Rng& rng);
+
 // the kind named `name`; throws std::invalid_argument listing the known names
 Learner::Kind learner_kind(std::string_view name);
 

@@ -182,20 +182,25 @@ void FeatureLearner::diverged(std::string_view what, std::uint32_t index, double
   throw Divergence(fmt::format("{}[{}] became {} at learning step {}", what, index, value, updates_));
 }
 
-void FeatureLearner::greedy_if_evaluating(std::span<double> p) const {
-  if (!frozen_ || evaluation_ != EvalPolicy::kGreedy) return;
+void greedy_ties(std::span<double> p) {
   const double best = *std::max_element(p.begin(), p.end());
   const double ties = static_cast<double>(std::count(p.begin(), p.end(), best));
   for (double& v : p) v = v == best ? 1.0 / ties : 0.0;
 }
 
-int FeatureLearner::sample(std::span<const double> p) {
-  const double u = rng_.uniform();
+int draw_action(std::span<const double> p, Rng& rng) {
+  const double u = rng.uniform();
   double c = 0.0;
   for (std::size_t a = 0; a + 1 < p.size(); ++a)
     if (u < (c += p[a])) return static_cast<int>(a);
   return static_cast<int>(p.size()) - 1;
 }
+
+void FeatureLearner::greedy_if_evaluating(std::span<double> p) const {
+  if (frozen_ && evaluation_ == EvalPolicy::kGreedy) greedy_ties(p);
+}
+
+int FeatureLearner::sample(std::span<const double> p) { return draw_action(p, rng_); }
 
 void FeatureLearner::critic_update(const LearnerConfig& cfg, std::span<const std::uint32_t> phi_sa,
                             double td, double tau) {
