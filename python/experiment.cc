@@ -2,6 +2,7 @@
 // factory's interface is docs/PYTHON.md's "Your own learner in keepout's
 // experiments"), and an experiment job run with such agents beside keepout's
 // own, through the library's run_job, as `keepout experiment` runs it.
+#include <csignal>
 #include <cstdio>
 
 #include "binding.h"
@@ -9,6 +10,34 @@
 namespace keepout::binding {
 
 namespace {
+
+// Ctrl-C while a job runs: Python's own handler only sets a flag its main
+// thread reads, and that thread waits in C++ for the workers; this one is read
+// by every Python learner's call and after every run (run_job's interrupt)
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_interrupt(int) { g_interrupted = true; }
+
+// SIGINT handled so while it lives (from Python's main thread only), as it was after
+class InterruptHandler {
+ public:
+  explicit InterruptHandler(bool install) : installed_(install) {
+    g_interrupted = false;
+    if (!installed_) return;
+    struct sigaction sa {};
+    sa.sa_handler = on_interrupt;
+    sigemptyset(&sa.sa_mask);
+    installed_ = sigaction(SIGINT, &sa, &old_) == 0;
+  }
+  ~InterruptHandler() {
+    if (installed_) sigaction(SIGINT, &old_, nullptr);
+  }
+  InterruptHandler(const InterruptHandler&) = delete;
+  InterruptHandler& operator=(const InterruptHandler&) = delete;
+
+ private:
+  bool installed_;
+  struct sigaction old_ {};
+};
 
 // A Python object behind the Agent interface. Learning, keepout calls its
 // start(obs) -> action, step(reward, obs) -> action and end(reward, obs);
@@ -52,9 +81,9 @@ class PythonAgent final : public Agent {
  private:
   template <class F>
   void call(const char* what, F&& f) const {
+    if (g_interrupted) throw JobInterrupted();
     py::gil_scoped_acquire gil;
     try {
-      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
       f();
     } catch (py::error_already_set& e) {
       throw std::runtime_error(fmt::format("agent '{}': {}(): {}", name_, what, e.what()));
@@ -223,10 +252,20 @@ void bind_experiment(py::module_& m) {
           job.shard = shard;
           job.threads = threads;
           job.external = std::move(external);
+          job.interrupt = &g_interrupted;
           JobResult r;
           {
-            py::gil_scoped_release unlocked;
-            r = run_job(job);
+            const bool main_thread =
+                py::module_::import("threading").attr("current_thread")().is(
+                    py::module_::import("threading").attr("main_thread")());
+            const InterruptHandler handler(main_thread);
+            try {
+              py::gil_scoped_release unlocked;
+              r = run_job(job);
+            } catch (const JobInterrupted& e) {
+              PyErr_SetString(PyExc_KeyboardInterrupt, e.what());
+              throw py::error_already_set();
+            }
           }
           py::list cells;
           for (const CellSummary& s : r.summary) cells.append(cell_dict(r.plan, s));

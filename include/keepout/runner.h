@@ -9,6 +9,7 @@
 #include <functional>
 #include <limits>
 #include <span>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -172,6 +173,13 @@ struct ExperimentJob {
   std::string shard;  // "i/N" or empty
   int threads = 0;
   std::shared_ptr<const ExternalAgents> external;  // the embedding program's agents
+  // when given and set (a signal handler of the embedding program's), the job
+  // stops after the run that finishes next, as after a failure: the finished
+  // runs are kept, and run_job throws JobInterrupted
+  const std::atomic<bool>* interrupt = nullptr;
+};
+struct JobInterrupted : std::runtime_error {
+  JobInterrupted() : std::runtime_error("interrupted: the runs finished are kept (--resume goes on)") {}
 };
 // the plan of a job (its file, configs, sets, shard and external agents)
 Plan plan_job(const ExperimentJob& job);

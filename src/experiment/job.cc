@@ -118,6 +118,7 @@ JobResult run_job(const ExperimentJob& job) {
   int last_report = -1;
   auto started = std::chrono::steady_clock::now();
   const auto results = run_experiment(plan, job.threads, &store, id, [&](const Progress& p) {
+    if (job.interrupt != nullptr && job.interrupt->load()) throw JobInterrupted();
     const auto now = std::chrono::steady_clock::now();
     const bool due = tty || p.done == p.total || std::chrono::duration<double>(now - started).count() > 10.0 ||
                      p.done * 10 / p.total != last_report;

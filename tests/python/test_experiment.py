@@ -175,6 +175,52 @@ def test_keepout_experiment_agent_runs_it_through_python(tmp_path):
     assert r3.returncode == 2 and "no_such_module" in r3.stderr
 
 
+INTERRUPTS = textwrap.dedent('''
+    import os
+    import signal
+
+    ENDS = [0]
+
+
+    class Still:
+        def start(self, obs):
+            return -1
+
+        def step(self, reward, obs):
+            return -1
+
+        def end(self, reward, obs):
+            ENDS[0] += 1
+            if ENDS[0] == 3 * 150 + 10:  # ten trials into the fourth run: Ctrl-C
+                os.kill(os.getpid(), signal.SIGINT)
+
+        def policy(self, obs):
+            return [1.0] * 7
+
+
+    def make(info):
+        return Still()
+''')
+
+
+@pytest.mark.skipif(not CLI, reason="KEEPOUT_CLI is not set")
+def test_ctrl_c_stops_the_experiment_and_keeps_the_runs_finished(tmp_path):
+    (tmp_path / "interrupts.py").write_text(INTERRUPTS)
+    db = tmp_path / "i.db"
+    sets = ['experiment.pairings=["mine:random"]', "experiment.report_attacker_wins=[]",
+            'experiment.protocols=["online"]', "experiment.quick_seeds=4"]
+    args = [CLI, "experiment", TABLE1, "--agent", "mine=interrupts.py:make", "--quick", "--db", str(db),
+            "--threads", "1"] + sum((["--set", s] for s in sets), [])
+    env = dict(os.environ, KEEPOUT_PYTHON_EXECUTABLE=sys.executable)
+    r = subprocess.run(args, capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert r.returncode == 130, r.stderr
+    assert "interrupted" in r.stderr and "runs finished are kept" in r.stderr
+    _, runs = _rows(db)
+    assert len(runs) == 3  # the three runs played before the signal; the fourth given up
+    r = subprocess.run(args + ["--resume"], capture_output=True, text=True, cwd=tmp_path, env=env)
+    assert "3 of the 8 runs are finished and kept; 5 to run" in r.stdout, r.stdout + r.stderr
+
+
 def test_keepout_deep_learners_are_such_learners(tmp_path):
     pytest.importorskip("torch")
     from keepout import deep
