@@ -219,7 +219,7 @@ class KeepoutGymVectorEnv(_Gymnasium, _VectorEnvBase):
     """num_envs games of KeepoutGymEnv stepped in one call, as a Gymnasium
     vector environment: observations (num_envs, width), actions (num_envs,)
     integer indices, rewards, terminations, truncations (num_envs,), infos
-    {}. The other robots are played as in gym_env: keepout agent names run in
+    (below). The other robots are played as in gym_env: keepout agent names run in
     C++ (vector_env's opponents); a callable is called once a step with every
     game's observations of its robot, (num_envs, width), and the info
     {"agent", "role"}, and returns num_envs actions (an index, or -1 to stay).
@@ -234,8 +234,9 @@ class KeepoutGymVectorEnv(_Gymnasium, _VectorEnvBase):
     As Gymnasium's VectorEnv: metadata["autoreset_mode"] is its
     AutoresetMode (NEXT_STEP or SAME_STEP); infos are per game, each key an
     array of num_envs with its "_key" mask: at the games whose trial ended
-    this step, "attacker_won" (empty at other steps); the arrays returned are copies (copy=False: the env's own
-    buffers, refilled at every step, as SyncVectorEnv(copy=False) gives).
+    this step, "attacker_won" (empty at other steps); the arrays returned
+    are copies (copy=False: the env's own buffers, refilled at every step,
+    as SyncVectorEnv(copy=False) gives).
     Actions are checked before they are cast: an integer array in [-1, K)."""
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}

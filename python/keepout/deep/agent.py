@@ -19,6 +19,8 @@ import threading
 import numpy as np
 import torch
 
+from . import dqn, ppo
+from ._common import settings_of
 from .dqn import DQN
 from .ppo import PPO
 
@@ -85,7 +87,8 @@ def agent(algorithm, **settings):
     """a factory of algorithm ("ppo" or "dqn") learners with these settings over its DEFAULTS"""
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm {algorithm!r}: expected one of {', '.join(ALGORITHMS)}")
-    ALGORITHMS[algorithm]  # settings are checked by the first learner made
+    module = {"ppo": ppo, "dqn": dqn}[algorithm]
+    settings_of(algorithm, module.DEFAULTS, module.RANGES, settings)  # a bad setting fails here, before any run
 
     def factory(info):
         return DeepAgent(algorithm, info, settings)
