@@ -32,7 +32,10 @@ normalize=False); an action is an index in [0, K), or -1 to keep the
 navigation point it has. Frozen (train-eval's evaluation), keepout calls only
 policy(obs) and draws the action itself, sampled or greedy (uniform among the
 most probable) by learn.evaluation, with a generator of its own: a frozen
-learner cannot learn. A learner without policy() can run online only."""
+learner cannot learn. A learner without policy() can run online only.
+
+"ppo" and "dqn" need no factory: they are keepout.deep's learners
+(keepout.deep.ppo_agent, dqn_agent) unless agents names them otherwise."""
 
 import argparse
 import importlib
@@ -62,6 +65,21 @@ def _sets(sets):
     return out
 
 
+def _deep(algorithm):
+    """keepout.deep's learner, imported when a run first needs it (PyTorch)"""
+
+    def factory(info):
+        from .deep import agent
+
+        return agent(algorithm)(info)
+    factory.__name__ = f"{algorithm}_agent"
+    return factory
+
+
+# the names a pairing can use without agents=: keepout.deep's learners at their defaults
+DEFAULT_AGENTS = {"ppo": _deep("ppo"), "dqn": _deep("dqn")}
+
+
 def run(config, agents=None, *, configs=(), sets=None, quick=False, db=None, resume=False, threads=1, json=False,
         shard=None):
     """Runs the experiment file `config` with `agents` ({name: factory})
@@ -75,8 +93,10 @@ def run(config, agents=None, *, configs=(), sets=None, quick=False, db=None, res
     configs over the file (--config); sets: "KEY=VALUE" overrides (--set) or
     a dict; db: the database (default results/<name>[...].db); resume: go on
     from the runs it holds; threads: worker threads (1 by default: a Python
-    learner holds the GIL; the results do not depend on the number)."""
-    agents = dict(agents or {})
+    learner holds the GIL; the results do not depend on the number).
+    "ppo" and "dqn" name keepout.deep's learners at their defaults unless
+    agents gives those names."""
+    agents = {**DEFAULT_AGENTS, **dict(agents or {})}
     for name, factory in agents.items():
         if not isinstance(name, str):
             raise TypeError(f"agents: the name {name!r} is not a string")

@@ -234,3 +234,10 @@ def test_keepout_deep_learners_are_such_learners(tmp_path):
     assert one["cells"] == two["cells"]  # seeded by the robot's seed, whatever runs beside it
     assert [c["attacker"] for c in one["cells"]] == ["dqn", "ppo"] * 2
     assert all(c["trials"] == 20 and "other_attacker_win_mean" in c for c in one["cells"])
+    # "dqn" and "ppo" need no factory: keepout.deep's at their defaults, the same learner as deep.dqn_agent
+    by_default = keepout.experiment.run(TABLE1, None, quick=True, sets=[s.replace('"ppo:grawolf"', '"dqn:grawolf"')
+                                                                          for s in sets], db=tmp_path / "d3.db")
+    explicit = keepout.experiment.run(TABLE1, {"dqn": deep.dqn_agent}, quick=True,
+                                      sets=[s.replace('"ppo:grawolf"', '"dqn:grawolf"') for s in sets],
+                                      db=tmp_path / "d4.db")
+    assert by_default["cells"] == explicit["cells"]
