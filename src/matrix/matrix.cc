@@ -229,11 +229,7 @@ MatrixLearnerConfig default_matrix_config(std::string_view kind) {
 
 int MatrixLearner::choose(Rng& rng) {
   const auto p = policy();
-  const double u = rng.uniform();
-  double c = 0.0;
-  for (std::size_t a = 0; a + 1 < p.size(); ++a)
-    if (u < (c += p[a])) return static_cast<int>(a);
-  return static_cast<int>(p.size()) - 1;
+  return draw_action(p, rng);
 }
 
 std::unique_ptr<MatrixLearner> make_matrix_learner(std::string_view kind, const MatrixGame& game,
